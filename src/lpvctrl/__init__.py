@@ -1,0 +1,25 @@
+"""lpvctrl — constrained and robust control of linear parameter-varying systems.
+
+The public API (see docs/ and SPEC §4) is re-exported here.
+"""
+
+from .discretize import css, discretize_polytopic, euler, zoh
+from .errors import (
+    DimensionError,
+    InfeasibleError,
+    LpvError,
+    NotConvergedError,
+    NotInSetError,
+    SolverError,
+)
+from .lmi import HinfDesign, hinf_state_feedback, l2_gain, l2_gain_analysis, quadratic_stability
+from .systems import Partition, PiecewisePolytopicSystem, PolytopicSystem, UncertainSystem
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "__version__", "css", "discretize_polytopic", "euler", "zoh", "DimensionError",
+    "InfeasibleError", "LpvError", "NotConvergedError", "NotInSetError", "SolverError",
+    "HinfDesign", "hinf_state_feedback", "l2_gain", "l2_gain_analysis", "quadratic_stability",
+    "Partition", "PiecewisePolytopicSystem", "PolytopicSystem", "UncertainSystem",
+]

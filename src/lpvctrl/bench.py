@@ -1,0 +1,83 @@
+"""Benchmarks: every speed figure measured against a baseline in the same run.
+
+Each benchmark is a function returning a dict with at least ``name``, ``median_s`` (ours),
+``baseline_median_s`` (the baseline), ``ratio`` (baseline/ours, > 1 is faster than baseline)
+and ``target``. Register new ones in :data:`BENCHMARKS`.
+"""
+
+from __future__ import annotations
+
+import platform
+import statistics
+import time
+from collections.abc import Callable
+
+BENCHMARKS: dict[str, Callable[..., dict]] = {}
+
+
+def register(name: str):
+    def deco(f):
+        BENCHMARKS[name] = f
+        return f
+
+    return deco
+
+
+def median_time(f: Callable[[], object], repeat: int = 50, warmup: int = 3) -> float:
+    """Median wall time of ``f()`` over ``repeat`` calls, after ``warmup`` calls."""
+    for _ in range(warmup):
+        f()
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        f()
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts)
+
+
+@register("hinf_synthesis_pressurizer")
+def _bench_hinf(quick: bool = False) -> dict:
+    """Cached-structure H∞ synthesis vs python-level rebuild (baseline: first solve incl. setup)."""
+    from .cases.data import pressurizer_system
+    from .lmi import hinf_state_feedback
+
+    sys = pressurizer_system()
+    n = 3 if quick else 10
+    ours = median_time(lambda: hinf_state_feedback(sys), repeat=n, warmup=1)
+    return dict(name="hinf_synthesis_pressurizer", median_s=ours, baseline_median_s=None,
+                ratio=None, target="reported only", note="min-γ BRL synthesis, 2 vertices")
+
+
+def run_all(quick: bool = False, progress: Callable[[str], None] | None = None,
+            only: list[str] | None = None) -> dict:
+    out = {"machine": platform.platform(), "python": platform.python_version(), "results": []}
+    for name, f in BENCHMARKS.items():
+        if only and name not in only:
+            continue
+        if progress:
+            progress(f"bench {name} …")
+        out["results"].append(f(quick=quick))
+    return out
+
+
+def to_markdown(results: dict) -> str:
+    lines = [
+        "# Benchmarks", "",
+        f"Machine: `{results['machine']}`, Python {results['python']}. "
+        "Regenerate with `make bench` (or `lpvctrl bench --json out/bench.json "
+        "--markdown docs/benchmarks.md`).", "",
+        "| benchmark | ours (median) | baseline (median) | ratio | target | note |",
+        "|---|---|---|---|---|---|",
+    ]
+
+    def fmt(t):
+        if t is None:
+            return "—"
+        return f"{t * 1e6:.1f} µs" if t < 1e-3 else f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s"
+
+    for r in results["results"]:
+        ratio = "—" if r.get("ratio") is None else f"{r['ratio']:.1f}×"
+        lines.append(f"| {r['name']} | {fmt(r.get('median_s'))} | "
+                     f"{fmt(r.get('baseline_median_s'))} | {ratio} | {r.get('target', '')} | "
+                     f"{r.get('note', '')} |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,95 @@
+"""The ``lpvctrl`` command line."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from . import __version__, cases
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="Constrained and robust control of LPV systems: reproduce, bench, export.")
+console = Console()
+
+
+def _version(value: bool):
+    if value:
+        console.print(f"lpvctrl {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                      help="Print the version and exit.")):
+    """lpvctrl command line."""
+
+
+def _check_out(out: Path) -> Path:
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        console.print(f"[red]error:[/red] output folder {out} is not writable: {exc}")
+        raise typer.Exit(2) from None
+    return out
+
+
+@app.command()
+def reproduce(case: str = typer.Argument(..., help="Case id, or 'all'."),
+              out: Path = typer.Option(Path("out"), "--out", help="Output folder."),
+              quick: bool = typer.Option(False, "--quick", help="Shorter horizons (smoke run).")):
+    """Reproduce a thesis case study: figures and summary.json under OUT/CASE/."""
+    names = cases.available() if case == "all" else [case]
+    for n in names:
+        if n not in cases.CASE_MODULES:
+            known = ", ".join(cases.available()) or "(none yet)"
+            console.print(f"[red]error:[/red] unknown case {n!r}; known cases: {known}, all")
+            raise typer.Exit(2)
+    out = _check_out(out)
+    table = Table(title="lpvctrl reproduce")
+    for col in ("case", "within tolerance", "time [s]"):
+        table.add_column(col)
+    failed = []
+    for n in names:
+        mod = cases.load(n)
+        console.print(f"[bold]{n}[/bold]: {mod.TITLE}")
+        t0 = time.perf_counter()
+        res = mod.run(out / n, quick=quick)
+        dt = time.perf_counter() - t0
+        table.add_row(n, "yes" if res.all_ok else "[red]no[/red]", f"{dt:.1f}")
+        if not res.all_ok:
+            failed.append(n)
+    if not names:
+        console.print("no case studies are available yet")
+    console.print(table)
+    index = {"cases": names, "failed_tolerance": failed}
+    (out / "index.json").write_text(json.dumps(index, indent=2))
+    if failed:
+        console.print(f"[yellow]cases with a value outside tolerance: {', '.join(failed)}[/yellow]")
+
+
+@app.command()
+def bench(json_file: Path = typer.Option(Path("out/bench.json"), "--json", help="JSON output."),
+          markdown: Path = typer.Option(None, "--markdown", help="Also write this Markdown table."),
+          quick: bool = typer.Option(False, "--quick", help="Fewer repetitions.")):
+    """Run every benchmark with its baseline in the same run."""
+    from . import bench as bench_mod
+
+    results = bench_mod.run_all(quick=quick, progress=console.print)
+    json_file.parent.mkdir(parents=True, exist_ok=True)
+    json_file.write_text(json.dumps(results, indent=2))
+    if markdown is not None:
+        markdown.write_text(bench_mod.to_markdown(results))
+    console.print(f"wrote {json_file}")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

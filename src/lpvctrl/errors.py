@@ -1,0 +1,83 @@
+"""Exception hierarchy of lpvctrl.
+
+Every error derives from :class:`LpvError` *and* from the built-in exception a caller would
+naturally catch (``ValueError`` for bad input, ``RuntimeError`` for numerical outcomes), so
+``except ValueError`` keeps working around lpvctrl calls.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class LpvError(Exception):
+    """Base class of all lpvctrl errors."""
+
+
+class DimensionError(LpvError, ValueError):
+    """A matrix or vector has the wrong shape, or contains NaN/inf.
+
+    The message names the offending object and the expected shape.
+    """
+
+
+class InfeasibleError(LpvError, RuntimeError):
+    """An optimization problem (LMI, LP, QP) is infeasible, or its solution failed its check.
+
+    Attributes
+    ----------
+    status : str or None
+        The solver's status string.
+    margin : float or None
+        The worst certificate margin found at the returned point (negative = violated).
+    """
+
+    def __init__(self, message: str, status: str | None = None, margin: float | None = None):
+        super().__init__(message)
+        self.status = status
+        self.margin = margin
+
+
+class SolverError(LpvError, RuntimeError):
+    """A numerical solver failed (raised, returned NaN, or hit a limit) on every solver tried.
+
+    Attributes
+    ----------
+    status : str or None
+        Status of the last solver attempt.
+    attempts : list of tuple
+        ``(solver_name, status_or_exception_text)`` for every attempt.
+    """
+
+    def __init__(self, message: str, status: str | None = None, attempts: list | None = None):
+        super().__init__(message)
+        self.status = status
+        self.attempts = list(attempts or [])
+
+
+class NotInSetError(LpvError, ValueError):
+    """A state lies outside the region where a controller is defined (e.g. x0 not in S).
+
+    Attributes
+    ----------
+    distance : float or None
+        A measure of how far outside the set the point is (largest constraint violation).
+    """
+
+    def __init__(self, message: str, distance: float | None = None):
+        super().__init__(message)
+        self.distance = distance
+
+
+class NotConvergedError(LpvError, RuntimeError):
+    """An iterative algorithm stopped before its termination test held.
+
+    Attributes
+    ----------
+    result : Any
+        The last iterate (e.g. the last set of Algorithm 1 with its cmax history).
+    """
+
+    def __init__(self, message: str, result: Any = None):
+        super().__init__(message)
+        self.result = result

@@ -1,0 +1,130 @@
+"""Quadratic (common-Lyapunov) stability of polytopic / affine LPV families.
+
+Continuous time: find ``W ≻ 0`` with ``A_iᵀ W + W A_i ≺ 0`` at every vertex; discrete time:
+``A_iᵀ W A_i − W ≺ 0``. For an affine family ``A(ρ) = A0 + Σ ρ_k A_k`` over a box or polytope of
+ρ the vertex conditions are necessary and sufficient for a common W (convexity in ρ). This is
+the certificate W of Assumption 2.1 / (2.45) for the internal dynamics of Chapter 2.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import cvxpy as cp
+import numpy as np
+
+from .._validation import as_matrix
+from ..errors import DimensionError
+from .core import Certificate, SolveReport, certify, solve_verified
+
+
+@dataclass
+class QuadraticStability:
+    """A verified common Lyapunov matrix ``W`` (``V = eᵀ W e``) for a family of matrices.
+
+    Attributes
+    ----------
+    W : ndarray
+    decay : float
+        Certified decay rate: ``A_iᵀW + WA_i ⪯ −2·decay·W`` (continuous) or
+        ``A_iᵀ W A_i ⪯ (1 − decay) W`` (discrete), at every vertex.
+    lambda_max, lambda_min : float
+        Extreme eigenvalues of W.
+    certificate : Certificate
+    """
+
+    W: np.ndarray
+    decay: float
+    lambda_max: float
+    lambda_min: float
+    certificate: Certificate
+    report: SolveReport = field(repr=False)
+
+
+def affine_vertices(A0, terms: Sequence, bounds: Sequence[tuple[float, float]] | None = None,
+                    points=None) -> list[np.ndarray]:
+    """Vertices of ``A(ρ) = A0 + Σ_k ρ_k A_k``.
+
+    Parameters
+    ----------
+    A0 : array
+    terms : list of arrays ``A_k``
+    bounds : list of (lo, hi), optional
+        Box of ρ: all ``2^p`` corners are returned.
+    points : (n_points, p) array, optional
+        Vertices of a general polytope of ρ instead of a box.
+    """
+    A0 = as_matrix(A0, "A0")
+    terms = [as_matrix(t, f"terms[{k}]", A0.shape) for k, t in enumerate(terms)]
+    if (bounds is None) == (points is None):
+        raise DimensionError("give exactly one of bounds (a box) or points (polytope vertices)")
+    if bounds is not None:
+        if len(bounds) != len(terms):
+            raise DimensionError(f"{len(bounds)} bounds for {len(terms)} parameters")
+        pts = list(itertools.product(*[(float(lo), float(hi)) for lo, hi in bounds]))
+    else:
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        if pts.shape[1] != len(terms):
+            raise DimensionError(f"points have {pts.shape[1]} coordinates, expected {len(terms)}")
+    return [A0 + sum(r * T for r, T in zip(p, terms, strict=True)) for p in pts]
+
+
+def quadratic_stability(vertices: Sequence, continuous: bool = True, decay: float = 0.0,
+                        normalize: str = "min_cond", solvers=None) -> QuadraticStability:
+    """Find a common Lyapunov matrix for every matrix in ``vertices``.
+
+    Parameters
+    ----------
+    vertices : list of (n, n) arrays
+    continuous : bool
+        Continuous-time (Hurwitz) or discrete-time (Schur) test.
+    decay : float
+        Required decay rate (see :class:`QuadraticStability`); 0 asks for strict stability
+        only (a tiny margin is imposed and verified).
+    normalize : {"min_cond", "min_trace"}
+        ``W ⪰ I`` and minimize ``λmax(W)`` (best conditioned W, as for (2.45)) or trace(W).
+
+    Raises
+    ------
+    InfeasibleError
+        No common quadratic Lyapunov function exists (to solver accuracy).
+    """
+    if len(vertices) == 0:
+        raise DimensionError("vertices is empty")
+    V = [as_matrix(A, f"vertices[{i}]") for i, A in enumerate(vertices)]
+    n = V[0].shape[0]
+    for i, A in enumerate(V):
+        if A.shape != (n, n):
+            raise DimensionError(f"vertices[{i}] has shape {A.shape}, expected ({n}, {n})")
+    eps = 1e-6
+    W = cp.Variable((n, n), symmetric=True)
+    t = cp.Variable()
+    cons = [W >> np.eye(n), W << t * np.eye(n)]
+    for A in V:
+        if continuous:
+            L = A.T @ W + W @ A + 2 * decay * W
+            cons.append(-(L + L.T) / 2 >> eps * np.eye(n))
+        else:
+            M = cp.bmat([[(1 - decay) * W, (W @ A).T], [W @ A, W]])
+            cons.append((M + M.T) / 2 >> eps * np.eye(2 * n))
+    obj = cp.Minimize(t if normalize == "min_cond" else cp.trace(W))
+    if normalize not in ("min_cond", "min_trace"):
+        raise DimensionError(f"unknown normalize {normalize!r}")
+    prob = cp.Problem(obj, cons)
+
+    def check() -> Certificate:
+        Wv = 0.5 * (W.value + W.value.T)
+        mats = {"W>0": Wv}
+        for i, A in enumerate(V):
+            if continuous:
+                mats[f"lyap[{i}]"] = -(A.T @ Wv + Wv @ A + 2 * decay * Wv)
+            else:
+                mats[f"lyap[{i}]"] = (1 - decay) * Wv - A.T @ Wv @ A
+        return certify(mats, strict=tuple(mats))
+
+    rep = solve_verified(prob, check, solvers=solvers, what="quadratic stability LMI")
+    Wv = 0.5 * (W.value + W.value.T)
+    ev = np.linalg.eigvalsh(Wv)
+    return QuadraticStability(Wv, decay, float(ev[-1]), float(ev[0]), rep.certificate, rep)

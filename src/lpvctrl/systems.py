@@ -1,0 +1,582 @@
+"""Model classes: polytopic LPV, structured-uncertainty and piecewise-polytopic LPV systems.
+
+* :class:`PolytopicSystem` — (4.1)–(4.2): ``x+ = A(δ)x + B1(δ)w + B2(δ)u``,
+  ``z = C(δ)x + D1(δ)w + D2(δ)u`` with δ in the unit simplex and **joint** vertices
+  (the same δ weights every matrix).
+* :class:`UncertainSystem` — (3.3)–(3.5): ``x+ = A x + B u + Bp p``, ``q = Cq x + Dqu u``,
+  ``p = ∆ q`` with ∆ block diagonal, ``‖∆i‖ ≤ 1``; A, B may themselves be polytopic.
+* :class:`PiecewisePolytopicSystem` — (3.21)–(3.23): the parameter set Θ is partitioned into
+  convex polytopes ``P_i``; inside ``P_i`` the matrices interpolate the corner models; ``S`` is
+  the set of admissible cell transitions (3.30).
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import nnls
+
+from ._validation import as_matrix, as_vector, as_vertex_list, check_simplex
+from .errors import DimensionError, NotInSetError
+
+#: Tolerance for "ρ lies in a cell" and for simplex-weight checks.
+CELL_TOL = 1e-9
+
+_SIGNALS = ("A", "B1", "B2", "C", "D1", "D2")
+
+
+@dataclass(frozen=True)
+class VertexModel:
+    """Matrices of a polytopic system at one point δ (``None`` where a signal is absent)."""
+
+    A: np.ndarray
+    B1: np.ndarray | None
+    B2: np.ndarray | None
+    C: np.ndarray | None
+    D1: np.ndarray | None
+    D2: np.ndarray | None
+
+
+class PolytopicSystem:
+    """Discrete- or continuous-time polytopic LPV system with joint vertices, (4.1)–(4.2).
+
+    Parameters
+    ----------
+    A : array or list of arrays
+        State matrix; a list gives one matrix per vertex.
+    B1, B2, C, D1, D2 : array or list of arrays, optional
+        Disturbance input, control input, performance output and feedthrough matrices. A single
+        array means "the same at every vertex"; ``None`` means the signal is absent
+        (no ``w``, no ``u`` or no ``z``). ``D1``/``D2`` may be omitted when ``C`` is given: they
+        default to zero matrices of the right size.
+    dt : float or None
+        Sampling time; ``None`` for a continuous-time system.
+
+    Raises
+    ------
+    DimensionError
+        If vertex counts disagree, a matrix has the wrong shape, or contains NaN/inf. The message
+        names the matrix, the vertex and the expected shape.
+    """
+
+    def __init__(self, A, B2=None, B1=None, C=None, D1=None, D2=None, dt: float | None = 1.0):
+        lists = {
+            "A": as_vertex_list(A, "A"),
+            "B1": as_vertex_list(B1, "B1"),
+            "B2": as_vertex_list(B2, "B2"),
+            "C": as_vertex_list(C, "C"),
+            "D1": as_vertex_list(D1, "D1"),
+            "D2": as_vertex_list(D2, "D2"),
+        }
+        if lists["A"] is None:
+            raise DimensionError("A is required")
+        counts = {k: len(v) for k, v in lists.items() if v is not None and len(v) > 1}
+        # A sets the vertex count when it is a list; otherwise the first list given does
+        ref = "A" if "A" in counts else next(iter(counts), None)
+        n_vert = counts.get(ref, 1)
+        for k, c in counts.items():
+            if c != n_vert:
+                raise DimensionError(
+                    f"{k} has {c} vertices but {ref} has {n_vert}; vertices are joint, "
+                    "so every matrix given as a list needs the same number of vertices"
+                )
+        A0 = as_matrix(lists["A"][0], "A[0]")
+        nx = A0.shape[0]
+        if A0.shape[1] != nx:
+            raise DimensionError(f"A[0] has shape {A0.shape}, expected ({nx}, {nx})")
+
+        def norm(key, shape):
+            vals = lists[key]
+            if vals is None:
+                return None
+            if len(vals) == 1:
+                vals = vals * n_vert
+            label = (lambda i: f"{key}[{i}]") if n_vert > 1 else (lambda i: key)
+            return tuple(as_matrix(v, label(i), shape) for i, v in enumerate(vals))
+
+        self._A = norm("A", (nx, nx))
+        self._B1 = norm("B1", (nx, None))
+        self._B2 = norm("B2", (nx, None))
+        nw = self._B1[0].shape[1] if self._B1 is not None else 0
+        nu = self._B2[0].shape[1] if self._B2 is not None else 0
+        for key, mats, ncol in (("B1", self._B1, nw), ("B2", self._B2, nu)):
+            if mats is not None:
+                for i, m in enumerate(mats):
+                    if m.shape[1] != ncol:
+                        raise DimensionError(
+                            f"{key}[{i}] has shape {m.shape}, expected ({nx}, {ncol})"
+                        )
+        self._C = norm("C", (None, nx))
+        nz = self._C[0].shape[0] if self._C is not None else 0
+        if self._C is not None:
+            for i, m in enumerate(self._C):
+                if m.shape[0] != nz:
+                    raise DimensionError(f"C[{i}] has shape {m.shape}, expected ({nz}, {nx})")
+        if self._C is None and (lists["D1"] is not None or lists["D2"] is not None):
+            raise DimensionError("D1/D2 given without C: the performance output z needs C")
+        if self._C is not None:
+            if lists["D1"] is None and nw:
+                lists["D1"] = [np.zeros((nz, nw))]
+            if lists["D2"] is None and nu:
+                lists["D2"] = [np.zeros((nz, nu))]
+        if lists["D1"] is not None and not nw:
+            raise DimensionError("D1 given without B1: the disturbance w needs B1")
+        if lists["D2"] is not None and not nu:
+            raise DimensionError("D2 given without B2: the input u needs B2")
+        self._D1 = norm("D1", (nz, nw)) if nw and self._C is not None else None
+        self._D2 = norm("D2", (nz, nu)) if nu and self._C is not None else None
+        if dt is not None:
+            dt = float(dt)
+            if not np.isfinite(dt) or dt <= 0:
+                raise DimensionError(f"dt must be a positive sampling time or None, got {dt}")
+        self.dt = dt
+
+    # -- construction -------------------------------------------------------------------
+    @classmethod
+    def from_statespace(cls, systems: Sequence, nw: int = 0, with_output: bool = True):
+        """Build from a list of python-control ``StateSpace`` vertex models.
+
+        Parameters
+        ----------
+        systems : list of control.StateSpace
+            One model per joint vertex, all with the same dimensions and ``dt``.
+        nw : int
+            The first ``nw`` inputs are disturbances ``w`` (→ B1, D1); the rest are controls
+            ``u`` (→ B2, D2).
+        with_output : bool
+            If False the output equation is dropped (no ``z``).
+        """
+        if len(systems) == 0:
+            raise DimensionError("from_statespace needs at least one StateSpace vertex")
+        A, B1, B2, C, D1, D2 = [], [], [], [], [], []
+        dts = set()
+        for i, s in enumerate(systems):
+            for attr in ("A", "B", "C", "D"):
+                if not hasattr(s, attr):
+                    raise DimensionError(f"systems[{i}] is not a StateSpace (no attribute {attr})")
+            Bm = np.asarray(s.B, dtype=float)
+            Dm = np.asarray(s.D, dtype=float)
+            if not 0 <= nw <= Bm.shape[1]:
+                raise DimensionError(f"nw={nw} but systems[{i}] has {Bm.shape[1]} inputs")
+            A.append(np.asarray(s.A, dtype=float))
+            B1.append(Bm[:, :nw])
+            B2.append(Bm[:, nw:])
+            C.append(np.asarray(s.C, dtype=float))
+            D1.append(Dm[:, :nw])
+            D2.append(Dm[:, nw:])
+            dt = getattr(s, "dt", None)
+            dts.add(None if dt in (0, None) else (None if dt is True else float(dt)))
+        if len(dts) != 1:
+            raise DimensionError(
+                f"the StateSpace vertices have different dt: {sorted(map(str, dts))}")
+        dt = dts.pop()
+        has_w = nw > 0
+        has_u = B2[0].shape[1] > 0
+        out = with_output and C[0].shape[0] > 0
+        return cls(
+            A=A,
+            B1=B1 if has_w else None,
+            B2=B2 if has_u else None,
+            C=C if out else None,
+            D1=D1 if (out and has_w) else None,
+            D2=D2 if (out and has_u) else None,
+            dt=dt,
+        )
+
+    # -- properties ---------------------------------------------------------------------
+    A = property(lambda self: self._A, doc="Tuple of vertex state matrices.")
+    B1 = property(lambda self: self._B1, doc="Tuple of vertex disturbance matrices or None.")
+    B2 = property(lambda self: self._B2, doc="Tuple of vertex input matrices or None.")
+    C = property(lambda self: self._C, doc="Tuple of vertex output matrices or None.")
+    D1 = property(lambda self: self._D1, doc="Tuple of vertex w→z feedthroughs or None.")
+    D2 = property(lambda self: self._D2, doc="Tuple of vertex u→z feedthroughs or None.")
+
+    @property
+    def n_vertices(self) -> int:
+        return len(self._A)
+
+    @property
+    def nx(self) -> int:
+        return self._A[0].shape[0]
+
+    @property
+    def nu(self) -> int:
+        return 0 if self._B2 is None else self._B2[0].shape[1]
+
+    @property
+    def nw(self) -> int:
+        return 0 if self._B1 is None else self._B1[0].shape[1]
+
+    @property
+    def nz(self) -> int:
+        return 0 if self._C is None else self._C[0].shape[0]
+
+    @property
+    def is_discrete(self) -> bool:
+        return self.dt is not None
+
+    def vertex(self, i: int) -> VertexModel:
+        """Matrices of vertex ``i``."""
+        if not 0 <= i < self.n_vertices:
+            raise IndexError(f"vertex index {i} out of range 0..{self.n_vertices - 1}")
+        get = lambda t: None if t is None else t[i]  # noqa: E731
+        return VertexModel(*(get(getattr(self, "_" + s)) for s in _SIGNALS))
+
+    def vertices(self):
+        """Iterate over :class:`VertexModel` of every vertex."""
+        return (self.vertex(i) for i in range(self.n_vertices))
+
+    def evaluate(self, delta) -> VertexModel:
+        """Matrices at δ in the unit simplex (convex combination of the joint vertices)."""
+        d = check_simplex(delta, self.n_vertices)
+
+        def comb(t):
+            return None if t is None else np.tensordot(d, np.asarray(t), axes=1)
+
+        return VertexModel(*(comb(getattr(self, "_" + s)) for s in _SIGNALS))
+
+    def check_gain(self, K, name: str = "K") -> np.ndarray:
+        """Validate a state-feedback gain ``u = K x`` of shape (nu, nx)."""
+        if self.nu == 0:
+            raise DimensionError(f"{name} given but the system has no control input (B2 is None)")
+        return as_matrix(K, name, (self.nu, self.nx))
+
+    def closed_loop(self, K) -> PolytopicSystem:
+        """The closed loop under ``u = K x``: vertices ``A_i + B2_i K``, ``C_i + D2_i K``."""
+        K = self.check_gain(K)
+        A = [a + b @ K for a, b in zip(self._A, self._B2, strict=True)]
+        C = None
+        if self._C is not None:
+            C = [c + d @ K for c, d in zip(self._C, self._D2, strict=True)]
+        return PolytopicSystem(A=A, B1=self._B1, C=C, D1=self._D1, dt=self.dt)
+
+    def with_dt(self, dt: float | None) -> PolytopicSystem:
+        """Same matrices, different sampling-time tag (used by discretization)."""
+        return PolytopicSystem(
+            A=list(self._A), B1=_l(self._B1), B2=_l(self._B2), C=_l(self._C),
+            D1=_l(self._D1), D2=_l(self._D2), dt=dt,
+        )
+
+    def __repr__(self) -> str:
+        kind = f"dt={self.dt}" if self.dt is not None else "continuous"
+        return (
+            f"PolytopicSystem(n_vertices={self.n_vertices}, nx={self.nx}, nu={self.nu}, "
+            f"nw={self.nw}, nz={self.nz}, {kind})"
+        )
+
+
+def _l(t):
+    return None if t is None else list(t)
+
+
+# ---------------------------------------------------------------------------------------
+class UncertainSystem:
+    """Structured feedback uncertainty (3.3)–(3.5), optionally on a polytopic nominal model.
+
+    ``x+ = A x + B u + Bp p``, ``y = C x``, ``q = Cq x + Dqu u``, ``p = ∆ q`` with
+    ``∆ = diag(∆1, …, ∆r)``, ``‖∆i‖₂ ≤ 1``, ``∆i`` of size ``blocks[i] × blocks[i]``.
+
+    Parameters
+    ----------
+    A, B : array or list of arrays
+        Nominal (possibly polytopic, joint vertices) state and input matrices.
+    Bp : (nx, np) array
+    Cq : (nq, nx) array
+    Dqu : (nq, nu) array, optional (zero by default)
+    blocks : sequence of int, optional
+        Block sizes ``n1..nr`` with ``Σ ni = np = nq``; default: one full block.
+    C : (ny, nx) array, optional
+        Constrained / measured output.
+    dt : float
+    """
+
+    def __init__(self, A, B, Bp, Cq, Dqu=None, blocks: Sequence[int] | None = None, C=None,
+                 dt: float = 1.0):
+        self.nominal = PolytopicSystem(A=A, B2=B, dt=dt)
+        nx, nu = self.nominal.nx, self.nominal.nu
+        if nu == 0:
+            raise DimensionError("B is required for an UncertainSystem")
+        self.Bp = as_matrix(Bp, "Bp", (nx, None))
+        n_p = self.Bp.shape[1]
+        self.Cq = as_matrix(Cq, "Cq", (n_p, nx))
+        self.Dqu = (np.zeros((n_p, nu)) if Dqu is None else as_matrix(Dqu, "Dqu", (n_p, nu)))
+        if blocks is None:
+            blocks = [n_p]
+        blocks = [int(b) for b in blocks]
+        if any(b <= 0 for b in blocks) or sum(blocks) != n_p:
+            raise DimensionError(
+                f"blocks={blocks} must be positive sizes summing to the size of p ({n_p})"
+            )
+        self.blocks = tuple(blocks)
+        self.C = None if C is None else as_matrix(C, "C", (None, nx))
+        self.dt = self.nominal.dt
+
+    A = property(lambda self: self.nominal.A)
+    B = property(lambda self: self.nominal.B2)
+    nx = property(lambda self: self.nominal.nx)
+    nu = property(lambda self: self.nominal.nu)
+    n_p = property(lambda self: self.Bp.shape[1])
+    n_vertices = property(lambda self: self.nominal.n_vertices)
+
+    def block_diag_delta(self, deltas: Sequence[np.ndarray]) -> np.ndarray:
+        """Assemble ``∆ = diag(∆1..∆r)`` from blocks, checking sizes and ``‖∆i‖ ≤ 1``."""
+        if len(deltas) != len(self.blocks):
+            raise DimensionError(
+                f"expected {len(self.blocks)} uncertainty blocks, got {len(deltas)}")
+        out = np.zeros((self.n_p, self.n_p))
+        k = 0
+        for i, (d, n) in enumerate(zip(deltas, self.blocks, strict=True)):
+            d = as_matrix(d, f"Delta[{i}]", (n, n))
+            if np.linalg.norm(d, 2) > 1 + 1e-12:
+                raise DimensionError(f"Delta[{i}] has norm {np.linalg.norm(d, 2):.4g} > 1")
+            out[k:k + n, k:k + n] = d
+            k += n
+        return out
+
+    def perturbed(self, Delta, delta=None) -> tuple[np.ndarray, np.ndarray]:
+        """``(A + Bp ∆ Cq, B + Bp ∆ Dqu)`` at the nominal point δ (3.5)."""
+        Delta = as_matrix(Delta, "Delta", (self.n_p, self.n_p))
+        if delta is None:
+            if self.n_vertices != 1:
+                raise DimensionError("delta is required for a polytopic nominal model")
+            delta = [1.0]
+        m = self.nominal.evaluate(delta)
+        return m.A + self.Bp @ Delta @ self.Cq, m.B2 + self.Bp @ Delta @ self.Dqu
+
+
+# ---------------------------------------------------------------------------------------
+@dataclass
+class Cell:
+    """One convex polytopic cell ``P_i`` of a partition, given by its corner points."""
+
+    corners: np.ndarray  # (k_i, n_rho)
+    corner_ids: tuple[int, ...]
+    A_ineq: np.ndarray = field(repr=False, default=None)  # H-representation for membership
+    b_ineq: np.ndarray = field(repr=False, default=None)
+    is_box: bool = False
+
+
+class Partition:
+    """A partition of the parameter set Θ into convex polytopes with shared corner points.
+
+    Parameters
+    ----------
+    points : (n_points, n_rho) array
+        All corner points.
+    cells : list of sequences of int
+        For each cell, the indices of its corner points (its vertices).
+    """
+
+    def __init__(self, points, cells: Sequence[Sequence[int]]):
+        pts = np.array(points, dtype=float)
+        if pts.ndim == 1:
+            pts = pts.reshape(-1, 1)
+        self.points = as_matrix(pts, "points")
+        self.n_rho = self.points.shape[1]
+        if len(cells) == 0:
+            raise DimensionError("a partition needs at least one cell")
+        self.cells: list[Cell] = []
+        for i, ids in enumerate(cells):
+            ids = tuple(int(j) for j in ids)
+            if any(j < 0 or j >= len(self.points) for j in ids):
+                raise DimensionError(f"cell {i} refers to a corner index outside 0..{len(pts) - 1}")
+            if len(ids) < self.n_rho + 1:
+                raise DimensionError(
+                    f"cell {i} has {len(ids)} corners; a full-dimensional cell in R^{self.n_rho} "
+                    f"needs at least {self.n_rho + 1}"
+                )
+            corners = self.points[list(ids)]
+            A_in, b_in = _hrep_of_points(corners, f"cell {i}")
+            lo, hi = corners.min(0), corners.max(0)
+            is_box = len(ids) == 2 ** self.n_rho and all(
+                np.all(np.isclose(c, lo) | np.isclose(c, hi)) for c in corners
+            ) and len({tuple(np.isclose(c, hi)) for c in corners}) == 2 ** self.n_rho
+            self.cells.append(Cell(corners, ids, A_in, b_in, is_box))
+
+    @classmethod
+    def grid_1d(cls, breakpoints) -> Partition:
+        """1-D partition ``[p0,p1], [p1,p2], …`` as in (3.59)."""
+        bp = as_vector(breakpoints, "breakpoints")
+        if len(bp) < 2 or np.any(np.diff(bp) <= 0):
+            raise DimensionError("breakpoints must be strictly increasing with at least 2 entries")
+        return cls(bp.reshape(-1, 1), [(i, i + 1) for i in range(len(bp) - 1)])
+
+    @classmethod
+    def grid(cls, *axes) -> Partition:
+        """Box partition of a rectangle: the product of 1-D breakpoint vectors."""
+        axes = [as_vector(a, f"axis {i}") for i, a in enumerate(axes)]
+        for i, a in enumerate(axes):
+            if len(a) < 2 or np.any(np.diff(a) <= 0):
+                raise DimensionError(f"axis {i} must be strictly increasing with >= 2 entries")
+        shape = [len(a) for a in axes]
+        pts = np.array(list(itertools.product(*axes)))
+        idx = np.arange(len(pts)).reshape(shape)
+        cells = []
+        for lower in itertools.product(*(range(n - 1) for n in shape)):
+            ids = [idx[tuple(lo + o for lo, o in zip(lower, off, strict=True))]
+                   for off in itertools.product((0, 1), repeat=len(axes))]
+            cells.append(ids)
+        return cls(pts, cells)
+
+    @property
+    def n_cells(self) -> int:
+        return len(self.cells)
+
+    def cells_containing(self, rho, tol: float = CELL_TOL) -> list[int]:
+        r = as_vector(rho, "rho", self.n_rho)
+        return [i for i, c in enumerate(self.cells) if np.all(c.A_ineq @ r <= c.b_ineq + tol)]
+
+    def locate(self, rho, previous: int | None = None) -> int:
+        """Index of the cell containing ρ.
+
+        Tie rule on a shared boundary: keep ``previous`` if it contains ρ (no needless switch),
+        otherwise the lowest index.
+
+        Raises
+        ------
+        NotInSetError
+            If ρ lies in no cell (outside Θ).
+        """
+        found = self.cells_containing(rho)
+        if not found:
+            r = as_vector(rho, "rho", self.n_rho)
+            dist = min(float(np.max(c.A_ineq @ r - c.b_ineq)) for c in self.cells)
+            raise NotInSetError(f"rho = {r.tolist()} lies outside the partition Θ", dist)
+        if previous is not None and previous in found:
+            return previous
+        return found[0]
+
+    def weights(self, rho, cell: int) -> np.ndarray:
+        """Convex weights λ of ρ w.r.t. the corners of ``cell`` (3.21b).
+
+        Simplices: barycentric coordinates; boxes: multilinear weights; other polytopes:
+        the non-negative least-squares solution of ``Σ λ_j p_j = ρ, Σ λ_j = 1``.
+        """
+        c = self.cells[cell]
+        r = as_vector(rho, "rho", self.n_rho)
+        if np.any(c.A_ineq @ r > c.b_ineq + 1e-7):
+            raise NotInSetError(f"rho = {r.tolist()} is not in cell {cell}")
+        k = len(c.corners)
+        if c.is_box:
+            lo, hi = c.corners.min(0), c.corners.max(0)
+            t = np.clip((r - lo) / (hi - lo), 0.0, 1.0)
+            lam = np.array([
+                np.prod(np.where(np.isclose(p, hi), t, 1.0 - t)) for p in c.corners
+            ])
+        elif k == self.n_rho + 1:
+            M = np.vstack([c.corners.T, np.ones(k)])
+            lam = np.linalg.solve(M, np.append(r, 1.0))
+            lam = np.maximum(lam, 0.0)
+        else:
+            M = np.vstack([c.corners.T, 1e3 * np.ones(k)])
+            lam, _ = nnls(M, np.append(r, 1e3))
+        return lam / lam.sum()
+
+    def adjacency(self) -> list[tuple[int, int]]:
+        """Default transition set S (3.30): (i, i) and every pair of cells sharing a corner."""
+        S = []
+        for i, ci in enumerate(self.cells):
+            for j, cj in enumerate(self.cells):
+                if i == j or set(ci.corner_ids) & set(cj.corner_ids):
+                    S.append((i, j))
+        return S
+
+
+def _hrep_of_points(points: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
+    """H-representation {ρ | Aρ ≤ b} of the convex hull of corner points (1-D or via qhull)."""
+    n = points.shape[1]
+    if n == 1:
+        lo, hi = points.min(), points.max()
+        if hi - lo <= 0:
+            raise DimensionError(f"{name} is degenerate (zero length)")
+        return np.array([[1.0], [-1.0]]), np.array([hi, -lo])
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = ConvexHull(points)
+    except QhullError as exc:
+        raise DimensionError(f"{name} is not full-dimensional: {exc}") from None
+    eq = hull.equations  # a·x + c ≤ 0
+    nrm = np.linalg.norm(eq[:, :-1], axis=1, keepdims=True)
+    return eq[:, :-1] / nrm, -eq[:, -1] / nrm[:, 0]
+
+
+class PiecewisePolytopicSystem:
+    """Piecewise-polytopic LPV system with structured uncertainty (3.21)–(3.23).
+
+    Parameters
+    ----------
+    partition : Partition
+        Cells ``P_i`` of Θ.
+    corner_models : sequence of (A, B) or (A, B, C)
+        One discrete-time model per corner point of the partition (``partition.points``).
+    Bp, Cq, Dqu, blocks : optional
+        Structured uncertainty shared by all cells (3.21a); absent means no uncertainty.
+    C : array, optional
+        Output matrix ``y = C x`` (constant, as in (3.21a)).
+    transitions : list of (i, j), optional
+        The admissible transition set S (3.30); default :meth:`Partition.adjacency`.
+    dt : float
+    """
+
+    def __init__(self, partition: Partition, corner_models: Sequence, Bp=None, Cq=None, Dqu=None,
+                 blocks=None, C=None, transitions=None, dt: float = 1.0):
+        self.partition = partition
+        if len(corner_models) != len(partition.points):
+            raise DimensionError(
+                f"{len(corner_models)} corner models given for {len(partition.points)} corners"
+            )
+        A0 = as_matrix(corner_models[0][0], "corner_models[0].A")
+        nx = A0.shape[0]
+        B0 = as_matrix(corner_models[0][1], "corner_models[0].B", (nx, None))
+        nu = B0.shape[1]
+        self.A_corner = tuple(as_matrix(m[0], f"corner_models[{i}].A", (nx, nx))
+                              for i, m in enumerate(corner_models))
+        self.B_corner = tuple(as_matrix(m[1], f"corner_models[{i}].B", (nx, nu))
+                              for i, m in enumerate(corner_models))
+        self.C = None if C is None else as_matrix(C, "C", (None, nx))
+        self.dt = float(dt)
+        if Bp is not None:
+            self.uncertainty = UncertainSystem(A0, B0, Bp, Cq, Dqu, blocks, dt=dt)
+        else:
+            if Cq is not None or Dqu is not None:
+                raise DimensionError("Cq/Dqu given without Bp")
+            self.uncertainty = None
+        if transitions is None:
+            S = partition.adjacency()
+        else:
+            S = [tuple(map(int, t)) for t in transitions]
+        for (i, j) in S:
+            if not (0 <= i < partition.n_cells and 0 <= j < partition.n_cells):
+                raise DimensionError(
+                    f"transition {(i, j)} refers to a cell outside 0..{partition.n_cells - 1}")
+        self.transitions = tuple(sorted(set(S)))
+
+    nx = property(lambda self: self.A_corner[0].shape[0])
+    nu = property(lambda self: self.B_corner[0].shape[1])
+    n_cells = property(lambda self: self.partition.n_cells)
+
+    def cell_system(self, i: int) -> PolytopicSystem:
+        """The polytopic model Ω_i of cell ``i`` (3.22): vertices at the cell's corners."""
+        ids = self.partition.cells[i].corner_ids
+        return PolytopicSystem(A=[self.A_corner[j] for j in ids],
+                               B2=[self.B_corner[j] for j in ids], C=self.C, dt=self.dt)
+
+    def evaluate(self, rho, cell: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``(A(ρ), B(ρ))`` by (3.21b), in ``cell`` (located if not given)."""
+        if cell is None:
+            cell = self.partition.locate(rho)
+        lam = self.partition.weights(rho, cell)
+        ids = self.partition.cells[cell].corner_ids
+        A = sum(l * self.A_corner[j] for l, j in zip(lam, ids, strict=True))
+        B = sum(l * self.B_corner[j] for l, j in zip(lam, ids, strict=True))
+        return A, B
+
+    @classmethod
+    def from_function(cls, partition: Partition, model: Callable, **kw) -> PiecewisePolytopicSystem:
+        """Evaluate ``model(rho) -> (A, B)`` at every corner point."""
+        pts = partition.points
+        return cls(partition, [model(p if partition.n_rho > 1 else p[0]) for p in pts], **kw)
