@@ -14,6 +14,28 @@ from collections.abc import Callable
 
 BENCHMARKS: dict[str, Callable[..., dict]] = {}
 
+#: Modules holding ``@register``-ed benchmarks; the ones not present are skipped.
+BENCH_MODULES = (
+    "lpvctrl.sets._bench",
+    "lpvctrl.interpolation._bench",
+    "lpvctrl.mpc._bench",
+    "lpvctrl.formation._bench",
+    "lpvctrl.campaign_bench",
+)
+
+
+def _load_all() -> None:
+    import importlib
+    import importlib.util
+
+    for m in BENCH_MODULES:
+        try:
+            found = importlib.util.find_spec(m) is not None
+        except ModuleNotFoundError:
+            found = False
+        if found:
+            importlib.import_module(m)
+
 
 def register(name: str):
     def deco(f):
@@ -50,6 +72,7 @@ def _bench_hinf(quick: bool = False) -> dict:
 
 def run_all(quick: bool = False, progress: Callable[[str], None] | None = None,
             only: list[str] | None = None) -> dict:
+    _load_all()
     out = {"machine": platform.platform(), "python": platform.python_version(), "results": []}
     for name, f in BENCHMARKS.items():
         if only and name not in only:

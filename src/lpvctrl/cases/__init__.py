@@ -2,20 +2,26 @@
 
 Each case module defines ``NAME`` (the CLI id), ``TITLE`` and ``run(out_dir, quick=False)``
 returning a :class:`~lpvctrl.cases.common.CaseResult`; ``run`` writes
-``out_dir/summary.json`` and the PNG figures. Modules register themselves in :data:`CASES`
-below; nothing case-specific lives outside this package.
+``out_dir/summary.json`` and the PNG figures. They are listed in :data:`CASE_MODULES`; nothing case-specific lives outside this package.
 """
 
 from __future__ import annotations
 
 import importlib
+import importlib.util
 
-#: CLI id → module path, in the order ``reproduce all`` runs them.
-CASE_MODULES: dict[str, str] = {}
-
-
-def register(name: str, module: str) -> None:
-    CASE_MODULES[name] = module
+#: CLI id → module path, in the order ``reproduce all`` runs them. A case whose module is not
+#: installed (not built yet) is not offered.
+_ALL_CASES: dict[str, str] = {
+    "pressurizer": "lpvctrl.cases.pressurizer",
+    "unstable-lpv": "lpvctrl.cases.unstable_lpv",
+    "vehicle-yaw": "lpvctrl.cases.vehicle_yaw",
+    "npp": "lpvctrl.cases.npp",
+    "formation": "lpvctrl.cases.formation",
+}
+CASE_MODULES: dict[str, str] = {
+    k: v for k, v in _ALL_CASES.items() if importlib.util.find_spec(v) is not None
+}
 
 
 def load(name: str):
