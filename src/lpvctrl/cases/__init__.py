@@ -2,7 +2,8 @@
 
 Each case module defines ``NAME`` (the CLI id), ``TITLE`` and ``run(out_dir, quick=False)``
 returning a :class:`~lpvctrl.cases.common.CaseResult`; ``run`` writes
-``out_dir/summary.json`` and the PNG figures. They are listed in :data:`CASE_MODULES`; nothing case-specific lives outside this package.
+``out_dir/summary.json`` and the PNG figures. They are listed in :data:`CASE_MODULES`;
+nothing case-specific lives outside this package.
 """
 
 from __future__ import annotations
