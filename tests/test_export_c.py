@@ -1,0 +1,177 @@
+"""The exported C laws compile warning-free and reproduce the Python laws."""
+
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from lpvctrl.cases.data import unstable_system
+from lpvctrl.export import export_gain_schedule, export_type1, type1_reference_step
+from lpvctrl.export.c import gain_schedule_reference
+
+gcc = shutil.which("gcc")
+pytestmark = pytest.mark.skipif(gcc is None, reason="gcc not installed")
+CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-O2"]
+
+TYPE1_DRIVER = r"""
+#include <stdio.h>
+#include "lpv_type1.h"
+int main(void) {
+    double xh[LPV_TYPE1_M * LPV_TYPE1_NX], x[LPV_TYPE1_NX], d[LPV_TYPE1_NV], u[LPV_TYPE1_NU];
+    int n, k, j;
+    for (j = 0; j < LPV_TYPE1_M * LPV_TYPE1_NX; ++j) if (scanf("%lf", &xh[j]) != 1) return 1;
+    lpv_type1_init(xh);
+    lpv_type1_u0(u);
+    for (j = 0; j < LPV_TYPE1_NU; ++j) printf("%.17g\n", u[j]);
+    if (scanf("%d", &n) != 1) return 1;
+    for (k = 0; k < n; ++k) {
+        for (j = 0; j < LPV_TYPE1_NX; ++j) if (scanf("%lf", &x[j]) != 1) return 1;
+        for (j = 0; j < LPV_TYPE1_NV; ++j) if (scanf("%lf", &d[j]) != 1) return 1;
+        lpv_type1_step(x, d, u);
+        for (j = 0; j < LPV_TYPE1_NU; ++j) printf("%.17g\n", u[j]);
+    }
+    return 0;
+}
+"""
+
+
+def _fmt(a):
+    return " ".join(format(float(v), ".17g") for v in np.ravel(a))
+
+
+def _build(tmp_path, driver, sources):
+    (tmp_path / "main.c").write_text(driver)
+    exe = tmp_path / "drv"
+    cmd = [gcc, *CFLAGS, "-o", str(exe), str(tmp_path / "main.c"), *map(str, sources)]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    return exe
+
+
+def test_type1_c_matches_python(tmp_path, rng):
+    sys = unstable_system()
+    from lpvctrl.cases.data import UNSTABLE_U, UNSTABLE_X
+    from lpvctrl.lmi import hinf_state_feedback
+
+    Ka = hinf_state_feedback(sys).K
+    Kb = hinf_state_feedback(sys, gamma=2.0, objective="logdet", X=UNSTABLE_X, U=UNSTABLE_U).K
+    gains = [Ka] * 7 + [Kb]  # stabilizing gains, as Lemma 4.3 requires
+    files = export_type1(sys.A, sys.B2, gains, tmp_path)
+    exe = _build(tmp_path, TYPE1_DRIVER, [f for f in files if f.suffix == ".c"])
+    m, nx = len(gains), sys.nx
+    xh = rng.normal(size=m * nx)
+    x = xh.reshape(m, nx).sum(0)
+    n = 2000
+    lines = [_fmt(xh), str(n)]
+    ref_u = [sum(K @ xh.reshape(m, nx)[i] for i, K in enumerate(gains))]
+    x_prev, u_prev, xhat = x, ref_u[0], xh
+    for _ in range(n):
+        a = rng.uniform()
+        d = np.array([a, 1 - a])
+        mdl = sys.evaluate(d)
+        w = rng.uniform(-0.3, 0.3, size=1)
+        x_new = mdl.A @ x_prev + mdl.B1 @ w + mdl.B2 @ u_prev
+        xhat, u = type1_reference_step(sys.A, sys.B2, gains, xhat, x_new, d)
+        # the split always sums to the measured state
+        assert np.allclose(xhat.reshape(m, nx).sum(0), x_new, atol=1e-12)
+        lines.append(_fmt(x_new) + " " + _fmt(d))
+        ref_u.append(u)
+        x_prev, u_prev = x_new, u
+    r = subprocess.run([str(exe)], input="\n".join(lines), capture_output=True, text=True,
+                       check=True)
+    got = np.array(r.stdout.split(), dtype=float)
+    ref = np.concatenate(ref_u)
+    assert got.shape == ref.shape
+    err = np.max(np.abs(got - ref) / np.maximum(1.0, np.abs(ref)))
+    assert err <= 1e-12, err
+    assert np.abs(got).max() < 50  # the closed loop stays bounded over 2000 steps
+
+
+def test_printed_form_of_4_20_is_numerically_unstable_on_unstable_plant(rng):
+    """Why the exported law computes v from the current split (see lpvctrl.export.c)."""
+    from lpvctrl.lmi import hinf_state_feedback
+
+    sys = unstable_system()
+    Ka = hinf_state_feedback(sys).K
+    gains = [Ka, 0.9 * Ka]
+    m, nx = 2, 2
+    xh = rng.normal(size=m * nx)
+    x = xh.reshape(m, nx).sum(0)
+    u = sum(K @ xh.reshape(m, nx)[i] for i, K in enumerate(gains))
+    for _ in range(400):
+        a = rng.uniform()
+        mdl = sys.evaluate([a, 1 - a])
+        x_new = mdl.A @ x + mdl.B2 @ u
+        v = (x_new - mdl.A @ x - mdl.B2 @ u) / m
+        xh = np.concatenate([(mdl.A + mdl.B2 @ K) @ xh.reshape(m, nx)[i] + v
+                             for i, K in enumerate(gains)])
+        u = sum(K @ xh.reshape(m, nx)[i] for i, K in enumerate(gains))
+        x = x_new
+    # rounding in Σx̂ − x grows with the open-loop A(δ), and x with it
+    # (with w = 0 a correct law drives x to 0; the drifting one diverges)
+    assert np.abs(x).max() > 1e3
+
+
+GS_DRIVER = r"""
+#include <stdio.h>
+#include "lpv_gsched.h"
+int main(void) {
+    double F0[LPV_GSCHED_NU * LPV_GSCHED_NX], F1[LPV_GSCHED_NU * LPV_GSCHED_NX];
+    double x[LPV_GSCHED_NX], u[LPV_GSCHED_NU];
+    int n, k, j, flag;
+    if (scanf("%d", &n) != 1) return 1;
+    for (k = 0; k < n; ++k) {
+        if (scanf("%d", &flag) != 1) return 1;
+        if (flag) {
+            for (j = 0; j < LPV_GSCHED_NU * LPV_GSCHED_NX; ++j) if (scanf("%lf", &F0[j]) != 1) return 1;
+            for (j = 0; j < LPV_GSCHED_NU * LPV_GSCHED_NX; ++j) if (scanf("%lf", &F1[j]) != 1) return 1;
+            lpv_gsched_set(F0, F1);
+        }
+        for (j = 0; j < LPV_GSCHED_NX; ++j) if (scanf("%lf", &x[j]) != 1) return 1;
+        lpv_gsched_step(x, u);
+        for (j = 0; j < LPV_GSCHED_NU; ++j) printf("%.17g\n", u[j]);
+    }
+    return 0;
+}
+"""
+
+
+def test_gain_schedule_c_matches_python(tmp_path, rng):
+    nx, nu, M, ell = 4, 2, 20, 2
+    files = export_gain_schedule(nx, nu, M, ell, tmp_path)
+    exe = _build(tmp_path, GS_DRIVER, [f for f in files if f.suffix == ".c"])
+    n = 500
+    lines, ref = [str(n)], []
+    F_from = F_to = None
+    j = 0
+    for k in range(n):
+        if k % M == 0:
+            F_from = rng.normal(size=(nu, nx)) if F_to is None else gain_schedule_reference(
+                F_from, F_to, j, M, ell)
+            F_to = rng.normal(size=(nu, nx))
+            j = 0
+            lines.append("1 " + _fmt(F_from.ravel()) + " "
+                         + _fmt(F_to.ravel()))
+        else:
+            lines.append("0")
+        x = rng.normal(size=nx)
+        lines[-1] += " " + _fmt(x)
+        ref.append(gain_schedule_reference(F_from, F_to, j, M, ell) @ x)
+        j += 1
+    r = subprocess.run([str(exe)], input="\n".join(lines), capture_output=True, text=True,
+                       check=True)
+    got = np.array(r.stdout.split(), dtype=float)
+    ref = np.concatenate(ref)
+    assert np.max(np.abs(got - ref) / np.maximum(1, np.abs(ref))) <= 1e-12
+
+
+def test_bad_export_input(tmp_path):
+    from lpvctrl.errors import DimensionError
+
+    with pytest.raises(DimensionError, match="C identifier"):
+        export_gain_schedule(2, 1, 5, 1, tmp_path, prefix="1bad")
+    with pytest.raises(DimensionError, match="ell"):
+        export_gain_schedule(2, 1, 5, 6, tmp_path)
+    with pytest.raises(DimensionError, match=r"gains\[0\]"):
+        export_type1([np.eye(2)], [np.ones((2, 1))], [np.eye(2)], tmp_path)

@@ -1,0 +1,83 @@
+import json
+
+import numpy as np
+import pytest
+
+import lpvctrl as lc
+from lpvctrl.cases.data import unstable_system
+from lpvctrl.io import DesignFormatError, load_design, save_design
+
+
+@pytest.fixture(scope="module")
+def design():
+    return lc.hinf_state_feedback(unstable_system())
+
+
+def test_roundtrip_hinf_design(tmp_path, design):
+    p = save_design(design, tmp_path / "ka")
+    d2 = load_design(p)
+    np.testing.assert_array_equal(d2.K, design.K)
+    np.testing.assert_array_equal(d2.P, design.P)
+    assert d2.gamma == design.gamma and d2.certificate.ok
+    assert d2.certificate.margins == design.certificate.margins
+
+
+def test_roundtrip_system_and_nested(tmp_path):
+    sys = unstable_system()
+    obj = {"sys": sys, "gains": [np.eye(1, 2), np.ones((1, 2))], "lam": 15.0, "t": (1, "a"),
+           "inf": float("inf")}
+    out = load_design(save_design(obj, tmp_path / "x.json"))
+    assert out["lam"] == 15.0 and out["t"] == (1, "a") and out["inf"] == float("inf")
+    for a, b in zip(out["sys"].A, sys.A, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert out["sys"].dt == sys.dt and out["sys"].D2 is not None
+
+
+def test_tampered_npz_is_detected(tmp_path, design):
+    p = save_design(design, tmp_path / "ka")
+    npz = p.with_suffix(".npz")
+    raw = bytearray(npz.read_bytes())
+    raw[-30] ^= 0xFF
+    npz.write_bytes(bytes(raw))
+    with pytest.raises(DesignFormatError, match="checksum"):
+        load_design(p)
+
+
+def test_wrong_version_and_kind(tmp_path, design):
+    p = save_design(design, tmp_path / "ka")
+    doc = json.loads(p.read_text())
+    with pytest.raises(DesignFormatError, match="expected 'polytopic_system'"):
+        load_design(p, expect_kind="polytopic_system")
+    doc["version"] = 99
+    p.write_text(json.dumps(doc))
+    with pytest.raises(DesignFormatError, match="format version 99"):
+        load_design(p)
+    (tmp_path / "bad.json").write_text("{not json")
+    with pytest.raises(DesignFormatError, match="not a JSON design"):
+        load_design(tmp_path / "bad.json")
+    with pytest.raises(DesignFormatError, match="does not exist"):
+        load_design(tmp_path / "missing.json")
+
+
+def test_pickled_npz_is_refused(tmp_path, design):
+    p = save_design(design, tmp_path / "ka")
+    doc = json.loads(p.read_text())
+    import hashlib
+    import io
+
+    buf = io.BytesIO()
+    np.savez(buf, a0=np.array([{"evil": 1}], dtype=object))
+    raw = buf.getvalue()
+    p.with_suffix(".npz").write_bytes(raw)
+    doc["npz_sha256"] = hashlib.sha256(raw).hexdigest()
+    p.write_text(json.dumps(doc))
+    with pytest.raises(DesignFormatError, match="without pickle"):
+        load_design(p)
+
+
+def test_unregistered_object_is_refused(tmp_path):
+    class Foo:
+        pass
+
+    with pytest.raises(DesignFormatError, match="register"):
+        save_design({"x": Foo()}, tmp_path / "f")
