@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 OUT    ?= out
 
-.PHONY: venv run test bench lint clean
+.PHONY: venv run test bench lint clean browser-deps
 
 venv: $(STAMP)
 
@@ -18,8 +18,15 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(VENV)/bin/lpvctrl reproduce all --out $(OUT)
 
-test: $(STAMP)
+test: $(STAMP) browser-deps
 	$(PY) -m pytest -q
+
+# headless Chromium for the report's browser test (Debian package; needs root, else skipped)
+browser-deps:
+	@command -v chromium >/dev/null 2>&1 || { [ "$$(id -u)" = 0 ] && \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
+	  apt-get install -y -qq --no-install-recommends chromium >/dev/null; } || \
+	  echo "chromium unavailable: the report browser test will be skipped"
 
 bench: $(STAMP)
 	$(VENV)/bin/lpvctrl bench --json $(OUT)/bench.json --markdown docs/benchmarks.md

@@ -72,6 +72,10 @@ def reproduce(case: str = typer.Argument(..., help="Case id, or 'all'."),
     console.print(table)
     index = {"cases": names, "failed_tolerance": failed}
     (out / "index.json").write_text(json.dumps(index, indent=2))
+    if case == "all":
+        from .report import build_report
+
+        console.print(f"report: {build_report(out, names)}")
     if failed:
         console.print(f"[yellow]cases with a value outside tolerance: {', '.join(failed)}[/yellow]")
 
@@ -89,6 +93,34 @@ def bench(json_file: Path = typer.Option(Path("out/bench.json"), "--json", help=
     if markdown is not None:
         markdown.write_text(bench_mod.to_markdown(results))
     console.print(f"wrote {json_file}")
+
+
+@app.command()
+def campaign(case: str = typer.Argument(..., help="Campaign name (a case id or built-in)."),
+             runs: int = typer.Option(100, "--runs", help="Number of runs."),
+             workers: int = typer.Option(2, "--workers", help="Local Dask workers (0: in-process)."),
+             scheduler: str = typer.Option(None, "--scheduler", help="Dask scheduler address."),
+             out: Path = typer.Option(Path("out/campaign"), "--out", help="Output folder."),
+             seed: int = typer.Option(0, "--seed", help="Campaign seed."),
+             chunk_size: int = typer.Option(20, "--chunk-size", help="Runs per Parquet chunk.")):
+    """Monte Carlo / sweep campaign on Dask; resumable; Parquet results and summary.json."""
+    from . import campaign as camp
+
+    try:
+        spec = camp.make_campaign(case, runs, seed)
+    except KeyError as exc:
+        console.print(f"[red]error:[/red] {exc.args[0]}")
+        raise typer.Exit(2) from None
+    out = _check_out(out)
+    try:
+        camp.run_campaign(spec, out, workers=workers, scheduler=scheduler, chunk_size=chunk_size,
+                          progress=lambda d, n: console.print(f"chunks {d}/{n}"))
+    except camp.CampaignError as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+    summary = camp.summarize(camp.load_results(out))
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    console.print_json(json.dumps(summary))
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,0 +1,53 @@
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from lpvctrl import campaign as camp
+from lpvctrl.cli import app
+
+
+def test_sync_campaign_and_resume_exactly_once(tmp_path):
+    spec = camp.make_campaign("l2-unstable", 30, seed=7, steps=100)
+    # first attempt "killed" after 2 of 5 chunks
+    camp.run_campaign(spec, tmp_path, workers=0, chunk_size=6, max_chunks=2)
+    part = camp.load_results(tmp_path)
+    assert len(part["run_id"]) == 12
+    # a stale temporary file from the kill must not count
+    (tmp_path / "parts" / "chunk-000002.parquet.tmp").write_bytes(b"garbage")
+    camp.run_campaign(spec, tmp_path, workers=0, chunk_size=6)
+    res = camp.load_results(tmp_path)
+    assert sorted(res["run_id"].tolist()) == list(range(30))  # every run exactly once
+    # the ℓ2 bound holds on every random sequence (time-domain check of the certificate)
+    assert res["bound_violations"].sum() == 0
+    assert np.all(res["l2_ratio"] <= res["gamma_bound"])
+    # resuming with another specification is refused
+    other = camp.make_campaign("l2-unstable", 31, seed=7, steps=100)
+    with pytest.raises(camp.CampaignError, match="different specification"):
+        camp.run_campaign(other, tmp_path, workers=0)
+
+
+def test_dask_one_and_two_workers_identical(tmp_path):
+    spec = camp.make_campaign("l2-unstable", 12, seed=3, steps=60)
+    camp.run_campaign(spec, tmp_path / "w1", workers=1, chunk_size=3)
+    camp.run_campaign(spec, tmp_path / "w2", workers=2, chunk_size=3)
+    a, b = camp.load_results(tmp_path / "w1"), camp.load_results(tmp_path / "w2")
+    np.testing.assert_array_equal(a["run_id"], b["run_id"])
+    np.testing.assert_array_equal(a["l2_ratio"], b["l2_ratio"])
+
+
+def test_unreachable_scheduler_is_a_clear_error(tmp_path):
+    spec = camp.make_campaign("l2-unstable", 2, seed=0, steps=10)
+    with pytest.raises(camp.CampaignError, match="cannot reach the Dask scheduler"):
+        camp.run_campaign(spec, tmp_path, scheduler="tcp://127.0.0.1:9", timeout=2)
+
+
+def test_cli_campaign_and_unknown_name(tmp_path):
+    r = CliRunner().invoke(app, ["campaign", "l2-pressurizer", "--runs", "6", "--workers", "0",
+                                 "--out", str(tmp_path), "--chunk-size", "3"])
+    assert r.exit_code == 0, r.stdout
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["runs"] == 6 and s["bound_violations"]["max"] == 0
+    r = CliRunner().invoke(app, ["campaign", "nope", "--out", str(tmp_path / "x")])
+    assert r.exit_code == 2 and "unknown campaign" in " ".join(r.stdout.split())

@@ -1,0 +1,64 @@
+"""The HTML report renders in headless Chromium with every figure and table present."""
+
+import re
+import shutil
+import subprocess
+
+import matplotlib.pyplot as plt
+import pytest
+
+from lpvctrl.cases.common import CaseResult, Comparison
+from lpvctrl.report import build_report
+
+
+def _fake_run(out):
+    for name in ("alpha", "beta"):
+        d = out / name
+        d.mkdir(parents=True)
+        fig, ax = plt.subplots(figsize=(3, 2))
+        ax.plot([0, 1], [1, 0])
+        fig.savefig(d / "fig1.png")
+        plt.close(fig)
+        r = CaseResult(name, f"case {name}", [
+            Comparison("gamma", 0.5, 0.501, 0.005), Comparison("steps", 7, 9, kind="info")],
+            metrics={"x": 1.0}, assumptions=["we chose A"], figures=["fig1.png"],
+            timings={"step_s": 1e-5})
+        r.write(d)
+
+
+def test_report_content(tmp_path):
+    _fake_run(tmp_path)
+    p = build_report(tmp_path)
+    html = p.read_text()
+    assert html.count('<table class="comparison">') == 2
+    assert html.count("data:image/png;base64,") == 2
+    assert "we chose A" in html and "thesis value" in html
+
+
+def test_missing_case_is_flagged(tmp_path):
+    _fake_run(tmp_path)
+    html = build_report(tmp_path, ["alpha", "gamma"]).read_text()
+    assert "did not complete" in html
+
+
+def _chromium():
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+@pytest.mark.skipif(_chromium() is None, reason="chromium not installed (make browser-deps)")
+def test_report_renders_in_headless_chromium(tmp_path):
+    _fake_run(tmp_path)
+    p = build_report(tmp_path)
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update", "--disable-sync",
+             f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=5000"]
+    dom = subprocess.run([_chromium(), *flags, "--dump-dom", p.as_uri()], capture_output=True,
+                         text=True, timeout=120).stdout
+    m = re.search(r"figures loaded: (\d+) of (\d+)", dom)
+    assert m, dom[-2000:]
+    assert m.group(1) == m.group(2) == "2"
+    assert dom.count('class="comparison"') == 2
+    shot = tmp_path / "shot.png"
+    subprocess.run([_chromium(), *flags, "--window-size=1200,1600", f"--screenshot={shot}",
+                    p.as_uri()], capture_output=True, timeout=120)
+    assert shot.exists() and shot.stat().st_size > 10_000
