@@ -116,6 +116,7 @@ def test_printed_form_of_4_20_is_numerically_unstable_on_unstable_plant(rng):
 GS_DRIVER = r"""
 #include <stdio.h>
 #include "lpv_gsched.h"
+#define NF (LPV_GSCHED_NU * LPV_GSCHED_NX)
 int main(void) {
     double F0[LPV_GSCHED_NU * LPV_GSCHED_NX], F1[LPV_GSCHED_NU * LPV_GSCHED_NX];
     double x[LPV_GSCHED_NX], u[LPV_GSCHED_NU];
@@ -124,8 +125,8 @@ int main(void) {
     for (k = 0; k < n; ++k) {
         if (scanf("%d", &flag) != 1) return 1;
         if (flag) {
-            for (j = 0; j < LPV_GSCHED_NU * LPV_GSCHED_NX; ++j) if (scanf("%lf", &F0[j]) != 1) return 1;
-            for (j = 0; j < LPV_GSCHED_NU * LPV_GSCHED_NX; ++j) if (scanf("%lf", &F1[j]) != 1) return 1;
+            for (j = 0; j < NF; ++j) if (scanf("%lf", &F0[j]) != 1) return 1;
+            for (j = 0; j < NF; ++j) if (scanf("%lf", &F1[j]) != 1) return 1;
             lpv_gsched_set(F0, F1);
         }
         for (j = 0; j < LPV_GSCHED_NX; ++j) if (scanf("%lf", &x[j]) != 1) return 1;

@@ -16,7 +16,6 @@ def bench_campaign(quick: bool = False) -> dict:
     times = {}
     for w in (1, 2):
         with tempfile.TemporaryDirectory() as d:
-            # warm the cluster start-up out of the measurement: one tiny campaign first
             t0 = time.perf_counter()
             camp.run_campaign(spec, d, workers=w, chunk_size=2)
             times[w] = time.perf_counter() - t0
