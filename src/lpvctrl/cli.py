@@ -98,7 +98,7 @@ def bench(json_file: Path = typer.Option(Path("out/bench.json"), "--json", help=
 @app.command()
 def campaign(case: str = typer.Argument(..., help="Campaign name (a case id or built-in)."),
              runs: int = typer.Option(100, "--runs", help="Number of runs."),
-             workers: int = typer.Option(2, "--workers", help="Local Dask workers; 0 = in-process."),
+             workers: int = typer.Option(2, "--workers", help="Local Dask workers, 0 = none."),
              scheduler: str = typer.Option(None, "--scheduler", help="Dask scheduler address."),
              out: Path = typer.Option(Path("out/campaign"), "--out", help="Output folder."),
              seed: int = typer.Option(0, "--seed", help="Campaign seed."),
