@@ -123,5 +123,48 @@ def campaign(case: str = typer.Argument(..., help="Campaign name (a case id or b
     console.print_json(json.dumps(summary))
 
 
+@app.command()
+def design(case: str = typer.Argument(..., help="Case id."),
+           save: Path = typer.Option(..., "--save", help="Design file (.json, with .npz beside)."),
+           quick: bool = typer.Option(False, "--quick", help="Faster, coarser design.")):
+    """Compute the off-line design of a case study and save it (JSON + NPZ)."""
+    from .io import save_design
+
+    if case not in cases.CASE_MODULES:
+        known = ", ".join(cases.available()) or "(none yet)"
+        console.print(f"[red]error:[/red] unknown case {case!r}; known cases: {known}")
+        raise typer.Exit(2)
+    mod = cases.load(case)
+    if not hasattr(mod, "design"):
+        console.print(f"[red]error:[/red] case {case!r} has no savable design")
+        raise typer.Exit(2)
+    _check_out(save.parent if str(save.parent) else Path("."))
+    p = save_design(mod.design(quick=quick), save, meta={"case": case})
+    console.print(f"saved {p} (+ {p.with_suffix('.npz').name})")
+
+
+export_app = typer.Typer(help="Export on-line control laws as code.", no_args_is_help=True)
+app.add_typer(export_app, name="export")
+
+
+@export_app.command("c")
+def export_c(design_file: Path = typer.Argument(..., help="A design saved by 'lpvctrl design'."),
+             out: Path = typer.Option(Path("out/c"), "--out", help="Output folder."),
+             prefix: str = typer.Option(None, "--prefix", help="C identifier prefix.")):
+    """Generate C99 code (static storage, no allocation) of an optimization-free law."""
+    from .errors import DimensionError
+    from .export import export_law
+    from .io import DesignFormatError, load_design
+
+    try:
+        obj = load_design(design_file)
+        files = export_law(obj, _check_out(out), prefix)
+    except (DesignFormatError, DimensionError) as exc:
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+    for f in files:
+        console.print(f"wrote {f}")
+
+
 if __name__ == "__main__":  # pragma: no cover
     app()

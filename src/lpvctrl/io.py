@@ -234,6 +234,10 @@ def _register_builtin_kinds() -> None:
                        scaling=h.scaling),
         lambda d: HinfDesign(report=None, **d),
     )
+    from .export.c import GainScheduleLaw, Type1Law
+
+    register_dataclass("type1_law", Type1Law)
+    register_dataclass("gain_schedule_law", GainScheduleLaw)
     for hook in _EXTRA_REGISTRATIONS:
         hook()
 

@@ -27,6 +27,7 @@ rounding.
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +36,40 @@ from .._validation import as_matrix
 from ..errors import DimensionError
 
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+@dataclass
+class Type1Law:
+    """Data of the Type1 law (4.20): vertex matrices of A and B2 and the gains K_1..K_m."""
+
+    A: list
+    B2: list
+    gains: list
+
+
+@dataclass
+class GainScheduleLaw:
+    """Data of the gain transition law (3.20): dimensions, update period M and delay ℓ."""
+
+    nx: int
+    nu: int
+    M: int
+    ell: int
+
+
+def export_law(law, out_dir, prefix: str | None = None) -> list[Path]:
+    """Export a :class:`Type1Law`, a :class:`GainScheduleLaw`, or an object with a
+    ``c_law()`` method returning one of them."""
+    if hasattr(law, "c_law"):
+        law = law.c_law()
+    if isinstance(law, Type1Law):
+        return export_type1(law.A, law.B2, law.gains, out_dir, prefix or "lpv_type1")
+    if isinstance(law, GainScheduleLaw):
+        return export_gain_schedule(law.nx, law.nu, law.M, law.ell, out_dir,
+                                    prefix or "lpv_gsched")
+    raise DimensionError(
+        f"a {type(law).__name__} has no optimization-free on-line law to export "
+        "(expected a Type1 interpolating design or a gain-transition schedule)")
 
 
 def _check_prefix(prefix: str) -> str:
