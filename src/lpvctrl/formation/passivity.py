@@ -1,0 +1,101 @@
+"""Passivity-based external feedback (2.26–2.30) and the robustness analysis (2.31–2.36).
+
+Coupled dynamics (2.26): ``ζ̇1 = ζ2``, ``ζ̇2 = vc + 𝒜2 ε3``, ``ε̇3 = 𝒜3 ε3 + ω`` with
+``𝒜2 = diag(Jx2ⁱ A2ⁱ)``, ``𝒜3 = diag(Ā3ⁱ)``. The storage functions are (the extraction lost
+the calligraphic letters; SPEC §2.6)::
+
+    𝒱(ζ1, ζ2) = V(ζ1) + ½‖ζ2‖²            (2.22)
+    𝒲(ε3)     = ½ Σᵢ e3ⁱᵀ Wⁱ e3ⁱ
+    S         = 𝒱 + 𝒲                      (2.30)
+
+and the external feedback (2.29) ``wⁱ = −(Wⁱ)⁻¹ (Jx2ⁱ A2ⁱ)ᵀ z2ⁱ`` makes the cross terms cancel:
+``Ṡ = −k‖ζ2‖² + ½ Σ e3ᵀ(WĀ3 + Ā3ᵀW)e3 ≤ −k‖ζ2‖² − λ*‖ε3‖²``.
+
+Robustness (2.33–2.36): with perturbations d1, d2 added to ẋ2, ẋ3 (2.31), the loop is strictly
+output passive from ``u = [J d1; W d2]`` to ``y = [ζ2; ε3]`` with ``α = min(k, λ*)``; the
+L2 gain from d to y is at most ``γ/α`` with ``γ = max{1, vᵢ, λmax(Wⁱ)}`` (singular values of
+``Jx2`` are ``v`` and 1), so by the small-gain theorem any ∆ with L2 gain ``γ∆ < α/γ`` keeps
+the interconnection stable. The speed bound used for ``γ`` is the top of the certified range.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import DimensionError
+
+
+def external_feedback(W_inv: np.ndarray, JA2: np.ndarray, z2: np.ndarray) -> np.ndarray:
+    """``wⁱ = −(Wⁱ)⁻¹ (Jx2ⁱ A2ⁱ)ᵀ z2ⁱ`` (2.29), vectorized: JA2 (N, 2, 2), z2 (N, 2)."""
+    return -np.einsum("ij,nkj,nk->ni", W_inv, JA2, z2)
+
+
+def storage(V: float, z2: np.ndarray, e3: np.ndarray, W: np.ndarray) -> float:
+    """``S = V(ζ1) + ½‖ζ2‖² + ½ Σ e3ᵀ W e3`` (2.30, SPEC §2.6)."""
+    return float(V + 0.5 * np.sum(z2 * z2) + 0.5 * np.einsum("ni,ij,nj->", e3, W, e3))
+
+
+@dataclass(frozen=True)
+class RobustnessBound:
+    """Small-gain bound of section 2.4: ``γ∆ < α/γ``."""
+
+    alpha: float
+    gamma: float
+    gamma_delta_max: float
+    k: float
+    lambda_star: float
+    v_max: float
+    lambda_max_W: float
+
+    def as_dict(self) -> dict:
+        return dict(alpha=self.alpha, gamma=self.gamma, gamma_delta_max=self.gamma_delta_max,
+                    k=self.k, lambda_star=self.lambda_star, v_max=self.v_max,
+                    lambda_max_W=self.lambda_max_W)
+
+
+def robustness_bound(k: float, lambda_star: float, v_max, lambda_max_W) -> RobustnessBound:
+    """``α = min(k, λ*)`` (2.33), ``γ = max{1, vᵢ, λmax(Wⁱ)}`` (2.36), ``γ∆ < α/γ``.
+
+    Parameters
+    ----------
+    k : damping gain of (2.23); lambda_star : (2.28), the smallest over the vehicles
+    v_max : float or array, speeds bounding ``‖Jx2ⁱ‖`` (e.g. the certified range's top)
+    lambda_max_W : float or array, ``λmax(Wⁱ)``
+    """
+    if not (k > 0 and lambda_star > 0):
+        raise DimensionError(f"need k > 0 and λ* > 0, got k={k}, λ*={lambda_star}")
+    vm = float(np.max(np.atleast_1d(v_max)))
+    lw = float(np.max(np.atleast_1d(lambda_max_W)))
+    alpha = min(float(k), float(lambda_star))
+    gamma = max(1.0, vm, lw)
+    return RobustnessBound(alpha=alpha, gamma=gamma, gamma_delta_max=alpha / gamma, k=float(k),
+                           lambda_star=float(lambda_star), v_max=vm, lambda_max_W=lw)
+
+
+@dataclass(frozen=True)
+class OutputPerturbation:
+    """A perturbation ∆ of Figure 2.4 from ``y = [ζ2; ε3]`` to ``d = [d1; d2]`` (2.31–2.32).
+
+    ``d1ⁱ = g₁ · min(1, vᵢ) · (Jx2ⁱ)⁻¹ z2ⁱ`` and ``d2ⁱ = g₂ · e3ⁱ``. Since
+    ``‖(Jx2)⁻¹‖ = max(1, 1/v)``, ``‖d1‖ ≤ g₁‖ζ2‖`` and the L2 gain of ∆ is at most
+    ``max(g₁, g₂)``; ∆ is static (zero-state detectable). The ``d1`` channel is the
+    destabilizing direction: it enters ``ζ̇2`` as ``J d1 = g₁ min(1, v) ζ2``, i.e. it removes
+    damping, and destabilizes the loop once ``g₁`` exceeds ``k``.
+    """
+
+    g1: float = 0.0
+    g2: float = 0.0
+
+    @property
+    def gain(self) -> float:
+        return max(abs(self.g1), abs(self.g2))
+
+    def __call__(self, x2: np.ndarray, z2: np.ndarray, e3: np.ndarray):
+        th, v = x2[:, 0], x2[:, 1]
+        s, c = np.sin(th), np.cos(th)
+        scale = self.g1 * np.minimum(1.0, v)
+        d1 = np.stack([(-s / v * z2[:, 0] + c / v * z2[:, 1]) * scale,
+                       (c * z2[:, 0] + s * z2[:, 1]) * scale], -1)
+        return d1, self.g2 * e3

@@ -1,0 +1,174 @@
+"""High-level controller: artificial potentials (2.22–2.25) and the formation potential (2.37).
+
+Any potential with a value and a gradient can drive the high level (the
+:class:`Potential` protocol); the control law is (2.23)
+``vc = −∂V/∂ζ1 − k ζ2`` (:func:`high_level_control`).
+
+Formation potential (2.37), for positions ``ζ1 = [z1¹ … z1ᴺ]`` in the moving frame K and
+targets ``rᵢ``::
+
+    V(ζ1) = kV Σᵢ [ µ(‖z1ⁱ − rᵢ‖) + Σ_{j≠i} µ(d − ‖z1ⁱ − z1ʲ‖) ]
+
+(each unordered pair appears twice, as printed) with the scaling function (2.38)::
+
+    µ(x) = 0 (x < 0),   ½ m x² (0 ≤ x ≤ M/m),   M x − ½ M²/m (x > M/m)
+
+µ is C¹ with ``µ'(x) = m x`` on ``[0, M/m]`` and ``M`` beyond, so ``V`` is C¹ with a Lipschitz
+gradient::
+
+    ∂V/∂z1ⁱ = kV [ µ'(‖eᵢ‖) eᵢ/‖eᵢ‖ − 2 Σ_{j≠i} µ'(d − ‖Δᵢⱼ‖) Δᵢⱼ/‖Δᵢⱼ‖ ],
+    eᵢ = z1ⁱ − rᵢ,  Δᵢⱼ = z1ⁱ − z1ʲ.
+
+At ``eᵢ = 0`` the target term's gradient is 0 (``µ'(‖e‖) e/‖e‖ = m e`` near 0). At an exact
+collision ``Δᵢⱼ = 0`` the repulsion direction is undefined; we set it to zero (a decision:
+the thesis's potential is bounded there, ``µ(d)``, so collision avoidance is not guaranteed,
+only encouraged — the simulation reports the minimum distance).
+
+The gradient is vectorized over all ``N(N−1)`` ordered pairs (O(N²) memory and time);
+:func:`formation_gradient_loop` is the naive per-pair Python loop kept as the benchmark
+baseline and as an independent reference in the tests.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from ..errors import DimensionError
+
+
+@runtime_checkable
+class Potential(Protocol):
+    """Artificial potential ``V(ζ1)`` on (N, 2) positions, with its gradient (N, 2)."""
+
+    def value(self, Z: np.ndarray) -> float: ...
+
+    def gradient(self, Z: np.ndarray) -> np.ndarray: ...
+
+
+def mu(x, M: float = 4.0, m: float = 0.1) -> np.ndarray:
+    """Scaling function µ (2.38)."""
+    x = np.asarray(x, dtype=float)
+    xc = M / m
+    return np.where(x < 0, 0.0, np.where(x <= xc, 0.5 * m * x**2, M * x - 0.5 * M**2 / m))
+
+
+def mu_prime(x, M: float = 4.0, m: float = 0.1) -> np.ndarray:
+    """Derivative of µ (2.38): ``0``, ``m x``, ``M`` on the three pieces."""
+    x = np.asarray(x, dtype=float)
+    return np.where(x < 0, 0.0, np.minimum(m * x, M))
+
+
+def high_level_control(potential: Potential, Z1: np.ndarray, Z2: np.ndarray,
+                       k: float = 1.0) -> np.ndarray:
+    """``vc = −∂V/∂ζ1 − k ζ2`` (2.23–2.24)."""
+    return -potential.gradient(Z1) - k * Z2
+
+
+@dataclass
+class FormationPotential:
+    """Formation potential (2.37) with scaling function (2.38).
+
+    Parameters
+    ----------
+    targets : (N, 2) array
+        Prescribed positions ``rᵢ = [s1d, y1d]`` in the moving frame K (2.43); distinct.
+    d : prescribed inter-vehicle distance; kV : scaling factor; M, m : parameters of µ.
+    """
+
+    targets: np.ndarray
+    d: float = 10.0
+    kV: float = 4.0
+    M: float = 4.0
+    m: float = 0.1
+
+    def __post_init__(self):
+        T = np.array(self.targets, dtype=float)
+        if T.ndim != 2 or T.shape[1] != 2 or T.shape[0] < 1:
+            raise DimensionError(f"targets must have shape (N, 2), got {T.shape}")
+        if not np.all(np.isfinite(T)):
+            raise DimensionError("targets contain NaN or inf")
+        for name in ("d", "kV", "M", "m"):
+            val = getattr(self, name)
+            if not (np.isfinite(val) and val > 0):
+                raise DimensionError(f"potential parameter {name} must be positive, got {val}")
+        N = T.shape[0]
+        if N > 1:
+            D = np.hypot(T[:, None, 0] - T[None, :, 0], T[:, None, 1] - T[None, :, 1])
+            iu = np.triu_indices(N, 1)
+            dup = np.flatnonzero(D[iu] <= 1e-9)
+            if dup.size:
+                i, j = iu[0][dup[0]], iu[1][dup[0]]
+                raise DimensionError(f"duplicate targets: vehicles {i} and {j} both target "
+                                     f"{T[i].tolist()}")
+        self.targets = T
+
+    @property
+    def n(self) -> int:
+        return self.targets.shape[0]
+
+    def _check(self, Z) -> np.ndarray:
+        Z = np.asarray(Z, dtype=float)
+        if Z.shape != self.targets.shape:
+            raise DimensionError(f"positions have shape {Z.shape}, expected {self.targets.shape} "
+                                 f"(one row per vehicle, {self.n} vehicles)")
+        return Z
+
+    def value(self, Z) -> float:
+        """``V(ζ1)`` (2.37)."""
+        Z = self._check(Z)
+        e = np.hypot(*(Z - self.targets).T)
+        dist = self.pair_distances(Z)
+        np.fill_diagonal(dist, np.inf)
+        return float(self.kV * (np.sum(mu(e, self.M, self.m))
+                                + np.sum(mu(self.d - dist, self.M, self.m))))
+
+    @staticmethod
+    def pair_distances(Z) -> np.ndarray:
+        """(N, N) matrix of ``‖z1ⁱ − z1ʲ‖``."""
+        dx = Z[:, None, 0] - Z[None, :, 0]
+        dy = Z[:, None, 1] - Z[None, :, 1]
+        return np.hypot(dx, dy)
+
+    def gradient(self, Z) -> np.ndarray:
+        """``∂V/∂ζ1`` (N, 2), vectorized over all pairs."""
+        Z = self._check(Z)
+        E = Z - self.targets
+        en = np.hypot(E[:, 0], E[:, 1])
+        # µ'(‖e‖)/‖e‖ = m for ‖e‖ ≤ M/m (smooth at 0), M/‖e‖ beyond
+        g_t = np.where(en * self.m <= self.M, self.m, self.M / np.maximum(en, 1e-300))
+        grad = g_t[:, None] * E
+        dx = Z[:, None, 0] - Z[None, :, 0]
+        dy = Z[:, None, 1] - Z[None, :, 1]
+        dist = np.hypot(dx, dy)
+        close = dist < self.d
+        np.fill_diagonal(close, False)
+        if np.any(close):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                coef = np.where(close & (dist > 0),
+                                mu_prime(self.d - dist, self.M, self.m) / dist, 0.0)
+            grad[:, 0] -= 2.0 * np.sum(coef * dx, axis=1)
+            grad[:, 1] -= 2.0 * np.sum(coef * dy, axis=1)
+        return self.kV * grad
+
+
+def formation_gradient_loop(pot: FormationPotential, Z) -> np.ndarray:
+    """Naive per-vehicle, per-pair Python loop for ``∂V/∂ζ1`` (benchmark baseline, reference)."""
+    Z = pot._check(Z)
+    N = Z.shape[0]
+    G = np.zeros((N, 2))
+    for i in range(N):
+        e = Z[i] - pot.targets[i]
+        ne = float(np.hypot(e[0], e[1]))
+        if ne > 0:
+            G[i] += float(mu_prime(ne, pot.M, pot.m)) * e / ne
+        for j in range(N):
+            if j == i:
+                continue
+            dv = Z[i] - Z[j]
+            nd = float(np.hypot(dv[0], dv[1]))
+            if 0 < nd < pot.d:
+                G[i] -= 2.0 * float(mu_prime(pot.d - nd, pot.M, pot.m)) * dv / nd
+    return pot.kV * G

@@ -1,0 +1,313 @@
+"""Closed-loop simulation of N vehicles under the hierarchical controller (Figure 2.2).
+
+Full state per vehicle (8): the plant ``[s1, y1, θ, v, β, r]`` in the moving frame K (2.8)
+and the estimator ``z3c = [βc, rc]`` of the low-level controller (2.20). At every right-hand
+side evaluation:
+
+1. frame quantities at ``s(t) = vs t + s0``: ``ṡ``, ``s̈``, ``c(s)``, ``dc/ds`` (2.40);
+2. ``z2 = h(x1, x2, t)`` (measured outputs and their rates, 2.11);
+3. high level ``vc = −∂V/∂ζ1 − k ζ2`` (2.23) — one vectorized gradient for all vehicles;
+4. low level ``uc`` (2.20); external feedback ``ω`` (2.29), plus optional yaw-rate
+   error feedback ``K e3`` (Assumption 2.1), so ``w = K e3 + ω``;
+5. plant (2.8) + optional perturbation ``d1, d2`` (2.31); estimator ``ż3c = A3 z3c + B3 uc − w``.
+
+Integrated with ``scipy.integrate.solve_ivp``; the run stops (``status = "speed_floor"``) if a
+speed falls below ``v_floor`` (the model is scheduled by 1/v). Signals (V, S, w, vc, δ, α,
+positions in K and K0, minimum distance) are recomputed from the stored states.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ..errors import DimensionError
+from .inversion import (
+    FrameState,
+    _yaw_gain,
+    coupling_matrix,
+    error_matrix,
+    inverse_control,
+    output_map,
+)
+from .passivity import external_feedback
+from .path import FrameMotion, ReferencePath, from_frame
+from .potential import FormationPotential, Potential
+from .vehicle import VehicleParameters, check_speed
+
+#: Number of states per vehicle: plant (6) + estimator z3c (2).
+NX = 8
+
+
+@dataclass
+class FormationSetup:
+    """Everything the closed loop needs besides the initial state.
+
+    Parameters
+    ----------
+    params : vehicle coefficients (identical vehicles, as in (2.44))
+    path, motion : the reference path (2.39) and the frame motion (2.40)
+    potential : high-level potential (e.g. :class:`FormationPotential`, (2.37))
+    W : (2, 2) common Lyapunov matrix of Assumption 2.1 (used in (2.29) and in S)
+    k : damping of (2.23); K : optional yaw-rate error gain ``(k1, k2)`` (Assumption 2.1)
+    gradient : optional replacement of ``potential.gradient`` (benchmark baseline)
+    """
+
+    params: VehicleParameters
+    path: ReferencePath
+    motion: FrameMotion
+    potential: Potential
+    W: np.ndarray
+    k: float = 1.0
+    K: object = None
+    gradient: object = None
+
+    def __post_init__(self):
+        W = np.array(self.W, dtype=float)
+        if W.shape != (2, 2) or not np.all(np.isfinite(W)):
+            raise DimensionError(f"W must be a finite 2×2 matrix, got shape {W.shape}")
+        W = 0.5 * (W + W.T)
+        if np.linalg.eigvalsh(W)[0] <= 0:
+            raise DimensionError("W must be positive definite")
+        self.W = W
+        if not (np.isfinite(self.k) and self.k > 0):
+            raise DimensionError(f"k must be > 0 (2.23), got {self.k}")
+        self.Kmat = np.zeros((2, 2)) if self.K is None else _yaw_gain(self.K)
+
+
+def _check_initial(setup: FormationSetup, x0, z3c0) -> tuple[np.ndarray, np.ndarray]:
+    x0 = np.array(x0, dtype=float)
+    if x0.ndim != 2 or x0.shape[1] != 6:
+        raise DimensionError(f"x0 must have shape (N, 6) [s1, y1, θ, v, β, r], got {x0.shape}")
+    if not np.all(np.isfinite(x0)):
+        raise DimensionError("x0 contains NaN or inf")
+    N = x0.shape[0]
+    check_speed(x0[:, 3], "initial speed v(0)")
+    z3c0 = np.zeros((N, 2)) if z3c0 is None else np.array(z3c0, dtype=float)
+    if z3c0.shape != (N, 2):
+        raise DimensionError(f"z3c0 must have shape ({N}, 2), got {z3c0.shape}")
+    if not np.all(np.isfinite(z3c0)):
+        raise DimensionError("z3c0 contains NaN or inf")
+    n_pot = getattr(setup.potential, "n", None)
+    if n_pot is not None and n_pot != N:
+        raise DimensionError(f"N mismatch: the potential has {n_pot} targets but x0 has "
+                             f"{N} vehicles")
+    return x0, z3c0
+
+
+class ClosedLoop:
+    """Right-hand side of the hierarchical closed loop and its signals (vectorized over N)."""
+
+    def __init__(self, setup: FormationSetup, n: int, perturbation=None):
+        self.setup = setup
+        self.n = n
+        self.perturbation = perturbation
+        self.W_inv = np.linalg.inv(setup.W)
+        self.grad = setup.gradient or setup.potential.gradient
+        self.nfev = 0
+
+    def frame(self, t: float) -> FrameState:
+        m = self.setup.motion
+        s = float(m.s(t))
+        pt = self.setup.path.evaluate(s)
+        return FrameState(s_dot=float(m.s_dot(t)), s_ddot=float(m.s_ddot(t)), c=float(pt.c),
+                          dc=float(pt.dc))
+
+    def signals_at(self, t: float, X: np.ndarray) -> dict:
+        """Every internal signal at time t for the (N, 8) state X."""
+        su, p = self.setup, self.setup.params
+        fr = self.frame(t)
+        x, z3c = X[:, :6], X[:, 6:]
+        x1, x2, z3 = x[:, 0:2], x[:, 2:4], x[:, 4:6]
+        v = x2[:, 1]
+        z2 = output_map(x1, x2, fr.s_dot, fr.c)
+        vc = -self.grad(x1) - su.k * z2
+        u = inverse_control(p, x, z3c, vc, fr)
+        e3 = z3 - z3c
+        JA2 = coupling_matrix(p, x2)
+        omega = external_feedback(self.W_inv, JA2, z2)
+        w = e3 @ su.Kmat.T + omega
+        return dict(fr=fr, z2=z2, vc=vc, u=u, e3=e3, omega=omega, w=w, JA2=JA2, v=v)
+
+    def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
+        """Fused right-hand side (same algebra as :meth:`signals_at`, tested equal)."""
+        self.nfev += 1
+        su, p = self.setup, self.setup.params
+        m = su.motion
+        sd, sdd = m.vs, 0.0
+        c, dc = su.path.curvature(m.vs * t + m.s0)
+        X = y.reshape(self.n, NX)
+        s1, y1, th, v, be, r, bc, rc = X.T
+        iv = 1.0 / v
+        iv2 = iv * iv
+        sn, cs = np.sin(th), np.cos(th)
+        # z2 = h(x1, x2, t) (2.8a,b)
+        z2s = v * cs - sd * (1.0 - c * y1)
+        z2y = v * sn - c * sd * s1
+        # high level (2.23)
+        G = self.grad(X[:, 0:2])
+        vcs = -G[:, 0] - su.k * z2s
+        vcy = -G[:, 1] - su.k * z2y
+        # low level (2.20): B2 u = Jx2⁻¹ (vc − Jx1 z2 − Jt) − A2 z3c − f
+        k2 = dc * sd * sd
+        ps = vcs - c * sd * z2y - (-sdd * (1.0 - c * y1) + k2 * y1)
+        py = vcy + c * sd * z2s + (k2 + c * sdd) * s1
+        q0 = (-sn * ps + cs * py) * iv - (p.a11 * iv * bc + p.a12 * iv2 * rc) + c * sd
+        de = q0 * v / p.b1
+        al = cs * ps + sn * py
+        # external feedback (2.29) ω = −W⁻¹ (Jx2 A2)ᵀ z2, plus K e3 (Assumption 2.1)
+        g = -sn * z2s + cs * z2y                  # (Jx2 A2)ᵀ z2 = [a11 g, a12/v g]
+        t0, t1 = p.a11 * g, p.a12 * iv * g
+        Wi = self.W_inv
+        er = r - rc
+        w0 = -(Wi[0, 0] * t0 + Wi[0, 1] * t1) + su.Kmat[0, 1] * er
+        w1 = -(Wi[1, 0] * t0 + Wi[1, 1] * t1) + su.Kmat[1, 1] * er
+        dX = np.empty_like(X)
+        dX[:, 0] = z2s
+        dX[:, 1] = z2y
+        bdel = p.b1 * iv * de
+        dX[:, 2] = p.a11 * iv * be + p.a12 * iv2 * r - c * sd + bdel           # (2.8c)
+        dX[:, 3] = al                                                            # (2.8d)
+        dX[:, 4] = p.a11 * iv * be + (p.a12 * iv2 - 1.0) * r + bdel             # (2.8e)
+        dX[:, 5] = p.a21 * be + p.a22 * iv * r + p.b2 * de                       # (2.8f)
+        dX[:, 6] = p.a11 * iv * bc + (p.a12 * iv2 - 1.0) * rc + bdel - w0        # (2.20)
+        dX[:, 7] = p.a21 * bc + p.a22 * iv * rc + p.b2 * de - w1
+        if self.perturbation is not None:
+            d1, d2 = self.perturbation(X[:, 2:4], np.stack([z2s, z2y], -1), X[:, 4:6] - X[:, 6:])
+            dX[:, 2:4] += d1                                                     # (2.31)
+            dX[:, 4:6] += d2
+        return dX.ravel()
+
+    def rhs_reference(self, t: float, y: np.ndarray) -> np.ndarray:
+        """Right-hand side composed from the generic building blocks (test reference)."""
+        p = self.setup.params
+        X = y.reshape(self.n, NX)
+        sg = self.signals_at(t, X)
+        fr, u, w = sg["fr"], sg["u"], sg["w"]
+        from .vehicle import path_frame_rhs
+
+        dx = path_frame_rhs(p, X[:, :6], u, fr.s_dot, fr.c)
+        z3c = X[:, 6:]
+        A3 = np.stack([p.A3(vi) for vi in X[:, 3]])
+        B3 = np.stack([p.B3(vi) for vi in X[:, 3]])
+        dz = np.einsum("nij,nj->ni", A3, z3c) + np.einsum("nij,nj->ni", B3, u) - w
+        if self.perturbation is not None:
+            d1, d2 = self.perturbation(X[:, 2:4], sg["z2"], sg["e3"])
+            dx[:, 2:4] += d1
+            dx[:, 4:6] += d2
+        return np.concatenate([dx, dz], axis=1).ravel()
+
+
+@dataclass
+class FormationRun:
+    """Result of :func:`simulate_formation`: states on ``t`` and derived signals."""
+
+    t: np.ndarray
+    x: np.ndarray          # (T, N, 6)
+    z3c: np.ndarray        # (T, N, 2)
+    status: str
+    message: str
+    nfev: int
+    wall_time: float
+    setup: FormationSetup = field(repr=False)
+    loop: ClosedLoop = field(repr=False)
+
+    @property
+    def n(self) -> int:
+        return self.x.shape[1]
+
+    @cached_property
+    def signals(self) -> dict:
+        """Time series: V, S, Sdot (model), z2, e3, vc, w, delta, alpha, q_K, q_K0, min_distance."""
+        su = self.setup
+        T, N = self.x.shape[:2]
+        out = {k: np.empty((T, N, 2)) for k in ("z2", "e3", "vc", "w", "u", "q_K0")}
+        V, S, Sdot, dmin = (np.empty(T) for _ in range(4))
+        heading = np.empty((T, N))
+        frame_p, frame_phi = np.empty((T, 2)), np.empty(T)
+        for i, t in enumerate(self.t):
+            X = np.concatenate([self.x[i], self.z3c[i]], axis=1)
+            sg = self.loop.signals_at(float(t), X)
+            for k in ("z2", "e3", "vc", "w", "u"):
+                out[k][i] = sg[k]
+            q = self.x[i, :, 0:2]
+            Vi = su.potential.value(q)
+            V[i] = Vi
+            e3, z2 = sg["e3"], sg["z2"]
+            S[i] = Vi + 0.5 * np.sum(z2 * z2) + 0.5 * np.einsum("ni,ij,nj->", e3, su.W, e3)
+            A3b = error_matrix(su.params, self.x[i, :, 3], su.Kmat)
+            Q = su.W @ A3b
+            Sdot[i] = -su.k * np.sum(z2 * z2) + np.einsum("ni,nij,nj->", e3, Q, e3)
+            pt = su.path.evaluate(float(su.motion.s(t)))
+            frame_p[i], frame_phi[i] = pt.p, pt.phi
+            out["q_K0"][i] = from_frame(q, pt.p, pt.phi)
+            heading[i] = self.x[i, :, 2] + pt.phi
+            if N > 1:
+                D = FormationPotential.pair_distances(q)
+                np.fill_diagonal(D, np.inf)
+                dmin[i] = D.min()
+            else:
+                dmin[i] = np.inf
+        return dict(V=V, S=S, Sdot=Sdot, z2=out["z2"], e3=out["e3"], vc=out["vc"], w=out["w"],
+                    delta=out["u"][..., 0], alpha=out["u"][..., 1], q_K=self.x[..., 0:2],
+                    q_K0=out["q_K0"], heading=heading, frame_p=frame_p, frame_phi=frame_phi,
+                    min_distance=dmin)
+
+    def formation_error(self, targets) -> np.ndarray:
+        """Final ‖z1ⁱ − rᵢ‖ per vehicle."""
+        return np.hypot(*(self.x[-1, :, 0:2] - np.asarray(targets, dtype=float)).T)
+
+
+def simulate_formation(setup: FormationSetup, x0, t_end: float, z3c0=None, t_eval=None,
+                       n_eval: int = 601, perturbation=None, rtol: float = 1e-7,
+                       atol: float = 1e-9, method: str = "RK45", v_floor: float = 0.1,
+                       max_step: float = np.inf) -> FormationRun:
+    """Simulate N vehicles under the hierarchical controller.
+
+    Parameters
+    ----------
+    setup : FormationSetup
+    x0 : (N, 6) initial plant states ``[s1, y1, θ, v, β, r]`` (2.41); every ``v > 0``
+    t_end : horizon [s]; z3c0 : (N, 2) initial estimator states (2.42), default zeros
+    t_eval : output times (default ``n_eval`` equally spaced)
+    perturbation : optional callable ``(x2, z2, e3) -> (d1, d2)`` (2.31), e.g.
+        :class:`~lpvctrl.formation.passivity.OutputPerturbation`
+    v_floor : the run stops if a speed drops below it (status ``"speed_floor"``)
+
+    Raises
+    ------
+    DimensionError
+        Bad shapes, non-positive initial speed, N mismatch between targets and vehicles.
+    """
+    x0, z3c0 = _check_initial(setup, x0, z3c0)
+    if not (np.isfinite(t_end) and t_end > 0):
+        raise DimensionError(f"t_end must be > 0, got {t_end}")
+    N = x0.shape[0]
+    loop = ClosedLoop(setup, N, perturbation)
+    y0 = np.concatenate([x0, z3c0], axis=1).ravel()
+    if t_eval is None:
+        t_eval = np.linspace(0.0, t_end, n_eval)
+
+    def low_speed(t, y):
+        return float(np.min(y.reshape(N, NX)[:, 3]) - v_floor)
+
+    low_speed.terminal = True
+    low_speed.direction = -1
+    t0 = time.perf_counter()
+    sol = solve_ivp(loop.rhs, (0.0, float(t_end)), y0, method=method, t_eval=t_eval,
+                    rtol=rtol, atol=atol, events=low_speed, max_step=max_step)
+    wall = time.perf_counter() - t0
+    Y = sol.y.T.reshape(-1, N, NX)
+    if sol.status == 1:
+        status = "speed_floor"
+    elif sol.status == 0:
+        status = "ok"
+    else:
+        status = "failed"
+    return FormationRun(t=sol.t, x=Y[:, :, :6], z3c=Y[:, :, 6:], status=status,
+                        message=sol.message, nfev=sol.nfev, wall_time=wall, setup=setup,
+                        loop=loop)

@@ -1,0 +1,166 @@
+"""Simplified single-track road-vehicle model (2.1–2.2) and its path-frame form (2.8–2.10).
+
+State of one vehicle in the moving frame K (2.9): ``x1 = [s1, y1]`` (position in K),
+``x2 = [θ, v]`` (heading relative to the path tangent, speed), ``x3 = [β, r]`` (side-slip
+angle, yaw rate); input ``u = [δ, α]`` (steering angle, acceleration); scheduling parameter
+``ρ = [1/v, 1/v²]``.
+
+Compact form (2.10)::
+
+    ẋ1 = h(x1, x2, t)
+    ẋ2 = A2(ρ) x3 + B2(ρ) u + f(t)
+    ẋ3 = A3(ρ) x3 + B3(ρ) u
+
+with (derived from (2.8); the extracted text only names the matrices)::
+
+    A2 = [[a11/v, a12/v²], [0, 0]]          B2 = [[b1/v, 0], [0, 1]]      f = [−c(s) ṡ, 0]
+    A3 = [[a11/v, a12/v² − 1], [a21, a22/v]] B3 = [[b1/v, 0], [b2, 0]]
+
+Every matrix is affine in ρ: ``M(ρ) = M0 + ρ1 M1 + ρ2 M2`` (see :meth:`VehicleParameters.affine`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import DimensionError
+
+
+@dataclass(frozen=True)
+class VehicleParameters:
+    """Coefficients ``a11, a12, a21, a22, b1, b2`` of the single-track model (2.1), (2.2)."""
+
+    a11: float
+    a12: float
+    a21: float
+    a22: float
+    b1: float
+    b2: float
+
+    def __post_init__(self):
+        for k in ("a11", "a12", "a21", "a22", "b1", "b2"):
+            val = getattr(self, k)
+            if not np.isfinite(val):
+                raise DimensionError(f"vehicle parameter {k} must be finite, got {val}")
+        if self.b1 == 0.0:
+            raise DimensionError("vehicle parameter b1 must be nonzero (B2(ρ) must be invertible)")
+
+    @classmethod
+    def from_physical(cls, m: float, lf: float, lr: float, cf: float, cr: float,
+                      J: float) -> VehicleParameters:
+        """Coefficients from physical data (2.2).
+
+        Parameters
+        ----------
+        m : mass [kg]; lf, lr : distances of the centre of mass from the front/rear axle [m];
+        cf, cr : front/rear cornering stiffness [N/rad]; J : yaw inertia [kg m²].
+        """
+        for name, val in dict(m=m, lf=lf, lr=lr, cf=cf, cr=cr, J=J).items():
+            if not (np.isfinite(val) and val > 0):
+                raise DimensionError(f"physical parameter {name} must be positive, got {val}")
+        return cls(a11=-(cf + cr) / m, a12=(cr * lr - cf * lf) / m, a21=(cr * lr - cf * lf) / J,
+                   a22=-(cr * lr**2 + cf * lf**2) / J, b1=cf / m, b2=cf * lf / J)
+
+    # --- the matrices of (2.10) -------------------------------------------------------------
+    def A2(self, v: float) -> np.ndarray:
+        """``A2(ρ)`` of (2.10)."""
+        return np.array([[self.a11 / v, self.a12 / v**2], [0.0, 0.0]])
+
+    def B2(self, v: float) -> np.ndarray:
+        """``B2(ρ)`` of (2.10)."""
+        return np.array([[self.b1 / v, 0.0], [0.0, 1.0]])
+
+    def A3(self, v: float) -> np.ndarray:
+        """``A3(ρ)`` of (2.10)."""
+        return np.array([[self.a11 / v, self.a12 / v**2 - 1.0], [self.a21, self.a22 / v]])
+
+    def B3(self, v: float) -> np.ndarray:
+        """``B3(ρ)`` of (2.10)."""
+        return np.array([[self.b1 / v, 0.0], [self.b2, 0.0]])
+
+    def affine(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(M0, M1, M2)`` with ``M(ρ) = M0 + ρ1 M1 + ρ2 M2``, for name in A2, B2, A3, B3, Azd."""
+        z = np.zeros((2, 2))
+        if name == "A2":
+            return z, np.array([[self.a11, 0.0], [0.0, 0.0]]), np.array([[0.0, self.a12], [0, 0]])
+        if name == "B2":
+            return (np.array([[0.0, 0.0], [0.0, 1.0]]), np.array([[self.b1, 0.0], [0.0, 0.0]]), z)
+        if name == "A3":
+            return (np.array([[0.0, -1.0], [self.a21, 0.0]]),
+                    np.array([[self.a11, 0.0], [0.0, self.a22]]),
+                    np.array([[0.0, self.a12], [0.0, 0.0]]))
+        if name == "B3":
+            return np.array([[0.0, 0.0], [self.b2, 0.0]]), np.array([[self.b1, 0], [0, 0]]), z
+        if name == "Azd":
+            return (np.array([[0.0, -1.0], [self.A, 0.0]]), np.array([[0.0, 0.0], [0.0, self.B]]),
+                    z)
+        raise DimensionError(f"unknown matrix {name!r}; expected A2, B2, A3, B3 or Azd")
+
+    # --- internal dynamics (2.16–2.17) ----------------------------------------------------------
+    @property
+    def A(self) -> float:
+        """``A = a21 − b2 a11 / b1`` of (2.16); equals ``cr (lr + lf) / J > 0`` (2.17)."""
+        return self.a21 - self.b2 * self.a11 / self.b1
+
+    @property
+    def B(self) -> float:
+        """``B = a22 − b2 a12 / b1`` of (2.16); equals ``−cr lr (lr + lf) / J < 0`` (2.17)."""
+        return self.a22 - self.b2 * self.a12 / self.b1
+
+
+def check_speed(v, name: str = "v") -> np.ndarray:
+    """Raise a clear error unless every speed is finite and strictly positive (ρ = [1/v, 1/v²])."""
+    v = np.asarray(v, dtype=float)
+    if not np.all(np.isfinite(v)):
+        raise DimensionError(f"{name} contains NaN or inf")
+    if np.any(v <= 0):
+        bad = np.flatnonzero(np.atleast_1d(v) <= 0)
+        raise DimensionError(
+            f"{name} must be > 0 (the model is scheduled by ρ = [1/v, 1/v²]); "
+            f"non-positive at index {bad.tolist()}: {np.atleast_1d(v)[bad].tolist()}")
+    return v
+
+
+def rho(v) -> np.ndarray:
+    """Scheduling parameter ``ρ = [1/v, 1/v²]`` of (2.10) (last axis of length 2)."""
+    v = check_speed(v)
+    return np.stack([1.0 / v, 1.0 / v**2], axis=-1)
+
+
+def path_frame_rhs(params: VehicleParameters, x: np.ndarray, u: np.ndarray, s_dot: float,
+                   c: float) -> np.ndarray:
+    """Open-loop path-frame dynamics (2.8) of one or many vehicles.
+
+    Parameters
+    ----------
+    x : (..., 6) array ``[s1, y1, θ, v, β, r]``
+    u : (..., 2) array ``[δ, α]``
+    s_dot : frame speed ``ṡ``; c : path curvature ``c(s)`` at the frame origin.
+    """
+    s1, y1, th, v, be, r = np.moveaxis(x, -1, 0)
+    de, al = np.moveaxis(u, -1, 0)
+    p = params
+    return np.stack([
+        v * np.cos(th) - s_dot * (1.0 - c * y1),                                  # (2.8a)
+        v * np.sin(th) - c * s_dot * s1,                                          # (2.8b)
+        p.a11 / v * be + p.a12 / v**2 * r - c * s_dot + p.b1 / v * de,            # (2.8c)
+        al,                                                                        # (2.8d)
+        p.a11 / v * be + (p.a12 / v**2 - 1.0) * r + p.b1 / v * de,                # (2.8e)
+        p.a21 * be + p.a22 / v * r + p.b2 * de,                                   # (2.8f)
+    ], axis=-1)
+
+
+def inertial_rhs(params: VehicleParameters, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Single-track model (2.1) in the fixed frame K0, state ``[x, y, φ, v, β, r]``."""
+    _, _, ph, v, be, r = np.moveaxis(x, -1, 0)
+    de, al = np.moveaxis(u, -1, 0)
+    p = params
+    return np.stack([
+        v * np.cos(ph), v * np.sin(ph),                                           # (2.1a,b)
+        p.a11 / v * be + p.a12 / v**2 * r + p.b1 / v * de,                        # (2.1c)
+        al,                                                                        # (2.1f)
+        p.a11 / v * be + (p.a12 / v**2 - 1.0) * r + p.b1 / v * de,                # (2.1d)
+        p.a21 * be + p.a22 / v * r + p.b2 * de,                                   # (2.1e)
+    ], axis=-1)
