@@ -239,11 +239,13 @@ class ErrorCertificate:
 
 def error_certificate(params: VehicleParameters, v_min: float = 1.0, v_max: float = 25.0,
                       embedding: str = "box", K=None, n_tangents: int = 6,
-                      normalize: str = "min_cond") -> ErrorCertificate:
+                      normalize: str = "min_cond", scale: float = 1.0) -> ErrorCertificate:
     """Common ``W ≻ 0`` with ``Ā3(ρ)ᵀW + WĀ3(ρ) ≺ 0`` on the ρ-embedding of ``[v_min, v_max]``.
 
-    Solved with :func:`lpvctrl.lmi.quadratic_stability` (``W ⪰ I``, minimal ``λmax(W)``) and
-    re-verified: ``λ*`` over the embedding's vertices must be positive.
+    Solved with :func:`lpvctrl.lmi.quadratic_stability` (``W0 ⪰ I``, minimal ``λmax(W0)``) and
+    re-verified: ``λ*`` over the embedding's vertices must be positive. The LMI is homogeneous
+    in W, so ``W = scale · W0`` is an equally valid certificate; ``scale`` only changes the
+    storage weight of the estimation error (and with it (2.29), λ* and γ of (2.36)).
 
     Raises
     ------
@@ -254,14 +256,17 @@ def error_certificate(params: VehicleParameters, v_min: float = 1.0, v_max: floa
     A0, A1, A2_ = params.affine("A3")
     Kmat = np.zeros((2, 2)) if K is None else _yaw_gain(K)
     mats = affine_vertices(A0 + Kmat, [A1, A2_], points=verts)
+    if not (np.isfinite(scale) and scale > 0):
+        raise DimensionError(f"scale must be > 0, got {scale}")
     qs = quadratic_stability(mats, continuous=True, normalize=normalize)
-    W = qs.W
+    W = scale * qs.W
     ls_emb = lambda_star(W, params, vertices=verts, K=Kmat)
     ls_curve = lambda_star(W, params, v_min, v_max, K=Kmat)
     if not (ls_emb > 0 and ls_curve > 0):
         raise InfeasibleError(f"W failed its re-check: λ* = {min(ls_emb, ls_curve):.3g} ≤ 0",
                               margin=min(ls_emb, ls_curve))
-    return ErrorCertificate(W=W, lambda_max=qs.lambda_max, lambda_min=qs.lambda_min,
+    ev = np.linalg.eigvalsh(W)
+    return ErrorCertificate(W=W, lambda_max=float(ev[-1]), lambda_min=float(ev[0]),
                             lambda_star=ls_curve, lambda_star_embedding=ls_emb, v_min=v_min,
                             v_max=v_max, embedding=embedding, vertices=verts, K=Kmat,
                             solver=qs.report.solver)

@@ -12,7 +12,7 @@ side evaluation:
 5. plant (2.8) + optional perturbation ``d1, d2`` (2.31); estimator ``ż3c = A3 z3c + B3 uc − w``.
 
 Integrated with ``scipy.integrate.solve_ivp``; the run stops (``status = "speed_floor"``) if a
-speed falls below ``v_floor`` (the model is scheduled by 1/v). Signals (V, S, w, vc, δ, α,
+speed leaves ``[v_floor, v_ceiling]`` (the model is scheduled by 1/v). Signals (V, S, w, vc, δ, α,
 positions in K and K0, minimum distance) are recomputed from the stored states.
 """
 
@@ -265,7 +265,7 @@ class FormationRun:
 def simulate_formation(setup: FormationSetup, x0, t_end: float, z3c0=None, t_eval=None,
                        n_eval: int = 601, perturbation=None, rtol: float = 1e-7,
                        atol: float = 1e-9, method: str = "RK45", v_floor: float = 0.1,
-                       max_step: float = np.inf) -> FormationRun:
+                       v_ceiling: float = 100.0, max_step: float = np.inf) -> FormationRun:
     """Simulate N vehicles under the hierarchical controller.
 
     Parameters
@@ -276,7 +276,8 @@ def simulate_formation(setup: FormationSetup, x0, t_end: float, z3c0=None, t_eva
     t_eval : output times (default ``n_eval`` equally spaced)
     perturbation : optional callable ``(x2, z2, e3) -> (d1, d2)`` (2.31), e.g.
         :class:`~lpvctrl.formation.passivity.OutputPerturbation`
-    v_floor : the run stops if a speed drops below it (status ``"speed_floor"``)
+    v_floor, v_ceiling : the run stops if a speed leaves ``[v_floor, v_ceiling]`` (status
+        ``"speed_floor"`` / ``"speed_ceiling"``: the loop left any sensible operating range)
 
     Raises
     ------
@@ -297,13 +298,19 @@ def simulate_formation(setup: FormationSetup, x0, t_end: float, z3c0=None, t_eva
 
     low_speed.terminal = True
     low_speed.direction = -1
+
+    def high_speed(t, y):
+        return float(v_ceiling - np.max(y.reshape(N, NX)[:, 3]))
+
+    high_speed.terminal = True
+    high_speed.direction = -1
     t0 = time.perf_counter()
     sol = solve_ivp(loop.rhs, (0.0, float(t_end)), y0, method=method, t_eval=t_eval,
-                    rtol=rtol, atol=atol, events=low_speed, max_step=max_step)
+                    rtol=rtol, atol=atol, events=(low_speed, high_speed), max_step=max_step)
     wall = time.perf_counter() - t0
     Y = sol.y.T.reshape(-1, N, NX)
     if sol.status == 1:
-        status = "speed_floor"
+        status = "speed_floor" if len(sol.t_events[0]) else "speed_ceiling"
     elif sol.status == 0:
         status = "ok"
     else:
