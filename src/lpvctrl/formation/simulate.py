@@ -265,7 +265,8 @@ class FormationRun:
 def simulate_formation(setup: FormationSetup, x0, t_end: float, z3c0=None, t_eval=None,
                        n_eval: int = 601, perturbation=None, rtol: float = 1e-7,
                        atol: float = 1e-9, method: str = "RK45", v_floor: float = 0.1,
-                       v_ceiling: float = 100.0, max_step: float = np.inf) -> FormationRun:
+                       v_ceiling: float = 100.0, max_step: float = np.inf,
+                       reference_rhs: bool = False) -> FormationRun:
     """Simulate N vehicles under the hierarchical controller.
 
     Parameters
@@ -276,6 +277,8 @@ def simulate_formation(setup: FormationSetup, x0, t_end: float, z3c0=None, t_eva
     t_eval : output times (default ``n_eval`` equally spaced)
     perturbation : optional callable ``(x2, z2, e3) -> (d1, d2)`` (2.31), e.g.
         :class:`~lpvctrl.formation.passivity.OutputPerturbation`
+    reference_rhs : integrate the right-hand side composed from the generic building blocks
+        (:meth:`ClosedLoop.rhs_reference`, slower; the benchmark baseline) instead of the fused one
     v_floor, v_ceiling : the run stops if a speed leaves ``[v_floor, v_ceiling]`` (status
         ``"speed_floor"`` / ``"speed_ceiling"``: the loop left any sensible operating range)
 
@@ -305,7 +308,8 @@ def simulate_formation(setup: FormationSetup, x0, t_end: float, z3c0=None, t_eva
     high_speed.terminal = True
     high_speed.direction = -1
     t0 = time.perf_counter()
-    sol = solve_ivp(loop.rhs, (0.0, float(t_end)), y0, method=method, t_eval=t_eval,
+    f = loop.rhs_reference if reference_rhs else loop.rhs
+    sol = solve_ivp(f, (0.0, float(t_end)), y0, method=method, t_eval=t_eval,
                     rtol=rtol, atol=atol, events=(low_speed, high_speed), max_step=max_step)
     wall = time.perf_counter() - t0
     Y = sol.y.T.reshape(-1, N, NX)

@@ -1,0 +1,79 @@
+"""Formation benchmarks (SPEC §6): closed-loop simulation speed, each with its baseline.
+
+* ``formation_5_vehicles_60s`` — the five-vehicle case, 60 s simulated (target ≤ 2 s wall).
+  Baseline: the same integration with the right-hand side composed from the generic building
+  blocks (per-vehicle matrices, :meth:`ClosedLoop.rhs_reference`) and the naive per-pair
+  Python-loop potential gradient.
+* ``formation_100_vehicles_20s`` — the documented 100-vehicle layout, 20 s simulated
+  (target ≤ 60 s wall). Baseline: the same simulation with the per-pair Python-loop gradient
+  (:func:`formation_gradient_loop`); because that baseline is slow, both are timed on the
+  first ``T_ratio`` seconds for the ratio, and ours is also timed on the full 20 s.
+"""
+
+from __future__ import annotations
+
+import time
+
+from ..bench import register
+from .potential import formation_gradient_loop
+from .simulate import simulate_formation
+
+
+def _timed(f, repeat: int) -> float:
+    ts = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        f()
+        ts.append(time.perf_counter() - t0)
+    ts.sort()
+    return ts[len(ts) // 2]
+
+
+@register("formation_5_vehicles_60s")
+def bench_five(quick: bool = False) -> dict:
+    from ..cases.formation import TARGETS, X0, Z3C0, design_certificate, thesis_setup
+
+    W = design_certificate().W
+    ours_setup = thesis_setup(W=W)
+    pot = ours_setup.potential
+    base_setup = thesis_setup(W=W, gradient=lambda Z: formation_gradient_loop(pot, Z))
+    T = 60.0
+    n_rep = 1 if quick else 3
+    runs = {}
+
+    def ours():
+        runs["ours"] = simulate_formation(ours_setup, X0, T, z3c0=Z3C0, n_eval=61)
+
+    def base():
+        runs["base"] = simulate_formation(base_setup, X0, T, z3c0=Z3C0, n_eval=61,
+                                          reference_rhs=True)
+
+    ours()  # warm-up
+    t_ours = _timed(ours, n_rep)
+    t_base = _timed(base, 1)
+    err = float(runs["ours"].formation_error(TARGETS).max())
+    return dict(name="formation_5_vehicles_60s", median_s=t_ours, baseline_median_s=t_base,
+                ratio=t_base / t_ours, target="≤ 2 s wall", nfev=runs["ours"].nfev,
+                meets_target=bool(t_ours <= 2.0), final_error_m=err,
+                note="5 vehicles, 60 s simulated, RK45 rtol 1e-7; baseline: generic-block RHS "
+                     "+ per-pair loop gradient")
+
+
+@register("formation_100_vehicles_20s")
+def bench_hundred(quick: bool = False) -> dict:
+    from ..cases.formation import design_certificate, large_formation
+
+    W = design_certificate().W
+    su, x0, _ = large_formation(100, W=W)
+    pot = su.potential
+    su_b, _, _ = large_formation(100, W=W, gradient=lambda Z: formation_gradient_loop(pot, Z))
+    T = 5.0 if quick else 20.0
+    T_ratio = 0.5 if quick else 2.0
+    t_full = _timed(lambda: simulate_formation(su, x0, T, n_eval=21), 1 if quick else 3)
+    t_short = _timed(lambda: simulate_formation(su, x0, T_ratio, n_eval=5), 3)
+    t_base = _timed(lambda: simulate_formation(su_b, x0, T_ratio, n_eval=5), 1)
+    return dict(name="formation_100_vehicles_20s", median_s=t_full, baseline_median_s=t_base,
+                ratio=t_base / t_short, target="≤ 60 s wall", meets_target=bool(t_full <= 60.0),
+                simulated_s=T, ratio_horizon_s=T_ratio, ours_on_ratio_horizon_s=t_short,
+                note=f"100 vehicles, {T:g} s simulated; ratio on the first {T_ratio:g} s vs the "
+                     "per-pair Python-loop gradient")
