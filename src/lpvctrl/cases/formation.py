@@ -37,6 +37,7 @@ from ..formation import (
     error_certificate,
     internal_dynamics_matrix,
     lambda_star,
+    rho_embedding,
     robustness_bound,
     simulate_formation,
 )
@@ -141,6 +142,7 @@ def run_metrics(run, targets, S_tol: float = 1e-6) -> dict:
     S = sg["S"]
     dS = np.diff(S)
     err = run.formation_error(targets)
+    late = run.t >= min(2.0, run.t[-1])
     return dict(
         status=run.status, t_end=float(run.t[-1]), nfev=int(run.nfev),
         wall_time_s=float(run.wall_time),
@@ -159,6 +161,8 @@ def run_metrics(run, targets, S_tol: float = 1e-6) -> dict:
         delta_range=[float(sg["delta"].min()), float(sg["delta"].max())],
         alpha_range=[float(sg["alpha"].min()), float(sg["alpha"].max())],
         v_range=[float(run.x[..., 3].min()), float(run.x[..., 3].max())],
+        delta_range_after_2s=[float(sg["delta"][late].min()), float(sg["delta"][late].max())],
+        alpha_range_after_2s=[float(sg["alpha"][late].min()), float(sg["alpha"][late].max())],
         w_end=float(np.abs(sg["w"][-1]).max()), vc_end=float(np.abs(sg["vc"][-1]).max()),
     )
 
@@ -282,6 +286,8 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
         mm["v_range_certified"] = bool(V_RANGE[0] <= mm["v_range"][0]
                                        and mm["v_range"][1] <= V_RANGE[1])
         mm["lambda_star_1_40"] = lambda_star(cert.W, params, 1.0, 40.0)
+        mm["lambda_star_box_1_40"] = lambda_star(cert.W, params,
+                                                 vertices=rho_embedding(1.0, 40.0))
         large[str(n)] = mm
         timings[f"N{n}_s"] = r.wall_time
         if n == 20:
