@@ -146,3 +146,24 @@ def test_bad_input(setup):
         simulate_formation(setup, X0, -1.0)
     with pytest.raises(DimensionError, match="duplicate targets"):
         thesis_setup(W=setup.W, targets=np.array([[0.0, 0], [1, 0], [0, 0], [2, 0], [3, 0]]))
+
+
+def test_any_potential_with_gradient(cert):
+    """The high level accepts any V with a gradient (Potential protocol), here a pure attractor."""
+    import dataclasses
+
+    class Attractor:
+        def __init__(self, targets):
+            self.targets, self.n = targets, len(targets)
+
+        def value(self, Z):
+            return 0.25 * float(np.sum((Z - self.targets) ** 2))
+
+        def gradient(self, Z):
+            return 0.5 * (Z - self.targets)
+
+    tg = TARGETS + np.array([0.0, 5.0])
+    su = dataclasses.replace(thesis_setup(W=cert.W), potential=Attractor(tg))
+    r = simulate_formation(su, X0, 30.0, n_eval=151)
+    m = run_metrics(r, tg)
+    assert m["S_non_increasing"] and m["final_formation_error_max"] < 0.5

@@ -151,28 +151,43 @@ def fig_large(out_dir, run, name) -> str:
 
 
 def animation(out_dir, run, setup, frames: int = 60) -> str:
+    """GIF: the formation on the path (K0, left) and in the moving frame K (right)."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
     sg = run.signals
-    Q = sg["q_K0"]
+    Q, qK = sg["q_K0"], sg["q_K"]
     s = np.linspace(0, setup.path.length, 600)
     P = setup.path.evaluate(s).p
-    fig, ax = plt.subplots(figsize=(8, 3.6))
+    fig, (ax, bx) = plt.subplots(1, 2, figsize=(10, 3.8),
+                                 gridspec_kw=dict(width_ratios=[2.2, 1]))
     ax.plot(P[0], P[1], "k--", lw=0.7)
     ax.set_xlim(P[0].min() - 30, P[0].max() + 30)
     ax.set_ylim(P[1].min() - 40, P[1].max() + 40)
     ax.set_aspect("equal")
-    dots, = ax.plot([], [], "o", ms=5)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    col = [colors[i % len(colors)] for i in range(run.n)]
+    dots = ax.scatter(Q[0, :, 0], Q[0, :, 1], s=14, c=col)
     frame_pt, = ax.plot([], [], "k+", ms=8)
+    tg = setup.potential.targets
+    bx.plot(tg[:, 0], tg[:, 1], "s", mfc="none", mec="gray", ms=9)
+    span = max(float(np.abs(qK).max()), 10.0) + 5
+    bx.set_xlim(-span, span)
+    bx.set_ylim(-span, span)
+    bx.set_aspect("equal")
+    bx.set_xlabel("s1 [m]")
+    bx.set_ylabel("y1 [m]")
+    bx.set_title("in the moving frame K")
+    kdots = bx.scatter(qK[0, :, 0], qK[0, :, 1], s=18, c=col)
     title = ax.set_title("")
     idx = np.linspace(0, len(run.t) - 1, frames).astype(int)
 
     def update(k):
         i = idx[k]
-        dots.set_data(Q[i, :, 0], Q[i, :, 1])
+        dots.set_offsets(Q[i])
+        kdots.set_offsets(qK[i])
         frame_pt.set_data([sg["frame_p"][i, 0]], [sg["frame_p"][i, 1]])
         title.set_text(f"t = {run.t[i]:.1f} s")
-        return dots, frame_pt, title
+        return dots, kdots, frame_pt, title
 
     anim = FuncAnimation(fig, update, frames=len(idx), blit=False)
     anim.save(out_dir / "formation.gif", writer=PillowWriter(fps=10), dpi=70)
