@@ -81,3 +81,15 @@ def test_unregistered_object_is_refused(tmp_path):
 
     with pytest.raises(DesignFormatError, match="register"):
         save_design({"x": Foo()}, tmp_path / "f")
+
+
+def test_roundtrip_formation_design(tmp_path):
+    from lpvctrl.cases.formation import design
+
+    setup = design()
+    out = load_design(save_design(setup, tmp_path / "formation"))
+    np.testing.assert_array_equal(out.W, setup.W)
+    np.testing.assert_array_equal(out.potential.targets, setup.potential.targets)
+    np.testing.assert_array_equal(out.path.points, setup.path.points)
+    assert out.path.length == pytest.approx(setup.path.length)
+    assert out.motion == setup.motion and out.params == setup.params and out.k == setup.k

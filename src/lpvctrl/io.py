@@ -237,9 +237,27 @@ def _register_builtin_kinds() -> None:
     from .export.c import GainScheduleLaw, Type1Law
 
     register_dataclass("type1_law", Type1Law)
+    _register_formation_kinds()
     register_dataclass("gain_schedule_law", GainScheduleLaw)
     for hook in _EXTRA_REGISTRATIONS:
         hook()
+
+
+def _register_formation_kinds() -> None:
+    from .formation.inversion import ErrorCertificate
+    from .formation.path import FrameMotion, ReferencePath
+    from .formation.potential import FormationPotential
+    from .formation.simulate import FormationSetup
+    from .formation.vehicle import VehicleParameters
+
+    register_dataclass("vehicle_parameters", VehicleParameters)
+    register_dataclass("frame_motion", FrameMotion)
+    register_dataclass("formation_potential", FormationPotential)
+    register_dataclass("formation_error_certificate", ErrorCertificate)
+    register_kind("reference_path", ReferencePath, lambda p: {"points": p.points},
+                  lambda d: ReferencePath(d["points"]))
+    # the benchmark-only gradient override is not part of a design
+    register_dataclass("formation_setup", FormationSetup, exclude=("gradient",))
 
 
 #: Callables run once on first use to register kinds of optional subpackages.

@@ -114,6 +114,11 @@ def thesis_setup(W=None, path: ReferencePath | None = None, targets=TARGETS,
                           gradient=gradient)
 
 
+def design(quick: bool = False) -> FormationSetup:
+    """The savable design of 2.5 (``lpvctrl design formation --save FILE``)."""
+    return thesis_setup()
+
+
 def grid_layout(n: int, spacing: float, n_across: int) -> np.ndarray:
     """(n, 2) positions ``[s1, y1]`` on a grid: ``n_across`` across the path, centred at 0."""
     idx = np.arange(n)
