@@ -13,6 +13,7 @@ from .errors import (
     SolverError,
 )
 from .lmi import HinfDesign, hinf_state_feedback, l2_gain, l2_gain_analysis, quadratic_stability
+from .sets import Polytope, max_d_invariant_set, verify_d_invariant
 from .systems import Partition, PiecewisePolytopicSystem, PolytopicSystem, UncertainSystem
 
 __version__ = "0.1.0"
@@ -22,4 +23,5 @@ __all__ = [
     "InfeasibleError", "LpvError", "NotConvergedError", "NotInSetError", "SolverError",
     "HinfDesign", "hinf_state_feedback", "l2_gain", "l2_gain_analysis", "quadratic_stability",
     "Partition", "PiecewisePolytopicSystem", "PolytopicSystem", "UncertainSystem",
+    "Polytope", "max_d_invariant_set", "verify_d_invariant",
 ]

@@ -1,0 +1,8 @@
+"""Polytopes and the maximal disturbance-invariant set of LPV closed loops (thesis 4.3)."""
+
+from .invariance import InvariantSetResult, max_d_invariant_set, verify_d_invariant
+from .lp import LinearProgram, linprog_max
+from .polytope import Polytope, ProjectionResult
+
+__all__ = ["InvariantSetResult", "LinearProgram", "Polytope", "ProjectionResult",
+           "linprog_max", "max_d_invariant_set", "verify_d_invariant"]

@@ -1,0 +1,429 @@
+"""Maximal disturbance-invariant (d-invariant) set of a polytopic closed loop, Algorithm 1 (4.3).
+
+Closed loop (4.1) under ``u = K x``: ``x+ = (A(δ) + B2(δ) K) x + B1(δ) w`` with δ in the unit
+simplex and ``w ∈ W``; constraints ``x ∈ X`` and ``K x ∈ U``, stacked as ``A_S x ≤ b_S``.
+``S_0 = {A_S x ≤ b_S}``, ``S_t = {x ∈ S_{t−1} | (A(δ)+B2(δ)K)x + B1(δ)w ∈ S_{t−1} ∀ w, δ}``
+(Lemma 4.1: ``S_t → S``, the maximal d-invariant set).
+
+Algorithm 1, for every row ``aᵀx ≤ b`` of ``S_{t−1}`` and every joint vertex ``i`` (4.4)::
+
+    c_i = max_{x ∈ S_{t−1}} aᵀ(A_i + B2_i K) x  +  max_{w ∈ W} aᵀ B1_i w  −  b
+
+and the row ``aᵀ(A_i + B2_i K) x ≤ b − max_{w∈W} aᵀB1_i w`` is added when ``c_i > ε``; stop when
+``c_max ≤ ε``. Each vertex has its own disturbance tightening ``σ_W(B1_iᵀ a)``; for a box
+``W`` it is the closed form ``Σ_k max(d_k ub_k, d_k lb_k)``, otherwise one LP over W.
+
+Implementation decisions (the printed algorithm leaves them open or is wrong):
+
+- ``c_max`` is reset at the start of every pass (step 2); otherwise the loop never ends.
+- Only rows added in the previous pass are re-checked: a row checked against ``S_{t−1}`` either
+  had ``c ≤ ε`` (still true on every smaller set) or its pre-image rows were added, which make
+  ``c ≤ 0`` on every later set. The result is the same set as the naive algorithm's.
+- The rows added in a pass are de-duplicated and checked for redundancy against the set
+  (one LP each); a full :meth:`Polytope.reduce` runs every ``reduce_every`` passes and at the end.
+- Rows with ``0 < c ≤ ε`` are not added: the result is **ε-invariant**, an outer approximation
+  of the maximal d-invariant set. :func:`verify_d_invariant` is run on the result before it is
+  returned; its value (``≤ ε``) is stored in ``.violation``.
+- ``W = None`` (or a system without ``B1``) means ``w = 0``: the maximal invariant set.
+- An iteration whose set loses its interior (Chebyshev radius below ``shrink_tol`` times the
+  radius of ``S_0``) or empties stops with :class:`~lpvctrl.errors.InfeasibleError`: the closed
+  loop is then not contractive enough for the constraints and disturbance (e.g. unstable).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import DimensionError, InfeasibleError, NotConvergedError
+from ..systems import PolytopicSystem
+from .lp import INF, LinearProgram
+from .polytope import Polytope, _dedupe, _normalize, reduce_rows
+
+#: Default termination tolerance ε of Algorithm 1.
+EPS = 1e-9
+#: Relative Chebyshev radius below which the set is declared to have shrunk to a point.
+SHRINK_TOL = 1e-8
+
+
+@dataclass
+class InvariantSetResult:
+    """Outcome of :func:`max_d_invariant_set`.
+
+    Attributes
+    ----------
+    set : Polytope
+        The (ε-)invariant set, minimal representation.
+    iterations : int
+        Index ``t`` of the final set ``S_t``: the number of passes that changed the set (the
+        thesis's "terminates after t steps"). ``passes`` counts the final check as well.
+    converged : bool
+        ``c_max ≤ ε`` was reached.
+    eps : float
+        The tolerance ε; the set is ε-invariant.
+    violation : float
+        Largest violation reported by :func:`verify_d_invariant` (≤ ε).
+    facet_counts : list of int
+        Number of (non-redundant) rows of ``S_t`` after every pass (index 0 = ``S_0``).
+    cmax_history : list of float
+        ``c_max`` of every pass.
+    n_lps : int
+        LPs solved by the algorithm (checks + redundancy removal; verification excluded).
+    n_verify_lps : int
+        LPs of the final verification.
+    wall_time : float
+        Seconds for the algorithm (excluding verification).
+    """
+
+    set: Polytope
+    iterations: int
+    converged: bool
+    eps: float
+    passes: int = 0
+    violation: float = np.nan
+    facet_counts: list[int] = field(default_factory=list)
+    cmax_history: list[float] = field(default_factory=list)
+    n_lps: int = 0
+    n_verify_lps: int = 0
+    wall_time: float = 0.0
+    verify_time: float = 0.0
+
+
+class _Disturbance:
+    """``σ_W(d) = max_{w ∈ W} dᵀw`` for the rows of ``D`` (closed form for boxes)."""
+
+    def __init__(self, W: Polytope | None):
+        self.W = W
+        self.lb = self.ub = None
+        self.n_lps = 0
+        if W is None:
+            return
+        A = W.A
+        n = W.dim
+        box = A.shape[0] == 2 * n and np.all(np.sum(np.abs(A) > 1e-15, axis=1) == 1)
+        if box:
+            lb = np.full(n, -np.inf)
+            ub = np.full(n, np.inf)
+            for a, bj in zip(A, W.b, strict=True):
+                k = int(np.flatnonzero(a)[0])
+                if a[k] > 0:
+                    ub[k] = min(ub[k], bj / a[k])
+                else:
+                    lb[k] = max(lb[k], bj / a[k])
+            if np.all(np.isfinite(lb)) and np.all(np.isfinite(ub)):
+                self.lb, self.ub = lb, ub
+        if self.lb is None:
+            self._lp = LinearProgram(W.A, W.b)
+
+    def __call__(self, D: np.ndarray) -> np.ndarray:
+        if self.W is None or D.shape[0] == 0:
+            return np.zeros(D.shape[0])
+        if self.lb is not None:
+            return np.sum(np.maximum(D * self.ub, D * self.lb), axis=1)
+        out = np.empty(D.shape[0])
+        for k, d in enumerate(D):
+            out[k] = self._lp.value(d)
+            self.n_lps += 1
+        return out
+
+
+def _closed_loop(sys: PolytopicSystem, K) -> tuple[list, list, np.ndarray | None]:
+    if not isinstance(sys, PolytopicSystem):
+        raise TypeError(f"sys must be a PolytopicSystem, got {type(sys).__name__}")
+    if sys.dt is None:
+        raise DimensionError("max_d_invariant_set needs a discrete-time system (sys.dt is None); "
+                             "discretize it first")
+    if K is None:
+        Acl = [np.asarray(a, dtype=float) for a in sys.A]
+        Kc = None
+    else:
+        Kc = sys.check_gain(K)
+        Acl = [a + b2 @ Kc for a, b2 in zip(sys.A, sys.B2, strict=True)]
+    B1 = [None] * sys.n_vertices if sys.B1 is None else [np.asarray(b) for b in sys.B1]
+    return Acl, B1, Kc
+
+
+def _prepare_sets(sys, K, X, U, W):
+    nx = sys.nx
+    if X is None:
+        raise DimensionError("X (state constraint set) is required: Algorithm 1 needs a bounded S0")
+    Xp = Polytope.coerce(X, nx, "X")
+    if Xp.is_empty():
+        raise InfeasibleError("the state constraint set X is empty", status="infeasible")
+    if not Xp.contains(np.zeros(nx)):
+        raise InfeasibleError(
+            f"X does not contain the origin (largest violation {Xp.violation(np.zeros(nx)):.3g})",
+            status="infeasible")
+    Up = None
+    if U is not None:
+        if K is None:
+            raise DimensionError("U given but K is None: input constraints need a gain u = K x")
+        Up = Polytope.coerce(U, sys.nu, "U")
+        if not Up.contains(np.zeros(sys.nu)):
+            raise InfeasibleError(
+                f"U does not contain the origin (largest violation "
+                f"{Up.violation(np.zeros(sys.nu)):.3g})", status="infeasible")
+    Wp = None
+    if W is not None and sys.nw > 0:
+        Wp = Polytope.coerce(W, sys.nw, "W")
+        if Wp.is_empty():
+            raise InfeasibleError("the disturbance set W is empty", status="infeasible")
+        if not Wp.contains(np.zeros(sys.nw)):
+            raise InfeasibleError(
+                f"W does not contain the origin (largest violation "
+                f"{Wp.violation(np.zeros(sys.nw)):.3g})", status="infeasible")
+        if not Wp.is_bounded():
+            raise DimensionError("W is unbounded: the disturbance set must be a polytope")
+    elif W is not None and sys.nw == 0:
+        raise DimensionError("W given but the system has no disturbance input (B1 is None)")
+    return Xp, Up, Wp
+
+
+def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, eps: float = EPS,
+                        max_iter: int = 500, progress: Callable | bool | None = None,
+                        reduce_every: int = 5, shrink_tol: float = SHRINK_TOL,
+                        verify: bool = True) -> InvariantSetResult:
+    """Maximal d-invariant set of ``x+ = (A(δ)+B2(δ)K)x + B1(δ)w`` in X ∩ {Kx ∈ U}, Algorithm 1.
+
+    Parameters
+    ----------
+    sys : PolytopicSystem
+        Discrete-time polytopic system (joint vertices).
+    K : (nu, nx) array, optional
+        State feedback ``u = K x``; ``None`` for the autonomous case ``x+ = A(δ)x + B1(δ)w``.
+    X : Polytope, (H, h) or bounds
+        State constraints (must be bounded and contain the origin).
+    U : Polytope, (H, h) or bounds, optional
+        Input constraints on ``K x`` (must contain the origin).
+    W : Polytope, (H, h) or bounds, optional
+        Disturbance set (bounded, contains the origin); ``None`` means ``w = 0``.
+    eps : float
+        Termination tolerance ε (the result is ε-invariant).
+    max_iter : int
+        Maximum number of passes.
+    progress : callable or bool, optional
+        ``progress(t, n_rows, cmax)`` after every pass; ``True`` prints a line per pass (rich).
+    reduce_every : int
+        Full redundancy removal every this many passes (rows added in a pass are always
+        checked for redundancy).
+    shrink_tol : float
+        Relative Chebyshev radius under which the set counts as shrunk to a point.
+    verify : bool
+        Run :func:`verify_d_invariant` before returning (default; disable only for timing).
+
+    Returns
+    -------
+    InvariantSetResult
+
+    Raises
+    ------
+    DimensionError
+        Bad shapes, unbounded X or W, continuous-time system.
+    InfeasibleError
+        X, W or U not containing the origin, empty X ∩ {Kx ∈ U}, or the iteration shrinks the
+        set to ``{0}`` / the empty set.
+    NotConvergedError
+        ``max_iter`` passes without ``c_max ≤ ε``; ``.result`` carries the last set and the
+        ``c_max`` history.
+    """
+    t_start = time.perf_counter()
+    Acl, B1, Kc = _closed_loop(sys, K)
+    Xp, Up, Wp = _prepare_sets(sys, Kc, X, U, W)
+    if not eps > 0:
+        raise ValueError(f"eps must be positive, got {eps}")
+    rows_A = [Xp.A]
+    rows_b = [Xp.b]
+    if Up is not None:
+        rows_A.append(Up.A @ Kc)
+        rows_b.append(Up.b)
+    A0, b0 = _normalize(np.vstack(rows_A), np.concatenate(rows_b))
+    A0, b0 = _dedupe(A0, b0)
+    S0 = Polytope(A0, b0, _normalized=True)
+    if S0.is_empty():
+        raise InfeasibleError("X ∩ {x | Kx ∈ U} is empty", status="infeasible")
+    if not S0.is_bounded():
+        raise DimensionError("X ∩ {x | Kx ∈ U} is unbounded: X must be a bounded polytope")
+    _, r0 = S0.chebyshev_ball()
+    S0 = S0.reduce()
+    H, h = S0.A.copy(), S0.b.copy()
+    sigma = _Disturbance(Wp)
+    L = len(Acl)
+    lp = LinearProgram(H, h)
+    n_lps = 0
+    active = np.ones(H.shape[0], dtype=bool)  # rows still in the model (False = removed)
+    new = np.arange(H.shape[0])               # rows to check in the next pass
+    facet_counts = [H.shape[0]]
+    cmax_history: list[float] = []
+    converged = False
+    t = 0
+    printer = None
+    if progress is True:
+        from rich.console import Console
+
+        console = Console(stderr=True)
+        printer = lambda t, m, c: console.print(  # noqa: E731
+            f"Algorithm 1: pass {t}, {m} rows, cmax = {c:.3e}")
+    elif callable(progress):
+        printer = progress
+    while t < max_iter:
+        t += 1
+        cmax = -np.inf                      # reset every pass (step 2)
+        cand_A, cand_b = [], []
+        Hn = H[new]
+        hn = h[new]
+        for i in range(L):
+            G = Hn @ Acl[i]                 # rows aᵀ(A_i + B2_i K)
+            s = sigma(Hn @ B1[i]) if B1[i] is not None else np.zeros(len(new))
+            for k in range(len(new)):
+                r = lp.maximize(G[k])
+                n_lps += 1
+                if r.status == "infeasible":
+                    raise InfeasibleError("the d-invariant set iteration produced an empty set",
+                                          status="infeasible")
+                if r.status != "optimal":
+                    raise InfeasibleError(f"LP of Algorithm 1 is {r.status}", status=r.status)
+                c = r.value + s[k] - hn[k]
+                cmax = max(cmax, c)
+                if c > eps:
+                    cand_A.append(G[k])
+                    cand_b.append(hn[k] - s[k])
+        cmax_history.append(float(cmax))
+        if not cand_A:
+            converged = True
+            facet_counts.append(int(active.sum()))
+            if printer:
+                printer(t, int(active.sum()), float(cmax))
+            break
+        CA, Cb = _normalize(np.array(cand_A), np.array(cand_b))
+        CA, Cb = _dedupe(CA, Cb)
+        m_old = H.shape[0]
+        H = np.vstack([H, CA])
+        h = np.concatenate([h, Cb])
+        lp.add_rows(CA, Cb)
+        active = np.concatenate([active, np.ones(CA.shape[0], dtype=bool)])
+        # emptiness / shrinkage test on the new set (one LP)
+        Sa = Polytope(H[active], h[active], _normalized=True)
+        _, rt = Sa.chebyshev_ball()
+        n_lps += 1
+        if not np.isfinite(rt) or rt < 0:
+            raise InfeasibleError(
+                f"the maximal d-invariant set is empty (pass {t}): the disturbance is too large "
+                "for the constraints under this closed loop", status="empty")
+        if rt <= shrink_tol * r0:
+            raise InfeasibleError(
+                f"the d-invariant set iteration shrinks to {{0}} (Chebyshev radius {rt:.3g} "
+                f"after {t} passes): the closed loop is not contractive enough (unstable?) "
+                "for these constraints", status="shrinks")
+        # redundancy: new rows every pass, all rows every `reduce_every` passes
+        cand = np.arange(m_old, H.shape[0]) if t % reduce_every else np.flatnonzero(active)
+        cand = [j for j in cand if active[j]]
+        for j in cand:
+            lp.set_row_upper(j, h[j] + 1.0)
+            v = lp.value(H[j])
+            n_lps += 1
+            if v <= h[j] + 1e-9:
+                active[j] = False
+                lp.set_row_upper(j, INF)
+            else:
+                lp.set_row_upper(j, h[j])
+        new = np.array([j for j in range(m_old, H.shape[0]) if active[j]], dtype=int)
+        facet_counts.append(int(active.sum()))
+        if printer:
+            printer(t, int(active.sum()), float(cmax))
+        if len(new) == 0:
+            # every added row was redundant: the set did not change, so the next pass adds nothing
+            converged = True
+            break
+    keep = reduce_rows(H[active], h[active])
+    S = Polytope(H[active][keep], h[active][keep], minimal=True, _normalized=True)
+    facet_counts[-1] = S.n_constraints
+    wall = time.perf_counter() - t_start
+    res = InvariantSetResult(set=S, iterations=t - 1 if converged else t, passes=t,
+                             converged=converged, eps=eps,
+                             facet_counts=facet_counts, cmax_history=cmax_history,
+                             n_lps=n_lps + int(active.sum()) + sigma.n_lps, wall_time=wall)
+    if not converged:
+        raise NotConvergedError(
+            f"Algorithm 1 did not converge in {max_iter} passes (last cmax = "
+            f"{cmax_history[-1]:.3e} > eps = {eps:g})", result=res)
+    if verify:
+        t1 = time.perf_counter()
+        viol, nv = _verify(S, Acl, B1, Wp, Xp, Up, Kc)
+        res.violation = viol
+        res.n_verify_lps = nv
+        res.verify_time = time.perf_counter() - t1
+        tol_v = eps + 1e-9 * max(1.0, float(np.max(np.abs(S.b))))
+        if viol > tol_v:
+            raise InfeasibleError(
+                f"computed set fails its d-invariance check: violation {viol:.3e} > eps {eps:g}",
+                status="verify", margin=-viol)
+    return res
+
+
+def _verify(S: Polytope, Acl, B1, Wp, Xp, Up, Kc) -> tuple[float, int]:
+    lp = LinearProgram(S.A, S.b)
+    sigma = _Disturbance(Wp)
+    worst = -np.inf
+    n = 0
+
+    def mx(c):
+        nonlocal n
+        r = lp.maximize(c)
+        n += 1
+        if r.status == "infeasible":
+            raise InfeasibleError("verify_d_invariant: the set S is empty", status="infeasible")
+        if r.status == "unbounded":
+            return np.inf
+        return r.value
+
+    for i in range(len(Acl)):
+        G = S.A @ Acl[i]
+        s = sigma(S.A @ B1[i]) if B1[i] is not None and Wp is not None else np.zeros(len(S.b))
+        for k in range(S.n_constraints):
+            worst = max(worst, mx(G[k]) + s[k] - S.b[k])
+    if Xp is not None:
+        for a, bj in zip(Xp.A, Xp.b, strict=True):
+            worst = max(worst, mx(a) - bj)
+    if Up is not None:
+        for a, bj in zip(Up.A @ Kc, Up.b, strict=True):
+            worst = max(worst, mx(a) - bj)
+    return float(worst), n + sigma.n_lps
+
+
+def verify_d_invariant(S: Polytope, sys: PolytopicSystem, K=None, W=None, X=None,
+                       U=None) -> float:
+    """Largest violation of d-invariance of ``S`` (exact: one LP per row and vertex).
+
+    Returns ``max`` over the rows ``aᵀx ≤ b`` of S and the joint vertices i of
+    ``max_{x∈S} aᵀ(A_i + B2_i K)x + max_{w∈W} aᵀB1_i w − b``, and, when given, of
+    ``max_{x∈S} hᵀx − h₀`` over the rows of X and of ``max_{x∈S} gᵀKx − g₀`` over the rows of U.
+    A value ≤ 0 means ``(A_i + B2_i K) S ⊕ B1_i W ⊆ S`` for every vertex (hence for every δ, by
+    convexity) and ``S ⊆ X``, ``K S ⊆ U``; a result of Algorithm 1 gives at most its ε.
+
+    Raises
+    ------
+    InfeasibleError
+        If S is empty.
+    DimensionError
+        Shape mismatches.
+    """
+    if not isinstance(S, Polytope):
+        raise TypeError(f"S must be a Polytope, got {type(S).__name__}")
+    Acl, B1, Kc = _closed_loop(sys, K)
+    if S.dim != sys.nx:
+        raise DimensionError(f"S lives in R^{S.dim}, the system state in R^{sys.nx}")
+    Xp = None if X is None else Polytope.coerce(X, sys.nx, "X")
+    Up = None
+    if U is not None:
+        if Kc is None:
+            raise DimensionError("U given but K is None")
+        Up = Polytope.coerce(U, sys.nu, "U")
+    Wp = None
+    if W is not None:
+        if sys.nw == 0:
+            raise DimensionError("W given but the system has no disturbance input (B1 is None)")
+        Wp = Polytope.coerce(W, sys.nw, "W")
+    return _verify(S, Acl, B1, Wp, Xp, Up, Kc)[0]

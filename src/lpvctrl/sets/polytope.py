@@ -1,0 +1,692 @@
+"""Convex polytopes in H-representation ``{x | A x ≤ b}`` with normalized rows (thesis 4.3).
+
+Every row of ``A`` has unit Euclidean norm (so ``b_j`` is the distance of facet ``j`` from the
+origin and violations are distances). Rows with ``‖a‖ = 0`` are dropped when ``b ≥ 0``
+(always satisfied) and kept as the marker row ``0ᵀx ≤ b < 0`` of an empty set otherwise.
+
+Decisions (the thesis is silent):
+
+- ``contains(x, tol)`` accepts points up to ``tol`` outside a facet (default ``CONTAINS_TOL``).
+- A lower-dimensional polytope is *not* empty: :meth:`Polytope.is_empty` decides by phase-1
+  feasibility with tolerance ``FEAS_TOL``.
+- :meth:`Polytope.project` onto two coordinates (or onto ``y = Π x``) uses adaptive support
+  function refinement ("sandwich" algorithm): inner polygon = convex hull of projected
+  maximizers, outer polygon = intersection of the supporting half-planes; a new direction
+  (normal to the inner edge) is added wherever the two polygons differ by more than ``tol``.
+  For a polytope it terminates with both polygons equal (every inner edge is a true facet).
+  The returned :class:`ProjectionResult` reports both polygons, their areas and the gap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import as_matrix, as_vector
+from ..errors import DimensionError, InfeasibleError
+from .lp import INF, LinearProgram
+
+#: Points at most this far outside a (unit-normal) facet count as inside.
+CONTAINS_TOL = 1e-9
+#: Feasibility tolerance of emptiness tests.
+FEAS_TOL = 1e-9
+#: A row is redundant when relaxing it does not let its support exceed ``b_j + REDUNDANCY_TOL``.
+REDUNDANCY_TOL = 1e-9
+#: Two normalized rows closer than this (and their offsets) are merged as duplicates.
+DUPLICATE_TOL = 1e-12
+
+
+def _normalize(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    nrm = np.linalg.norm(A, axis=1)
+    zero = nrm <= 1e-14 * max(1.0, float(np.max(np.abs(A))) if A.size else 1.0)
+    keep = ~zero
+    An = A[keep] / nrm[keep, None]
+    bn = b[keep] / nrm[keep]
+    if np.any(b[zero] < -FEAS_TOL):
+        An = np.vstack([An, np.zeros((1, A.shape[1]))])
+        bn = np.append(bn, float(np.min(b[zero])))
+    return An, bn
+
+
+def _dedupe(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Merge (numerically) identical normalized rows, keeping the tightest offset."""
+    if A.shape[0] < 2:
+        return A, b
+    key = np.round(A / 1e-11).astype(np.int64)
+    _, inv = np.unique(key, axis=0, return_inverse=True)
+    inv = inv.reshape(-1)
+    nb = np.full(inv.max() + 1, np.inf)
+    np.minimum.at(nb, inv, b)
+    first = np.full(inv.max() + 1, -1)
+    for j in range(len(inv) - 1, -1, -1):
+        first[inv[j]] = j
+    return A[first], nb
+
+
+class Polytope:
+    """Polyhedron ``{x ∈ Rⁿ | A x ≤ b}`` (bounded in most uses) with unit-norm rows.
+
+    Parameters
+    ----------
+    A : (m, n) array_like
+    b : (m,) array_like
+    minimal : bool
+        Mark the representation as known to be irredundant (set by :meth:`reduce`).
+
+    Examples
+    --------
+    >>> P = Polytope.box([-1, -2], [1, 2])
+    >>> [0.5, 1.0] in P
+    True
+    >>> round(P.support([1, 1]), 12)
+    3.0
+    """
+
+    __array_priority__ = 100  # let ``M @ P`` style code fail loudly rather than broadcast
+
+    def __init__(self, A, b, *, minimal: bool = False, _normalized: bool = False):
+        A = as_matrix(A, "Polytope.A")
+        b = as_vector(b, "Polytope.b", A.shape[0])
+        if not _normalized:
+            A, b = _normalize(A, b)
+            A, b = _dedupe(A, b)
+        self._A = A
+        self._b = b
+        self._A.setflags(write=False)
+        self._b.setflags(write=False)
+        self._minimal = minimal
+        self._lp: LinearProgram | None = None
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def box(cls, lb, ub) -> Polytope:
+        """The box ``{x | lb ≤ x ≤ ub}``; scalars broadcast against the other bound."""
+        lb = np.atleast_1d(np.asarray(lb, dtype=float))
+        ub = np.atleast_1d(np.asarray(ub, dtype=float))
+        lb, ub = np.broadcast_arrays(lb, ub)
+        lb = as_vector(lb, "lb")
+        ub = as_vector(ub, "ub", lb.size)
+        if np.any(lb > ub):
+            raise DimensionError(f"box lower bound {lb.tolist()} exceeds upper bound {ub.tolist()}")
+        n = lb.size
+        return cls(np.vstack([np.eye(n), -np.eye(n)]), np.concatenate([ub, -lb]), minimal=True,
+                   _normalized=True)
+
+    @classmethod
+    def from_bounds(cls, bounds, n: int | None = None) -> Polytope:
+        """Symmetric box ``{|x_i| ≤ bounds_i}`` (a scalar is repeated ``n`` times)."""
+        bnd = np.atleast_1d(np.asarray(bounds, dtype=float))
+        if bnd.size == 1 and n is not None:
+            bnd = np.repeat(bnd, n)
+        return cls.box(-bnd, bnd)
+
+    @classmethod
+    def from_vertices(cls, V) -> Polytope:
+        """Convex hull of the rows of ``V`` (full-dimensional point sets; uses Qhull)."""
+        from scipy.spatial import ConvexHull
+
+        V = as_matrix(V, "V")
+        if V.shape[1] == 1:
+            return cls.box(V.min(), V.max())
+        hull = ConvexHull(V)
+        eq = hull.equations  # [a, c] with a·x + c ≤ 0
+        return cls(eq[:, :-1], -eq[:, -1])
+
+    @classmethod
+    def coerce(cls, obj, n: int, name: str) -> Polytope:
+        """Polytope, ``(H, h)`` tuple or symmetric bounds -> Polytope in ``Rⁿ``."""
+        from .._validation import as_hrep
+
+        if isinstance(obj, Polytope):
+            if obj.dim != n:
+                raise DimensionError(f"{name} lives in R^{obj.dim}, expected R^{n}")
+            return obj
+        H, h = as_hrep(obj, n, name)
+        return cls(H, h)
+
+    # ------------------------------------------------------------------ data
+    @property
+    def A(self) -> np.ndarray:
+        """Normalized constraint matrix (read-only)."""
+        return self._A
+
+    @property
+    def b(self) -> np.ndarray:
+        """Offsets (read-only)."""
+        return self._b
+
+    @property
+    def dim(self) -> int:
+        return self._A.shape[1]
+
+    @property
+    def n_constraints(self) -> int:
+        return self._A.shape[0]
+
+    @property
+    def is_minimal(self) -> bool:
+        """True when the rows are known to be irredundant."""
+        return self._minimal
+
+    def __repr__(self) -> str:
+        return f"Polytope(dim={self.dim}, n_constraints={self.n_constraints})"
+
+    # ------------------------------------------------------------------ LP machinery
+    def _model(self) -> LinearProgram:
+        if self._lp is None:
+            self._lp = LinearProgram(self._A, self._b)
+        return self._lp
+
+    def _check_dim(self, v, name: str) -> np.ndarray:
+        return as_vector(v, name, self.dim)
+
+    # ------------------------------------------------------------------ membership
+    def contains(self, x, tol: float = CONTAINS_TOL):
+        """Whether ``x`` (one point, or the rows of an (N, n) array) satisfies ``A x ≤ b + tol``."""
+        x = np.asarray(x, dtype=float)
+        if x.ndim == 2:
+            if x.shape[1] != self.dim:
+                raise DimensionError(f"points have dimension {x.shape[1]}, expected {self.dim}")
+            return np.all(x @ self._A.T <= self._b + tol, axis=1)
+        x = self._check_dim(x, "x")
+        return bool(np.all(self._A @ x <= self._b + tol))
+
+    def __contains__(self, x) -> bool:
+        return self.contains(x)
+
+    def violation(self, x) -> float:
+        """Largest ``a_jᵀx − b_j`` (≤ 0 inside; the distance to the violated facet otherwise)."""
+        x = self._check_dim(x, "x")
+        if self.n_constraints == 0:
+            return -np.inf
+        return float(np.max(self._A @ x - self._b))
+
+    # ------------------------------------------------------------------ support function
+    def support(self, d) -> float:
+        """Support function ``h(d) = max_{x ∈ P} dᵀx`` (``+inf`` unbounded, ``-inf`` empty)."""
+        d = self._check_dim(d, "d")
+        return self._model().value(d)
+
+    def support_point(self, d) -> tuple[float, np.ndarray | None]:
+        """``(h(d), argmax)`` of the support function."""
+        d = self._check_dim(d, "d")
+        r = self._model().maximize(d)
+        return r.value, r.x
+
+    def supports(self, D) -> np.ndarray:
+        """Support function at every row of ``D`` (one warm-started LP each)."""
+        D = as_matrix(D, "D", (None, self.dim))
+        lp = self._model()
+        return np.array([lp.value(d) for d in D])
+
+    # ------------------------------------------------------------------ geometry
+    def chebyshev_ball(self) -> tuple[np.ndarray | None, float]:
+        """Center and radius of the largest inscribed ball (one LP).
+
+        Returns ``(None, -inf)`` for an empty polytope and radius ``inf`` for an unbounded one
+        containing arbitrarily large balls. A negative radius never occurs for a non-empty set.
+        """
+        n = self.dim
+        A = np.hstack([self._A, np.linalg.norm(self._A, axis=1, keepdims=True)])
+        lb = np.full(n + 1, -INF)
+        lb[-1] = -INF
+        lp = LinearProgram(A, self._b, lb=lb)
+        c = np.zeros(n + 1)
+        c[-1] = 1.0
+        r = lp.maximize(c)
+        if r.status == "infeasible":
+            return None, -np.inf
+        if r.status == "unbounded":
+            return None, np.inf
+        if r.x[-1] < -FEAS_TOL:
+            return None, -np.inf
+        return r.x[:n], max(float(r.x[-1]), 0.0)
+
+    def is_empty(self, tol: float = FEAS_TOL) -> bool:
+        """True when no ``x`` satisfies ``A x ≤ b + tol`` (phase-1 LP with a slack)."""
+        n = self.dim
+        A = np.hstack([self._A, -np.ones((self.n_constraints, 1))])
+        lb = np.full(n + 1, -INF)
+        ub = np.full(n + 1, INF)
+        lb[-1] = 0.0
+        lp = LinearProgram(A, self._b, lb=lb, ub=ub)
+        c = np.zeros(n + 1)
+        c[-1] = -1.0  # minimize the slack
+        r = lp.maximize(c)
+        if r.status != "optimal":
+            return r.status == "infeasible"
+        return bool(r.x[-1] > tol)
+
+    def is_bounded(self) -> bool:
+        """True when the support function is finite in every ±coordinate direction."""
+        if self.is_empty():
+            return True
+        lp = self._model()
+        eye = np.eye(self.dim)
+        return all(np.isfinite(lp.value(s * e)) for e in eye for s in (1.0, -1.0))
+
+    def bounding_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lb, ub)`` of the smallest enclosing box (2n LPs)."""
+        lp = self._model()
+        eye = np.eye(self.dim)
+        ub = np.array([lp.value(e) for e in eye])
+        lb = -np.array([lp.value(-e) for e in eye])
+        return lb, ub
+
+    # ------------------------------------------------------------------ operations
+    def intersect(self, other: Polytope) -> Polytope:
+        """``P ∩ Q`` (rows stacked; call :meth:`reduce` for a minimal representation)."""
+        if not isinstance(other, Polytope):
+            raise TypeError(f"cannot intersect a Polytope with {type(other).__name__}")
+        if other.dim != self.dim:
+            raise DimensionError(f"intersection of polytopes in R^{self.dim} and R^{other.dim}")
+        return Polytope(np.vstack([self._A, other._A]), np.concatenate([self._b, other._b]))
+
+    __and__ = intersect
+
+    def preimage(self, M, t=None) -> Polytope:
+        """``{x | M x + t ∈ P}`` for any ``M`` of shape (n, k) — e.g. a vertex map (4.4)."""
+        M = as_matrix(M, "M", (self.dim, None))
+        bt = self._b if t is None else self._b - self._A @ self._check_dim(t, "t")
+        return Polytope(self._A @ M, bt)
+
+    def affine_map(self, M, t=None) -> Polytope:
+        """Image ``{M x + t | x ∈ P}`` under an invertible square ``M``.
+
+        For a non-invertible or non-square map use :meth:`project` (2-D images) instead.
+        """
+        M = as_matrix(M, "M", (self.dim, self.dim))
+        cond = np.linalg.cond(M)
+        if not np.isfinite(cond) or cond > 1e12:
+            raise DimensionError(
+                f"affine_map needs an invertible map (condition number {cond:.3g}); "
+                "use project() for the image under a singular or rectangular map"
+            )
+        Minv = np.linalg.inv(M)
+        A = self._A @ Minv
+        b = self._b.copy() if t is None else self._b + A @ self._check_dim(t, "t")
+        return Polytope(A, b)
+
+    def scale(self, lam: float) -> Polytope:
+        """``λP = {λx | x ∈ P}`` for ``λ > 0``."""
+        if not lam > 0:
+            raise ValueError(f"scale factor must be positive, got {lam}")
+        return Polytope(self._A, lam * self._b, minimal=self._minimal, _normalized=True)
+
+    def __mul__(self, lam):
+        if np.isscalar(lam):
+            return self.scale(float(lam))
+        return NotImplemented
+
+    __rmul__ = __mul__
+
+    def reduce(self, tol: float = REDUNDANCY_TOL) -> Polytope:
+        """Irredundant representation: one LP per row (thesis Algorithm 1, step 5).
+
+        Row ``j`` is redundant when ``max aⱼᵀx`` subject to all *other* remaining rows does
+        not exceed ``bⱼ + tol``. The LP model is built once; row ``j`` is relaxed by changing
+        its bound only.
+
+        Raises
+        ------
+        InfeasibleError
+            If the polytope is empty (an empty set has no minimal representation).
+        """
+        if self._minimal:
+            return self
+        A, b = self._A, self._b
+        m = A.shape[0]
+        if m == 0:
+            return Polytope(A, b, minimal=True, _normalized=True)
+        if self.is_empty():
+            raise InfeasibleError("cannot reduce an empty polytope", status="infeasible")
+        keep = reduce_rows(A, b, tol=tol)
+        return Polytope(A[keep], b[keep], minimal=True, _normalized=True)
+
+    # ------------------------------------------------------------------ comparisons
+    def issubset(self, other: Polytope, tol: float = 1e-7) -> bool:
+        """``P ⊆ Q`` up to ``tol``: every row of Q has support over P at most ``q_j + tol``."""
+        if other.dim != self.dim:
+            raise DimensionError(f"compare polytopes in R^{self.dim} and R^{other.dim}")
+        if self.is_empty():
+            return True
+        lp = self._model()
+        return all(lp.value(a) <= bj + tol for a, bj in zip(other._A, other._b, strict=True))
+
+    def __le__(self, other: Polytope) -> bool:
+        return self.issubset(other)
+
+    def __ge__(self, other: Polytope) -> bool:
+        return other.issubset(self)
+
+    def equals(self, other: Polytope, tol: float = 1e-7) -> bool:
+        """Mutual containment up to ``tol``."""
+        return self.issubset(other, tol) and other.issubset(self, tol)
+
+    # ------------------------------------------------------------------ vertices, area
+    def vertices(self) -> np.ndarray:
+        """Vertices (rows); for 2-D in counter-clockwise order. Needs a bounded, full-dim set.
+
+        Raises
+        ------
+        InfeasibleError
+            If the polytope is empty or has no interior.
+        """
+        from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+        if self.dim == 1:
+            lb, ub = self.bounding_box()
+            if lb[0] > ub[0] + FEAS_TOL:
+                raise InfeasibleError("empty polytope has no vertices")
+            return np.array([[lb[0]], [ub[0]]])
+        c, r = self.chebyshev_ball()
+        if c is None or not np.isfinite(r):
+            raise InfeasibleError(
+                "vertices need a non-empty bounded polytope" if c is None or r < 0
+                else "vertices of an unbounded polyhedron do not describe it")
+        if r <= 1e-12:
+            raise InfeasibleError(f"polytope has (almost) no interior (Chebyshev radius {r:.3g})")
+        hs = HalfspaceIntersection(np.hstack([self._A, -self._b[:, None]]), c)
+        V = hs.intersections
+        hull = ConvexHull(V)
+        V = V[hull.vertices]
+        if self.dim == 2:
+            # ConvexHull returns 2-D vertices counter-clockwise
+            return V
+        return V
+
+    def area(self) -> float:
+        """Area of a 2-D polytope (shoelace formula on the ordered vertices)."""
+        if self.dim != 2:
+            raise DimensionError(f"area() is for 2-D polytopes, this one is {self.dim}-D; "
+                                 "use volume() or project() first")
+        return polygon_area(self.vertices())
+
+    def volume(self) -> float:
+        """n-D volume by Qhull (small dimensions)."""
+        from scipy.spatial import ConvexHull
+
+        if self.dim == 1:
+            lb, ub = self.bounding_box()
+            return float(ub[0] - lb[0])
+        return float(ConvexHull(self.vertices()).volume)
+
+    # ------------------------------------------------------------------ projection
+    def projection(self, dims=None, *, matrix=None, tol: float = 1e-9,
+                   max_directions: int = 2000) -> ProjectionResult:
+        """Image ``{Π x | x ∈ P}`` in 2-D by adaptive support-function refinement.
+
+        Parameters
+        ----------
+        dims : pair of int, optional
+            Coordinates to keep (``Π`` = the corresponding rows of the identity).
+        matrix : (2, n) array, optional
+            General projection ``y = Π x`` (e.g. ``Πx = [I, …, I]`` of (4.17)).
+        tol : float
+            Stop when every outer vertex is within ``tol`` (absolute, scaled by the size of the
+            image) of the inner polygon.
+
+        Returns
+        -------
+        ProjectionResult
+            Inner and outer polygons, their areas, the final gap and the LP count.
+        """
+        Pi = _projection_matrix(self.dim, dims, matrix)
+        return _sandwich_projection(self, Pi, tol, max_directions)
+
+    def project(self, dims=None, *, matrix=None, tol: float = 1e-9) -> Polytope:
+        """2-D projection as a :class:`Polytope` (the converged polygon; see :meth:`projection`)."""
+        return self.projection(dims, matrix=matrix, tol=tol).polytope
+
+    def projection_contains(self, y, dims=None, *, matrix=None, tol: float = CONTAINS_TOL) -> bool:
+        """Whether ``y ∈ Π P`` — one LP: ``min s`` s.t. ``A x ≤ b + s``, ``Π x = y``."""
+        return self.projection_violation(y, dims, matrix=matrix) <= tol
+
+    def projection_violation(self, y, dims=None, *, matrix=None) -> float:
+        """``min_x max_j (a_jᵀx − b_j)`` over ``Π x = y`` (≤ 0 iff ``y ∈ Π P``); one LP."""
+        Pi = _projection_matrix(self.dim, dims, matrix, any_rows=True)
+        y = as_vector(y, "y", Pi.shape[0])
+        import highspy
+
+        n = self.dim
+        m = self.n_constraints
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        h.addVars(n + 1, np.full(n + 1, -INF), np.full(n + 1, INF))
+        # A x - s ≤ b
+        Ab = np.hstack([self._A, -np.ones((m, 1))])
+        starts = np.arange(0, m * (n + 1), n + 1, dtype=np.int32)
+        idx = np.tile(np.arange(n + 1, dtype=np.int32), m)
+        h.addRows(m, np.full(m, -INF), self._b, m * (n + 1), starts, idx, Ab.reshape(-1))
+        k = Pi.shape[0]
+        Pe = np.hstack([Pi, np.zeros((k, 1))])
+        starts = np.arange(0, k * (n + 1), n + 1, dtype=np.int32)
+        idx = np.tile(np.arange(n + 1, dtype=np.int32), k)
+        h.addRows(k, y, y, k * (n + 1), starts, idx, Pe.reshape(-1))
+        c = np.zeros(n + 1)
+        c[-1] = 1.0
+        h.changeColsCost(n + 1, np.arange(n + 1, dtype=np.int32), c)
+        h.run()
+        st = h.getModelStatus()
+        if st == highspy.HighsModelStatus.kOptimal:
+            return float(h.getSolution().col_value[-1])
+        if st == highspy.HighsModelStatus.kInfeasible:
+            return np.inf  # y outside the range of Π
+        if st == highspy.HighsModelStatus.kUnbounded:
+            return -np.inf
+        raise InfeasibleError(f"projection membership LP: {h.modelStatusToString(st)}")
+
+    # ------------------------------------------------------------------ plotting
+    def plot(self, ax=None, dims=None, *, matrix=None, color="C0", alpha=0.35, label=None,
+             edgecolor=None, linewidth=1.2, fill=True, **kw):
+        """Draw the polytope (or its 2-D projection) on a matplotlib axis, filled with edge.
+
+        Returns the patch added to the axis.
+        """
+        import matplotlib.pyplot as plt
+        from matplotlib.patches import Polygon as MplPolygon
+
+        if ax is None:
+            ax = plt.gca()
+        if self.dim == 2 and dims is None and matrix is None:
+            V = self.vertices()
+        else:
+            V = self.projection(dims, matrix=matrix, tol=1e-7).inner
+        edge = color if edgecolor is None else edgecolor
+        patch = MplPolygon(V, closed=True, facecolor=color if fill else "none",
+                           alpha=None, edgecolor=edge, linewidth=linewidth, label=label, **kw)
+        if fill:
+            from matplotlib.colors import to_rgba
+
+            patch.set_facecolor(to_rgba(color, alpha))
+        ax.add_patch(patch)
+        ax.update_datalim(V)
+        ax.autoscale_view()
+        return patch
+
+
+def reduce_rows(A: np.ndarray, b: np.ndarray, tol: float = REDUNDANCY_TOL,
+                candidates=None, lp: LinearProgram | None = None) -> np.ndarray:
+    """Boolean mask of irredundant rows of ``{A x ≤ b}`` (one LP per candidate row).
+
+    ``candidates`` restricts the test to these row indices (the others are kept as they are).
+    A supplied ``lp`` must hold exactly the rows ``A, b`` in this order; its row bounds are
+    left relaxed (``INF``) for the rows found redundant.
+    """
+    m = A.shape[0]
+    keep = np.ones(m, dtype=bool)
+    if lp is None:
+        lp = LinearProgram(A, b)
+    rows = range(m) if candidates is None else candidates
+    for j in rows:
+        lp.set_row_upper(j, b[j] + 1.0)  # relaxed but still bounding: keeps the LP bounded
+        v = lp.value(A[j])
+        if v <= b[j] + tol:
+            keep[j] = False
+            lp.set_row_upper(j, INF)
+        else:
+            lp.set_row_upper(j, b[j])
+    return keep
+
+
+def polygon_area(V: np.ndarray) -> float:
+    """Area of a simple polygon with ordered vertices (shoelace)."""
+    x, y = V[:, 0], V[:, 1]
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+def _projection_matrix(n: int, dims, matrix, any_rows: bool = False) -> np.ndarray:
+    if (dims is None) == (matrix is None):
+        if dims is None and n == 2:
+            return np.eye(2)
+        raise DimensionError("give exactly one of dims=(i, j) or matrix=Π")
+    if dims is not None:
+        dims = [int(i) for i in np.atleast_1d(dims)]
+        if len(dims) != 2 and not any_rows:
+            raise DimensionError(f"projection needs two coordinates, got {dims}")
+        if any(not 0 <= i < n for i in dims):
+            raise DimensionError(f"projection coordinates {dims} out of range 0..{n - 1}")
+        return np.eye(n)[dims]
+    Pi = as_matrix(matrix, "matrix", (None if any_rows else 2, n))
+    return Pi
+
+
+@dataclass
+class ProjectionResult:
+    """Outcome of the sandwich projection of a polytope onto 2-D.
+
+    Attributes
+    ----------
+    inner : (p, 2) array
+        Vertices (counter-clockwise) of the inner polygon, conv of projected support points.
+    outer : (q, 2) array
+        Vertices of the outer polygon, the intersection of all supporting half-planes.
+    inner_area, outer_area : float
+    gap : float
+        Largest distance of an outer vertex from the inner polygon (0 when exact).
+    converged : bool
+    n_lps : int
+    """
+
+    inner: np.ndarray
+    outer: np.ndarray
+    inner_area: float
+    outer_area: float
+    gap: float
+    converged: bool
+    n_lps: int
+    directions: np.ndarray
+    offsets: np.ndarray
+
+    @property
+    def polytope(self) -> Polytope:
+        """The projection as a Polytope (supporting half-planes of the outer polygon)."""
+        return Polytope(self.directions, self.offsets).reduce()
+
+    @property
+    def area(self) -> float:
+        """Area of the projection (inner area; equals ``outer_area`` up to the gap)."""
+        return self.inner_area
+
+
+def _sandwich_projection(P: Polytope, Pi: np.ndarray, tol: float,
+                         max_directions: int) -> ProjectionResult:
+    # LP over x with cost Πᵀd
+    lp = P._model()
+    n_lps = 0
+
+    def supp(d):
+        nonlocal n_lps
+        r = lp.maximize(Pi.T @ d)
+        n_lps += 1
+        if r.status == "infeasible":
+            raise InfeasibleError("projection of an empty polytope")
+        if r.status == "unbounded":
+            raise InfeasibleError("projection of an unbounded polyhedron is unbounded")
+        return r.value, Pi @ r.x
+
+    ang = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    dirs = [np.array([np.cos(t), np.sin(t)]) for t in ang]
+    data = [supp(d) for d in dirs]  # (h, point)
+    angles = list(ang)
+    scale = max(1.0, max(abs(h) for h, _ in data))
+    converged = False
+    gap = np.inf
+    while True:
+        order = np.argsort(angles)
+        angles = [angles[i] for i in order]
+        dirs = [dirs[i] for i in order]
+        data = [data[i] for i in order]
+        k = len(dirs)
+        new = []
+        gap = 0.0
+        for i in range(k):
+            j = (i + 1) % k
+            d1, d2 = dirs[i], dirs[j]
+            h1, p1 = data[i]
+            h2, p2 = data[j]
+            # outer vertex between the two supporting lines d1ᵀy = h1, d2ᵀy = h2
+            M = np.vstack([d1, d2])
+            det = np.linalg.det(M)
+            if abs(det) < 1e-14:
+                continue
+            q = np.linalg.solve(M, [h1, h2])
+            e = p2 - p1
+            le = np.linalg.norm(e)
+            if le <= 1e-14 * scale:
+                continue  # same support point: the outer vertex is that point
+            nrm = np.array([e[1], -e[0]]) / le  # outward normal of the inner edge (ccw order)
+            dist = float(nrm @ (q - p1))
+            if dist > gap:
+                gap = dist
+            if dist > tol * scale:
+                t = np.arctan2(nrm[1], nrm[0]) % (2 * np.pi)
+                if all(abs(t - a) > 1e-12 for a in angles) and all(
+                        abs(t - a) > 1e-12 for a, _ in new):
+                    new.append((t, nrm))
+        if not new:
+            converged = gap <= tol * scale
+            break
+        if len(dirs) + len(new) > max_directions:
+            break
+        for t, d in new:
+            angles.append(t)
+            dirs.append(d)
+            data.append(supp(d))
+    D = np.array(dirs)
+    h = np.array([v for v, _ in data])
+    pts = np.array([p for _, p in data])
+    inner = _convex_hull_2d(pts)
+    outer_poly = Polytope(D, h)
+    try:
+        outer = outer_poly.vertices()
+        outer_area = polygon_area(outer)
+    except InfeasibleError:
+        outer, outer_area = inner, polygon_area(inner) if len(inner) > 2 else 0.0
+    inner_area = polygon_area(inner) if len(inner) > 2 else 0.0
+    return ProjectionResult(inner=inner, outer=outer, inner_area=inner_area, outer_area=outer_area,
+                            gap=float(gap), converged=converged, n_lps=n_lps, directions=D,
+                            offsets=h)
+
+
+def _convex_hull_2d(pts: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (Andrew's monotone chain; tolerant to duplicates)."""
+    P = np.unique(np.round(pts, 13), axis=0)
+    if len(P) <= 2:
+        return P
+    P = P[np.lexsort((P[:, 1], P[:, 0]))]
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower, upper = [], []
+    for p in P:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in P[::-1]:
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])

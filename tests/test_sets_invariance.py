@@ -1,0 +1,255 @@
+"""Algorithm 1 (maximal d-invariant set) and its exact verification."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import lpvctrl as lc
+from lpvctrl.cases.data import UNSTABLE_U, UNSTABLE_W, UNSTABLE_X, unstable_system
+from lpvctrl.errors import DimensionError, InfeasibleError, NotConvergedError
+from lpvctrl.sets import Polytope, max_d_invariant_set, verify_d_invariant
+from lpvctrl.sets._bench import _extended_system, naive_max_d_invariant_set
+
+
+@pytest.fixture(scope="module")
+def unstable_gains():
+    sys = unstable_system()
+    Ka = lc.hinf_state_feedback(sys).K
+    Kb = lc.hinf_state_feedback(sys, gamma=2.0, objective="logdet", X=UNSTABLE_X,
+                                U=UNSTABLE_U).K
+    return sys, Ka, Kb
+
+
+def _diag_sys(a1, a2, B1=None):
+    A = np.diag([a1, a2])
+    return lc.PolytopicSystem(A=[A, -A], B1=B1, dt=1.0)
+
+
+def test_closed_form_lti_maximal_set():
+    """x+ = ±diag(.5, −.5) x + w, |w_i| ≤ 0.1, X = {|x1+x2| ≤ 1} ∩ box(10).
+
+    Rows cₖᵀx ≤ 1 − Σ_{j<k} 0.1‖cⱼ‖₁ with cₖ = (Aᵀ)ᵏ(1, 1): the maximal d-invariant set is
+    {|x1 + x2| ≤ 1, |x1 − x2| ≤ 1.6} (all later rows are redundant); area 3.2.
+    """
+    sys = _diag_sys(0.5, -0.5, B1=np.eye(2))
+    X = Polytope(np.vstack([[[1, 1], [-1, -1]], np.eye(2), -np.eye(2)]),
+                 [1, 1, 10, 10, 10, 10])
+    res = max_d_invariant_set(sys, X=X, W=[0.1, 0.1])
+    expected = Polytope([[1, 1], [-1, -1], [1, -1], [-1, 1]], [1, 1, 1.6, 1.6])
+    assert res.converged
+    assert res.set.equals(expected, tol=1e-9)
+    assert res.set.n_constraints == 4
+    assert res.set.area() == pytest.approx(3.2)
+    assert res.violation <= res.eps
+    # without disturbance the second pair is |x1 − x2| ≤ 2
+    res0 = max_d_invariant_set(sys, X=X)
+    assert res0.set.equals(Polytope([[1, 1], [-1, -1], [1, -1], [-1, 1]], [1, 1, 2, 2]))
+
+
+def test_closed_form_box_invariant_itself():
+    """x+ = diag(a) x + w with x̄(1 − |a|) ≥ w̄: X itself is the maximal d-invariant set."""
+    sys = lc.PolytopicSystem(A=[np.diag([0.9, -0.5]), np.diag([0.5, 0.8])], B1=np.eye(2))
+    res = max_d_invariant_set(sys, X=[1.0, 2.0], W=[0.1, 0.4])
+    assert res.set.equals(Polytope.box([-1, -2], [1, 2]))
+    assert res.iterations == 0 and res.passes == 1
+
+
+def test_unstable_example_ka_kb(unstable_gains):
+    sys, Ka, Kb = unstable_gains
+    ra = max_d_invariant_set(sys, K=Ka, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W)
+    rb = max_d_invariant_set(sys, K=Kb, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W)
+    # SPEC §2.3 (prototype measurements): Ka 8 facets / 2 iterations, Kb 12 facets / 4
+    assert (ra.set.n_constraints, ra.iterations) == (8, 2)
+    assert (rb.set.n_constraints, rb.iterations) == (12, 4)
+    for r, K in ((ra, Ka), (rb, Kb)):
+        assert r.converged and r.violation <= r.eps
+        v = verify_d_invariant(r.set, sys, K=K, W=UNSTABLE_W, X=UNSTABLE_X, U=UNSTABLE_U)
+        assert v <= r.eps
+        assert r.cmax_history[-1] <= r.eps and all(c > r.eps for c in r.cmax_history[:-1])
+        assert len(r.facet_counts) == r.passes + 1
+    assert rb.set.area() > 2 * ra.set.area()
+    # a strictly smaller set is not invariant-maximal; a shrunken copy fails verification
+    bigger = ra.set.scale(1.05)
+    assert verify_d_invariant(bigger, sys, K=Ka, W=UNSTABLE_W, X=UNSTABLE_X,
+                              U=UNSTABLE_U) > 1e-3
+
+
+def test_simulation_stays_in_set(unstable_gains, rng):
+    sys, _, Kb = unstable_gains
+    S = max_d_invariant_set(sys, K=Kb, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W).set
+    V = S.vertices()
+    for _ in range(20):
+        lam = rng.dirichlet(np.ones(len(V)))
+        x = lam @ V
+        for _ in range(40):
+            d = rng.uniform()
+            m = sys.evaluate([d, 1 - d])
+            w = rng.choice([-0.3, 0.3]) * rng.uniform(0.5, 1.0)
+            u = Kb @ x
+            assert abs(u[0]) <= 1 + 1e-9 and np.all(np.abs(x) <= 5 + 1e-9)
+            x = m.A @ x + m.B2 @ u + m.B1[:, 0] * w
+            assert S.contains(x, tol=1e-7)
+
+
+def test_extended_16d_matches_naive(unstable_gains):
+    sys, Ka, Kb = unstable_gains
+    ext, Xh, Pi = _extended_system(sys, [Ka] * 7 + [Kb], UNSTABLE_X, UNSTABLE_U, 15.0)
+    assert ext.nx == 16 and Xh.dim == 16
+    res = max_d_invariant_set(ext, X=Xh, W=UNSTABLE_W)
+    # SPEC §2.3: 88 facets, 6 iterations
+    assert (res.set.n_constraints, res.iterations) == (88, 6)
+    assert verify_d_invariant(res.set, ext, W=UNSTABLE_W, X=Xh) <= res.eps
+    proj = res.set.projection(matrix=Pi)
+    assert proj.converged and proj.inner_area == pytest.approx(proj.outer_area, rel=1e-9)
+    # S = Πx Ŝ contains the set of Kb alone... and is contained in X
+    Sb = max_d_invariant_set(sys, K=Kb, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W).set
+    assert Sb.issubset(proj.polytope, tol=1e-7)
+    assert proj.polytope.issubset(Polytope.from_bounds(UNSTABLE_X), tol=1e-7)
+
+
+def test_naive_prototype_agrees_small(unstable_gains):
+    sys, _, Kb = unstable_gains
+    res = max_d_invariant_set(sys, K=Kb, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W)
+    cl = sys.closed_loop(Kb)
+    H = np.vstack([np.eye(2), -np.eye(2), Kb, -Kb])
+    h = np.array([5, 5, 5, 5, 1, 1.0])
+    Hn, hn, passes, _ = naive_max_d_invariant_set(list(cl.A), list(cl.B1), UNSTABLE_W, H, h)
+    assert Polytope(Hn, hn).equals(res.set, tol=1e-8)
+    assert passes == res.passes
+
+
+def _random_stable_case(seed, nx):
+    rng = np.random.default_rng(seed)
+    L = int(rng.integers(1, 4))
+    A = []
+    for _ in range(L):
+        M = rng.normal(size=(nx, nx))
+        A.append(rng.uniform(0.3, 0.95) * M / np.linalg.norm(M, 2))
+    B1 = [rng.normal(size=(nx, 1)) for _ in range(L)]
+    sys = lc.PolytopicSystem(A=A, B1=B1, dt=1.0)
+    Xb = rng.uniform(1.0, 3.0, size=nx)
+    Xp = Polytope.from_bounds(Xb)
+    extra = rng.normal(size=(2, nx))
+    Xp = Xp & Polytope(extra, rng.uniform(0.8, 2.0, size=2))
+    wmax = 0.02 * float(rng.uniform(0.5, 1.0))
+    return sys, Xp, np.array([wmax])
+
+
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 100_000), nx=st.integers(2, 3))
+def test_random_stable_loops_invariant_and_maximal(seed, nx):
+    sys, Xp, W = _random_stable_case(seed, nx)
+    res = max_d_invariant_set(sys, X=Xp, W=W)
+    S = res.set
+    assert res.converged and res.violation <= res.eps
+    assert verify_d_invariant(S, sys, W=W, X=Xp) <= res.eps
+    # maximality: a point just outside any facet either violates X or has, for some vertex and
+    # extreme disturbance, a successor outside S
+    delta = 1e-5
+    for a, b in zip(S.A, S.b, strict=True):
+        _, xf = S.support_point(a)
+        x = xf + delta * a
+        assert x not in S
+        out_X = Xp.violation(x) > 0
+        succ_out = False
+        for Ai, Bi in zip(sys.A, sys.B1, strict=True):
+            for w in (-W, W):
+                if S.violation(Ai @ x + Bi @ w) > 0:
+                    succ_out = True
+        assert out_X or succ_out
+
+
+def test_progress_callback_and_result_fields():
+    sys = _diag_sys(0.5, -0.5, B1=np.eye(2))
+    X = Polytope(np.vstack([[[1, 1], [-1, -1]], np.eye(2), -np.eye(2)]), [1, 1, 10, 10, 10, 10])
+    calls = []
+    res = max_d_invariant_set(sys, X=X, W=[0.1, 0.1], progress=lambda *a: calls.append(a))
+    assert len(calls) == res.passes
+    assert res.n_lps > 0 and res.n_verify_lps > 0
+    assert len(res.cmax_history) == res.passes
+
+
+def test_polytopic_W_lp_tightening_matches_box():
+    sys = _diag_sys(0.5, -0.5, B1=np.eye(2))
+    X = Polytope(np.vstack([[[1, 1], [-1, -1]], np.eye(2), -np.eye(2)]), [1, 1, 10, 10, 10, 10])
+    Wbox = Polytope.box([-0.1, -0.1], [0.1, 0.1])
+    # the same box with a redundant extra row: not recognized as a box -> LP tightening
+    Wpoly = Polytope(np.vstack([Wbox.A, [[1.0, 1.0]]]), np.append(Wbox.b, 1.0))
+    r1 = max_d_invariant_set(sys, X=X, W=Wbox)
+    r2 = max_d_invariant_set(sys, X=X, W=Wpoly)
+    assert r1.set.equals(r2.set, tol=1e-9)
+    # a genuinely polytopic W (a diamond |w1| + |w2| ≤ 0.1) gives a larger set than the box
+    Wd = Polytope([[1, 1], [1, -1], [-1, 1], [-1, -1]], [0.1] * 4)
+    r3 = max_d_invariant_set(sys, X=X, W=Wd)
+    assert r1.set.issubset(r3.set) and r3.set.area() > r1.set.area() + 1e-6
+    assert verify_d_invariant(r3.set, sys, W=Wd, X=X) <= r3.eps
+
+
+# ---------------------------------------------------------------------------- bad input
+def test_bad_inputs(unstable_gains):
+    sys, Ka, _ = unstable_gains
+    with pytest.raises(InfeasibleError, match="W does not contain the origin"):
+        max_d_invariant_set(sys, K=Ka, X=UNSTABLE_X, U=UNSTABLE_U,
+                            W=Polytope.box([0.1], [0.3]))
+    with pytest.raises(InfeasibleError, match="X does not contain the origin"):
+        max_d_invariant_set(sys, K=Ka, X=Polytope.box([1, 1], [2, 2]), U=UNSTABLE_U)
+    with pytest.raises(InfeasibleError, match="U does not contain the origin"):
+        max_d_invariant_set(sys, K=Ka, X=UNSTABLE_X, U=Polytope.box([0.5], [1]))
+    with pytest.raises(DimensionError, match="unbounded"):
+        max_d_invariant_set(sys, K=Ka, X=Polytope([[1.0, 0], [-1, 0]], [5, 5]))
+    with pytest.raises(DimensionError, match="K has shape"):
+        max_d_invariant_set(sys, K=np.ones((2, 2)), X=UNSTABLE_X)
+    with pytest.raises(InfeasibleError, match="X is empty"):
+        max_d_invariant_set(sys, K=Ka, X=Polytope.box([-1, -1], [1, 1]) &
+                            Polytope.box([2, 2], [3, 3]))
+    with pytest.raises(DimensionError, match="X \\(state constraint set\\) is required"):
+        max_d_invariant_set(sys, K=Ka)
+    with pytest.raises(DimensionError, match="W lives in R\\^2"):
+        max_d_invariant_set(sys, K=Ka, X=UNSTABLE_X, W=Polytope.box([-1, -1], [1, 1]))
+    with pytest.raises(DimensionError, match="discrete-time"):
+        max_d_invariant_set(sys.with_dt(None), K=Ka, X=UNSTABLE_X)
+    with pytest.raises(DimensionError, match="U given but K is None"):
+        max_d_invariant_set(sys, X=UNSTABLE_X, U=UNSTABLE_U)
+
+
+def test_empty_intersection():
+    sys = _diag_sys(0.5, 0.5)
+    # X ∩ {Kx ∈ U} empty although X and U each contain 0 is impossible; with X not containing 0
+    X = Polytope([[1.0, 0], [-1, 0], [0, 1], [0, -1]], [1, -0.5, 1, 1])
+    with pytest.raises(InfeasibleError, match="origin"):
+        max_d_invariant_set(sys, X=X)
+
+
+def test_unstable_loop_shrinks():
+    sys = lc.PolytopicSystem(A=np.diag([1.5, 0.5]), dt=1.0)
+    with pytest.raises(InfeasibleError, match="shrinks"):
+        max_d_invariant_set(sys, X=[1.0, 1.0])
+
+
+def test_disturbance_too_large_empties():
+    sys = lc.PolytopicSystem(A=np.diag([0.9, 0.5]), B1=np.eye(2), dt=1.0)
+    # x̄(1 − a) = 0.1 < w̄ = 0.5: no d-invariant set
+    with pytest.raises(InfeasibleError, match="empty"):
+        max_d_invariant_set(sys, X=[1.0, 1.0], W=[0.5, 0.05])
+
+
+def test_not_converged_carries_last_set():
+    sys = lc.PolytopicSystem(A=np.array([[0.99, 0.1], [-0.1, 0.99]]), dt=1.0)
+    with pytest.raises(NotConvergedError, match="did not converge") as ei:
+        max_d_invariant_set(sys, X=[1.0, 1.0], max_iter=2)
+    r = ei.value.result
+    assert isinstance(r.set, Polytope) and len(r.cmax_history) == 2 and not r.converged
+
+
+def test_verify_detects_non_invariant():
+    sys = _diag_sys(0.5, -0.5, B1=np.eye(2))
+    S = Polytope.box([-1, -1], [1, 1])
+    # |0.5 x| + 0.6 > 1 at the corners
+    v = verify_d_invariant(S, sys, W=[0.6, 0.6])
+    assert v == pytest.approx(0.1)
+    assert verify_d_invariant(S, sys, W=[0.4, 0.4]) == pytest.approx(-0.1)
+    with pytest.raises(DimensionError, match="S lives in R\\^3"):
+        verify_d_invariant(Polytope.box([-1] * 3, [1] * 3), sys)
+    with pytest.raises(InfeasibleError, match="empty"):
+        verify_d_invariant(Polytope.box([0, 0], [1, 1]) & Polytope.box([2, 2], [3, 3]), sys)
