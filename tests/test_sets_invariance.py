@@ -147,7 +147,7 @@ def test_random_stable_loops_invariant_and_maximal(seed, nx):
     # maximality: a point just outside any facet either violates X or has, for some vertex and
     # extreme disturbance, a successor outside S
     delta = 1e-5
-    for a, b in zip(S.A, S.b, strict=True):
+    for a in S.A:
         _, xf = S.support_point(a)
         x = xf + delta * a
         assert x not in S
