@@ -120,44 +120,70 @@ def test_naive_prototype_agrees_small(unstable_gains):
 
 
 def _random_stable_case(seed, nx):
+    """Random contractive polytopic closed loop, optionally with a gain and input bounds."""
     rng = np.random.default_rng(seed)
     L = int(rng.integers(1, 4))
-    A = []
+    with_K = bool(rng.integers(0, 2))
+    Acl = []
     for _ in range(L):
         M = rng.normal(size=(nx, nx))
-        A.append(rng.uniform(0.3, 0.95) * M / np.linalg.norm(M, 2))
+        Acl.append(rng.uniform(0.3, 0.95) * M / np.linalg.norm(M, 2))
     B1 = [rng.normal(size=(nx, 1)) for _ in range(L)]
-    sys = lc.PolytopicSystem(A=A, B1=B1, dt=1.0)
-    Xb = rng.uniform(1.0, 3.0, size=nx)
-    Xp = Polytope.from_bounds(Xb)
-    extra = rng.normal(size=(2, nx))
-    Xp = Xp & Polytope(extra, rng.uniform(0.8, 2.0, size=2))
-    wmax = 0.02 * float(rng.uniform(0.5, 1.0))
-    return sys, Xp, np.array([wmax])
+    Xp = Polytope.from_bounds(rng.uniform(1.0, 3.0, size=nx))
+    Xp = Xp & Polytope(rng.normal(size=(2, nx)), rng.uniform(0.8, 2.0, size=2))
+    W = np.array([0.02 * float(rng.uniform(0.5, 1.0))])
+    if with_K:
+        B2 = [rng.normal(size=(nx, 1)) for _ in range(L)]
+        K = rng.normal(size=(1, nx))
+        A = [a - b @ K for a, b in zip(Acl, B2, strict=True)]   # so that A + B2 K = Acl
+        sys = lc.PolytopicSystem(A=A, B2=B2, B1=B1, dt=1.0)
+        U = np.array([float(rng.uniform(0.5, 2.0))])
+        return sys, K, Xp, U, W, Acl
+    return lc.PolytopicSystem(A=Acl, B1=B1, dt=1.0), None, Xp, None, W, Acl
 
 
-@settings(max_examples=12, deadline=None)
+def _facet_point(S, j, rng):
+    """A point in the relative interior of facet j: mean of maximizers of perturbed normals."""
+    pts = []
+    for _ in range(6):
+        d = S.A[j] + 1e-3 * rng.normal(size=S.dim)
+        _, x = S.support_point(d)
+        if abs(S.A[j] @ x - S.b[j]) < 1e-9:
+            pts.append(x)
+    if not pts:
+        pts = [S.support_point(S.A[j])[1]]
+    return np.mean(pts, axis=0)
+
+
+@settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 100_000), nx=st.integers(2, 3))
 def test_random_stable_loops_invariant_and_maximal(seed, nx):
-    sys, Xp, W = _random_stable_case(seed, nx)
-    res = max_d_invariant_set(sys, X=Xp, W=W)
+    sys, K, Xp, U, W, Acl = _random_stable_case(seed, nx)
+    res = max_d_invariant_set(sys, K=K, X=Xp, U=U, W=W)
     S = res.set
     assert res.converged and res.violation <= res.eps
-    assert verify_d_invariant(S, sys, W=W, X=Xp) <= res.eps
-    # maximality: a point just outside any facet either violates X or has, for some vertex and
-    # extreme disturbance, a successor outside S
+    assert verify_d_invariant(S, sys, K=K, W=W, X=Xp, U=U) <= res.eps
+    S0 = Xp if K is None else Xp & Polytope(np.vstack([K, -K]), np.concatenate([U, U]))
+    # maximality: a point just outside any facet either violates X ∩ {Kx ∈ U} or has, for some
+    # vertex and extreme disturbance, a successor outside S
+    rng = np.random.default_rng(seed)
     delta = 1e-5
-    for a in S.A:
-        _, xf = S.support_point(a)
-        x = xf + delta * a
+    for j in range(S.n_constraints):
+        x = _facet_point(S, j, rng) + delta * S.A[j]
         assert x not in S
-        out_X = Xp.violation(x) > 0
-        succ_out = False
-        for Ai, Bi in zip(sys.A, sys.B1, strict=True):
-            for w in (-W, W):
-                if S.violation(Ai @ x + Bi @ w) > 0:
-                    succ_out = True
-        assert out_X or succ_out
+        out_S0 = S0.violation(x) > 0
+        succ_out = any(S.violation(Ai @ x + Bi @ w) > 0
+                       for Ai, Bi in zip(Acl, sys.B1, strict=True) for w in (-W, W))
+        assert out_S0 or succ_out
+    # and random points of S stay in S under random vertex/disturbance steps
+    V = S.vertices()
+    for _ in range(20):
+        x = rng.dirichlet(np.ones(len(V))) @ V
+        d = rng.dirichlet(np.ones(len(Acl)))
+        Am = sum(di * Ai for di, Ai in zip(d, Acl, strict=True))
+        Bm = sum(di * Bi for di, Bi in zip(d, sys.B1, strict=True))
+        x2 = Am @ x + Bm @ rng.uniform(-W, W)
+        assert S.contains(x2, tol=1e-8)
 
 
 def test_progress_callback_and_result_fields():
@@ -253,3 +279,26 @@ def test_verify_detects_non_invariant():
         verify_d_invariant(Polytope.box([-1] * 3, [1] * 3), sys)
     with pytest.raises(InfeasibleError, match="empty"):
         verify_d_invariant(Polytope.box([0, 0], [1, 1]) & Polytope.box([2, 2], [3, 3]), sys)
+
+
+def test_history_and_plots(unstable_gains, tmp_path):
+    import matplotlib.pyplot as plt
+
+    from lpvctrl.sets import plot_iterations, plot_sets
+
+    sys, Ka, Kb = unstable_gains
+    rb = max_d_invariant_set(sys, K=Kb, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W, history=True)
+    assert len(rb.set_history) == rb.iterations + 1
+    for big, small in zip(rb.set_history, rb.set_history[1:], strict=False):
+        assert small.issubset(big)
+    assert rb.set_history[-1].equals(rb.set)
+    ra = max_d_invariant_set(sys, K=Ka, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W)
+    fig, (a1, a2) = plt.subplots(1, 2)
+    plot_iterations(a1, rb)
+    plot_sets(a2, [ra.set, rb.set], labels=["$S_a$", "$S_b$"], bold=[False, True],
+              trajectory=np.zeros((3, 2)))
+    fig.savefig(tmp_path / "sets.png")
+    assert (tmp_path / "sets.png").stat().st_size > 1000
+    plt.close(fig)
+    with pytest.raises(ValueError, match="history=True"):
+        plot_iterations(a1, ra)

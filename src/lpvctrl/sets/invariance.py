@@ -41,7 +41,7 @@ import numpy as np
 from ..errors import DimensionError, InfeasibleError, NotConvergedError
 from ..systems import PolytopicSystem
 from .lp import INF, LinearProgram
-from .polytope import Polytope, _dedupe, _normalize, reduce_rows
+from .polytope import REDUNDANCY_TOL, Polytope, _dedupe, _normalize, reduce_rows
 
 #: Default termination tolerance ε of Algorithm 1.
 EPS = 1e-9
@@ -69,13 +69,17 @@ class InvariantSetResult:
     facet_counts : list of int
         Number of (non-redundant) rows of ``S_t`` after every pass (index 0 = ``S_0``).
     cmax_history : list of float
-        ``c_max`` of every pass.
+        ``c_max`` of every pass (exact in the last pass; see ``certify``).
     n_lps : int
         LPs solved by the algorithm (checks + redundancy removal; verification excluded).
     n_verify_lps : int
         LPs of the final verification.
     wall_time : float
         Seconds for the algorithm (excluding verification).
+    verify_time : float
+        Seconds of the final verification.
+    set_history : list of Polytope
+        ``S_0, S_1, …`` (only with ``history=True``; thesis Fig. 4.1).
     """
 
     set: Polytope
@@ -90,6 +94,7 @@ class InvariantSetResult:
     n_verify_lps: int = 0
     wall_time: float = 0.0
     verify_time: float = 0.0
+    set_history: list[Polytope] = field(default_factory=list)
 
 
 class _Disturbance:
@@ -185,7 +190,8 @@ def _prepare_sets(sys, K, X, U, W):
 def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, eps: float = EPS,
                         max_iter: int = 500, progress: Callable | bool | None = None,
                         reduce_every: int = 5, shrink_tol: float = SHRINK_TOL,
-                        verify: bool = True) -> InvariantSetResult:
+                        certify: bool = True, verify: bool = True,
+                        history: bool = False) -> InvariantSetResult:
     """Maximal d-invariant set of ``x+ = (A(δ)+B2(δ)K)x + B1(δ)w`` in X ∩ {Kx ∈ U}, Algorithm 1.
 
     Parameters
@@ -211,8 +217,15 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
         checked for redundancy).
     shrink_tol : float
         Relative Chebyshev radius under which the set counts as shrunk to a point.
+    certify : bool
+        Skip the LP of a row already shown violated by a known point of ``S_{t−1}`` (a
+        maximizer of an earlier LP of the same pass). The decision is exact; only the
+        ``c_max`` of passes that add rows becomes a lower bound (> ε). The final pass is
+        always exact.
     verify : bool
         Run :func:`verify_d_invariant` before returning (default; disable only for timing).
+    history : bool
+        Keep every iterate ``S_t`` in ``result.set_history`` (for plots like Fig. 4.1).
 
     Returns
     -------
@@ -256,6 +269,7 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
     active = np.ones(H.shape[0], dtype=bool)  # rows still in the model (False = removed)
     new = np.arange(H.shape[0])               # rows to check in the next pass
     facet_counts = [H.shape[0]]
+    set_history = [S0] if history else []
     cmax_history: list[float] = []
     converged = False
     t = 0
@@ -274,22 +288,36 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
         cand_A, cand_b = [], []
         Hn = H[new]
         hn = h[new]
-        for i in range(L):
-            G = Hn @ Acl[i]                 # rows aᵀ(A_i + B2_i K)
-            s = sigma(Hn @ B1[i]) if B1[i] is not None else np.zeros(len(new))
-            for k in range(len(new)):
-                r = lp.maximize(G[k])
+        G = np.stack([Hn @ Acl[i] for i in range(L)], axis=1)   # rows aᵀ(A_i + B2_i K)
+        s = np.stack([sigma(Hn @ B1[i]) if B1[i] is not None else np.zeros(len(new))
+                      for i in range(L)], axis=1)                # σ_W(B1_iᵀ a)
+        thr = hn[:, None] - s + eps       # row violated  <=>  max_S gᵀx > thr
+        pool = np.empty((0, H.shape[1]))  # maximizers found in this pass: points of S_{t−1}
+        for k in range(len(new)):
+            for i in range(L):
+                g = G[k, i]
+                if certify and pool.shape[0]:
+                    lower = float(np.max(pool @ g))
+                    if lower > thr[k, i]:
+                        # violated, certified by a point of S_{t−1}: no LP needed
+                        cmax = max(cmax, lower - thr[k, i] + eps)
+                        cand_A.append(g)
+                        cand_b.append(hn[k] - s[k, i])
+                        continue
+                r = lp.maximize(g)
                 n_lps += 1
                 if r.status == "infeasible":
                     raise InfeasibleError("the d-invariant set iteration produced an empty set",
                                           status="infeasible")
                 if r.status != "optimal":
                     raise InfeasibleError(f"LP of Algorithm 1 is {r.status}", status=r.status)
-                c = r.value + s[k] - hn[k]
+                c = r.value - thr[k, i] + eps
                 cmax = max(cmax, c)
                 if c > eps:
-                    cand_A.append(G[k])
-                    cand_b.append(hn[k] - s[k])
+                    cand_A.append(g)
+                    cand_b.append(hn[k] - s[k, i])
+                if certify:
+                    pool = np.vstack([pool, r.x])
         cmax_history.append(float(cmax))
         if not cand_A:
             converged = True
@@ -324,13 +352,15 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
             lp.set_row_upper(j, h[j] + 1.0)
             v = lp.value(H[j])
             n_lps += 1
-            if v <= h[j] + 1e-9:
+            if v <= h[j] + REDUNDANCY_TOL:
                 active[j] = False
                 lp.set_row_upper(j, INF)
             else:
                 lp.set_row_upper(j, h[j])
         new = np.array([j for j in range(m_old, H.shape[0]) if active[j]], dtype=int)
         facet_counts.append(int(active.sum()))
+        if history:
+            set_history.append(Polytope(H[active], h[active], _normalized=True))
         if printer:
             printer(t, int(active.sum()), float(cmax))
         if len(new) == 0:
@@ -344,7 +374,8 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
     res = InvariantSetResult(set=S, iterations=t - 1 if converged else t, passes=t,
                              converged=converged, eps=eps,
                              facet_counts=facet_counts, cmax_history=cmax_history,
-                             n_lps=n_lps + int(active.sum()) + sigma.n_lps, wall_time=wall)
+                             n_lps=n_lps + int(active.sum()) + sigma.n_lps, wall_time=wall,
+                             set_history=set_history)
     if not converged:
         raise NotConvergedError(
             f"Algorithm 1 did not converge in {max_iter} passes (last cmax = "
@@ -355,8 +386,7 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
         res.violation = viol
         res.n_verify_lps = nv
         res.verify_time = time.perf_counter() - t1
-        tol_v = eps + 1e-9 * max(1.0, float(np.max(np.abs(S.b))))
-        if viol > tol_v:
+        if viol > eps:
             raise InfeasibleError(
                 f"computed set fails its d-invariance check: violation {viol:.3e} > eps {eps:g}",
                 status="verify", margin=-viol)

@@ -28,6 +28,9 @@ INF = highspy.kHighsInf
 
 _MS = highspy.HighsModelStatus
 
+#: Primal/dual feasibility tolerance given to HiGHS (its default, 1e-7, is coarser than ε).
+LP_TOL = 1e-10
+
 
 @dataclass
 class LPResult:
@@ -77,6 +80,9 @@ class LinearProgram:
         h.setOptionValue("solver", "simplex")
         # primal simplex: after a cost change the previous basis stays primal feasible
         h.setOptionValue("simplex_strategy", 4)
+        # tight tolerances: Algorithm 1 decides c > ε with ε ~ 1e-9
+        h.setOptionValue("primal_feasibility_tolerance", LP_TOL)
+        h.setOptionValue("dual_feasibility_tolerance", LP_TOL)
         lb = np.full(self.n, -INF) if lb is None else np.asarray(lb, dtype=float)
         ub = np.full(self.n, INF) if ub is None else np.asarray(ub, dtype=float)
         h.addVars(self.n, lb, ub)

@@ -32,7 +32,7 @@ CONTAINS_TOL = 1e-9
 #: Feasibility tolerance of emptiness tests.
 FEAS_TOL = 1e-9
 #: A row is redundant when relaxing it does not let its support exceed ``b_j + REDUNDANCY_TOL``.
-REDUNDANCY_TOL = 1e-9
+REDUNDANCY_TOL = 1e-11
 #: Two normalized rows closer than this (and their offsets) are merged as duplicates.
 DUPLICATE_TOL = 1e-12
 
@@ -353,6 +353,14 @@ class Polytope:
             return True
         lp = self._model()
         return all(lp.value(a) <= bj + tol for a, bj in zip(other._A, other._b, strict=True))
+
+    def __eq__(self, other) -> bool:
+        """Set equality up to 1e-7 (mutual containment); see :meth:`equals`."""
+        if not isinstance(other, Polytope):
+            return NotImplemented
+        return self.dim == other.dim and self.equals(other)
+
+    __hash__ = None  # type: ignore[assignment]
 
     def __le__(self, other: Polytope) -> bool:
         return self.issubset(other)

@@ -1,0 +1,89 @@
+"""Figures of invariant sets in the style of the thesis (Figs. 4.1, 4.2, 4.7).
+
+Every function draws onto a given matplotlib axis (Agg-safe, nothing is shown) and returns it.
+Sets in more than two dimensions are drawn through their exact 2-D projection
+(:meth:`Polytope.projection`), e.g. ``S = Πx Ŝ`` with ``matrix=Πx``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from .polytope import Polytope
+
+
+def plot_sets(ax, sets: Sequence[Polytope], labels: Sequence[str] | None = None,
+              colors: Sequence[str] | None = None, bold: Sequence[bool] | None = None,
+              matrix=None, alpha: float = 0.25, trajectory=None, xlabel: str = "$x_1$",
+              ylabel: str = "$x_2$", title: str | None = None, legend: bool = True):
+    """Draw several (nested) sets, largest first, with optional bold outlines and a trajectory.
+
+    Parameters
+    ----------
+    ax : matplotlib axis
+    sets : sequence of Polytope
+        2-D sets, or higher-dimensional ones projected with ``matrix`` (``(2, n)``; one matrix
+        for all sets of that dimension).
+    labels, colors : sequences, optional
+    bold : sequence of bool, optional
+        Draw the outline of these sets thick and unfilled (the region of applicability S is
+        "drawn by bold line" in Figs. 4.2 and 4.7).
+    trajectory : (N, 2) array, optional
+        State points drawn as ``*`` markers (Fig. 4.2).
+    """
+    n = len(sets)
+    labels = list(labels) if labels is not None else [None] * n
+    colors = list(colors) if colors is not None else [f"C{i}" for i in range(n)]
+    bold = list(bold) if bold is not None else [False] * n
+    # draw the larger sets first so smaller ones stay visible
+    areas = []
+    for S in sets:
+        if S.dim == 2:
+            areas.append(S.area())
+        else:
+            areas.append(S.projection(matrix=matrix).area)
+    for k in np.argsort(areas)[::-1]:
+        S = sets[k]
+        mat = None if S.dim == 2 else matrix
+        if bold[k]:
+            S.plot(ax, matrix=mat, color=colors[k], fill=False, linewidth=2.8, label=labels[k])
+        else:
+            S.plot(ax, matrix=mat, color=colors[k], alpha=alpha, label=labels[k])
+    if trajectory is not None:
+        tr = np.asarray(trajectory, dtype=float)
+        ax.plot(tr[:, 0], tr[:, 1], "k*", markersize=4, label="trajectory")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    if legend and any(lb is not None for lb in labels):
+        ax.legend(loc="best", fontsize="small")
+    ax.grid(True, alpha=0.3)
+    return ax
+
+
+def plot_iterations(ax, result, cmap: str = "viridis", xlabel: str = "$x_1$",
+                    ylabel: str = "$x_2$", title: str | None = None):
+    """Fig. 4.1: the iterates ``S_0 ⊇ S_1 ⊇ … ⊇ S_t`` of Algorithm 1 (2-D state).
+
+    ``result`` must come from ``max_d_invariant_set(..., history=True)``.
+    """
+    import matplotlib
+
+    hist = result.set_history
+    if not hist:
+        raise ValueError("result has no set history: call max_d_invariant_set(..., history=True)")
+    cm = matplotlib.colormaps[cmap]
+    k = len(hist)
+    for t, S in enumerate(hist):
+        S.plot(ax, color=cm(t / max(k - 1, 1)), alpha=0.15, label=f"$S_{{{t}}}$")
+    result.set.plot(ax, color="k", fill=False, linewidth=2.5, label="maximal d-invariant set")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    if title:
+        ax.set_title(title)
+    ax.legend(loc="best", fontsize="small")
+    ax.grid(True, alpha=0.3)
+    return ax
