@@ -114,7 +114,7 @@ def test_naive_prototype_agrees_small(unstable_gains):
     cl = sys.closed_loop(Kb)
     H = np.vstack([np.eye(2), -np.eye(2), Kb, -Kb])
     h = np.array([5, 5, 5, 5, 1, 1.0])
-    Hn, hn, passes, _ = naive_max_d_invariant_set(list(cl.A), list(cl.B1), UNSTABLE_W, H, h)
+    Hn, hn, passes, _, _ = naive_max_d_invariant_set(list(cl.A), list(cl.B1), UNSTABLE_W, H, h)
     assert Polytope(Hn, hn).equals(res.set, tol=1e-8)
     assert passes == res.passes
 

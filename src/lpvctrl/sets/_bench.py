@@ -53,15 +53,31 @@ def _lp_max(c, A, b):
     return -r.fun
 
 
+def _naive_reduce(H, h):
+    keep = np.ones(H.shape[0], dtype=bool)
+    n = 0
+    for j in range(H.shape[0]):
+        others = keep.copy()
+        others[j] = False
+        v = _lp_max(H[j], np.vstack([H[others], H[j]]), np.append(h[others], h[j] + 1.0))
+        n += 1
+        if v <= h[j] + 1e-9:
+            keep[j] = False
+    return H[keep], h[keep], n
+
+
 def naive_max_d_invariant_set(Acl, B1, w_bound, H, h, eps=1e-9, max_iter=500):
     """Naive prototype of SPEC §2.3: scipy ``linprog`` per LP, every row re-checked each pass.
 
-    ``w_bound`` is the symmetric box bound of w. Returns ``(A, b, passes, n_lps)`` after a final
-    redundancy removal (one linprog per row).
+    Each pass checks every row of ``S_{t−1}`` at every vertex (one ``linprog`` each), appends
+    the violated pre-image rows and removes redundant rows (one ``linprog`` per row).
+    ``w_bound`` is the symmetric box bound of w. Returns ``(A, b, passes, n_check_lps,
+    n_lps)``.
     """
     H, h = _normalize(np.asarray(H, float), np.asarray(h, float))
     H, h = _dedupe(H, h)
-    n_lps = 0
+    H, h, n_lps = _naive_reduce(H, h)
+    n_check = 0
     t = 0
     while t < max_iter:
         t += 1
@@ -72,7 +88,7 @@ def naive_max_d_invariant_set(Acl, B1, w_bound, H, h, eps=1e-9, max_iter=500):
                 g = H[j] @ Ai
                 s = float(np.abs(H[j] @ Bi) @ w_bound)
                 c = _lp_max(g, H, h) + s - h[j]
-                n_lps += 1
+                n_check += 1
                 cmax = max(cmax, c)
                 if c > eps:
                     newA.append(g)
@@ -81,16 +97,9 @@ def naive_max_d_invariant_set(Acl, B1, w_bound, H, h, eps=1e-9, max_iter=500):
             break
         A2, b2 = _normalize(np.array(newA), np.array(newb))
         H, h = _dedupe(np.vstack([H, A2]), np.concatenate([h, b2]))
-    keep = np.ones(H.shape[0], dtype=bool)
-    for j in range(H.shape[0]):
-        others = keep.copy()
-        others[j] = False
-        hb = h.copy()
-        v = _lp_max(H[j], np.vstack([H[others], H[j]]), np.append(h[others], h[j] + 1.0))
-        n_lps += 1
-        if v <= hb[j] + 1e-9:
-            keep[j] = False
-    return H[keep], h[keep], t, n_lps
+        H, h, nr = _naive_reduce(H, h)
+        n_lps += nr
+    return H, h, t, n_check, n_lps + n_check
 
 
 def unstable_extended_case(lam: float = 15.0, n_good: int = 7):
@@ -107,28 +116,58 @@ def unstable_extended_case(lam: float = 15.0, n_good: int = 7):
 
 @register("max_d_invariant_set_16d")
 def bench_invariant_16d(quick: bool = False) -> dict:
-    """Algorithm 1 on the 16-D extended unstable example vs the naive prototype (SPEC §6)."""
+    """Algorithm 1 on the 16-D extended unstable example vs the naive prototype (SPEC §6).
+
+    Ours is timed as called by users (including the final exact verification); the naive
+    prototype has no verification.
+    """
     from .invariance import max_d_invariant_set
 
     ext, Xh, W, _ = unstable_extended_case()
-    repeat = 1 if quick else 3
+    repeat = 1 if quick else 5
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        res = max_d_invariant_set(ext, X=Xh, W=W, verify=False)
+        res = max_d_invariant_set(ext, X=Xh, W=W)
         times.append(time.perf_counter() - t0)
     ours = float(np.median(times))
     t0 = time.perf_counter()
-    Hn, hn, passes, n_naive = naive_max_d_invariant_set(list(ext.A), list(ext.B1), np.asarray(W),
-                                                        Xh.A, Xh.b)
+    Hn, hn, passes, n_check, n_naive = naive_max_d_invariant_set(
+        list(ext.A), list(ext.B1), np.asarray(W), Xh.A, Xh.b)
     base = time.perf_counter() - t0
-    naive_set = Polytope(Hn, hn)
-    same = bool(naive_set.equals(res.set, tol=1e-6))
+    same = bool(Polytope(Hn, hn).equals(res.set, tol=1e-6))
     return dict(name="max_d_invariant_set_16d", median_s=ours, baseline_median_s=base,
                 ratio=base / ours, target="≥ 10×",
-                note=(f"ours {res.n_lps} LPs, {res.set.n_constraints} facets, {res.iterations} "
-                      f"iterations; naive {n_naive} LPs, {Hn.shape[0]} facets, {passes} passes; "
+                note=(f"ours {res.n_lps} LPs (+{res.n_verify_lps} verification), "
+                      f"{res.set.n_constraints} facets, {res.iterations} iterations, "
+                      f"algorithm alone {res.wall_time:.3f} s; naive linprog {n_naive} LPs "
+                      f"({n_check} checks), {Hn.shape[0]} facets, {passes - 1} iterations; "
                       f"same set: {same}"),
-                ours_lps=res.n_lps, naive_lps=n_naive, facets=res.set.n_constraints,
-                naive_facets=int(Hn.shape[0]), iterations=res.iterations, naive_passes=passes,
-                same_set=same)
+                ours_lps=res.n_lps, ours_verify_lps=res.n_verify_lps, naive_lps=n_naive,
+                naive_check_lps=n_check, facets=res.set.n_constraints,
+                naive_facets=int(Hn.shape[0]), iterations=res.iterations,
+                naive_iterations=passes - 1, algorithm_s=res.wall_time, same_set=same)
+
+
+@register("lp_highspy_vs_linprog")
+def bench_lp_engine(quick: bool = False) -> dict:
+    """One support-function LP on the 16-D, 88-facet set: warm highspy model vs linprog."""
+    from .invariance import max_d_invariant_set
+    from .lp import linprog_max
+
+    ext, Xh, W, _ = unstable_extended_case()
+    S = max_d_invariant_set(ext, X=Xh, W=W).set
+    rng = np.random.default_rng(0)
+    C = rng.normal(size=(100 if quick else 400, S.dim))
+    lp = S._model()
+    t0 = time.perf_counter()
+    v1 = np.array([lp.value(c) for c in C])
+    ours = (time.perf_counter() - t0) / len(C)
+    m = len(C) // 4
+    t0 = time.perf_counter()
+    v2 = np.array([linprog_max(c, S.A, S.b).value for c in C[:m]])
+    base = (time.perf_counter() - t0) / m
+    err = float(np.max(np.abs(v1[:m] - v2)))
+    return dict(name="lp_highspy_vs_linprog", median_s=ours, baseline_median_s=base,
+                ratio=base / ours, target="reported (engine choice)",
+                note=f"mean per LP, random costs, max |Δ value| = {err:.1e}", max_abs_diff=err)

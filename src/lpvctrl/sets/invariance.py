@@ -189,7 +189,7 @@ def _prepare_sets(sys, K, X, U, W):
 
 def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, eps: float = EPS,
                         max_iter: int = 500, progress: Callable | bool | None = None,
-                        reduce_every: int = 5, shrink_tol: float = SHRINK_TOL,
+                        reduce_every: int = 10, shrink_tol: float = SHRINK_TOL,
                         certify: bool = True, verify: bool = True,
                         history: bool = False) -> InvariantSetResult:
     """Maximal d-invariant set of ``x+ = (A(δ)+B2(δ)K)x + B1(δ)w`` in X ∩ {Kx ∈ U}, Algorithm 1.
