@@ -302,3 +302,40 @@ def test_history_and_plots(unstable_gains, tmp_path):
     plt.close(fig)
     with pytest.raises(ValueError, match="history=True"):
         plot_iterations(a1, ra)
+
+
+@settings(max_examples=8, deadline=None)
+@given(seed=st.integers(0, 100_000))
+def test_only_new_rows_same_set_as_naive(seed):
+    """Re-checking only the rows of the previous pass gives the naive algorithm's set."""
+    sys, K, Xp, U, W, Acl = _random_stable_case(seed, 2)
+    res = max_d_invariant_set(sys, K=K, X=Xp, U=U, W=W, certify=bool(seed % 2))
+    H, h = Xp.A, Xp.b
+    if K is not None:
+        H, h = np.vstack([H, K, -K]), np.concatenate([h, U, U])
+    Hn, hn, passes, _, _ = naive_max_d_invariant_set(Acl, list(sys.B1), W, H, h)
+    assert Polytope(Hn, hn).equals(res.set, tol=1e-8)
+    assert passes == res.passes
+
+
+def test_progress_true_prints(capsys):
+    sys = _diag_sys(0.5, -0.5, B1=np.eye(2))
+    X = Polytope(np.vstack([[[1, 1], [-1, -1]], np.eye(2), -np.eye(2)]), [1, 1, 10, 10, 10, 10])
+    res = max_d_invariant_set(sys, X=X, W=[0.1, 0.1], progress=True)
+    err = capsys.readouterr().err
+    assert err.count("Algorithm 1: pass") == res.passes
+
+
+def test_inputs_as_tuples_and_polytopes(unstable_gains):
+    sys, Ka, _ = unstable_gains
+    H = np.vstack([np.eye(2), -np.eye(2)])
+    r1 = max_d_invariant_set(sys, K=Ka, X=(H, [5, 5, 5, 5]), U=Polytope.box([-1], [1]),
+                             W=([[1.0], [-1.0]], [0.3, 0.3]))
+    r2 = max_d_invariant_set(sys, K=Ka, X=5.0, U=1.0, W=0.3)
+    assert r1.set == r2.set
+    with pytest.raises(DimensionError, match="no control input"):
+        max_d_invariant_set(lc.PolytopicSystem(A=np.eye(2) * 0.5), K=[[1.0, 0.0]], X=1.0)
+    with pytest.raises(DimensionError, match="no disturbance input"):
+        max_d_invariant_set(lc.PolytopicSystem(A=np.eye(2) * 0.5), X=1.0, W=0.1)
+    with pytest.raises(DimensionError, match="W is unbounded"):
+        max_d_invariant_set(sys, K=Ka, X=5.0, W=Polytope([[1.0]], [0.3]))

@@ -205,3 +205,35 @@ def test_scale_and_plot():
     assert patch.get_label() == "S"
     assert len(ax.patches) == 2
     plt.close(fig)
+
+
+def test_lp_add_rows_and_row_bounds(rng):
+    A = np.vstack([np.eye(3), -np.eye(3)])
+    lp = LinearProgram(A, np.ones(6))
+    assert lp.value([1, 1, 1]) == pytest.approx(3.0)
+    lp.add_rows([[1.0, 1.0, 1.0]], [1.5])
+    assert lp.m == 7 and lp.value([1, 1, 1]) == pytest.approx(1.5)
+    lp.set_row_upper(6, 10.0)
+    assert lp.value([1, 1, 1]) == pytest.approx(3.0)
+    with pytest.raises(ValueError, match="columns"):
+        lp.add_rows([[1.0, 1.0]], [1.0])
+    # agrees with scipy after many warm-started cost changes
+    P = random_polytope(rng, 6, 20)
+    lp = LinearProgram(P.A, P.b)
+    for _ in range(30):
+        c = rng.normal(size=6)
+        assert lp.value(c) == pytest.approx(linprog_max(c, P.A, P.b).value, abs=1e-9)
+
+
+def test_coerce_and_repr():
+    H = np.vstack([np.eye(2), -np.eye(2)])
+    assert Polytope.coerce((H, [1, 2, 1, 2]), 2, "X") == Polytope.box([-1, -2], [1, 2])
+    assert Polytope.coerce([1, 2], 2, "X") == Polytope.box([-1, -2], [1, 2])
+    assert Polytope.coerce(3.0, 2, "X") == Polytope.box([-3, -3], [3, 3])
+    with pytest.raises(DimensionError, match="X lives in R\\^3"):
+        Polytope.coerce(Polytope.box([-1] * 3, [1] * 3), 2, "X")
+    with pytest.raises(DimensionError, match="positive"):
+        Polytope.coerce([1, -2], 2, "X")
+    assert "dim=2" in repr(Polytope.box([-1, -2], [1, 2]))
+    with pytest.raises(ValueError, match="positive"):
+        Polytope.box([-1, -2], [1, 2]).scale(0.0)
