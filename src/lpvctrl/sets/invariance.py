@@ -45,6 +45,8 @@ from .polytope import REDUNDANCY_TOL, Polytope, _dedupe, _normalize, reduce_rows
 
 #: Default termination tolerance ε of Algorithm 1.
 EPS = 1e-9
+#: Known points are pulled this fraction towards the Chebyshev center (strictly inside).
+CERT_SHRINK = 1e-7
 #: Relative Chebyshev radius below which the set is declared to have shrunk to a point.
 SHRINK_TOL = 1e-8
 
@@ -135,6 +137,45 @@ class _Disturbance:
         return out
 
 
+class _VertexBases:
+    """Optimal vertices met so far, as weak-duality certificates for later costs.
+
+    A vertex ``v`` with exactly ``n`` active rows ``H_J v = h_J`` (rows that stay valid
+    inequalities of every later set) gives, for any cost ``g = H_Jᵀ y`` with ``y ≥ 0``,
+    ``max_{x∈S} gᵀx ≤ yᵀh_J`` — exact when ``v`` is still in ``S``. Used by ``certify`` to skip
+    the LP of a row that is certainly satisfied.
+    """
+
+    def __init__(self, n: int, capacity: int = 4000):
+        self.n = n
+        self.capacity = capacity
+        self.Minv = np.empty((0, n, n))
+        self.hJ = np.empty((0, n))
+
+    def add(self, x: np.ndarray, H: np.ndarray, h: np.ndarray) -> None:
+        if self.Minv.shape[0] >= self.capacity:
+            return
+        slack = h - H @ x
+        J = np.flatnonzero(slack <= 1e-9 * (1.0 + np.abs(h)))
+        if len(J) != self.n:
+            return  # degenerate (or not a vertex): skip
+        M = H[J].T
+        sv = np.linalg.svd(M, compute_uv=False)
+        if sv[-1] < 1e-8 * sv[0]:
+            return
+        self.Minv = np.concatenate([self.Minv, np.linalg.inv(M)[None]])
+        self.hJ = np.vstack([self.hJ, h[J]])
+
+    def upper(self, g: np.ndarray) -> float:
+        if self.Minv.shape[0] == 0:
+            return np.inf
+        Y = self.Minv @ g
+        ok = np.all(Y >= 0.0, axis=1)
+        if not ok.any():
+            return np.inf
+        return float(np.min(np.einsum("vi,vi->v", Y[ok], self.hJ[ok])))
+
+
 def _closed_loop(sys: PolytopicSystem, K) -> tuple[list, list, np.ndarray | None]:
     if not isinstance(sys, PolytopicSystem):
         raise TypeError(f"sys must be a PolytopicSystem, got {type(sys).__name__}")
@@ -158,6 +199,8 @@ def _prepare_sets(sys, K, X, U, W):
     Xp = Polytope.coerce(X, nx, "X")
     if Xp.is_empty():
         raise InfeasibleError("the state constraint set X is empty", status="infeasible")
+    if not Xp.is_bounded():
+        raise DimensionError("X is unbounded: Algorithm 1 needs a bounded state constraint set")
     if not Xp.contains(np.zeros(nx)):
         raise InfeasibleError(
             f"X does not contain the origin (largest violation {Xp.violation(np.zeros(nx)):.3g})",
@@ -243,8 +286,10 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
         ``c_max`` history.
     """
     t_start = time.perf_counter()
+    lps_start = LinearProgram.total_solves
     Acl, B1, Kc = _closed_loop(sys, K)
     Xp, Up, Wp = _prepare_sets(sys, Kc, X, U, W)
+    nx = sys.nx
     if not eps > 0:
         raise ValueError(f"eps must be positive, got {eps}")
     rows_A = [Xp.A]
@@ -257,20 +302,19 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
     S0 = Polytope(A0, b0, _normalized=True)
     if S0.is_empty():
         raise InfeasibleError("X ∩ {x | Kx ∈ U} is empty", status="infeasible")
-    if not S0.is_bounded():
-        raise DimensionError("X ∩ {x | Kx ∈ U} is unbounded: X must be a bounded polytope")
-    _, r0 = S0.chebyshev_ball()
+    center, r0 = S0.chebyshev_ball()
     S0 = S0.reduce()
     H, h = S0.A.copy(), S0.b.copy()
     sigma = _Disturbance(Wp)
     L = len(Acl)
     lp = LinearProgram(H, h)
-    n_lps = 0
     active = np.ones(H.shape[0], dtype=bool)  # rows still in the model (False = removed)
     new = np.arange(H.shape[0])               # rows to check in the next pass
     facet_counts = [H.shape[0]]
     set_history = [S0] if history else []
     cmax_history: list[float] = []
+    pool = np.empty((0, nx))  # points known to lie in the current set (for ``certify``)
+    bases = _VertexBases(nx)
     converged = False
     t = 0
     printer = None
@@ -292,7 +336,10 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
         s = np.stack([sigma(Hn @ B1[i]) if B1[i] is not None else np.zeros(len(new))
                       for i in range(L)], axis=1)                # σ_W(B1_iᵀ a)
         thr = hn[:, None] - s + eps       # row violated  <=>  max_S gᵀx > thr
-        pool = np.empty((0, H.shape[1]))  # maximizers found in this pass: points of S_{t−1}
+        # known points of S_{t−1}: LP maximizers of earlier passes that are still inside
+        # (pulled towards the Chebyshev center by CERT_SHRINK so that they are strictly inside)
+        if pool.shape[0]:
+            pool = pool[np.all(pool @ H[active].T <= h[active], axis=1)]
         for k in range(len(new)):
             for i in range(L):
                 g = G[k, i]
@@ -304,8 +351,13 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
                         cand_A.append(g)
                         cand_b.append(hn[k] - s[k, i])
                         continue
+                if certify:
+                    ub = bases.upper(g)
+                    if ub + 1e-12 * (1.0 + abs(ub)) <= thr[k, i]:
+                        # satisfied, certified by a known optimal vertex (weak duality)
+                        cmax = max(cmax, ub - thr[k, i] + eps)
+                        continue
                 r = lp.maximize(g)
-                n_lps += 1
                 if r.status == "infeasible":
                     raise InfeasibleError("the d-invariant set iteration produced an empty set",
                                           status="infeasible")
@@ -317,7 +369,10 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
                     cand_A.append(g)
                     cand_b.append(hn[k] - s[k, i])
                 if certify:
-                    pool = np.vstack([pool, r.x])
+                    bases.add(r.x, H, h)
+                    p = r.x + CERT_SHRINK * (center - r.x)
+                    if np.all(H[active] @ p <= h[active]):
+                        pool = np.vstack([pool, p])
         cmax_history.append(float(cmax))
         if not cand_A:
             converged = True
@@ -334,8 +389,7 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
         active = np.concatenate([active, np.ones(CA.shape[0], dtype=bool)])
         # emptiness / shrinkage test on the new set (one LP)
         Sa = Polytope(H[active], h[active], _normalized=True)
-        _, rt = Sa.chebyshev_ball()
-        n_lps += 1
+        center, rt = Sa.chebyshev_ball()
         if not np.isfinite(rt) or rt < 0:
             raise InfeasibleError(
                 f"the maximal d-invariant set is empty (pass {t}): the disturbance is too large "
@@ -351,7 +405,6 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
         for j in cand:
             lp.set_row_upper(j, h[j] + 1.0)
             v = lp.value(H[j])
-            n_lps += 1
             if v <= h[j] + REDUNDANCY_TOL:
                 active[j] = False
                 lp.set_row_upper(j, INF)
@@ -374,7 +427,7 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
     res = InvariantSetResult(set=S, iterations=t - 1 if converged else t, passes=t,
                              converged=converged, eps=eps,
                              facet_counts=facet_counts, cmax_history=cmax_history,
-                             n_lps=n_lps + int(active.sum()) + sigma.n_lps, wall_time=wall,
+                             n_lps=LinearProgram.total_solves - lps_start, wall_time=wall,
                              set_history=set_history)
     if not converged:
         raise NotConvergedError(

@@ -64,7 +64,11 @@ class LinearProgram:
     ----------
     n_solves : int
         Number of LPs solved with this model.
+    total_solves : int
+        Class-wide count of LPs solved by all models (for LP-count reports).
     """
+
+    total_solves = 0
 
     def __init__(self, A, b, lb=None, ub=None):
         A = np.asarray(A, dtype=float)
@@ -116,6 +120,7 @@ class LinearProgram:
         h.changeColsCost(self.n, self._idx, c)
         h.run()
         self.n_solves += 1
+        LinearProgram.total_solves += 1
         st = h.getModelStatus()
         if st == _MS.kOptimal:
             sol = h.getSolution()

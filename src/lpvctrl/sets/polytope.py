@@ -259,12 +259,21 @@ class Polytope:
         return bool(r.x[-1] > tol)
 
     def is_bounded(self) -> bool:
-        """True when the support function is finite in every ±coordinate direction."""
+        """True when the (non-empty) polyhedron is bounded; one LP (Stiemke's lemma).
+
+        ``{A x ≤ b}`` is bounded iff its recession cone ``{d | A d ≤ 0}`` is ``{0}``, i.e. iff
+        ``rank A = n`` and some ``y > 0`` (scaled: ``y ≥ 1``) has ``Aᵀ y = 0``.
+        An empty set counts as bounded.
+        """
         if self.is_empty():
             return True
-        lp = self._model()
-        eye = np.eye(self.dim)
-        return all(np.isfinite(lp.value(s * e)) for e in eye for s in (1.0, -1.0))
+        m, n = self._A.shape
+        if m <= n or np.linalg.matrix_rank(self._A) < n:
+            return False
+        At = self._A.T
+        lp = LinearProgram(np.vstack([At, -At]), np.zeros(2 * n), lb=np.ones(m),
+                           ub=np.full(m, INF))
+        return lp.maximize(np.zeros(m)).status == "optimal"
 
     def bounding_box(self) -> tuple[np.ndarray, np.ndarray]:
         """``(lb, ub)`` of the smallest enclosing box (2n LPs)."""
