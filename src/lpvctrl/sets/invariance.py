@@ -149,31 +149,41 @@ class _VertexBases:
     def __init__(self, n: int, capacity: int = 4000):
         self.n = n
         self.capacity = capacity
-        self.Minv = np.empty((0, n, n))
-        self.hJ = np.empty((0, n))
+        self.size = 0
+        self._Minv = np.empty((64, n, n))
+        self._hJ = np.empty((64, n))
 
     def add(self, x: np.ndarray, H: np.ndarray, h: np.ndarray) -> None:
-        if self.Minv.shape[0] >= self.capacity:
+        if self.size >= self.capacity:
             return
         slack = h - H @ x
         J = np.flatnonzero(slack <= 1e-9 * (1.0 + np.abs(h)))
         if len(J) != self.n:
             return  # degenerate (or not a vertex): skip
         M = H[J].T
-        sv = np.linalg.svd(M, compute_uv=False)
-        if sv[-1] < 1e-8 * sv[0]:
+        try:
+            Minv = np.linalg.inv(M)
+        except np.linalg.LinAlgError:
             return
-        self.Minv = np.concatenate([self.Minv, np.linalg.inv(M)[None]])
-        self.hJ = np.vstack([self.hJ, h[J]])
+        # condition estimate in the 1-norm: skip ill-conditioned bases
+        if np.abs(M).sum(axis=0).max() * np.abs(Minv).sum(axis=0).max() > 1e8:
+            return
+        if self.size == self._Minv.shape[0]:
+            self._Minv = np.concatenate([self._Minv, np.empty_like(self._Minv)])
+            self._hJ = np.concatenate([self._hJ, np.empty_like(self._hJ)])
+        self._Minv[self.size] = Minv
+        self._hJ[self.size] = h[J]
+        self.size += 1
 
     def upper(self, g: np.ndarray) -> float:
-        if self.Minv.shape[0] == 0:
+        """Smallest weak-duality bound on ``max gᵀx`` (``inf`` if no known basis applies)."""
+        if self.size == 0:
             return np.inf
-        Y = self.Minv @ g
+        Y = self._Minv[:self.size] @ g
         ok = np.all(Y >= 0.0, axis=1)
         if not ok.any():
             return np.inf
-        return float(np.min(np.einsum("vi,vi->v", Y[ok], self.hJ[ok])))
+        return float(np.min(np.einsum("vi,vi->v", Y[ok], self._hJ[:self.size][ok])))
 
 
 def _closed_loop(sys: PolytopicSystem, K) -> tuple[list, list, np.ndarray | None]:
@@ -447,32 +457,43 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
 
 
 def _verify(S: Polytope, Acl, B1, Wp, Xp, Up, Kc) -> tuple[float, int]:
+    """Exact largest violation; LPs skipped only where weak duality proves ``≤`` the maximum.
+
+    Every check value is either computed by an LP or bounded above, through an optimal vertex
+    of an earlier LP of this verification (:class:`_VertexBases`), by a number not above the
+    running maximum of the computed values. The returned maximum is therefore exact.
+    """
     lp = LinearProgram(S.A, S.b)
     sigma = _Disturbance(Wp)
+    bases = _VertexBases(S.dim)
     worst = -np.inf
     n = 0
 
-    def mx(c):
-        nonlocal n
+    def check(c, offset):
+        nonlocal n, worst
+        if np.isfinite(worst) and bases.upper(c) - offset <= worst:
+            return
         r = lp.maximize(c)
         n += 1
         if r.status == "infeasible":
             raise InfeasibleError("verify_d_invariant: the set S is empty", status="infeasible")
         if r.status == "unbounded":
-            return np.inf
-        return r.value
+            worst = np.inf
+            return
+        bases.add(r.x, S.A, S.b)
+        worst = max(worst, r.value - offset)
 
     for i in range(len(Acl)):
         G = S.A @ Acl[i]
         s = sigma(S.A @ B1[i]) if B1[i] is not None and Wp is not None else np.zeros(len(S.b))
         for k in range(S.n_constraints):
-            worst = max(worst, mx(G[k]) + s[k] - S.b[k])
+            check(G[k], S.b[k] - s[k])
     if Xp is not None:
         for a, bj in zip(Xp.A, Xp.b, strict=True):
-            worst = max(worst, mx(a) - bj)
+            check(a, bj)
     if Up is not None:
         for a, bj in zip(Up.A @ Kc, Up.b, strict=True):
-            worst = max(worst, mx(a) - bj)
+            check(a, bj)
     return float(worst), n + sigma.n_lps
 
 
