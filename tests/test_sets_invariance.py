@@ -339,3 +339,26 @@ def test_inputs_as_tuples_and_polytopes(unstable_gains):
         max_d_invariant_set(lc.PolytopicSystem(A=np.eye(2) * 0.5), X=1.0, W=0.1)
     with pytest.raises(DimensionError, match="W is unbounded"):
         max_d_invariant_set(sys, K=Ka, X=5.0, W=Polytope([[1.0]], [0.3]))
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 100_000))
+def test_verify_equals_brute_force_linprog(seed):
+    """verify_d_invariant (LPs skipped by weak duality) equals the all-rows linprog maximum."""
+    from lpvctrl.sets.lp import linprog_max
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 4))
+    S = Polytope(rng.normal(size=(3 * n, n)), rng.uniform(0.5, 2, size=3 * n)) & \
+        Polytope.from_bounds(np.full(n, 2.0))
+    S = S.reduce()
+    A = [rng.uniform(0.5, 1.3) * rng.normal(size=(n, n)) / np.sqrt(n) for _ in range(2)]
+    B1 = [rng.normal(size=(n, 1)) for _ in range(2)]
+    sys = lc.PolytopicSystem(A=A, B1=B1, dt=1.0)
+    w = float(rng.uniform(0.0, 0.3))
+    ref = max(linprog_max(a @ Ai, S.A, S.b).value + abs(a @ Bi[:, 0]) * w - b
+              for Ai, Bi in zip(A, B1, strict=True) for a, b in zip(S.A, S.b, strict=True))
+    Xb = Polytope.from_bounds(np.full(n, 1.5))
+    ref = max(ref, max(linprog_max(a, S.A, S.b).value - b for a, b in zip(Xb.A, Xb.b,
+                                                                          strict=True)))
+    assert verify_d_invariant(S, sys, W=[w], X=Xb) == pytest.approx(ref, abs=1e-9)

@@ -237,3 +237,16 @@ def test_coerce_and_repr():
     assert "dim=2" in repr(Polytope.box([-1, -2], [1, 2]))
     with pytest.raises(ValueError, match="positive"):
         Polytope.box([-1, -2], [1, 2]).scale(0.0)
+
+
+def test_is_bounded_cases(rng):
+    assert not Polytope([[1.0, 0.0]], [1.0]).is_bounded()
+    assert not Polytope([[-1.0, 0], [0, -1], [-1, -1]], [0, 0, -1]).is_bounded()   # quadrant
+    assert not Polytope([[1.0, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0]], [1] * 4).is_bounded()
+    assert Polytope([[1.0, 1], [-1, 0], [0, -1]], [1, 0, 0]).is_bounded()            # triangle
+    for _ in range(10):
+        P = random_polytope(rng, 3, 8)
+        assert P.is_bounded()
+        Q = Polytope(rng.normal(size=(6, 3)), rng.uniform(0.5, 1, size=6))
+        finite = all(np.isfinite(Q.support(s * e)) for e in np.eye(3) for s in (1, -1))
+        assert Q.is_bounded() == finite
