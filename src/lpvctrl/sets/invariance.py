@@ -21,6 +21,8 @@ Implementation decisions (the printed algorithm leaves them open or is wrong):
   ``c ≤ 0`` on every later set. The result is the same set as the naive algorithm's.
 - The rows added in a pass are de-duplicated and checked for redundancy against the set
   (one LP each); a full :meth:`Polytope.reduce` runs every ``reduce_every`` passes and at the end.
+- LPs whose outcome is already proven are skipped (``certify``): by a known point of the
+  set (violation) or by weak duality through a known optimal vertex (satisfaction).
 - Rows with ``0 < c ≤ ε`` are not added: the result is **ε-invariant**, an outer approximation
   of the maximal d-invariant set. :func:`verify_d_invariant` is run on the result before it is
   returned; its value (``≤ ε``) is stored in ``.violation``.
@@ -71,7 +73,8 @@ class InvariantSetResult:
     facet_counts : list of int
         Number of (non-redundant) rows of ``S_t`` after every pass (index 0 = ``S_0``).
     cmax_history : list of float
-        ``c_max`` of every pass (exact in the last pass; see ``certify``).
+        ``c_max`` of every pass (exact with ``certify=False``; otherwise a bound, see
+        ``certify``).
     n_lps : int
         LPs solved by the algorithm (checks + redundancy removal; verification excluded).
     n_verify_lps : int
@@ -271,10 +274,12 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
     shrink_tol : float
         Relative Chebyshev radius under which the set counts as shrunk to a point.
     certify : bool
-        Skip the LP of a row already shown violated by a known point of ``S_{t−1}`` (a
-        maximizer of an earlier LP of the same pass). The decision is exact; only the
-        ``c_max`` of passes that add rows becomes a lower bound (> ε). The final pass is
-        always exact.
+        Skip LPs whose outcome is already proven: a row shown violated by a known point of
+        ``S_{t−1}`` (an earlier LP maximizer, pulled strictly inside), or shown satisfied by
+        weak duality through a known optimal vertex (``g = H_Jᵀy``, ``y ≥ 0`` ⇒
+        ``max gᵀx ≤ yᵀh_J``). Every add/keep decision is the one the LP would make; only
+        ``c_max`` becomes a bound (a lower bound > ε in passes that add rows, an upper bound
+        ≤ ε in the final pass). ``certify=False`` solves every LP.
     verify : bool
         Run :func:`verify_d_invariant` before returning (default; disable only for timing).
     history : bool
