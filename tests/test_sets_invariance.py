@@ -362,3 +362,33 @@ def test_verify_equals_brute_force_linprog(seed):
     ref = max(ref, max(linprog_max(a, S.A, S.b).value - b for a, b in zip(Xb.A, Xb.b,
                                                                           strict=True)))
     assert verify_d_invariant(S, sys, W=[w], X=Xb) == pytest.approx(ref, abs=1e-9)
+
+
+def test_extended_12d_projection_and_membership(unstable_gains, rng):
+    """5×Ka + Kb (12-D): verified set, exact projection, membership in Πx Ŝ by one LP."""
+    sys, Ka, Kb = unstable_gains
+    ext, Xh, Pi = _extended_system(sys, [Ka] * 5 + [Kb], UNSTABLE_X, UNSTABLE_U, 15.0)
+    res = max_d_invariant_set(ext, X=Xh, W=UNSTABLE_W)
+    assert ext.nx == 12 and res.violation <= res.eps
+    pr = res.set.projection(matrix=Pi)
+    assert pr.converged and pr.gap <= 1e-8
+    S = pr.polytope
+    for y in rng.uniform(-3, 3, size=(30, 2)):
+        d = S.violation(y)
+        if abs(d) > 1e-7:
+            assert res.set.projection_contains(y, matrix=Pi) == (d < 0)
+    # every vertex of the projected polygon is the image of a point of Ŝ
+    for v in pr.inner:
+        assert res.set.projection_violation(v, matrix=Pi) <= 1e-8
+
+
+def test_benchmarks_run_quick():
+    from lpvctrl.bench import BENCHMARKS, _load_all
+
+    _load_all()
+    assert "max_d_invariant_set_16d" in BENCHMARKS and "lp_highspy_vs_linprog" in BENCHMARKS
+    r = BENCHMARKS["max_d_invariant_set_16d"](quick=True)
+    assert r["same_set"] and r["facets"] == r["naive_facets"] == 88
+    assert r["iterations"] == r["naive_iterations"] == 6
+    assert r["ours_lps"] < r["naive_lps"]
+    assert r["baseline_median_s"] > 0 and r["median_s"] > 0
