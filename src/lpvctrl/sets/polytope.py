@@ -20,6 +20,7 @@ Decisions (the thesis is silent):
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -596,7 +597,7 @@ class ProjectionResult:
     directions: np.ndarray
     offsets: np.ndarray
 
-    @property
+    @cached_property
     def polytope(self) -> Polytope:
         """The projection as a Polytope (supporting half-planes of the outer polygon)."""
         return Polytope(self.directions, self.offsets).reduce()
