@@ -392,3 +392,23 @@ def test_benchmarks_run_quick():
     assert r["iterations"] == r["naive_iterations"] == 6
     assert r["ours_lps"] < r["naive_lps"]
     assert r["baseline_median_s"] > 0 and r["median_s"] > 0
+
+
+def test_pressurizer_badly_scaled_data():
+    """B1 ~ 1e-5 with |w2| ≤ 1.5e4: tightening and LPs stay accurate; result verifies."""
+    from lpvctrl.cases.data import PRESSURIZER_U, PRESSURIZER_W, PRESSURIZER_X, pressurizer_system
+
+    sys = pressurizer_system()
+    K = lc.hinf_state_feedback(sys).K
+    res = max_d_invariant_set(sys, K=K, X=PRESSURIZER_X, U=PRESSURIZER_U, W=PRESSURIZER_W)
+    assert res.converged and res.violation <= res.eps
+    assert verify_d_invariant(res, sys, K=K, W=PRESSURIZER_W, X=PRESSURIZER_X,
+                              U=PRESSURIZER_U) <= res.eps
+    # independent check of the tightening: σ_W(B1ᵀa) = Σ |(B1ᵀa)_k| w̄_k at every vertex
+    S = res.set
+    for Ai, B1i, B2i in zip(sys.A, sys.B1, sys.B2, strict=True):
+        Acl = Ai + B2i @ K
+        for a, b in zip(S.A, S.b, strict=True):
+            assert S.support(a @ Acl) + np.abs(a @ B1i) @ PRESSURIZER_W <= b + res.eps
+    with pytest.raises(TypeError, match="Polytope"):
+        verify_d_invariant(np.eye(2), sys, K=K)

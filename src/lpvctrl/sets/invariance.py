@@ -519,6 +519,8 @@ def verify_d_invariant(S: Polytope, sys: PolytopicSystem, K=None, W=None, X=None
     DimensionError
         Shape mismatches.
     """
+    if isinstance(S, InvariantSetResult):
+        S = S.set
     if not isinstance(S, Polytope):
         raise TypeError(f"S must be a Polytope, got {type(S).__name__}")
     Acl, B1, Kc = _closed_loop(sys, K)
