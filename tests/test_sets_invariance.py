@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 import lpvctrl as lc
 from lpvctrl.cases.data import UNSTABLE_U, UNSTABLE_W, UNSTABLE_X, unstable_system
-from lpvctrl.errors import DimensionError, InfeasibleError, NotConvergedError
+from lpvctrl.errors import DimensionError, InfeasibleError, NotConvergedError, NotInSetError
 from lpvctrl.sets import Polytope, max_d_invariant_set, verify_d_invariant
 from lpvctrl.sets._bench import _extended_system, naive_max_d_invariant_set
 
@@ -215,12 +215,12 @@ def test_polytopic_W_lp_tightening_matches_box():
 # ---------------------------------------------------------------------------- bad input
 def test_bad_inputs(unstable_gains):
     sys, Ka, _ = unstable_gains
-    with pytest.raises(InfeasibleError, match="W does not contain the origin"):
+    with pytest.raises(NotInSetError, match="W does not contain the origin"):
         max_d_invariant_set(sys, K=Ka, X=UNSTABLE_X, U=UNSTABLE_U,
                             W=Polytope.box([0.1], [0.3]))
-    with pytest.raises(InfeasibleError, match="X does not contain the origin"):
+    with pytest.raises(NotInSetError, match="X does not contain the origin"):
         max_d_invariant_set(sys, K=Ka, X=Polytope.box([1, 1], [2, 2]), U=UNSTABLE_U)
-    with pytest.raises(InfeasibleError, match="U does not contain the origin"):
+    with pytest.raises(NotInSetError, match="U does not contain the origin"):
         max_d_invariant_set(sys, K=Ka, X=UNSTABLE_X, U=Polytope.box([0.5], [1]))
     with pytest.raises(DimensionError, match="unbounded"):
         max_d_invariant_set(sys, K=Ka, X=Polytope([[1.0, 0], [-1, 0]], [5, 5]))
@@ -243,8 +243,9 @@ def test_empty_intersection():
     sys = _diag_sys(0.5, 0.5)
     # X ∩ {Kx ∈ U} empty although X and U each contain 0 is impossible; with X not containing 0
     X = Polytope([[1.0, 0], [-1, 0], [0, 1], [0, -1]], [1, -0.5, 1, 1])
-    with pytest.raises(InfeasibleError, match="origin"):
+    with pytest.raises(ValueError, match="origin") as ei:
         max_d_invariant_set(sys, X=X)
+    assert ei.value.distance == pytest.approx(0.5)
 
 
 def test_unstable_loop_shrinks():

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import DimensionError, InfeasibleError, NotConvergedError
+from ..errors import DimensionError, InfeasibleError, NotConvergedError, NotInSetError
 from ..systems import PolytopicSystem
 from .lp import INF, LinearProgram
 from .polytope import REDUNDANCY_TOL, Polytope, _dedupe, _normalize, reduce_rows
@@ -215,27 +215,27 @@ def _prepare_sets(sys, K, X, U, W):
     if not Xp.is_bounded():
         raise DimensionError("X is unbounded: Algorithm 1 needs a bounded state constraint set")
     if not Xp.contains(np.zeros(nx)):
-        raise InfeasibleError(
-            f"X does not contain the origin (largest violation {Xp.violation(np.zeros(nx)):.3g})",
-            status="infeasible")
+        d = Xp.violation(np.zeros(nx))
+        raise NotInSetError(f"X does not contain the origin (largest violation {d:.3g})",
+                            distance=d)
     Up = None
     if U is not None:
         if K is None:
             raise DimensionError("U given but K is None: input constraints need a gain u = K x")
         Up = Polytope.coerce(U, sys.nu, "U")
         if not Up.contains(np.zeros(sys.nu)):
-            raise InfeasibleError(
-                f"U does not contain the origin (largest violation "
-                f"{Up.violation(np.zeros(sys.nu)):.3g})", status="infeasible")
+            d = Up.violation(np.zeros(sys.nu))
+            raise NotInSetError(f"U does not contain the origin (largest violation {d:.3g})",
+                                distance=d)
     Wp = None
     if W is not None and sys.nw > 0:
         Wp = Polytope.coerce(W, sys.nw, "W")
         if Wp.is_empty():
             raise InfeasibleError("the disturbance set W is empty", status="infeasible")
         if not Wp.contains(np.zeros(sys.nw)):
-            raise InfeasibleError(
-                f"W does not contain the origin (largest violation "
-                f"{Wp.violation(np.zeros(sys.nw)):.3g})", status="infeasible")
+            d = Wp.violation(np.zeros(sys.nw))
+            raise NotInSetError(f"W does not contain the origin (largest violation {d:.3g})",
+                                distance=d)
         if not Wp.is_bounded():
             raise DimensionError("W is unbounded: the disturbance set must be a polytope")
     elif W is not None and sys.nw == 0:
@@ -293,9 +293,11 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
     ------
     DimensionError
         Bad shapes, unbounded X or W, continuous-time system.
+    NotInSetError
+        X, U or W does not contain the origin (a ValueError; ``.distance`` = violation).
     InfeasibleError
-        X, W or U not containing the origin, empty X ∩ {Kx ∈ U}, or the iteration shrinks the
-        set to ``{0}`` / the empty set.
+        Empty X or W, empty X ∩ {Kx ∈ U}, or the iteration shrinks the set to ``{0}`` / the
+        empty set.
     NotConvergedError
         ``max_iter`` passes without ``c_max ≤ ε``; ``.result`` carries the last set and the
         ``c_max`` history.
