@@ -93,3 +93,17 @@ def test_roundtrip_formation_design(tmp_path):
     np.testing.assert_array_equal(out.path.points, setup.path.points)
     assert out.path.length == pytest.approx(setup.path.length)
     assert out.motion == setup.motion and out.params == setup.params and out.k == setup.k
+
+
+def test_roundtrip_invariant_set(tmp_path):
+    from lpvctrl.cases.data import UNSTABLE_U, UNSTABLE_W, UNSTABLE_X
+
+    sys = unstable_system()
+    K = lc.hinf_state_feedback(sys).K
+    res = lc.max_d_invariant_set(sys, K, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W)
+    out = load_design(save_design(res, tmp_path / "Sa"))
+    np.testing.assert_array_equal(out.set.A, res.set.A)
+    np.testing.assert_array_equal(out.set.b, res.set.b)
+    assert out.iterations == res.iterations and out.converged
+    # the loaded set is still d-invariant (checked again by LP, not trusted from the file)
+    assert lc.verify_d_invariant(out.set, sys, K, W=UNSTABLE_W) <= res.eps

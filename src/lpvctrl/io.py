@@ -238,6 +238,12 @@ def _register_builtin_kinds() -> None:
 
     register_dataclass("type1_law", Type1Law)
     _register_formation_kinds()
+    from .sets.invariance import InvariantSetResult
+    from .sets.polytope import Polytope
+
+    register_kind("polytope", Polytope, lambda P: {"A": P.A, "b": P.b},
+                  lambda d: Polytope(d["A"], d["b"]))
+    register_dataclass("invariant_set", InvariantSetResult)
     register_dataclass("gain_schedule_law", GainScheduleLaw)
     for hook in _EXTRA_REGISTRATIONS:
         hook()
