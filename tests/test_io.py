@@ -102,9 +102,8 @@ def test_roundtrip_invariant_set(tmp_path):
     K = lc.hinf_state_feedback(sys).K
     res = lc.max_d_invariant_set(sys, K, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W)
     out = load_design(save_design(res, tmp_path / "Sa"))
-    # rows are re-normalized on construction: equal to rounding
-    np.testing.assert_allclose(out.set.A, res.set.A, rtol=0, atol=1e-15)
-    np.testing.assert_allclose(out.set.b, res.set.b, rtol=1e-15, atol=0)
+    # rows are re-normalized (and ordered) on construction: the same set
+    assert out.set.equals(res.set) and out.set.A.shape == res.set.A.shape
     assert out.iterations == res.iterations and out.converged
     # the loaded set is still d-invariant (checked again by LP, not trusted from the file)
     assert lc.verify_d_invariant(out.set, sys, K, W=UNSTABLE_W) <= res.eps
