@@ -51,3 +51,26 @@ def test_cli_campaign_and_unknown_name(tmp_path):
     assert s["runs"] == 6 and s["bound_violations"]["max"] == 0
     r = CliRunner().invoke(app, ["campaign", "nope", "--out", str(tmp_path / "x")])
     assert r.exit_code == 2 and "unknown campaign" in " ".join(r.stdout.split())
+
+
+def test_bad_campaign_settings(tmp_path):
+    spec = camp.make_campaign("l2-unstable", 4, seed=0, steps=10)
+    with pytest.raises(camp.CampaignError, match="chunk_size"):
+        camp.run_campaign(spec, tmp_path, workers=0, chunk_size=0)
+    assert not (tmp_path / "campaign.json").exists()  # nothing persisted by a refused start
+    with pytest.raises(camp.CampaignError, match="cannot reach"):
+        camp.run_campaign(spec, tmp_path / "b", scheduler="http://nowhere", timeout=1)
+    bad = camp.CampaignSpec("bad", _bad_task, [{"seed": 1}])
+    with pytest.raises(camp.CampaignError, match="reserved"):
+        camp.run_campaign(bad, tmp_path / "c", workers=0)
+
+
+def _bad_task(params):
+    return {"run_id": 99}
+
+
+def test_resume_with_other_chunk_size_keeps_stored_chunking(tmp_path):
+    spec = camp.make_campaign("l2-unstable", 10, seed=1, steps=20)
+    camp.run_campaign(spec, tmp_path, workers=0, chunk_size=3, max_chunks=2)
+    camp.run_campaign(spec, tmp_path, workers=0, chunk_size=5)
+    assert sorted(camp.load_results(tmp_path)["run_id"].tolist()) == list(range(10))

@@ -176,3 +176,43 @@ def test_bad_export_input(tmp_path):
         export_gain_schedule(2, 1, 5, 6, tmp_path)
     with pytest.raises(DimensionError, match=r"gains\[0\]"):
         export_type1([np.eye(2)], [np.ones((2, 1))], [np.eye(2)], tmp_path)
+
+
+def test_type1_c_multi_input_three_vertices(tmp_path, rng):
+    """nx=3, nu=2, 3 vertices, m=3 against an independent per-vertex formula."""
+    nx, nu, nv, m = 3, 2, 3, 3
+    A = [np.diag([0.5, 0.6, 0.7]) + 0.05 * rng.normal(size=(nx, nx)) for _ in range(nv)]
+    B = [rng.normal(size=(nx, nu)) for _ in range(nv)]
+    gains = [0.1 * rng.normal(size=(nu, nx)) for _ in range(m)]
+    files = export_type1(A, B, gains, tmp_path)
+    exe = _build(tmp_path, TYPE1_DRIVER, [f for f in files if f.suffix == ".c"])
+    xh = rng.normal(size=m * nx)
+    n = 50
+    lines, ref = [_fmt(xh), str(n)], [sum(K @ xh.reshape(m, nx)[i] for i, K in enumerate(gains))]
+    for _ in range(n):
+        d = rng.dirichlet(np.ones(nv))
+        x = rng.normal(size=nx)
+        lines.append(_fmt(x) + " " + _fmt(d))
+        blocks = xh.reshape(m, nx)
+        # independent evaluation: per-vertex closed loops, combined afterwards
+        pred = np.stack([sum(d[q] * (A[q] + B[q] @ K) for q in range(nv)) @ blocks[i]
+                         for i, K in enumerate(gains)])
+        xh = (pred + (x - pred.sum(0)) / m).ravel()
+        ref.append(sum(K @ xh.reshape(m, nx)[i] for i, K in enumerate(gains)))
+    got = np.array(subprocess.run([str(exe)], input="\n".join(lines), capture_output=True,
+                                  text=True, check=True).stdout.split(), dtype=float)
+    np.testing.assert_allclose(got, np.concatenate(ref), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("A, B, match", [
+    ([np.ones((2, 3))], [np.ones((2, 1))], r"A\[0\] has shape \(2, 3\)"),
+    ([np.eye(2), np.eye(3)], [np.ones((2, 1))] * 2, r"A\[1\] has shape"),
+    ([np.eye(2)], [np.ones((2, 0))], "no columns"),
+    ([], [], "at least one vertex"),
+    ([np.eye(2) * np.nan], [np.ones((2, 1))], "NaN"),
+])
+def test_type1_export_bad_shapes(tmp_path, A, B, match):
+    from lpvctrl.errors import DimensionError
+
+    with pytest.raises(DimensionError, match=match):
+        export_type1(A, B, [np.zeros((1, 2))], tmp_path)

@@ -5,7 +5,7 @@ import pytest
 
 import lpvctrl as lc
 from lpvctrl.cases.data import unstable_system
-from lpvctrl.io import DesignFormatError, load_design, save_design
+from lpvctrl.io import DesignFormatError, _body_hash, load_design, save_design
 
 
 @pytest.fixture(scope="module")
@@ -70,6 +70,7 @@ def test_pickled_npz_is_refused(tmp_path, design):
     raw = buf.getvalue()
     p.with_suffix(".npz").write_bytes(raw)
     doc["npz_sha256"] = hashlib.sha256(raw).hexdigest()
+    doc["json_sha256"] = _body_hash(doc)  # a deliberate forger fixes both checksums
     p.write_text(json.dumps(doc))
     with pytest.raises(DesignFormatError, match="without pickle"):
         load_design(p)
@@ -107,3 +108,25 @@ def test_roundtrip_invariant_set(tmp_path):
     assert out.iterations == res.iterations and out.converged
     # the loaded set is still d-invariant (checked again by LP, not trusted from the file)
     assert lc.verify_d_invariant(out.set, sys, K, W=UNSTABLE_W) <= res.eps
+
+
+def test_json_edits_and_malformed_structure_are_detected(tmp_path, design):
+    p = save_design(design, tmp_path / "ka")
+    good = json.loads(p.read_text())
+    doc = json.loads(p.read_text())
+    doc["data"]["data"]["__dict__"]["gamma"] = 1e-6  # a naive edit of the certified gamma
+    p.write_text(json.dumps(doc))
+    with pytest.raises(DesignFormatError, match="its own checksum"):
+        load_design(p)
+    for mutate, match in [
+        (lambda d: d.update(version=True), "format version True"),
+        (lambda d: d.update(npz="../ka.npz"), "beside it"),
+        (lambda d: d["data"].update(__kind__="polytope"), "declared kind"),
+        (lambda d: d["data"]["data"]["__dict__"].update(extra=1), "cannot be rebuilt"),
+    ]:
+        doc = json.loads(json.dumps(good))
+        mutate(doc)
+        doc["json_sha256"] = _body_hash(doc)
+        p.write_text(json.dumps(doc))
+        with pytest.raises(DesignFormatError, match=match):
+            load_design(p)

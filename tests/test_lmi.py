@@ -124,3 +124,48 @@ def test_quadratic_stability_certificate():
     qd = quadratic_stability([np.diag([0.5, 0.9]), np.diag([0.9, 0.5])], continuous=False)
     for A in (np.diag([0.5, 0.9]), np.diag([0.9, 0.5])):
         assert np.max(np.linalg.eigvalsh(A.T @ qd.W @ A - qd.W)) < 0
+
+
+def test_margin_singular_and_indefinite_cases():
+    # singular PSD (zero row): margin 0 — fails a strict (PD) requirement, passes a ⪰ 0 one
+    assert lmi_margin(np.diag([1.0, 0.0])) == 0.0
+    assert not certify({"P>0": np.diag([1.0, 0.0])}, strict=("P>0",)).ok
+    # zero diagonal with a nonzero off-diagonal entry: indefinite however small the entry
+    assert lmi_margin(np.array([[0.0, 1e-15], [1e-15, 1.0]])) < 0
+    # a negative diagonal entry is indefinite regardless of the other rows' scale
+    assert lmi_margin(np.array([[1e3, 0.0], [0.0, -1e-6]])) <= -1
+    # nothing checked is nothing certified; a misspelt strict name is an error
+    assert not certify({}).ok
+    with pytest.raises(KeyError, match="strict"):
+        _ = certify({"P>0": np.eye(2)}, strict=("P > 0",)).ok
+
+
+@pytest.mark.parametrize("scaling", [(-1.0, 1.0, 1.0), (0.0, 1.0, 1.0), (1.0, np.inf, 1.0)])
+def test_bad_scaling_is_rejected(scaling):
+    from lpvctrl.lmi import Scaling
+
+    with pytest.raises(lc.DimensionError, match="scaling"):
+        hinf_state_feedback(unstable_system(), scaling=Scaling(*scaling))
+
+
+def test_user_scaling_gives_the_same_design():
+    from lpvctrl.lmi import Scaling
+
+    a = hinf_state_feedback(unstable_system())
+    b = hinf_state_feedback(unstable_system(), scaling=Scaling(3.0, 0.5, 2.0))
+    assert abs(a.gamma - b.gamma) <= 1e-5 * a.gamma
+
+
+def test_quadratic_stability_decay():
+    from lpvctrl.lmi import quadratic_stability
+
+    with pytest.raises(lc.DimensionError, match="decay"):
+        quadratic_stability([np.array([[0.1]])], decay=-0.2)
+    with pytest.raises(lc.DimensionError, match="decay"):
+        quadratic_stability([np.array([[0.5]])], continuous=False, decay=1.5)
+    A = np.array([[-1.0, 2.0], [0.0, -3.0]])
+    q = quadratic_stability([A], decay=0.5)
+    # certified decay: d/dt eᵀWe ≤ −2·0.5·eᵀWe
+    assert np.max(np.linalg.eigvalsh(A.T @ q.W + q.W @ A + q.W)) <= 1e-9
+    with pytest.raises(lc.InfeasibleError):
+        quadratic_stability([A], decay=1.5)  # slowest mode is −1: decay 1.5 is impossible

@@ -62,3 +62,22 @@ def test_report_renders_in_headless_chromium(tmp_path):
     subprocess.run([_chromium(), *flags, "--window-size=1200,1600", f"--screenshot={shot}",
                     p.as_uri()], capture_output=True, timeout=120)
     assert shot.exists() and shot.stat().st_size > 10_000
+
+
+def test_figure_outside_case_folder_is_not_embedded(tmp_path):
+    _fake_run(tmp_path)
+    (tmp_path / "secret.txt").write_text("secret")
+    s = (tmp_path / "alpha" / "summary.json")
+    import json
+
+    d = json.loads(s.read_text())
+    d["figures"] = ["../secret.txt", "<b>x</b>.png"]
+    s.write_text(json.dumps(d))
+    html = build_report(tmp_path).read_text()
+    assert "outside the case folder" in html and "c2VjcmV0" not in html  # base64("secret")
+    assert "<b>x</b>" not in html and "&lt;b&gt;x&lt;/b&gt;" in html
+
+
+def test_comparison_with_missing_value_is_not_ok():
+    assert Comparison("g", 1.0, None, 0.1).ok is False
+    assert Comparison("g", 1.0, float("nan"), 0.1).ok is False

@@ -122,3 +122,29 @@ def test_partition_2d_box_and_simplex_weights(rng):
     r = np.array([0.2, 0.3])
     lam = tri.weights(r, tri.locate(r))
     np.testing.assert_allclose(lam @ tri.cells[0].corners, r, atol=1e-12)
+
+
+def test_from_statespace_unspecified_dt():
+    control = pytest.importorskip("control")
+    s = control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], True)
+    with pytest.raises(lc.DimensionError, match="unspecified sampling time"):
+        lc.PolytopicSystem.from_statespace([s])
+
+
+def test_partition_narrow_box_and_duplicates():
+    part = lc.Partition.grid([1000.0, 1000.005], [0.0, 1e-9])
+    assert part.cells[0].is_box
+    lam = part.weights([1000.0025, 0.5e-9], 0)
+    np.testing.assert_allclose(lam, 0.25, atol=1e-6)  # multilinear: centre → equal weights
+    with pytest.raises(lc.DimensionError, match="twice"):
+        lc.Partition([[0, 0], [1, 0], [0, 1]], [(0, 1, 1)])
+
+
+def test_partition_general_cell_nnls_weights():
+    # a pentagon: neither simplex nor box
+    pts = [[0, 0], [2, 0], [3, 1], [1, 2], [-1, 1]]
+    part = lc.Partition(pts, [(0, 1, 2, 3, 4)])
+    r = np.array([1.0, 0.8])
+    lam = part.weights(r, part.locate(r))
+    assert np.all(lam >= 0) and abs(lam.sum() - 1) < 1e-12
+    np.testing.assert_allclose(lam @ np.array(pts, dtype=float), r, atol=1e-6)

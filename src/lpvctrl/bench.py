@@ -13,6 +13,8 @@ import time
 from collections.abc import Callable
 
 BENCHMARKS: dict[str, Callable[..., dict]] = {}
+#: Benchmark modules that were not found (reported in the results, never skipped silently).
+MISSING: list[str] = []
 
 #: Modules holding ``@register``-ed benchmarks; the ones not present are skipped.
 BENCH_MODULES = (
@@ -35,6 +37,8 @@ def _load_all() -> None:
             found = False
         if found:
             importlib.import_module(m)
+        else:
+            MISSING.append(m)
 
 
 def register(name: str):
@@ -80,6 +84,9 @@ def run_all(quick: bool = False, progress: Callable[[str], None] | None = None,
         if progress:
             progress(f"bench {name} …")
         out["results"].append(f(quick=quick))
+    for m in MISSING:
+        out["results"].append(dict(name=m, median_s=None, baseline_median_s=None, ratio=None,
+                                   target="", note="not measured: module not present"))
     return out
 
 

@@ -54,6 +54,9 @@ def _run_chunk(task: Callable[[dict], dict], chunk: list[tuple[int, dict]]) -> l
     for run_id, params in chunk:
         t0 = time.perf_counter()
         out = task(params)
+        clash = [k for k in out if k in ("run_id", "wall_s") or k.startswith("param_")]
+        if clash:
+            raise CampaignError(f"campaign task returned reserved column names {clash}")
         row = {"run_id": run_id, **{f"param_{k}": v for k, v in params.items()}, **out,
                "wall_s": time.perf_counter() - t0}
         rows.append(row)
@@ -76,7 +79,7 @@ def _connect(workers: int, scheduler: str | None, timeout: float):
     if scheduler:
         try:
             return Client(scheduler, timeout=f"{timeout}s"), None
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:
             raise CampaignError(
                 f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s: {exc}"
             ) from None
@@ -103,21 +106,31 @@ def run_campaign(spec: CampaignSpec, out_dir, workers: int = 1, scheduler: str |
     max_chunks : int, optional
         Stop after this many new chunks (used to test resumption).
     """
+    if not (isinstance(chunk_size, int) and chunk_size >= 1):
+        raise CampaignError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    if not (isinstance(workers, int) and workers >= 0):
+        raise CampaignError(f"workers must be a non-negative integer, got {workers!r}")
     out = Path(out_dir)
     parts = out / "parts"
     parts.mkdir(parents=True, exist_ok=True)
     meta_p = out / "campaign.json"
     fp = spec.fingerprint()
     if meta_p.exists():
-        meta = json.loads(meta_p.read_text())
+        try:
+            meta = json.loads(meta_p.read_text())
+        except json.JSONDecodeError as exc:
+            raise CampaignError(f"{meta_p} is corrupt ({exc}); use another output folder") from None
         if meta.get("fingerprint") != fp:
             raise CampaignError(
                 f"{out} holds campaign {meta.get('name')!r} with a different specification; "
                 "use another output folder")
     else:
-        meta_p.write_text(json.dumps({"name": spec.name, "n_runs": len(spec.runs),
-                                      "chunk_size": chunk_size, "fingerprint": fp}, indent=2))
-        meta = json.loads(meta_p.read_text())
+        meta = {"name": spec.name, "n_runs": len(spec.runs), "chunk_size": chunk_size,
+                "fingerprint": fp}
+        tmp = meta_p.with_name(meta_p.name + ".tmp")
+        tmp.write_text(json.dumps(meta, indent=2))
+        os.replace(tmp, meta_p)
+    # on resume the stored chunking wins: chunk files are named by their index
     chunk_size = int(meta.get("chunk_size", chunk_size))
     chunks = [list(enumerate(spec.runs))[i:i + chunk_size]
               for i in range(0, len(spec.runs), chunk_size)]

@@ -6,8 +6,10 @@ A design is written as two files side by side::
                  "npz": "NAME.npz", "npz_sha256": ...}
     NAME.npz    every array of the design, loaded with ``allow_pickle=False``
 
-Arrays inside ``data`` are references ``{"__array__": key}`` into the NPZ. The NPZ's SHA-256
-is stored in the JSON, so a tampered or mismatched pair is detected on load. Every kind of
+Arrays inside ``data`` are references ``{"__array__": key}`` into the NPZ. The JSON stores the
+SHA-256 of the NPZ and of its own canonical body, so an edit of either file, or a mismatched
+pair, is detected on load (an integrity check against accidents and naive edits, not a
+signature). Every kind of
 design object registers an encoder/decoder pair with :func:`register_kind`; dataclasses can
 register with :func:`register_dataclass` and are encoded field by field.
 """
@@ -144,6 +146,11 @@ def _atomic_write(path: Path, data: bytes) -> None:
     os.replace(tmp, path)
 
 
+def _body_hash(doc: dict) -> str:
+    body = {k: v for k, v in doc.items() if k != "json_sha256"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+
+
 def save_design(obj, path, meta: dict | None = None) -> Path:
     """Save a design object to ``path`` (.json) and its arrays to the sibling .npz.
 
@@ -154,15 +161,17 @@ def save_design(obj, path, meta: dict | None = None) -> Path:
     _register_builtin_kinds()
     enc = _Encoder()
     data = enc(obj)
+    meta_enc = enc(meta or {})
     buf = io.BytesIO()
     np.savez(buf, **enc.arrays)
     raw = buf.getvalue()
     doc = {
         "format": FORMAT, "version": FORMAT_VERSION,
         "kind": data.get("__kind__") if isinstance(data, dict) else None,
-        "meta": meta or {}, "data": data, "npz": npath.name,
+        "meta": meta_enc, "data": data, "npz": npath.name,
         "npz_sha256": hashlib.sha256(raw).hexdigest(),
     }
+    doc["json_sha256"] = _body_hash(doc)
     _atomic_write(npath, raw)
     _atomic_write(jpath, json.dumps(doc, indent=1, allow_nan=False).encode())
     return jpath
@@ -185,13 +194,22 @@ def load_design(path, expect_kind: str | None = None):
         raise DesignFormatError(f"{jpath} is not a JSON design file: {exc}") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise DesignFormatError(f"{jpath} is not an lpvctrl design file")
-    if doc.get("version") != FORMAT_VERSION:
+    if type(doc.get("version")) is not int or doc["version"] != FORMAT_VERSION:
         raise DesignFormatError(
             f"{jpath} has format version {doc.get('version')}; this lpvctrl reads version "
             f"{FORMAT_VERSION}")
     if expect_kind is not None and doc.get("kind") != expect_kind:
         raise DesignFormatError(f"{jpath} holds a {doc.get('kind')!r}, expected {expect_kind!r}")
-    npath = jpath.with_name(doc.get("npz", npath.name))
+    if doc.get("json_sha256") != _body_hash(doc):
+        raise DesignFormatError(f"{jpath} does not match its own checksum (modified?)")
+    data = doc.get("data")
+    if not isinstance(data, dict) or data.get("__kind__") != doc.get("kind"):
+        raise DesignFormatError(
+            f"{jpath}: the data do not hold the declared kind {doc.get('kind')!r}")
+    npz_name = doc.get("npz", npath.name)
+    if not isinstance(npz_name, str) or Path(npz_name).name != npz_name:
+        raise DesignFormatError(f"{jpath}: the array file must sit beside it, got {npz_name!r}")
+    npath = jpath.with_name(npz_name)
     try:
         raw = npath.read_bytes()
     except FileNotFoundError:
@@ -204,7 +222,12 @@ def load_design(path, expect_kind: str | None = None):
     except ValueError as exc:
         raise DesignFormatError(f"{npath} cannot be read without pickle: {exc}") from None
     _register_builtin_kinds()
-    return _decode(doc["data"], arrays)
+    try:
+        return _decode(data, arrays)
+    except DesignFormatError:
+        raise
+    except (TypeError, KeyError, ValueError, AttributeError) as exc:
+        raise DesignFormatError(f"{jpath} cannot be rebuilt: {type(exc).__name__}: {exc}") from None
 
 
 _BUILTINS_DONE = False

@@ -41,7 +41,9 @@ def _fmt(v) -> str:
 
 
 def _img(case_dir: Path, name: str) -> str:
-    p = case_dir / name
+    p = (case_dir / name).resolve()
+    if not p.is_relative_to(case_dir.resolve()):
+        return f'<p class="bad">figure {html.escape(name)} is outside the case folder</p>'
     if not p.exists():
         return f'<p class="bad">missing figure {html.escape(name)}</p>'
     mime = {"png": "image/png", "gif": "image/gif", "svg": "image/svg+xml",

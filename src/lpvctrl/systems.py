@@ -168,7 +168,11 @@ class PolytopicSystem:
             D1.append(Dm[:, :nw])
             D2.append(Dm[:, nw:])
             dt = getattr(s, "dt", None)
-            dts.add(None if dt in (0, None) else (None if dt is True else float(dt)))
+            if dt is True:
+                raise DimensionError(
+                    f"systems[{i}] is discrete with an unspecified sampling time (dt=True); "
+                    "give it an explicit dt")
+            dts.add(None if dt in (0, None) else float(dt))
         if len(dts) != 1:
             raise DimensionError(
                 f"the StateSpace vertices have different dt: {sorted(map(str, dts))}")
@@ -381,6 +385,8 @@ class Partition:
         self.cells: list[Cell] = []
         for i, ids in enumerate(cells):
             ids = tuple(int(j) for j in ids)
+            if len(set(ids)) != len(ids):
+                raise DimensionError(f"cell {i} lists a corner twice: {list(ids)}")
             if any(j < 0 or j >= len(self.points) for j in ids):
                 raise DimensionError(f"cell {i} refers to a corner index outside 0..{len(pts) - 1}")
             if len(ids) < self.n_rho + 1:
@@ -391,9 +397,14 @@ class Partition:
             corners = self.points[list(ids)]
             A_in, b_in = _hrep_of_points(corners, f"cell {i}")
             lo, hi = corners.min(0), corners.max(0)
+            tol = 1e-9 * (hi - lo)  # relative to the cell's own width
+
+            def at(v, ref, tol=tol):
+                return np.abs(v - ref) <= tol
+
             is_box = len(ids) == 2 ** self.n_rho and all(
-                np.all(np.isclose(c, lo) | np.isclose(c, hi)) for c in corners
-            ) and len({tuple(np.isclose(c, hi)) for c in corners}) == 2 ** self.n_rho
+                np.all(at(c, lo) | at(c, hi)) for c in corners
+            ) and len({tuple(at(c, hi)) for c in corners}) == 2 ** self.n_rho
             self.cells.append(Cell(corners, ids, A_in, b_in, is_box))
 
     @classmethod
@@ -463,9 +474,8 @@ class Partition:
         if c.is_box:
             lo, hi = c.corners.min(0), c.corners.max(0)
             t = np.clip((r - lo) / (hi - lo), 0.0, 1.0)
-            lam = np.array([
-                np.prod(np.where(np.isclose(p, hi), t, 1.0 - t)) for p in c.corners
-            ])
+            upper = np.abs(c.corners - hi) <= 1e-9 * (hi - lo)
+            lam = np.array([np.prod(np.where(up, t, 1.0 - t)) for up in upper])
         elif k == self.n_rho + 1:
             M = np.vstack([c.corners.T, np.ones(k)])
             lam = np.linalg.solve(M, np.append(r, 1.0))

@@ -31,7 +31,12 @@ class Comparison:
     def ok(self) -> bool | None:
         if self.kind == "info" or self.rel_tol is None:
             return None
-        t, o = float(self.thesis), float(self.ours)
+        try:
+            t, o = float(self.thesis), float(self.ours)
+        except (TypeError, ValueError):
+            return False  # a missing or non-numeric value is not within any tolerance
+        if not (math.isfinite(t) and math.isfinite(o)):
+            return False
         if self.kind == "rel":
             return abs(o - t) <= self.rel_tol * abs(t)
         if self.kind == "le":

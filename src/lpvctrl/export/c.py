@@ -80,7 +80,9 @@ def _check_prefix(prefix: str) -> str:
 
 def _arr(name: str, a: np.ndarray) -> str:
     flat = np.asarray(a, dtype=float).ravel()
-    body = ", ".join(repr(float(v)) if np.isfinite(v) else "0.0" for v in flat)
+    if not np.all(np.isfinite(flat)):
+        raise DimensionError(f"{name} contains NaN or inf")
+    body = ", ".join(repr(float(v)) for v in flat)
     return f"static const double {name}[{flat.size}] = {{{body}}};\n"
 
 
@@ -112,13 +114,19 @@ def export_type1(A_vertices, B2_vertices, gains, out_dir, prefix: str = "lpv_typ
         const double *PREFIX_xhat(void);             /* current split x̂, M*NX entries */
     """
     prefix = _check_prefix(prefix)
-    A_vertices = [as_matrix(a, f"A[{i}]") for i, a in enumerate(A_vertices)]
-    nx = A_vertices[0].shape[0]
+    A_vertices = list(A_vertices)
+    if not A_vertices:
+        raise DimensionError("at least one vertex of A is needed")
+    nx = as_matrix(A_vertices[0], "A[0]").shape[0]
+    A_vertices = [as_matrix(a, f"A[{i}]", (nx, nx)) for i, a in enumerate(A_vertices)]
     nv = len(A_vertices)
-    B2_vertices = [as_matrix(b, f"B2[{i}]", (nx, None)) for i, b in enumerate(B2_vertices)]
+    B2_vertices = list(B2_vertices)
     if len(B2_vertices) != nv:
         raise DimensionError(f"{len(B2_vertices)} B2 vertices for {nv} A vertices")
-    nu = B2_vertices[0].shape[1]
+    nu = as_matrix(B2_vertices[0], "B2[0]", (nx, None)).shape[1]
+    if nu == 0:
+        raise DimensionError("B2 has no columns: there is no input to compute")
+    B2_vertices = [as_matrix(b, f"B2[{i}]", (nx, nu)) for i, b in enumerate(B2_vertices)]
     gains = [as_matrix(k, f"gains[{i}]", (nu, nx)) for i, k in enumerate(gains)]
     m = len(gains)
     if m == 0:

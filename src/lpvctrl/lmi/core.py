@@ -96,8 +96,10 @@ def sym_block_np(blocks: Sequence[Sequence]) -> np.ndarray:
 def lmi_margin(M: np.ndarray) -> float:
     """Jacobi-scaled minimum eigenvalue of a symmetric matrix (same sign as ``λmin(M)``).
 
-    A non-positive diagonal entry means the matrix is not positive definite; the most negative
-    diagonal entry (or 0) is returned then, so the sign is still exact.
+    A negative diagonal entry makes the matrix indefinite: −1 is returned (what the Jacobi
+    scaling by ``|d|`` gives on that entry). A zero diagonal entry with a zero row and column
+    makes it singular: the margin is ``min(0, margin of the rest)``; with a nonzero entry in that
+    row it is indefinite and a negative value is returned. The sign is exact in every case.
     """
     M = np.asarray(M, dtype=float)
     if not np.all(np.isfinite(M)):
@@ -108,16 +110,15 @@ def lmi_margin(M: np.ndarray) -> float:
         raise ValueError(f"LMI matrix is not symmetric (relative asymmetry {asym:.3g})")
     M = 0.5 * (M + M.T)
     d = np.diag(M).copy()
-    if np.any(d <= 0):
-        # not PD; a zero diagonal with zero row is PSD-compatible, report 0 in that case
-        worst = float(d.min())
-        if worst < 0:
-            return worst / scale
-        zero = d <= 0
-        if np.all(np.abs(M[zero]) <= 1e-14 * scale):
-            keep = ~zero
-            return lmi_margin(M[np.ix_(keep, keep)]) if keep.any() else 0.0
-        return -np.abs(M[zero]).max() / scale
+    if np.any(d < 0):
+        return -1.0
+    zero = d == 0
+    if np.any(zero):
+        off = float(np.abs(M[zero]).max())
+        if off > 0:  # a zero diagonal with a nonzero entry in its row: indefinite
+            return -off / scale
+        keep = ~zero
+        return min(0.0, lmi_margin(M[np.ix_(keep, keep)])) if keep.any() else 0.0
     s = 1.0 / np.sqrt(d)
     return float(np.linalg.eigvalsh(M * s[:, None] * s[None, :])[0])
 
@@ -144,7 +145,12 @@ class Certificate:
 
     @property
     def ok(self) -> bool:
-        if any(self.margins[n] <= 0 for n in self.strict if n in self.margins):
+        if not self.margins:
+            return False  # nothing was checked: nothing is certified
+        missing = [n for n in self.strict if n not in self.margins]
+        if missing:
+            raise KeyError(f"strict LMI names {missing} are not among the checked matrices")
+        if any(self.margins[n] <= 0 for n in self.strict):
             return False
         return self.worst >= -self.tol
 

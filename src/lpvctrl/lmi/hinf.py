@@ -23,7 +23,7 @@ import cvxpy as cp
 import numpy as np
 
 from .._validation import as_hrep
-from ..errors import DimensionError
+from ..errors import DimensionError, InfeasibleError
 from ..systems import PolytopicSystem
 from .core import (
     LMI_MARGIN,
@@ -163,6 +163,10 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
         cl = sys
         synth = sys.nu > 0
     s = scaling or auto_scaling(cl)
+    for name in ("sw", "su", "sz"):
+        val = getattr(s, name)
+        if not (np.isfinite(val) and val > 0):
+            raise DimensionError(f"scaling.{name} must be positive and finite, got {val}")
     if not synth:
         s = Scaling(s.sw, 1.0, s.sz)
     nx, nw, nz = cl.nx, cl.nw, cl.nz
@@ -236,7 +240,8 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
             extra = {}
             if X is not None:
                 for k in range(H.shape[0]):
-                    extra[f"X[{k}]"] = np.array([[h[k] ** 2 - H[k] @ Qo @ H[k]]])
+                    # relative: 1 − aᵀQa / b² (the ellipsoid's extent along a, as a fraction)
+                    extra[f"X[{k}]"] = np.array([[1.0 - (H[k] @ Qo @ H[k]) / h[k] ** 2]])
             if U is not None:
                 for k in range(Hu.shape[0]):
                     r = Hu[k:k + 1] @ Ko @ Qo
@@ -247,6 +252,9 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
         return best[1]
 
     rep = solve_verified(prob, check, solvers=solvers, what=what)
+    if not result["gamma"] > 0:  # γ enters the LMIs squared: its sign is ours to keep
+        raise InfeasibleError(f"{what} returned a non-positive gamma {result['gamma']}",
+                              status=rep.status)
     return HinfDesign(result["K"], float(result["gamma"]), result["P"], rep.certificate, rep, s)
 
 

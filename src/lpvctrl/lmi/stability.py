@@ -98,6 +98,11 @@ def quadratic_stability(vertices: Sequence, continuous: bool = True, decay: floa
     for i, A in enumerate(V):
         if A.shape != (n, n):
             raise DimensionError(f"vertices[{i}] has shape {A.shape}, expected ({n}, {n})")
+    decay = float(decay)
+    if not (np.isfinite(decay) and decay >= 0):
+        raise DimensionError(f"decay must be >= 0, got {decay}")
+    if not continuous and decay >= 1:
+        raise DimensionError(f"a discrete-time decay must be in [0, 1), got {decay}")
     eps = 1e-6
     W = cp.Variable((n, n), symmetric=True)
     t = cp.Variable()
