@@ -1,0 +1,628 @@
+"""MPC for uncertain piecewise-polytopic LPV systems: Theorem 3.5, Proposition 3.1, policy (3.29).
+
+The plant (3.21a) is ``x+ = A(ρ)x + B(ρ)u + Bp p``, ``q = Cq x + Dqu u``, ``p = ∆q`` with
+``A(ρ), B(ρ)`` interpolating corner models inside the cells ``P_i`` of a partition of Θ and
+``S`` the set of admissible cell transitions (3.30). At every sample the SDP (3.31)
+
+* variables ``Q_i ≻ 0`` (one per cell), ``G_j`` (free, one per cell), ``Y_ij`` and
+  ``Λ_ij = diag(λ_ij1 I_n1, …) ≻ 0`` (one per pair ``(i, j) ∈ S``, ``Λ_ij`` shared by the
+  vertices of ``Ω_j``) and ``γ``;
+* (3.31b) ``[[1, xᵀ], [x, Q_ℓ]] ⪰ 0`` with ``ℓ`` the cell of ρ(k−1);
+* (3.31c) for every ``(i, j) ∈ S`` and every vertex ``[A, B]`` of ``Ω_j``::
+
+      [[G_j + G_jᵀ − Q_i,  ·,   ·,   ·,   ·              ],
+       [R^½ Y_ij,          γI,  ·,   ·,   ·              ],
+       [Q1^½ G_j,          0,   γI,  ·,   ·              ],
+       [Cq G_j + Dqu Y_ij, 0,   0,   Λ_ij, ·             ],
+       [A G_j + B Y_ij,    0,   0,   0,   Q_j − Bp Λ_ij Bpᵀ]] ⪰ 0
+
+  (``G_j + G_jᵀ − Q_i`` replaces ``G_jᵀ Q_i⁻¹ G_j`` by the bound (3.41));
+* input constraint (3.42) ``[[G_j + G_jᵀ − Q_i, Y_ijᵀ], [Y_ij, u²max I]] ⪰ 0`` for every pair
+  (Euclidean bound; a vector ``u_max`` gives the componentwise form with a symmetric ``X_ij``,
+  ``X_ij,hh ≤ u²max,h``, as in (3.15));
+* output constraint by the **corrected** (3.43) (SPEC §2.4; the printed form uses ``Q_i`` and
+  ``A Q_i + B Y_ij``, inconsistent with ``F = Y_ij G_j⁻¹``)::
+
+      [[y²max (G_j + G_jᵀ − Q_i), ·,   ·                    ],
+       [Cq G_j + Dqu Y_ij,        T̃_ij, ·                    ],
+       [C (A G_j + B Y_ij),       0,   I − C Bp T̃_ij Bpᵀ Cᵀ]] ⪰ 0
+
+  with ``T̃_ij = diag(t̃_1 I_n1, …) ≻ 0`` a decision variable, one per pair and shared by the
+  vertices of ``Ω_j`` (one output row per LMI when ``y_max`` is a vector).
+
+is minimized in γ; the policy (3.29) applies ``u = F_ij x``, ``F_ij = Y_ij G_j⁻¹``, when
+ρ(k−1) ∈ P_i and ρ(k) ∈ P_j; ``P_i = γ Q_i⁻¹`` (3.32) and the upper bound of the cost is
+``V(x_k) = x_kᵀ P_ℓ x_k ≤ γ``.
+
+Decisions where the thesis is silent (also in docs/piecewise_mpc.md)
+------------------------------------------------------------------
+* **Time k = 0**: ρ(−1) = ρ(0), so ``ℓ`` is the cell of ρ(0).
+* **Tie rule on cell boundaries**: the cell ``ℓ`` of ρ(k−1) is the cell that was *used* as
+  ``j`` at the previous sample (so the Lyapunov chain ``V_ℓ(x_k) ≤ V_i(x_{k−1})`` of the proof
+  of Theorem 3.6 is the one the controller actually certified). The cell ``j`` of ρ(k) is chosen
+  among the cells containing ρ(k) (tolerance :data:`lpvctrl.systems.CELL_TOL`): ``ℓ`` itself if
+  it contains ρ(k) (no needless switch, as :meth:`Partition.locate` with ``previous=``), else
+  the lowest index ``j`` with ``(ℓ, j) ∈ S``. A ρ(k) with no such cell is a transition outside
+  ``S``: :class:`~lpvctrl.errors.NotInSetError` (the guarantees of Theorem 3.6 do not cover it).
+* **Build once**: one cvxpy problem; ``x`` and the one-hot selector of ``Q_ℓ`` in (3.31b) are
+  Parameters, so a new sample re-solves without re-canonicalization.
+* **Certificate**: every LMI ((3.31b), each (3.31c) vertex LMI, (3.42), (3.43)) is re-evaluated
+  in numpy at the returned numbers by :func:`lpvctrl.lmi.core.certify`, with ``Q_i``, ``Λ_ij``
+  and ``T̃_ij`` strictly positive definite. A solution failing it is never used.
+* **Faults**: when a solve is infeasible, fails its certificate, raises, or exceeds
+  ``deadline`` seconds, :meth:`PiecewiseMPC.step` keeps the last certified solution (its gains
+  stay feasible by Theorem 3.6), records a :class:`FaultEvent` and continues. With no certified
+  solution yet, the error propagates (an infeasible initial state is an
+  :class:`~lpvctrl.errors.InfeasibleError` carrying the solver status).
+* **Fault outside the kept ellipsoid**: the kept gains certify the input bound only for
+  ``xᵀQ_ℓ⁻¹x ≤ 1``. If the state lies outside (e.g. a solve fails right after a reference
+  step), the kept gain is applied to the radial projection ``x/√(xᵀQ_ℓ⁻¹x)`` so the bound
+  still holds; this is recorded as a fault of kind ``"outside"``.
+* **Weights**: ``Q1 ⪰ 0`` (semidefinite allowed; only its range enters (3.31c)), ``R ≻ 0``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import cvxpy as cp
+import numpy as np
+
+from .._validation import as_matrix, as_vector
+from ..errors import DimensionError, InfeasibleError, LpvError, NotInSetError, SolverError
+from ..lmi.core import Certificate, certify, solve_verified, sym_block, sym_block_np
+from ..systems import CELL_TOL, PiecewisePolytopicSystem
+
+#: Margin imposed inside the normalized SDP (``M ⪰ margin·I``); the normalized problem is
+#: O(1)-scaled, so this absolute margin absorbs the solver's inaccuracy before the certificate.
+PW_MARGIN = 1e-6
+#: Normalization floor: ``s ≥ SCALE_FLOOR·min(u_max)`` keeps ``(u_max/s)² ≤ 1e6``.
+SCALE_FLOOR = 1e-3
+#: First-attempt solver options (moderate accuracy; the certificate decides).
+_FAST_OPTS = {"CLARABEL": dict(tol_gap_abs=1e-8, tol_gap_rel=1e-8, tol_feas=1e-8, max_iter=200)}
+
+__all__ = [
+    "FaultEvent",
+    "PiecewiseMPC",
+    "PiecewiseSolution",
+    "count_lmis",
+    "psd_factor",
+]
+
+
+def psd_factor(M: np.ndarray, name: str, strict: bool) -> np.ndarray:
+    """A factor ``L`` with ``LᵀL = M`` (rows only for the non-zero eigenvalues).
+
+    Parameters
+    ----------
+    M : (n, n) array
+        Symmetric weight.
+    name : str
+        Used in error messages.
+    strict : bool
+        Require ``M ≻ 0`` (``R``) instead of ``M ⪰ 0`` (``Q1``).
+
+    Raises
+    ------
+    DimensionError
+        If ``M`` is not symmetric or not (semi)definite.
+    """
+    M = np.asarray(M, dtype=float)
+    scale = max(1.0, float(np.abs(M).max()))
+    if float(np.abs(M - M.T).max()) > 1e-9 * scale:
+        raise DimensionError(f"{name} must be symmetric")
+    w, V = np.linalg.eigh(0.5 * (M + M.T))
+    tol = 1e-12 * scale
+    if strict and w.min() <= tol:
+        raise DimensionError(f"{name} must be positive definite (λmin = {w.min():.3g})")
+    if w.min() < -tol:
+        raise DimensionError(f"{name} must be positive semidefinite (λmin = {w.min():.3g})")
+    keep = w > tol
+    return (np.sqrt(w[keep])[:, None] * V[:, keep].T)
+
+
+@dataclass(frozen=True)
+class PiecewiseSolution:
+    """A certified solution of (3.31) at one state.
+
+    Attributes
+    ----------
+    F : dict
+        ``F[(i, j)] = Y_ij G_j⁻¹`` for every ``(i, j) ∈ S`` (3.32).
+    Q, G : tuple of arrays
+        ``Q_i`` and ``G_j`` per cell.
+    gamma : float
+        The optimal γ; ``V(x) = xᵀ P_ℓ x ≤ γ`` with ``P_i = γ Q_i⁻¹``.
+    ell : int
+        The cell of ρ(k−1) used in (3.31b).
+    x : array
+        The state the problem was solved at.
+    status, solver : str
+    solve_time, wall_time : float
+        The solver's own time and the wall time of the verified solve, s.
+    certificate : Certificate
+    """
+
+    F: dict
+    Q: tuple
+    G: tuple
+    gamma: float
+    ell: int
+    x: np.ndarray
+    status: str
+    solver: str
+    solve_time: float
+    wall_time: float
+    certificate: Certificate
+
+    @property
+    def P(self) -> tuple:
+        """``P_i = γ Q_i⁻¹`` (3.32)."""
+        return tuple(self.gamma * np.linalg.inv(q) for q in self.Q)
+
+    def V(self, x, cell: int) -> float:
+        """Upper bound ``xᵀ P_cell x`` of the cost-to-go (3.28)."""
+        x = np.asarray(x, dtype=float)
+        return float(self.gamma * x @ np.linalg.solve(self.Q[cell], x))
+
+
+@dataclass(frozen=True)
+class FaultEvent:
+    """A sample at which the last certified solution was kept."""
+
+    k: int
+    kind: str  # "infeasible", "solver", "deadline", "error"
+    message: str
+
+
+def count_lmis(pw_sys: PiecewisePolytopicSystem) -> dict:
+    """Number of matrix inequalities of (3.31b)/(3.31c), (3.42) for a system.
+
+    (3.31b) is one LMI (on ``Q_ℓ``); (3.31c) is one LMI per pair of ``S`` and vertex of
+    ``Ω_j``; (3.42) is one per pair.
+    """
+    cells = pw_sys.partition.cells
+    n31c = sum(len(cells[j].corner_ids) for (_, j) in pw_sys.transitions)
+    return {"3.31b": 1, "3.31c": n31c, "3.42": len(pw_sys.transitions),
+            "3.31b+3.31c": 1 + n31c, "pairs": len(pw_sys.transitions)}
+
+
+class PiecewiseMPC:
+    """Robust MPC for uncertain piecewise-polytopic LPV systems, Theorem 3.5 / Prop. 3.1.
+
+    Parameters
+    ----------
+    pw_sys : PiecewisePolytopicSystem
+        The model (3.21a) with its partition, corner models, uncertainty (``Bp, Cq, Dqu,
+        blocks``; optional) and transition set ``S``.
+    Q1 : (nx, nx) array
+        State weight, ``Q1 ⪰ 0``.
+    R : (nu, nu) array
+        Input weight, ``R ≻ 0``.
+    u_max : float or (nu,) array
+        Scalar: Euclidean bound ``‖u‖₂ ≤ u_max`` (3.42). Vector: componentwise ``|u_h| ≤
+        u_max[h]``. Must be positive.
+    y_max : float or (ny,) array, optional
+        Output bound by the corrected (3.43): scalar = Euclidean ``‖y‖₂ ≤ y_max``; vector = one
+        bound per row of ``C``.
+    C_y : (ny, nx) array, optional
+        Constrained output matrix (default ``pw_sys.C``); required with ``y_max``.
+    solvers : list of str, optional
+        Solver path (default ``["CLARABEL"]``: an SCS fallback with tight tolerances takes
+        seconds per sample).
+    x_tol : float
+        In :meth:`step`, a state with ``‖x‖₂ ≤ x_tol`` keeps the last certified solution
+        (``u = F x ≈ 0``; ``x ≈ 0`` lies in every certified ellipsoid) instead of solving a
+        degenerate problem.
+    deadline : float, optional
+        Wall-time budget of one solve in :meth:`step`; a slower solve counts as a fault.
+    solver_opts : dict, optional
+        Per-solver option overrides, ``{"CLARABEL": {...}}`` (see
+        :func:`lpvctrl.lmi.core.solve_verified`).
+
+    Raises
+    ------
+    DimensionError
+        Wrong-size or indefinite weights, non-positive or wrong-size bounds, missing ``C``.
+    """
+
+    def __init__(self, pw_sys: PiecewisePolytopicSystem, Q1, R, u_max, y_max=None, C_y=None,
+                 solvers=None, deadline: float | None = None, solver_opts: dict | None = None,
+                 x_tol: float = 1e-9, margin: float = PW_MARGIN):
+        if not isinstance(pw_sys, PiecewisePolytopicSystem):
+            raise DimensionError("pw_sys must be a PiecewisePolytopicSystem")
+        self.sys = pw_sys
+        nx, nu = pw_sys.nx, pw_sys.nu
+        self.nx, self.nu = nx, nu
+        self.Q1 = as_matrix(Q1, "Q1", (nx, nx))
+        self.R = as_matrix(R, "R", (nu, nu))
+        self._L1 = psd_factor(self.Q1, "Q1", strict=False)
+        self._Rh = psd_factor(self.R, "R", strict=True)
+        self.u_max = self._bound(u_max, "u_max", nu)
+        if y_max is not None:
+            C = C_y if C_y is not None else pw_sys.C
+            if C is None:
+                raise DimensionError("y_max given but no output matrix: pass C_y or build "
+                                     "the system with C")
+            self.C_y = as_matrix(C, "C_y", (None, nx))
+            self.y_max = self._bound(y_max, "y_max", self.C_y.shape[0])
+        else:
+            if C_y is not None:
+                raise DimensionError("C_y given without y_max")
+            self.C_y, self.y_max = None, None
+        if deadline is not None and not (np.isfinite(deadline) and deadline > 0):
+            raise DimensionError(f"deadline must be a positive number of seconds, got {deadline}")
+        self.deadline = deadline
+        self.solvers = list(solvers) if solvers is not None else ["CLARABEL"]
+        # first a moderately accurate solve (fast); on failure the engine's tight defaults
+        self._attempt_opts = ([solver_opts] if solver_opts is not None
+                              else [_FAST_OPTS, None])
+        if x_tol <= 0 or not np.isfinite(x_tol):
+            raise DimensionError(f"x_tol must be positive, got {x_tol}")
+        self.x_tol = float(x_tol)
+        self.margin = float(margin)
+        self.S = tuple(pw_sys.transitions)
+        if not self.S:
+            raise DimensionError("the transition set S is empty")
+        self._vertices = [self._cell_vertices(j) for j in range(pw_sys.n_cells)]
+        self._build()
+        self.reset()
+
+    # ------------------------------------------------------------------ construction
+    @staticmethod
+    def _bound(v, name, size):
+        arr = np.atleast_1d(np.asarray(v, dtype=float)) if np.isscalar(v) or np.ndim(v) == 0 \
+            else as_vector(v, name, size)
+        if arr.size == 1 and np.ndim(v) == 0:
+            val = float(arr[0])
+            if not np.isfinite(val) or val <= 0:
+                raise DimensionError(f"{name} must be positive and finite, got {val}")
+            return val
+        if np.any(~np.isfinite(arr)) or np.any(arr <= 0):
+            raise DimensionError(f"{name} must be positive and finite, got {arr.tolist()}")
+        return arr
+
+    def _cell_vertices(self, j):
+        ids = self.sys.partition.cells[j].corner_ids
+        return [(self.sys.A_corner[c], self.sys.B_corner[c]) for c in ids]
+
+    def _build(self) -> None:
+        s = self.sys
+        nx, nu, K = self.nx, self.nu, s.n_cells
+        unc = s.uncertainty
+        self._has_unc = unc is not None
+        if unc is not None:
+            Bp, Cq, Dqu, blocks = unc.Bp, unc.Cq, unc.Dqu, unc.blocks
+        n_p = unc.n_p if unc is not None else 0
+        nL1 = self._L1.shape[0]
+        m = self.margin
+
+        self.Qv = [cp.Variable((nx, nx), symmetric=True, name=f"Q{i}") for i in range(K)]
+        self.Gv = [cp.Variable((nx, nx), name=f"G{j}") for j in range(K)]
+        self.Yv = {p: cp.Variable((nu, nx), name=f"Y{p[0]}{p[1]}") for p in self.S}
+        self.gv = cp.Variable(name="gamma")
+        self.lv = {p: cp.Variable(len(blocks), name=f"lam{p[0]}{p[1]}") for p in self.S} \
+            if n_p else {}
+        self.x_par = cp.Parameter(nx, name="x")
+        self.sel_par = cp.Parameter(K, nonneg=True, name="ell_selector")
+        # normalization x = s·x̂ (see solve): the bounds enter as (u_max/s)² and 1/s²
+        self.u2_par = cp.Parameter(nu if np.ndim(self.u_max) else (), nonneg=True, name="u2")
+        self.is2_par = cp.Parameter(nonneg=True, name="inv_s2")
+
+        def diag_blocks(vec):
+            return cp.diag(cp.hstack([vec[b] * np.ones(n) for b, n in enumerate(blocks)]))
+
+        cons = []
+        self._lmi_expr: dict[str, cp.Expression] = {}
+
+        def add(name, M):
+            self._lmi_expr[name] = M
+            cons.append(M >> m * np.eye(M.shape[0]))
+
+        Qsel = sum(self.sel_par[i] * self.Qv[i] for i in range(K))
+        x_col = cp.reshape(self.x_par, (nx, 1), order="F")
+        add("3.31b", sym_block([[np.ones((1, 1))], [x_col, Qsel]]))
+        for i in range(K):
+            add(f"Q{i}>0", self.Qv[i])
+        g = self.gv
+        for (i, j) in self.S:
+            Y, G, Qi, Qj = self.Yv[(i, j)], self.Gv[j], self.Qv[i], self.Qv[j]
+            M11 = G + G.T - Qi
+            if n_p:
+                Lam = diag_blocks(self.lv[(i, j)])
+                add(f"Lam{i}{j}>0", Lam)
+            for v, (A, B) in enumerate(self._vertices[j]):
+                rows = [[M11], [self._Rh @ Y, g * np.eye(nu)]]
+                if nL1:
+                    rows.append([self._L1 @ G, np.zeros((nL1, nu)), g * np.eye(nL1)])
+                if n_p:
+                    rows.append([Cq @ G + Dqu @ Y] + [np.zeros((n_p, r[-1].shape[1]))
+                                                     for r in rows[1:]] + [Lam])
+                last = Qj - Bp @ Lam @ Bp.T if n_p else Qj
+                rows.append([A @ G + B @ Y] + [np.zeros((nx, r[-1].shape[1]))
+                                               for r in rows[1:]] + [last])
+                add(f"3.31c[{i},{j}]v{v}", sym_block(rows))
+            # input constraint (3.42)
+            if np.ndim(self.u_max) == 0:
+                add(f"3.42[{i},{j}]", sym_block([[M11], [Y, self.u2_par * np.eye(nu)]]))
+            else:
+                X = cp.Variable((nu, nu), symmetric=True, name=f"X{i}{j}")
+                add(f"3.42[{i},{j}]", sym_block([[X], [Y.T, M11]]))
+                cons.append(cp.diag(X) <= self.u2_par)
+                self._Xv = getattr(self, "_Xv", {})
+                self._Xv[(i, j)] = X
+            # output constraint, corrected (3.43)
+            if self.y_max is not None:
+                Cy = self.C_y
+                rowsets = ([np.arange(Cy.shape[0])] if np.ndim(self.y_max) == 0
+                           else [np.array([r]) for r in range(Cy.shape[0])])
+                ybounds = ([self.y_max] if np.ndim(self.y_max) == 0 else list(self.y_max))
+                for r, (ridx, yb) in enumerate(zip(rowsets, ybounds, strict=True)):
+                    Cr = Cy[ridx]
+                    ny = Cr.shape[0]
+                    if n_p:
+                        tv = cp.Variable(len(blocks), name=f"t{i}{j}_{r}")
+                        T = diag_blocks(tv)
+                        add(f"T{i}{j}_{r}>0", T)
+                        self._Tv = getattr(self, "_Tv", {})
+                        self._Tv[(i, j, r)] = tv
+                    for v, (A, B) in enumerate(self._vertices[j]):
+                        if n_p:
+                            rows = [[yb ** 2 * M11], [Cq @ G + Dqu @ Y, T],
+                                    [Cr @ (A @ G + B @ Y), np.zeros((ny, n_p)),
+                                     self.is2_par * np.eye(ny) - Cr @ Bp @ T @ Bp.T @ Cr.T]]
+                        else:
+                            rows = [[yb ** 2 * M11],
+                                    [Cr @ (A @ G + B @ Y), self.is2_par * np.eye(ny)]]
+                        add(f"3.43[{i},{j}]r{r}v{v}", sym_block(rows))
+        self.problem = cp.Problem(cp.Minimize(g), cons)
+        self._blocks = blocks if n_p else ()
+        # compile once (the first solve canonicalizes; later ones reuse the cached data)
+        if not self.problem.is_dcp(dpp=True):  # pragma: no cover - construction guarantees DPP
+            raise RuntimeError("the piecewise MPC problem is not DPP")
+        self.lmi_names = tuple(self._lmi_expr)
+
+    # ------------------------------------------------------------------ numerics
+    def _numeric_lmis(self, x: np.ndarray, ell: int, s: float = 1.0) -> dict[str, np.ndarray]:
+        """Every LMI of the problem rebuilt in numpy from the variable values.
+
+        ``x`` is the normalized state x̂ and ``s`` the scale of :meth:`solve` (``x = s·x̂``);
+        the matrices are those of the normalized problem, congruent to the original ones up to
+        a positive factor, so their Jacobi-scaled margins are the same.
+        """
+        pw = self.sys
+        unc = pw.uncertainty
+        nx, nu = self.nx, self.nu
+        Q = [np.asarray(q.value) for q in self.Qv]
+        G = [np.asarray(gv.value) for gv in self.Gv]
+        g = float(self.gv.value)
+        nL1 = self._L1.shape[0]
+        out = {"3.31b": sym_block_np([[np.ones((1, 1))], [x.reshape(-1, 1), Q[ell]]])}
+        for i in range(pw.n_cells):
+            out[f"Q{i}>0"] = Q[i]
+
+        def dblk(vec):
+            return np.diag(np.concatenate([vec[b] * np.ones(n)
+                                           for b, n in enumerate(self._blocks)]))
+
+        for (i, j) in self.S:
+            Y = np.asarray(self.Yv[(i, j)].value)
+            M11 = G[j] + G[j].T - Q[i]
+            if self._has_unc:
+                Bp, Cq, Dqu = unc.Bp, unc.Cq, unc.Dqu
+                n_p = unc.n_p
+                Lam = dblk(np.asarray(self.lv[(i, j)].value))
+                out[f"Lam{i}{j}>0"] = Lam
+            for v, (A, B) in enumerate(self._vertices[j]):
+                rows = [[M11], [self._Rh @ Y, g * np.eye(nu)]]
+                if nL1:
+                    rows.append([self._L1 @ G[j], np.zeros((nL1, nu)), g * np.eye(nL1)])
+                if self._has_unc:
+                    rows.append([Cq @ G[j] + Dqu @ Y] + [np.zeros((n_p, r[-1].shape[1]))
+                                                        for r in rows[1:]] + [Lam])
+                last = Q[j] - Bp @ Lam @ Bp.T if self._has_unc else Q[j]
+                rows.append([A @ G[j] + B @ Y] + [np.zeros((nx, r[-1].shape[1]))
+                                                  for r in rows[1:]] + [last])
+                out[f"3.31c[{i},{j}]v{v}"] = sym_block_np(rows)
+            if np.ndim(self.u_max) == 0:
+                out[f"3.42[{i},{j}]"] = sym_block_np(
+                    [[M11], [Y, (self.u_max / s) ** 2 * np.eye(nu)]])
+            else:
+                X = np.asarray(self._Xv[(i, j)].value)
+                out[f"3.42[{i},{j}]"] = sym_block_np([[X], [Y.T, M11]])
+                out[f"3.42diag[{i},{j}]"] = np.diag((self.u_max / s) ** 2 - np.diag(X))
+            if self.y_max is not None:
+                Cy = self.C_y
+                rowsets = ([np.arange(Cy.shape[0])] if np.ndim(self.y_max) == 0
+                           else [np.array([r]) for r in range(Cy.shape[0])])
+                ybounds = ([self.y_max] if np.ndim(self.y_max) == 0 else list(self.y_max))
+                for r, (ridx, yb) in enumerate(zip(rowsets, ybounds, strict=True)):
+                    Cr = Cy[ridx]
+                    ny = Cr.shape[0]
+                    if self._has_unc:
+                        T = dblk(np.asarray(self._Tv[(i, j, r)].value))
+                        out[f"T{i}{j}_{r}>0"] = T
+                    for v, (A, B) in enumerate(self._vertices[j]):
+                        if self._has_unc:
+                            rows = [[yb ** 2 * M11], [Cq @ G[j] + Dqu @ Y, T],
+                                    [Cr @ (A @ G[j] + B @ Y), np.zeros((ny, n_p)),
+                                     np.eye(ny) / s ** 2 - Cr @ Bp @ T @ Bp.T @ Cr.T]]
+                        else:
+                            rows = [[yb ** 2 * M11],
+                                    [Cr @ (A @ G[j] + B @ Y), np.eye(ny) / s ** 2]]
+                        out[f"3.43[{i},{j}]r{r}v{v}"] = sym_block_np(rows)
+        return out
+
+    def _strict_names(self) -> tuple[str, ...]:
+        return tuple(n for n in self.lmi_names if n.endswith(">0"))
+
+    def certify_current(self, x_hat, ell: int, s: float = 1.0) -> Certificate:
+        """Certificate of the variables' current values at x̂, cell ``ell`` and scale ``s``."""
+        mats = self._numeric_lmis(np.asarray(x_hat, dtype=float), ell, s)
+        return certify(mats, strict=self._strict_names())
+
+    def solve(self, x, ell: int) -> PiecewiseSolution:
+        """Solve (3.31) with (3.42)/(3.43) at state ``x`` with ρ(k−1) in cell ``ell``.
+
+        The SDP is solved in normalized variables: with ``s = ‖x‖₂`` and ``x = s·x̂``,
+        ``(Q, G, Y, Λ, T̃, γ) = s²·(Q̂, Ĝ, Ŷ, Λ̂, T̂, γ̂)`` maps (3.31b), (3.31c) onto themselves
+        (at x̂) and turns the bounds into ``u_max/s`` and ``y_max/s``. The gains
+        ``F = Ŷ Ĝ⁻¹`` are unchanged; the problem stays well scaled for tiny and for large
+        states. At ``x = 0`` the problem is solved at ``x̂ = e₁`` (any such solution is
+        feasible at 0).
+
+        Raises
+        ------
+        DimensionError
+            ``x`` of the wrong size or containing NaN/inf; ``ell`` not a cell index.
+        InfeasibleError
+            No certified solution (status and worst margin attached).
+        SolverError
+            Every solver failed.
+        """
+        x = as_vector(x, "x", self.nx)
+        K = self.sys.n_cells
+        if not (isinstance(ell, (int, np.integer)) and 0 <= ell < K):
+            raise DimensionError(f"ell must be a cell index in 0..{K - 1}, got {ell!r}")
+        nrm = float(np.linalg.norm(x))
+        if nrm > 0:
+            s = max(nrm, SCALE_FLOOR * float(np.min(self.u_max)))
+            x_hat = x / s
+        else:
+            s, x_hat = 1.0, np.eye(self.nx)[0]
+        self.x_par.value = x_hat
+        sel = np.zeros(K)
+        sel[int(ell)] = 1.0
+        self.sel_par.value = sel
+        self.u2_par.value = (np.asarray(self.u_max) / s) ** 2
+        self.is2_par.value = 1.0 / s ** 2
+        rep = None
+        for k, opts in enumerate(self._attempt_opts):
+            try:
+                rep = solve_verified(self.problem,
+                                     lambda: self.certify_current(x_hat, int(ell), s),
+                                     solvers=self.solvers, what="piecewise MPC (3.31)",
+                                     solver_opts=opts)
+                break
+            except (InfeasibleError, SolverError):
+                if k == len(self._attempt_opts) - 1:
+                    raise
+        s2 = s ** 2
+        G = tuple(s2 * np.array(gv.value) for gv in self.Gv)
+        F = {p: np.linalg.solve(np.asarray(self.Gv[p[1]].value).T,
+                                np.asarray(self.Yv[p].value).T).T for p in self.S}
+        return PiecewiseSolution(
+            F=F, Q=tuple(s2 * np.array(q.value) for q in self.Qv), G=G,
+            gamma=s2 * float(self.gv.value), ell=int(ell), x=x.copy(), status=rep.status,
+            solver=rep.solver, solve_time=rep.solve_time, wall_time=rep.wall_time,
+            certificate=rep.certificate)
+
+    # ------------------------------------------------------------------ on-line policy
+    def reset(self) -> None:
+        """Forget the previous cell, the last certified solution and the fault log."""
+        self.k = 0
+        self.cell_prev: int | None = None
+        self.last: PiecewiseSolution | None = None
+        self.events: list[FaultEvent] = []
+        self.history: list[dict] = []
+
+    def select_cell(self, rho, ell: int | None) -> int:
+        """Cell ``j`` of ρ(k) given the cell ``ell`` of ρ(k−1) (tie rule in the module doc).
+
+        Raises
+        ------
+        NotInSetError
+            ρ outside Θ, or no cell containing ρ is reachable from ``ell`` in ``S``.
+        """
+        part = self.sys.partition
+        found = part.cells_containing(rho, tol=CELL_TOL)
+        if not found:
+            part.locate(rho)  # raises NotInSetError with the distance
+        if ell is None:
+            return found[0]
+        if ell in found:
+            return ell
+        ok = [j for j in found if (ell, j) in self.S]
+        if not ok:
+            raise NotInSetError(
+                f"rho = {np.atleast_1d(rho).tolist()} lies in cell(s) {found}, none reachable "
+                f"from cell {ell} in the transition set S; Theorem 3.6 does not cover this "
+                "transition")
+        return ok[0]
+
+    def step(self, x, rho) -> np.ndarray:
+        """One sample of policy (3.29): solve at ``x_k`` and return ``u_k = F_ℓj x_k``.
+
+        Parameters
+        ----------
+        x : (nx,) array
+            Measured state x_k.
+        rho : float or (n_rho,) array
+            Measured scheduling parameter ρ(k) (ρ(−1) = ρ(0) at the first call).
+
+        Raises
+        ------
+        NotInSetError
+            ρ(k) outside Θ or the transition is not in ``S``.
+        DimensionError
+            ``x`` of the wrong size or not finite.
+        InfeasibleError, SolverError
+            Only when no certified solution exists yet (first sample).
+        """
+        x = as_vector(x, "x", self.nx)
+        rho_v = as_vector(rho, "rho", self.sys.partition.n_rho)
+        if self.cell_prev is None:
+            ell = self.select_cell(rho_v, None)  # ρ(−1) = ρ(0)
+        else:
+            ell = self.cell_prev
+        j = self.select_cell(rho_v, ell)
+        t0 = time.perf_counter()
+        sol, event = None, None
+        skip = self.last is not None and float(np.linalg.norm(x)) <= self.x_tol
+        try:
+            if not skip:
+                sol = self.solve(x, ell)
+            if self.deadline is not None and time.perf_counter() - t0 > self.deadline:
+                event = FaultEvent(self.k, "deadline",
+                                   f"solve took {time.perf_counter() - t0:.3g} s > deadline "
+                                   f"{self.deadline:.3g} s")
+                sol = None
+        except InfeasibleError as exc:
+            event = FaultEvent(self.k, "infeasible", str(exc))
+        except LpvError as exc:
+            event = FaultEvent(self.k, "solver", str(exc))
+        except (ArithmeticError, np.linalg.LinAlgError, RuntimeError) as exc:
+            event = FaultEvent(self.k, "error", f"{type(exc).__name__}: {exc}")
+        wall = time.perf_counter() - t0
+        if sol is not None:
+            self.last = sol
+        elif skip:
+            pass
+        else:
+            if self.last is None:
+                if event.kind == "infeasible":
+                    raise InfeasibleError(
+                        f"no certified solution of (3.31) at the initial state: {event.message}",
+                        status=event.message)
+                raise InfeasibleError(f"no certified solution yet: {event.message}")
+            self.events.append(event)
+        used = self.last
+        x_apply = x
+        if sol is None and not skip:
+            # the kept solution certifies |u| only inside its ellipsoid x'Q_ell^-1 x <= 1
+            r = float(x @ np.linalg.solve(used.Q[ell], x))
+            if r > 1.0:
+                x_apply = x / np.sqrt(r)
+                self.events.append(FaultEvent(
+                    self.k, "outside", f"x outside the kept solution's ellipsoid (x'Q^-1x = "
+                    f"{r:.4g}); the kept gain is applied to x/{np.sqrt(r):.4g}"))
+        u = used.F[(ell, j)] @ x_apply
+        self.history.append(dict(k=self.k, ell=ell, j=j, gamma=used.gamma,
+                                 V=used.V(x, ell), fresh=sol is not None, skipped=skip,
+                                 wall=wall,
+                                 solve_time=sol.solve_time if sol is not None else np.nan))
+        self.cell_prev = j
+        self.k += 1
+        return u
+
