@@ -53,7 +53,8 @@ Decisions where the thesis is silent (also in docs/piecewise_mpc.md)
   ``deadline`` seconds, :meth:`PiecewiseMPC.step` keeps the last certified solution (its gains
   stay feasible by Theorem 3.6), records a :class:`FaultEvent` and continues. With no certified
   solution yet, the error propagates (an infeasible initial state is an
-  :class:`~lpvctrl.errors.InfeasibleError` carrying the solver status).
+  :class:`~lpvctrl.errors.InfeasibleError` carrying the solver status); a late first solution
+  is used (there is nothing to fall back on) and its lateness recorded.
 * **Fault outside the kept ellipsoid**: the kept gains certify the input bound only for
   ``xᵀQ_ℓ⁻¹x ≤ 1``. If the state lies outside (e.g. a solve fails right after a reference
   step), the kept gain is applied to the radial projection ``x/√(xᵀQ_ℓ⁻¹x)`` so the bound
@@ -81,6 +82,14 @@ PW_MARGIN = 1e-6
 SCALE_FLOOR = 1e-3
 #: First-attempt solver options (moderate accuracy; the certificate decides).
 _FAST_OPTS = {"CLARABEL": dict(tol_gap_abs=1e-8, tol_gap_rel=1e-8, tol_feas=1e-8, max_iter=200)}
+#: Retry ladder after a failed/uncertified first attempt (measured on the vehicle case: a
+#: solve that ends "optimal_inaccurate" with chordal decomposition usually certifies without).
+_RETRY_OPTS = (
+    {"CLARABEL": dict(tol_gap_abs=1e-9, tol_gap_rel=1e-9, tol_feas=1e-9, max_iter=300,
+                      chordal_decomposition_enable=False)},
+    {"CLARABEL": dict(tol_gap_abs=1e-7, tol_gap_rel=1e-7, tol_feas=1e-9, max_iter=300,
+                      static_regularization_constant=1e-7)},
+)
 
 __all__ = [
     "FaultEvent",
@@ -255,9 +264,9 @@ class PiecewiseMPC:
             raise DimensionError(f"deadline must be a positive number of seconds, got {deadline}")
         self.deadline = deadline
         self.solvers = list(solvers) if solvers is not None else ["CLARABEL"]
-        # first a moderately accurate solve (fast); on failure the engine's tight defaults
+        # first a moderately accurate solve (fast); on failure the retry ladder
         self._attempt_opts = ([solver_opts] if solver_opts is not None
-                              else [_FAST_OPTS, None])
+                              else [_FAST_OPTS, *_RETRY_OPTS])
         if x_tol <= 0 or not np.isfinite(x_tol):
             raise DimensionError(f"x_tol must be positive, got {x_tol}")
         self.x_tol = float(x_tol)
@@ -584,10 +593,13 @@ class PiecewiseMPC:
             if not skip:
                 sol = self.solve(x, ell)
             if self.deadline is not None and time.perf_counter() - t0 > self.deadline:
-                event = FaultEvent(self.k, "deadline",
-                                   f"solve took {time.perf_counter() - t0:.3g} s > deadline "
-                                   f"{self.deadline:.3g} s")
-                sol = None
+                late = FaultEvent(self.k, "deadline",
+                                  f"solve took {time.perf_counter() - t0:.3g} s > deadline "
+                                  f"{self.deadline:.3g} s")
+                if self.last is None:  # nothing to fall back on: use the late solution
+                    self.events.append(late)
+                else:
+                    event, sol = late, None
         except InfeasibleError as exc:
             event = FaultEvent(self.k, "infeasible", str(exc))
         except LpvError as exc:

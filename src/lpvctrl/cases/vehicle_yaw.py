@@ -1,0 +1,561 @@
+"""Road-vehicle heading tracking by piecewise-polytopic LPV MPC (thesis 3.5.2, SPEC §3.3).
+
+Model (3.57)–(3.58): ``x = [β+ψ, β, r]``, ``y = β+ψ``, ``u = δ``, parameter ``v ∈ [4, 20]`` m/s,
+coefficients (2.2) with ``cf, cr, J`` uncertain by ±10 %. The CSS discretization (3.24)–(3.27)
+at ``Ts = 0.1`` s on ``v̄ = [4, 7, 10, 13, 16, 20]`` gives a piecewise-polytopic model with
+``|S| = 13`` (3.60); the controller is :class:`lpvctrl.mpc.piecewise.PiecewiseMPC` with
+``|δ| ≤ 0.6981``.
+
+Our assumptions (the thesis is silent; also in ``CaseResult.assumptions`` and
+docs/vehicle_yaw.md):
+
+* **Tracking**: regulate ``e = x − [y_ref, 0, 0]ᵀ`` (an equilibrium for every constant
+  ``y_ref`` because the first column of ``Ac`` is zero).
+* **Weights**: ``Q1 = diag(1, 0, 0)`` (heading error only; ``Q1 ⪰ 0``), ``R = 1``.
+* **∆ structure**: three scalar blocks (``ni = 1``), matching the diagonal ``Bp, Cq``.
+* **Uncertainty scale**: with (3.61) exactly as printed, (3.31c) is infeasible at every state
+  for our CSS model (the ``Dqu`` input channel together with the β channel; the run records the
+  solver status and bisects the largest feasible scale ``σ*`` of ``(Cq, Dqu)``). We use
+  ``σ = UNC_SCALE = 0.5``, i.e. ``Cq = 0.5·diag(0, 0.5, 0.1)``, ``Dqu = 0.5·[0.3, 0, 0]ᵀ``,
+  and report how much of the true ±10 % / discretization deviation it covers.
+* **Profiles** (Fig. 3.7 is not in the text): ``v(t) = 13.75 − 5.75 cos(2πt/T)`` (8 → 19.5 →
+  8 m/s, ``|∆v| ≤ 0.12`` m/s per sample, far below the 3 m/s of the adjacency argument);
+  heading reference 0 → 180° (t = 1 s) → 90° (t = 11 s) → 180° (t = 21 s), ``T = 30`` s;
+  deviations ``δcf = 0.1 sin(2πt/7.3)``, ``δcr = 0.1 sin(2πt/5.1 + 1)``,
+  ``δJ = 0.1 cos(2πt/9.7)``. Quick mode: one 180° step, 4.5 s.
+* **Plant**: the continuous model with the deviating parameters, integrated exactly (ZOH) over
+  10 sub-intervals per sample with ``v`` and the deviations taken at each sub-interval midpoint;
+  the controller measures ``v(kTs)``.
+* **Settling time**: the time after a reference step until ``|y − y_ref|`` stays within 2 % of
+  the step size up to the next step.
+* **Single big polytope** (the thesis's failed attempt): the CSS model embedded in the box of
+  its 9 varying ``[A B]`` entries over ``v ∈ [4, 20]`` (2⁹ = 512 joint vertices) and plain
+  (3.10) with the input bound (3.12), no uncertainty; also the tightest single polytope, the
+  convex hull of the 6 corner models.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from pathlib import Path
+
+import cvxpy as cp
+import numpy as np
+
+from ..discretize import css, zoh
+from ..errors import InfeasibleError, SolverError
+from ..lmi.core import certify, solve_verified, sym_block, sym_block_np
+from ..mpc.piecewise import PiecewiseMPC, count_lmis
+from ..systems import Partition, PiecewisePolytopicSystem
+from .common import CaseResult, Comparison
+
+NAME = "vehicle-yaw"
+TITLE = "Heading tracking of a road vehicle by piecewise-polytopic LPV MPC (thesis 3.5.2)"
+
+#: Vehicle data (3.5.2): mass, axle distances, nominal cornering stiffnesses and inertia.
+MASS, LF, LR = 10344.0, 2.53, 2.07
+CF0, CR0, J0 = 6.848e5, 8.373e5, 54170.0
+#: Partition (3.59), sampling time, steering bound.
+V_BREAKS = (4.0, 7.0, 10.0, 13.0, 16.0, 20.0)
+TS = 0.1
+DELTA_MAX = 0.6981
+#: Uncertainty model (3.61) as printed.
+BP = np.diag([0.2, 0.2, 1.0])
+CQ = np.diag([0.0, 0.5, 0.1])
+DQU = np.array([[0.3], [0.0], [0.0]])
+BLOCKS = (1, 1, 1)
+#: Scale of (Cq, Dqu) we use (see module docstring).
+UNC_SCALE = 0.5
+X0 = np.array([0.0, 0.01, 0.1])
+Q1 = np.diag([1.0, 0.0, 0.0])
+R = np.array([[1.0]])
+#: Thesis values, used as references only.
+THESIS = {"S": 13, "K": 5, "lmis_3_31b": 28, "cuzzola_lmis": 64, "delta_max": 0.6981,
+          "single_polytope": "feasible only in a small neighbourhood of the origin"}
+
+
+# ---------------------------------------------------------------------------- model
+def coefficients(dcf: float = 0.0, dcr: float = 0.0, dJ: float = 0.0) -> dict:
+    """Coefficients (2.2) with relative deviations of ``cf, cr, J``."""
+    cf, cr, J = CF0 * (1 + dcf), CR0 * (1 + dcr), J0 * (1 + dJ)
+    return dict(a11=-(cf + cr) / MASS, a12=(cr * LR - cf * LF) / MASS,
+                a21=(cr * LR - cf * LF) / J, a22=-(cr * LR ** 2 + cf * LF ** 2) / J,
+                b1=cf / MASS, b2=cf * LF / J)
+
+
+def continuous_model(v: float, dcf: float = 0.0, dcr: float = 0.0,
+                     dJ: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """``(Ac(v), Bc(v))`` of (3.58) for ``x = [β+ψ, β, r]``, ``u = δ``."""
+    c = coefficients(dcf, dcr, dJ)
+    Ac = np.array([[0.0, c["a11"] / v, c["a12"] / v ** 2],
+                   [0.0, c["a11"] / v, c["a12"] / v ** 2 - 1.0],
+                   [0.0, c["a21"], c["a22"] / v]])
+    Bc = np.array([[c["b1"] / v], [c["b1"] / v], [c["b2"]]])
+    return Ac, Bc
+
+
+def adjacency(n_cells: int) -> list[tuple[int, int]]:
+    """(3.60): (i, i) and (i, i ± 1)."""
+    return [(i, j) for i in range(n_cells) for j in range(n_cells) if abs(i - j) <= 1]
+
+
+def css_model(unc_scale: float | None = UNC_SCALE) -> PiecewisePolytopicSystem:
+    """CSS piecewise-polytopic model on (3.59) with the uncertainty (3.61) scaled by σ.
+
+    ``unc_scale=None`` gives the nominal model without uncertainty.
+    """
+    part = Partition.grid_1d(V_BREAKS)
+    kw = dict(C=np.array([[1.0, 0.0, 0.0]]), transitions=adjacency(part.n_cells))
+    if unc_scale is not None:
+        kw.update(Bp=BP, Cq=unc_scale * CQ, Dqu=unc_scale * DQU, blocks=BLOCKS)
+    return css(lambda v: continuous_model(v), part, TS, **kw)
+
+
+def make_controller(unc_scale: float = UNC_SCALE, **kw) -> PiecewiseMPC:
+    """The case's :class:`PiecewiseMPC` (Q1, R, |δ| ≤ 0.6981)."""
+    return PiecewiseMPC(css_model(unc_scale), Q1, R, DELTA_MAX, **kw)
+
+
+# ---------------------------------------------------------------------------- scenario
+def scenario(quick: bool = False) -> dict:
+    """Duration, reference step times and values of the documented scenario."""
+    if quick:
+        return dict(T=4.5, period=30.0, steps=[(1.0, np.pi)])
+    return dict(T=30.0, period=30.0, steps=[(1.0, np.pi), (11.0, np.pi / 2), (21.0, np.pi)])
+
+
+def velocity(t, period: float = 30.0):
+    """``v(t) = 13.75 − 5.75 cos(2πt/period)`` m/s (8 … 19.5 m/s)."""
+    return 13.75 - 5.75 * np.cos(2 * np.pi * np.asarray(t) / period)
+
+
+def deviations(t) -> tuple[float, float, float]:
+    """Time-varying ``(δcf, δcr, δJ)``, each within ±0.1."""
+    return (0.1 * np.sin(2 * np.pi * t / 7.3), 0.1 * np.sin(2 * np.pi * t / 5.1 + 1.0),
+            0.1 * np.cos(2 * np.pi * t / 9.7))
+
+
+def reference(t: float, steps) -> float:
+    """Piecewise-constant heading reference (0 before the first step)."""
+    y = 0.0
+    for ts, val in steps:
+        if t >= ts - 1e-12:
+            y = val
+    return y
+
+
+def plant_step(x: np.ndarray, u: np.ndarray, t: float, period: float = 30.0,
+               devs=deviations, substeps: int = 10) -> np.ndarray:
+    """The real plant over one sample: ZOH on ``substeps`` sub-intervals (module docstring)."""
+    h = TS / substeps
+    for s in range(substeps):
+        tm = t + (s + 0.5) * h
+        Ad, Bd = zoh(*continuous_model(float(velocity(tm, period)), *devs(tm)), h)
+        x = Ad @ x + Bd @ u
+    return x
+
+
+def simulate(mpc: PiecewiseMPC, quick: bool = False, x0=X0, devs=deviations) -> dict:
+    """Closed loop of the documented scenario on the real plant."""
+    sc = scenario(quick)
+    n = int(round(sc["T"] / TS))
+    x = np.array(x0, dtype=float)
+    mpc.reset()
+    X, U, Yref, V, wall = [x.copy()], [], [], [], []
+    for k in range(n):
+        t = k * TS
+        yr = reference(t, sc["steps"])
+        v = float(velocity(t, sc["period"]))
+        e = x - np.array([yr, 0.0, 0.0])
+        t0 = time.perf_counter()
+        u = mpc.step(e, v)
+        wall.append(time.perf_counter() - t0)
+        x = plant_step(x, u, t, sc["period"], devs)
+        X.append(x.copy())
+        U.append(u.copy())
+        Yref.append(yr)
+        V.append(v)
+    hist = mpc.history
+    return dict(t=np.arange(n + 1) * TS, x=np.array(X), u=np.array(U).reshape(n, -1),
+                yref=np.array(Yref), v=np.array(V), wall=np.array(wall),
+                gamma=np.array([h["gamma"] for h in hist]), Vb=np.array([h["V"] for h in hist]),
+                cell=np.array([h["j"] for h in hist]), fresh=np.array([h["fresh"] for h in hist]),
+                events=list(mpc.events), steps=sc["steps"],
+                solve_time=np.array([h["solve_time"] for h in hist]))
+
+
+def settling_times(t, y, yref, steps, band: float = 0.02) -> list[dict]:
+    """Settling time of each reference step (2 % band of the step size, until the next step).
+
+    ``t``, ``y`` are the sample times and outputs ``y(k)`` (``len(yref) + 1`` samples);
+    ``None`` when the output never settles before the next step / the end.
+    """
+    out = []
+    prev = 0.0
+    n = len(yref)
+    for s, (ts, val) in enumerate(steps):
+        k0 = int(round(ts / TS))
+        k1 = int(round(steps[s + 1][0] / TS)) if s + 1 < len(steps) else n
+        tol = band * abs(val - prev)
+        err = np.abs(y[k0:k1 + 1] - val)
+        bad = np.nonzero(err > tol)[0]
+        if len(bad) == 0:
+            st = 0.0
+        elif bad[-1] == len(err) - 1:
+            st = None
+        else:
+            st = float(t[k0 + bad[-1] + 1] - t[k0])
+        out.append(dict(step_time=ts, from_rad=prev, to_rad=val, settling_time_s=st,
+                        band_rad=tol))
+        prev = val
+    return out
+
+
+def simulate_model(mpc: PiecewiseMPC, x0, n: int, rng: np.random.Generator,
+                   period: float = 30.0) -> dict:
+    """Closed loop on the LPV model itself (3.21a): CSS model + random admissible ∆(k).
+
+    Used for the theory check of Theorem 3.6: the optimal bound γ_k must be non-increasing.
+    """
+    pw = mpc.sys
+    unc = pw.uncertainty
+    x = np.array(x0, dtype=float)
+    mpc.reset()
+    cell = None
+    gam, us, xs = [], [], [x.copy()]
+    for k in range(n):
+        v = float(velocity(k * TS, period))
+        u = mpc.step(x, v)
+        cell = mpc.cell_prev
+        A, B = pw.evaluate([v], cell)
+        x_next = A @ x + B @ u
+        if unc is not None:
+            D = np.diag(rng.uniform(-1.0, 1.0, unc.n_p))
+            x_next = x_next + unc.Bp @ D @ (unc.Cq @ x + unc.Dqu @ u)
+        x = x_next
+        gam.append(mpc.history[-1]["gamma"])
+        us.append(u.copy())
+        xs.append(x.copy())
+    return dict(gamma=np.array(gam), u=np.array(us), x=np.array(xs),
+                fresh=np.array([h["fresh"] for h in mpc.history]), events=list(mpc.events))
+
+
+# ---------------------------------------------------------------------------- single polytope
+def single_polytope_vertices(kind: str = "box") -> list[tuple[np.ndarray, np.ndarray]]:
+    """The CSS model embedded in one polytope.
+
+    ``"box"``: the bounding box of the entries of ``[A(v) B(v)]`` that vary over
+    ``v ∈ [4, 20]`` (9 for this model → 512 vertices), the thesis's construction;
+    ``"hull"``: the convex hull of the corner models (the tightest single polytope containing
+    the CSS model, whose cells are segments between consecutive corners).
+    """
+    pw = css_model(None)
+    if kind == "hull":
+        return list(zip(pw.A_corner, pw.B_corner, strict=True))
+    if kind != "box":
+        raise ValueError(f"kind must be 'box' or 'hull', got {kind!r}")
+    vs = np.linspace(V_BREAKS[0], V_BREAKS[-1], 161)
+    M = np.array([np.hstack(pw.evaluate([v])).ravel() for v in vs])
+    lo, hi = M.min(0), M.max(0)
+    var = np.nonzero(hi - lo > 1e-12)[0]
+    out = []
+    for c in itertools.product((0, 1), repeat=len(var)):
+        e = lo.copy()
+        e[var] = np.where(np.array(c) == 1, hi[var], lo[var])
+        e = e.reshape(3, 4)
+        out.append((e[:, :3], e[:, 3:]))
+    return out
+
+
+class _PlainKothare:
+    """Minimal private Kothare Algorithm A (3.10) with the input bound (3.12).
+
+    ``min γ`` s.t. ``[[1, xᵀ], [x, Q]] ⪰ 0``, ``[[u²max I, Y], [Yᵀ, Q]] ⪰ 0`` and for every
+    vertex ``[[Q, ·, ·, ·], [A Q + B Y, Q, ·, ·], [Q1^½ Q, 0, γI, ·], [R^½ Y, 0, 0, γI]] ⪰ 0``.
+    Built once with ``x`` as a Parameter. (To be replaced by ``lpvctrl.mpc.RobustMPC``.)
+    """
+
+    def __init__(self, vertices, Q1, R, u_max):
+        nx, nu = vertices[0][1].shape
+        w, V = np.linalg.eigh(Q1)
+        keep = w > 1e-12
+        L1 = np.sqrt(w[keep])[:, None] * V[:, keep].T
+        Rh = np.linalg.cholesky(R).T
+        self.Q = cp.Variable((nx, nx), symmetric=True)
+        self.Y = cp.Variable((nu, nx))
+        self.g = cp.Variable()
+        self.x = cp.Parameter(nx)
+        self.verts, self.L1, self.Rh, self.u_max = vertices, L1, Rh, u_max
+        nl = L1.shape[0]
+        m = 1e-7
+        Q, Y, g = self.Q, self.Y, self.g
+        cons = [sym_block([[np.ones((1, 1))], [cp.reshape(self.x, (nx, 1), order="F"), Q]])
+                >> 0,
+                sym_block([[u_max ** 2 * np.eye(nu)], [Y.T, Q]]) >> m * np.eye(nu + nx)]
+        for A, B in vertices:
+            M = sym_block([[Q], [A @ Q + B @ Y, Q], [L1 @ Q, np.zeros((nl, nx)), g * np.eye(nl)],
+                           [Rh @ Y, np.zeros((nu, nx)), np.zeros((nu, nl)), g * np.eye(nu)]])
+            cons.append(M >> m * np.eye(M.shape[0]))
+        self.problem = cp.Problem(cp.Minimize(g), cons)
+
+    def _check(self, x):
+        Q, Y, g = self.Q.value, self.Y.value, float(self.g.value)
+        nx, nu = Q.shape[0], Y.shape[0]
+        nl = self.L1.shape[0]
+        mats = {"3.10b": sym_block_np([[np.ones((1, 1))], [x.reshape(-1, 1), Q]]),
+                "3.12": sym_block_np([[self.u_max ** 2 * np.eye(nu)], [Y.T, Q]]), "Q>0": Q}
+        for v, (A, B) in enumerate(self.verts):
+            mats[f"3.10c v{v}"] = sym_block_np(
+                [[Q], [A @ Q + B @ Y, Q], [self.L1 @ Q, np.zeros((nl, nx)), g * np.eye(nl)],
+                 [self.Rh @ Y, np.zeros((nu, nx)), np.zeros((nu, nl)), g * np.eye(nu)]])
+        return certify(mats, strict=("Q>0",))
+
+    def feasible(self, x) -> tuple[bool, str, float | None]:
+        """(certified?, status trail, γ) at state ``x``."""
+        x = np.asarray(x, dtype=float)
+        self.x.value = x
+        try:
+            rep = solve_verified(self.problem, lambda: self._check(x), solvers=["CLARABEL"],
+                                 what="single-polytope (3.10)",
+                                 solver_opts={"CLARABEL": dict(max_iter=100)})
+            return True, rep.status, float(self.g.value)
+        except (InfeasibleError, SolverError) as exc:
+            return False, str(exc).split("(", 1)[-1].rstrip(")"), None
+
+
+def largest_feasible_step(ctrl: _PlainKothare, x_dir, hi: float, iters: int) -> dict:
+    """Bisection on ``a ∈ (0, hi]`` for the largest certified-feasible state ``a·x_dir``."""
+    x_dir = np.asarray(x_dir, dtype=float)
+    ok_hi, st_hi, _ = ctrl.feasible(hi * x_dir)
+    if ok_hi:
+        return dict(largest=hi, upper_limit_tested=hi, status_at_limit=st_hi, bisection=[])
+    lo, trail = 0.0, []
+    a = hi
+    for _ in range(iters):
+        a_mid = 0.5 * (lo + a)
+        ok, st, _ = ctrl.feasible(a_mid * x_dir)
+        trail.append(dict(a=a_mid, feasible=ok, status=st))
+        if ok:
+            lo = a_mid
+        else:
+            a = a_mid
+    return dict(largest=lo, smallest_infeasible_found=a, upper_limit_tested=hi,
+                status_at_limit=st_hi, bisection=trail)
+
+
+_ONE_ATTEMPT = {"CLARABEL": dict(tol_gap_abs=1e-8, tol_gap_rel=1e-8, tol_feas=1e-8, max_iter=100)}
+
+
+def uncertainty_scale_boundary(iters: int) -> dict:
+    """Largest σ for which (3.31) with σ·(Cq, Dqu) is certified-feasible at x = [1, 0, 0]."""
+    x = np.array([1.0, 0.0, 0.0])
+
+    def feasible(sig):
+        try:
+            make_controller(sig, solver_opts=_ONE_ATTEMPT).solve(x, 0)
+            return True, "certified"
+        except (InfeasibleError, SolverError) as exc:
+            return False, str(exc).split("(", 1)[-1].rstrip(")")
+
+    ok1, st1 = feasible(1.0)
+    lo, hi, trail = UNC_SCALE, 1.0, []
+    if not ok1:
+        for _ in range(iters):
+            mid = 0.5 * (lo + hi)
+            ok, st = feasible(mid)
+            trail.append(dict(sigma=mid, feasible=ok))
+            lo, hi = (mid, hi) if ok else (lo, mid)
+    return dict(printed_feasible=ok1, printed_status=st1, sigma_star_lower=lo,
+                sigma_star_upper=hi if not ok1 else 1.0, bisection=trail)
+
+
+def uncertainty_coverage(unc_scale: float = UNC_SCALE) -> dict:
+    """Largest true deviation of ``[A B]`` entries (±10 % parameters + CSS error) vs the model.
+
+    The model's bound on an entry ``(r, c)`` of ``Bp ∆ [Cq Dqu]`` is ``Σ_s |Bp[r,s]|·|[Cq
+    Dqu][s,c]|``.
+    """
+    pw = css_model(None)
+    worst = np.zeros((3, 4))
+    for v in np.linspace(V_BREAKS[0], V_BREAKS[-1], 33):
+        An, Bn = pw.evaluate([v])
+        for d in itertools.product((-0.1, 0.0, 0.1), repeat=3):
+            Ad, Bd = zoh(*continuous_model(v, *d), TS)
+            worst = np.maximum(worst, np.abs(np.hstack([Ad - An, Bd - Bn])))
+    model = np.abs(BP) @ np.abs(np.hstack([unc_scale * CQ, unc_scale * DQU]))
+    return dict(true_worst=worst, model_bound=model,
+                covered=bool(np.all(worst <= model + 1e-12)))
+
+
+# ---------------------------------------------------------------------------- figures
+def _figure(sim: dict, out_dir: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = sim["t"]
+    tk = t[:-1]
+    fig, ax = plt.subplots(5, 1, figsize=(8, 11), sharex=True)
+    ax[0].plot(t, np.degrees(sim["x"][:, 0]), label="heading y = β+ψ")
+    ax[0].step(tk, np.degrees(sim["yref"]), where="post", ls="--", label="y_ref")
+    ax[0].set_ylabel("deg")
+    ax[0].legend(loc="best")
+    ax[1].plot(tk, sim["v"])
+    ax[1].set_ylabel("v [m/s]")
+    ax[2].step(tk, sim["u"][:, 0], where="post")
+    for s in (-1, 1):
+        ax[2].axhline(s * DELTA_MAX, color="r", ls=":")
+    ax[2].set_ylabel("δ [rad]")
+    ax[3].step(tk, sim["cell"] + 1, where="post")
+    ax[3].set_ylabel("cell j of v(k)")
+    d = np.array([deviations(tt) for tt in tk])
+    for i, lab in enumerate(("δcf", "δcr", "δJ")):
+        ax[4].plot(tk, d[:, i], label=lab)
+    ax[4].legend(loc="best")
+    ax[4].set_ylabel("deviation")
+    ax[4].set_xlabel("t [s]")
+    fig.suptitle("Fig. 3.7 equivalent: heading tracking by piecewise-polytopic MPC")
+    fig.tight_layout()
+    p1 = out_dir / "vehicle_yaw_tracking.png"
+    fig.savefig(p1, dpi=90)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    ax.semilogy(tk, np.maximum(sim["gamma"], 1e-16), label="γ_k (bound of V)")
+    ax.semilogy(tk, np.maximum(sim["Vb"], 1e-16), ls="--", label="V(x_k) = x'P_ℓx")
+    for ts, _ in sim["steps"]:
+        ax.axvline(ts, color="k", ls=":", lw=0.8)
+    ax.set_xlabel("t [s]")
+    ax.legend(loc="best")
+    fig.tight_layout()
+    p2 = out_dir / "vehicle_yaw_bound.png"
+    fig.savefig(p2, dpi=90)
+    plt.close(fig)
+    return [p1.name, p2.name]
+
+
+# ---------------------------------------------------------------------------- run
+def gamma_increases(gamma: np.ndarray, fresh: np.ndarray, k_ranges) -> dict:
+    """Relative increases ``γ_{k+1}/γ_k − 1`` over consecutive freshly solved samples.
+
+    Only pairs inside one of ``k_ranges`` (between reference steps) and with both samples
+    solved (not kept after a fault) are compared — the pairs Theorem 3.6 speaks about.
+    """
+    incs = []
+    for a, b in k_ranges:
+        for k in range(a, min(b, len(gamma)) - 1):
+            if fresh[k] and fresh[k + 1]:
+                incs.append((gamma[k + 1] - gamma[k]) / max(abs(gamma[k]), 1e-300))
+    incs = np.array(incs)
+    return dict(pairs=len(incs), max_rel_increase=float(incs.max()) if len(incs) else 0.0,
+                n_increase_above_1e6_rel=int(np.sum(incs > 1e-6)))
+
+
+def run(out_dir: Path, quick: bool = False) -> CaseResult:
+    """Reproduce 3.5.2: tracking run, theory checks, single-polytope comparison, summary.json."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    timings = {}
+    t0 = time.perf_counter()
+    mpc = make_controller()
+    timings["build_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    sim = simulate(mpc, quick)
+    timings["simulation_s"] = time.perf_counter() - t0
+    steps = sim["steps"]
+    st = settling_times(sim["t"], sim["x"][:, 0], sim["yref"], steps)
+    umax_seen = float(np.abs(sim["u"]).max())
+    n_viol = int(np.sum(np.abs(sim["u"]) > DELTA_MAX * (1 + 1e-9)))
+    # γ between reference steps on the real plant (approximate: the plant is not the model)
+    ks = [int(round(s / TS)) for s, _ in steps]
+    ranges = list(zip([0] + ks, ks + [len(sim["gamma"])], strict=True))
+    plant_incr = gamma_increases(sim["gamma"], sim["fresh"], ranges)
+    # theory check on the LPV model itself
+    rng = np.random.default_rng(7)
+    mod = simulate_model(mpc, [1.0, 0.0, 0.0], 10 if quick else 40, rng)
+    model_incr = gamma_increases(mod["gamma"], mod["fresh"], [(0, len(mod["gamma"]))])
+    counts = count_lmis(mpc.sys)
+    # uncertainty model evidence
+    cov = uncertainty_coverage()
+    t0 = time.perf_counter()
+    sig = uncertainty_scale_boundary(iters=0 if quick else 5)
+    timings["uncertainty_scale_s"] = time.perf_counter() - t0
+    # single big polytope
+    t0 = time.perf_counter()
+    e1 = np.array([1.0, 0.0, 0.0])
+    hull = _PlainKothare(single_polytope_vertices("hull"), Q1, R, DELTA_MAX)
+    hull_step = largest_feasible_step(hull, e1, np.pi, iters=4)
+    single = {"hull": dict(n_vertices=6, largest_heading_error_rad=hull_step["largest"],
+                           detail=hull_step)}
+    if not quick:
+        box_v = single_polytope_vertices("box")
+        box = _PlainKothare(box_v, Q1, R, DELTA_MAX)
+        first_err = np.array(X0) - np.array([steps[0][1], 0.0, 0.0])
+        tests = {}
+        for name, x in (("x0", X0), ("first reference step e", first_err),
+                        ("0.01 rad heading error", 0.01 * e1)):
+            ok, status, g = box.feasible(x)
+            tests[name] = dict(state=np.asarray(x).tolist(), certified=ok, status=status,
+                               gamma=g)
+        single["box"] = dict(n_vertices=len(box_v), tests=tests)
+    timings["single_polytope_s"] = time.perf_counter() - t0
+    figs = _figure(sim, out_dir)
+    solve_t = sim["solve_time"][np.isfinite(sim["solve_time"])]
+    metrics = dict(
+        max_abs_delta=umax_seen, delta_violations=n_viol, settling=st,
+        all_steps_settled=all(s["settling_time_s"] is not None for s in st),
+        final_heading_error_rad=float(abs(sim["x"][-1, 0] - sim["yref"][-1])),
+        fault_events=[dict(k=e.k, kind=e.kind, message=e.message[:300]) for e in sim["events"]],
+        n_fault_events=len(sim["events"]),
+        gamma_rel_increase_between_steps_plant=plant_incr,
+        gamma_rel_increase_model=model_incr, model_run_faults=len(mod["events"]),
+        lmi_counts=counts, cells_visited=sorted({int(c) for c in sim["cell"]}),
+        velocity_range=[float(sim["v"].min()), float(sim["v"].max())],
+        max_dv_per_step=float(np.abs(np.diff(sim["v"])).max()),
+        uncertainty_scale=UNC_SCALE, uncertainty_scale_search=sig,
+        uncertainty_coverage=cov, single_polytope=single,
+        step_wall_median_s=float(np.median(sim["wall"])),
+        step_wall_max_s=float(np.max(sim["wall"])),
+        solver_time_median_s=float(np.median(solve_t)) if len(solve_t) else None,
+    )
+    box_note = ("box: " + "; ".join(f"{k}: {'certified' if v['certified'] else 'not certified'}"
+                                    for k, v in single.get("box", {}).get("tests", {}).items())
+                if "box" in single else "box not evaluated in quick mode")
+    comparisons = [
+        Comparison("|S| (3.60)", THESIS["S"], len(mpc.S), 0.0),
+        Comparison("max |δ| [rad] (bound 0.6981)", THESIS["delta_max"], umax_seen, 0.0, "le"),
+        Comparison("LMIs of (3.31b)+(3.31c)", THESIS["lmis_3_31b"], counts["3.31b+3.31c"],
+                   kind="info", note="ours: 1 (3.31b) + 13 pairs x 2 vertices (3.31c); plus "
+                   "13 of (3.42)"),
+        Comparison("Cuzzola et al. LMIs (2^(K+1))", THESIS["cuzzola_lmis"], 2 ** (5 + 1),
+                   kind="info"),
+        Comparison("settling times [s] of the reference steps", "acceptable",
+                   [s["settling_time_s"] for s in st], kind="info", note="2 % band"),
+        Comparison("single big polytope + plain (3.10)", THESIS["single_polytope"],
+                   f"hull of 6 corners: feasible up to |e1| = {hull_step['largest']:.3g} rad; "
+                   + box_note, kind="info"),
+    ]
+    assumptions = [
+        "Tracking by regulating e = x - [y_ref, 0, 0]^T (first column of Ac is zero).",
+        "Q1 = diag(1, 0, 0), R = 1.",
+        "Delta = three scalar blocks (n_i = 1).",
+        f"(3.61) as printed makes (3.31c) infeasible for our CSS model (status: "
+        f"{sig['printed_status'][:120]}); we use sigma = {UNC_SCALE} times (Cq, Dqu) "
+        f"(largest feasible sigma in [{sig['sigma_star_lower']:.3g}, "
+        f"{sig['sigma_star_upper']:.3g}]).",
+        "The uncertainty model does not cover the true +-10 % deviations entry-wise "
+        f"(covered = {cov['covered']}); the robustness on the plant is shown by simulation.",
+        "v(t) = 13.75 - 5.75 cos(2 pi t / 30) m/s; heading reference 0 -> 180 deg (1 s) -> "
+        "90 deg (11 s) -> 180 deg (21 s), 30 s (quick: one 180 deg step, 4.5 s).",
+        "dcf = 0.1 sin(2 pi t/7.3), dcr = 0.1 sin(2 pi t/5.1 + 1), dJ = 0.1 cos(2 pi t/9.7).",
+        "Plant: exact ZOH on 10 sub-intervals per sample with v and deviations at the "
+        "sub-interval midpoints; the controller measures v(k Ts).",
+        "rho(-1) = rho(0); cell tie rule: keep the previous cell, else the lowest reachable.",
+        "Settling time: until |y - y_ref| stays within 2 % of the step size.",
+        "Single polytope: box of the 9 varying [A B] entries (512 vertices, thesis) and the "
+        "convex hull of the 6 corner models; plain (3.10) with (3.12), no uncertainty.",
+    ]
+    res = CaseResult(NAME, TITLE, comparisons, metrics, assumptions, figs, timings)
+    res.write(out_dir)
+    return res
