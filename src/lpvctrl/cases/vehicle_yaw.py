@@ -409,7 +409,7 @@ def _figure(sim: dict, out_dir: Path) -> list[str]:
         ax[2].axhline(s * DELTA_MAX, color="r", ls=":")
     ax[2].set_ylabel("δ [rad]")
     ax[3].step(tk, sim["cell"] + 1, where="post")
-    ax[3].set_ylabel("cell j of v(k)")
+    ax[3].set_ylabel("cell P_j of v(k)\n(1-based)")
     d = np.array([deviations(tt) for tt in tk])
     for i, lab in enumerate(("δcf", "δcr", "δJ")):
         ax[4].plot(tk, d[:, i], label=lab)
@@ -515,7 +515,8 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
         max_dv_per_step=float(np.abs(np.diff(sim["v"])).max()),
         uncertainty_scale=UNC_SCALE, uncertainty_scale_search=sig,
         uncertainty_coverage=cov, single_polytope=single,
-        step_wall_median_s=float(np.median(sim["wall"])),
+        n_solved_steps=int(sim["fresh"].sum()), n_steps=len(sim["fresh"]),
+        step_wall_median_solved_s=float(np.median(sim["wall"][sim["fresh"]])),
         step_wall_max_s=float(np.max(sim["wall"])),
         solver_time_median_s=float(np.median(solve_t)) if len(solve_t) else None,
     )
