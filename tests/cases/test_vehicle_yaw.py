@@ -9,7 +9,7 @@ import pytest
 from scipy.signal import cont2discrete
 
 from lpvctrl.cases import vehicle_yaw as vy
-from lpvctrl.errors import NotInSetError
+from lpvctrl.errors import NotInSetError, SolverError
 
 
 def test_coefficients_match_thesis_244():
@@ -116,3 +116,24 @@ def test_single_box_polytope_not_certified_near_origin():
     # while the piecewise design is certified far from the origin
     sol = vy.make_controller().solve([-np.pi, 0.01, 0.1], 1)
     assert sol.certificate.ok
+
+
+def test_fault_injection_on_vehicle_keeps_input_bound(monkeypatch):
+    mpc = vy.make_controller()
+    real = mpc.solve
+    frng = np.random.default_rng(11)
+
+    def flaky(x, ell):
+        # the sample of the 180° reference step always fails (state far outside the kept
+        # ellipsoid), and 30 % of the others
+        if mpc.last is not None and (mpc.k == 10 or frng.random() < 0.3):
+            raise SolverError("injected fault", status="injected")
+        return real(x, ell)
+
+    monkeypatch.setattr(mpc, "solve", flaky)
+    sim = vy.simulate(mpc, quick=True)
+    kinds = [e.kind for e in sim["events"]]
+    assert kinds.count("solver") >= 5 and "outside" in kinds
+    assert np.abs(sim["u"]).max() <= vy.DELTA_MAX * (1 + 1e-9)
+    st = vy.settling_times(sim["t"], sim["x"][:, 0], sim["yref"], sim["steps"])
+    assert all(s["settling_time_s"] is not None for s in st)

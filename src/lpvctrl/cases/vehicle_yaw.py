@@ -348,26 +348,31 @@ _ONE_ATTEMPT = {"CLARABEL": dict(tol_gap_abs=1e-8, tol_gap_rel=1e-8, tol_feas=1e
 
 
 def uncertainty_scale_boundary(iters: int) -> dict:
-    """Largest σ for which (3.31) with σ·(Cq, Dqu) is certified-feasible at x = [1, 0, 0]."""
+    """Largest σ for which (3.31) with σ·(Cq, Dqu) is certified-feasible at x = [1, 0, 0].
+
+    Bisection on σ ∈ [UNC_SCALE, 1]; the optimal γ of every feasible σ is recorded (it grows
+    without bound as σ approaches the boundary σ*, the sign of a feasible set that shrinks to
+    nothing rather than of a numerical failure).
+    """
     x = np.array([1.0, 0.0, 0.0])
 
     def feasible(sig):
         try:
-            make_controller(sig, solver_opts=_ONE_ATTEMPT).solve(x, 0)
-            return True, "certified"
+            sol = make_controller(sig, solver_opts=_ONE_ATTEMPT).solve(x, 0)
+            return True, sol.status, sol.gamma
         except (InfeasibleError, SolverError) as exc:
-            return False, str(exc).split("(", 1)[-1].rstrip(")")
+            return False, str(exc).split("(", 1)[-1].rstrip(")"), None
 
-    ok1, st1 = feasible(1.0)
+    ok1, st1, g1 = feasible(1.0)
     lo, hi, trail = UNC_SCALE, 1.0, []
     if not ok1:
         for _ in range(iters):
             mid = 0.5 * (lo + hi)
-            ok, st = feasible(mid)
-            trail.append(dict(sigma=mid, feasible=ok))
+            ok, st, g = feasible(mid)
+            trail.append(dict(sigma=mid, feasible=ok, gamma=g, status=st[:80]))
             lo, hi = (mid, hi) if ok else (lo, mid)
-    return dict(printed_feasible=ok1, printed_status=st1, sigma_star_lower=lo,
-                sigma_star_upper=hi if not ok1 else 1.0, bisection=trail)
+    return dict(printed_feasible=ok1, printed_status=st1, printed_gamma=g1,
+                sigma_star_lower=lo, sigma_star_upper=hi if not ok1 else 1.0, bisection=trail)
 
 
 def uncertainty_coverage(unc_scale: float = UNC_SCALE) -> dict:
