@@ -44,8 +44,17 @@ Decisions where the thesis is silent (also in docs/piecewise_mpc.md)
   it contains ρ(k) (no needless switch, as :meth:`Partition.locate` with ``previous=``), else
   the lowest index ``j`` with ``(ℓ, j) ∈ S``. A ρ(k) with no such cell is a transition outside
   ``S``: :class:`~lpvctrl.errors.NotInSetError` (the guarantees of Theorem 3.6 do not cover it).
-* **Build once**: one cvxpy problem; ``x`` and the one-hot selector of ``Q_ℓ`` in (3.31b) are
-  Parameters, so a new sample re-solves without re-canonicalization.
+* **Build once**: one cvxpy problem; ``x``, the one-hot selector of ``Q_ℓ`` in (3.31b) and the
+  normalized bounds are Parameters (DPP), so a new sample re-solves without
+  re-canonicalization.
+* **Normalization**: the SDP is solved at ``x̂ = x/s``, ``s = max(‖x‖₂, SCALE_FLOOR·u_max)``.
+  With ``(Q, G, Y, Λ, T̃, γ) = s²·(Q̂, Ĝ, Ŷ, Λ̂, T̂, γ̂)`` every LMI is congruent to the original
+  one up to a positive factor, the bounds become ``u_max/s`` and ``y_max/s``, and the gains
+  ``F = Y G⁻¹`` are unchanged; the Jacobi-scaled certificate margins are identical. Without it
+  the problem is badly scaled both at tiny and at large states. A state with
+  ``‖x‖ ≤ x_tol`` keeps the last certified solution (``u = F x ≈ 0``).
+* **Solver ladder**: Clarabel at 1e-8, then without chordal decomposition, then with a looser
+  gap and more regularization (each attempt certified); all failing = a fault.
 * **Certificate**: every LMI ((3.31b), each (3.31c) vertex LMI, (3.42), (3.43)) is re-evaluated
   in numpy at the returned numbers by :func:`lpvctrl.lmi.core.certify`, with ``Q_i``, ``Λ_ij``
   and ``T̃_ij`` strictly positive definite. A solution failing it is never used.
