@@ -125,8 +125,8 @@ def test_fault_injection_on_vehicle_keeps_input_bound(monkeypatch):
 
     def flaky(x, ell):
         # the sample of the 180° reference step always fails (state far outside the kept
-        # ellipsoid), and 30 % of the others
-        if mpc.last is not None and (mpc.k == 10 or frng.random() < 0.3):
+        # ellipsoid), and 40 % of the others
+        if mpc.last is not None and (mpc.k == 10 or frng.random() < 0.4):
             raise SolverError("injected fault", status="injected")
         return real(x, ell)
 

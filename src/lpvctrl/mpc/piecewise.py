@@ -222,8 +222,9 @@ class PiecewiseMPC:
         Scalar: Euclidean bound ``‖u‖₂ ≤ u_max`` (3.42). Vector: componentwise ``|u_h| ≤
         u_max[h]``. Must be positive.
     y_max : float or (ny,) array, optional
-        Output bound by the corrected (3.43): scalar = Euclidean ``‖y‖₂ ≤ y_max``; vector = one
-        bound per row of ``C``.
+        Output bound by the corrected (3.43) on the predicted outputs ``y(k+l|k)``, ``l ≥ 1``
+        (as in the proof (3.47)): scalar = Euclidean ``‖y‖₂ ≤ y_max``; vector = one bound per
+        row of ``C``.
     C_y : (ny, nx) array, optional
         Constrained output matrix (default ``pw_sys.C``); required with ``y_max``.
     solvers : list of str, optional
