@@ -32,6 +32,7 @@ def bench_piecewise_vehicle(quick: bool = False) -> dict:
     mpc.step(_STATES[0], _V[0])  # compile once (first solve canonicalizes)
     ours, solver = [], []
     for _ in range(reps):
+        mpc.reset()  # the velocity sequence restarts: 15 → 8 m/s is not a transition of S
         for x, v in zip(_STATES, _V, strict=True):
             t0 = time.perf_counter()
             mpc.step(x, v)
