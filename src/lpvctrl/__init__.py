@@ -25,3 +25,7 @@ __all__ = [
     "Partition", "PiecewisePolytopicSystem", "PolytopicSystem", "UncertainSystem",
     "Polytope", "max_d_invariant_set", "verify_d_invariant",
 ]
+
+from .mpc.piecewise import PiecewiseMPC  # noqa: E402
+
+__all__ += ["PiecewiseMPC"]
