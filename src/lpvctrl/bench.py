@@ -21,6 +21,7 @@ BENCH_MODULES = (
     "lpvctrl.sets._bench",
     "lpvctrl.interpolation._bench",
     "lpvctrl.mpc._bench",
+    "lpvctrl.mpc.piecewise_bench",
     "lpvctrl.formation._bench",
     "lpvctrl.campaign_bench",
 )
