@@ -28,6 +28,14 @@ def _check_ts(Ts: float) -> float:
     return Ts
 
 
+def _check_abt(A, B, Ts) -> tuple[np.ndarray, np.ndarray, float]:
+    A = as_matrix(A, "A")
+    n = A.shape[0]
+    if A.shape[1] != n:
+        raise DimensionError(f"A has shape {A.shape}, expected ({n}, {n})")
+    return A, as_matrix(B, "B", (n, None)), _check_ts(Ts)
+
+
 def zoh(A, B, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact ZOH discretization: ``A_d = e^{A Ts}``, ``B_d = ∫_0^Ts e^{Aτ} dτ B`` (3.24).
 
@@ -35,13 +43,8 @@ def zoh(A, B, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     -------
     Ad, Bd : ndarray
     """
-    A = as_matrix(A, "A")
-    n = A.shape[0]
-    if A.shape[1] != n:
-        raise DimensionError(f"A has shape {A.shape}, expected ({n}, {n})")
-    B = as_matrix(B, "B", (n, None))
-    Ts = _check_ts(Ts)
-    m = B.shape[1]
+    A, B, Ts = _check_abt(A, B, Ts)
+    n, m = B.shape
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A
     M[:n, n:] = B
@@ -51,13 +54,8 @@ def zoh(A, B, Ts: float) -> tuple[np.ndarray, np.ndarray]:
 
 def euler(A, B, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     """Forward Euler: ``A_d = I + Ts A``, ``B_d = Ts B``."""
-    A = as_matrix(A, "A")
-    n = A.shape[0]
-    if A.shape[1] != n:
-        raise DimensionError(f"A has shape {A.shape}, expected ({n}, {n})")
-    B = as_matrix(B, "B", (n, None))
-    Ts = _check_ts(Ts)
-    return np.eye(n) + Ts * A, Ts * B
+    A, B, Ts = _check_abt(A, B, Ts)
+    return np.eye(A.shape[0]) + Ts * A, Ts * B
 
 
 _METHODS = {"zoh": zoh, "euler": euler}

@@ -37,6 +37,27 @@ _OK_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 _INFEASIBLE_STATUSES = (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
 
 
+def _full_rows(blocks: Sequence[Sequence], convert) -> list[list]:
+    """Rows of the symmetric block matrix whose lower triangle is ``blocks``.
+
+    ``convert`` maps a given block to the type being assembled; diagonal blocks are
+    symmetrized, upper blocks are the transposes of the lower ones.
+    """
+    n = len(blocks)
+    rows = []
+    for i in range(n):
+        row = []
+        for j in range(n):
+            if j < i:
+                row.append(convert(blocks[i][j]))
+            elif j == i:
+                row.append(_symmetrize_diag(convert(blocks[i][i])))
+            else:
+                row.append(convert(blocks[j][i]).T)
+        rows.append(row)
+    return rows
+
+
 def sym_block(blocks: Sequence[Sequence]) -> cp.Expression:
     """Symmetric block matrix from its lower triangle.
 
@@ -51,25 +72,10 @@ def sym_block(blocks: Sequence[Sequence]) -> cp.Expression:
     cvxpy.Expression
         ``[[B00, B10ᵀ, …], [B10, B11, …], …]``, symmetric by construction.
     """
-    n = len(blocks)
-    rows = []
-    for i in range(n):
-        row = []
-        for j in range(n):
-            if j <= i:
-                b = blocks[i][j]
-                if i == j:
-                    b = _symmetrize_diag(b)
-            else:
-                b = blocks[j][i].T
-            row.append(b)
-        rows.append(row)
-    return cp.bmat(rows)
+    return cp.bmat(_full_rows(blocks, lambda b: b))
 
 
 def _symmetrize_diag(b):
-    if isinstance(b, np.ndarray):
-        return 0.5 * (b + b.T)
     if isinstance(b, cp.Variable) and b.is_symmetric():
         return b
     return 0.5 * (b + b.T)
@@ -77,20 +83,7 @@ def _symmetrize_diag(b):
 
 def sym_block_np(blocks: Sequence[Sequence]) -> np.ndarray:
     """Numeric twin of :func:`sym_block` (used by certificates)."""
-    n = len(blocks)
-    rows = []
-    for i in range(n):
-        row = []
-        for j in range(n):
-            if j <= i:
-                b = np.atleast_2d(np.asarray(blocks[i][j], dtype=float))
-                if i == j:
-                    b = 0.5 * (b + b.T)
-            else:
-                b = np.atleast_2d(np.asarray(blocks[j][i], dtype=float)).T
-            row.append(b)
-        rows.append(row)
-    return np.block(rows)
+    return np.block(_full_rows(blocks, lambda b: np.atleast_2d(np.asarray(b, dtype=float))))
 
 
 def lmi_margin(M: np.ndarray) -> float:
