@@ -1,0 +1,198 @@
+"""Design of the gains Ka, Kb, Kc of the interpolation examples (thesis 4.7; SPEC §2.5).
+
+The thesis gives only the ℓ2 gains of its controllers, not how Kb and Kc were obtained.
+Our documented methods:
+
+* **Ka** — the minimum-γ H∞ state feedback (bounded-real LMI, :func:`hinf_state_feedback`).
+* **Kb** — the gain whose maximal d-invariant set (Algorithm 1 with ``u = Kx``, ``x ∈ X``,
+  ``Kx ∈ U``, ``w ∈ W``) has the **largest area**, among stabilizing gains with certified ℓ2 gain
+  ``γ ≤ gamma_max`` (default ``3 γ*``; it is expected to end above γ*, i.e. "unacceptable").
+* **Kc** — the same search with ``γ ≤ γ̂`` (the Remark 4.1 gain of the interpolating
+  controller): the single constrained H∞ gain with the largest region for the same performance
+  level, to which the interpolation region S is compared ("S is much larger than Sc").
+
+The search (:func:`max_area_gain`) is Nelder–Mead on the gain entries, started from the best
+of a few scalings of Ka and the ellipsoid design ``hinf_state_feedback(γ, "logdet", X, U)``.
+The objective uses :func:`invariant_area_2d`, a fast exact-arithmetic 2-D version of
+Algorithm 1 (convex-polygon clipping; a max of a linear function over a polygon is a max
+over its vertices). The final sets of the designed gains are always recomputed by the verified
+Algorithm 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .._validation import as_hrep
+from ..errors import DimensionError, InfeasibleError, SolverError
+from ..lmi import hinf_state_feedback, l2_gain
+from ..systems import PolytopicSystem
+
+
+@dataclass
+class GainDesign:
+    """A designed gain ``u = Kx`` with its certified ℓ2 gain and how it was obtained."""
+
+    K: np.ndarray
+    gamma: float
+    method: str
+    area: float | None = None
+
+
+def design_ka(sys: PolytopicSystem) -> GainDesign:
+    """Ka: the minimum-γ H∞ state feedback."""
+    d = hinf_state_feedback(sys)
+    return GainDesign(d.K, d.gamma, "minimum-gamma bounded-real LMI")
+
+
+def _clip(poly: np.ndarray, a: np.ndarray, b: float) -> np.ndarray:
+    """Clip a convex polygon (vertices in order) by the half-plane ``aᵀx ≤ b``."""
+    if len(poly) == 0:
+        return poly
+    s = poly @ a - b
+    out = []
+    n = len(poly)
+    for k in range(n):
+        p, q, sp, sq = poly[k], poly[(k + 1) % n], s[k], s[(k + 1) % n]
+        if sp <= 0:
+            out.append(p)
+        if (sp < 0 < sq) or (sq < 0 < sp):
+            out.append(p + (q - p) * (sp / (sp - sq)))
+    return np.array(out) if out else np.zeros((0, 2))
+
+
+def _area(V: np.ndarray) -> float:
+    if len(V) < 3:
+        return 0.0
+    x, y = V[:, 0], V[:, 1]
+    return 0.5 * abs(float(x @ np.roll(y, -1) - y @ np.roll(x, -1)))
+
+
+def _w_support(Hw, hw, d):
+    """``max_{w ∈ W} dᵀw``: closed form for a box ``[I; −I]``, else an LP."""
+    n = Hw.shape[1]
+    if Hw.shape[0] == 2 * n and np.allclose(Hw, np.vstack([np.eye(n), -np.eye(n)])):
+        return float(np.where(d >= 0, d * hw[:n], -d * hw[n:]).sum())
+    from ._sets_local import lp_max
+    return lp_max(d, Hw, hw)[0]
+
+
+def invariant_area_2d(sys: PolytopicSystem, K, X, U, W, eps: float = 1e-9,
+                      max_iter: int = 300) -> float:
+    """Area of the maximal d-invariant set of ``x+ = (A_i + B2_i K)x + B1_i w`` (nx = 2).
+
+    Algorithm 1 with the candidate set kept as a polygon (vertex list): returns 0 for an empty
+    set; a run that has not converged after ``max_iter`` passes returns the current (outer)
+    area. A design heuristic only — designed sets are recomputed by the verified Algorithm 1.
+    """
+    if sys.nx != 2:
+        raise DimensionError("invariant_area_2d is for nx = 2")
+    K = sys.check_gain(K)
+    Hx, hx = as_hrep(X, 2, "X")
+    Hu, hu = as_hrep(U, sys.nu, "U")
+    Hw, hw = as_hrep(W, sys.nw, "W")
+    # start from a large box and clip by X
+    R = 1e3 * max(1.0, float(np.max(np.abs(hx))))
+    poly = np.array([[-R, -R], [R, -R], [R, R], [-R, R]], dtype=float)
+    rows = list(zip(Hx, hx, strict=True)) + list(zip(Hu @ K, hu, strict=True))
+    for a, b in rows:
+        poly = _clip(poly, a, b)
+    Acl = [v.A + v.B2 @ K for v in sys.vertices()]
+    B1 = [v.B1 for v in sys.vertices()]
+    new = rows
+    for _ in range(max_iter):
+        if len(poly) < 3:
+            return 0.0
+        added = []
+        for a, b in new:
+            for Ai, Bi in zip(Acl, B1, strict=True):
+                g = a @ Ai
+                ws = _w_support(Hw, hw, Bi.T @ a)
+                if float(np.max(poly @ g)) + ws - b > eps:
+                    nrm = np.linalg.norm(g)
+                    if nrm < 1e-14:
+                        return 0.0
+                    added.append((g / nrm, (b - ws) / nrm))
+        if not added:
+            return _area(poly)
+        for a, b in added:
+            poly = _clip(poly, a, b)
+        # reduce(): a row that does not touch the polygon is redundant and never re-checked
+        new = [(a, b) for a, b in added if len(poly) and float(np.max(poly @ a)) >= b - 1e-12]
+    return _area(poly)
+
+
+def _spectral_ok(sys, K) -> bool:
+    return all(max(abs(np.linalg.eigvals(v.A + v.B2 @ K))) < 0.999 for v in sys.vertices())
+
+
+def max_area_gain(sys: PolytopicSystem, X, U, W, gamma_max: float, starts=(),
+                  maxfev: int = 120) -> GainDesign:
+    """The stabilizing gain with ``γ(K) ≤ gamma_max`` whose maximal d-invariant set is largest.
+
+    Parameters
+    ----------
+    starts : sequence of (nu, nx) arrays
+        Initial gains; the ellipsoid design at ``gamma_max`` is added automatically when it
+        exists.
+    maxfev : int
+        Nelder–Mead evaluation budget.
+    """
+    if sys.nx != 2:
+        raise DimensionError("max_area_gain searches gains of 2-state plants (nx = 2)")
+    cache: dict = {}
+    best = [0.0, None]  # best area with a certified gamma <= gamma_max, and its gain
+
+    def gamma_of(K):
+        try:
+            return l2_gain(sys, K)
+        except (InfeasibleError, SolverError):
+            return np.inf
+
+    def value(k):
+        key = tuple(np.round(k, 12))
+        if key in cache:
+            return cache[key]
+        K = k.reshape(sys.nu, sys.nx)
+        v = 0.0
+        if _spectral_ok(sys, K):
+            a = invariant_area_2d(sys, K, X, U, W)
+            # γ(K) (an SDP) is needed only for a point that would become the best one
+            if a > 0 and (a <= best[0] or gamma_of(K) <= gamma_max):
+                v = -a
+                if a > best[0]:
+                    best[:] = [a, k.copy()]
+        cache[key] = v
+        return v
+
+    cands = [np.asarray(K, float) for K in starts]
+    try:
+        cands.append(hinf_state_feedback(sys, gamma=gamma_max, objective="logdet", X=X, U=U).K)
+    except (InfeasibleError, SolverError):
+        pass
+    scaled = [s * K for K in cands for s in (1.0, 0.5, 0.25, 0.1)]
+    vals = [value(K.ravel()) for K in scaled]
+    if min(vals) >= 0:
+        raise InfeasibleError(f"no start gain with gamma <= {gamma_max} has a non-empty set")
+    k0 = scaled[int(np.argmin(vals))].ravel()
+    r = minimize(value, k0, method="Nelder-Mead",
+                 options=dict(maxfev=maxfev, xatol=1e-6, fatol=1e-4 * abs(min(vals))))
+    del r
+    K = best[1].reshape(sys.nu, sys.nx)
+    return GainDesign(K, l2_gain(sys, K), f"max-area search, gamma <= {gamma_max:.4g}",
+                      area=best[0])
+
+
+def design_kb(sys: PolytopicSystem, X, U, W, Ka, gamma_max: float = 3.0,
+              maxfev: int = 120) -> GainDesign:
+    """Kb: largest maximal d-invariant set among gains with ``γ ≤ gamma_max`` (default 3γ*)."""
+    return max_area_gain(sys, X, U, W, gamma_max, starts=[Ka], maxfev=maxfev)
+
+
+def design_kc(sys: PolytopicSystem, X, U, W, Ka, gamma_hat: float,
+              maxfev: int = 120) -> GainDesign:
+    """Kc: the single gain with ``γ ≤ γ̂`` and the largest maximal d-invariant set."""
+    return max_area_gain(sys, X, U, W, gamma_hat, starts=[Ka], maxfev=maxfev)

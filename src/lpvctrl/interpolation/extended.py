@@ -1,0 +1,195 @@
+"""The extended system Σ of the interpolation-based controller (thesis 4.4, 4.5).
+
+Given state-feedback gains ``K1..Km`` (repeats allowed, ordered by their ℓ2 gain γ1 ≤ … ≤ γm),
+the extended system (4.7–4.8) stacks the m closed loops::
+
+    x̂ⁱ⁺ = (A(δ) + B2(δ) Ki) x̂ⁱ + B1(δ) ŵ / m,        i = 1..m
+    ẑ   = Σᵢ (C(δ) + D2(δ) Ki) x̂ⁱ + D1(δ) ŵ
+
+Lemma 4.3: with ``x0 = Σ x̂ⁱ0`` and ``u = Σ Ki x̂ⁱ`` (4.9) the plant's z equals ẑ.
+Lemma 4.4: ``γ̂ ≤ sqrt(Σ γi² / m)`` with ``V̂ = m Σ Vi(x̂ⁱ)``.
+Remark 4.1: the bounded-real LMI on Σ itself (common ``P̂`` in R^{m·nx}) gives a tighter γ̂;
+it is computed here by :func:`lpvctrl.lmi.l2_gain_analysis` on Σ (a verified SDP of size
+``2·m·nx + nw + nz`` per vertex — 34 for the unstable example with m = 8).
+Lemma 4.5 constraints (4.17): ``Πx x̂ ∈ X``, ``Πu K̂ x̂ ∈ U`` and ``x̂ⁱ ∈ λX``, ``Ki x̂ⁱ ∈ λU``.
+
+Stability check of the gains (Lemma 4.3 needs stabilizing gains): every Ki must give a closed
+loop with spectral radius < 1 at every vertex *and* a finite certified ℓ2 gain (common quadratic
+storage, the LMI of :func:`lpvctrl.lmi.l2_gain_analysis`); otherwise :class:`DimensionError`
+resp. :class:`InfeasibleError` is raised naming the gain.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+from .._validation import as_hrep
+from ..errors import DimensionError, InfeasibleError
+from ..lmi import l2_gain_analysis
+from ..systems import PolytopicSystem
+
+#: A closed loop whose vertex spectral radius reaches this value is called unstable.
+STABILITY_RADIUS = 1.0 - 1e-9
+
+
+@dataclass
+class ExtendedSystem:
+    """The extended system Σ (4.7–4.8) built from a plant and gains ``K1..Km``.
+
+    Attributes
+    ----------
+    plant : PolytopicSystem
+        The original system (4.1).
+    gains : tuple of (nu, nx) arrays
+        ``K1..Km``.
+    sigma : PolytopicSystem
+        Σ as an autonomous polytopic system with state ``x̂ ∈ R^{m·nx}``, disturbance ŵ and
+        output ẑ (no control input).
+    Pi_x : (nx, m·nx) array
+        ``[I … I]`` (4.18).
+    Pi_u_Khat : (nu, m·nx) array
+        ``Πu K̂ = [K1 … Km]``, so ``u = Πu K̂ x̂`` (4.9).
+    """
+
+    plant: PolytopicSystem
+    gains: tuple
+    sigma: PolytopicSystem = field(repr=False)
+    Pi_x: np.ndarray = field(repr=False)
+    Pi_u_Khat: np.ndarray = field(repr=False)
+
+    @property
+    def m(self) -> int:
+        return len(self.gains)
+
+    @property
+    def nx(self) -> int:
+        return self.plant.nx
+
+    def partition_blocks(self, xhat) -> np.ndarray:
+        """``x̂`` reshaped to ``(m, nx)``: row i is the partition x̂ⁱ."""
+        return np.asarray(xhat, dtype=float).reshape(self.m, self.nx)
+
+
+def check_gains(sys: PolytopicSystem, gains: Sequence) -> tuple:
+    """Validate ``K1..Km``: shapes ``(nu, nx)`` and stabilizing at every vertex (Lemma 4.3)."""
+    if sys.nu == 0:
+        raise DimensionError("the plant has no control input u (B2 is None)")
+    if gains is None or len(gains) == 0:
+        raise DimensionError("gains must be a non-empty sequence of (nu, nx) matrices")
+    out = []
+    for i, K in enumerate(gains):
+        try:
+            Ki = sys.check_gain(K, name=f"gains[{i}]")
+        except DimensionError as e:
+            raise DimensionError(f"gains[{i}]: {e}") from None
+        for j, v in enumerate(sys.vertices()):
+            rho = max(abs(np.linalg.eigvals(v.A + v.B2 @ Ki)))
+            if not rho < STABILITY_RADIUS:
+                raise DimensionError(
+                    f"gains[{i}] does not stabilize vertex {j}: spectral radius of A+B2K is "
+                    f"{rho:.4g} ≥ 1 (Lemma 4.3 needs stabilizing gains)")
+        out.append(Ki)
+    return tuple(out)
+
+
+def extended_system(sys: PolytopicSystem, gains: Sequence) -> ExtendedSystem:
+    """Build Σ (4.7–4.8) from ``sys`` and the stabilizing gains ``K1..Km``.
+
+    Raises
+    ------
+    DimensionError
+        Gain of the wrong shape, an unstable closed loop, or a plant without B1/C.
+    """
+    if sys.nw == 0 or sys.nz == 0:
+        raise DimensionError("the extended system needs a plant with disturbance B1 and output C")
+    Ks = check_gains(sys, gains)
+    m, nx, nu = len(Ks), sys.nx, sys.nu
+    A, B1, C, D1 = [], [], [], []
+    for v in sys.vertices():
+        A.append(sla.block_diag(*[v.A + v.B2 @ K for K in Ks]))
+        B1.append(np.vstack([v.B1 / m] * m))
+        D2 = v.D2 if v.D2 is not None else np.zeros((sys.nz, nu))
+        C.append(np.hstack([v.C + D2 @ K for K in Ks]))
+        D1.append(v.D1 if v.D1 is not None else np.zeros((sys.nz, sys.nw)))
+    sigma = PolytopicSystem(A=A, B1=B1, C=C, D1=D1, dt=sys.dt)
+    Pi_x = np.hstack([np.eye(nx)] * m)
+    return ExtendedSystem(sys, Ks, sigma, Pi_x, np.hstack(Ks))
+
+
+def gain_gammas(sys: PolytopicSystem, gains: Sequence) -> list[float]:
+    """Certified ℓ2 gains ``γi`` of the single closed loops ``u = Ki x`` (repeats computed once).
+
+    Raises :class:`InfeasibleError` naming the gain if no common quadratic storage exists.
+    """
+    cache: dict[bytes, float] = {}
+    out = []
+    for i, K in enumerate(gains):
+        key = np.asarray(K, dtype=float).tobytes()
+        if key not in cache:
+            try:
+                cache[key] = l2_gain_analysis(sys, K).gamma
+            except InfeasibleError as e:
+                raise InfeasibleError(f"gains[{i}]: no finite certified ℓ2 gain ({e})",
+                                      status=e.status, margin=e.margin) from None
+        out.append(cache[key])
+    return out
+
+
+def lemma44_bound(gammas: Sequence[float]) -> float:
+    """Lemma 4.4: ``γ̂ ≤ sqrt(Σ γi² / m)``."""
+    g = np.asarray(gammas, dtype=float)
+    if g.size == 0 or np.any(~np.isfinite(g)) or np.any(g <= 0):
+        raise DimensionError("gammas must be positive and finite")
+    return float(np.sqrt(np.sum(g**2) / g.size))
+
+
+def lemma44_storage(Ps: Sequence[np.ndarray]) -> np.ndarray:
+    """Lemma 4.4 storage ``P̂ = m · blkdiag(P1..Pm)`` (``V̂ = m Σ Vi``)."""
+    return len(Ps) * sla.block_diag(*Ps)
+
+
+@dataclass
+class ExtendedGain:
+    """Remark 4.1 result: ``γ̂`` and ``P̂`` of Σ (``V̂ = x̂ᵀP̂x̂``), with its LMI certificate."""
+
+    gamma: float
+    P: np.ndarray
+    design: object = field(repr=False)
+
+
+def remark41_gain(ext: ExtendedSystem) -> ExtendedGain:
+    """Remark 4.1: smallest γ̂ with a common quadratic storage ``V̂ = x̂ᵀP̂x̂`` for Σ (4.10)."""
+    d = l2_gain_analysis(ext.sigma)
+    return ExtendedGain(float(d.gamma), d.P, d)
+
+
+def extended_constraints(ext: ExtendedSystem, X, U, lam: float) -> tuple[np.ndarray, np.ndarray]:
+    """H-representation in R^{m·nx} of the constraints (4.17a)–(4.17b) of Lemma 4.5.
+
+    Rows: ``H_X Πx x̂ ≤ h_X``, ``H_U Πu K̂ x̂ ≤ h_U`` (4.17a), and for every i
+    ``H_X x̂ⁱ ≤ λ h_X``, ``H_U Ki x̂ⁱ ≤ λ h_U`` (4.17b).
+
+    Raises
+    ------
+    DimensionError
+        ``λ < 1`` (Lemma 4.5 needs λ ≥ 1) or sets of the wrong dimension.
+    """
+    lam = float(lam)
+    if not np.isfinite(lam) or lam < 1.0:
+        raise DimensionError(f"lam must be ≥ 1 (Lemma 4.5), got {lam}")
+    nx, nu, m = ext.nx, ext.plant.nu, ext.m
+    Hx, hx = as_hrep(X, nx, "X")
+    Hu, hu = as_hrep(U, nu, "U")
+    if np.any(hx <= 0) or np.any(hu <= 0):
+        raise DimensionError("X and U must contain the origin in their interior")
+    rows, rhs = [Hx @ ext.Pi_x, Hu @ ext.Pi_u_Khat], [hx, hu]
+    for i, K in enumerate(ext.gains):
+        E = np.zeros((nx, m * nx))
+        E[:, i * nx:(i + 1) * nx] = np.eye(nx)
+        rows += [Hx @ E, Hu @ K @ E]
+        rhs += [lam * hx, lam * hu]
+    return np.vstack(rows), np.concatenate(rhs)
