@@ -25,3 +25,6 @@ __all__ = [
     "Partition", "PiecewisePolytopicSystem", "PolytopicSystem", "UncertainSystem",
     "Polytope", "max_d_invariant_set", "verify_d_invariant",
 ]
+from .interpolation import InterpolatingController  # noqa: E402
+
+__all__ += ["InterpolatingController"]

@@ -76,8 +76,8 @@ def _w_support(Hw, hw, d):
     n = Hw.shape[1]
     if Hw.shape[0] == 2 * n and np.allclose(Hw, np.vstack([np.eye(n), -np.eye(n)])):
         return float(np.where(d >= 0, d * hw[:n], -d * hw[n:]).sum())
-    from ._sets_local import lp_max
-    return lp_max(d, Hw, hw)[0]
+    from ..sets import Polytope
+    return Polytope(Hw, hw).support(d)
 
 
 def invariant_area_2d(sys: PolytopicSystem, K, X, U, W, eps: float = 1e-9,

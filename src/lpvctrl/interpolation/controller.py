@@ -1,0 +1,374 @@
+"""Interpolation-based constrained H∞ controller, Algorithm 2 and the update of 4.6.
+
+Off-line (:func:`interpolation_design`): the extended system Σ of the gains, its storage
+``V̂ = x̂ᵀP̂x̂`` (Remark 4.1 by default, or Lemma 4.4's ``P̂ = m·blkdiag(Pi)``), the maximal
+d-invariant set Ŝ of Σ under the constraints (4.17) (Algorithm 1, :func:`max_d_invariant_set`)
+and the region of applicability ``S = Πx Ŝ``. For Type3 the nested systems Σ1..Σm (first n
+gains) each get their own Ŝn, P̂n, γ̂n — all with the same λ (our assumption, SPEC §2.5).
+
+On-line (:class:`InterpolatingController`):
+
+* step 1, QP (4.19): ``x̂0 = argmin x̂ᵀP̂x̂`` s.t. ``A_Ŝ x̂ ≤ b_Ŝ``, ``Πx x̂ = x0``; infeasible
+  means ``x0 ∉ S`` → :class:`NotInSetError` carrying the distance (smallest uniform relaxation
+  of the rows of Ŝ that makes the QP feasible, one LP).
+* Type1, step 3a (4.20): ``v = (x_k − A(δ_{k−1})x_{k−1} − B2(δ_{k−1})u_{k−1})/m`` and
+  ``x̂ⁱ_k = (A(δ_{k−1}) + B2(δ_{k−1})Ki) x̂ⁱ_{k−1} + v``; needs the measured ``δ(k−1)``.
+* Type2, step 3b (4.21): the QP again at every ``x_k`` (no δ needed).
+* Type3: 3b with the active level r, then while ``r > 1``: solve (4.26) for level ``r−1``; drop
+  the r-th controller when it is feasible and (4.22) ``V̂_{r−1} ≤ V̂_r`` holds (a drop may cascade
+  in one step; every link of the chain satisfies (4.22), so Lemma 4.6 applies). Drops are
+  recorded in :attr:`InterpolatingController.drops` as ``(step, r_from, r_to)``.
+
+The QP is solved by DAQP on the reduced problem: with ``x̂ = E x + N ξ`` (``E = Πx⁺``, ``N`` an
+orthonormal basis of ker Πx) the equality disappears off-line and the QP in ξ has Hessian
+``2NᵀP̂N`` and data that are affine in x; a :class:`daqp.Model` workspace is set up once and
+only ``f`` and the upper bounds change per step (warm start from the previous active set).
+If the state lies outside S by no more than :data:`RELAX_TOL` (the ε of Algorithm 1: Ŝ is
+ε-invariant), the QP is solved with the rows relaxed by that amount; the event is counted in
+``relaxed_steps``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import daqp
+import numpy as np
+import scipy.linalg as sla
+
+from ..errors import DimensionError, NotInSetError, SolverError
+from ..sets import Polytope, max_d_invariant_set
+from ..systems import PolytopicSystem
+from .extended import (
+    ExtendedSystem,
+    extended_constraints,
+    extended_system,
+    gain_gammas,
+    lemma44_bound,
+    lemma44_storage,
+    remark41_gain,
+)
+
+MODES = ("type1", "type2", "type3")
+#: Relaxation of the rows of Ŝ accepted when a state is outside S by round-off / ε.
+RELAX_TOL = 1e-8
+#: DAQP primal feasibility tolerance (the solution is exact on its active set).
+QP_PRIMAL_TOL = 1e-12
+#: A QP solution is accepted only if it violates no row of Ŝ by more than this.
+CHECK_TOL = 1e-11
+
+
+@dataclass
+class Level:
+    """One extended system Σn with its storage, gain and invariant set (off-line data)."""
+
+    ext: ExtendedSystem
+    gamma: float
+    P: np.ndarray
+    S_hat: Polytope
+    set_result: object = field(repr=False)
+    qp: _ReducedQP | None = field(default=None, repr=False)
+
+    @property
+    def n(self) -> int:
+        return self.ext.m
+
+    def region(self, tol: float = 1e-9):
+        """``S = Πx Ŝ`` as the projection result (polygons, area) for nx = 2."""
+        return self.S_hat.projection(matrix=self.ext.Pi_x, tol=tol)
+
+
+class _ReducedQP:
+    """(4.19)/(4.21) with the equality eliminated, solved by a warm DAQP workspace."""
+
+    def __init__(self, ext: ExtendedSystem, P: np.ndarray, S_hat: Polytope):
+        nx, m = ext.nx, ext.m
+        self.E = np.vstack([np.eye(nx)] * m) / m
+        self.N = sla.null_space(ext.Pi_x) if m > 1 else np.zeros((nx, 0))
+        A, b = np.asarray(S_hat.A), np.asarray(S_hat.b)
+        self.Ab, self.bb = A, b
+        self.P = P
+        self.nxi = self.N.shape[1]
+        H = 2 * self.N.T @ P @ self.N
+        self.scale = 1.0 / max(float(np.max(np.abs(H))), 1e-300) if self.nxi else 1.0
+        self.H = 0.5 * (H + H.T) * self.scale
+        self.F = 2 * self.N.T @ P @ self.E * self.scale
+        self.G = A @ self.N
+        self.R = A @ self.E
+        self.KE = ext.Pi_u_Khat @ self.E
+        self.KN = ext.Pi_u_Khat @ self.N
+        self.model = None
+        if self.nxi:
+            self.model = daqp.Model()
+            self.blow = np.full(len(b), -1e30)
+            self.sense = np.zeros(len(b), dtype=np.int32)
+            self.model.setup(self.H, np.zeros(self.nxi), self.G, b.copy(), self.blow,
+                             self.sense)
+            self.model.settings = dict(self.model.settings, primal_tol=QP_PRIMAL_TOL)
+
+    def solve(self, x: np.ndarray, relax: float = 0.0):
+        """Return ``(x̂, ok)``; ``ok`` is False when the QP is infeasible."""
+        bu = self.bb - self.R @ x
+        if relax:
+            bu = bu + relax
+        if not self.nxi:
+            xh = self.E @ x
+            return xh, bool(np.all(bu >= -QP_PRIMAL_TOL))
+        f = self.F @ x
+        self.model.update(f=f, bupper=bu)
+        xi, _, flag, _ = self.model.solve()
+        if flag < 0 or float(np.max(self.G @ xi - bu)) > CHECK_TOL:
+            # the workspace does not always detect infeasibility after an update of the
+            # bounds: decide with a fresh solve (and keep only verified solutions)
+            xi, _, flag, _ = daqp.solve(self.H, f, self.G, bu, self.blow, self.sense,
+                                        primal_tol=QP_PRIMAL_TOL)
+            if flag < 0 or float(np.max(self.G @ xi - bu)) > CHECK_TOL:
+                return None, False
+            self.model.setup(self.H, f, self.G, bu, self.blow, self.sense)
+            self.model.settings = dict(self.model.settings, primal_tol=QP_PRIMAL_TOL)
+        return self.E @ x + self.N @ xi, True
+
+
+@dataclass
+class InterpolationDesign:
+    """Off-line data of Algorithm 2: levels Σ1..Σm (only Σm unless nested), λ, W.
+
+    ``levels[-1]`` is the full extended system Σm; ``levels[n-1]`` is Σn when nested.
+    """
+
+    plant: PolytopicSystem
+    gains: tuple
+    gammas: list
+    lam: float
+    W: Polytope
+    levels: list
+    storage: str
+    lemma44: float
+
+    @property
+    def top(self) -> Level:
+        return self.levels[-1]
+
+    @property
+    def gamma_hat(self) -> float:
+        return self.top.gamma
+
+    @property
+    def nested(self) -> bool:
+        return len(self.levels) == len(self.gains) and len(self.gains) > 1
+
+
+def _level(sys, gains, X, U, W, lam, storage, gammas, eps) -> Level:
+    ext = extended_system(sys, gains)
+    if storage == "remark41":
+        g = remark41_gain(ext)
+        gamma, P = g.gamma, g.P
+    else:
+        from ..lmi import l2_gain_analysis
+        Ps = [l2_gain_analysis(sys, K).P for K in ext.gains]
+        gamma, P = lemma44_bound(gammas[:ext.m]), lemma44_storage(Ps)
+    H, h = extended_constraints(ext, X, U, lam)
+    res = max_d_invariant_set(ext.sigma, K=None, X=(H, h), W=W, eps=eps)
+    lev = Level(ext, float(gamma), P, res.set, res)
+    lev.qp = _ReducedQP(ext, P, res.set)
+    return lev
+
+
+def interpolation_design(sys: PolytopicSystem, gains: Sequence, X, U, W, lam: float,
+                         nested: bool = False, storage: str = "remark41",
+                         eps: float = 1e-10) -> InterpolationDesign:
+    """Off-line part of Algorithm 2 (and of 4.6 when ``nested``).
+
+    Parameters
+    ----------
+    gains : sequence of (nu, nx) arrays
+        ``K1..Km`` ordered by γ (4.7); each must stabilize the plant (Lemma 4.3).
+    X, U, W : Polytope, (H, h) or symmetric bounds
+    lam : float
+        λ ≥ 1 of (4.17b).
+    nested : bool
+        Also build Σ1..Σ_{m−1} (needed by Type3).
+    storage : {"remark41", "lemma44"}
+        ``P̂`` from the LMI on Σ (Remark 4.1) or ``m·blkdiag(Pi)`` (Lemma 4.4).
+    eps : float
+        ε of Algorithm 1.
+    """
+    if storage not in ("remark41", "lemma44"):
+        raise DimensionError(f"storage must be 'remark41' or 'lemma44', got {storage!r}")
+    lam = float(lam)
+    if not np.isfinite(lam) or lam < 1.0:
+        raise DimensionError(f"lam must be ≥ 1 (Lemma 4.5), got {lam}")
+    ext = extended_system(sys, gains)  # validates shapes and stability
+    gammas = gain_gammas(sys, ext.gains)
+    Wp = Polytope.coerce(W, sys.nw, "W")
+    ns = range(1, ext.m + 1) if nested else [ext.m]
+    levels = [_level(sys, ext.gains[:n], X, U, Wp, lam, storage, gammas, eps) for n in ns]
+    return InterpolationDesign(sys, ext.gains, gammas, lam, Wp, levels, storage,
+                               lemma44_bound(gammas))
+
+
+class InterpolatingController:
+    """Interpolation-based constrained H∞ controller (Algorithm 2; Type1/Type2/Type3).
+
+    Parameters
+    ----------
+    sys : PolytopicSystem
+    gains : sequence of (nu, nx) arrays
+        ``K1..Km`` (repeats allowed), ordered by their ℓ2 gain.
+    X, U, W : Polytope, (H, h) or symmetric bounds
+    lam : float
+        λ ≥ 1 of (4.17b).
+    mode : {"type1", "type2", "type3"}
+    design : InterpolationDesign, optional
+        Reuse precomputed off-line data (must be nested for Type3).
+
+    Examples
+    --------
+    >>> ic = InterpolatingController(sys, [Ka] * 7 + [Kb], X=5, U=1, W=0.3, lam=15)
+    >>> ic.reset(x0); u = ic.step(x0, None)        # doctest: +SKIP
+    """
+
+    def __init__(self, sys: PolytopicSystem | None = None, gains: Sequence | None = None,
+                 X=None, U=None, W=None, lam: float = 1.0, mode: str = "type2",
+                 design: InterpolationDesign | None = None, storage: str = "remark41"):
+        if mode not in MODES:
+            raise DimensionError(f"mode must be one of {MODES}, got {mode!r}")
+        if design is None:
+            if sys is None or gains is None or X is None or U is None or W is None:
+                raise DimensionError("give sys, gains, X, U, W, lam (or a design)")
+            design = interpolation_design(sys, gains, X, U, W, lam, nested=mode == "type3",
+                                          storage=storage)
+        if mode == "type3" and not design.nested and len(design.gains) > 1:
+            raise DimensionError("type3 needs a nested design (interpolation_design(nested=True))")
+        self.design = design
+        self.mode = mode
+        self.plant = design.plant
+        top = design.top.ext
+        nx = self.plant.nx
+        m = top.m
+        # Type1 propagation data: stacked closed loops per vertex
+        self._Ahat = np.array([a for a in top.sigma.A])
+        self._AB = np.array([np.hstack([v.A, v.B2]) for v in self.plant.vertices()])
+        self._T = np.vstack([np.eye(nx)] * m) / m
+        self.reset_state()
+
+    # ------------------------------------------------------------------ state
+    def reset_state(self) -> None:
+        self.k = 0
+        self.xhat = None
+        self.level = len(self.design.levels) - 1
+        self.drops: list[tuple[int, int, int]] = []
+        self.relaxed_steps = 0
+        self._x_prev = None
+        self._u_prev = None
+        self._started = False
+
+    @property
+    def active(self) -> Level:
+        """The active extended system (Σm, or Σr after Type3 drops)."""
+        return self.design.levels[self.level]
+
+    @property
+    def n_active(self) -> int:
+        return self.active.n
+
+    def storage(self) -> float:
+        """``V̂_r(x̂_k)`` of the active level at the current partition."""
+        return float(self.xhat @ self.active.P @ self.xhat)
+
+    def distance_to_S(self, x, level: Level | None = None) -> float:
+        """Smallest uniform relaxation ``s`` of Ŝ's rows with ``x ∈ Πx Ŝ(s)`` (≤ 0 inside)."""
+        lev = level or self.active
+        return float(lev.S_hat.projection_violation(x, matrix=lev.ext.Pi_x))
+
+    def contains(self, x) -> bool:
+        """Whether ``x ∈ S`` (the region of applicability)."""
+        return self.distance_to_S(x) <= 1e-9
+
+    def _qp(self, lev: Level, x):
+        xh, ok = lev.qp.solve(x)
+        if not ok:
+            xh, ok = lev.qp.solve(x, RELAX_TOL)
+            if ok:
+                self.relaxed_steps += 1
+        return xh, ok
+
+    def reset(self, x0) -> np.ndarray:
+        """Step 1, QP (4.19). Returns ``x̂0``; raises :class:`NotInSetError` if ``x0 ∉ S``."""
+        x0 = np.asarray(x0, dtype=float).reshape(-1)
+        if x0.shape != (self.plant.nx,):
+            raise DimensionError(f"x0 must have shape ({self.plant.nx},), got {x0.shape}")
+        self.reset_state()
+        top = self.design.top
+        xh, ok = top.qp.solve(x0)
+        if not ok:
+            d = self.distance_to_S(x0, top)
+            if d > RELAX_TOL:
+                raise NotInSetError(f"x0 = {x0.tolist()} is not in the region of applicability S "
+                                    f"(distance {d:.3g}: rows of Ŝ violated by at least that)",
+                                    distance=d)
+            xh, ok = top.qp.solve(x0, RELAX_TOL)
+            if not ok:
+                raise SolverError("QP (4.19) failed although x0 is in S up to the tolerance")
+        self.xhat = xh
+        self._x_prev = x0
+        return xh
+
+    # ------------------------------------------------------------------ on-line step
+    def step(self, x, delta_prev=None) -> np.ndarray:
+        """Control input ``u_k = Σ Ki x̂ⁱ_k`` (step 4) for the measured state ``x_k``.
+
+        Parameters
+        ----------
+        x : (nx,) array
+            Measured state ``x_k``.
+        delta_prev : (L,) array or None
+            ``δ(k−1)`` (Type1 needs it for k ≥ 1; Type2/3 ignore it).
+        """
+        if self.xhat is None:
+            raise DimensionError("call reset(x0) before step()")
+        x = np.asarray(x, dtype=float).reshape(-1)
+        if self._started:
+            if self.mode == "type1":
+                self._propagate(x, delta_prev)
+            else:
+                xh, ok = self._qp(self.active, x)
+                if not ok:
+                    d = self.distance_to_S(x)
+                    raise NotInSetError(f"x_k = {x.tolist()} left S at step {self.k} (distance "
+                                        f"{d:.3g}); was the disturbance outside W?", distance=d)
+                self.xhat = xh
+        if self.mode == "type3":
+            self._performance_update(x)
+        u = self.active.ext.Pi_u_Khat @ self.xhat
+        self._x_prev, self._u_prev = x, u
+        self._started = True
+        self.k += 1
+        return u
+
+    def _propagate(self, x, delta_prev):
+        if delta_prev is None:
+            raise DimensionError("type1 needs the measured delta(k-1) at every step k >= 1")
+        d = np.asarray(delta_prev, dtype=float).reshape(-1)
+        if d.shape != (self._AB.shape[0],) or np.any(d < -1e-9) or abs(d.sum() - 1) > 1e-9:
+            raise DimensionError(f"delta_prev must be a point of the unit simplex in "
+                                 f"R^{self._AB.shape[0]}, got {d.tolist()}")
+        xu = np.concatenate([self._x_prev, self._u_prev])
+        v = x - d @ (self._AB @ xu)                      # B1(δ)w(k−1), (4.20)
+        self.xhat = d @ (self._Ahat @ self.xhat) + self._T @ v
+
+    def _performance_update(self, x):
+        """Lemma 4.6: drop controllers while (4.26) is feasible and (4.22) holds."""
+        while self.level > 0:
+            cur = self.active
+            lower = self.design.levels[self.level - 1]
+            xh, ok = lower.qp.solve(x)
+            if not ok:
+                return
+            if float(xh @ lower.P @ xh) <= float(self.xhat @ cur.P @ self.xhat):
+                self.drops.append((self.k, cur.n, lower.n))
+                self.level -= 1
+                self.xhat = xh
+            else:
+                return

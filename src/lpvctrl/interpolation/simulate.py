@@ -1,0 +1,140 @@
+"""Closed-loop simulation of the plant (4.1) under an interpolating controller or a fixed gain.
+
+Monitors, per step: constraint violations ``x ∈ X``, ``u ∈ U`` (absolute, no clipping), whether
+the applied ``w`` lies in W (flagged in the result, never clipped), the storage ``V̂_r(x̂_k)`` of
+the active level, and the dissipation residual (4.10)::
+
+    d_k = z_kᵀz_k − γ̂_r² w_kᵀw_k + V̂_r(x̂⁺) − V̂_r(x̂_k),   x̂⁺ = Â(δ_k) x̂_k + B̂(δ_k) w_k
+
+(x̂⁺ is the successor of the partition in Σ_r; Type2/3 re-partition to a point of lower V̂, so
+``Σ_k (zᵀz − γ̂²wᵀw) ≤ V̂(x̂_0)`` follows). ``d_k ≤ tol·scale`` is checked by the tests.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._validation import as_hrep
+from ..errors import DimensionError
+from ..systems import PolytopicSystem
+from .controller import InterpolatingController
+
+
+@dataclass
+class SimulationResult:
+    """Trajectories (rows = time) and monitors of one closed-loop run."""
+
+    x: np.ndarray
+    u: np.ndarray
+    z: np.ndarray
+    w: np.ndarray
+    delta: np.ndarray
+    V: np.ndarray
+    dissipation: np.ndarray
+    n_active: np.ndarray
+    x_violation: float
+    u_violation: float
+    w_outside: list = field(default_factory=list)
+    drops: list = field(default_factory=list)
+    supply: float = 0.0
+
+    @property
+    def admissible(self) -> bool:
+        """All applied disturbances were inside W."""
+        return not self.w_outside
+
+    @property
+    def max_violation(self) -> float:
+        return max(self.x_violation, self.u_violation)
+
+
+def _viol(H, h, v):
+    return float(np.max(H @ v - h))
+
+
+def simulate(sys: PolytopicSystem, controller, x0, deltas, ws, X, U, W,
+             gamma: float | None = None) -> SimulationResult:
+    """Simulate ``N = len(deltas)`` steps from ``x0``.
+
+    Parameters
+    ----------
+    controller : InterpolatingController or (nu, nx) gain
+        A fixed gain ``u = Kx`` is simulated without storage/dissipation monitoring.
+    deltas : (N, L) array
+        ``δ(k)`` in the unit simplex.
+    ws : (N, nw) array
+        ``w(k)``; values outside W are flagged in ``w_outside`` (indices), never clipped.
+    gamma : float, optional
+        γ used in the accumulated supply ``Σ zᵀz − γ²wᵀw`` (default: the controller's γ̂m).
+    """
+    deltas = np.atleast_2d(np.asarray(deltas, float))
+    ws = np.asarray(ws, float).reshape(len(deltas), -1)
+    if deltas.shape[1] != sys.n_vertices:
+        raise DimensionError(f"deltas must have {sys.n_vertices} columns, got {deltas.shape[1]}")
+    if ws.shape[1] != sys.nw:
+        raise DimensionError(f"ws must have {sys.nw} columns, got {ws.shape[1]}")
+    Hx, hx = as_hrep(X, sys.nx, "X")
+    Hu, hu = as_hrep(U, sys.nu, "U")
+    Hw, hw = as_hrep(W, sys.nw, "W")
+    N = len(deltas)
+    x = np.asarray(x0, float).copy()
+    ic = controller if isinstance(controller, InterpolatingController) else None
+    K = None if ic else sys.check_gain(controller)
+    if ic:
+        ic.reset(x)
+        g_supply = ic.design.gamma_hat if gamma is None else gamma
+    else:
+        g_supply = gamma if gamma is not None else 0.0
+    X_, U_, Z_, V_, D_, NA = [x.copy()], [], [], [], [], []
+    xv, uv, wout = _viol(Hx, hx, x), -np.inf, []
+    d_prev = None
+    supply = 0.0
+    for k in range(N):
+        d, w = deltas[k], ws[k]
+        if _viol(Hw, hw, w) > 1e-12:
+            wout.append(k)
+        if ic:
+            u = ic.step(x, d_prev)
+            lev = ic.active
+            xh = ic.xhat
+            Vk = float(xh @ lev.P @ xh)
+        else:
+            u = K @ x
+        v = sys.evaluate(d)
+        z = v.C @ x + (v.D1 @ w if v.D1 is not None else 0) + (v.D2 @ u if v.D2 is not None else 0)
+        if ic:
+            s = lev.ext.sigma.evaluate(d)
+            xp = s.A @ xh + s.B1 @ w
+            Vp = float(xp @ lev.P @ xp)
+            D_.append(float(z @ z) - lev.gamma**2 * float(w @ w) + Vp - Vk)
+            V_.append(Vk)
+            NA.append(ic.n_active)
+        uv = max(uv, _viol(Hu, hu, u))
+        supply += float(z @ z) - g_supply**2 * float(w @ w)
+        x = v.A @ x + v.B1 @ w + v.B2 @ u
+        xv = max(xv, _viol(Hx, hx, x))
+        X_.append(x.copy())
+        U_.append(u)
+        Z_.append(z)
+        d_prev = d
+    return SimulationResult(np.array(X_), np.array(U_), np.array(Z_), ws, deltas,
+                            np.array(V_), np.array(D_), np.array(NA, dtype=int), xv, uv, wout,
+                            list(ic.drops) if ic else [], supply)
+
+
+def random_admissible_signals(rng: np.random.Generator, N: int, L: int, W, nw: int,
+                              vertex_prob: float = 0.5):
+    """Random ``δ(k)`` in the simplex and ``w(k)`` in the box W (half of them on vertices).
+
+    ``W`` must be given as symmetric bounds (a box), the common case of both examples.
+    """
+    wb = np.broadcast_to(np.asarray(W, float), (nw,))
+    deltas = rng.dirichlet(np.ones(L), size=N)
+    pick = rng.random(N) < vertex_prob
+    deltas[pick] = np.eye(L)[rng.integers(0, L, pick.sum())]
+    ws = rng.uniform(-1, 1, (N, nw))
+    vert = rng.random((N, nw)) < vertex_prob
+    ws[vert] = np.sign(ws[vert])
+    return deltas, ws * wb
