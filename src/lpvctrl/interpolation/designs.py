@@ -28,7 +28,7 @@ from scipy.optimize import minimize
 
 from .._validation import as_hrep
 from ..errors import DimensionError, InfeasibleError, SolverError
-from ..lmi import hinf_state_feedback, l2_gain
+from ..lmi import hinf_state_feedback, l2_gain, l2_gain_analysis
 from ..systems import PolytopicSystem
 
 
@@ -147,8 +147,10 @@ def max_area_gain(sys: PolytopicSystem, X, U, W, gamma_max: float, starts=(),
     best = [0.0, None]  # best area with a certified gamma <= gamma_max, and its gain
 
     def gamma_of(K):
+        # the search uses the primary SDP solver only (a failed check counts as γ = ∞);
+        # the final gain is re-analysed with the full solver path
         try:
-            return l2_gain(sys, K)
+            return l2_gain_analysis(sys, K, solvers=["CLARABEL"]).gamma
         except (InfeasibleError, SolverError):
             return np.inf
 

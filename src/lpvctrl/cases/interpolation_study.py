@@ -1,0 +1,281 @@
+"""The common procedure of the two Chapter-4 case studies (pressurizer, unstable LPV plant).
+
+``study(...)`` designs Ka, Kb, Kc (methods in :mod:`lpvctrl.interpolation.designs`), the
+extended system with ``(m−1)×Ka + Kb`` (SPEC §2.5), γ̂ by Remark 4.1 and the Lemma 4.4 bound,
+the maximal d-invariant sets Sa, Sb, Sc and the region of applicability S (Lemma 4.5), runs the
+Type1/Type2/Type3 controllers and Ka, Kb alone on the documented signals, checks constraints and
+the dissipation inequality over random admissible sequences, and draws the figures.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..interpolation import (
+    InterpolatingController,
+    design_ka,
+    design_kb,
+    design_kc,
+    extended_system,
+    interpolation_design,
+    random_admissible_signals,
+    remark41_gain,
+    simulate,
+)
+from ..sets import max_d_invariant_set
+from .common import CaseResult, Comparison
+
+#: Relative tolerance of the dissipation check: ``d_k ≤ DISS_TOL · max(1, V̂(x̂_0))``.
+DISS_TOL = 1e-7
+#: Absolute tolerance of the constraint check.
+VIOLATION_TOL = 1e-9
+
+
+@dataclass
+class Study:
+    """Everything computed by :func:`study` (designs, sets, simulations, checks)."""
+
+    sys: object
+    X: object
+    U: object
+    W: object
+    x0: np.ndarray
+    m: int
+    lam: float
+    Ka: object = None
+    Kb: object = None
+    Kc: object = None
+    gamma_hat: float = np.nan
+    design: object = None
+    sets: dict = field(default_factory=dict)
+    areas: dict = field(default_factory=dict)
+    sims: dict = field(default_factory=dict)
+    random: dict = field(default_factory=dict)
+    timings: dict = field(default_factory=dict)
+
+
+def design_study(sys, X, U, W, x0, m: int, lam: float, gamma_b_max: float = 3.0,
+                 maxfev: int = 120) -> Study:
+    """Designs, γ̂, sets (the off-line part of the study)."""
+    st = Study(sys, X, U, W, np.asarray(x0, float), m, lam)
+    t = time.perf_counter()
+    st.Ka = design_ka(sys)
+    st.Kb = design_kb(sys, X, U, W, st.Ka.K, gamma_max=gamma_b_max, maxfev=maxfev)
+    gains = [st.Ka.K] * (m - 1) + [st.Kb.K]
+    st.gamma_hat = remark41_gain(extended_system(sys, gains)).gamma
+    st.Kc = design_kc(sys, X, U, W, st.Ka.K, st.gamma_hat, maxfev=maxfev)
+    st.timings["gain_design_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    for name, g in (("Sa", st.Ka), ("Sb", st.Kb), ("Sc", st.Kc)):
+        st.sets[name] = max_d_invariant_set(sys, g.K, X=X, U=U, W=W).set
+        st.areas[name] = st.sets[name].area()
+    st.timings["single_sets_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    st.design = interpolation_design(sys, gains, X, U, W, lam, nested=True)
+    st.timings["interpolation_design_s"] = time.perf_counter() - t
+    st.areas["S"] = st.design.top.region().area
+    return st
+
+
+def simulate_study(st: Study, deltas, ws) -> None:
+    """Type1/2/3 and Ka, Kb alone on the documented signals."""
+    for mode in ("type1", "type2", "type3"):
+        ic = InterpolatingController(design=st.design, mode=mode)
+        t = time.perf_counter()
+        st.sims[mode] = simulate(st.sys, ic, st.x0, deltas, ws, st.X, st.U, st.W)
+        st.timings[f"{mode}_sim_per_step_s"] = (time.perf_counter() - t) / len(deltas)
+    for name, g in (("Ka", st.Ka), ("Kb", st.Kb)):
+        st.sims[name] = simulate(st.sys, g.K, st.x0, deltas, ws, st.X, st.U, st.W,
+                                 gamma=st.gamma_hat)
+
+
+def random_points_of_S(st: Study, rng, n: int) -> np.ndarray:
+    """Random points of S: random convex combinations of the vertices of the polygon S."""
+    V = st.design.top.region().inner
+    lam = rng.dirichlet(np.full(len(V), 0.3), size=n)
+    return 0.999 * lam @ V
+
+
+def random_check(st: Study, n_seq: int, horizon: int, seed: int = 0) -> dict:
+    """Constraints and dissipation over random admissible (δ, w) sequences from points of S."""
+    rng = np.random.default_rng(seed)
+    pts = random_points_of_S(st, rng, n_seq)
+    out = {}
+    for mode in ("type1", "type2", "type3"):
+        ic = InterpolatingController(design=st.design, mode=mode)
+        worst_v, worst_d, n_bad = -np.inf, -np.inf, 0
+        for x0 in pts:
+            d, w = random_admissible_signals(rng, horizon, st.sys.n_vertices, st.W, st.sys.nw)
+            r = simulate(st.sys, ic, x0, d, w, st.X, st.U, st.W)
+            worst_v = max(worst_v, r.max_violation)
+            dn = float(r.dissipation.max()) / max(1.0, float(r.V[0]))
+            worst_d = max(worst_d, dn)
+            n_bad += int(r.max_violation > VIOLATION_TOL or dn > DISS_TOL)
+        out[mode] = dict(sequences=n_seq, horizon=horizon, max_violation=worst_v,
+                         max_rel_dissipation=worst_d, failures=n_bad)
+    st.random = out
+    return out
+
+
+def figures(st: Study, out_dir: Path, prefix: str, fig_numbers: dict) -> list[str]:
+    """Figures equivalent to the thesis's (sets + Type2 trajectory, signals, inputs, storage)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..sets.plotting import plot_sets
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = []
+
+    def save(fig, name):
+        p = out_dir / f"{prefix}_{name}.png"
+        fig.tight_layout()
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        files.append(p.name)
+
+    S = st.design.top.region().polytope
+    fig, ax = plt.subplots(figsize=(6, 5))
+    plot_sets(ax, [st.sets["Sb"], st.sets["Sc"], st.sets["Sa"], S],
+              labels=["$S_b$", "$S_c$", "$S_a$", "S (interpolation)"],
+              colors=["C0", "C2", "C1", "k"], bold=[False, False, False, True],
+              trajectory=st.sims["type2"].x,
+              title=f"Fig. {fig_numbers['sets']}: maximal d-invariant sets, Type2 trajectory")
+    save(fig, "sets")
+
+    T = np.arange(len(st.sims["type2"].u))
+    fig, axs = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    for mode, c in (("type1", "C0"), ("type2", "C1"), ("type3", "C2")):
+        r = st.sims[mode]
+        axs[0].plot(T, r.x[:-1, 0], c, label=mode)
+        axs[1].plot(T, r.z[:, 0], c, label=mode)
+        axs[2].step(T, r.u[:, 0], c, where="post", label=mode)
+    axs[0].set_ylabel("$x_1$")
+    axs[1].set_ylabel("z")
+    axs[2].set_ylabel("u")
+    axs[2].set_xlabel("k")
+    axs[0].legend(fontsize="small")
+    axs[0].set_title(f"Figs. {fig_numbers['sim']}: Type1/Type2/Type3")
+    for a in axs:
+        a.grid(alpha=0.3)
+    save(fig, "type123")
+
+    fig, axs = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for name, c in (("Ka", "C3"), ("type2", "C1"), ("Kb", "C4")):
+        r = st.sims[name]
+        axs[0].plot(T, r.x[:-1, 0], c, label=name)
+        axs[1].step(T, r.u[:, 0], c, where="post", label=name)
+    ub = float(np.max(np.atleast_1d(st.U)))
+    axs[1].axhline(ub, color="k", ls=":")
+    axs[1].axhline(-ub, color="k", ls=":")
+    axs[0].set_ylabel("$x_1$")
+    axs[1].set_ylabel("u")
+    axs[1].set_xlabel("k")
+    axs[0].legend(fontsize="small")
+    axs[0].set_title(f"Fig. {fig_numbers['single']}: Ka, Type2, Kb")
+    for a in axs:
+        a.grid(alpha=0.3)
+    save(fig, "single_gains")
+
+    r = st.sims["type2"]
+    fig, axs = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    axs[0].plot(T, r.delta[:, 0], label=r"$\delta^1$")
+    axs[0].set_ylabel(r"$\delta^1$")
+    for j in range(r.w.shape[1]):
+        axs[1].plot(T, r.w[:, j], label=f"$w_{j + 1}$")
+    axs[1].set_ylabel("w")
+    axs[1].legend(fontsize="small")
+    axs[1].set_xlabel("k")
+    axs[0].set_title(f"Fig. {fig_numbers['signals']}: parameter and disturbance")
+    for a in axs:
+        a.grid(alpha=0.3)
+    save(fig, "signals")
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for mode, c in (("type1", "C0"), ("type2", "C1"), ("type3", "C2")):
+        ax.semilogy(T, np.maximum(st.sims[mode].V, 1e-300), c, label=mode)
+    for k, a, b in st.sims["type3"].drops:
+        ax.axvline(k, color="C2", ls=":", lw=0.8)
+    ax.set_xlabel("k")
+    ax.set_ylabel(r"$\hat V(\hat x_k)$")
+    ax.legend(fontsize="small")
+    ax.set_title(f"Fig. {fig_numbers['storage']}: storage function values")
+    ax.grid(alpha=0.3)
+    save(fig, "storage")
+    return files
+
+
+def case_result(name, title, sys, X, U, W, x0, m, lam, deltas, ws, thesis: dict, out_dir: Path,
+                quick: bool, assumptions: list, fig_numbers: dict, thesis_switch_step: int,
+                thesis_times: tuple) -> CaseResult:
+    """Run the whole study and build the :class:`CaseResult` (writes summary.json, figures)."""
+    t0 = time.perf_counter()
+    st = design_study(sys, X, U, W, x0, m, lam, maxfev=40 if quick else 120)
+    simulate_study(st, deltas, ws)
+    n_seq, horizon = (40, 25) if quick else (1000, 60)
+    rnd = random_check(st, n_seq, horizon)
+    ic = InterpolatingController(design=st.design, mode="type2")
+    x0_in_S = ic.contains(st.x0)
+    x0_in_Sa = bool(st.sets["Sa"].contains(st.x0))
+    u0_Ka = float((st.Ka.K @ st.x0)[0])
+    ratio = st.areas["S"] / st.areas["Sc"] if st.areas["Sc"] > 0 else np.inf
+    worst_v = max(r["max_violation"] for r in rnd.values())
+    worst_d = max(r["max_rel_dissipation"] for r in rnd.values())
+    t2, t3 = st.sims["type2"], st.sims["type3"]
+    first_drop = t3.drops[0][0] if t3.drops else None
+    C = [
+        Comparison("gamma_a (min-gamma H-inf)", thesis["gamma_a"], st.Ka.gamma, 0.005),
+        Comparison("gamma_b", thesis["gamma_b"], st.Kb.gamma, kind="info",
+                   note="Kb design method is ours (max-area search, gamma <= 3)"),
+        Comparison("gamma_hat (Remark 4.1) < gamma* = 1", 1.0, st.gamma_hat, 0.0, kind="le"),
+        Comparison("gamma_hat (Remark 4.1), thesis value", thesis["gamma_hat"], st.gamma_hat,
+                   kind="info", note="depends on Kb"),
+        Comparison("Lemma 4.4 bound", thesis.get("lemma44", np.nan), st.design.lemma44,
+                   kind="info"),
+        Comparison("gamma_c", thesis["gamma_c"], st.Kc.gamma, kind="info",
+                   note="Kc = max-area gain with gamma <= gamma_hat"),
+        Comparison("x0 in S (1 = yes)", 1, int(x0_in_S), 0.0),
+        Comparison("x0 not in Sa (1 = yes)", 1, int(not x0_in_Sa), 0.0),
+        Comparison("area(S) / area(Sc) >= 2", 2.0, ratio, 0.0, kind="ge",
+                   note="our quantification of 'much larger'"),
+        Comparison("max constraint violation, random runs (<= 1e-9)", 1e-9, max(worst_v, 0.0),
+                   0.0, kind="le", note=f"{n_seq} sequences x {horizon} steps per type"),
+        Comparison("max relative dissipation residual (<= 1e-7)", DISS_TOL, max(worst_d, 0.0),
+                   0.0, kind="le", note="(4.10) along all random trajectories"),
+        Comparison("Type3 first drop step", thesis_switch_step, first_drop, kind="info",
+                   note="depends on the undocumented signals and on Kb"),
+    ]
+    if "u0_Ka" in thesis:
+        C.append(Comparison("u0 of Ka alone at x0", thesis["u0_Ka"], u0_Ka, 0.01))
+    for mode, tt in zip(("type1", "type2", "type3"), thesis_times, strict=True):
+        C.append(Comparison(f"{mode} time per step [s] (thesis: MATLAB, AMD 4000+)", tt,
+                            st.timings[f"{mode}_sim_per_step_s"], kind="info",
+                            note="ours includes the simulation loop; see lpvctrl bench"))
+    metrics = dict(
+        Ka=st.Ka.K, Kb=st.Kb.K, Kc=st.Kc.K, gamma_a=st.Ka.gamma, gamma_b=st.Kb.gamma,
+        gamma_c=st.Kc.gamma, gamma_hat=st.gamma_hat, lemma44_bound=st.design.lemma44,
+        m=m, lam=lam, gamma_hat_levels=[lv.gamma for lv in st.design.levels],
+        S_hat_facets=[lv.S_hat.n_constraints for lv in st.design.levels],
+        areas=st.areas, x0=st.x0, x0_in_S=x0_in_S, x0_in_Sa=x0_in_Sa, u0_Ka=u0_Ka,
+        Ka_alone_max_u_violation=st.sims["Ka"].u_violation,
+        Kb_alone_max_violation=st.sims["Kb"].max_violation,
+        documented_run={k: dict(max_violation=r.max_violation, supply=r.supply,
+                                settle_abs_x1_final=float(abs(r.x[-1, 0])))
+                        for k, r in st.sims.items()},
+        supply_type2=t2.supply, supply_type3=t3.supply,
+        supply_note="sum z'z - gamma_hat^2 w'w on the documented signals (a measurement, "
+                    "SPEC 7)",
+        type3_drops=t3.drops, random_checks=rnd,
+    )
+    figs = figures(st, out_dir, name.replace("-", "_"), fig_numbers)
+    st.timings["total_s"] = time.perf_counter() - t0
+    res = CaseResult(name, title, C, metrics, list(assumptions), figs, dict(st.timings))
+    res.write(out_dir)
+    return res

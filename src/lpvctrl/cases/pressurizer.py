@@ -1,0 +1,60 @@
+"""Case study 4.7.1 / Appendix D: interpolation-based constrained H∞ control of the pressurizer.
+
+Thesis data (SPEC §3.1): 5×Ka + Kb (m = 6), λ = 2, x0 = [−1, −1], γ* = 1, Ts = 5 s.
+
+Our assumptions (the signals of Fig. 4.3 are not in the text): the parameter varies much faster
+than the physics, as in the thesis, ``δ1(k) = 0.5 + 0.5·sin(2πk/40)`` (period 200 s); the
+disturbance is admissible with finite energy,
+``w1(k) = 60·sin(2πk/50)·exp(−k/150)``, ``w2(k) = 1.2e4·cos(2πk/80)·exp(−k/150)``;
+horizon 400 steps. Ka/Kb/Kc design methods: :mod:`lpvctrl.interpolation.designs`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .common import CaseResult
+from .data import PRESSURIZER_U, PRESSURIZER_W, PRESSURIZER_X, THESIS, pressurizer_system
+from .interpolation_study import case_result
+
+NAME = "pressurizer"
+TITLE = "Interpolation-based constrained H-infinity control of the pressurizer (4.7.1, App. D)"
+M_CONTROLLERS = 6
+LAMBDA = 2.0
+X0 = np.array([-1.0, -1.0])
+HORIZON = 400
+
+
+def signals(N: int = HORIZON) -> tuple[np.ndarray, np.ndarray]:
+    """Our documented δ(k) and w(k) (Fig. 4.3 equivalent)."""
+    k = np.arange(N)
+    d1 = 0.5 + 0.5 * np.sin(2 * np.pi * k / 40)
+    decay = np.exp(-k / 150)
+    w = np.c_[60 * np.sin(2 * np.pi * k / 50) * decay, 1.2e4 * np.cos(2 * np.pi * k / 80) * decay]
+    return np.c_[d1, 1 - d1], w
+
+
+ASSUMPTIONS = [
+    "Ka = minimum-gamma H-infinity state feedback; Kb = gain with the largest maximal "
+    "d-invariant set among stabilizing gains with certified gamma <= 3 (Nelder-Mead on K, "
+    "objective = area of Algorithm 1's set); Kc = same search with gamma <= gamma_hat.",
+    "Extended system 5xKa + Kb, lambda = 2, storage P_hat from Remark 4.1 (LMI on Sigma).",
+    "delta1(k) = 0.5 + 0.5 sin(2 pi k/40) (faster than the physics, as in the thesis); "
+    "w1 = 60 sin(2 pi k/50) exp(-k/150), w2 = 1.2e4 cos(2 pi k/80) exp(-k/150) (ours).",
+    "Nested sets S_hat_n of Type3 use the same lambda as S_hat (SPEC 2.5).",
+    "Random checks: points of S = random convex combinations of the vertices of S (scaled "
+    "by 0.999); delta(k) Dirichlet or vertex; w(k) uniform or vertex of W.",
+]
+
+
+def run(out_dir: Path, quick: bool = False) -> CaseResult:
+    """Design, sets, simulations, random checks, figures and summary.json."""
+    d, w = signals()
+    return case_result(
+        NAME, TITLE, pressurizer_system(), PRESSURIZER_X, PRESSURIZER_U, PRESSURIZER_W, X0,
+        M_CONTROLLERS, LAMBDA, d, w, THESIS[NAME], Path(out_dir), quick, ASSUMPTIONS,
+        fig_numbers=dict(sets="4.2", sim="4.4-4.5", single="4.6", signals="4.3",
+                         storage="(storage)"),
+        thesis_switch_step=250, thesis_times=(1.7e-4, 1.5e-2, 1.6e-2))

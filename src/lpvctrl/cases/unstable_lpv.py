@@ -1,0 +1,58 @@
+"""Case study 4.7.2: interpolation-based constrained H∞ control of an unstable LPV plant.
+
+Thesis data (SPEC §3.2): 7×Ka + Kb (m = 8), λ = 15, x0 = [−4.4, 2.6], γ* = 1,
+δ1 = 0.5 + 0.5·sin(2πk/60) (amplitude 0.5, period 60, between 0 and 1), δ2 = 1 − δ1.
+
+Our assumptions (the thesis is silent): Ka/Kb/Kc design methods (see
+:mod:`lpvctrl.interpolation.designs`, Kb with γ ≤ 3γ*); the disturbance of the documented run,
+``w(k) = 0.3·sin(2πk/12)·exp(−k/25)`` (admissible, |w| ≤ 0.3, finite energy); horizon 60 steps.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .common import CaseResult
+from .data import THESIS, UNSTABLE_U, UNSTABLE_W, UNSTABLE_X, unstable_system
+from .interpolation_study import case_result
+
+NAME = "unstable-lpv"
+TITLE = "Interpolation-based constrained H-infinity control of an unstable LPV plant (4.7.2)"
+#: Number of controllers (7×Ka + Kb) and λ of (4.17b), as in the thesis.
+M_CONTROLLERS = 8
+LAMBDA = 15.0
+X0 = np.array([-4.4, 2.6])
+HORIZON = 60
+
+
+def signals(N: int = HORIZON) -> tuple[np.ndarray, np.ndarray]:
+    """δ(k) of Fig. 4.11 and our documented disturbance w(k)."""
+    k = np.arange(N)
+    d1 = 0.5 + 0.5 * np.sin(2 * np.pi * k / 60)
+    w = 0.3 * np.sin(2 * np.pi * k / 12) * np.exp(-k / 25)
+    return np.c_[d1, 1 - d1], w[:, None]
+
+
+ASSUMPTIONS = [
+    "Ka = minimum-gamma H-infinity state feedback; Kb = gain with the largest maximal "
+    "d-invariant set among stabilizing gains with certified gamma <= 3 (Nelder-Mead on K, "
+    "objective = area of Algorithm 1's set); Kc = same search with gamma <= gamma_hat.",
+    "Extended system 7xKa + Kb, lambda = 15, storage P_hat from Remark 4.1 (LMI on Sigma).",
+    "delta1(k) = 0.5 + 0.5 sin(2 pi k/60); w(k) = 0.3 sin(2 pi k/12) exp(-k/25) (ours).",
+    "Nested sets S_hat_n of Type3 use the same lambda as S_hat (SPEC 2.5).",
+    "Random checks: points of S = random convex combinations of the vertices of S (scaled "
+    "by 0.999); delta(k) Dirichlet or vertex; w(k) uniform or vertex of W.",
+]
+
+
+def run(out_dir: Path, quick: bool = False) -> CaseResult:
+    """Design, sets, simulations, random checks, figures and summary.json."""
+    d, w = signals()
+    return case_result(
+        NAME, TITLE, unstable_system(), UNSTABLE_X, UNSTABLE_U, UNSTABLE_W, X0,
+        M_CONTROLLERS, LAMBDA, d, w, THESIS[NAME], Path(out_dir), quick, ASSUMPTIONS,
+        fig_numbers=dict(sets="4.7", sim="4.8-4.10", single="(Ka/Kb)", signals="4.11",
+                         storage="4.12"),
+        thesis_switch_step=7, thesis_times=(2.9e-4, 2.6e-3, 3.1e-3))
