@@ -247,10 +247,15 @@ class InterpolatingController:
         top = design.top.ext
         nx = self.plant.nx
         m = top.m
-        # Type1 propagation data: stacked closed loops per vertex
-        self._Ahat = np.array([a for a in top.sigma.A])
-        self._AB = np.array([np.hstack([v.A, v.B2]) for v in self.plant.vertices()])
-        self._T = np.vstack([np.eye(nx)] * m) / m
+        # Type1 propagation (4.20) as one matrix product: with z = [x̂; x_{k−1}; u_{k−1}],
+        # x̂_k = Σ_j δ_j M_j z + T x_k,  M_j = [Â_j, −T A_j, −T B2_j],  T = [I; …; I]/m
+        T = np.vstack([np.eye(nx)] * m) / m
+        self._T = T
+        self._L = self.plant.n_vertices
+        self._Nhat = m * nx
+        self._M = np.vstack([np.hstack([Ah, -T @ v.A, -T @ v.B2])
+                             for Ah, v in zip(top.sigma.A, self.plant.vertices(), strict=True)])
+        self._Ku = [lv.ext.Pi_u_Khat for lv in design.levels]
         self.reset_state()
 
     # ------------------------------------------------------------------ state
@@ -328,7 +333,10 @@ class InterpolatingController:
         """
         if self.xhat is None:
             raise DimensionError("call reset(x0) before step()")
-        x = np.asarray(x, dtype=float).reshape(-1)
+        if not (type(x) is np.ndarray and x.ndim == 1 and x.dtype == np.float64):
+            x = np.asarray(x, dtype=float).reshape(-1)
+        if x.shape[0] != self.plant.nx:
+            raise DimensionError(f"x must have {self.plant.nx} entries, got {x.shape[0]}")
         if self._started:
             if self.mode == "type1":
                 self._propagate(x, delta_prev)
@@ -341,7 +349,7 @@ class InterpolatingController:
                 self.xhat = xh
         if self.mode == "type3":
             self._performance_update(x)
-        u = self.active.ext.Pi_u_Khat @ self.xhat
+        u = self._Ku[self.level] @ self.xhat
         self._x_prev, self._u_prev = x, u
         self._started = True
         self.k += 1
@@ -351,12 +359,12 @@ class InterpolatingController:
         if delta_prev is None:
             raise DimensionError("type1 needs the measured delta(k-1) at every step k >= 1")
         d = np.asarray(delta_prev, dtype=float).reshape(-1)
-        if d.shape != (self._AB.shape[0],) or np.any(d < -1e-9) or abs(d.sum() - 1) > 1e-9:
+        if d.shape[0] != self._L or d.min() < -1e-9 or abs(d.sum() - 1.0) > 1e-9:
             raise DimensionError(f"delta_prev must be a point of the unit simplex in "
-                                 f"R^{self._AB.shape[0]}, got {d.tolist()}")
-        xu = np.concatenate([self._x_prev, self._u_prev])
-        v = x - d @ (self._AB @ xu)                      # B1(δ)w(k−1), (4.20)
-        self.xhat = d @ (self._Ahat @ self.xhat) + self._T @ v
+                                 f"R^{self._L}, got {d.tolist()}")
+        z = np.concatenate((self.xhat, self._x_prev, self._u_prev))
+        # v = (x_k − A(δ)x_{k−1} − B2(δ)u_{k−1})/m is folded into M and T (4.20)
+        self.xhat = d @ (self._M @ z).reshape(self._L, self._Nhat) + self._T @ x
 
     def _performance_update(self, x):
         """Lemma 4.6: drop controllers while (4.26) is feasible and (4.22) holds."""

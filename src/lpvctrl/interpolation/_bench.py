@@ -1,0 +1,133 @@
+"""Benchmarks of the on-line interpolation controller (SPEC §6).
+
+Per-step medians of Type1 / Type2 / Type3 along the documented closed-loop trajectory of each
+example, against a baseline measured in the same run: the QP (4.21) written in cvxpy and
+rebuilt (and solved with its default QP solver) at every step. Targets: Type1 ≤ 10 µs; Type2/3
+≤ 50 µs and ≥ 50× faster than the baseline. The thesis's MATLAB times (AMD 4000+) are quoted in
+the notes as reference.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+
+from ..bench import register
+
+THESIS_TIMES = {
+    "pressurizer": (1.7e-4, 1.5e-2, 1.6e-2),
+    "unstable-lpv": (2.9e-4, 2.6e-3, 3.1e-3),
+}
+
+_CACHE: dict = {}
+
+
+def _study(case: str, quick: bool):
+    key = (case, quick)
+    if key not in _CACHE:
+        from ..cases import pressurizer, unstable_lpv
+        from ..cases.interpolation_study import design_study, simulate_study
+
+        mod = pressurizer if case == "pressurizer" else unstable_lpv
+        from ..cases import data
+
+        if case == "pressurizer":
+            sys, X, U, W = (data.pressurizer_system(), data.PRESSURIZER_X, data.PRESSURIZER_U,
+                            data.PRESSURIZER_W)
+        else:
+            sys, X, U, W = (data.unstable_system(), data.UNSTABLE_X, data.UNSTABLE_U,
+                            data.UNSTABLE_W)
+        st = design_study(sys, X, U, W, mod.X0, mod.M_CONTROLLERS, mod.LAMBDA,
+                          maxfev=40 if quick else 120)
+        d, w = mod.signals()
+        simulate_study(st, d, w)
+        _CACHE[key] = st
+    return _CACHE[key]
+
+
+def _per_step_times(ic, xs, deltas, repeat: int) -> list[float]:
+    ts = []
+    for _ in range(repeat):
+        ic.reset(xs[0])
+        dprev = None
+        for k in range(len(xs) - 1):
+            t0 = time.perf_counter()
+            ic.step(xs[k], dprev)
+            ts.append(time.perf_counter() - t0)
+            dprev = deltas[k]
+    return ts
+
+
+def _cvxpy_rebuilt_step(level, x) -> np.ndarray:
+    """Baseline: QP (4.21) built from scratch in cvxpy and solved (default QP solver)."""
+    import cvxpy as cp
+
+    n = level.ext.Pi_x.shape[1]
+    xh = cp.Variable(n)
+    P = 0.5 * (level.P + level.P.T)
+    prob = cp.Problem(cp.Minimize(cp.quad_form(xh, cp.psd_wrap(P))),
+                      [np.asarray(level.S_hat.A) @ xh <= np.asarray(level.S_hat.b),
+                       level.ext.Pi_x @ xh == x])
+    prob.solve()
+    return xh.value
+
+
+def _bench_case(case: str, quick: bool) -> list[dict]:
+    from .controller import InterpolatingController
+
+    st = _study(case, quick)
+    traj = st.sims["type2"]
+    xs, deltas = traj.x, traj.delta
+    n_steps = min(len(xs) - 1, 60 if quick else 200)
+    xs, deltas = xs[:n_steps + 1], deltas[:n_steps]
+    nb = 5 if quick else 20
+    base = []
+    for k in range(nb):
+        x = xs[k * max(1, n_steps // nb)]
+        t0 = time.perf_counter()
+        _cvxpy_rebuilt_step(st.design.top, x)
+        base.append(time.perf_counter() - t0)
+    base_med = statistics.median(base)
+    out = []
+    for mode, target_abs, th in zip(("type1", "type2", "type3"), (10e-6, 50e-6, 50e-6),
+                                    THESIS_TIMES[case], strict=True):
+        ic = InterpolatingController(design=st.design, mode=mode)
+        ts = _per_step_times(ic, xs, deltas, repeat=2 if quick else 5)
+        med = statistics.median(ts)
+        ratio = base_med / med
+        ok = med <= target_abs and (mode == "type1" or ratio >= 50)
+        out.append(dict(
+            name=f"interpolation_{mode}_step_{case}", median_s=med, baseline_median_s=base_med,
+            ratio=ratio,
+            target=f"<= {target_abs * 1e6:.0f} us" + ("" if mode == "type1" else ", >= 50x"),
+            met=bool(ok),
+            note=(f"m={st.m}, Shat facets={st.design.top.S_hat.n_constraints}; baseline = cvxpy "
+                  f"QP (4.21) rebuilt each step; thesis (MATLAB, AMD 4000+): {th:.1e} s/step"),
+            thesis_s=th))
+    return out
+
+
+@register("interpolation_steps_unstable")
+def bench_unstable(quick: bool = False) -> dict:
+    """Type1/2/3 per-step medians, unstable example (16-D Σ). Returns the Type2 row + all rows."""
+    rows = _bench_case("unstable-lpv", quick)
+    r = dict(rows[1])
+    r["name"] = "interpolation_steps_unstable"
+    r["rows"] = rows
+    r["note"] = "; ".join(f"{x['name']}: {x['median_s'] * 1e6:.1f} us ({x['ratio']:.0f}x)"
+                          for x in rows) + "; " + rows[1]["note"]
+    return r
+
+
+@register("interpolation_steps_pressurizer")
+def bench_pressurizer(quick: bool = False) -> dict:
+    """Type1/2/3 per-step medians, pressurizer (12-D Σ)."""
+    rows = _bench_case("pressurizer", quick)
+    r = dict(rows[1])
+    r["name"] = "interpolation_steps_pressurizer"
+    r["rows"] = rows
+    r["note"] = "; ".join(f"{x['name']}: {x['median_s'] * 1e6:.1f} us ({x['ratio']:.0f}x)"
+                          for x in rows) + "; " + rows[1]["note"]
+    return r
