@@ -64,9 +64,10 @@ def design_study(sys, X, U, W, x0, m: int, lam: float, gamma_b_max: float = 3.0,
     st = Study(sys, X, U, W, np.asarray(x0, float), m, lam)
     t = time.perf_counter()
     st.Ka = design_ka(sys)
-    st.Kb = design_kb(sys, X, U, W, st.Ka.K, gamma_max=gamma_b_max, maxfev=maxfev)
+    st.Kb = design_kb(sys, X, U, W, st.Ka.K, gamma_max=gamma_b_max, maxfev=maxfev,
+                      must_contain=st.x0)
     gains = [st.Ka.K] * (m - 1) + [st.Kb.K]
-    st.gamma_hat = remark41_gain(extended_system(sys, gains)).gamma
+    st.gamma_hat = remark41_gain(extended_system(sys, gains), X, U, lam).gamma
     st.Kc = design_kc(sys, X, U, W, st.Ka.K, st.gamma_hat, maxfev=maxfev)
     st.timings["gain_design_s"] = time.perf_counter() - t
     t = time.perf_counter()
@@ -201,7 +202,7 @@ def figures(st: Study, out_dir: Path, prefix: str, fig_numbers: dict) -> list[st
     fig, ax = plt.subplots(figsize=(7, 4))
     for mode, c in (("type1", "C0"), ("type2", "C1"), ("type3", "C2")):
         ax.semilogy(T, np.maximum(st.sims[mode].V, 1e-300), c, label=mode)
-    for k, a, b in st.sims["type3"].drops:
+    for k, _a, _b in st.sims["type3"].drops:
         ax.axvline(k, color="C2", ls=":", lw=0.8)
     ax.set_xlabel("k")
     ax.set_ylabel(r"$\hat V(\hat x_k)$")
@@ -214,10 +215,11 @@ def figures(st: Study, out_dir: Path, prefix: str, fig_numbers: dict) -> list[st
 
 def case_result(name, title, sys, X, U, W, x0, m, lam, deltas, ws, thesis: dict, out_dir: Path,
                 quick: bool, assumptions: list, fig_numbers: dict, thesis_switch_step: int,
-                thesis_times: tuple) -> CaseResult:
+                thesis_times: tuple, gamma_b_max: float = 3.0) -> CaseResult:
     """Run the whole study and build the :class:`CaseResult` (writes summary.json, figures)."""
     t0 = time.perf_counter()
-    st = design_study(sys, X, U, W, x0, m, lam, maxfev=40 if quick else 120)
+    st = design_study(sys, X, U, W, x0, m, lam, gamma_b_max=gamma_b_max,
+                      maxfev=40 if quick else 120)
     simulate_study(st, deltas, ws)
     n_seq, horizon = (40, 25) if quick else (1000, 60)
     rnd = random_check(st, n_seq, horizon)
@@ -233,7 +235,8 @@ def case_result(name, title, sys, X, U, W, x0, m, lam, deltas, ws, thesis: dict,
     C = [
         Comparison("gamma_a (min-gamma H-inf)", thesis["gamma_a"], st.Ka.gamma, 0.005),
         Comparison("gamma_b", thesis["gamma_b"], st.Kb.gamma, kind="info",
-                   note="Kb design method is ours (max-area search, gamma <= 3)"),
+                   note=f"Kb design method is ours (max-area search, gamma <= {gamma_b_max}, "
+                        "set containing x0)"),
         Comparison("gamma_hat (Remark 4.1) < gamma* = 1", 1.0, st.gamma_hat, 0.0, kind="le"),
         Comparison("gamma_hat (Remark 4.1), thesis value", thesis["gamma_hat"], st.gamma_hat,
                    kind="info", note="depends on Kb"),

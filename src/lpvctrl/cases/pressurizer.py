@@ -22,6 +22,8 @@ from .interpolation_study import case_result
 NAME = "pressurizer"
 TITLE = "Interpolation-based constrained H-infinity control of the pressurizer (4.7.1, App. D)"
 M_CONTROLLERS = 6
+#: Cap on the certified gamma of Kb in its max-area search (ours; Kb must contain x0).
+GAMMA_B_MAX = 5.0
 LAMBDA = 2.0
 X0 = np.array([-1.0, -1.0])
 HORIZON = 400
@@ -38,8 +40,9 @@ def signals(N: int = HORIZON) -> tuple[np.ndarray, np.ndarray]:
 
 ASSUMPTIONS = [
     "Ka = minimum-gamma H-infinity state feedback; Kb = gain with the largest maximal "
-    "d-invariant set among stabilizing gains with certified gamma <= 3 (Nelder-Mead on K, "
-    "objective = area of Algorithm 1's set); Kc = same search with gamma <= gamma_hat.",
+    "d-invariant set among stabilizing gains with certified gamma <= 5.0 whose set contains "
+    "x0 (Nelder-Mead on K, objective = area of Algorithm 1's set); Kc = same search with "
+    "gamma <= gamma_hat.",
     "Extended system 5xKa + Kb, lambda = 2, storage P_hat from Remark 4.1 (LMI on Sigma).",
     "delta1(k) = 0.5 + 0.5 sin(2 pi k/40) (faster than the physics, as in the thesis); "
     "w1 = 60 sin(2 pi k/50) exp(-k/150), w2 = 1.2e4 cos(2 pi k/80) exp(-k/150) (ours).",
@@ -57,4 +60,4 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
         M_CONTROLLERS, LAMBDA, d, w, THESIS[NAME], Path(out_dir), quick, ASSUMPTIONS,
         fig_numbers=dict(sets="4.2", sim="4.4-4.5", single="4.6", signals="4.3",
                          storage="(storage)"),
-        thesis_switch_step=250, thesis_times=(1.7e-4, 1.5e-2, 1.6e-2))
+        gamma_b_max=GAMMA_B_MAX, thesis_switch_step=250, thesis_times=(1.7e-4, 1.5e-2, 1.6e-2))

@@ -22,6 +22,8 @@ NAME = "unstable-lpv"
 TITLE = "Interpolation-based constrained H-infinity control of an unstable LPV plant (4.7.2)"
 #: Number of controllers (7×Ka + Kb) and λ of (4.17b), as in the thesis.
 M_CONTROLLERS = 8
+#: Cap on the certified gamma of Kb in its max-area search (ours; Kb must contain x0).
+GAMMA_B_MAX = 3.0
 LAMBDA = 15.0
 X0 = np.array([-4.4, 2.6])
 HORIZON = 60
@@ -37,8 +39,9 @@ def signals(N: int = HORIZON) -> tuple[np.ndarray, np.ndarray]:
 
 ASSUMPTIONS = [
     "Ka = minimum-gamma H-infinity state feedback; Kb = gain with the largest maximal "
-    "d-invariant set among stabilizing gains with certified gamma <= 3 (Nelder-Mead on K, "
-    "objective = area of Algorithm 1's set); Kc = same search with gamma <= gamma_hat.",
+    "d-invariant set among stabilizing gains with certified gamma <= 3.0 whose set contains "
+    "x0 (Nelder-Mead on K, objective = area of Algorithm 1's set); Kc = same search with "
+    "gamma <= gamma_hat.",
     "Extended system 7xKa + Kb, lambda = 15, storage P_hat from Remark 4.1 (LMI on Sigma).",
     "delta1(k) = 0.5 + 0.5 sin(2 pi k/60); w(k) = 0.3 sin(2 pi k/12) exp(-k/25) (ours).",
     "Nested sets S_hat_n of Type3 use the same lambda as S_hat (SPEC 2.5).",
@@ -55,4 +58,4 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
         M_CONTROLLERS, LAMBDA, d, w, THESIS[NAME], Path(out_dir), quick, ASSUMPTIONS,
         fig_numbers=dict(sets="4.7", sim="4.8-4.10", single="(Ka/Kb)", signals="4.11",
                          storage="4.12"),
-        thesis_switch_step=7, thesis_times=(2.9e-4, 2.6e-3, 3.1e-3))
+        gamma_b_max=GAMMA_B_MAX, thesis_switch_step=7, thesis_times=(2.9e-4, 2.6e-3, 3.1e-3))

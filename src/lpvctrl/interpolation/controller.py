@@ -162,11 +162,11 @@ class InterpolationDesign:
 def _level(sys, gains, X, U, W, lam, storage, gammas, eps) -> Level:
     ext = extended_system(sys, gains)
     if storage == "remark41":
-        g = remark41_gain(ext)
+        g = remark41_gain(ext, X, U, lam)
         gamma, P = g.gamma, g.P
     else:
-        from ..lmi import l2_gain_analysis
-        Ps = [l2_gain_analysis(sys, K).P for K in ext.gains]
+        from .extended import certified_l2_gain
+        Ps = [certified_l2_gain(sys, K, X).P for K in ext.gains]
         gamma, P = lemma44_bound(gammas[:ext.m]), lemma44_storage(Ps)
     H, h = extended_constraints(ext, X, U, lam)
     res = max_d_invariant_set(ext.sigma, K=None, X=(H, h), W=W, eps=eps)
@@ -200,7 +200,7 @@ def interpolation_design(sys: PolytopicSystem, gains: Sequence, X, U, W, lam: fl
     if not np.isfinite(lam) or lam < 1.0:
         raise DimensionError(f"lam must be ≥ 1 (Lemma 4.5), got {lam}")
     ext = extended_system(sys, gains)  # validates shapes and stability
-    gammas = gain_gammas(sys, ext.gains)
+    gammas = gain_gammas(sys, ext.gains, X)
     Wp = Polytope.coerce(W, sys.nw, "W")
     ns = range(1, ext.m + 1) if nested else [ext.m]
     levels = [_level(sys, ext.gains[:n], X, U, Wp, lam, storage, gammas, eps) for n in ns]

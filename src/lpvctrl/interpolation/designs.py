@@ -28,8 +28,13 @@ from scipy.optimize import minimize
 
 from .._validation import as_hrep
 from ..errors import DimensionError, InfeasibleError, SolverError
-from ..lmi import hinf_state_feedback, l2_gain, l2_gain_analysis
+from ..lmi import hinf_state_feedback
+from ..lmi.hinf import _hinf_core
 from ..systems import PolytopicSystem
+from .extended import certified_l2_gain
+
+#: A point counts as contained in a designed set when it is outside by at most this.
+CONTAIN_TOL = 1e-9
 
 
 @dataclass
@@ -88,6 +93,21 @@ def invariant_area_2d(sys: PolytopicSystem, K, X, U, W, eps: float = 1e-9,
     set; a run that has not converged after ``max_iter`` passes returns the current (outer)
     area. A design heuristic only — designed sets are recomputed by the verified Algorithm 1.
     """
+    return _area(invariant_polygon_2d(sys, K, X, U, W, eps, max_iter))
+
+
+def _outside(poly: np.ndarray, x: np.ndarray) -> float:
+    """Largest signed distance of ``x`` beyond the edges of a CCW convex polygon (≤ 0 inside)."""
+    if len(poly) < 3:
+        return np.inf
+    e = np.roll(poly, -1, axis=0) - poly
+    n = np.c_[e[:, 1], -e[:, 0]] / np.linalg.norm(e, axis=1)[:, None]
+    return float(np.max(np.einsum("ij,ij->i", n, x - poly)))
+
+
+def invariant_polygon_2d(sys: PolytopicSystem, K, X, U, W, eps: float = 1e-9,
+                         max_iter: int = 300) -> np.ndarray:
+    """Vertices of the polygon of :func:`invariant_area_2d` (empty array if the set is empty)."""
     if sys.nx != 2:
         raise DimensionError("invariant_area_2d is for nx = 2")
     K = sys.check_gain(K)
@@ -105,7 +125,7 @@ def invariant_area_2d(sys: PolytopicSystem, K, X, U, W, eps: float = 1e-9,
     new = rows
     for _ in range(max_iter):
         if len(poly) < 3:
-            return 0.0
+            return np.zeros((0, 2))
         added = []
         for a, b in new:
             for Ai, Bi in zip(Acl, B1, strict=True):
@@ -114,15 +134,23 @@ def invariant_area_2d(sys: PolytopicSystem, K, X, U, W, eps: float = 1e-9,
                 if float(np.max(poly @ g)) + ws - b > eps:
                     nrm = np.linalg.norm(g)
                     if nrm < 1e-14:
-                        return 0.0
+                        return np.zeros((0, 2))
                     added.append((g / nrm, (b - ws) / nrm))
         if not added:
-            return _area(poly)
+            return _ccw(poly)
         for a, b in added:
             poly = _clip(poly, a, b)
         # reduce(): a row that does not touch the polygon is redundant and never re-checked
         new = [(a, b) for a, b in added if len(poly) and float(np.max(poly @ a)) >= b - 1e-12]
-    return _area(poly)
+    return _ccw(poly)
+
+
+def _ccw(poly: np.ndarray) -> np.ndarray:
+    if len(poly) < 3:
+        return np.zeros((0, 2))
+    x, y = poly[:, 0], poly[:, 1]
+    signed = float(x @ np.roll(y, -1) - y @ np.roll(x, -1))
+    return poly if signed > 0 else poly[::-1]
 
 
 def _spectral_ok(sys, K) -> bool:
@@ -130,7 +158,7 @@ def _spectral_ok(sys, K) -> bool:
 
 
 def max_area_gain(sys: PolytopicSystem, X, U, W, gamma_max: float, starts=(),
-                  maxfev: int = 120) -> GainDesign:
+                  maxfev: int = 120, must_contain=None) -> GainDesign:
     """The stabilizing gain with ``γ(K) ≤ gamma_max`` whose maximal d-invariant set is largest.
 
     Parameters
@@ -140,17 +168,23 @@ def max_area_gain(sys: PolytopicSystem, X, U, W, gamma_max: float, starts=(),
         exists.
     maxfev : int
         Nelder–Mead evaluation budget.
+    must_contain : (nx,) array, optional
+        A point (e.g. the initial state of the study) the set must contain; gains whose set
+        misses it get a positive objective equal to the distance (so the search moves to it).
     """
     if sys.nx != 2:
         raise DimensionError("max_area_gain searches gains of 2-state plants (nx = 2)")
     cache: dict = {}
     best = [0.0, None]  # best area with a certified gamma <= gamma_max, and its gain
+    pt = None if must_contain is None else np.asarray(must_contain, float).reshape(-1)
 
     def gamma_of(K):
-        # the search uses the primary SDP solver only (a failed check counts as γ = ∞);
-        # the final gain is re-analysed with the full solver path
+        # certificate of γ(K) ≤ gamma_max: the fixed-γ bounded-real LMI (well conditioned
+        # even for slow closed loops), primary SDP solver only; failure counts as γ = ∞
         try:
-            return l2_gain_analysis(sys, K, solvers=["CLARABEL"]).gamma
+            _hinf_core(sys, K, gamma_max, "logdet", X, None, solvers=["CLARABEL"],
+                       what="fixed-gamma l2 analysis")
+            return gamma_max
         except (InfeasibleError, SolverError):
             return np.inf
 
@@ -159,14 +193,22 @@ def max_area_gain(sys: PolytopicSystem, X, U, W, gamma_max: float, starts=(),
         if key in cache:
             return cache[key]
         K = k.reshape(sys.nu, sys.nx)
-        v = 0.0
+        v = 1e6
         if _spectral_ok(sys, K):
-            a = invariant_area_2d(sys, K, X, U, W)
-            # γ(K) (an SDP) is needed only for a point that would become the best one
-            if a > 0 and (a <= best[0] or gamma_of(K) <= gamma_max):
-                v = -a
-                if a > best[0]:
+            poly = invariant_polygon_2d(sys, K, X, U, W)
+            a = _area(poly)
+            if a > 0:
+                # penalties (positive): distance of the required point, +1 if γ(K) > γmax
+                dist = max(_outside(poly, pt), 0.0) if pt is not None else 0.0
+                if dist > CONTAIN_TOL:
+                    v = dist + (0.0 if gamma_of(K) <= gamma_max else 1.0)
+                elif a <= best[0]:
+                    v = -a
+                elif gamma_of(K) <= gamma_max:
+                    v = -a
                     best[:] = [a, k.copy()]
+                else:
+                    v = 1.0
         cache[key] = v
         return v
 
@@ -175,23 +217,26 @@ def max_area_gain(sys: PolytopicSystem, X, U, W, gamma_max: float, starts=(),
         cands.append(hinf_state_feedback(sys, gamma=gamma_max, objective="logdet", X=X, U=U).K)
     except (InfeasibleError, SolverError):
         pass
-    scaled = [s * K for K in cands for s in (1.0, 0.5, 0.25, 0.1)]
+    scaled = [s * K for K in cands for s in (1.0, 0.5, 0.25, 0.1, 0.03, 0.01)]
     vals = [value(K.ravel()) for K in scaled]
-    if min(vals) >= 0:
-        raise InfeasibleError(f"no start gain with gamma <= {gamma_max} has a non-empty set")
     k0 = scaled[int(np.argmin(vals))].ravel()
-    r = minimize(value, k0, method="Nelder-Mead",
-                 options=dict(maxfev=maxfev, xatol=1e-6, fatol=1e-4 * abs(min(vals))))
-    del r
+    minimize(value, k0, method="Nelder-Mead",
+             options=dict(maxfev=maxfev, xatol=1e-6, fatol=1e-4 * max(best[0], 1e-9)))
+    if best[1] is None:
+        raise InfeasibleError(f"no gain with gamma <= {gamma_max} and a non-empty set"
+                              + ("" if pt is None else f" containing {pt.tolist()}")
+                              + " was found")
     K = best[1].reshape(sys.nu, sys.nx)
-    return GainDesign(K, l2_gain(sys, K), f"max-area search, gamma <= {gamma_max:.4g}",
-                      area=best[0])
+    gam = certified_l2_gain(sys, K, X).gamma
+    return GainDesign(K, gam, f"max-area search, gamma <= {gamma_max:.4g}", area=best[0])
 
 
 def design_kb(sys: PolytopicSystem, X, U, W, Ka, gamma_max: float = 3.0,
-              maxfev: int = 120) -> GainDesign:
-    """Kb: largest maximal d-invariant set among gains with ``γ ≤ gamma_max`` (default 3γ*)."""
-    return max_area_gain(sys, X, U, W, gamma_max, starts=[Ka], maxfev=maxfev)
+              maxfev: int = 120, must_contain=None) -> GainDesign:
+    """Kb: largest maximal d-invariant set among gains with ``γ ≤ gamma_max`` (default 3γ*),
+    optionally required to contain the point ``must_contain`` (the study's x0)."""
+    return max_area_gain(sys, X, U, W, gamma_max, starts=[Ka], maxfev=maxfev,
+                         must_contain=must_contain)
 
 
 def design_kc(sys: PolytopicSystem, X, U, W, Ka, gamma_hat: float,

@@ -120,7 +120,7 @@ def extended_system(sys: PolytopicSystem, gains: Sequence) -> ExtendedSystem:
     return ExtendedSystem(sys, Ks, sigma, Pi_x, np.hstack(Ks))
 
 
-def gain_gammas(sys: PolytopicSystem, gains: Sequence) -> list[float]:
+def gain_gammas(sys: PolytopicSystem, gains: Sequence, box=None) -> list[float]:
     """Certified ℓ2 gains ``γi`` of the single closed loops ``u = Ki x`` (repeats computed once).
 
     Raises :class:`InfeasibleError` naming the gain if no common quadratic storage exists.
@@ -131,7 +131,7 @@ def gain_gammas(sys: PolytopicSystem, gains: Sequence) -> list[float]:
         key = np.asarray(K, dtype=float).tobytes()
         if key not in cache:
             try:
-                cache[key] = l2_gain_analysis(sys, K).gamma
+                cache[key] = certified_l2_gain(sys, K, box).gamma
             except InfeasibleError as e:
                 raise InfeasibleError(f"gains[{i}]: no finite certified ℓ2 gain ({e})",
                                       status=e.status, margin=e.margin) from None
@@ -161,9 +161,67 @@ class ExtendedGain:
     design: object = field(repr=False)
 
 
-def remark41_gain(ext: ExtendedSystem) -> ExtendedGain:
-    """Remark 4.1: smallest γ̂ with a common quadratic storage ``V̂ = x̂ᵀP̂x̂`` for Σ (4.10)."""
-    d = l2_gain_analysis(ext.sigma)
+def certified_l2_gain(sys: PolytopicSystem, K=None, box=None, solvers=("CLARABEL",),
+                      bisection_steps: int = 12):
+    """ℓ2-gain bound with a common quadratic storage; robust to ill-conditioned closed loops.
+
+    First the minimum-γ analysis (:func:`l2_gain_analysis`). When its solution fails the
+    verification (slow closed loops with tiny B1 and large C, e.g. the pressurizer, make the
+    minimum-γ point numerically delicate), γ is bisected on the *fixed-γ* bounded-real LMI
+    made bounded by requiring the storage ellipsoid ``{xᵀPx ≤ 1}`` to lie in ``box``
+    (a polytope in the state space of ``sys``); every accepted γ is certified on the
+    original data. Returns the design record (``.gamma``, ``.P``, ``.certificate``).
+    ``solvers`` defaults to Clarabel only (the SCS fallback of the LMI engine is slow on these
+    ill-conditioned problems and the fixed-γ bisection is the better fallback).
+    """
+    from ..errors import SolverError
+    from ..lmi.hinf import _hinf_core
+
+    try:
+        return l2_gain_analysis(sys, K, solvers=solvers)
+    except (InfeasibleError, SolverError):
+        if box is None:
+            raise
+    if K is None and sys.nu:
+        sys = PolytopicSystem(A=list(sys.A), B1=list(sys.B1), C=list(sys.C), D1=list(sys.D1),
+                              dt=sys.dt)
+
+    def feas(g):
+        try:
+            return _hinf_core(sys, K, g, "logdet", box, None, solvers=solvers,
+                              what="fixed-gamma l2 analysis")
+        except (InfeasibleError, SolverError):
+            return None
+
+    hi, best = 1.0, None
+    for _ in range(40):
+        best = feas(hi)
+        if best is not None:
+            break
+        hi *= 2.0
+    if best is None:
+        raise InfeasibleError("no certified finite l2 gain (fixed-gamma LMI infeasible up to "
+                              f"gamma = {hi:.3g})", status="infeasible")
+    lo = 0.0
+    for _ in range(bisection_steps):
+        mid = 0.5 * (lo + hi)
+        d = feas(mid)
+        if d is None:
+            lo = mid
+        else:
+            hi, best = mid, d
+    return best
+
+
+def remark41_gain(ext: ExtendedSystem, X=None, U=None, lam: float | None = None,
+                  solvers=("CLARABEL",)) -> ExtendedGain:
+    """Remark 4.1: smallest γ̂ with a common quadratic storage ``V̂ = x̂ᵀP̂x̂`` for Σ (4.10).
+
+    With ``X, U, lam`` the (4.17) polytope bounds the fixed-γ fallback of
+    :func:`certified_l2_gain` (used only if the minimum-γ SDP fails its verification).
+    """
+    box = None if X is None else extended_constraints(ext, X, U, lam)
+    d = certified_l2_gain(ext.sigma, None, box, solvers)
     return ExtendedGain(float(d.gamma), d.P, d)
 
 

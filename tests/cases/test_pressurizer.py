@@ -1,0 +1,73 @@
+"""Case 4.7.1 (pressurizer): designs, sets and claims of the thesis (quick settings)."""
+
+import numpy as np
+import pytest
+
+from lpvctrl.cases import pressurizer
+from lpvctrl.cases.data import (
+    PRESSURIZER_U,
+    PRESSURIZER_W,
+    PRESSURIZER_X,
+    THESIS,
+    pressurizer_system,
+)
+from lpvctrl.cases.interpolation_study import design_study, random_check, simulate_study
+
+
+@pytest.fixture(scope="module")
+def study():
+    st = design_study(pressurizer_system(), PRESSURIZER_X, PRESSURIZER_U, PRESSURIZER_W,
+                      pressurizer.X0, pressurizer.M_CONTROLLERS, pressurizer.LAMBDA,
+                      gamma_b_max=pressurizer.GAMMA_B_MAX, maxfev=40)
+    d, w = pressurizer.signals()
+    simulate_study(st, d, w)
+    return st
+
+
+def test_gamma_a_matches_thesis(study):
+    assert study.Ka.gamma == pytest.approx(THESIS["pressurizer"]["gamma_a"], rel=0.005)
+
+
+def test_gamma_hat_below_one_and_lemma44(study):
+    assert study.gamma_hat < 1.0
+    assert study.Kb.gamma > 1.0                    # Kb alone is "unacceptable"
+    assert np.isfinite(study.design.lemma44) and study.design.lemma44 >= study.gamma_hat
+
+
+def test_regions(study):
+    from lpvctrl.interpolation import InterpolatingController
+
+    ic = InterpolatingController(design=study.design, mode="type2")
+    assert ic.contains(study.x0)
+    assert not study.sets["Sa"].contains(study.x0)
+    assert study.areas["S"] >= 2 * study.areas["Sc"]
+    assert study.areas["Sb"] > study.areas["Sa"]
+
+
+def test_documented_run(study):
+    for mode in ("type1", "type2", "type3"):
+        r = study.sims[mode]
+        assert r.max_violation <= 1e-9
+        assert r.dissipation.max() <= 1e-7 * max(1.0, r.V[0])
+    assert study.sims["type3"].drops
+    # Ka alone violates the input constraint from x0 (x0 is outside Sa)
+    assert study.sims["Ka"].u_violation > 0
+
+
+def test_random_sequences(study):
+    rnd = random_check(study, n_seq=20, horizon=20, seed=1)
+    for r in rnd.values():
+        assert r["failures"] == 0 and r["max_violation"] <= 1e-9
+
+
+@pytest.mark.slow
+def test_random_sequences_full(study):
+    rnd = random_check(study, n_seq=1000, horizon=60, seed=2)
+    for r in rnd.values():
+        assert r["failures"] == 0 and r["max_violation"] <= 1e-9
+
+
+def test_ka_alone_needs_large_input(study):
+    """Thesis: Ka alone needs u0 = 90.4 at x0 = [−1, −1] (|u| ≤ 1.7)."""
+    u0 = float((study.Ka.K @ study.x0)[0])
+    assert u0 == pytest.approx(THESIS["pressurizer"]["u0_Ka"], rel=0.01)
