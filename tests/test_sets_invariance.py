@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 
 import lpvctrl as lc
 from lpvctrl.cases.data import UNSTABLE_U, UNSTABLE_W, UNSTABLE_X, unstable_system
-from lpvctrl.errors import DimensionError, InfeasibleError, NotConvergedError
+from lpvctrl.errors import DimensionError, InfeasibleError, NotConvergedError, NotInSetError
 from lpvctrl.sets import Polytope, max_d_invariant_set, verify_d_invariant
 from lpvctrl.sets._bench import _extended_system, naive_max_d_invariant_set
 
@@ -215,12 +215,12 @@ def test_polytopic_W_lp_tightening_matches_box():
 # ---------------------------------------------------------------------------- bad input
 def test_bad_inputs(unstable_gains):
     sys, Ka, _ = unstable_gains
-    with pytest.raises(InfeasibleError, match="W does not contain the origin"):
+    with pytest.raises(NotInSetError, match="W does not contain the origin"):
         max_d_invariant_set(sys, K=Ka, X=UNSTABLE_X, U=UNSTABLE_U,
                             W=Polytope.box([0.1], [0.3]))
-    with pytest.raises(InfeasibleError, match="X does not contain the origin"):
+    with pytest.raises(NotInSetError, match="X does not contain the origin"):
         max_d_invariant_set(sys, K=Ka, X=Polytope.box([1, 1], [2, 2]), U=UNSTABLE_U)
-    with pytest.raises(InfeasibleError, match="U does not contain the origin"):
+    with pytest.raises(NotInSetError, match="U does not contain the origin"):
         max_d_invariant_set(sys, K=Ka, X=UNSTABLE_X, U=Polytope.box([0.5], [1]))
     with pytest.raises(DimensionError, match="unbounded"):
         max_d_invariant_set(sys, K=Ka, X=Polytope([[1.0, 0], [-1, 0]], [5, 5]))
@@ -243,8 +243,9 @@ def test_empty_intersection():
     sys = _diag_sys(0.5, 0.5)
     # X ∩ {Kx ∈ U} empty although X and U each contain 0 is impossible; with X not containing 0
     X = Polytope([[1.0, 0], [-1, 0], [0, 1], [0, -1]], [1, -0.5, 1, 1])
-    with pytest.raises(InfeasibleError, match="origin"):
+    with pytest.raises(ValueError, match="origin") as ei:
         max_d_invariant_set(sys, X=X)
+    assert ei.value.distance == pytest.approx(0.5)
 
 
 def test_unstable_loop_shrinks():
@@ -339,3 +340,76 @@ def test_inputs_as_tuples_and_polytopes(unstable_gains):
         max_d_invariant_set(lc.PolytopicSystem(A=np.eye(2) * 0.5), X=1.0, W=0.1)
     with pytest.raises(DimensionError, match="W is unbounded"):
         max_d_invariant_set(sys, K=Ka, X=5.0, W=Polytope([[1.0]], [0.3]))
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 100_000))
+def test_verify_equals_brute_force_linprog(seed):
+    """verify_d_invariant (LPs skipped by weak duality) equals the all-rows linprog maximum."""
+    from lpvctrl.sets.lp import linprog_max
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 4))
+    S = Polytope(rng.normal(size=(3 * n, n)), rng.uniform(0.5, 2, size=3 * n)) & \
+        Polytope.from_bounds(np.full(n, 2.0))
+    S = S.reduce()
+    A = [rng.uniform(0.5, 1.3) * rng.normal(size=(n, n)) / np.sqrt(n) for _ in range(2)]
+    B1 = [rng.normal(size=(n, 1)) for _ in range(2)]
+    sys = lc.PolytopicSystem(A=A, B1=B1, dt=1.0)
+    w = float(rng.uniform(0.0, 0.3))
+    ref = max(linprog_max(a @ Ai, S.A, S.b).value + abs(a @ Bi[:, 0]) * w - b
+              for Ai, Bi in zip(A, B1, strict=True) for a, b in zip(S.A, S.b, strict=True))
+    Xb = Polytope.from_bounds(np.full(n, 1.5))
+    ref = max(ref, max(linprog_max(a, S.A, S.b).value - b for a, b in zip(Xb.A, Xb.b,
+                                                                          strict=True)))
+    assert verify_d_invariant(S, sys, W=[w], X=Xb) == pytest.approx(ref, abs=1e-9)
+
+
+def test_extended_12d_projection_and_membership(unstable_gains, rng):
+    """5×Ka + Kb (12-D): verified set, exact projection, membership in Πx Ŝ by one LP."""
+    sys, Ka, Kb = unstable_gains
+    ext, Xh, Pi = _extended_system(sys, [Ka] * 5 + [Kb], UNSTABLE_X, UNSTABLE_U, 15.0)
+    res = max_d_invariant_set(ext, X=Xh, W=UNSTABLE_W)
+    assert ext.nx == 12 and res.violation <= res.eps
+    pr = res.set.projection(matrix=Pi)
+    assert pr.converged and pr.gap <= 1e-8
+    S = pr.polytope
+    for y in rng.uniform(-3, 3, size=(30, 2)):
+        d = S.violation(y)
+        if abs(d) > 1e-7:
+            assert res.set.projection_contains(y, matrix=Pi) == (d < 0)
+    # every vertex of the projected polygon is the image of a point of Ŝ
+    for v in pr.inner:
+        assert res.set.projection_violation(v, matrix=Pi) <= 1e-8
+
+
+def test_benchmarks_run_quick():
+    from lpvctrl.bench import BENCHMARKS, _load_all
+
+    _load_all()
+    assert "max_d_invariant_set_16d" in BENCHMARKS and "lp_highspy_vs_linprog" in BENCHMARKS
+    r = BENCHMARKS["max_d_invariant_set_16d"](quick=True)
+    assert r["same_set"] and r["facets"] == r["naive_facets"] == 88
+    assert r["iterations"] == r["naive_iterations"] == 6
+    assert r["ours_lps"] < r["naive_lps"]
+    assert r["baseline_median_s"] > 0 and r["median_s"] > 0
+
+
+def test_pressurizer_badly_scaled_data():
+    """B1 ~ 1e-5 with |w2| ≤ 1.5e4: tightening and LPs stay accurate; result verifies."""
+    from lpvctrl.cases.data import PRESSURIZER_U, PRESSURIZER_W, PRESSURIZER_X, pressurizer_system
+
+    sys = pressurizer_system()
+    K = lc.hinf_state_feedback(sys).K
+    res = max_d_invariant_set(sys, K=K, X=PRESSURIZER_X, U=PRESSURIZER_U, W=PRESSURIZER_W)
+    assert res.converged and res.violation <= res.eps
+    assert verify_d_invariant(res, sys, K=K, W=PRESSURIZER_W, X=PRESSURIZER_X,
+                              U=PRESSURIZER_U) <= res.eps
+    # independent check of the tightening: σ_W(B1ᵀa) = Σ |(B1ᵀa)_k| w̄_k at every vertex
+    S = res.set
+    for Ai, B1i, B2i in zip(sys.A, sys.B1, sys.B2, strict=True):
+        Acl = Ai + B2i @ K
+        for a, b in zip(S.A, S.b, strict=True):
+            assert S.support(a @ Acl) + np.abs(a @ B1i) @ PRESSURIZER_W <= b + res.eps
+    with pytest.raises(TypeError, match="Polytope"):
+        verify_d_invariant(np.eye(2), sys, K=K)

@@ -21,6 +21,8 @@ Implementation decisions (the printed algorithm leaves them open or is wrong):
   ``c ≤ 0`` on every later set. The result is the same set as the naive algorithm's.
 - The rows added in a pass are de-duplicated and checked for redundancy against the set
   (one LP each); a full :meth:`Polytope.reduce` runs every ``reduce_every`` passes and at the end.
+- LPs whose outcome is already proven are skipped (``certify``): by a known point of the
+  set (violation) or by weak duality through a known optimal vertex (satisfaction).
 - Rows with ``0 < c ≤ ε`` are not added: the result is **ε-invariant**, an outer approximation
   of the maximal d-invariant set. :func:`verify_d_invariant` is run on the result before it is
   returned; its value (``≤ ε``) is stored in ``.violation``.
@@ -38,13 +40,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import DimensionError, InfeasibleError, NotConvergedError
+from ..errors import DimensionError, InfeasibleError, NotConvergedError, NotInSetError
 from ..systems import PolytopicSystem
 from .lp import INF, LinearProgram
 from .polytope import REDUNDANCY_TOL, Polytope, _dedupe, _normalize, reduce_rows
 
 #: Default termination tolerance ε of Algorithm 1.
 EPS = 1e-9
+#: Known points are pulled this fraction towards the Chebyshev center (strictly inside).
+CERT_SHRINK = 1e-7
 #: Relative Chebyshev radius below which the set is declared to have shrunk to a point.
 SHRINK_TOL = 1e-8
 
@@ -69,7 +73,8 @@ class InvariantSetResult:
     facet_counts : list of int
         Number of (non-redundant) rows of ``S_t`` after every pass (index 0 = ``S_0``).
     cmax_history : list of float
-        ``c_max`` of every pass (exact in the last pass; see ``certify``).
+        ``c_max`` of every pass (exact with ``certify=False``; otherwise a bound, see
+        ``certify``).
     n_lps : int
         LPs solved by the algorithm (checks + redundancy removal; verification excluded).
     n_verify_lps : int
@@ -135,6 +140,55 @@ class _Disturbance:
         return out
 
 
+class _VertexBases:
+    """Optimal vertices met so far, as weak-duality certificates for later costs.
+
+    A vertex ``v`` with exactly ``n`` active rows ``H_J v = h_J`` (rows that stay valid
+    inequalities of every later set) gives, for any cost ``g = H_Jᵀ y`` with ``y ≥ 0``,
+    ``max_{x∈S} gᵀx ≤ yᵀh_J`` — exact when ``v`` is still in ``S``. Used by ``certify`` to skip
+    the LP of a row that is certainly satisfied.
+    """
+
+    def __init__(self, n: int, capacity: int = 4000):
+        self.n = n
+        self.capacity = capacity
+        self.size = 0
+        self._Minv = np.empty((64, n, n))
+        self._hJ = np.empty((64, n))
+
+    def add(self, x: np.ndarray, H: np.ndarray, h: np.ndarray) -> None:
+        if self.size >= self.capacity:
+            return
+        slack = h - H @ x
+        J = np.flatnonzero(slack <= 1e-9 * (1.0 + np.abs(h)))
+        if len(J) != self.n:
+            return  # degenerate (or not a vertex): skip
+        M = H[J].T
+        try:
+            Minv = np.linalg.inv(M)
+        except np.linalg.LinAlgError:
+            return
+        # condition estimate in the 1-norm: skip ill-conditioned bases
+        if np.abs(M).sum(axis=0).max() * np.abs(Minv).sum(axis=0).max() > 1e8:
+            return
+        if self.size == self._Minv.shape[0]:
+            self._Minv = np.concatenate([self._Minv, np.empty_like(self._Minv)])
+            self._hJ = np.concatenate([self._hJ, np.empty_like(self._hJ)])
+        self._Minv[self.size] = Minv
+        self._hJ[self.size] = h[J]
+        self.size += 1
+
+    def upper(self, g: np.ndarray) -> float:
+        """Smallest weak-duality bound on ``max gᵀx`` (``inf`` if no known basis applies)."""
+        if self.size == 0:
+            return np.inf
+        Y = self._Minv[:self.size] @ g
+        ok = np.all(Y >= 0.0, axis=1)
+        if not ok.any():
+            return np.inf
+        return float(np.min(np.einsum("vi,vi->v", Y[ok], self._hJ[:self.size][ok])))
+
+
 def _closed_loop(sys: PolytopicSystem, K) -> tuple[list, list, np.ndarray | None]:
     if not isinstance(sys, PolytopicSystem):
         raise TypeError(f"sys must be a PolytopicSystem, got {type(sys).__name__}")
@@ -158,28 +212,30 @@ def _prepare_sets(sys, K, X, U, W):
     Xp = Polytope.coerce(X, nx, "X")
     if Xp.is_empty():
         raise InfeasibleError("the state constraint set X is empty", status="infeasible")
+    if not Xp.is_bounded():
+        raise DimensionError("X is unbounded: Algorithm 1 needs a bounded state constraint set")
     if not Xp.contains(np.zeros(nx)):
-        raise InfeasibleError(
-            f"X does not contain the origin (largest violation {Xp.violation(np.zeros(nx)):.3g})",
-            status="infeasible")
+        d = Xp.violation(np.zeros(nx))
+        raise NotInSetError(f"X does not contain the origin (largest violation {d:.3g})",
+                            distance=d)
     Up = None
     if U is not None:
         if K is None:
             raise DimensionError("U given but K is None: input constraints need a gain u = K x")
         Up = Polytope.coerce(U, sys.nu, "U")
         if not Up.contains(np.zeros(sys.nu)):
-            raise InfeasibleError(
-                f"U does not contain the origin (largest violation "
-                f"{Up.violation(np.zeros(sys.nu)):.3g})", status="infeasible")
+            d = Up.violation(np.zeros(sys.nu))
+            raise NotInSetError(f"U does not contain the origin (largest violation {d:.3g})",
+                                distance=d)
     Wp = None
     if W is not None and sys.nw > 0:
         Wp = Polytope.coerce(W, sys.nw, "W")
         if Wp.is_empty():
             raise InfeasibleError("the disturbance set W is empty", status="infeasible")
         if not Wp.contains(np.zeros(sys.nw)):
-            raise InfeasibleError(
-                f"W does not contain the origin (largest violation "
-                f"{Wp.violation(np.zeros(sys.nw)):.3g})", status="infeasible")
+            d = Wp.violation(np.zeros(sys.nw))
+            raise NotInSetError(f"W does not contain the origin (largest violation {d:.3g})",
+                                distance=d)
         if not Wp.is_bounded():
             raise DimensionError("W is unbounded: the disturbance set must be a polytope")
     elif W is not None and sys.nw == 0:
@@ -218,10 +274,12 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
     shrink_tol : float
         Relative Chebyshev radius under which the set counts as shrunk to a point.
     certify : bool
-        Skip the LP of a row already shown violated by a known point of ``S_{t−1}`` (a
-        maximizer of an earlier LP of the same pass). The decision is exact; only the
-        ``c_max`` of passes that add rows becomes a lower bound (> ε). The final pass is
-        always exact.
+        Skip LPs whose outcome is already proven: a row shown violated by a known point of
+        ``S_{t−1}`` (an earlier LP maximizer, pulled strictly inside), or shown satisfied by
+        weak duality through a known optimal vertex (``g = H_Jᵀy``, ``y ≥ 0`` ⇒
+        ``max gᵀx ≤ yᵀh_J``). Every add/keep decision is the one the LP would make; only
+        ``c_max`` becomes a bound (a lower bound > ε in passes that add rows, an upper bound
+        ≤ ε in the final pass). ``certify=False`` solves every LP.
     verify : bool
         Run :func:`verify_d_invariant` before returning (default; disable only for timing).
     history : bool
@@ -235,16 +293,20 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
     ------
     DimensionError
         Bad shapes, unbounded X or W, continuous-time system.
+    NotInSetError
+        X, U or W does not contain the origin (a ValueError; ``.distance`` = violation).
     InfeasibleError
-        X, W or U not containing the origin, empty X ∩ {Kx ∈ U}, or the iteration shrinks the
-        set to ``{0}`` / the empty set.
+        Empty X or W, empty X ∩ {Kx ∈ U}, or the iteration shrinks the set to ``{0}`` / the
+        empty set.
     NotConvergedError
         ``max_iter`` passes without ``c_max ≤ ε``; ``.result`` carries the last set and the
         ``c_max`` history.
     """
     t_start = time.perf_counter()
+    lps_start = LinearProgram.total_solves
     Acl, B1, Kc = _closed_loop(sys, K)
     Xp, Up, Wp = _prepare_sets(sys, Kc, X, U, W)
+    nx = sys.nx
     if not eps > 0:
         raise ValueError(f"eps must be positive, got {eps}")
     rows_A = [Xp.A]
@@ -257,20 +319,19 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
     S0 = Polytope(A0, b0, _normalized=True)
     if S0.is_empty():
         raise InfeasibleError("X ∩ {x | Kx ∈ U} is empty", status="infeasible")
-    if not S0.is_bounded():
-        raise DimensionError("X ∩ {x | Kx ∈ U} is unbounded: X must be a bounded polytope")
-    _, r0 = S0.chebyshev_ball()
+    center, r0 = S0.chebyshev_ball()
     S0 = S0.reduce()
     H, h = S0.A.copy(), S0.b.copy()
     sigma = _Disturbance(Wp)
     L = len(Acl)
     lp = LinearProgram(H, h)
-    n_lps = 0
     active = np.ones(H.shape[0], dtype=bool)  # rows still in the model (False = removed)
     new = np.arange(H.shape[0])               # rows to check in the next pass
     facet_counts = [H.shape[0]]
     set_history = [S0] if history else []
     cmax_history: list[float] = []
+    pool = np.empty((0, nx))  # points known to lie in the current set (for ``certify``)
+    bases = _VertexBases(nx)
     converged = False
     t = 0
     printer = None
@@ -292,7 +353,10 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
         s = np.stack([sigma(Hn @ B1[i]) if B1[i] is not None else np.zeros(len(new))
                       for i in range(L)], axis=1)                # σ_W(B1_iᵀ a)
         thr = hn[:, None] - s + eps       # row violated  <=>  max_S gᵀx > thr
-        pool = np.empty((0, H.shape[1]))  # maximizers found in this pass: points of S_{t−1}
+        # known points of S_{t−1}: LP maximizers of earlier passes that are still inside
+        # (pulled towards the Chebyshev center by CERT_SHRINK so that they are strictly inside)
+        if pool.shape[0]:
+            pool = pool[np.all(pool @ H[active].T <= h[active], axis=1)]
         for k in range(len(new)):
             for i in range(L):
                 g = G[k, i]
@@ -304,8 +368,13 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
                         cand_A.append(g)
                         cand_b.append(hn[k] - s[k, i])
                         continue
+                if certify:
+                    ub = bases.upper(g)
+                    if ub + 1e-12 * (1.0 + abs(ub)) <= thr[k, i]:
+                        # satisfied, certified by a known optimal vertex (weak duality)
+                        cmax = max(cmax, ub - thr[k, i] + eps)
+                        continue
                 r = lp.maximize(g)
-                n_lps += 1
                 if r.status == "infeasible":
                     raise InfeasibleError("the d-invariant set iteration produced an empty set",
                                           status="infeasible")
@@ -317,7 +386,10 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
                     cand_A.append(g)
                     cand_b.append(hn[k] - s[k, i])
                 if certify:
-                    pool = np.vstack([pool, r.x])
+                    bases.add(r.x, H, h)
+                    p = r.x + CERT_SHRINK * (center - r.x)
+                    if np.all(H[active] @ p <= h[active]):
+                        pool = np.vstack([pool, p])
         cmax_history.append(float(cmax))
         if not cand_A:
             converged = True
@@ -334,8 +406,7 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
         active = np.concatenate([active, np.ones(CA.shape[0], dtype=bool)])
         # emptiness / shrinkage test on the new set (one LP)
         Sa = Polytope(H[active], h[active], _normalized=True)
-        _, rt = Sa.chebyshev_ball()
-        n_lps += 1
+        center, rt = Sa.chebyshev_ball()
         if not np.isfinite(rt) or rt < 0:
             raise InfeasibleError(
                 f"the maximal d-invariant set is empty (pass {t}): the disturbance is too large "
@@ -351,7 +422,6 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
         for j in cand:
             lp.set_row_upper(j, h[j] + 1.0)
             v = lp.value(H[j])
-            n_lps += 1
             if v <= h[j] + REDUNDANCY_TOL:
                 active[j] = False
                 lp.set_row_upper(j, INF)
@@ -374,7 +444,7 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
     res = InvariantSetResult(set=S, iterations=t - 1 if converged else t, passes=t,
                              converged=converged, eps=eps,
                              facet_counts=facet_counts, cmax_history=cmax_history,
-                             n_lps=n_lps + int(active.sum()) + sigma.n_lps, wall_time=wall,
+                             n_lps=LinearProgram.total_solves - lps_start, wall_time=wall,
                              set_history=set_history)
     if not converged:
         raise NotConvergedError(
@@ -394,32 +464,43 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
 
 
 def _verify(S: Polytope, Acl, B1, Wp, Xp, Up, Kc) -> tuple[float, int]:
+    """Exact largest violation; LPs skipped only where weak duality proves ``≤`` the maximum.
+
+    Every check value is either computed by an LP or bounded above, through an optimal vertex
+    of an earlier LP of this verification (:class:`_VertexBases`), by a number not above the
+    running maximum of the computed values. The returned maximum is therefore exact.
+    """
     lp = LinearProgram(S.A, S.b)
     sigma = _Disturbance(Wp)
+    bases = _VertexBases(S.dim)
     worst = -np.inf
     n = 0
 
-    def mx(c):
-        nonlocal n
+    def check(c, offset):
+        nonlocal n, worst
+        if np.isfinite(worst) and bases.upper(c) - offset <= worst:
+            return
         r = lp.maximize(c)
         n += 1
         if r.status == "infeasible":
             raise InfeasibleError("verify_d_invariant: the set S is empty", status="infeasible")
         if r.status == "unbounded":
-            return np.inf
-        return r.value
+            worst = np.inf
+            return
+        bases.add(r.x, S.A, S.b)
+        worst = max(worst, r.value - offset)
 
     for i in range(len(Acl)):
         G = S.A @ Acl[i]
         s = sigma(S.A @ B1[i]) if B1[i] is not None and Wp is not None else np.zeros(len(S.b))
         for k in range(S.n_constraints):
-            worst = max(worst, mx(G[k]) + s[k] - S.b[k])
+            check(G[k], S.b[k] - s[k])
     if Xp is not None:
         for a, bj in zip(Xp.A, Xp.b, strict=True):
-            worst = max(worst, mx(a) - bj)
+            check(a, bj)
     if Up is not None:
         for a, bj in zip(Up.A @ Kc, Up.b, strict=True):
-            worst = max(worst, mx(a) - bj)
+            check(a, bj)
     return float(worst), n + sigma.n_lps
 
 
@@ -440,6 +521,8 @@ def verify_d_invariant(S: Polytope, sys: PolytopicSystem, K=None, W=None, X=None
     DimensionError
         Shape mismatches.
     """
+    if isinstance(S, InvariantSetResult):
+        S = S.set
     if not isinstance(S, Polytope):
         raise TypeError(f"S must be a Polytope, got {type(S).__name__}")
     Acl, B1, Kc = _closed_loop(sys, K)
