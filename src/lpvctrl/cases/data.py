@@ -42,6 +42,8 @@ UNSTABLE_W = np.array([0.3])
 #: Thesis values used as references (never as results).
 THESIS = {
     "pressurizer": {"gamma_a": 0.11887, "gamma_b": 3.1712, "gamma_hat": 0.5957, "lam": 2,
+                    # Lemma 4.4 bound from the printed gammas, sqrt((5*0.11887^2+3.1712^2)/6)
+                    "lemma44": 1.299,
                     "gamma_c": 0.5806, "u0_Ka": 90.4, "x0": [-1.0, -1.0]},
     "unstable-lpv": {"gamma_a": 0.6093, "gamma_b": 2.0646, "lemma44": 0.9261,
                      "gamma_hat": 0.7721, "lam": 15, "gamma_c": 0.7763, "x0": [-4.4, 2.6]},
