@@ -142,6 +142,15 @@ def figures(st: Study, out_dir: Path, prefix: str, fig_numbers: dict) -> list[st
         plt.close(fig)
         files.append(p.name)
 
+    from ..sets.plotting import plot_iterations
+
+    res_b = max_d_invariant_set(st.sys, st.Kb.K, X=st.X, U=st.U, W=st.W, history=True)
+    fig, ax = plt.subplots(figsize=(6, 5))
+    plot_iterations(ax, res_b, title=f"Fig. 4.1 equivalent: Algorithm 1 iterates for Kb "
+                                     f"({res_b.iterations} steps)")
+    save(fig, "algorithm1_Kb")
+    st.timings["algorithm1_Kb_iterations"] = res_b.iterations
+
     S = st.design.top.region().polytope
     fig, ax = plt.subplots(figsize=(6, 5))
     plot_sets(ax, [st.sets["Sb"], st.sets["Sc"], st.sets["Sa"], S],
@@ -153,7 +162,7 @@ def figures(st: Study, out_dir: Path, prefix: str, fig_numbers: dict) -> list[st
 
     T = np.arange(len(st.sims["type2"].u))
     fig, axs = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
-    for mode, c in (("type1", "C0"), ("type2", "C1"), ("type3", "C2")):
+    for mode, c in (("type1", "C0-"), ("type2", "C1-"), ("type3", "C2--")):
         r = st.sims[mode]
         axs[0].plot(T, r.x[:-1, 0], c, label=mode)
         axs[1].plot(T, r.z[:, 0], c, label=mode)
@@ -200,7 +209,7 @@ def figures(st: Study, out_dir: Path, prefix: str, fig_numbers: dict) -> list[st
     save(fig, "signals")
 
     fig, ax = plt.subplots(figsize=(7, 4))
-    for mode, c in (("type1", "C0"), ("type2", "C1"), ("type3", "C2")):
+    for mode, c in (("type1", "C0-"), ("type2", "C1-"), ("type3", "C2--")):
         ax.semilogy(T, np.maximum(st.sims[mode].V, 1e-300), c, label=mode)
     for k, _a, _b in st.sims["type3"].drops:
         ax.axvline(k, color="C2", ls=":", lw=0.8)

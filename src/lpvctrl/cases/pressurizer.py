@@ -23,7 +23,7 @@ NAME = "pressurizer"
 TITLE = "Interpolation-based constrained H-infinity control of the pressurizer (4.7.1, App. D)"
 M_CONTROLLERS = 6
 #: Cap on the certified gamma of Kb in its max-area search (ours; Kb must contain x0).
-GAMMA_B_MAX = 5.0
+GAMMA_B_MAX = 3.5
 LAMBDA = 2.0
 X0 = np.array([-1.0, -1.0])
 HORIZON = 400
@@ -40,7 +40,7 @@ def signals(N: int = HORIZON) -> tuple[np.ndarray, np.ndarray]:
 
 ASSUMPTIONS = [
     "Ka = minimum-gamma H-infinity state feedback; Kb = gain with the largest maximal "
-    "d-invariant set among stabilizing gains with certified gamma <= 5.0 whose set contains "
+    "d-invariant set among stabilizing gains with certified gamma <= 3.5 whose set contains "
     "x0 (Nelder-Mead on K, objective = area of Algorithm 1's set); Kc = same search with "
     "gamma <= gamma_hat.",
     "Extended system 5xKa + Kb, lambda = 2, storage P_hat from Remark 4.1 (LMI on Sigma).",

@@ -40,7 +40,7 @@ def _study(case: str, quick: bool):
             sys, X, U, W = (data.unstable_system(), data.UNSTABLE_X, data.UNSTABLE_U,
                             data.UNSTABLE_W)
         st = design_study(sys, X, U, W, mod.X0, mod.M_CONTROLLERS, mod.LAMBDA,
-                          maxfev=40 if quick else 120)
+                          gamma_b_max=mod.GAMMA_B_MAX, maxfev=40 if quick else 120)
         d, w = mod.signals()
         simulate_study(st, d, w)
         _CACHE[key] = st
