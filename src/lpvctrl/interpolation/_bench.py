@@ -70,7 +70,11 @@ def _cvxpy_rebuilt_step(level, x) -> np.ndarray:
     prob = cp.Problem(cp.Minimize(cp.quad_form(xh, cp.psd_wrap(P))),
                       [np.asarray(level.S_hat.A) @ xh <= np.asarray(level.S_hat.b),
                        level.ext.Pi_x @ xh == x])
-    prob.solve()
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)   # the baseline's own accuracy notes
+        prob.solve()
     return xh.value
 
 

@@ -358,7 +358,9 @@ class InterpolatingController:
     def _propagate(self, x, delta_prev):
         if delta_prev is None:
             raise DimensionError("type1 needs the measured delta(k-1) at every step k >= 1")
-        d = np.asarray(delta_prev, dtype=float).reshape(-1)
+        d = delta_prev
+        if not (type(d) is np.ndarray and d.ndim == 1 and d.dtype == np.float64):
+            d = np.asarray(d, dtype=float).reshape(-1)
         if d.shape[0] != self._L or d.min() < -1e-9 or abs(d.sum() - 1.0) > 1e-9:
             raise DimensionError(f"delta_prev must be a point of the unit simplex in "
                                  f"R^{self._L}, got {d.tolist()}")
