@@ -159,3 +159,22 @@ def test_spec_constructor(plant):
     ic.reset([0.5, 0.5])
     u = ic.step(np.array([0.5, 0.5]))
     assert u.shape == (1,) and abs(u[0]) <= 1.0
+
+
+def test_lemma44_storage_variant(plant, rng):
+    """Algorithm 2 with P̂ = m·blkdiag(Pi) (Lemma 4.4) keeps constraints and (4.10) with γ̂ =
+    the Lemma 4.4 bound."""
+    ka = hinf_state_feedback(plant).K
+    des = interpolation_design(plant, [ka, KB], UNSTABLE_X, UNSTABLE_U, UNSTABLE_W, lam=15,
+                               storage="lemma44")
+    assert des.gamma_hat == pytest.approx(des.lemma44)
+    ic = InterpolatingController(design=des, mode="type2")
+    for _ in range(10):
+        d, w = random_admissible_signals(rng, 30, 2, UNSTABLE_W, 1)
+        r = simulate(plant, ic, np.array([-1.0, 1.0]), d, w, UNSTABLE_X, UNSTABLE_U,
+                     UNSTABLE_W)
+        assert r.max_violation <= 1e-9
+        assert r.dissipation.max() <= 1e-7 * max(1.0, r.V[0])
+    with pytest.raises(DimensionError, match="storage"):
+        interpolation_design(plant, [ka, KB], UNSTABLE_X, UNSTABLE_U, UNSTABLE_W, lam=15,
+                             storage="other")
