@@ -227,7 +227,7 @@ def max_area_gain(sys: PolytopicSystem, X, U, W, gamma_max: float, starts=(),
                               + ("" if pt is None else f" containing {pt.tolist()}")
                               + " was found")
     K = best[1].reshape(sys.nu, sys.nx)
-    gam = certified_l2_gain(sys, K, X).gamma
+    gam = certified_l2_gain(sys, K, X, upper=gamma_max).gamma
     return GainDesign(K, gam, f"max-area search, gamma <= {gamma_max:.4g}", area=best[0])
 
 

@@ -162,7 +162,7 @@ class ExtendedGain:
 
 
 def certified_l2_gain(sys: PolytopicSystem, K=None, box=None, solvers=("CLARABEL",),
-                      bisection_steps: int = 12):
+                      bisection_steps: int = 12, upper: float | None = None):
     """ℓ2-gain bound with a common quadratic storage; robust to ill-conditioned closed loops.
 
     First the minimum-γ analysis (:func:`l2_gain_analysis`). When its solution fails the
@@ -171,6 +171,7 @@ def certified_l2_gain(sys: PolytopicSystem, K=None, box=None, solvers=("CLARABEL
     made bounded by requiring the storage ellipsoid ``{xᵀPx ≤ 1}`` to lie in ``box``
     (a polytope in the state space of ``sys``); every accepted γ is certified on the
     original data. Returns the design record (``.gamma``, ``.P``, ``.certificate``).
+    ``upper``: a γ known (e.g. from a search) to be feasible, used as the first upper end.
     ``solvers`` defaults to Clarabel only (the SCS fallback of the LMI engine is slow on these
     ill-conditioned problems and the fixed-γ bisection is the better fallback).
     """
@@ -193,16 +194,20 @@ def certified_l2_gain(sys: PolytopicSystem, K=None, box=None, solvers=("CLARABEL
         except (InfeasibleError, SolverError):
             return None
 
-    hi, best = 1.0, None
-    for _ in range(40):
+    lo, hi, best = 0.0, 1.0, None
+    if upper is not None:
+        hi = float(upper)
         best = feas(hi)
-        if best is not None:
-            break
-        hi *= 2.0
+    if best is None:
+        hi = 1.0
+        for _ in range(40):
+            best = feas(hi)
+            if best is not None:
+                break
+            lo, hi = hi, 2.0 * hi
     if best is None:
         raise InfeasibleError("no certified finite l2 gain (fixed-gamma LMI infeasible up to "
                               f"gamma = {hi:.3g})", status="infeasible")
-    lo = 0.0
     for _ in range(bisection_steps):
         mid = 0.5 * (lo + hi)
         d = feas(mid)
