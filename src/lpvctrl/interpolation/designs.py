@@ -6,17 +6,22 @@ Our documented methods:
 * **Ka** — the minimum-γ H∞ state feedback (bounded-real LMI, :func:`hinf_state_feedback`).
 * **Kb** — the gain whose maximal d-invariant set (Algorithm 1 with ``u = Kx``, ``x ∈ X``,
   ``Kx ∈ U``, ``w ∈ W``) has the **largest area**, among stabilizing gains with certified ℓ2 gain
-  ``γ ≤ gamma_max`` (default ``3 γ*``; it is expected to end above γ*, i.e. "unacceptable").
+  ``γ ≤ gamma_max`` (a design parameter, 3γ* by default; the case studies use 3 and 3.5) whose
+  set contains a required point (the study's x0). It is expected to end above γ*.
 * **Kc** — the same search with ``γ ≤ γ̂`` (the Remark 4.1 gain of the interpolating
-  controller): the single constrained H∞ gain with the largest region for the same performance
-  level, to which the interpolation region S is compared ("S is much larger than Sc").
+  controller) and no required point: the single constrained H∞ gain with the largest region for
+  the same performance level, to which the interpolation region S is compared ("S is much
+  larger than Sc").
 
 The search (:func:`max_area_gain`) is Nelder–Mead on the gain entries, started from the best
-of a few scalings of Ka and the ellipsoid design ``hinf_state_feedback(γ, "logdet", X, U)``.
-The objective uses :func:`invariant_area_2d`, a fast exact-arithmetic 2-D version of
-Algorithm 1 (convex-polygon clipping; a max of a linear function over a polygon is a max
-over its vertices). The final sets of the designed gains are always recomputed by the verified
-Algorithm 1.
+of a few scalings of Ka and of the ellipsoid design ``hinf_state_feedback(γ, "logdet", X, U)``.
+Its objective uses :func:`invariant_polygon_2d`, a fast 2-D version of Algorithm 1
+(convex-polygon clipping; a max of a linear function over a polygon is a max over its
+vertices); a point missing the required point is penalized by its distance. ``γ(K) ≤ γmax`` is
+certified by the fixed-γ bounded-real LMI (storage ellipsoid inside X to make it bounded),
+which stays well conditioned where the minimum-γ SDP does not (slow pressurizer loops). The
+final sets of the designed gains are always recomputed by the verified Algorithm 1
+(:func:`lpvctrl.sets.max_d_invariant_set`).
 """
 
 from __future__ import annotations
