@@ -55,6 +55,10 @@ MODES = ("type1", "type2", "type3")
 RELAX_TOL = 1e-8
 #: DAQP primal feasibility tolerance (the solution is exact on its active set).
 QP_PRIMAL_TOL = 1e-12
+#: Relative tolerance of (4.22): levels built from identical gains have storages that agree
+#: only up to the SDP's round-off (~1e-12 relative); each of the ≤ m−1 drops may raise V̂ by at
+#: most this fraction, so (4.25) holds up to a factor (1 + DROP_RTOL)^(m−1) on V̂m(x̂0).
+DROP_RTOL = 1e-9
 #: A QP solution is accepted only if it violates no row of Ŝ by more than this.
 CHECK_TOL = 1e-11
 
@@ -376,7 +380,8 @@ class InterpolatingController:
             xh, ok = lower.qp.solve(x)
             if not ok:
                 return
-            if float(xh @ lower.P @ xh) <= float(self.xhat @ cur.P @ self.xhat):
+            v_cur = float(self.xhat @ cur.P @ self.xhat)
+            if float(xh @ lower.P @ xh) <= v_cur * (1.0 + DROP_RTOL):
                 self.drops.append((self.k, cur.n, lower.n))
                 self.level -= 1
                 self.xhat = xh
