@@ -17,7 +17,8 @@ On-line (:class:`InterpolatingController`):
 * Type3: 3b with the active level r, then while ``r > 1``: solve (4.26) for level ``r−1``; drop
   the r-th controller when it is feasible and (4.22) ``V̂_{r−1} ≤ V̂_r`` holds (a drop may cascade
   in one step; every link of the chain satisfies (4.22), so Lemma 4.6 applies). Drops are
-  recorded in :attr:`InterpolatingController.drops` as ``(step, r_from, r_to)``.
+  recorded in :attr:`InterpolatingController.drops` as ``(step, r_from, r_to)``. (4.22) is
+  tested with the relative tolerance :data:`DROP_RTOL`.
 
 The QP is solved by DAQP on the reduced problem: with ``x̂ = E x + N ξ`` (``E = Πx⁺``, ``N`` an
 orthonormal basis of ker Πx) the equality disappears off-line and the QP in ξ has Hessian
@@ -56,9 +57,9 @@ RELAX_TOL = 1e-8
 #: DAQP primal feasibility tolerance (the solution is exact on its active set).
 QP_PRIMAL_TOL = 1e-12
 #: Relative tolerance of (4.22): levels built from identical gains have storages that agree
-#: only up to the SDP's round-off (~1e-12 relative); each of the ≤ m−1 drops may raise V̂ by at
-#: most this fraction, so (4.25) holds up to a factor (1 + DROP_RTOL)^(m−1) on V̂m(x̂0).
-DROP_RTOL = 1e-9
+#: only up to the SDP accuracy (~1e-9 relative, measured); each of the ≤ m−1 drops may raise
+#: V̂ by at most this fraction, so (4.25) holds up to a factor (1 + DROP_RTOL)^(m−1) on V̂m(x̂0).
+DROP_RTOL = 1e-6
 #: A QP solution is accepted only if it violates no row of Ŝ by more than this.
 CHECK_TOL = 1e-11
 
