@@ -110,7 +110,7 @@ def test_type3_drops_and_reports(plant, design):
     steps = [s for s, _, _ in r.drops]
     assert steps == sorted(steps)
     for _, a, b in r.drops:
-        assert b == a - 1
+        assert b == a - 1 or b == 1                # (4.22) to r−1, or directly to Σ1
     assert r.n_active[-1] < design.top.n
     assert r.max_violation <= 1e-9
 

@@ -14,7 +14,9 @@ On-line (:class:`InterpolatingController`):
 * Type1, step 3a (4.20): ``v = (x_k − A(δ_{k−1})x_{k−1} − B2(δ_{k−1})u_{k−1})/m`` and
   ``x̂ⁱ_k = (A(δ_{k−1}) + B2(δ_{k−1})Ki) x̂ⁱ_{k−1} + v``; needs the measured ``δ(k−1)``.
 * Type2, step 3b (4.21): the QP again at every ``x_k`` (no δ needed).
-* Type3: 3b with the active level r, then while ``r > 1``: solve (4.26) for level ``r−1``; drop
+* Type3: 3b with the active level r, then while ``r > 1``: first the direct drop to Σ1 (Ka
+  alone: ``x ∈ S1`` and ``V̂1 ≤ V̂r``; our extension — the proof of Lemma 4.6 only uses
+  ``γ̂n ≤ γ̂r`` and ``V̂n ≤ V̂r``, so it holds for any n < r), else (4.26) for level ``r−1``; drop
   the r-th controller when it is feasible and (4.22) ``V̂_{r−1} ≤ V̂_r`` holds (a drop may cascade
   in one step; every link of the chain satisfies (4.22), so Lemma 4.6 applies). Drops are
   recorded in :attr:`InterpolatingController.drops` as ``(step, r_from, r_to)``. (4.22) is
@@ -377,6 +379,17 @@ class InterpolatingController:
         """Lemma 4.6: drop controllers while (4.26) is feasible and (4.22) holds."""
         while self.level > 0:
             cur = self.active
+            if self.level > 1:
+                # direct drop to Σ1 (the best controller): Lemma 4.6's proof holds verbatim for
+                # any n < r with γ̂n ≤ γ̂r and V̂n ≤ V̂r; for Σ1 the "QP" is a membership test
+                best = self.design.levels[0]
+                xh1, ok1 = best.qp.solve(x)
+                v_cur = float(self.xhat @ cur.P @ self.xhat)
+                if ok1 and float(xh1 @ best.P @ xh1) <= v_cur * (1.0 + DROP_RTOL):
+                    self.drops.append((self.k, cur.n, best.n))
+                    self.level = 0
+                    self.xhat = xh1
+                    return
             lower = self.design.levels[self.level - 1]
             xh, ok = lower.qp.solve(x)
             if not ok:
