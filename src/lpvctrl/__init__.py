@@ -12,7 +12,9 @@ from .errors import (
     NotInSetError,
     SolverError,
 )
+from .interpolation import InterpolatingController
 from .lmi import HinfDesign, hinf_state_feedback, l2_gain, l2_gain_analysis, quadratic_stability
+from .mpc.piecewise import PiecewiseMPC
 from .sets import Polytope, max_d_invariant_set, verify_d_invariant
 from .systems import Partition, PiecewisePolytopicSystem, PolytopicSystem, UncertainSystem
 
@@ -23,9 +25,6 @@ __all__ = [
     "InfeasibleError", "LpvError", "NotConvergedError", "NotInSetError", "SolverError",
     "HinfDesign", "hinf_state_feedback", "l2_gain", "l2_gain_analysis", "quadratic_stability",
     "Partition", "PiecewisePolytopicSystem", "PolytopicSystem", "UncertainSystem",
-    "Polytope", "max_d_invariant_set", "verify_d_invariant",
+    "Polytope", "max_d_invariant_set", "verify_d_invariant", "PiecewiseMPC",
+    "InterpolatingController",
 ]
-
-from .mpc.piecewise import PiecewiseMPC  # noqa: E402
-
-__all__ += ["PiecewiseMPC"]
