@@ -178,3 +178,33 @@ def test_lemma44_storage_variant(plant, rng):
     with pytest.raises(DimensionError, match="storage"):
         interpolation_design(plant, [ka, KB], UNSTABLE_X, UNSTABLE_U, UNSTABLE_W, lam=15,
                              storage="other")
+
+
+def test_type1_long_run_no_drift(plant, design):
+    """Πx x̂ = x holds to rounding over a long closed-loop run on the open-loop unstable plant.
+
+    With (4.20) evaluated as printed the rounding residual grows with the open-loop A(δ)
+    (measured: |x| ≈ 5e14 after 500 steps); the controller's evaluation resets it every step.
+    """
+    rng = np.random.default_rng(3)
+    ic = InterpolatingController(design=design, mode="type1")
+    S = design.top.region()
+    x = None
+    for _ in range(200):  # a starting point inside S
+        cand = rng.uniform(-1.0, 1.0, size=2)
+        if ic.contains(cand):
+            x = cand
+            break
+    assert x is not None and S is not None
+    ic.reset(x)
+    u = ic.step(x)
+    worst = 0.0
+    for _ in range(2000):
+        a = rng.uniform()
+        d = np.array([a, 1 - a])
+        m = plant.evaluate(d)
+        x = m.A @ x + m.B1 @ rng.uniform(-0.3, 0.3, size=1) + m.B2 @ u
+        u = ic.step(x, d)
+        worst = max(worst, float(np.abs(ic.xhat.reshape(-1, 2).sum(0) - x).max()))
+        assert np.all(np.abs(x) <= UNSTABLE_X + 1e-9) and np.all(np.abs(u) <= UNSTABLE_U + 1e-9)
+    assert worst <= 1e-12

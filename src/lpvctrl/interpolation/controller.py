@@ -254,14 +254,19 @@ class InterpolatingController:
         top = design.top.ext
         nx = self.plant.nx
         m = top.m
-        # Type1 propagation (4.20) as one matrix product: with z = [x̂; x_{k−1}; u_{k−1}],
-        # x̂_k = Σ_j δ_j M_j z + T x_k,  M_j = [Â_j, −T A_j, −T B2_j],  T = [I; …; I]/m
+        # Type1 propagation (4.20) as one matrix product, x̂_k = Σ_j δ_j M_j x̂_{k−1} + T x_k with
+        # M_j = (I − T Πx) Â_j and T = [I; …; I]/m. The estimated disturbance is taken as
+        # v = (x_k − Πx Â(δ) x̂_{k−1})/m, which equals the printed (x_k − A x_{k−1} − B2 u_{k−1})/m
+        # whenever Πx x̂_{k−1} = x_{k−1} and u_{k−1} = Σ K_i x̂ⁱ_{k−1}; but it keeps Πx x̂_k = x_k
+        # to rounding at every step. The printed form propagates the rounding residual
+        # Πx x̂ − x through the open-loop A(δ): on the unstable example |x| reached 5e14 after
+        # 500 steps (tests/test_interpolation_controller.py::test_type1_long_run_no_drift).
         T = np.vstack([np.eye(nx)] * m) / m
         self._T = T
         self._L = self.plant.n_vertices
         self._Nhat = m * nx
-        self._M = np.vstack([np.hstack([Ah, -T @ v.A, -T @ v.B2])
-                             for Ah, v in zip(top.sigma.A, self.plant.vertices(), strict=True)])
+        proj = np.eye(m * nx) - T @ np.hstack([np.eye(nx)] * m)
+        self._M = np.vstack([proj @ Ah for Ah in top.sigma.A])
         self._Ku = [lv.ext.Pi_u_Khat for lv in design.levels]
         self.reset_state()
 
@@ -371,9 +376,8 @@ class InterpolatingController:
         if d.shape[0] != self._L or d.min() < -1e-9 or abs(d.sum() - 1.0) > 1e-9:
             raise DimensionError(f"delta_prev must be a point of the unit simplex in "
                                  f"R^{self._L}, got {d.tolist()}")
-        z = np.concatenate((self.xhat, self._x_prev, self._u_prev))
-        # v = (x_k − A(δ)x_{k−1} − B2(δ)u_{k−1})/m is folded into M and T (4.20)
-        self.xhat = d @ (self._M @ z).reshape(self._L, self._Nhat) + self._T @ x
+        # (4.20) with the estimated disturbance folded into M and T (see __init__)
+        self.xhat = d @ (self._M @ self.xhat).reshape(self._L, self._Nhat) + self._T @ x
 
     def _performance_update(self, x):
         """Lemma 4.6: drop controllers while (4.26) is feasible and (4.22) holds."""
