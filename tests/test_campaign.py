@@ -74,3 +74,13 @@ def test_resume_with_other_chunk_size_keeps_stored_chunking(tmp_path):
     camp.run_campaign(spec, tmp_path, workers=0, chunk_size=3, max_chunks=2)
     camp.run_campaign(spec, tmp_path, workers=0, chunk_size=5)
     assert sorted(camp.load_results(tmp_path)["run_id"].tolist()) == list(range(10))
+
+
+def test_chapter4_campaign_shares_one_saved_design(tmp_path):
+    spec = camp.make_campaign("unstable-lpv", 6, seed=2, out_dir=tmp_path, steps=20)
+    assert (tmp_path / "design" / "unstable-lpv.json").exists()
+    assert {r["mode"] for r in spec.runs} == {"type1", "type2", "type3"}
+    camp.run_campaign(spec, tmp_path, workers=0, chunk_size=3)
+    res = camp.load_results(tmp_path)
+    assert len(res["run_id"]) == 6
+    assert res["violations"].sum() == 0 and res["dissipation_failures"].sum() == 0

@@ -130,3 +130,46 @@ def test_json_edits_and_malformed_structure_are_detected(tmp_path, design):
         p.write_text(json.dumps(doc))
         with pytest.raises(DesignFormatError, match=match):
             load_design(p)
+
+
+def test_roundtrip_interpolation_design_and_c_export(tmp_path):
+    from lpvctrl.cases.data import UNSTABLE_U, UNSTABLE_W, UNSTABLE_X
+    from lpvctrl.export import export_law
+    from lpvctrl.interpolation import InterpolatingController, interpolation_design
+
+    sys = unstable_system()
+    Ka = lc.hinf_state_feedback(sys).K
+    Kb = lc.hinf_state_feedback(sys, gamma=2.0, objective="logdet", X=UNSTABLE_X,
+                                U=UNSTABLE_U).K
+    des = interpolation_design(sys, [Ka, Ka, Kb], UNSTABLE_X, UNSTABLE_U, UNSTABLE_W, lam=15,
+                               nested=True)
+    out = load_design(save_design(des, tmp_path / "ip"))
+    assert len(out.levels) == 3 and out.gamma_hat == des.gamma_hat
+    x0 = np.array([0.5, -0.3])
+    a, b = (InterpolatingController(design=d, mode="type2") for d in (des, out))
+    a.reset(x0)
+    b.reset(x0)
+    np.testing.assert_allclose(a.step(x0), b.step(x0), atol=1e-12)
+    files = export_law(out, tmp_path / "c")
+    assert {f.suffix for f in files} == {".c", ".h"}
+    # a saved set that is no longer invariant is refused on load
+    p = save_design(des, tmp_path / "ip2")
+    doc = json.loads(p.read_text())
+    import io as _io
+
+    with np.load(p.with_suffix(".npz"), allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    key = doc["data"]["data"]["__dict__"]["levels"][-1]["__dict__"]["S_hat"]["data"][
+        "__dict__"]["b"]["__array__"]
+    arrays[key] = arrays[key].copy()
+    arrays[key][0] *= 0.2  # pull one facet inwards: the set is no longer invariant
+    buf = _io.BytesIO()
+    np.savez(buf, **arrays)
+    p.with_suffix(".npz").write_bytes(buf.getvalue())
+    import hashlib
+
+    doc["npz_sha256"] = hashlib.sha256(buf.getvalue()).hexdigest()
+    doc["json_sha256"] = _body_hash(doc)
+    p.write_text(json.dumps(doc))
+    with pytest.raises(DesignFormatError, match="not d-invariant"):
+        load_design(p)

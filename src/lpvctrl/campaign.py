@@ -253,8 +253,11 @@ def available_campaigns() -> list[str]:
     return names
 
 
-def make_campaign(name: str, n_runs: int, seed: int = 0, **kw) -> CampaignSpec:
-    """The campaign called ``name`` (see :func:`available_campaigns`)."""
+def make_campaign(name: str, n_runs: int, seed: int = 0, out_dir=None, **kw) -> CampaignSpec:
+    """The campaign called ``name`` (see :func:`available_campaigns`).
+
+    ``out_dir`` is where a case campaign keeps the design its runs share.
+    """
     from . import cases
 
     try:
@@ -264,7 +267,7 @@ def make_campaign(name: str, n_runs: int, seed: int = 0, **kw) -> CampaignSpec:
     if name in cases.CASE_MODULES:
         mod = cases.load(name)
         if hasattr(mod, "campaign_spec"):
-            return mod.campaign_spec(n_runs, seed, **kw)
+            return mod.campaign_spec(n_runs, seed, out_dir=out_dir, **kw)
     raise KeyError(f"unknown campaign {name!r}; available: {', '.join(available_campaigns())}")
 
 

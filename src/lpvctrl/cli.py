@@ -106,12 +106,12 @@ def campaign(case: str = typer.Argument(..., help="Campaign name (a case id or b
     """Monte Carlo / sweep campaign on Dask; resumable; Parquet results and summary.json."""
     from . import campaign as camp
 
+    out = _check_out(out)
     try:
-        spec = camp.make_campaign(case, runs, seed)
+        spec = camp.make_campaign(case, runs, seed, out_dir=out)
     except KeyError as exc:
         console.print(f"[red]error:[/red] {exc.args[0]}")
         raise typer.Exit(2) from None
-    out = _check_out(out)
     try:
         camp.run_campaign(spec, out, workers=workers, scheduler=scheduler, chunk_size=chunk_size,
                           progress=lambda d, n: console.print(f"chunks {d}/{n}"))

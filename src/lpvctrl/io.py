@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import LpvError
+from .errors import InfeasibleError, LpvError
 
 FORMAT = "lpvctrl-design"
 #: Format version written by this release; files of another version are refused.
@@ -226,7 +226,8 @@ def load_design(path, expect_kind: str | None = None):
         return _decode(data, arrays)
     except DesignFormatError:
         raise
-    except (TypeError, KeyError, ValueError, AttributeError) as exc:
+    except (TypeError, KeyError, ValueError, AttributeError, InfeasibleError) as exc:
+        # InfeasibleError: a decoder re-verified a saved certificate and it failed
         raise DesignFormatError(f"{jpath} cannot be rebuilt: {type(exc).__name__}: {exc}") from None
 
 
@@ -267,6 +268,10 @@ def _register_builtin_kinds() -> None:
     register_kind("polytope", Polytope, lambda P: {"A": P.A, "b": P.b},
                   lambda d: Polytope(d["A"], d["b"]))
     register_dataclass("invariant_set", InvariantSetResult)
+    from .interpolation.controller import InterpolationDesign
+
+    register_kind("interpolation_design", InterpolationDesign, InterpolationDesign.to_record,
+                  InterpolationDesign.from_record)
     register_dataclass("gain_schedule_law", GainScheduleLaw)
     for hook in _EXTRA_REGISTRATIONS:
         hook()

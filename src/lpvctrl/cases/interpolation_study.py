@@ -291,3 +291,51 @@ def case_result(name, title, sys, X, U, W, x0, m, lam, deltas, ws, thesis: dict,
     res = CaseResult(name, title, C, metrics, list(assumptions), figs, dict(st.timings))
     res.write(out_dir)
     return res
+
+
+# -- campaigns: Monte Carlo over random admissible (δ, w) from random points of S -----------------
+_CAMPAIGN_DESIGNS: dict = {}
+
+
+def _campaign_design(path: str):
+    """The saved design of a campaign, loaded (and re-verified) once per worker process."""
+    if path not in _CAMPAIGN_DESIGNS:
+        from ..io import load_design
+
+        _CAMPAIGN_DESIGNS[path] = load_design(path, expect_kind="interpolation_design")
+    return _CAMPAIGN_DESIGNS[path]
+
+
+def campaign_task(params: dict) -> dict:
+    """One Monte Carlo run: ``mode`` from a random point of S under random admissible signals."""
+    des = _campaign_design(params["design_file"])
+    rng = np.random.default_rng(params["seed"])
+    V = des.top.region().inner
+    x0 = 0.999 * rng.dirichlet(np.full(len(V), 0.3)) @ V
+    d, w = random_admissible_signals(rng, int(params["steps"]), des.plant.n_vertices,
+                                     params["W"], des.plant.nw)
+    ic = InterpolatingController(design=des, mode=params["mode"])
+    r = simulate(des.plant, ic, x0, d, w, params["X"], params["U"], params["W"])
+    diss = float(r.dissipation.max()) / max(1.0, float(r.V[0]))
+    return {"max_violation": float(max(r.max_violation, 0.0)), "rel_dissipation": diss,
+            "violations": int(r.max_violation > VIOLATION_TOL),
+            "dissipation_failures": int(diss > DISS_TOL), "supply": float(r.supply),
+            "drops": len(getattr(ic, "drops", []))}
+
+
+def campaign_spec_for(name: str, design_fn, X, U, W, n_runs: int, seed: int, steps: int = 60,
+                      out_dir=None):
+    """CampaignSpec of a Chapter 4 case: the design is computed once and saved beside the runs."""
+    from ..campaign import CampaignSpec, run_seeds
+    from ..io import save_design
+
+    folder = Path(out_dir or ".") / "design"
+    path = folder / f"{name}.json"
+    if not path.exists():
+        save_design(design_fn(), path, meta={"case": name})
+    modes = ("type1", "type2", "type3")
+    bounds = lambda v: np.broadcast_to(np.asarray(v, float), np.shape(v) or (1,)).tolist()  # noqa: E731
+    runs = [{"mode": modes[i % 3], "seed": s, "steps": steps, "design_file": str(path),
+             "X": bounds(X), "U": bounds(U), "W": bounds(W)}
+            for i, s in enumerate(run_seeds(seed, n_runs))]
+    return CampaignSpec(name, campaign_task, runs)

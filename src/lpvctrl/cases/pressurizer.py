@@ -17,7 +17,7 @@ import numpy as np
 
 from .common import CaseResult
 from .data import PRESSURIZER_U, PRESSURIZER_W, PRESSURIZER_X, THESIS, pressurizer_system
-from .interpolation_study import case_result
+from .interpolation_study import campaign_spec_for, case_result, design_study
 
 NAME = "pressurizer"
 TITLE = "Interpolation-based constrained H-infinity control of the pressurizer (4.7.1, App. D)"
@@ -26,6 +26,8 @@ M_CONTROLLERS = 6
 GAMMA_B_MAX = 3.5
 LAMBDA = 2.0
 X0 = np.array([-1.0, -1.0])
+#: Horizon of one Monte Carlo run of ``lpvctrl campaign``.
+HORIZON_CAMPAIGN = 60
 HORIZON = 400
 
 
@@ -61,3 +63,16 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
         fig_numbers=dict(sets="4.2", sim="4.4-4.5", single="4.6", signals="4.3",
                          storage="(storage)"),
         gamma_b_max=GAMMA_B_MAX, thesis_switch_step=250, thesis_times=(1.7e-4, 1.5e-2, 1.6e-2))
+
+
+def design(quick: bool = False):
+    """The off-line design of Algorithm 2 (nested Σ1..Σm, Ŝn, P̂n) for ``lpvctrl design``."""
+    return design_study(pressurizer_system(), PRESSURIZER_X, PRESSURIZER_U, PRESSURIZER_W, X0,
+                        M_CONTROLLERS, LAMBDA, gamma_b_max=GAMMA_B_MAX,
+                        maxfev=40 if quick else 120).design
+
+
+def campaign_spec(n_runs: int, seed: int = 0, steps: int = HORIZON_CAMPAIGN, out_dir=None):
+    """Monte Carlo of Type1/2/3 from random points of S (``lpvctrl campaign {NAME}``)."""
+    return campaign_spec_for(NAME, design, PRESSURIZER_X, PRESSURIZER_U, PRESSURIZER_W, n_runs,
+                             seed, steps, out_dir)

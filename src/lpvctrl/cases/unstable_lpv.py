@@ -16,7 +16,7 @@ import numpy as np
 
 from .common import CaseResult
 from .data import THESIS, UNSTABLE_U, UNSTABLE_W, UNSTABLE_X, unstable_system
-from .interpolation_study import case_result
+from .interpolation_study import campaign_spec_for, case_result, design_study
 
 NAME = "unstable-lpv"
 TITLE = "Interpolation-based constrained H-infinity control of an unstable LPV plant (4.7.2)"
@@ -26,6 +26,8 @@ M_CONTROLLERS = 8
 GAMMA_B_MAX = 3.0
 LAMBDA = 15.0
 X0 = np.array([-4.4, 2.6])
+#: Horizon of one Monte Carlo run of ``lpvctrl campaign``.
+HORIZON_CAMPAIGN = 60
 HORIZON = 60
 
 
@@ -59,3 +61,15 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
         fig_numbers=dict(sets="4.7", sim="4.8-4.10", single="(Ka/Kb)", signals="4.11",
                          storage="4.12"),
         gamma_b_max=GAMMA_B_MAX, thesis_switch_step=7, thesis_times=(2.9e-4, 2.6e-3, 3.1e-3))
+
+
+def design(quick: bool = False):
+    """The off-line design of Algorithm 2 (nested Σ1..Σm, Ŝn, P̂n) for ``lpvctrl design``."""
+    return design_study(unstable_system(), UNSTABLE_X, UNSTABLE_U, UNSTABLE_W, X0, M_CONTROLLERS,
+                        LAMBDA, gamma_b_max=GAMMA_B_MAX, maxfev=40 if quick else 120).design
+
+
+def campaign_spec(n_runs: int, seed: int = 0, steps: int = HORIZON_CAMPAIGN, out_dir=None):
+    """Monte Carlo of Type1/2/3 from random points of S (``lpvctrl campaign {NAME}``)."""
+    return campaign_spec_for(NAME, design, UNSTABLE_X, UNSTABLE_U, UNSTABLE_W, n_runs, seed, steps,
+                             out_dir)

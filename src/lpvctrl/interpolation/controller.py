@@ -40,8 +40,8 @@ import daqp
 import numpy as np
 import scipy.linalg as sla
 
-from ..errors import DimensionError, NotInSetError, SolverError
-from ..sets import Polytope, max_d_invariant_set
+from ..errors import DimensionError, InfeasibleError, NotInSetError, SolverError
+from ..sets import Polytope, max_d_invariant_set, verify_d_invariant
 from ..systems import PolytopicSystem
 from .extended import (
     ExtendedSystem,
@@ -164,6 +164,41 @@ class InterpolationDesign:
     @property
     def nested(self) -> bool:
         return len(self.levels) == len(self.gains) and len(self.gains) > 1
+
+    def c_law(self):
+        """The Type1 law (4.20) of this design, for :func:`lpvctrl.export.export_law`."""
+        from ..export.c import Type1Law
+
+        return Type1Law(list(self.plant.A), list(self.plant.B2), [np.asarray(K) for K in
+                                                                   self.gains])
+
+    def to_record(self) -> dict:
+        """Plain data for saving (the extended systems and QP workspaces are rebuilt on load)."""
+        return dict(plant=self.plant, gains=[np.asarray(K) for K in self.gains],
+                    gammas=[float(g) for g in self.gammas], lam=self.lam, W=self.W,
+                    storage=self.storage, lemma44=self.lemma44,
+                    levels=[dict(n=lv.n, gamma=lv.gamma, P=lv.P, S_hat=lv.S_hat,
+                                 set_result=lv.set_result) for lv in self.levels])
+
+    @classmethod
+    def from_record(cls, d: dict) -> InterpolationDesign:
+        """Rebuild a saved design; every Ŝn is re-verified d-invariant (LP) before use."""
+        plant, gains = d["plant"], tuple(d["gains"])
+        levels = []
+        for rec in d["levels"]:
+            ext = extended_system(plant, gains[:int(rec["n"])])
+            S = rec["S_hat"]
+            eps = float(getattr(rec["set_result"], "eps", 1e-9))
+            viol = verify_d_invariant(S, ext.sigma, K=None, W=d["W"])
+            if not viol <= max(eps, 1e-9):
+                raise InfeasibleError(
+                    f"saved set of Σ{ext.m} is not d-invariant (violation {viol:.3g} > {eps:g})",
+                    margin=-viol)
+            lev = Level(ext, float(rec["gamma"]), np.asarray(rec["P"]), S, rec["set_result"])
+            lev.qp = _ReducedQP(ext, lev.P, S)
+            levels.append(lev)
+        return cls(plant, gains, list(d["gammas"]), float(d["lam"]), d["W"], levels,
+                   d["storage"], float(d["lemma44"]))
 
 
 def _level(sys, gains, X, U, W, lam, storage, gammas, eps) -> Level:
