@@ -8,7 +8,7 @@ import matplotlib.pyplot as plt
 import pytest
 
 from lpvctrl.cases.common import CaseResult, Comparison
-from lpvctrl.report import build_report
+from lpvctrl.report import build_markdown, build_report
 
 
 def _fake_run(out):
@@ -81,3 +81,10 @@ def test_figure_outside_case_folder_is_not_embedded(tmp_path):
 def test_comparison_with_missing_value_is_not_ok():
     assert Comparison("g", 1.0, None, 0.1).ok is False
     assert Comparison("g", 1.0, float("nan"), 0.1).ok is False
+
+
+def test_markdown_table(tmp_path):
+    _fake_run(tmp_path)
+    md = build_markdown(tmp_path).read_text()
+    assert md.count("| quantity | thesis | ours |") == 2
+    assert "| gamma | 0.5 | 0.501 | yes |" in md and "| steps | 7 | 9 | reported |" in md

@@ -73,9 +73,10 @@ def reproduce(case: str = typer.Argument(..., help="Case id, or 'all'."),
     index = {"cases": names, "failed_tolerance": failed}
     (out / "index.json").write_text(json.dumps(index, indent=2))
     if case == "all":
-        from .report import build_report
+        from .report import build_markdown, build_report
 
         console.print(f"report: {build_report(out, names)}")
+        console.print(f"table: {build_markdown(out, names)}")
     if failed:
         console.print(f"[yellow]cases with a value outside tolerance: {', '.join(failed)}[/yellow]")
 
