@@ -23,3 +23,7 @@ __all__ = [
     "HinfDesign", "hinf_state_feedback", "l2_gain", "l2_gain_analysis", "quadratic_stability",
     "Partition", "PiecewisePolytopicSystem", "PolytopicSystem", "UncertainSystem",
 ]
+
+from .mpc import RobustMPC  # noqa: E402  (Chapter 3, Kothare LMI robust MPC)
+
+__all__ += ["RobustMPC"]

@@ -1,0 +1,167 @@
+"""Shared pieces of the LMI-based MPC problems of Chapter 3: weights, bounds and LMI blocks.
+
+Every builder returns the **lower-triangular block list** of one LMI; the same function serves
+the cvxpy problem (blocks are cvxpy expressions, assembled by
+:func:`lpvctrl.lmi.core.sym_block`) and the numeric certificate (blocks are arrays, assembled by
+:func:`lpvctrl.lmi.core.sym_block_np`), so what is solved and what is checked cannot drift apart.
+``Y`` is the gain variable ``Y = F Q``; the multirate LMIs (3.19c–e) call the same builders with
+``Y = F̄ Q`` (F̄ data).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._validation import as_matrix, as_vector
+from ..errors import DimensionError
+
+#: Relative tolerance for "symmetric" and "positive semidefinite" weight checks.
+WEIGHT_TOL = 1e-10
+
+
+def psd_sqrt(M: np.ndarray, name: str, definite: bool) -> np.ndarray:
+    """Symmetric square root of a weight; validates symmetry and (semi)definiteness.
+
+    Raises
+    ------
+    DimensionError
+        If ``M`` is not symmetric, not positive semidefinite (``definite=False``) or not
+        positive definite (``definite=True``).
+    """
+    scale = max(1.0, float(np.abs(M).max()))
+    if np.abs(M - M.T).max() > WEIGHT_TOL * scale:
+        raise DimensionError(f"{name} must be symmetric")
+    w, V = np.linalg.eigh(0.5 * (M + M.T))
+    scale = max(float(np.abs(w).max()), np.finfo(float).tiny)
+    if definite and w.min() <= WEIGHT_TOL * scale:
+        raise DimensionError(
+            f"{name} must be positive definite (smallest eigenvalue {w.min():.3g})")
+    if not definite and w.min() < -WEIGHT_TOL * scale:
+        raise DimensionError(
+            f"{name} must be positive semidefinite (smallest eigenvalue {w.min():.3g})")
+    w = np.clip(w, 0.0, None)
+    return (V * np.sqrt(w)) @ V.T
+
+
+def positive_bounds(value, name: str, size: int) -> np.ndarray:
+    """A vector of ``size`` positive finite bounds (a scalar is broadcast)."""
+    b = as_vector(value, name)
+    if b.size == 1 and size > 1:
+        b = np.repeat(b, size)
+    if b.size != size:
+        raise DimensionError(f"{name} has {b.size} entries, expected {size}")
+    if np.any(b <= 0):
+        raise DimensionError(f"{name} must be positive, got {b.tolist()}")
+    return b
+
+
+@dataclass(frozen=True)
+class Constraints:
+    """Input/output constraints of (3.12)–(3.15).
+
+    Attributes
+    ----------
+    u_max : array or None
+        Componentwise ``|u_j| ≤ u_max[j]`` (``u_norm="componentwise"``) or the Euclidean
+        ``‖u‖ ≤ u_max[0]`` (``u_norm="euclidean"``).
+    y_max : array or None
+        Bounds on ``y = C_y x`` of the successor states, per row or Euclidean.
+    C_y : (ny, nx) array or None
+    X_diagonal : bool
+        Remark 3.1's diagonal ``X`` in (3.15) instead of Kothare's symmetric ``X``.
+    """
+
+    u_max: np.ndarray | None
+    u_norm: str
+    y_max: np.ndarray | None
+    y_norm: str
+    C_y: np.ndarray | None
+    X_diagonal: bool = False
+
+
+def make_constraints(nx: int, nu: int, u_max=None, y_max=None, C_y=None,
+                     u_norm: str = "componentwise", y_norm: str = "componentwise",
+                     X_diagonal: bool = False, default_C=None) -> Constraints:
+    """Validate constraint data (sizes, positivity, norm kinds)."""
+    for nm, v in (("u_norm", u_norm), ("y_norm", y_norm)):
+        if v not in ("componentwise", "euclidean"):
+            raise DimensionError(f"{nm} must be 'componentwise' or 'euclidean', got {v!r}")
+    ub = None
+    if u_max is not None:
+        ub = positive_bounds(u_max, "u_max", 1 if u_norm == "euclidean" else nu)
+    yb = None
+    Cy = None
+    if y_max is not None:
+        if C_y is None:
+            C_y = default_C
+        if C_y is None:
+            raise DimensionError("y_max given but no output matrix: pass C_y (or a system C)")
+        Cy = as_matrix(C_y, "C_y", (None, nx))
+        yb = positive_bounds(y_max, "y_max", 1 if y_norm == "euclidean" else Cy.shape[0])
+    elif C_y is not None:
+        Cy = as_matrix(C_y, "C_y", (None, nx))
+    return Constraints(ub, u_norm, yb, y_norm, Cy, bool(X_diagonal))
+
+
+# ---------------------------------------------------------------------------------------
+# LMI blocks (lower triangles). ``eye(k)`` is numpy; ``g`` may be a cvxpy scalar or a float.
+
+def initial_state_blocks(x, Q):
+    """(3.10c)/(3.11c): ``[[1, xᵀ], [x, Q]] ⪰ 0`` (x as an (nx, 1) column)."""
+    return [[np.ones((1, 1))], [x, Q]]
+
+
+def vertex_blocks_A(A, B, Q, Y, g, Q1h, Rh):
+    """(3.10d) at one vertex: decrease of ``V = xᵀγQ⁻¹x`` by the stage cost."""
+    nx, nu = B.shape
+    return [
+        [Q],
+        [A @ Q + B @ Y, Q],
+        [Q1h @ Q, np.zeros((nx, nx)), g * np.eye(nx)],
+        [Rh @ Y, np.zeros((nu, nx)), np.zeros((nu, nx)), g * np.eye(nu)],
+    ]
+
+
+def vertex_blocks_B(A, B, Bp, Cq, Dqu, Q, Y, g, Lam, Q1h, Rh):
+    """(3.11d) at one vertex of the nominal model, with ``Λ = diag(λ_i I)``."""
+    nx, nu = B.shape
+    n_p = Bp.shape[1]
+    return [
+        [Q],
+        [Rh @ Y, g * np.eye(nu)],
+        [Q1h @ Q, np.zeros((nx, nu)), g * np.eye(nx)],
+        [Cq @ Q + Dqu @ Y, np.zeros((n_p, nu)), np.zeros((n_p, nx)), Lam],
+        [A @ Q + B @ Y, np.zeros((nx, nu)), np.zeros((nx, nx)), np.zeros((nx, n_p)),
+         Q - Bp @ Lam @ Bp.T],
+    ]
+
+
+def input_blocks_euclidean(Q, Y, u_max: float):
+    """(3.12): ``[[u²max I, Y], [Yᵀ, Q]] ⪰ 0`` ⇒ ``‖u‖₂ ≤ u_max`` on the invariant ellipsoid."""
+    nu = Y.shape[0]
+    return [[u_max ** 2 * np.eye(nu)], [Y.T, Q]]
+
+
+def input_blocks_componentwise(Q, Y, X):
+    """(3.15): ``[[X, Y], [Yᵀ, Q]] ⪰ 0`` with ``X_jj ≤ u²j,max``."""
+    return [[X], [Y.T, Q]]
+
+
+def output_blocks_A(A, B, Q, Y, c, y_max: float):
+    """(3.13) for the output rows ``c`` (one row: componentwise; all rows: Euclidean)."""
+    ny = c.shape[0]
+    return [[Q], [c @ (A @ Q + B @ Y), y_max ** 2 * np.eye(ny)]]
+
+
+def output_blocks_B(A, B, Bp, Cq, Dqu, Q, Y, c, y_max: float, T):
+    """(3.14) with ``T = T⁻¹`` of the thesis as the decision variable (diag(t_i I) ≻ 0)."""
+    ny = c.shape[0]
+    n_p = Bp.shape[1]
+    cBp = c @ Bp
+    return [
+        [y_max ** 2 * Q],
+        [Cq @ Q + Dqu @ Y, T],
+        [c @ (A @ Q + B @ Y), np.zeros((ny, n_p)), np.eye(ny) - cBp @ T @ cBp.T],
+    ]

@@ -1,0 +1,202 @@
+"""Kothare robust MPC, Algorithms A (3.10) and B (3.11), constraints (3.12)–(3.16)."""
+
+import numpy as np
+import pytest
+from scipy.linalg import solve_discrete_are
+
+import lpvctrl as lc
+from lpvctrl.cases.data import unstable_system
+from lpvctrl.mpc import RobustMPC, input_rate_augmentation
+
+
+@pytest.fixture(scope="module")
+def plant():
+    s = unstable_system()
+    return lc.PolytopicSystem(A=list(s.A), B2=list(s.B2), dt=1.0)
+
+
+Q1 = np.eye(2)
+R = np.array([[0.1]])
+
+
+def _random_delta(rng, n):
+    d = rng.random(n)
+    d[rng.integers(n)] += rng.random() * 3  # favour vertices
+    return d / d.sum()
+
+
+def _model(sys, delta):
+    A = np.tensordot(delta, np.asarray(sys.A), axes=1)
+    B = np.tensordot(delta, np.asarray(sys.B2), axes=1)
+    return A, B
+
+
+def test_unconstrained_lti_matches_riccati():
+    """One vertex, no constraints: min γ = x0ᵀ P_are x0 and F = the LQR gain (independent ref)."""
+    A = np.array([[1.1, 0.3], [0.0, 0.9]])
+    B = np.array([[0.0], [1.0]])
+    sys = lc.PolytopicSystem(A=A, B2=B, dt=1.0)
+    x0 = np.array([1.0, -2.0])
+    sol = RobustMPC(sys, Q1, R).solve(x0)
+    P = solve_discrete_are(A, B, Q1, R)
+    K = -np.linalg.solve(R + B.T @ P @ B, B.T @ P @ A)
+    assert sol.certificate.ok
+    assert sol.gamma == pytest.approx(x0 @ P @ x0, rel=2e-3)
+    np.testing.assert_allclose(sol.F, K, rtol=2e-2, atol=2e-3)
+
+
+@pytest.mark.parametrize("u_norm", ["componentwise", "euclidean"])
+def test_algorithm_a_constraints_and_decrease(plant, rng, u_norm):
+    x0 = np.array([-2.0, 1.5])
+    mpc = RobustMPC(plant, Q1, R, u_max=1.0, y_max=[3.0], C_y=[[1.0, 0.0]], u_norm=u_norm)
+    sol = mpc.solve(x0)
+    assert sol.certificate.ok and sol.status.startswith("optimal")
+    assert sol.in_ellipsoid(x0)
+    F, P = sol.F, sol.P
+    Qi = np.linalg.inv(sol.Q)
+    for _ in range(20):  # random admissible parameter sequences, fixed gain
+        x = x0.copy()
+        for _ in range(40):
+            A, B = _model(plant, _random_delta(rng, plant.n_vertices))
+            u = F @ x
+            assert abs(u[0]) <= 1.0 + 1e-7
+            xn = A @ x + B @ u
+            assert abs(xn[0]) <= 3.0 + 1e-7
+            # (3.7): V(x+) − V(x) ≤ −(xᵀQ1x + uᵀRu)
+            assert xn @ P @ xn - x @ P @ x <= -(x @ Q1 @ x + u @ R @ u) + 1e-6 * (1 + x @ P @ x)
+            assert xn @ Qi @ xn <= 1 + 1e-7
+            x = xn
+
+
+def test_predicted_constraints_on_ellipsoid_boundary(plant, rng):
+    mpc = RobustMPC(plant, Q1, R, u_max=1.0, y_max=[3.0, 2.5], C_y=np.eye(2))
+    sol = mpc.solve([-2.0, 1.5])
+    L = np.linalg.cholesky(sol.Q)
+    for _ in range(500):
+        z = rng.normal(size=2)
+        z = L @ (z / np.linalg.norm(z))  # on the boundary of E = {zᵀQ⁻¹z ≤ 1}
+        assert abs(sol.F @ z)[0] <= 1.0 + 1e-6
+        for A, B in zip(plant.A, plant.B2, strict=True):
+            y = (A + B @ sol.F) @ z
+            assert abs(y[0]) <= 3.0 + 1e-6 and abs(y[1]) <= 2.5 + 1e-6
+
+
+def test_receding_horizon_gamma_non_increasing(plant, rng):
+    """V(x_k) = x_kᵀP_k x_k = γ_k is non-increasing along the closed loop (Theorem 3.3)."""
+    mpc = RobustMPC(plant, Q1, R, u_max=1.0)
+    x = np.array([-2.0, 1.5])
+    gammas = []
+    for _ in range(12):
+        sol = mpc.solve(x)
+        gammas.append(sol.gamma)
+        assert 0.99 * sol.gamma <= sol.V(x) <= sol.gamma * (1 + 1e-9)  # (3.10c) active
+        A, B = _model(plant, _random_delta(rng, plant.n_vertices))
+        x = A @ x + B @ (sol.F @ x)
+    g = np.array(gammas)
+    assert np.all(np.diff(g) <= 1e-3 * g[:-1] + 1e-6)
+    assert g[-1] < 0.5 * g[0]
+
+
+def test_symmetric_X_less_conservative_than_diagonal():
+    A = [np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[1.0, 0.12], [0.0, 0.98]])]
+    B = [np.array([[0.0, 0.05], [0.1, 0.1]]), np.array([[0.0, 0.04], [0.12, 0.1]])]
+    sys = lc.PolytopicSystem(A=A, B2=B, dt=0.1)
+    x0 = np.array([2.0, -1.0])
+    kw = dict(u_max=[1.0, 0.8])
+    g_sym = RobustMPC(sys, np.eye(2), np.eye(2) * 0.1, **kw).solve(x0).gamma
+    g_diag = RobustMPC(sys, np.eye(2), np.eye(2) * 0.1, X_diagonal=True, **kw).solve(x0).gamma
+    assert g_sym <= g_diag * (1 + 1e-5)
+
+
+def test_psd_state_weight_allowed(plant):
+    sol = RobustMPC(plant, np.diag([1.0, 0.0]), R, u_max=2.0).solve([1.0, 1.0])
+    assert sol.certificate.ok
+
+
+def test_algorithm_b_structured_uncertainty(rng):
+    A = np.array([[1.0, 0.1], [0.0, 0.99]])
+    B = np.array([[0.0], [0.0787]])
+    Bp = np.array([[0.0], [0.1]])
+    Cq = np.array([[0.0, 0.5]])
+    usys = lc.UncertainSystem(A, B, Bp, Cq, Dqu=np.array([[0.2]]), blocks=[1],
+                              C=np.array([[1.0, 0.0]]))
+    mpc = RobustMPC(usys, np.eye(2), np.array([[0.01]]), u_max=2.0, y_max=1.5)
+    assert mpc.algorithm == "B"
+    x0 = np.array([1.0, 0.0])
+    sol = mpc.solve(x0)
+    assert sol.certificate.ok
+    F, P = sol.F, sol.P
+    for _ in range(20):
+        x = x0.copy()
+        for _ in range(40):
+            d = rng.uniform(-1, 1, size=(1, 1))
+            Ad, Bd = usys.perturbed(d)
+            u = F @ x
+            xn = Ad @ x + Bd @ u
+            assert abs(u[0]) <= 2.0 + 1e-7
+            assert abs(xn[0]) <= 1.5 + 1e-7
+            assert xn @ P @ xn - x @ P @ x <= -(x @ x + 0.01 * u @ u) + 1e-6 * (1 + x @ P @ x)
+            x = xn
+
+
+def test_input_rate_augmentation(plant, rng):
+    aug, kw = input_rate_augmentation(plant, Q1, R, u_max=1.0, du_max=0.2)
+    mpc = RobustMPC(aug, **kw)
+    x, u_prev = np.array([-1.0, 0.8]), np.array([0.0])
+    for _ in range(25):
+        z = np.concatenate([x, u_prev])
+        sol = mpc.solve(z)
+        du = sol.F @ z
+        assert abs(du[0]) <= 0.2 + 1e-7
+        u = u_prev + du
+        assert abs(u[0]) <= 1.0 + 1e-7
+        A, B = _model(plant, _random_delta(rng, plant.n_vertices))
+        x, u_prev = A @ x + B @ u, u
+    assert np.linalg.norm(x) < 1.0
+
+
+def test_dpp_single_build_is_reused(plant):
+    mpc = RobustMPC(plant, Q1, R, u_max=1.0)
+    prob = mpc.problem
+    s1 = mpc.solve([1.0, 0.0])
+    s2 = mpc.solve([0.0, 1.0])
+    assert mpc.problem is prob and prob.is_dpp()
+    assert not np.allclose(s1.F, s2.F)
+
+
+# -- bad input ----------------------------------------------------------------------------
+@pytest.mark.parametrize("kw, match", [
+    (dict(Q1=-np.eye(2)), "Q1 must be positive semidefinite"),
+    (dict(Q1=np.array([[1.0, 2.0], [0.0, 1.0]])), "Q1 must be symmetric"),
+    (dict(R=np.zeros((1, 1))), "R must be positive definite"),
+    (dict(Q1=np.eye(3)), r"Q1 has shape \(3, 3\), expected \(2, 2\)"),
+    (dict(u_max=[1.0, 2.0]), "u_max has 2 entries, expected 1"),
+    (dict(u_max=0.0), "u_max must be positive"),
+    (dict(y_max=[-1.0], C_y=[[1.0, 0.0]]), "y_max must be positive"),
+    (dict(y_max=[1.0, 1.0], C_y=[[1.0, 0.0]]), "y_max has 2 entries, expected 1"),
+    (dict(y_max=[1.0]), "no output matrix"),
+    (dict(u_norm="max"), "u_norm must be"),
+])
+def test_bad_construction(plant, kw, match):
+    args = dict(Q1=Q1, R=R)
+    args.update(kw)
+    with pytest.raises(lc.DimensionError, match=match):
+        RobustMPC(plant, **args)
+
+
+def test_bad_state(plant):
+    mpc = RobustMPC(plant, Q1, R, u_max=1.0)
+    with pytest.raises(lc.DimensionError, match="x contains NaN"):
+        mpc.solve([np.nan, 0.0])
+    with pytest.raises(lc.DimensionError, match="x has length 3"):
+        mpc.solve([0.0, 0.0, 1.0])
+    with pytest.raises(ValueError):
+        mpc.solve([np.inf, 0.0])
+
+
+def test_infeasible_initial_state(plant):
+    mpc = RobustMPC(plant, Q1, R, u_max=0.05, y_max=[0.5], C_y=[[1.0, 0.0]])
+    with pytest.raises(lc.InfeasibleError) as info:
+        mpc.solve([50.0, -40.0])
+    assert info.value.status is not None
+    assert "infeasible" in str(info.value)
