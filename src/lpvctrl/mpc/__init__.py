@@ -8,5 +8,7 @@
 """
 
 from .kothare import MPCSolution, RobustMPC, input_rate_augmentation
+from .multirate import GainEvent, MultirateMPC, SimResult, simulate
 
-__all__ = ["MPCSolution", "RobustMPC", "input_rate_augmentation"]
+__all__ = ["GainEvent", "MPCSolution", "MultirateMPC", "RobustMPC", "SimResult",
+           "input_rate_augmentation", "simulate"]

@@ -1,0 +1,239 @@
+"""Multirate gain update with computation delay (3.17)–(3.19), smooth transition (3.20), faults.
+
+Timing (thesis 3.3, index convention of SPEC §2.4). Updates happen at the measurement instants
+``k = n·M`` (n = 0, 1, …). The gain computed from ``x_k`` becomes available ``ℓ`` samples later.
+With ``t = i − k`` the position inside the period ``i = k … k+M−1``:
+
+* ``t < ℓ``: the previous gain ``F̄ = F(k−M)`` runs (it is running while the solver works);
+* without interpolation (3.17)/(3.18): ``F(k)`` runs from ``t = ℓ`` on;
+* with interpolation (3.20): ``F(k−M)`` still runs at ``t = ℓ``; for ``t > ℓ`` the gain is
+  ``F(k−M) + (t−ℓ)/(M−ℓ) (F(k) − F(k−M))``, reaching ``F(k)`` at the next update instant.
+
+``M = 1, ℓ = 0`` is the original every-step policy (3.10). When ``ℓ > 0`` or ``M > 1`` the update
+solves (3.19): the LMIs (3.10d), input and output constraints are imposed for the new ``Y`` *and*
+for ``F̄`` (``F̄Q`` terms, see :class:`~lpvctrl.mpc.kothare.RobustMPC` with ``multirate=True``),
+so ``E = {z | zᵀQ⁻¹z ≤ 1}`` is invariant, and the constraints hold on it, under ``F̄``, ``F(k)``
+and every convex combination of them (Theorem 3.4). ``F̄`` is the gain actually running at the
+measurement instant — after a fault, the last certified one — not ``F(k−M)`` by index.
+
+**Start (our assumption, the thesis is silent).** Before the loop, (3.10) is solved at ``x0``;
+that gain runs until the first computed gain takes over (``0 ≤ i < ℓ``) and serves as ``F̄`` of
+the first update at ``k = 0``.
+
+**Faults.** A solve that is infeasible, fails its certificate, raises, or exceeds ``deadline``
+(wall seconds) leaves the running gain in place: no switch, no interpolation, the event is
+recorded. This is safe: the running gain was certified on an ellipsoid that still contains the
+state (Theorems 3.3/3.4).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import DimensionError, InfeasibleError, LpvError, SolverError
+from .kothare import MPCSolution, RobustMPC
+
+
+@dataclass
+class GainEvent:
+    """One gain computation: accepted (``kind="update"``) or rejected (``kind="fault"``)."""
+
+    k: int
+    kind: str
+    reason: str = ""
+    solve_time: float = 0.0
+    wall_time: float = 0.0
+    gamma: float | None = None
+
+
+class FaultInjected(LpvError, RuntimeError):
+    """Raised by a fault injector to simulate a crashing solver (tests, campaigns)."""
+
+
+class MultirateMPC:
+    """On-line controller with the gain-update policies (3.10), (3.18) and (3.20).
+
+    Parameters
+    ----------
+    sys, Q1, R, **mpc_kw
+        As for :class:`~lpvctrl.mpc.kothare.RobustMPC`.
+    M : int
+        Update period (samples between two measurement instants), ``M ≥ max(ℓ, 1)``.
+    ell : int
+        Computation delay ℓ in samples (``0 ≤ ℓ ≤ M``).
+    interpolate : bool
+        Linear gain interpolation (3.20) (needs ``M > ℓ``).
+    previous_gain_lmis : bool
+        Impose the LMIs also with F̄ (3.19). Default: True whenever ``M > 1`` or ``ℓ > 0``.
+    deadline : float, optional
+        Wall-clock budget of one gain computation, seconds; a slower solve is a fault.
+    fault_injector : callable, optional
+        ``fault_injector(k) -> None | "infeasible" | "exception" | "inaccurate" | "deadline"``;
+        simulates a failing solve at update instant ``k`` (the solve is still run for
+        "deadline" and "inaccurate", and its result discarded).
+    """
+
+    def __init__(self, sys, Q1, R, *, M: int = 1, ell: int = 0, interpolate: bool = False,
+                 previous_gain_lmis: bool | None = None, deadline: float | None = None,
+                 fault_injector: Callable[[int], str | None] | None = None, **mpc_kw):
+        M, ell = int(M), int(ell)
+        if M < 1:
+            raise DimensionError(f"M must be ≥ 1, got {M}")
+        if not 0 <= ell <= M:
+            raise DimensionError(f"ell must satisfy 0 ≤ ell ≤ M = {M}, got {ell}")
+        if interpolate and M - ell < 1:
+            raise DimensionError("interpolation (3.20) needs M > ell")
+        if deadline is not None and not deadline > 0:
+            raise DimensionError(f"deadline must be positive seconds, got {deadline}")
+        self.M, self.ell, self.interpolate = M, ell, bool(interpolate)
+        self.deadline = deadline
+        self.fault_injector = fault_injector
+        self.base = RobustMPC(sys, Q1, R, **mpc_kw)  # (3.10): start, and the every-step policy
+        if previous_gain_lmis is None:
+            previous_gain_lmis = M > 1 or ell > 0
+        self.previous_gain_lmis = bool(previous_gain_lmis)
+        self.update_mpc = (RobustMPC(sys, Q1, R, multirate=True, **mpc_kw)
+                           if self.previous_gain_lmis else self.base)
+        self.nx, self.nu = self.base.nx, self.base.nu
+        self._reset_state()
+
+    def _reset_state(self):
+        self.k = 0
+        self.F_old = None      # F(k−M): fully in force at the current update instant
+        self.F_new = None      # F(k): target of the current period
+        self.k_update = None   # the current period's measurement instant
+        self._pending: tuple[int, MPCSolution | None] | None = None
+        self.events: list[GainEvent] = []
+        self.solutions: list[tuple[int, MPCSolution]] = []  # (k available, solution)
+        self.initial: MPCSolution | None = None
+
+    # ------------------------------------------------------------------------------
+    def reset(self, x0) -> MPCSolution:
+        """Solve (3.10) at ``x0`` (raises InfeasibleError when no safe gain exists)."""
+        self._reset_state()
+        sol = self.base.solve(x0)
+        self.initial = sol
+        self.F_old = self.F_new = sol.F
+        self.solutions.append((0, sol))
+        return sol
+
+    @property
+    def running_gain(self) -> np.ndarray:
+        return self.F_old
+
+    def _compute(self, k: int, x: np.ndarray, F_bar: np.ndarray) -> MPCSolution | None:
+        t0 = time.perf_counter()
+        reason = None
+        sol = None
+        injected = self.fault_injector(k) if self.fault_injector is not None else None
+        try:
+            if injected == "exception":
+                raise FaultInjected("injected solver exception")
+            if injected == "infeasible":
+                raise InfeasibleError("injected infeasibility", status="infeasible")
+            if self.previous_gain_lmis:
+                sol = self.update_mpc.solve(x, F_prev=F_bar)
+            else:
+                sol = self.base.solve(x)
+            if injected == "inaccurate":
+                raise InfeasibleError("injected certificate failure", status="optimal_inaccurate")
+        except (InfeasibleError, SolverError, FaultInjected, np.linalg.LinAlgError,
+                ValueError) as exc:
+            reason = f"{type(exc).__name__}: {str(exc)[:200]}"
+            sol = None
+        wall = time.perf_counter() - t0
+        if sol is not None and (injected == "deadline"
+                                or (self.deadline is not None and wall > self.deadline)):
+            reason = f"deadline exceeded ({wall:.3f} s)"
+            sol = None
+        st = 0.0 if sol is None else float(sol.report.solve_time)
+        if sol is None:
+            self.events.append(GainEvent(k, "fault", reason or "unknown", st, wall))
+        else:
+            self.events.append(GainEvent(k, "update", "", st, wall, sol.gamma))
+        return sol
+
+    def gain(self, k: int) -> np.ndarray:
+        """The gain in force at sample ``k`` (after the bookkeeping of :meth:`step`)."""
+        t = k - self.k_update
+        if self.F_new is self.F_old or t < self.ell:
+            return self.F_old
+        if not self.interpolate:
+            return self.F_new
+        w = (t - self.ell) / (self.M - self.ell)
+        return self.F_old + w * (self.F_new - self.F_old)
+
+    def step(self, x) -> np.ndarray:
+        """Control input at the current sample for the measured state ``x``; advances time."""
+        if self.F_old is None:
+            raise RuntimeError("call reset(x0) before step()")
+        x = self.base.check_state(x)
+        k = self.k
+        if k % self.M == 0:
+            # a new period: the previous target is now fully in force
+            if self.F_new is not self.F_old:
+                self.F_old = self.F_new
+            self.k_update = k
+            sol = self._compute(k, x, self.F_old)
+            self._pending = (k + self.ell, sol)
+        if self._pending is not None and k == self._pending[0]:
+            sol = self._pending[1]
+            self._pending = None
+            if sol is not None:
+                self.F_new = sol.F
+                self.solutions.append((k, sol))
+        F = self.gain(k)
+        self.k += 1
+        return F @ x
+
+    @property
+    def n_faults(self) -> int:
+        return sum(e.kind == "fault" for e in self.events)
+
+
+@dataclass
+class SimResult:
+    """Closed-loop trajectory of :func:`simulate`."""
+
+    x: np.ndarray                 # (n+1, nx)
+    u: np.ndarray                 # (n, nu)
+    F: np.ndarray                 # (n, nu, nx) gain in force at each sample
+    events: list[GainEvent] = field(default_factory=list)
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def solve_times(self) -> np.ndarray:
+        return np.array([e.solve_time for e in self.events if e.kind == "update"])
+
+    @property
+    def wall_times(self) -> np.ndarray:
+        return np.array([e.wall_time for e in self.events])
+
+
+def simulate(controller: MultirateMPC, plant_step: Callable[[np.ndarray, np.ndarray], np.ndarray],
+             x0, n_steps: int, record: Callable[[np.ndarray], float] | None = None) -> SimResult:
+    """Run the closed loop ``u_k = controller.step(x_k)``, ``x_{k+1} = plant_step(x_k, u_k)``.
+
+    The computation delay is modelled in sample time exactly as in the thesis: the gain computed
+    from ``x_k`` is used only from ``k+ℓ`` (see :class:`MultirateMPC`). ``record(x)`` is an
+    optional scalar signal logged at each state (e.g. m_PR of the NPP).
+    """
+    x = np.asarray(x0, dtype=float)
+    controller.reset(x)
+    xs, us, Fs, rec = [x], [], [], []
+    for _ in range(int(n_steps)):
+        if record is not None:
+            rec.append(record(x))
+        u = controller.step(x)
+        Fs.append(controller.gain(controller.k - 1))
+        us.append(u)
+        x = np.asarray(plant_step(x, u), dtype=float)
+        xs.append(x)
+    if record is not None:
+        rec.append(record(x))
+    return SimResult(np.array(xs), np.array(us), np.array(Fs), list(controller.events),
+                     {"record": np.array(rec)} if record is not None else {})

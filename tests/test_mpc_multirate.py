@@ -1,0 +1,153 @@
+"""Multirate gain update (3.17)–(3.19), smooth transition (3.20), fault handling."""
+
+import numpy as np
+import pytest
+
+import lpvctrl as lc
+from lpvctrl.cases.data import unstable_system
+from lpvctrl.mpc import MultirateMPC, RobustMPC, simulate
+
+
+@pytest.fixture(scope="module")
+def plant():
+    s = unstable_system()
+    return lc.PolytopicSystem(A=list(s.A), B2=list(s.B2), dt=1.0)
+
+
+Q1 = np.eye(2)
+R = np.array([[0.1]])
+U_MAX, Y_MAX = 1.0, 3.0
+KW = dict(u_max=U_MAX, y_max=[Y_MAX], C_y=[[1.0, 0.0]])
+X0 = np.array([-2.0, 1.5])
+
+
+def _lpv_step(plant, rng):
+    def step(x, u):
+        d = rng.random(plant.n_vertices)
+        d[rng.integers(plant.n_vertices)] += 2.0
+        d /= d.sum()
+        A = np.tensordot(d, np.asarray(plant.A), axes=1)
+        B = np.tensordot(d, np.asarray(plant.B2), axes=1)
+        return A @ x + B @ u
+    return step
+
+
+def _check_constraints(res):
+    assert np.all(np.abs(res.u) <= U_MAX + 1e-7)
+    assert np.all(np.abs(res.x[1:, 0]) <= Y_MAX + 1e-7)
+
+
+def test_index_convention_without_interpolation(plant, rng):
+    ctl = MultirateMPC(plant, Q1, R, M=4, ell=2, **KW)
+    res = simulate(ctl, _lpv_step(plant, rng), X0, 12)
+    avail = {k: s.F for k, s in ctl.solutions}
+    F0 = ctl.initial.F
+    # k = 0, 1: initial (3.10) gain; the gain computed from x_0 runs from k = 2 on
+    np.testing.assert_allclose(res.F[0], F0)
+    np.testing.assert_allclose(res.F[1], F0)
+    for k in range(2, 6):
+        np.testing.assert_allclose(res.F[k], avail[2])
+    for k in range(6, 10):
+        np.testing.assert_allclose(res.F[k], avail[6])
+    assert [e.k for e in ctl.events] == [0, 4, 8]
+    _check_constraints(res)
+
+
+def test_index_convention_with_interpolation(plant, rng):
+    M, ell = 5, 2
+    ctl = MultirateMPC(plant, Q1, R, M=M, ell=ell, interpolate=True, **KW)
+    res = simulate(ctl, _lpv_step(plant, rng), X0, 11)
+    sols = dict(ctl.solutions)
+    F_prev, F_new = ctl.initial.F, sols[ell].F
+    for i in range(M):
+        w = 0.0 if i <= ell else (i - ell) / (M - ell)
+        np.testing.assert_allclose(res.F[i], F_prev + w * (F_new - F_prev), atol=1e-12)
+    # next period: F(k−M) fully in force at its start
+    np.testing.assert_allclose(res.F[M], F_new)
+    _check_constraints(res)
+
+
+def test_previous_gain_lmis_hold(plant, rng):
+    """(3.19c–e): the ellipsoid of F(k) is invariant, constraints hold, under F̄ too."""
+    mpc = RobustMPC(plant, Q1, R, multirate=True, **KW)
+    F_bar = RobustMPC(plant, Q1, R, **KW).solve(X0).F
+    x = np.array([-1.5, 1.0])
+    sol = mpc.solve(x, F_prev=F_bar)
+    assert sol.certificate.ok
+    assert any(k.startswith("decrease_prev") for k in sol.certificate.margins)
+    assert any(k.startswith("input_prev") for k in sol.certificate.margins)
+    L = np.linalg.cholesky(sol.Q)
+    Qi = np.linalg.inv(sol.Q)
+    for _ in range(300):
+        z = rng.normal(size=2)
+        z = L @ (z / np.linalg.norm(z))
+        lam = rng.random()
+        F = lam * sol.F + (1 - lam) * F_bar  # every convex combination (3.20)
+        assert abs(F @ z)[0] <= U_MAX + 1e-6
+        for A, B in zip(plant.A, plant.B2, strict=True):
+            zn = (A + B @ F) @ z
+            assert abs(zn[0]) <= Y_MAX + 1e-6
+            assert zn @ Qi @ zn <= 1 + 1e-6
+
+
+def test_missing_previous_gain(plant):
+    mpc = RobustMPC(plant, Q1, R, multirate=True, **KW)
+    with pytest.raises(lc.DimensionError, match="needs the previous gain"):
+        mpc.solve(X0)
+    with pytest.raises(lc.DimensionError, match=r"F_prev has shape"):
+        mpc.solve(X0, F_prev=np.zeros((2, 2)))
+
+
+@pytest.mark.parametrize("policy", [dict(M=1, ell=0), dict(M=2, ell=2),
+                                    dict(M=6, ell=2, interpolate=True)])
+def test_fault_injection_keeps_constraints(plant, policy):
+    """A fraction of the solves fail (every kind of fault): constraints still hold."""
+    rng = np.random.default_rng(7)
+    kinds = ["infeasible", "exception", "inaccurate", "deadline"]
+    faults = {}
+
+    def injector(k):
+        if rng.random() < 0.4:
+            faults[k] = kinds[len(faults) % 4]
+            return faults[k]
+        return None
+
+    ctl = MultirateMPC(plant, Q1, R, fault_injector=injector, **policy, **KW)
+    res = simulate(ctl, _lpv_step(plant, np.random.default_rng(3)), X0, 30 * policy["M"] // 2 + 20)
+    _check_constraints(res)
+    fault_ks = [e.k for e in res.events if e.kind == "fault"]
+    assert fault_ks == sorted(faults)
+    assert len(fault_ks) >= 3 and len(fault_ks) < len(res.events)
+    assert np.linalg.norm(res.x[-1]) < np.linalg.norm(X0)
+
+
+def test_deadline_keeps_initial_gain(plant, rng):
+    ctl = MultirateMPC(plant, Q1, R, M=2, ell=1, deadline=1e-9, **KW)
+    res = simulate(ctl, _lpv_step(plant, rng), X0, 8)
+    assert ctl.n_faults == len(ctl.events) == 4
+    assert all("deadline" in e.reason for e in ctl.events)
+    for F in res.F:
+        np.testing.assert_allclose(F, ctl.initial.F)
+    _check_constraints(res)
+
+
+def test_lyapunov_bound_non_increasing_every_step_and_multirate(plant, rng):
+    """V(x_k) = x_kᵀP x_k with P of the gain in force: non-increasing (Theorems 3.3/3.4)."""
+    for policy in (dict(M=1, ell=0), dict(M=4, ell=2, interpolate=True)):
+        ctl = MultirateMPC(plant, Q1, R, **policy, **KW)
+        res = simulate(ctl, _lpv_step(plant, rng), X0, 16)
+        # between updates: the latest available solution's P bounds a decreasing V
+        sols = ctl.solutions
+        for j, (k_av, sol) in enumerate(sols):
+            k_end = sols[j + 1][0] if j + 1 < len(sols) else len(res.u)
+            V = [sol.V(res.x[k]) for k in range(k_av, k_end + 1)]
+            assert np.all(np.diff(V) <= 1e-6 * (1 + V[0]))
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(M=0), "M must be"), (dict(M=2, ell=3), "ell must satisfy"),
+    (dict(M=2, ell=2, interpolate=True), "needs M > ell"), (dict(deadline=-1.0), "deadline"),
+])
+def test_bad_policy(plant, kw, match):
+    with pytest.raises(lc.DimensionError, match=match):
+        MultirateMPC(plant, Q1, R, **kw)
