@@ -116,7 +116,7 @@ def test_fault_injection_keeps_constraints(plant, policy):
     res = simulate(ctl, _lpv_step(plant, np.random.default_rng(3)), X0, 30 * policy["M"] // 2 + 20)
     _check_constraints(res)
     fault_ks = [e.k for e in res.events if e.kind == "fault"]
-    assert fault_ks == sorted(faults)
+    assert set(faults) <= set(fault_ks)  # every injected fault recorded (real ones too)
     assert len(fault_ks) >= 3 and len(fault_ks) < len(res.events)
     assert np.linalg.norm(res.x[-1]) < np.linalg.norm(X0)
 

@@ -52,6 +52,7 @@ from ..lmi.core import (
     SolveReport,
     certify,
     solve_verified,
+    solver_path,
     sym_block,
     sym_block_np,
 )
@@ -60,9 +61,21 @@ from . import constraints as cons
 
 #: Default solver options of the on-line SDP (tighter than cvxpy's defaults, looser than the
 #: off-line synthesis: the certificate decides).
-#: Margin imposed inside the (scaled) SDP, ``M ⪰ MPC_LMI_MARGIN·I``: interior slack so that the
-#: returned point passes the certificate (tolerance CERT_TOL) despite solver round-off.
-MPC_LMI_MARGIN = 1e-5
+#: Margin imposed inside the (scaled) SDP, ``M ⪰ m·I`` with ``m = MPC_LMI_MARGIN·min(1, ‖x̃‖²)``:
+#: interior slack so that the returned point passes the certificate (tolerance CERT_TOL) despite
+#: solver round-off, relative to the size of the state (the LMIs scale with ‖x‖²).
+MPC_LMI_MARGIN = 1e-4
+#: Factor on the margin of the F̄ family of (3.19).
+PREV_MARGIN_FACTOR = 0.1
+
+#: Further option sets tried, in order, when a solver fails numerically on the first one
+#: (the NPP problem needs Clarabel's stronger static regularization now and then).
+MPC_SOLVER_VARIANTS = {
+    "CLARABEL": [dict(static_regularization_constant=1e-6, tol_gap_abs=1e-8, tol_gap_rel=1e-8,
+                      tol_feas=1e-8, max_iter=300),
+                 dict(equilibrate_enable=False, tol_gap_abs=1e-8, tol_gap_rel=1e-8,
+                      tol_feas=1e-8, max_iter=300)],
+}
 
 MPC_SOLVER_OPTS = {
     "CLARABEL": dict(tol_gap_abs=1e-9, tol_gap_rel=1e-9, tol_feas=1e-9, max_iter=300),
@@ -152,7 +165,9 @@ class RobustMPC:
         The SDP works with ``γ̃ = γ / gamma_scale`` (``Q1``, ``R`` divided by it); set it near
         the expected γ when that is far from 1.
     solvers : list of str, optional
-        Solver path (default: :func:`lpvctrl.lmi.core.solver_path`).
+        Solver path (default: Clarabel alone — an on-line solve must be fast; SCS is a
+        fallback only when named here). Each solver is tried with its options and then with
+        the variants in :data:`MPC_SOLVER_VARIANTS`.
     solver_opts : dict, optional
         Per-solver options overriding :data:`MPC_SOLVER_OPTS`.
 
@@ -220,8 +235,11 @@ class RobustMPC:
             pass  # outputs are not scaled; C_y absorbs Dx
         self.Dx, self.Du = dx, du
         self.margin = MPC_LMI_MARGIN
+        self.prev_margin_factor = PREV_MARGIN_FACTOR
         self.gs = float(cons.positive_bounds(gamma_scale, "gamma_scale", 1)[0])
-        self.solvers = solvers
+        if solvers is None:
+            solvers = ["CLARABEL"] if "CLARABEL" in cp.installed_solvers() else solver_path()
+        self.solvers = list(solvers)
         opts = {k: dict(v) for k, v in MPC_SOLVER_OPTS.items()}
         for k, v in (solver_opts or {}).items():
             opts.setdefault(k, {}).update(v)
@@ -333,13 +351,19 @@ class RobustMPC:
             self._mvb = self._new_multipliers("_prev")
             lmis.update(self._lmi_family(d, Q, self._Fbar @ Q, g, self._mvb, False, "_prev"))
         constraints = []
-        for blocks in lmis.values():
+        # the margin is a Parameter, relative to ‖x̃‖² (the LMIs scale with it when the
+        # constraints are inactive); the F̄ family gets a tenth of it, so that the previous
+        # solution stays a (nearly) strictly feasible point of (3.19)
+        self._m = cp.Parameter(nonneg=True, name="margin")
+        for name, blocks in lmis.items():
+            m = self.prev_margin_factor * self._m if name.startswith(("decrease_prev", "input_prev",
+                                                  "output_prev")) else self._m
             if len(blocks) == 1 and len(blocks[0]) == 1:
-                constraints.append(blocks[0][0] >= self.margin)
+                constraints.append(blocks[0][0] >= m)
             else:
                 M = sym_block(blocks)
-                constraints.append(M >> self.margin * np.eye(M.shape[0]))
-        constraints.append(Q >> self.margin * np.eye(nx))
+                constraints.append(M >> m * np.eye(M.shape[0]))
+        constraints.append(Q >> self._m * np.eye(nx))
         for mv in [self._mv] + ([self._mvb] if self.multirate else []):
             for lam in mv.get("lam", []):
                 constraints.append(lam >= self.margin)
@@ -416,6 +440,7 @@ class RobustMPC:
         t0 = time.perf_counter()
         x = self.check_state(x)
         self._x.value = x / self.Dx
+        self._m.value = self.margin * float(np.clip(np.dot(x / self.Dx, x / self.Dx), 1e-6, 1.0))
         Fp = None
         if self.multirate:
             if F_prev is None:
@@ -437,9 +462,7 @@ class RobustMPC:
             mats, strict = self._numeric_lmis(x, Q, Y, float(g) * self.gs, mv, Fp, mvp)
             return certify(mats, strict=strict)
 
-        rep = solve_verified(self.problem, check, self.solvers,
-                             what=f"robust MPC (Algorithm {self.algorithm}) at x",
-                             solver_opts=self.solver_opts)
+        rep = self._solve_path(check)
         Q = Dx @ V["Q"].value @ Dx
         Q = 0.5 * (Q + Q.T)
         Y = Du @ V["Y"].value @ Dx
@@ -448,6 +471,42 @@ class RobustMPC:
         return MPCSolution(F=F, gamma=float(V["g"].value) * self.gs, Q=Q,
                            status=str(rep.status), x=x, Y=Y, solver=rep.solver,
                            certificate=rep.certificate, report=rep, F_prev=Fp)
+
+    def _solve_path(self, check) -> SolveReport:
+        """Try every (solver, options) variant until a solution passes ``check``.
+
+        Same semantics as :func:`lpvctrl.lmi.core.solve_verified` (which runs each attempt):
+        InfeasibleError when some attempt reported infeasibility or failed its certificate,
+        SolverError when every attempt failed otherwise.
+        """
+        attempts, solve_time = [], 0.0
+        infeasible, worst = False, None
+        what = f"robust MPC (Algorithm {self.algorithm}) at x"
+        for name in self.solvers:
+            variants = [self.solver_opts.get(name, {})] + MPC_SOLVER_VARIANTS.get(name, [])
+            for opts in variants:
+                try:
+                    rep = solve_verified(self.problem, check, [name], what=what,
+                                         solver_opts={name: opts})
+                except InfeasibleError as exc:
+                    infeasible = True
+                    worst = exc.margin if worst is None or (
+                        exc.margin is not None and exc.margin > worst) else worst
+                    attempts.append((name, str(exc.status)))
+                    continue
+                except SolverError as exc:
+                    attempts.append((name, str(exc.status)))
+                    continue
+                rep.solve_time += solve_time
+                rep.attempts = attempts + rep.attempts
+                return rep
+        trail = "; ".join(f"{s}: {st}" for s, st in attempts)
+        last = attempts[-1][1] if attempts else None
+        if infeasible:
+            raise InfeasibleError(f"{what} is infeasible or its solution failed verification "
+                                  f"({trail})", status=last, margin=worst)
+        raise SolverError(f"{what}: every solver failed ({trail})", status=last,
+                          attempts=attempts)
 
     def rebuilt(self) -> RobustMPC:
         """A fresh copy whose problem is built again (the rebuild-every-step baseline)."""

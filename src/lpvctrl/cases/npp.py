@@ -1,0 +1,313 @@
+"""Case ``npp``: multirate robust MPC of the Paks primary circuit (thesis 3.5.1, Appendix C).
+
+The plant is the **documented surrogate** of :mod:`lpvctrl.cases.npp_model` (published
+parameter set of Fazekas et al. 2007, losses and neutron kinetics calibrated to the thesis's
+operating point; SPEC §3.4). It is simulated as the continuous hybrid model (C.1), (C.2); the
+controller uses the centered 5-vertex polytopic embedding (C.10) at Ts = 1 s.
+
+Simulations (Figs. 3.3–3.6): I — (3.10) every step; II — (3.18) with ℓ = 2 (gain computed by
+(3.19)); III/IV — (3.20) with M = 20, ℓ = 2 without / with interpolation; the M sweep.
+
+Decisions where the thesis is silent (also in the summary's ``assumptions`` and docs/npp.md):
+
+* insurge enthalpy in (C.1d): the "mixing" form ``c_pPR m_PR (T_HL − T_PR)`` (the literal form
+  with the published specific heats makes the control problem infeasible at x(0); the summary
+  records that infeasibility as evidence);
+* scheduling box ρ1 = x2 ∈ [−6, 1] K, ρ2 = x4 ∈ [−1, 1] K;
+* settling time of N: the first time after which |N − N̄| ≤ 2 % of the initial deviation
+  (0.3 %) for the rest of the run;
+* the output constraints (3.13) act on the successor states (Kothare's formulation), so
+  |x1| ≤ 10 is required for k ≥ 1 (x1(0) = −15 violates it by the problem's own data);
+* the SDP is scaled (x by [15, 4.8, 1, 1], u by its bounds, γ by 1000) for conditioning.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InfeasibleError, SolverError
+from ..mpc import MultirateMPC, RobustMPC, simulate
+from . import npp_model as nm
+from .common import CaseResult, Comparison
+
+NAME = "npp"
+TITLE = "Nuclear power plant primary circuit: multirate robust MPC (3.5.1, Appendix C)"
+
+#: Thesis values (3.5.1), used only as references.
+THESIS = {
+    "eigenvalues": [0.0, -0.001, -0.05, 0.4096],
+    "settling_limit_s": 2500.0,
+    "M_crossing": 30,
+    "time_310_mean_s": 0.8,
+    "time_319_mean_s": 1.2,
+    "time_310_range_s": [0.7, 1.02],
+    "time_319_range_s": [1.1, 1.4],
+}
+
+X0 = np.array([-15.0, -4.8, -1.0, -0.08])     # (3.53)
+Q1 = np.diag([0.1, 0.1, 0.1, 0.01])
+R = np.diag([0.01, 0.01])
+U_MAX = np.array([10.0, 1.6823])              # (3.56)
+Y_MAX = np.array([10.0, 1.0])                 # (3.55)
+C_Y = np.array([[1.0, 0, 0, 0], [0, 0, 0, 1.0]])  # (3.54)
+MPC_KW = dict(u_max=U_MAX, y_max=Y_MAX, C_y=C_Y, x_scale=[15.0, 4.8, 1.0, 1.0],
+              u_scale="auto", gamma_scale=1000.0)
+SETTLING_FRACTION = 0.02
+
+
+def settling_time(t: np.ndarray, x1: np.ndarray, band: float) -> float:
+    """First time after which ``|x1| ≤ band`` for the rest of the record (inf if never)."""
+    outside = np.nonzero(np.abs(x1) > band)[0]
+    if outside.size == 0:
+        return float(t[0])
+    if outside[-1] == len(x1) - 1:
+        return float("inf")
+    return float(t[outside[-1] + 1])
+
+
+def total_variation(v: np.ndarray) -> float:
+    return float(np.abs(np.diff(v)).sum())
+
+
+def _plant_step(x, u):
+    return nm.simulate_plant(x, u, 1.0)
+
+
+def _surge(x):
+    return nm.surge_flow(nm.PARAMS.x_bar + x)
+
+
+def _run_policy(sys, n_steps, **policy):
+    ctl = MultirateMPC(sys, Q1, R, **policy, **MPC_KW)
+    t0 = time.perf_counter()
+    res = simulate(ctl, _plant_step, X0, n_steps, record=_surge)
+    res.extra["wall_s"] = time.perf_counter() - t0
+    res.extra["controller"] = ctl
+    return res
+
+
+def _metrics(res, band):
+    t = np.arange(res.x.shape[0], dtype=float)
+    st = res.solve_times
+    walls = np.array([e.wall_time for e in res.events if e.kind == "update"])
+    return dict(
+        settling_time_s=settling_time(t, res.x[:, 0], band),
+        max_abs_x1_k_ge_1=float(np.abs(res.x[1:, 0]).max()),
+        max_abs_x4=float(np.abs(res.x[:, 3]).max()),
+        max_abs_u1=float(np.abs(res.u[:, 0]).max()),
+        max_abs_u2=float(np.abs(res.u[:, 1]).max()),
+        constraints_met=bool(np.abs(res.x[1:, 0]).max() <= Y_MAX[0] + 1e-6
+                             and np.abs(res.x[:, 3]).max() <= Y_MAX[1] + 1e-6
+                             and np.abs(res.u[:, 0]).max() <= U_MAX[0] + 1e-6
+                             and np.abs(res.u[:, 1]).max() <= U_MAX[1] + 1e-6),
+        m_PR_total_variation=total_variation(res.extra["record"]),
+        gain_updates=int(sum(e.kind == "update" for e in res.events)),
+        faults=int(sum(e.kind == "fault" for e in res.events)),
+        fault_reasons=sorted({e.reason.split(":")[0] for e in res.events if e.kind == "fault"}),
+        solve_time_mean_s=float(st.mean()) if st.size else None,
+        solve_time_min_s=float(st.min()) if st.size else None,
+        solve_time_max_s=float(st.max()) if st.size else None,
+        gain_wall_mean_s=float(walls.mean()) if walls.size else None,
+        x_final=res.x[-1].tolist(),
+        simulation_wall_s=res.extra["wall_s"],
+    )
+
+
+def _lyapunov_on_plant(res):
+    """Fraction of steps where the bound V of the latest solution did not increase (report)."""
+    ctl = res.extra["controller"]
+    sols = ctl.solutions
+    ok = total = 0
+    for j, (k_av, sol) in enumerate(sols):
+        k_end = sols[j + 1][0] if j + 1 < len(sols) else len(res.u)
+        V = np.array([sol.V(res.x[k]) for k in range(k_av, k_end + 1)])
+        d = np.diff(V)
+        ok += int(np.sum(d <= 1e-9 * (1 + V[:-1])))
+        total += d.size
+    return ok / total if total else None
+
+
+def _literal_feasibility() -> dict:
+    """Evidence for the enthalpy decision: (3.10) with constraints at x(0), literal (C.1d)."""
+    p = nm.NppParameters(enthalpy="literal")
+    sys = nm.npp_polytope(p=p)
+    try:
+        sol = RobustMPC(sys, Q1, R, **MPC_KW).solve(X0)
+        return dict(feasible=True, gamma=sol.gamma)
+    except (InfeasibleError, SolverError) as exc:
+        return dict(feasible=False, status=exc.status, message=str(exc)[:300])
+
+
+def _plot(out_dir: Path, runs: dict, sweep: dict, figures: list[str]):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = ["N − N̄ (%)", "T_PC − T̄_PC (K)", "T_SG − T̄_SG (K)", "T_PR − T̄_PR (K)"]
+
+    def states(keys, fname, title):
+        fig, ax = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+        ax = ax.ravel()
+        for key in keys:
+            r = runs[key]
+            t = np.arange(r.x.shape[0])
+            for i in range(4):
+                ax[i].plot(t, r.x[:, i], label=key)
+                ax[i].set_ylabel(names[i])
+            tu = np.arange(r.u.shape[0])
+            ax[4].plot(tu, r.u[:, 0], label=key)
+            ax[5].plot(tu, r.u[:, 1], label=key)
+        ax[4].set_ylabel("u1 = ν − ν̄")
+        ax[5].set_ylabel("u2 = W_heat − W̄ (1e5 W)")
+        ax[3].axhline(-1, color="k", ls=":")
+        ax[5].axhline(U_MAX[1], color="k", ls=":")
+        ax[5].axhline(-U_MAX[1], color="k", ls=":")
+        for a in ax[4:]:
+            a.set_xlabel("t (s)")
+        ax[0].legend(fontsize=8)
+        fig.suptitle(title)
+        fig.tight_layout()
+        fig.savefig(out_dir / fname, dpi=90)
+        plt.close(fig)
+        figures.append(fname)
+
+    states(["I: (3.10) every step", "II: (3.18) l=2"], "fig3_3_policies_I_II.png",
+           "Fig. 3.3 — (3.10) every step vs (3.18) with ℓ = 2 (surrogate plant)")
+    states(["III: (3.20) M=20 abrupt", "IV: (3.20) M=20 interpolated"],
+           "fig3_4_policies_III_IV.png", "Fig. 3.4 — (3.20), M = 20, ℓ = 2")
+    fig, ax = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    for key in ["III: (3.20) M=20 abrupt", "IV: (3.20) M=20 interpolated"]:
+        r = runs[key]
+        n = min(400, r.u.shape[0])
+        ax[0].plot(np.arange(n), r.u[:n, 0], label=key)
+        ax[1].plot(np.arange(n), r.u[:n, 1], label=key)
+        ax[2].plot(np.arange(n), r.extra["record"][:n], label=key)
+    ax[0].set_ylabel("u1")
+    ax[1].set_ylabel("u2")
+    ax[2].set_ylabel("m_PR (kg/s)")
+    ax[2].set_xlabel("t (s)")
+    ax[0].legend(fontsize=8)
+    fig.suptitle("Fig. 3.5 — inputs and surge flow m_PR, first 400 s")
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig3_5_inputs_mPR.png", dpi=90)
+    plt.close(fig)
+    figures.append("fig3_5_inputs_mPR.png")
+    if sweep:
+        fig, ax = plt.subplots(figsize=(9, 5))
+        for M, r in sweep.items():
+            ax.plot(np.arange(r.x.shape[0]), r.x[:, 0], label=f"M = {M}")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel("N − N̄ (%)")
+        ax.set_ylim(-2, 1)
+        ax.legend()
+        ax.set_title("Fig. 3.6 — neutron flux for different update periods M (ℓ = 2)")
+        fig.tight_layout()
+        fig.savefig(out_dir / "fig3_6_M_sweep.png", dpi=90)
+        plt.close(fig)
+        figures.append("fig3_6_M_sweep.png")
+
+
+def run(out_dir: Path, quick: bool = False) -> CaseResult:
+    """Reproduce 3.5.1 on the surrogate plant; writes summary.json and the figures."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t_start = time.perf_counter()
+    p = nm.PARAMS
+    sys = nm.npp_polytope()
+    eig = np.sort(np.linalg.eigvals(nm.linearization(p)).real)
+    eq_res = float(np.abs(nm.plant_rhs(p.x_bar, p.u_bar, p)).max())
+    n_steps = 24 if quick else 3000
+    band = SETTLING_FRACTION * abs(X0[0])
+
+    policies = {
+        "I: (3.10) every step": dict(M=1, ell=0),
+        "II: (3.18) l=2": dict(M=2, ell=2),
+        "III: (3.20) M=20 abrupt": dict(M=20, ell=2, interpolate=False),
+        "IV: (3.20) M=20 interpolated": dict(M=20, ell=2, interpolate=True),
+    }
+    runs, metrics = {}, {}
+    for key, pol in policies.items():
+        r = _run_policy(sys, n_steps, **pol)
+        runs[key] = r
+        metrics[key] = _metrics(r, band)
+        metrics[key]["V_non_increasing_fraction_on_plant"] = _lyapunov_on_plant(r)
+
+    sweep_Ms = [] if quick else [10, 20, 30, 40, 60]
+    sweep, sweep_settle = {}, {}
+    for M in sweep_Ms:
+        r = (runs["IV: (3.20) M=20 interpolated"] if M == 20
+             else _run_policy(sys, n_steps, M=M, ell=2, interpolate=True))
+        sweep[M] = r
+        sweep_settle[M] = _metrics(r, band)["settling_time_s"]
+    crossing = next((M for M in sweep_Ms if sweep_settle[M] > THESIS["settling_limit_s"]), None)
+
+    literal = _literal_feasibility()
+    figures: list[str] = []
+    _plot(out_dir, runs, sweep, figures)
+
+    t310 = metrics["I: (3.10) every step"]["solve_time_mean_s"]
+    t319 = metrics["II: (3.18) l=2"]["solve_time_mean_s"]
+    tv_abrupt = metrics["III: (3.20) M=20 abrupt"]["m_PR_total_variation"]
+    tv_interp = metrics["IV: (3.20) M=20 interpolated"]["m_PR_total_variation"]
+    comps = [
+        Comparison("linearized eigenvalues", THESIS["eigenvalues"], eig.tolist(), kind="info",
+                   note="surrogate: N mode and the zero eigenvalue match; the thermal modes "
+                        "come from the published parameters"),
+        Comparison("N-mode eigenvalue", 0.4096, float(eig.max()), rel_tol=1e-3),
+        Comparison("(3.19)/(3.10) gain-computation time ratio",
+                   THESIS["time_319_mean_s"] / THESIS["time_310_mean_s"],
+                   (t319 / t310) if (t310 and t319) else None, kind="info",
+                   note="thesis: 1.2 s vs 0.8 s mean (P4 2.4 GHz, LMI Control Toolbox); ours: "
+                        "solver-reported Clarabel times"),
+        Comparison("m_PR total variation, interpolated / abrupt (M=20)", 1.0,
+                   tv_interp / tv_abrupt if tv_abrupt else None, rel_tol=0.0, kind="le",
+                   note="thesis: interpolation visibly reduces the m_PR oscillation; "
+                        "ours must be < 1"),
+    ]
+    for key in policies:
+        comps.append(Comparison(f"settling time of N [{key}] (s)", THESIS["settling_limit_s"],
+                                metrics[key]["settling_time_s"], rel_tol=0.0,
+                                kind="info" if quick else "le",
+                                note="first time after which |N − N̄| ≤ 0.3 % (2 % of the "
+                                     "initial 15 % deviation) for the rest of the run"))
+    comps.append(Comparison("M where settling exceeds 2500 s", THESIS["M_crossing"],
+                            crossing if crossing is not None else f"> {max(sweep_Ms, default=0)}",
+                            kind="info", note="thesis: beyond M = 30 (Fig. 3.6)"))
+    result = CaseResult(
+        name=NAME, title=TITLE, comparisons=comps,
+        metrics=dict(
+            policies=metrics,
+            m_PR_total_variation=dict(abrupt=tv_abrupt, interpolated=tv_interp),
+            M_sweep_settling_time_s={str(k): v for k, v in sweep_settle.items()},
+            M_crossing_2500s=crossing,
+            equilibrium_residual=eq_res,
+            surrogate_calibration=dict(W_loss_PC=p.W_loss_PC, W_loss_SG=p.W_loss_SG,
+                                       nu_bar=p.nu_bar, u2_bar=p.u2_bar),
+            literal_enthalpy_problem_at_x0=literal,
+            n_steps=n_steps, quick=quick,
+            all_constraints_met=all(m["constraints_met"] for m in metrics.values()),
+        ),
+        assumptions=[
+            "Plant: documented surrogate (Fazekas et al. 2007 parameters, Paks Unit 3), losses "
+            "and neutron kinetics calibrated to the thesis operating point (SPEC §3.4).",
+            "Insurge enthalpy of (C.1d) in the mixing form c_pPR m_PR (T_HL − T_PR); the literal "
+            "form makes (3.10) with the constraints infeasible at x(0) (see "
+            "literal_enthalpy_problem_at_x0).",
+            "Scheduling box rho1 = x2 in [-6, 1] K, rho2 = x4 in [-1, 1] K; fifth vertex = the "
+            "m_PR <= 0 mode (C.10).",
+            "Settling time: first time after which |N - N_bar| <= 0.3 % for the rest of the run.",
+            "Output constraints act on successor states (Kothare): |x1| <= 10 checked for k >= 1.",
+            "Before the first update, (3.10) is solved at x0; updates at k = nM, n >= 0; the "
+            "previous gain of (3.19) is the gain running during the computation window.",
+            "A failed, uncertified or late solve keeps the running gain (recorded as a fault).",
+            "SDP scaling: x by [15, 4.8, 1, 1], u by its bounds, gamma by 1000.",
+        ],
+        figures=figures,
+        timings=dict(total_s=time.perf_counter() - t_start),
+    )
+    result.write(out_dir)
+    return result
