@@ -77,6 +77,13 @@ MPC_SOLVER_VARIANTS = {
                       tol_feas=1e-8, max_iter=300)],
 }
 
+#: First options of the multirate problem (3.19): its F̄ family makes the NPP SDP harder to
+#: equilibrate; Clarabel without equilibration converges there where the default fails.
+MPC_SOLVER_OPTS_MULTIRATE = {
+    "CLARABEL": dict(equilibrate_enable=False, tol_gap_abs=1e-7, tol_gap_rel=1e-7,
+                     tol_feas=1e-8, max_iter=300),
+}
+
 MPC_SOLVER_OPTS = {
     "CLARABEL": dict(tol_gap_abs=1e-9, tol_gap_rel=1e-9, tol_feas=1e-9, max_iter=300),
     "SCS": dict(eps_abs=1e-8, eps_rel=1e-8, max_iters=100_000),
@@ -240,7 +247,8 @@ class RobustMPC:
         if solvers is None:
             solvers = ["CLARABEL"] if "CLARABEL" in cp.installed_solvers() else solver_path()
         self.solvers = list(solvers)
-        opts = {k: dict(v) for k, v in MPC_SOLVER_OPTS.items()}
+        first = MPC_SOLVER_OPTS_MULTIRATE if self.multirate else MPC_SOLVER_OPTS
+        opts = {k: dict(v) for k, v in {**MPC_SOLVER_OPTS, **first}.items()}
         for k, v in (solver_opts or {}).items():
             opts.setdefault(k, {}).update(v)
         self.solver_opts = opts
@@ -484,6 +492,8 @@ class RobustMPC:
         what = f"robust MPC (Algorithm {self.algorithm}) at x"
         for name in self.solvers:
             variants = [self.solver_opts.get(name, {})] + MPC_SOLVER_VARIANTS.get(name, [])
+            if self.multirate and name in MPC_SOLVER_OPTS:
+                variants.insert(1, MPC_SOLVER_OPTS[name])
             for opts in variants:
                 try:
                     rep = solve_verified(self.problem, check, [name], what=what,

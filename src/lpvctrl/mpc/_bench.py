@@ -1,0 +1,106 @@
+"""Benchmarks of the robust MPC (SPEC §6), each against a baseline measured in the same run.
+
+* ``kothare_step_npp`` — one (3.10) step on the NPP embedding (4 states, 5 vertices, both
+  constraint families): our wall time per solve (parameter update, solve, certificate) vs the
+  solver's own reported time (target ≤ 1.3×) and vs rebuilding the cvxpy problem for every
+  step (target ≥ 5× faster).
+* ``multirate_amortized_npp`` — compute per sample of the (3.20) policy with M = 20, ℓ = 2
+  vs the every-step policy (3.10), closed loop on the LPV model (target ≤ 1/10).
+
+Thesis reference (3.5.1, P4 2.4 GHz, MATLAB LMI Control Toolbox): (3.10) 0.7–1.02 s, mean
+0.8 s; (3.19) 1.1–1.4 s, mean 1.2 s per gain computation.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+
+import numpy as np
+
+from ..bench import register
+
+
+def _npp():
+    from ..cases import npp
+    from ..cases.npp_model import npp_polytope
+
+    return npp, npp_polytope()
+
+
+def _states(sys, npp, n):
+    """States along a closed loop of the LPV model (vertex 0), the NPP transient."""
+    from .kothare import RobustMPC
+
+    mpc = RobustMPC(sys, npp.Q1, npp.R, **npp.MPC_KW)
+    x = npp.X0.copy()
+    out = []
+    F = mpc.solve(x).F
+    for k in range(n * 10):
+        if k % 10 == 0:
+            out.append(x.copy())
+        x = sys.A[0] @ x + sys.B2[0] @ (F @ x)
+    return mpc, out
+
+
+@register("kothare_step_npp")
+def bench_kothare_step(quick: bool = False) -> dict:
+    npp, sys = _npp()
+    n = 4 if quick else 12
+    mpc, states = _states(sys, npp, n)
+    walls, solver = [], []
+    for x in states:
+        t0 = time.perf_counter()
+        sol = mpc.solve(x)
+        walls.append(time.perf_counter() - t0)
+        solver.append(sol.report.solve_time)
+    rebuild = []
+    for x in states[: max(2, n // 3)]:
+        t0 = time.perf_counter()
+        mpc.rebuilt().solve(x)
+        rebuild.append(time.perf_counter() - t0)
+    ours = statistics.median(walls)
+    ratio_solver = statistics.median(w / s for w, s in zip(walls, solver, strict=True) if s > 0)
+    base = statistics.median(rebuild)
+    return dict(
+        name="kothare_step_npp", median_s=ours, baseline_median_s=base, ratio=base / ours,
+        solver_reported_median_s=statistics.median(solver),
+        wall_over_solver_time=ratio_solver,
+        target="wall ≤ 1.3× solver time; ≥ 5× faster than rebuild",
+        met=bool(ratio_solver <= 1.3 and base / ours >= 5),
+        note=(f"(3.10)+(3.13)+(3.15), 5 vertices; wall/solver = {ratio_solver:.2f}; "
+              "thesis (3.10): 0.7–1.02 s, mean 0.8 s (P4 2.4 GHz, LMI Control Toolbox)"),
+    )
+
+
+@register("multirate_amortized_npp")
+def bench_multirate(quick: bool = False) -> dict:
+    from .multirate import MultirateMPC
+
+    npp, sys = _npp()
+    n_steps = 40 if quick else 100
+
+    def closed_loop(**policy):
+        ctl = MultirateMPC(sys, npp.Q1, npp.R, **policy, **npp.MPC_KW)
+        x = npp.X0.copy()
+        ctl.reset(x)
+        t_ctl = 0.0
+        for _ in range(n_steps):
+            t0 = time.perf_counter()
+            u = ctl.step(x)
+            t_ctl += time.perf_counter() - t0
+            x = sys.A[0] @ x + sys.B2[0] @ u
+        ups = [e for e in ctl.events if e.kind == "update"]
+        t319 = np.mean([e.solve_time for e in ups]) if ups else float("nan")
+        return t_ctl / n_steps, t319
+
+    every, t310 = closed_loop(M=1, ell=0)
+    multi, t319 = closed_loop(M=20, ell=2, interpolate=True)
+    return dict(
+        name="multirate_amortized_npp", median_s=multi, baseline_median_s=every,
+        ratio=every / multi, target="amortized per sample ≤ 1/10 of every-step",
+        met=bool(multi <= every / 10),
+        solve_time_310_mean_s=t310, solve_time_319_mean_s=t319,
+        note=(f"(3.20) M=20, ℓ=2 vs (3.10) every step, {n_steps} samples on the LPV model; "
+              f"(3.19)/(3.10) solve-time ratio {t319 / t310:.2f} (thesis 1.2 s / 0.8 s = 1.5)"),
+    )
