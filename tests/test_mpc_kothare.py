@@ -200,3 +200,28 @@ def test_infeasible_initial_state(plant):
         mpc.solve([50.0, -40.0])
     assert info.value.status is not None
     assert "infeasible" in str(info.value)
+
+
+def test_euclidean_output_constraint(plant, rng):
+    mpc = RobustMPC(plant, Q1, R, u_max=1.5, y_max=2.5, C_y=np.eye(2), y_norm="euclidean")
+    sol = mpc.solve([-1.5, 1.0])
+    assert sol.certificate.ok
+    L = np.linalg.cholesky(sol.Q)
+    for _ in range(300):
+        z = rng.normal(size=2)
+        z = L @ (z / np.linalg.norm(z))
+        for A, B in zip(plant.A, plant.B2, strict=True):
+            assert np.linalg.norm((A + B @ sol.F) @ z) <= 2.5 + 1e-6
+
+
+def test_algorithm_b_multirate_previous_gain():
+    A = np.array([[1.0, 0.1], [0.0, 0.99]])
+    B = np.array([[0.0], [0.0787]])
+    usys = lc.UncertainSystem(A, B, np.array([[0.0], [0.1]]), np.array([[0.0, 0.5]]),
+                              C=np.array([[1.0, 0.0]]))
+    base = RobustMPC(usys, np.eye(2), np.array([[0.01]]), u_max=2.0, y_max=1.5)
+    F_bar = base.solve([1.0, 0.0]).F
+    mr = RobustMPC(usys, np.eye(2), np.array([[0.01]]), u_max=2.0, y_max=1.5, multirate=True)
+    sol = mr.solve([0.8, 0.05], F_prev=F_bar)
+    names = sol.certificate.margins
+    assert sol.certificate.ok and "decrease_prev[0]" in names and "output_prev[0,0]" in names
