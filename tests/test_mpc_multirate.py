@@ -151,3 +151,20 @@ def test_lyapunov_bound_non_increasing_every_step_and_multirate(plant, rng):
 def test_bad_policy(plant, kw, match):
     with pytest.raises(lc.DimensionError, match=match):
         MultirateMPC(plant, Q1, R, **kw)
+
+
+def test_policy_318_gain_applied_from_k_plus_ell(plant, rng):
+    """(3.18), M = ℓ = 2: the gain computed from x_k runs on [k+2, k+4)."""
+    ctl = MultirateMPC(plant, Q1, R, M=2, ell=2, **KW)
+    res = simulate(ctl, _lpv_step(plant, rng), X0, 10)
+    sols = dict(ctl.solutions)
+    assert sorted(sols) == [0, 2, 4, 6, 8]
+    np.testing.assert_allclose(res.F[0], ctl.initial.F)
+    np.testing.assert_allclose(res.F[1], ctl.initial.F)
+    for k in (2, 4, 6, 8):
+        np.testing.assert_allclose(res.F[k], sols[k].F)
+        np.testing.assert_allclose(res.F[k + 1], sols[k].F)
+        # it was computed from x_{k−2} with F̄ = the gain running then
+        np.testing.assert_allclose(sols[k].x, res.x[k - 2])
+        np.testing.assert_allclose(sols[k].F_prev, res.F[k - 2])
+    _check_constraints(res)

@@ -157,6 +157,14 @@ class MultirateMPC:
             self.events.append(GainEvent(k, "update", "", st, wall, sol.gamma))
         return sol
 
+    def _adopt(self, k: int) -> None:
+        if self._pending is not None and k == self._pending[0]:
+            sol = self._pending[1]
+            self._pending = None
+            if sol is not None:
+                self.F_new = sol.F
+                self.solutions.append((k, sol))
+
     def gain(self, k: int) -> np.ndarray:
         """The gain in force at sample ``k`` (after the bookkeeping of :meth:`step`)."""
         t = k - self.k_update
@@ -173,6 +181,7 @@ class MultirateMPC:
             raise RuntimeError("call reset(x0) before step()")
         x = self.base.check_state(x)
         k = self.k
+        self._adopt(k)  # a result due now (with M = ℓ it is due exactly at the next update)
         if k % self.M == 0:
             # a new period: the previous target is now fully in force
             if self.F_new is not self.F_old:
@@ -180,12 +189,7 @@ class MultirateMPC:
             self.k_update = k
             sol = self._compute(k, x, self.F_old)
             self._pending = (k + self.ell, sol)
-        if self._pending is not None and k == self._pending[0]:
-            sol = self._pending[1]
-            self._pending = None
-            if sol is not None:
-                self.F_new = sol.F
-                self.solutions.append((k, sol))
+            self._adopt(k)  # ℓ = 0: available at once
         F = self.gain(k)
         self.k += 1
         return F @ x
