@@ -95,6 +95,7 @@ def _metrics(res, band):
     walls = np.array([e.wall_time for e in res.events if e.kind == "update"])
     return dict(
         settling_time_s=settling_time(t, res.x[:, 0], band),
+        settling_time_5pct_s=settling_time(t, res.x[:, 0], 2.5 * band),
         max_abs_x1_k_ge_1=float(np.abs(res.x[1:, 0]).max()),
         max_abs_x4=float(np.abs(res.x[:, 3]).max()),
         max_abs_u1=float(np.abs(res.u[:, 0]).max()),
@@ -237,12 +238,14 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
         metrics[key]["V_non_increasing_fraction_on_plant"] = _lyapunov_on_plant(r)
 
     sweep_Ms = [] if quick else [10, 20, 30, 40, 60]
-    sweep, sweep_settle = {}, {}
+    sweep, sweep_settle, sweep_settle5 = {}, {}, {}
     for M in sweep_Ms:
         r = (runs["IV: (3.20) M=20 interpolated"] if M == 20
              else _run_policy(sys, n_steps, M=M, ell=2, interpolate=True))
         sweep[M] = r
-        sweep_settle[M] = _metrics(r, band)["settling_time_s"]
+        mm = _metrics(r, band)
+        sweep_settle[M] = mm["settling_time_s"]
+        sweep_settle5[M] = mm["settling_time_5pct_s"]
     crossing = next((M for M in sweep_Ms if sweep_settle[M] > THESIS["settling_limit_s"]), None)
 
     literal = _literal_feasibility()
@@ -283,6 +286,7 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
             policies=metrics,
             m_PR_total_variation=dict(abrupt=tv_abrupt, interpolated=tv_interp),
             M_sweep_settling_time_s={str(k): v for k, v in sweep_settle.items()},
+            M_sweep_settling_time_5pct_s={str(k): v for k, v in sweep_settle5.items()},
             M_crossing_2500s=crossing,
             equilibrium_residual=eq_res,
             surrogate_calibration=dict(W_loss_PC=p.W_loss_PC, W_loss_SG=p.W_loss_SG,
@@ -299,7 +303,8 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
             "literal_enthalpy_problem_at_x0).",
             "Scheduling box rho1 = x2 in [-6, 1] K, rho2 = x4 in [-1, 1] K; fifth vertex = the "
             "m_PR <= 0 mode (C.10).",
-            "Settling time: first time after which |N - N_bar| <= 0.3 % for the rest of the run.",
+            "Settling time: first time after which |N - N_bar| <= 0.3 % (2 % of the initial "
+            "deviation) for the rest of the run; the 5 % band (0.75 %) is reported too.",
             "Output constraints act on successor states (Kothare): |x1| <= 10 checked for k >= 1.",
             "Before the first update, (3.10) is solved at x0; updates at k = nM, n >= 0; the "
             "previous gain of (3.19) is the gain running during the computation window.",
