@@ -28,3 +28,7 @@ __all__ = [
     "Polytope", "max_d_invariant_set", "verify_d_invariant", "PiecewiseMPC",
     "InterpolatingController",
 ]
+
+from .mpc import RobustMPC  # noqa: E402  (Chapter 3, Kothare LMI robust MPC)
+
+__all__ += ["RobustMPC"]
