@@ -14,6 +14,7 @@ from .errors import (
 )
 from .interpolation import InterpolatingController
 from .lmi import HinfDesign, hinf_state_feedback, l2_gain, l2_gain_analysis, quadratic_stability
+from .mpc import RobustMPC
 from .mpc.piecewise import PiecewiseMPC
 from .sets import Polytope, max_d_invariant_set, verify_d_invariant
 from .systems import Partition, PiecewisePolytopicSystem, PolytopicSystem, UncertainSystem
@@ -25,10 +26,6 @@ __all__ = [
     "InfeasibleError", "LpvError", "NotConvergedError", "NotInSetError", "SolverError",
     "HinfDesign", "hinf_state_feedback", "l2_gain", "l2_gain_analysis", "quadratic_stability",
     "Partition", "PiecewisePolytopicSystem", "PolytopicSystem", "UncertainSystem",
-    "Polytope", "max_d_invariant_set", "verify_d_invariant", "PiecewiseMPC",
+    "Polytope", "max_d_invariant_set", "verify_d_invariant", "RobustMPC", "PiecewiseMPC",
     "InterpolatingController",
 ]
-
-from .mpc import RobustMPC  # noqa: E402  (Chapter 3, Kothare LMI robust MPC)
-
-__all__ += ["RobustMPC"]
