@@ -14,8 +14,7 @@ from .errors import (
 )
 from .interpolation import InterpolatingController
 from .lmi import HinfDesign, hinf_state_feedback, l2_gain, l2_gain_analysis, quadratic_stability
-from .mpc import RobustMPC
-from .mpc.piecewise import PiecewiseMPC
+from .mpc import PiecewiseMPC, RobustMPC
 from .sets import Polytope, max_d_invariant_set, verify_d_invariant
 from .systems import Partition, PiecewisePolytopicSystem, PolytopicSystem, UncertainSystem
 

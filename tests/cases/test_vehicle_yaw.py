@@ -110,7 +110,7 @@ def test_quick_reproduction(quick_run):
 
 def test_single_box_polytope_not_certified_near_origin():
     # the thesis's one "large" polytope: plain (3.10)/(3.12) fails even at a 0.01 rad error
-    box = vy._PlainKothare(vy.single_polytope_vertices("box"), vy.Q1, vy.R, vy.DELTA_MAX)
+    box = vy.SinglePolytopeMPC(vy.single_polytope_vertices("box"), vy.Q1, vy.R, vy.DELTA_MAX)
     ok, status, gamma = box.feasible([0.01, 0.0, 0.0])
     assert not ok and gamma is None and status
     # while the piecewise design is certified far from the origin

@@ -40,14 +40,13 @@ import itertools
 import time
 from pathlib import Path
 
-import cvxpy as cp
 import numpy as np
 
 from ..discretize import css, zoh
 from ..errors import InfeasibleError, SolverError
-from ..lmi.core import certify, solve_verified, sym_block, sym_block_np
+from ..mpc import RobustMPC
 from ..mpc.piecewise import PiecewiseMPC, count_lmis
-from ..systems import Partition, PiecewisePolytopicSystem
+from ..systems import Partition, PiecewisePolytopicSystem, PolytopicSystem
 from .common import CaseResult, Comparison
 
 NAME = "vehicle-yaw"
@@ -268,63 +267,24 @@ def single_polytope_vertices(kind: str = "box") -> list[tuple[np.ndarray, np.nda
     return out
 
 
-class _PlainKothare:
-    """Minimal private Kothare Algorithm A (3.10) with the input bound (3.12).
-
-    ``min γ`` s.t. ``[[1, xᵀ], [x, Q]] ⪰ 0``, ``[[u²max I, Y], [Yᵀ, Q]] ⪰ 0`` and for every
-    vertex ``[[Q, ·, ·, ·], [A Q + B Y, Q, ·, ·], [Q1^½ Q, 0, γI, ·], [R^½ Y, 0, 0, γI]] ⪰ 0``.
-    Built once with ``x`` as a Parameter. (To be replaced by ``lpvctrl.mpc.RobustMPC``.)
-    """
+class SinglePolytopeMPC:
+    """The thesis's failed alternative: plain Kothare (3.10) with the input bound (3.12) on one
+    polytope containing every CSS model (:class:`lpvctrl.mpc.RobustMPC` on its vertices)."""
 
     def __init__(self, vertices, Q1, R, u_max):
-        nx, nu = vertices[0][1].shape
-        w, V = np.linalg.eigh(Q1)
-        keep = w > 1e-12
-        L1 = np.sqrt(w[keep])[:, None] * V[:, keep].T
-        Rh = np.linalg.cholesky(R).T
-        self.Q = cp.Variable((nx, nx), symmetric=True)
-        self.Y = cp.Variable((nu, nx))
-        self.g = cp.Variable()
-        self.x = cp.Parameter(nx)
-        self.verts, self.L1, self.Rh, self.u_max = vertices, L1, Rh, u_max
-        nl = L1.shape[0]
-        m = 1e-7
-        Q, Y, g = self.Q, self.Y, self.g
-        cons = [sym_block([[np.ones((1, 1))], [cp.reshape(self.x, (nx, 1), order="F"), Q]])
-                >> 0,
-                sym_block([[u_max ** 2 * np.eye(nu)], [Y.T, Q]]) >> m * np.eye(nu + nx)]
-        for A, B in vertices:
-            M = sym_block([[Q], [A @ Q + B @ Y, Q], [L1 @ Q, np.zeros((nl, nx)), g * np.eye(nl)],
-                           [Rh @ Y, np.zeros((nu, nx)), np.zeros((nu, nl)), g * np.eye(nu)]])
-            cons.append(M >> m * np.eye(M.shape[0]))
-        self.problem = cp.Problem(cp.Minimize(g), cons)
-
-    def _check(self, x):
-        Q, Y, g = self.Q.value, self.Y.value, float(self.g.value)
-        nx, nu = Q.shape[0], Y.shape[0]
-        nl = self.L1.shape[0]
-        mats = {"3.10b": sym_block_np([[np.ones((1, 1))], [x.reshape(-1, 1), Q]]),
-                "3.12": sym_block_np([[self.u_max ** 2 * np.eye(nu)], [Y.T, Q]]), "Q>0": Q}
-        for v, (A, B) in enumerate(self.verts):
-            mats[f"3.10c v{v}"] = sym_block_np(
-                [[Q], [A @ Q + B @ Y, Q], [self.L1 @ Q, np.zeros((nl, nx)), g * np.eye(nl)],
-                 [self.Rh @ Y, np.zeros((nu, nx)), np.zeros((nu, nl)), g * np.eye(nu)]])
-        return certify(mats, strict=("Q>0",))
+        sys = PolytopicSystem(A=[a for a, _ in vertices], B2=[b for _, b in vertices], dt=TS)
+        self.mpc = RobustMPC(sys, Q1, R, u_max=[u_max])
 
     def feasible(self, x) -> tuple[bool, str, float | None]:
         """(certified?, status trail, γ) at state ``x``."""
-        x = np.asarray(x, dtype=float)
-        self.x.value = x
         try:
-            rep = solve_verified(self.problem, lambda: self._check(x), solvers=["CLARABEL"],
-                                 what="single-polytope (3.10)",
-                                 solver_opts={"CLARABEL": dict(max_iter=100)})
-            return True, rep.status, float(self.g.value)
+            sol = self.mpc.solve(np.asarray(x, dtype=float))
+            return True, str(sol.status), float(sol.gamma)
         except (InfeasibleError, SolverError) as exc:
             return False, str(exc).split("(", 1)[-1].rstrip(")"), None
 
 
-def largest_feasible_step(ctrl: _PlainKothare, x_dir, hi: float, iters: int) -> dict:
+def largest_feasible_step(ctrl: SinglePolytopeMPC, x_dir, hi: float, iters: int) -> dict:
     """Bisection on ``a ∈ (0, hi]`` for the largest certified-feasible state ``a·x_dir``."""
     x_dir = np.asarray(x_dir, dtype=float)
     ok_hi, st_hi, _ = ctrl.feasible(hi * x_dir)
@@ -489,13 +449,13 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
     # single big polytope
     t0 = time.perf_counter()
     e1 = np.array([1.0, 0.0, 0.0])
-    hull = _PlainKothare(single_polytope_vertices("hull"), Q1, R, DELTA_MAX)
+    hull = SinglePolytopeMPC(single_polytope_vertices("hull"), Q1, R, DELTA_MAX)
     hull_step = largest_feasible_step(hull, e1, np.pi, iters=4)
     single = {"hull": dict(n_vertices=6, largest_heading_error_rad=hull_step["largest"],
                            detail=hull_step)}
     if not quick:
         box_v = single_polytope_vertices("box")
-        box = _PlainKothare(box_v, Q1, R, DELTA_MAX)
+        box = SinglePolytopeMPC(box_v, Q1, R, DELTA_MAX)
         first_err = np.array(X0) - np.array([steps[0][1], 0.0, 0.0])
         tests = {}
         for name, x in (("x0", X0), ("first reference step e", first_err),

@@ -9,6 +9,7 @@
 
 from .kothare import MPCSolution, RobustMPC, input_rate_augmentation
 from .multirate import GainEvent, MultirateMPC, SimResult, simulate
+from .piecewise import PiecewiseMPC, PiecewiseSolution
 
-__all__ = ["GainEvent", "MPCSolution", "MultirateMPC", "RobustMPC", "SimResult",
-           "input_rate_augmentation", "simulate"]
+__all__ = ["GainEvent", "MPCSolution", "MultirateMPC", "PiecewiseMPC", "PiecewiseSolution",
+           "RobustMPC", "SimResult", "input_rate_augmentation", "simulate"]
