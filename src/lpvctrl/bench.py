@@ -23,6 +23,7 @@ BENCH_MODULES = (
     "lpvctrl.mpc._bench",
     "lpvctrl.mpc.piecewise_bench",
     "lpvctrl.formation._bench",
+    "lpvctrl.export._bench",
     "lpvctrl.campaign_bench",
 )
 
