@@ -173,3 +173,20 @@ def test_roundtrip_interpolation_design_and_c_export(tmp_path):
     p.write_text(json.dumps(doc))
     with pytest.raises(DesignFormatError, match="not d-invariant"):
         load_design(p)
+
+
+def test_roundtrip_robust_mpc_settings(tmp_path):
+    from lpvctrl import RobustMPC, UncertainSystem
+
+    sys = unstable_system()
+    mpc = RobustMPC(sys, np.eye(2), np.eye(1), u_max=[1.0])
+    out = load_design(save_design(mpc, tmp_path / "mpc"))
+    x = np.array([0.5, -0.2])
+    a, b = mpc.solve(x), out.solve(x)
+    np.testing.assert_allclose(a.F, b.F, rtol=1e-6, atol=1e-8)
+    assert abs(a.gamma - b.gamma) <= 1e-6 * a.gamma
+    usys = UncertainSystem(A=np.diag([0.9, 0.8]), B=[[0.0], [1.0]], Bp=np.eye(2) * 0.1,
+                           Cq=np.eye(2), blocks=[1, 1], dt=1.0)
+    m2 = load_design(save_design(RobustMPC(usys, np.eye(2), np.eye(1), u_max=[2.0]),
+                                 tmp_path / "mpcB"))
+    assert m2.algorithm == "B" and m2.sys.blocks == (1, 1)

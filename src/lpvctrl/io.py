@@ -272,6 +272,14 @@ def _register_builtin_kinds() -> None:
 
     register_kind("interpolation_design", InterpolationDesign, InterpolationDesign.to_record,
                   InterpolationDesign.from_record)
+    from .mpc.kothare import RobustMPC
+    from .systems import UncertainSystem
+
+    register_kind("uncertain_system", UncertainSystem,
+                  lambda u: dict(A=list(u.A), B=list(u.B), Bp=u.Bp, Cq=u.Cq, Dqu=u.Dqu,
+                                 blocks=list(u.blocks), C=u.C, dt=u.dt),
+                  lambda d: UncertainSystem(**d))
+    register_kind("robust_mpc", RobustMPC, RobustMPC.to_record, RobustMPC.from_record)
     register_dataclass("gain_schedule_law", GainScheduleLaw)
     for hook in _EXTRA_REGISTRATIONS:
         hook()

@@ -189,6 +189,11 @@ class RobustMPC:
                  X_diagonal: bool = False, multirate: bool = False,
                  x_scale=None, u_scale=None, gamma_scale: float = 1.0, solvers=None,
                  solver_opts=None):
+        # the settings as given: what a saved design stores (the SDP is rebuilt on load)
+        self.settings = dict(Q1=Q1, R=R, u_max=u_max, y_max=y_max, C_y=C_y, u_norm=u_norm,
+                             y_norm=y_norm, X_diagonal=X_diagonal, multirate=multirate,
+                             x_scale=x_scale, u_scale=u_scale, gamma_scale=gamma_scale,
+                             solvers=None if solvers is None else list(solvers))
         if isinstance(sys, UncertainSystem):
             self.algorithm = "B"
             nominal = sys.nominal
@@ -424,6 +429,16 @@ class RobustMPC:
 
     def check_gain(self, F, name: str = "F_prev") -> np.ndarray:
         return as_matrix(F, name, (self.nu, self.nx))
+
+    def to_record(self) -> dict:
+        """System and settings, for :func:`lpvctrl.io.save_design` (solver options excluded)."""
+        rec = {k: (np.asarray(v, dtype=float) if isinstance(v, (list, tuple, np.ndarray))
+                   and k != "solvers" else v) for k, v in self.settings.items()}
+        return dict(sys=self.sys, **rec)
+
+    @classmethod
+    def from_record(cls, d: dict) -> RobustMPC:
+        return cls(**d)
 
     def solve(self, x, F_prev=None) -> MPCSolution:
         """Solve (3.10)/(3.11) — or (3.19) when ``multirate`` — at state ``x``.
