@@ -15,6 +15,8 @@ independent reference (tests) and as the naive baseline (benchmark).
 
 from __future__ import annotations
 
+import os
+import sys
 from dataclasses import dataclass
 
 import highspy
@@ -50,6 +52,27 @@ class LPResult:
     x: np.ndarray | None
 
 
+_BANNER_DONE = False
+
+
+def _new_highs():
+    """A Highs instance; the first one of a process prints a licence banner on the C-level
+    stdout, which would land in the middle of CLI output and reports: it goes to /dev/null."""
+    global _BANNER_DONE
+    if _BANNER_DONE:
+        return highspy.Highs()
+    _BANNER_DONE = True
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 1)
+            return highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
 class LinearProgram:
     """A reusable HiGHS model of ``{x ∈ Rⁿ | A x ≤ b, lb ≤ x ≤ ub}``; maximize many costs.
 
@@ -78,7 +101,7 @@ class LinearProgram:
         self.n = A.shape[1]
         self.m = 0
         self.n_solves = 0
-        h = highspy.Highs()
+        h = _new_highs()
         h.setOptionValue("output_flag", False)
         h.setOptionValue("presolve", "off")
         h.setOptionValue("solver", "simplex")
