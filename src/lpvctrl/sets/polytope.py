@@ -26,7 +26,7 @@ import numpy as np
 
 from .._validation import as_matrix, as_vector
 from ..errors import DimensionError, InfeasibleError
-from .lp import INF, LinearProgram
+from .lp import INF, LinearProgram, _new_highs
 
 #: Points at most this far outside a (unit-normal) facet count as inside.
 CONTAINS_TOL = 1e-9
@@ -465,11 +465,9 @@ class Polytope:
         """``min_x max_j (a_jᵀx − b_j)`` over ``Π x = y`` (≤ 0 iff ``y ∈ Π P``); one LP."""
         Pi = _projection_matrix(self.dim, dims, matrix, any_rows=True)
         y = as_vector(y, "y", Pi.shape[0])
-        import highspy
-
         n = self.dim
         m = self.n_constraints
-        h = highspy.Highs()
+        h = _new_highs()
         h.setOptionValue("output_flag", False)
         h.addVars(n + 1, np.full(n + 1, -INF), np.full(n + 1, INF))
         # A x - s ≤ b
