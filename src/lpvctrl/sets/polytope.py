@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import cached_property
 
-import highspy  # noqa: E402  (model status codes)
+import highspy
 import numpy as np
 
 from .._validation import as_matrix, as_vector
