@@ -90,7 +90,7 @@ def _connect(workers: int, scheduler: str | None, timeout: float):
 
 def run_campaign(spec: CampaignSpec, out_dir, workers: int = 1, scheduler: str | None = None,
                  chunk_size: int = 20, progress: Callable[[int, int], None] | None = None,
-                 timeout: float = 10.0, max_chunks: int | None = None) -> Path:
+                 timeout: float = 10.0, max_chunks: int | None = None, client=None) -> Path:
     """Execute (or resume) a campaign; returns the folder of the Parquet dataset.
 
     Parameters
@@ -105,6 +105,8 @@ def run_campaign(spec: CampaignSpec, out_dir, workers: int = 1, scheduler: str |
         Runs per chunk (the unit of atomic writing and of resumption).
     max_chunks : int, optional
         Stop after this many new chunks (used to test resumption).
+    client : distributed.Client, optional
+        Use this client (and its cluster) instead of starting one; it is left open.
     """
     if not (isinstance(chunk_size, int) and chunk_size >= 1):
         raise CampaignError(f"chunk_size must be a positive integer, got {chunk_size!r}")
@@ -143,7 +145,7 @@ def run_campaign(spec: CampaignSpec, out_dir, workers: int = 1, scheduler: str |
         progress(done, len(chunks))
     if not todo:
         return parts
-    if workers == 0 and not scheduler:
+    if workers == 0 and not scheduler and client is None:
         for i in todo:
             _write_chunk(parts / f"chunk-{i:06d}.parquet", _run_chunk(spec.task, chunks[i]))
             done += 1
@@ -152,7 +154,10 @@ def run_campaign(spec: CampaignSpec, out_dir, workers: int = 1, scheduler: str |
         return parts
     from distributed import as_completed
 
-    client, cluster = _connect(workers, scheduler, timeout)
+    own = client is None
+    cluster = None
+    if own:
+        client, cluster = _connect(workers, scheduler, timeout)
     try:
         futs = {client.submit(_run_chunk, spec.task, chunks[i], pure=False): i for i in todo}
         for fut in as_completed(futs):
@@ -162,9 +167,10 @@ def run_campaign(spec: CampaignSpec, out_dir, workers: int = 1, scheduler: str |
             if progress:
                 progress(done, len(chunks))
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        if own:
+            client.close()
+            if cluster is not None:
+                cluster.close()
     return parts
 
 
