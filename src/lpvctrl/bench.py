@@ -105,6 +105,8 @@ def to_markdown(results: dict) -> str:
     def fmt(t):
         if t is None:
             return "—"
+        if t < 1e-6:
+            return f"{t * 1e9:.0f} ns"
         return f"{t * 1e6:.1f} µs" if t < 1e-3 else f"{t * 1e3:.2f} ms" if t < 1 else f"{t:.2f} s"
 
     for r in results["results"]:
