@@ -145,7 +145,7 @@ def figures(st: Study, out_dir: Path, prefix: str, fig_numbers: dict) -> list[st
     from ..sets.plotting import plot_iterations
 
     res_b = max_d_invariant_set(st.sys, st.Kb.K, X=st.X, U=st.U, W=st.W, history=True)
-    fig, ax = plt.subplots(figsize=(6, 5))
+    fig, ax = plt.subplots(figsize=(7.5, 5))
     plot_iterations(ax, res_b, title=f"Fig. 4.1 equivalent: Algorithm 1 iterates for Kb "
                                      f"({res_b.iterations} steps)")
     save(fig, "algorithm1_Kb")

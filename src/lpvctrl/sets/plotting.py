@@ -59,7 +59,7 @@ def plot_sets(ax, sets: Sequence[Polytope], labels: Sequence[str] | None = None,
     if title:
         ax.set_title(title)
     if legend and any(lb is not None for lb in labels):
-        ax.legend(loc="best", fontsize="small")
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize="small")
     ax.grid(True, alpha=0.3)
     return ax
 
@@ -77,13 +77,16 @@ def plot_iterations(ax, result, cmap: str = "viridis", xlabel: str = "$x_1$",
         raise ValueError("result has no set history: call max_d_invariant_set(..., history=True)")
     cm = matplotlib.colormaps[cmap]
     k = len(hist)
+    # label a handful of iterates only: with many passes a full legend would cover the sets
+    shown = set(np.unique(np.linspace(0, k - 1, min(k, 6)).round().astype(int)).tolist())
     for t, S in enumerate(hist):
-        S.plot(ax, color=cm(t / max(k - 1, 1)), alpha=0.15, label=f"$S_{{{t}}}$")
+        S.plot(ax, color=cm(t / max(k - 1, 1)), alpha=0.15,
+               label=f"$S_{{{t}}}$" if t in shown else None)
     result.set.plot(ax, color="k", fill=False, linewidth=2.5, label="maximal d-invariant set")
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     if title:
         ax.set_title(title)
-    ax.legend(loc="best", fontsize="small")
+    ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize="small")
     ax.grid(True, alpha=0.3)
     return ax
