@@ -49,6 +49,7 @@ def test_cli_campaign_and_unknown_name(tmp_path):
     assert r.exit_code == 0, r.stdout
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["runs"] == 6 and s["bound_violations"]["max"] == 0
+    assert (tmp_path / "summary.png").stat().st_size > 5000
     r = CliRunner().invoke(app, ["campaign", "nope", "--out", str(tmp_path / "x")])
     assert r.exit_code == 2 and "unknown campaign" in " ".join(r.stdout.split())
 

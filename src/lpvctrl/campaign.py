@@ -281,3 +281,28 @@ def sweep(values: Sequence, key: str, base: dict, seed: int = 0) -> list[dict]:
     """Runs of a parameter sweep: ``base`` with ``key`` set to each value (own seeds)."""
     return [{**base, key: v, "seed": s} for v, s in zip(values, run_seeds(seed, len(values)),
                                                       strict=True)]
+
+
+def plot_results(cols: dict[str, np.ndarray], path, max_panels: int = 6) -> Path | None:
+    """Histograms of the result columns (not parameters) of a campaign, one panel each."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    keys = [k for k, v in cols.items() if k not in ("run_id", "wall_s")
+            and not k.startswith("param_") and v.dtype.kind in "fiub"][:max_panels]
+    if not keys:
+        return None
+    fig, axs = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 2.8), squeeze=False)
+    for ax, k in zip(axs[0], keys, strict=False):
+        v = cols[k].astype(float)
+        ax.hist(v[np.isfinite(v)], bins=40, color="C0")
+        ax.set_title(f"{k}\nmax {np.nanmax(v):.3g}", fontsize="small")
+        ax.tick_params(labelsize="x-small")
+    fig.suptitle(f"{len(cols['run_id'])} runs", fontsize="small")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

@@ -119,8 +119,12 @@ def campaign(case: str = typer.Argument(..., help="Campaign name (a case id or b
     except camp.CampaignError as exc:
         console.print(f"[red]error:[/red] {exc}")
         raise typer.Exit(2) from None
-    summary = camp.summarize(camp.load_results(out))
+    cols = camp.load_results(out)
+    summary = camp.summarize(cols)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    fig = camp.plot_results(cols, out / "summary.png")
+    if fig is not None:
+        console.print(f"figure: {fig}")
     console.print_json(json.dumps(summary))
 
 
