@@ -1,31 +1,42 @@
-"""Case 4.7.1 (pressurizer): designs, sets and claims of the thesis (quick settings)."""
+"""Cases 4.7.1 (pressurizer) and 4.7.2 (unstable LPV plant): designs, sets and claims of the
+thesis (quick settings), one parametrized module for both examples."""
 
 import numpy as np
 import pytest
 
-from lpvctrl.cases import pressurizer
+from lpvctrl.cases import pressurizer, unstable_lpv
 from lpvctrl.cases.data import (
     PRESSURIZER_U,
     PRESSURIZER_W,
     PRESSURIZER_X,
     THESIS,
+    UNSTABLE_U,
+    UNSTABLE_W,
+    UNSTABLE_X,
     pressurizer_system,
+    unstable_system,
 )
 from lpvctrl.cases.interpolation_study import design_study, random_check, simulate_study
 
+CASES = {
+    "pressurizer": (pressurizer, pressurizer_system, PRESSURIZER_X, PRESSURIZER_U, PRESSURIZER_W),
+    "unstable-lpv": (unstable_lpv, unstable_system, UNSTABLE_X, UNSTABLE_U, UNSTABLE_W),
+}
 
-@pytest.fixture(scope="module")
-def study():
-    st = design_study(pressurizer_system(), PRESSURIZER_X, PRESSURIZER_U, PRESSURIZER_W,
-                      pressurizer.X0, pressurizer.M_CONTROLLERS, pressurizer.LAMBDA,
-                      gamma_b_max=pressurizer.GAMMA_B_MAX, maxfev=40)
-    d, w = pressurizer.signals()
+
+@pytest.fixture(scope="module", params=list(CASES))
+def study(request):
+    mod, make, X, U, W = CASES[request.param]
+    st = design_study(make(), X, U, W, mod.X0, mod.M_CONTROLLERS, mod.LAMBDA,
+                      gamma_b_max=mod.GAMMA_B_MAX, maxfev=40)
+    d, w = mod.signals()
     simulate_study(st, d, w)
+    st.case = request.param
     return st
 
 
 def test_gamma_a_matches_thesis(study):
-    assert study.Ka.gamma == pytest.approx(THESIS["pressurizer"]["gamma_a"], rel=0.005)
+    assert study.Ka.gamma == pytest.approx(THESIS[study.case]["gamma_a"], rel=0.005)
 
 
 def test_gamma_hat_below_one_and_lemma44(study):
@@ -68,6 +79,8 @@ def test_random_sequences_full(study):
 
 
 def test_ka_alone_needs_large_input(study):
-    """Thesis: Ka alone needs u0 = 90.4 at x0 = [−1, −1] (|u| ≤ 1.7)."""
+    """Thesis (pressurizer): Ka alone needs u0 = 90.4 at x0 = [−1, −1] (|u| ≤ 1.7)."""
+    if "u0_Ka" not in THESIS[study.case]:
+        pytest.skip("the thesis gives u0 of Ka alone for the pressurizer only")
     u0 = float((study.Ka.K @ study.x0)[0])
-    assert u0 == pytest.approx(THESIS["pressurizer"]["u0_Ka"], rel=0.01)
+    assert u0 == pytest.approx(THESIS[study.case]["u0_Ka"], rel=0.01)
