@@ -85,3 +85,13 @@ def test_chapter4_campaign_shares_one_saved_design(tmp_path):
     res = camp.load_results(tmp_path)
     assert len(res["run_id"]) == 6
     assert res["violations"].sum() == 0 and res["dissipation_failures"].sum() == 0
+
+
+def test_lambda_sweep_campaign(tmp_path):
+    spec = camp.make_campaign("unstable-lpv-lambda", 3, seed=0, out_dir=tmp_path)
+    assert [r["lam"] for r in spec.runs] == [1.0, 15.5, 30.0]
+    camp.run_campaign(spec, tmp_path, workers=0, chunk_size=3)
+    res = camp.load_results(tmp_path)
+    # Lemma 4.5: a larger λ relaxes (4.17b), so S can only grow
+    assert np.all(np.diff(res["area_S"]) >= -1e-9)
+    assert np.all(res["gamma_hat"] < 1.0)

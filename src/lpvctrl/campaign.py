@@ -254,8 +254,11 @@ def available_campaigns() -> list[str]:
 
     names = ["l2-pressurizer", "l2-unstable"]
     for cid, mod in cases.CASE_MODULES.items():
-        if hasattr(importlib.import_module(mod), "campaign_spec"):
+        m = importlib.import_module(mod)
+        if hasattr(m, "campaign_spec"):
             names.append(cid)
+        if hasattr(m, "lambda_sweep_spec"):
+            names.append(f"{cid}-lambda")
     return names
 
 
@@ -274,6 +277,11 @@ def make_campaign(name: str, n_runs: int, seed: int = 0, out_dir=None, **kw) -> 
         mod = cases.load(name)
         if hasattr(mod, "campaign_spec"):
             return mod.campaign_spec(n_runs, seed, out_dir=out_dir, **kw)
+    base = name.removesuffix("-lambda")
+    if name.endswith("-lambda") and base in cases.CASE_MODULES:
+        mod = cases.load(base)
+        if hasattr(mod, "lambda_sweep_spec"):
+            return mod.lambda_sweep_spec(n_runs, seed, out_dir=out_dir)
     raise KeyError(f"unknown campaign {name!r}; available: {', '.join(available_campaigns())}")
 
 

@@ -339,3 +339,27 @@ def campaign_spec_for(name: str, design_fn, X, U, W, n_runs: int, seed: int, ste
              "X": bounds(X), "U": bounds(U), "W": bounds(W)}
             for i, s in enumerate(run_seeds(seed, n_runs))]
     return CampaignSpec(name, campaign_task, runs)
+
+
+def lambda_sweep_task(params: dict) -> dict:
+    """One point of a λ sweep: Ŝ, S and γ̂ of the saved design's gains with λ = params["lam"]."""
+    des = _campaign_design(params["design_file"])
+    t = time.perf_counter()
+    d = interpolation_design(des.plant, des.gains, params["X"], params["U"], params["W"],
+                             float(params["lam"]))
+    reg = d.top.region()
+    return {"area_S": float(reg.area), "gamma_hat": float(d.gamma_hat),
+            "S_hat_facets": int(d.top.S_hat.n_constraints),
+            "algorithm1_iterations": int(d.top.set_result.iterations),
+            "design_s": time.perf_counter() - t}
+
+
+def lambda_sweep_spec_for(name: str, design_fn, X, U, W, n_runs: int, seed: int, lam_max: float,
+                          out_dir=None):
+    """Sweep of λ ∈ [1, lam_max] (``n_runs`` points) with the case's gains (Lemma 4.5)."""
+    from ..campaign import CampaignSpec, sweep
+
+    spec = campaign_spec_for(name, design_fn, X, U, W, 1, seed, out_dir=out_dir)
+    base = {k: v for k, v in spec.runs[0].items() if k in ("design_file", "X", "U", "W")}
+    runs = sweep(np.linspace(1.0, lam_max, n_runs).tolist(), "lam", base, seed)
+    return CampaignSpec(f"{name}-lambda", lambda_sweep_task, runs)

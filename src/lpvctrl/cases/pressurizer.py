@@ -17,7 +17,7 @@ import numpy as np
 
 from .common import CaseResult
 from .data import PRESSURIZER_U, PRESSURIZER_W, PRESSURIZER_X, THESIS, pressurizer_system
-from .interpolation_study import campaign_spec_for, case_result, design_study
+from .interpolation_study import campaign_spec_for, case_result, design_study, lambda_sweep_spec_for
 
 NAME = "pressurizer"
 TITLE = "Interpolation-based constrained H-infinity control of the pressurizer (4.7.1, App. D)"
@@ -76,3 +76,9 @@ def campaign_spec(n_runs: int, seed: int = 0, steps: int = HORIZON_CAMPAIGN, out
     """Monte Carlo of Type1/2/3 from random points of S (``lpvctrl campaign {NAME}``)."""
     return campaign_spec_for(NAME, design, PRESSURIZER_X, PRESSURIZER_U, PRESSURIZER_W, n_runs,
                              seed, steps, out_dir)
+
+
+def lambda_sweep_spec(n_runs: int, seed: int = 0, out_dir=None):
+    """λ sweep of Lemma 4.5 with this case's gains (``lpvctrl campaign {NAME}-lambda``)."""
+    return lambda_sweep_spec_for(NAME, design, PRESSURIZER_X, PRESSURIZER_U, PRESSURIZER_W,
+                                 n_runs, seed, 6.0, out_dir)
