@@ -8,6 +8,7 @@ from pathlib import Path
 
 import typer
 from rich.console import Console
+from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from . import __version__, cases
@@ -58,15 +59,21 @@ def reproduce(case: str = typer.Argument(..., help="Case id, or 'all'."),
     for col in ("case", "within tolerance", "time [s]"):
         table.add_column(col)
     failed = []
-    for n in names:
-        mod = cases.load(n)
-        console.print(f"[bold]{n}[/bold]: {mod.TITLE}")
-        t0 = time.perf_counter()
-        res = mod.run(out / n, quick=quick)
-        dt = time.perf_counter() - t0
-        table.add_row(n, "yes" if res.all_ok else "[red]no[/red]", f"{dt:.1f}")
-        if not res.all_ok:
-            failed.append(n)
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
+                  TextColumn("{task.completed}/{task.total} cases"), TimeElapsedColumn(),
+                  console=console) as progress:
+        task = progress.add_task("reproduce", total=len(names))
+        for n in names:
+            mod = cases.load(n)
+            progress.update(task, description=f"[bold]{n}[/bold]")
+            console.print(f"[bold]{n}[/bold]: {mod.TITLE}")
+            t0 = time.perf_counter()
+            res = mod.run(out / n, quick=quick)
+            dt = time.perf_counter() - t0
+            table.add_row(n, "yes" if res.all_ok else "[red]no[/red]", f"{dt:.1f}")
+            if not res.all_ok:
+                failed.append(n)
+            progress.advance(task)
     if not names:
         console.print("no case studies are available yet")
     console.print(table)
