@@ -306,6 +306,14 @@ class PiecewiseMPC:
         ids = self.sys.partition.cells[j].corner_ids
         return [(self.sys.A_corner[c], self.sys.B_corner[c]) for c in ids]
 
+    def _output_rows(self) -> list[tuple[np.ndarray, float]]:
+        """Rows of the output constraint (3.43): one Euclidean bound on ``C_y`` (scalar
+        ``y_max``) or one bound per row (vector ``y_max``)."""
+        Cy = self.C_y
+        if np.ndim(self.y_max) == 0:
+            return [(Cy, self.y_max)]
+        return [(Cy[[r]], yb) for r, yb in enumerate(self.y_max)]
+
     def _build(self) -> None:
         s = self.sys
         nx, nu, K = self.nx, self.nu, s.n_cells
@@ -373,12 +381,7 @@ class PiecewiseMPC:
                 self._Xv[(i, j)] = X
             # output constraint, corrected (3.43)
             if self.y_max is not None:
-                Cy = self.C_y
-                rowsets = ([np.arange(Cy.shape[0])] if np.ndim(self.y_max) == 0
-                           else [np.array([r]) for r in range(Cy.shape[0])])
-                ybounds = ([self.y_max] if np.ndim(self.y_max) == 0 else list(self.y_max))
-                for r, (ridx, yb) in enumerate(zip(rowsets, ybounds, strict=True)):
-                    Cr = Cy[ridx]
+                for r, (Cr, yb) in enumerate(self._output_rows()):
                     ny = Cr.shape[0]
                     if n_p:
                         tv = cp.Variable(len(blocks), name=f"t{i}{j}_{r}")
@@ -452,12 +455,7 @@ class PiecewiseMPC:
                 out[f"3.42[{i},{j}]"] = sym_block_np([[X], [Y.T, M11]])
                 out[f"3.42diag[{i},{j}]"] = np.diag((self.u_max / s) ** 2 - np.diag(X))
             if self.y_max is not None:
-                Cy = self.C_y
-                rowsets = ([np.arange(Cy.shape[0])] if np.ndim(self.y_max) == 0
-                           else [np.array([r]) for r in range(Cy.shape[0])])
-                ybounds = ([self.y_max] if np.ndim(self.y_max) == 0 else list(self.y_max))
-                for r, (ridx, yb) in enumerate(zip(rowsets, ybounds, strict=True)):
-                    Cr = Cy[ridx]
+                for r, (Cr, yb) in enumerate(self._output_rows()):
                     ny = Cr.shape[0]
                     if self._has_unc:
                         T = dblk(np.asarray(self._Tv[(i, j, r)].value))

@@ -42,7 +42,7 @@ import numpy as np
 
 from ..errors import DimensionError, InfeasibleError, NotConvergedError, NotInSetError
 from ..systems import PolytopicSystem
-from .lp import INF, LinearProgram
+from .lp import LinearProgram
 from .polytope import REDUNDANCY_TOL, Polytope, _dedupe, _normalize, reduce_rows
 
 #: Default termination tolerance ε of Algorithm 1.
@@ -419,14 +419,9 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
         # redundancy: new rows every pass, all rows every `reduce_every` passes
         cand = np.arange(m_old, H.shape[0]) if t % reduce_every else np.flatnonzero(active)
         cand = [j for j in cand if active[j]]
-        for j in cand:
-            lp.set_row_upper(j, h[j] + 1.0)
-            v = lp.value(H[j])
-            if v <= h[j] + REDUNDANCY_TOL:
-                active[j] = False
-                lp.set_row_upper(j, INF)
-            else:
-                lp.set_row_upper(j, h[j])
+        # rows already inactive are relaxed (INF) in the LP; reduce_rows relaxes the redundant
+        # candidates the same way
+        active &= reduce_rows(H, h, tol=REDUNDANCY_TOL, candidates=cand, lp=lp)
         new = np.array([j for j in range(m_old, H.shape[0]) if active[j]], dtype=int)
         facet_counts.append(int(active.sum()))
         if history:
