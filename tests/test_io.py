@@ -161,8 +161,7 @@ def test_roundtrip_interpolation_design_and_c_export(tmp_path):
         arrays = {k: z[k] for k in z.files}
     key = doc["data"]["data"]["__dict__"]["levels"][-1]["__dict__"]["S_hat"]["data"][
         "__dict__"]["b"]["__array__"]
-    arrays[key] = arrays[key].copy()
-    arrays[key][0] *= 0.2  # pull one facet inwards: the set is no longer invariant
+    arrays[key] = arrays[key] * 3.0  # a larger set: still invariant (linear), but outside (4.17)
     buf = _io.BytesIO()
     np.savez(buf, **arrays)
     p.with_suffix(".npz").write_bytes(buf.getvalue())
@@ -171,7 +170,7 @@ def test_roundtrip_interpolation_design_and_c_export(tmp_path):
     doc["npz_sha256"] = hashlib.sha256(buf.getvalue()).hexdigest()
     doc["json_sha256"] = _body_hash(doc)
     p.write_text(json.dumps(doc))
-    with pytest.raises(DesignFormatError, match="not d-invariant"):
+    with pytest.raises(DesignFormatError, match="not d-invariant in the constraints"):
         load_design(p)
 
 

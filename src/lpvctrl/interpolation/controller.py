@@ -152,6 +152,8 @@ class InterpolationDesign:
     levels: list
     storage: str
     lemma44: float
+    X: Polytope | None = None  # the plant's constraint sets, kept so a saved design can be
+    U: Polytope | None = None  # re-verified against (4.17) on load
 
     @property
     def top(self) -> Level:
@@ -176,29 +178,35 @@ class InterpolationDesign:
         """Plain data for saving (the extended systems and QP workspaces are rebuilt on load)."""
         return dict(plant=self.plant, gains=[np.asarray(K) for K in self.gains],
                     gammas=[float(g) for g in self.gammas], lam=self.lam, W=self.W,
-                    storage=self.storage, lemma44=self.lemma44,
+                    storage=self.storage, lemma44=self.lemma44, X=self.X, U=self.U,
                     levels=[dict(n=lv.n, gamma=lv.gamma, P=lv.P, S_hat=lv.S_hat,
                                  set_result=lv.set_result) for lv in self.levels])
 
     @classmethod
     def from_record(cls, d: dict) -> InterpolationDesign:
-        """Rebuild a saved design; every Ŝn is re-verified d-invariant (LP) before use."""
+        """Rebuild a saved design; every Ŝn is re-verified d-invariant and inside the
+        constraints (4.17) (LPs) before use."""
         plant, gains = d["plant"], tuple(d["gains"])
+        X, U = d.get("X"), d.get("U")
         levels = []
         for rec in d["levels"]:
             ext = extended_system(plant, gains[:int(rec["n"])])
             S = rec["S_hat"]
             eps = float(getattr(rec["set_result"], "eps", 1e-9))
-            viol = verify_d_invariant(S, ext.sigma, K=None, W=d["W"])
+            Xhat = None
+            if X is not None and U is not None:
+                Xhat = extended_constraints(ext, X, U, float(d["lam"]))
+            viol = verify_d_invariant(S, ext.sigma, K=None, W=d["W"], X=Xhat)
             if not viol <= max(eps, 1e-9):
                 raise InfeasibleError(
-                    f"saved set of Σ{ext.m} is not d-invariant (violation {viol:.3g} > {eps:g})",
+                    f"saved set of Σ{ext.m} is not d-invariant in the constraints (4.17) "
+                    f"(violation {viol:.3g} > {eps:g})",
                     margin=-viol)
             lev = Level(ext, float(rec["gamma"]), np.asarray(rec["P"]), S, rec["set_result"])
             lev.qp = _ReducedQP(ext, lev.P, S)
             levels.append(lev)
         return cls(plant, gains, list(d["gammas"]), float(d["lam"]), d["W"], levels,
-                   d["storage"], float(d["lemma44"]))
+                   d["storage"], float(d["lemma44"]), X, U)
 
 
 def _level(sys, gains, X, U, W, lam, storage, gammas, eps) -> Level:
@@ -247,7 +255,8 @@ def interpolation_design(sys: PolytopicSystem, gains: Sequence, X, U, W, lam: fl
     ns = range(1, ext.m + 1) if nested else [ext.m]
     levels = [_level(sys, ext.gains[:n], X, U, Wp, lam, storage, gammas, eps) for n in ns]
     return InterpolationDesign(sys, ext.gains, gammas, lam, Wp, levels, storage,
-                               lemma44_bound(gammas))
+                               lemma44_bound(gammas), Polytope.coerce(X, sys.nx, "X"),
+                               Polytope.coerce(U, sys.nu, "U"))
 
 
 class InterpolatingController:
