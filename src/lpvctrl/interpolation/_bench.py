@@ -113,25 +113,24 @@ def _bench_case(case: str, quick: bool) -> list[dict]:
     return out
 
 
-@register("interpolation_steps_unstable")
-def bench_unstable(quick: bool = False) -> dict:
-    """Type1/2/3 per-step medians, unstable example (16-D Σ). Returns the Type2 row + all rows."""
-    rows = _bench_case("unstable-lpv", quick)
+def _summary_row(case: str, name: str, quick: bool) -> dict:
+    """The Type2 row of a case as the headline, with every row kept and listed in the note."""
+    rows = _bench_case(case, quick)
     r = dict(rows[1])
-    r["name"] = "interpolation_steps_unstable"
+    r["name"] = name
     r["rows"] = rows
     r["note"] = "; ".join(f"{x['name']}: {x['median_s'] * 1e6:.1f} us ({x['ratio']:.0f}x)"
                           for x in rows) + "; " + rows[1]["note"]
     return r
+
+
+@register("interpolation_steps_unstable")
+def bench_unstable(quick: bool = False) -> dict:
+    """Type1/2/3 per-step medians, unstable example (16-D Σ). Returns the Type2 row + all rows."""
+    return _summary_row("unstable-lpv", "interpolation_steps_unstable", quick)
 
 
 @register("interpolation_steps_pressurizer")
 def bench_pressurizer(quick: bool = False) -> dict:
     """Type1/2/3 per-step medians, pressurizer (12-D Σ)."""
-    rows = _bench_case("pressurizer", quick)
-    r = dict(rows[1])
-    r["name"] = "interpolation_steps_pressurizer"
-    r["rows"] = rows
-    r["note"] = "; ".join(f"{x['name']}: {x['median_s'] * 1e6:.1f} us ({x['ratio']:.0f}x)"
-                          for x in rows) + "; " + rows[1]["note"]
-    return r
+    return _summary_row("pressurizer", "interpolation_steps_pressurizer", quick)
