@@ -225,3 +225,64 @@ def test_algorithm_b_multirate_previous_gain():
     sol = mr.solve([0.8, 0.05], F_prev=F_bar)
     names = sol.certificate.margins
     assert sol.certificate.ok and "decrease_prev[0]" in names and "output_prev[0,0]" in names
+
+
+# -- the dense IPM fast path (backend="ipm") ---------------------------------------------
+@pytest.mark.parametrize("kw", [
+    dict(u_max=1.0),
+    dict(u_max=1.0, y_max=[2.0], C_y=[[1.0, 0.0]]),
+    dict(u_max=1.0, u_norm="euclidean", y_max=2.5, C_y=np.eye(2), y_norm="euclidean"),
+    dict(u_max=1.0, X_diagonal=True),
+])
+def test_ipm_backend_agrees_with_cvxpy(plant, kw):
+    """Same problem, two solvers: the IPM point is certified and its γ is Clarabel's."""
+    fast = RobustMPC(plant, Q1, R, **kw)
+    ref = RobustMPC(plant, Q1, R, backend="cvxpy", **kw)
+    for x in ([-2.0, 1.5], [0.5, -0.3]):
+        a, b = fast.solve(x), ref.solve(x)
+        assert a.solver == "IPM" and b.solver != "IPM"
+        assert a.certificate.ok
+        assert a.gamma == pytest.approx(b.gamma, rel=1e-4)
+
+
+def test_ipm_backend_algorithm_b_and_multirate():
+    A = np.array([[1.0, 0.1], [0.0, 0.99]])
+    B = np.array([[0.0], [0.0787]])
+    usys = lc.UncertainSystem(A, B, np.array([[0.0], [0.1]]), np.array([[0.0, 0.5]]),
+                              Dqu=np.array([[0.2]]), blocks=[1], C=np.array([[1.0, 0.0]]))
+    for multirate in (False, True):
+        kw = dict(u_max=2.0, y_max=1.5, multirate=multirate)
+        fast = RobustMPC(usys, np.eye(2), np.array([[0.01]]), **kw)
+        ref = RobustMPC(usys, np.eye(2), np.array([[0.01]]), backend="cvxpy", **kw)
+        x = np.array([1.0, 0.0])
+        args = (x,)
+        if multirate:   # F̄: the (3.11) gain at x, as after a first update
+            args = (x, RobustMPC(usys, np.eye(2), np.array([[0.01]]), u_max=2.0,
+                                 y_max=1.5).solve(x).F)
+        a, b = fast.solve(*args), ref.solve(*args)
+        assert a.solver == "IPM" and a.certificate.ok
+        assert a.gamma == pytest.approx(b.gamma, rel=1e-4)
+
+
+def test_ipm_failure_falls_back_to_cvxpy(plant, monkeypatch):
+    """An unusable IPM result is recorded and the cvxpy path answers (certified)."""
+    import lpvctrl.mpc.kothare as kothare
+    from lpvctrl.lmi.ipm import IPMResult
+
+    monkeypatch.setattr(kothare, "solve_lmi",
+                        lambda c, g, **kw: IPMResult(np.zeros(c.size), "max_iter", 50))
+    sol = RobustMPC(plant, Q1, R, u_max=1.0).solve([-2.0, 1.5])
+    assert sol.solver != "IPM" and sol.certificate.ok
+    assert sol.report.attempts[0] == ("IPM", "max_iter after 50 iterations")
+
+
+def test_ipm_point_failing_certificate_is_not_returned(plant, monkeypatch):
+    """A point the IPM calls optimal but that violates the LMIs never reaches the user."""
+    import lpvctrl.mpc.kothare as kothare
+    from lpvctrl.lmi.ipm import IPMResult
+
+    monkeypatch.setattr(kothare, "solve_lmi",
+                        lambda c, g, **kw: IPMResult(np.zeros(c.size), "optimal", 3))
+    sol = RobustMPC(plant, Q1, R, u_max=1.0).solve([-2.0, 1.5])
+    assert sol.solver != "IPM" and sol.certificate.ok
+    assert sol.report.attempts[0][0] == "IPM" and "worst margin" in sol.report.attempts[0][1]

@@ -198,6 +198,7 @@ class SolveReport:
     wall_time: float = 0.0
     attempts: list[tuple[str, str]] = field(default_factory=list)
     certificate: Certificate | None = None
+    iterations: int | None = None
 
 
 def solve_verified(problem: cp.Problem, check: Callable[[], Certificate],

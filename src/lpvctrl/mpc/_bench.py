@@ -1,9 +1,10 @@
 """Benchmarks of the robust MPC (SPEC §6), each against a baseline measured in the same run.
 
 * ``kothare_step_npp`` — one (3.10) step on the NPP embedding (4 states, 5 vertices, both
-  constraint families): our wall time per solve (parameter update, solve, certificate) vs the
+  constraint families): our wall time per solve (data update, dense IPM, certificate) vs the
   solver's own reported time (target ≤ 1.3×) and vs rebuilding the cvxpy problem for every
-  step (target ≥ 5× faster).
+  step and solving it with Clarabel (target ≥ 5× faster); the cached cvxpy problem solved by
+  Clarabel is reported beside them.
 * ``multirate_amortized_npp`` — compute per sample of the (3.20) policy with M = 20, ℓ = 2
   vs the every-step policy (3.10), closed loop on the LPV model (target ≤ 1/10).
 
@@ -48,12 +49,17 @@ def bench_kothare_step(quick: bool = False) -> dict:
     npp, sys = _npp()
     n = 4 if quick else 12
     mpc, states = _states(sys, npp, n)
-    walls, solver = [], []
+    cached = mpc.rebuilt(backend="cvxpy")   # the same SDP as a cached cvxpy problem (Clarabel)
+    walls, solver, iters, clar = [], [], [], []
     for x in states:
         t0 = time.perf_counter()
         sol = mpc.solve(x)
         walls.append(time.perf_counter() - t0)
         solver.append(sol.report.solve_time)
+        iters.append(sol.report.iterations or 0)
+        t0 = time.perf_counter()
+        cached.solve(x)
+        clar.append(time.perf_counter() - t0)
     rebuild = []
     for x in states[: max(2, n // 3)]:
         t0 = time.perf_counter()
@@ -66,10 +72,15 @@ def bench_kothare_step(quick: bool = False) -> dict:
         name="kothare_step_npp", median_s=ours, baseline_median_s=base, ratio=base / ours,
         solver_reported_median_s=statistics.median(solver),
         wall_over_solver_time=ratio_solver,
+        cached_cvxpy_clarabel_median_s=statistics.median(clar),
+        ipm_iterations_median=statistics.median(iters),
         target="wall ≤ 1.3× solver time; ≥ 5× faster than rebuild",
         met=bool(ratio_solver <= 1.3 and base / ours >= 5),
-        note=(f"(3.10)+(3.13)+(3.15), 5 vertices; wall/solver = {ratio_solver:.2f}; "
-              "thesis (3.10): 0.7–1.02 s, mean 0.8 s (P4 2.4 GHz, LMI Control Toolbox)"),
+        note=(f"(3.10)+(3.13)+(3.15), 5 vertices; dense IPM on cached LMI data, "
+              f"{statistics.median(iters):.0f} iterations; wall/solver = {ratio_solver:.2f}; "
+              f"cached cvxpy+Clarabel {statistics.median(clar) * 1e3:.1f} ms; baseline: cvxpy "
+              "problem rebuilt and solved (Clarabel) per step; thesis (3.10): 0.7–1.02 s, mean "
+              "0.8 s (P4 2.4 GHz, LMI Control Toolbox)"),
     )
 
 

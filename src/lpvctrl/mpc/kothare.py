@@ -56,8 +56,11 @@ from ..lmi.core import (
     sym_block,
     sym_block_np,
 )
+from ..lmi.ipm import USABLE as IPM_USABLE
+from ..lmi.ipm import solve_lmi
 from ..systems import PolytopicSystem, UncertainSystem
 from . import constraints as cons
+from .dense_form import PREV_MARGIN_PREFIXES, DenseForm
 
 #: Default solver options of the on-line SDP (tighter than cvxpy's defaults, looser than the
 #: off-line synthesis: the certificate decides).
@@ -83,6 +86,10 @@ MPC_SOLVER_OPTS_MULTIRATE = {
     "CLARABEL": dict(equilibrate_enable=False, tol_gap_abs=1e-7, tol_gap_rel=1e-7,
                      tol_feas=1e-8, max_iter=300),
 }
+
+#: Tolerances of the dense IPM fast path (equilibrated problem; the certificate decides
+#: feasibility, these decide how close γ is to its minimum).
+IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-8, tol_feas=1e-8, max_iter=50)
 
 MPC_SOLVER_OPTS = {
     "CLARABEL": dict(tol_gap_abs=1e-9, tol_gap_rel=1e-9, tol_feas=1e-9, max_iter=300),
@@ -177,6 +184,12 @@ class RobustMPC:
         the variants in :data:`MPC_SOLVER_VARIANTS`.
     solver_opts : dict, optional
         Per-solver options overriding :data:`MPC_SOLVER_OPTS`.
+    backend : {"ipm", "cvxpy"}
+        ``"ipm"`` (default): first try the dense interior-point method
+        :func:`lpvctrl.lmi.ipm.solve_lmi` on the cached LMI data (:mod:`.dense_form`); its
+        point is certified like any other and, when it is not usable or fails the
+        certificate, the cvxpy problem is solved along ``solvers``. ``"cvxpy"``: the cvxpy
+        problem only.
 
     Raises
     ------
@@ -188,12 +201,16 @@ class RobustMPC:
                  u_norm: str = "componentwise", y_norm: str = "componentwise",
                  X_diagonal: bool = False, multirate: bool = False,
                  x_scale=None, u_scale=None, gamma_scale: float = 1.0, solvers=None,
-                 solver_opts=None):
+                 solver_opts=None, backend: str = "ipm"):
         # the settings as given: what a saved design stores (the SDP is rebuilt on load)
         self.settings = dict(Q1=Q1, R=R, u_max=u_max, y_max=y_max, C_y=C_y, u_norm=u_norm,
                              y_norm=y_norm, X_diagonal=X_diagonal, multirate=multirate,
                              x_scale=x_scale, u_scale=u_scale, gamma_scale=gamma_scale,
-                             solvers=None if solvers is None else list(solvers))
+                             solvers=None if solvers is None else list(solvers),
+                             backend=backend)
+        if backend not in ("ipm", "cvxpy"):
+            raise DimensionError(f"backend must be 'ipm' or 'cvxpy', got {backend!r}")
+        self.backend = backend
         if isinstance(sys, UncertainSystem):
             self.algorithm = "B"
             nominal = sys.nominal
@@ -258,6 +275,7 @@ class RobustMPC:
             opts.setdefault(k, {}).update(v)
         self.solver_opts = opts
         self._build()
+        self._dense = DenseForm(self) if backend == "ipm" else None
 
     # -- problem construction ----------------------------------------------------------
     def _scaled_data(self):
@@ -369,8 +387,8 @@ class RobustMPC:
         # solution stays a (nearly) strictly feasible point of (3.19)
         self._m = cp.Parameter(nonneg=True, name="margin")
         for name, blocks in lmis.items():
-            m = self.prev_margin_factor * self._m if name.startswith(("decrease_prev", "input_prev",
-                                                  "output_prev")) else self._m
+            m = (self.prev_margin_factor * self._m if name.startswith(PREV_MARGIN_PREFIXES)
+                 else self._m)
             if len(blocks) == 1 and len(blocks[0]) == 1:
                 constraints.append(blocks[0][0] >= m)
             else:
@@ -389,17 +407,30 @@ class RobustMPC:
             raise RuntimeError("the MPC problem is not DPP; re-solves would re-canonicalize")
 
     # -- solution ----------------------------------------------------------------------
-    def _values_original(self, mv):
-        """Map the scaled solution of a multiplier family back to original coordinates."""
-        Du = np.diag(self.Du)
+    @staticmethod
+    def _numeric(mv) -> dict:
+        """Values of a cvxpy multiplier family, as the numeric ``mv`` dict."""
         out = {}
         if "X" in mv:
-            Xs = np.diag(mv["_xd"].value) if "_xd" in mv else mv["X"].value
-            out["X"] = Du @ Xs @ Du
+            out["X"] = np.diag(mv["_xd"].value) if "_xd" in mv else mv["X"].value
         if "lam" in mv:
             out["lam"] = [lam.value for lam in mv["lam"]]
         if "t" in mv:
             out["t"] = [[t.value for t in row] for row in mv["t"]]
+        return out
+
+    def _values_original(self, mv):
+        """Map the scaled values of a multiplier family back to original coordinates."""
+        Du = np.diag(self.Du)
+        out = {}
+        if "X" in mv:
+            if mv["X"] is None:
+                raise ValueError("solver returned no values")
+            out["X"] = Du @ mv["X"] @ Du
+        if "lam" in mv:
+            out["lam"] = list(mv["lam"])
+        if "t" in mv:
+            out["t"] = [list(row) for row in mv["t"]]
         return out
 
     def _numeric_lmis(self, x, Q, Y, g, mvals, F_prev=None, mvals_prev=None):
@@ -470,30 +501,75 @@ class RobustMPC:
                 raise DimensionError("multirate=True: solve(x, F_prev) needs the previous gain")
             Fp = self.check_gain(F_prev)
             self._Fbar.value = (Fp * (1.0 / self.Du)[:, None]) * self.Dx[None, :]
-        Dx, Du = np.diag(self.Dx), np.diag(self.Du)
         V = self._vars
 
         def check() -> Certificate:
             Qs, Ys, g = V["Q"].value, V["Y"].value, V["g"].value
             if Qs is None or Ys is None or g is None:
                 raise ValueError("solver returned no values")
-            Q = Dx @ Qs @ Dx
-            Q = 0.5 * (Q + Q.T)
-            Y = Du @ Ys @ Dx
-            mv = self._values_original(self._mv)
-            mvp = self._values_original(self._mvb) if self.multirate else None
-            mats, strict = self._numeric_lmis(x, Q, Y, float(g) * self.gs, mv, Fp, mvp)
-            return certify(mats, strict=strict)
+            mv = self._values_original(self._numeric(self._mv))
+            mvp = self._values_original(self._numeric(self._mvb)) if self.multirate else None
+            return self._certify(x, Qs, Ys, float(g), mv, mvp, Fp)
 
-        rep = self._solve_path(check)
-        Q = Dx @ V["Q"].value @ Dx
+        rep, values = None, None
+        fast_attempts = []
+        if self._dense is not None:
+            rep, values = self._solve_dense(x, Fp, fast_attempts)
+        if rep is None:
+            rep = self._solve_path(check)
+            rep.attempts = fast_attempts + rep.attempts
+            values = (V["Q"].value, V["Y"].value, float(V["g"].value))
+        Dx, Du = np.diag(self.Dx), np.diag(self.Du)
+        Qs, Ys, g = values
+        Q = Dx @ Qs @ Dx
         Q = 0.5 * (Q + Q.T)
-        Y = Du @ V["Y"].value @ Dx
+        Y = Du @ Ys @ Dx
         F = np.linalg.solve(Q.T, Y.T).T
         rep.wall_time = time.perf_counter() - t0
-        return MPCSolution(F=F, gamma=float(V["g"].value) * self.gs, Q=Q,
+        return MPCSolution(F=F, gamma=g * self.gs, Q=Q,
                            status=str(rep.status), x=x, Y=Y, solver=rep.solver,
                            certificate=rep.certificate, report=rep, F_prev=Fp)
+
+    def _certify(self, x, Qs, Ys, g, mv, mvp, Fp) -> Certificate:
+        """Certificate of a scaled solution, rebuilt in the original coordinates."""
+        Dx, Du = np.diag(self.Dx), np.diag(self.Du)
+        Q = Dx @ Qs @ Dx
+        Q = 0.5 * (Q + Q.T)
+        Y = Du @ Ys @ Dx
+        mats, strict = self._numeric_lmis(x, Q, Y, g * self.gs, mv, Fp, mvp)
+        return certify(mats, strict=strict)
+
+    def _solve_dense(self, x, Fp, attempts):
+        """The fast path: dense IPM on the cached LMI data, then the certificate.
+
+        Returns ``(report, (Qs, Ys, γ̃))`` or ``(None, None)`` when its point is not usable or
+        fails the certificate (the attempt is recorded in ``attempts``).
+        """
+        dense = self._dense
+        if Fp is not None:
+            dense.set_previous_gain(self._Fbar.value)
+        res = solve_lmi(dense.c, dense.blocks(self._x.value, float(self._m.value)), **IPM_OPTS)
+        rep = SolveReport(solve_time=res.solve_time)
+        if res.status not in IPM_USABLE or not np.all(np.isfinite(res.z)):
+            attempts.append(("IPM", f"{res.status} after {res.iterations} iterations"))
+            return None, None
+        vals = dense.unpack(res.z)
+        try:
+            mv = self._values_original(dense.multiplier_values(vals, ""))
+            mvp = (self._values_original(dense.multiplier_values(vals, "_prev"))
+                   if self.multirate else None)
+            cert = self._certify(x, vals["Q"], vals["Y"], vals["g"], mv, mvp, Fp)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            attempts.append(("IPM", f"{res.status}, check failed to evaluate: {exc}"))
+            return None, None
+        attempts.append(("IPM", f"{res.status} in {res.iterations} iterations, "
+                                f"worst margin {cert.worst:.3e}"))
+        if not cert.ok:
+            return None, None
+        rep.solver, rep.status, rep.certificate = "IPM", res.status, cert
+        rep.attempts = list(attempts)
+        rep.iterations = res.iterations
+        return rep, (vals["Q"], vals["Y"], vals["g"])
 
     def _solve_path(self, check) -> SolveReport:
         """Try every (solver, options) variant until a solution passes ``check``.
@@ -533,12 +609,19 @@ class RobustMPC:
         raise SolverError(f"{what}: every solver failed ({trail})", status=last,
                           attempts=attempts)
 
-    def rebuilt(self) -> RobustMPC:
-        """A fresh copy whose problem is built again (the rebuild-every-step baseline)."""
+    def rebuilt(self, backend: str = "cvxpy") -> RobustMPC:
+        """A fresh copy whose problem is built again (the rebuild-every-step baseline).
+
+        ``backend="cvxpy"`` (default): the copy solves the cvxpy problem only — the baseline of
+        a controller that formulates and canonicalizes its SDP for every new state.
+        """
         new = object.__new__(RobustMPC)
         new.__dict__.update({k: v for k, v in self.__dict__.items()
-                             if k not in ("problem", "_x", "_vars", "_mv", "_mvb", "_Fbar")})
+                             if k not in ("problem", "_x", "_vars", "_mv", "_mvb", "_Fbar",
+                                          "_dense")})
+        new.backend = backend
         new._build()
+        new._dense = DenseForm(new) if backend == "ipm" else None
         return new
 
     def __repr__(self) -> str:
