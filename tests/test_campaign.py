@@ -95,3 +95,22 @@ def test_lambda_sweep_campaign(tmp_path):
     # Lemma 4.5: a larger λ relaxes (4.17b), so S can only grow
     assert np.all(np.diff(res["area_S"]) >= -1e-9)
     assert np.all(res["gamma_hat"] < 1.0)
+
+
+def test_npp_M_sweep_campaign(tmp_path):
+    """Fig. 3.6 as a campaign (short horizon here): one run per M, constraints held."""
+    assert "npp-M" in camp.available_campaigns()
+    spec = camp.make_campaign("npp-M", 2, seed=0, out_dir=tmp_path, steps=30)
+    assert [r["M"] for r in spec.runs] == [5, 10]
+    camp.run_campaign(spec, tmp_path, workers=0, chunk_size=1)
+    res = camp.load_results(tmp_path)
+    assert sorted(res["param_M"].tolist()) == [5, 10]
+    assert res["violations"].sum() == 0
+    assert np.all(res["max_abs_u2"] <= 1.6823 + 1e-6)
+    # updates at k = 0, M, 2M, … within 30 samples
+    assert sorted(res["gain_updates"].tolist()) == [3, 6]
+
+
+def test_unknown_sweep_names_the_available_ones():
+    with pytest.raises(KeyError, match="npp-M"):
+        camp.make_campaign("npp-Q", 2)

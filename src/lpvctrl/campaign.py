@@ -246,8 +246,18 @@ def builtin_campaign(name: str, n_runs: int, seed: int = 0,
     raise KeyError(name)
 
 
+#: A case module's ``KEY_sweep_spec(n_runs, seed, out_dir=None)`` is the campaign
+#: ``CASE-KEY`` (e.g. ``unstable-lpv-lambda``, ``npp-M``).
+SWEEP_SUFFIX = "_sweep_spec"
+
+
+def _case_sweeps(mod) -> dict[str, Callable]:
+    return {a[: -len(SWEEP_SUFFIX)]: getattr(mod, a) for a in dir(mod)
+            if a.endswith(SWEEP_SUFFIX) and callable(getattr(mod, a))}
+
+
 def available_campaigns() -> list[str]:
-    """Built-in campaigns plus every case module defining ``campaign_spec(n_runs, seed)``."""
+    """Built-in campaigns, every case with ``campaign_spec`` and every ``CASE-KEY`` sweep."""
     import importlib
 
     from . import cases
@@ -257,8 +267,7 @@ def available_campaigns() -> list[str]:
         m = importlib.import_module(mod)
         if hasattr(m, "campaign_spec"):
             names.append(cid)
-        if hasattr(m, "lambda_sweep_spec"):
-            names.append(f"{cid}-lambda")
+        names += [f"{cid}-{key}" for key in sorted(_case_sweeps(m))]
     return names
 
 
@@ -277,11 +286,11 @@ def make_campaign(name: str, n_runs: int, seed: int = 0, out_dir=None, **kw) -> 
         mod = cases.load(name)
         if hasattr(mod, "campaign_spec"):
             return mod.campaign_spec(n_runs, seed, out_dir=out_dir, **kw)
-    base = name.removesuffix("-lambda")
-    if name.endswith("-lambda") and base in cases.CASE_MODULES:
-        mod = cases.load(base)
-        if hasattr(mod, "lambda_sweep_spec"):
-            return mod.lambda_sweep_spec(n_runs, seed, out_dir=out_dir)
+    base, _, key = name.rpartition("-")
+    if base in cases.CASE_MODULES:
+        fn = _case_sweeps(cases.load(base)).get(key)
+        if fn is not None:
+            return fn(n_runs, seed, out_dir=out_dir, **kw)
     raise KeyError(f"unknown campaign {name!r}; available: {', '.join(available_campaigns())}")
 
 

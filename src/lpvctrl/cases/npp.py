@@ -23,6 +23,7 @@ Decisions where the thesis is silent (also in the summary's ``assumptions`` and 
 
 from __future__ import annotations
 
+import functools
 import time
 from pathlib import Path
 
@@ -115,6 +116,35 @@ def _metrics(res, band):
         x_final=res.x[-1].tolist(),
         simulation_wall_s=res.extra["wall_s"],
     )
+
+
+@functools.lru_cache(maxsize=1)
+def _polytope():
+    return nm.npp_polytope()
+
+
+def M_sweep_spec(n_runs: int, seed: int = 0, out_dir=None, steps: int | None = None):
+    """Settling time of N vs the update period M of (3.20) (Fig. 3.6): ``lpvctrl campaign npp-M``.
+
+    Run ``i`` uses ``M = 5(i + 1)``, ``ℓ = 2``, with interpolation, on the hybrid plant from
+    the thesis's x0 for ``steps`` seconds (default 3000). The runs are deterministic (no
+    random signal enters the NPP scenario); each still carries its own seed.
+    """
+    from ..campaign import CampaignSpec, sweep
+
+    Ms = [5 * (i + 1) for i in range(int(n_runs))]
+    base = {"ell": 2, "interpolate": True, "steps": int(steps or 3000)}
+    return CampaignSpec("npp-M", M_sweep_task, sweep(Ms, "M", base, seed))
+
+
+def M_sweep_task(params: dict) -> dict:
+    """One closed loop of the M sweep; the scalar metrics of :func:`_metrics`."""
+    r = _run_policy(_polytope(), params["steps"], M=int(params["M"]), ell=int(params["ell"]),
+                    interpolate=bool(params["interpolate"]))
+    m = _metrics(r, SETTLING_FRACTION * abs(X0[0]))
+    out = {k: v for k, v in m.items() if isinstance(v, (int, float, bool)) or v is None}
+    out["violations"] = int(not m["constraints_met"])
+    return {k: (float("nan") if v is None else v) for k, v in out.items()}
 
 
 def _lyapunov_on_plant(res):
@@ -237,7 +267,7 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
         metrics[key] = _metrics(r, band)
         metrics[key]["V_non_increasing_fraction_on_plant"] = _lyapunov_on_plant(r)
 
-    sweep_Ms = [] if quick else [10, 20, 30, 40, 60]
+    sweep_Ms = [] if quick else [10, 20, 30, 40, 60, 80, 100, 120]
     sweep, sweep_settle, sweep_settle5 = {}, {}, {}
     for M in sweep_Ms:
         r = (runs["IV: (3.20) M=20 interpolated"] if M == 20
