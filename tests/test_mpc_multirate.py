@@ -6,6 +6,7 @@ import pytest
 import lpvctrl as lc
 from lpvctrl.cases.data import unstable_system
 from lpvctrl.mpc import MultirateMPC, RobustMPC, simulate
+from lpvctrl.mpc.multirate import REUSED
 
 
 @pytest.fixture(scope="module")
@@ -124,8 +125,10 @@ def test_fault_injection_keeps_constraints(plant, policy):
 def test_deadline_keeps_initial_gain(plant, rng):
     ctl = MultirateMPC(plant, Q1, R, M=2, ell=1, deadline=1e-9, **KW)
     res = simulate(ctl, _lpv_step(plant, rng), X0, 8)
-    assert ctl.n_faults == len(ctl.events) == 4
-    assert all("deadline" in e.reason for e in ctl.events)
+    # k = 0 reuses the (3.10) solution at x0 (nothing computed); k = 2, 4, 6 miss the deadline
+    assert len(ctl.events) == 4 and ctl.n_faults == 3
+    assert ctl.events[0].kind == "update" and ctl.events[0].reason == REUSED
+    assert all("deadline" in e.reason for e in ctl.events[1:])
     for F in res.F:
         np.testing.assert_allclose(F, ctl.initial.F)
     _check_constraints(res)
@@ -168,3 +171,17 @@ def test_policy_318_gain_applied_from_k_plus_ell(plant, rng):
         np.testing.assert_allclose(sols[k].x, res.x[k - 2])
         np.testing.assert_allclose(sols[k].F_prev, res.F[k - 2])
     _check_constraints(res)
+
+
+@pytest.mark.parametrize("policy", [dict(M=1, ell=0), dict(M=3, ell=1, interpolate=True)])
+def test_first_update_reuses_the_initial_solution_exactly(plant, policy):
+    """At k = 0 the update problem is (3.10)/(3.19) at x0 with F̄ = F(3.10 at x0); its optimum
+    is the initial solution. Check against solving it for real."""
+    ctl = MultirateMPC(plant, Q1, R, **policy, **KW)
+    ctl.reset(X0)
+    ctl.step(X0)
+    assert ctl.events[0].reason == REUSED
+    mpc = ctl.update_mpc
+    args = (X0, ctl.initial.F) if mpc.multirate else (X0,)
+    real = mpc.rebuilt(backend="cvxpy").solve(*args)
+    assert real.gamma == pytest.approx(ctl.initial.gamma, rel=1e-4)

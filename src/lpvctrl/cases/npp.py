@@ -93,7 +93,7 @@ def _run_policy(sys, n_steps, **policy):
 def _metrics(res, band):
     t = np.arange(res.x.shape[0], dtype=float)
     st = res.solve_times
-    walls = np.array([e.wall_time for e in res.events if e.kind == "update"])
+    walls = np.array([e.wall_time for e in res.computed])
     return dict(
         settling_time_s=settling_time(t, res.x[:, 0], band),
         settling_time_5pct_s=settling_time(t, res.x[:, 0], 2.5 * band),

@@ -181,7 +181,7 @@ def _max_steps(lam: np.ndarray, dS: np.ndarray, dZ: np.ndarray) -> tuple[float, 
 
 def solve_lmi(c, group: BlockGroup, *, tol_gap_abs: float = 1e-9,
               tol_gap_rel: float = 1e-8, tol_feas: float = 1e-9,
-              max_iter: int = 60) -> IPMResult:
+              max_iter: int = 60, z0=None, shift: float = 0.03) -> IPMResult:
     """Minimize ``cᵀz`` subject to ``F_k(z) ⪰ 0`` for every block ``k`` of the group.
 
     Parameters
@@ -193,6 +193,11 @@ def solve_lmi(c, group: BlockGroup, *, tol_gap_abs: float = 1e-9,
         ``optimal`` when the relative residuals are ≤ ``tol_feas`` and the gap is
         ≤ ``tol_gap_abs`` or ≤ ``tol_gap_rel · max(1, |cᵀz|)`` (equilibrated scale).
     max_iter : int
+    z0 : (P,) array, optional
+        Initial primal point (default 0). In a receding-horizon loop the previous solution's
+        objective variable is a good one (γ changes slowly); the slack starts at ``F(z0)``
+        shifted to ``λmin ≥ shift`` (in equilibrated units), the dual at ``ξI``.
+    shift : float
 
     Returns
     -------
@@ -209,11 +214,16 @@ def solve_lmi(c, group: BlockGroup, *, tol_gap_abs: float = 1e-9,
     FpF = np.ascontiguousarray(np.swapaxes(g.Fp, 0, 1)).reshape(P, -1)   # rows vec(F_p)
     Fcat = np.ascontiguousarray(g.Fp.transpose(0, 2, 1, 3)).reshape(K, n, -1)
     F0f = g.F0.reshape(-1)
-    # SDPT3-style start: z = 0, S = Z = ξI
+    # SDPT3-style start: z = 0, S = Z = ξI (or S from z0)
     xi = max(10.0, np.sqrt(n))
     z = np.zeros(P)
     S = xi * np.broadcast_to(I, g.F0.shape).copy()
     Z = S.copy()
+    if z0 is not None:
+        z = np.asarray(z0, dtype=float) / dz_scale
+        S = g.F0 + (z @ FpF).reshape(S.shape)
+        lmin = np.linalg.eigvalsh(S)[:, 0]
+        S = S + (np.maximum(0.0, -lmin) + shift)[:, None, None] * I
     status, hist, res, n_iter, best = "max_iter", [], None, 0, None
     for it in range(1, max_iter + 1):
         n_iter = it
@@ -259,6 +269,12 @@ def solve_lmi(c, group: BlockGroup, *, tol_gap_abs: float = 1e-9,
             V = T + rps
             dz = cho_solve(cf, Gf @ V.reshape(-1) - rd, check_finite=False)
             dZ = V - (dz @ Gf).reshape(V.shape)
+            # one step of iterative refinement on the dual equation Σ⟨G_p, ΔZ̃⟩ = rd: H is
+            # ill-conditioned near the solution, and its error would grow the dual residual
+            e = rd - Gf @ dZ.reshape(-1)
+            dz2 = cho_solve(cf, -e, check_finite=False)
+            dz = dz + dz2
+            dZ = dZ - (dz2 @ Gf).reshape(V.shape)
             return dz, T - dZ, dZ
 
         # predictor (affine scaling): T = −Λ
@@ -279,8 +295,11 @@ def solve_lmi(c, group: BlockGroup, *, tol_gap_abs: float = 1e-9,
             status = "stalled"
             break
         z = z + ap * dz
-        S = _sym(R @ (Lam + ap * dS) @ np.swapaxes(R, 1, 2))
-        Z = _sym(RiT @ (Lam + ad * dZ) @ Ri)
+        # add the corrections to S and Z instead of rebuilding them from Λ: R is
+        # ill-conditioned near the solution and R Λ Rᵀ would carry its rounding into the
+        # residuals
+        S = _sym(S + ap * (R @ dS @ np.swapaxes(R, 1, 2)))
+        Z = _sym(Z + ad * (RiT @ dZ @ Ri))
     if status != "optimal" and best is not None:
         z, res = best
         status = "inaccurate"

@@ -86,7 +86,7 @@ def bench_kothare_step(quick: bool = False) -> dict:
 
 @register("multirate_amortized_npp")
 def bench_multirate(quick: bool = False) -> dict:
-    from .multirate import MultirateMPC
+    from .multirate import REUSED, MultirateMPC
 
     npp, sys = _npp()
     n_steps = 40 if quick else 100
@@ -101,7 +101,7 @@ def bench_multirate(quick: bool = False) -> dict:
             u = ctl.step(x)
             t_ctl += time.perf_counter() - t0
             x = sys.A[0] @ x + sys.B2[0] @ u
-        ups = [e for e in ctl.events if e.kind == "update"]
+        ups = [e for e in ctl.events if e.kind == "update" and e.reason != REUSED]
         t319 = np.mean([e.solve_time for e in ups]) if ups else float("nan")
         return t_ctl / n_steps, t319
 

@@ -276,6 +276,7 @@ class RobustMPC:
         self.solver_opts = opts
         self._build()
         self._dense = DenseForm(self) if backend == "ipm" else None
+        self._last_gamma = None
 
     # -- problem construction ----------------------------------------------------------
     def _scaled_data(self):
@@ -521,6 +522,7 @@ class RobustMPC:
             values = (V["Q"].value, V["Y"].value, float(V["g"].value))
         Dx, Du = np.diag(self.Dx), np.diag(self.Du)
         Qs, Ys, g = values
+        self._last_gamma = g
         Q = Dx @ Qs @ Dx
         Q = 0.5 * (Q + Q.T)
         Y = Du @ Ys @ Dx
@@ -548,7 +550,12 @@ class RobustMPC:
         dense = self._dense
         if Fp is not None:
             dense.set_previous_gain(self._Fbar.value)
-        res = solve_lmi(dense.c, dense.blocks(self._x.value, float(self._m.value)), **IPM_OPTS)
+        z0 = None
+        if self._last_gamma is not None:   # warm start on γ̃ only (it changes slowly)
+            z0 = np.zeros(dense.n_variables)
+            z0[dense.layout.offsets["g"]] = self._last_gamma
+        res = solve_lmi(dense.c, dense.blocks(self._x.value, float(self._m.value)), z0=z0,
+                        **IPM_OPTS)
         rep = SolveReport(solve_time=res.solve_time)
         if res.status not in IPM_USABLE or not np.all(np.isfinite(res.z)):
             attempts.append(("IPM", f"{res.status} after {res.iterations} iterations"))
@@ -622,6 +629,7 @@ class RobustMPC:
         new.backend = backend
         new._build()
         new._dense = DenseForm(new) if backend == "ipm" else None
+        new._last_gamma = None
         return new
 
     def __repr__(self) -> str:

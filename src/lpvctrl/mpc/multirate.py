@@ -28,6 +28,7 @@ state (Theorems 3.3/3.4).
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -48,6 +49,10 @@ class GainEvent:
     solve_time: float = 0.0
     wall_time: float = 0.0
     gamma: float | None = None
+
+
+#: Reason of the k = 0 update event, which reuses the (3.10) solution at x0.
+REUSED = "initial solution reused (optimal for the update at x0)"
 
 
 class FaultInjected(LpvError, RuntimeError):
@@ -126,6 +131,13 @@ class MultirateMPC:
         return self.F_old
 
     def _compute(self, k: int, x: np.ndarray, F_bar: np.ndarray) -> MPCSolution | None:
+        if (k == 0 and self.initial is not None and F_bar is self.initial.F
+                and np.array_equal(x, self.initial.x)):
+            # the first update sees x0 and F̄ = the (3.10) gain at x0: that solution is feasible
+            # for (3.19) (its F̄ family is its own LMIs), and (3.19) only adds constraints to
+            # (3.10), so it is the optimum — reused, nothing is computed
+            self.events.append(GainEvent(k, "update", REUSED, 0.0, 0.0, self.initial.gamma))
+            return dataclasses.replace(self.initial, F_prev=F_bar)
         t0 = time.perf_counter()
         reason = None
         sol = None
@@ -210,12 +222,17 @@ class SimResult:
     extra: dict = field(default_factory=dict)
 
     @property
+    def computed(self) -> list[GainEvent]:
+        """Update events that ran a solver (the reused k = 0 solution excluded)."""
+        return [e for e in self.events if e.kind == "update" and e.reason != REUSED]
+
+    @property
     def solve_times(self) -> np.ndarray:
-        return np.array([e.solve_time for e in self.events if e.kind == "update"])
+        return np.array([e.solve_time for e in self.computed])
 
     @property
     def wall_times(self) -> np.ndarray:
-        return np.array([e.wall_time for e in self.events])
+        return np.array([e.wall_time for e in self.events if e.reason != REUSED])
 
 
 def simulate(controller: MultirateMPC, plant_step: Callable[[np.ndarray, np.ndarray], np.ndarray],
