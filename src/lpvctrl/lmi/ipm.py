@@ -169,14 +169,26 @@ def _congruence_all(Ri: np.ndarray, Fcat: np.ndarray, P: int) -> np.ndarray:
     return np.ascontiguousarray(G.transpose(2, 0, 1, 3)).reshape(P, -1)
 
 
-def _max_steps(lam: np.ndarray, dS: np.ndarray, dZ: np.ndarray) -> tuple[float, float]:
-    """Largest α_p, α_d with Λ + α ΔS̃ ⪰ 0 and Λ + α ΔZ̃ ⪰ 0 (inf when unbounded)."""
+def _max_steps(lam: np.ndarray, dS: np.ndarray, dZ: np.ndarray,
+               unit: float = 1.0) -> tuple[float, float]:
+    """Largest α_p, α_d with Λ + α ΔS̃ ⪰ 0 and Λ + α ΔZ̃ ⪰ 0 (inf when unbounded).
+
+    A side whose step ``unit`` is already inside the cone (one batched Cholesky, far cheaper
+    than the eigenvalues) is reported as ``unit``: callers only use ``min(·, unit)`` then.
+    """
     li = 1.0 / np.sqrt(lam)
-    li2 = np.concatenate([li, li])
-    ev = np.linalg.eigvalsh(li2[:, :, None] * np.concatenate([dS, dZ]) * li2[:, None, :])[:, 0]
-    k = lam.shape[0]
-    lp, ld = float(ev[:k].min()), float(ev[k:].min())
-    return (np.inf if lp >= 0 else -1.0 / lp), (np.inf if ld >= 0 else -1.0 / ld)
+    out = []
+    for D in (dS, dZ):
+        M = li[:, :, None] * D * li[:, None, :]
+        try:
+            np.linalg.cholesky(np.eye(M.shape[1]) + unit * M)
+            out.append(unit)
+            continue
+        except np.linalg.LinAlgError:
+            pass
+        lmin = float(np.linalg.eigvalsh(M)[:, 0].min())
+        out.append(np.inf if lmin >= 0 else -1.0 / lmin)
+    return out[0], out[1]
 
 
 def solve_lmi(c, group: BlockGroup, *, tol_gap_abs: float = 1e-9,
@@ -287,7 +299,8 @@ def solve_lmi(c, group: BlockGroup, *, tol_gap_abs: float = 1e-9,
         # corrector: Λ∘(ΔS̃+ΔZ̃) = σμI − Λ² − ΔS̃a∘ΔZ̃a, solved entrywise for T
         D = sigma * mu * I - Lam * lam[:, :, None] - _sym(dS_a @ dZ_a)
         dz, dS, dZ = direction(2.0 * D / lsum)
-        ap, ad = _max_steps(lam, dS, dZ)
+        # a unit test step of 1/0.99: when it is inside the cone both steps are 1 below
+        ap, ad = _max_steps(lam, dS, dZ, unit=1.0 / 0.99)
         frac = 0.9 + 0.09 * min(ap, ad, 1.0)
         ap, ad = min(1.0, frac * ap), min(1.0, frac * ad)
         hist[-1] = res + (ap, ad, sigma)
