@@ -22,10 +22,10 @@ each iteration is a few batched array operations. Step-length fraction and cente
 follow SDPT3's rules (Toh, Todd, Tütüncü).
 
 This is a fast first attempt, not an arbiter: it reports ``optimal`` only when residuals and
-gap meet the tolerances, ``inaccurate`` when they meet 1000× looser ones, and has no
-infeasibility certificate (a problem without a solution ends as ``max_iter``, ``stalled``,
-``numerical`` or ``diverged``). Its callers certify every solution on the original data and
-fall back to a general conic solver otherwise.
+gap meet the tolerances, ``optimal_inaccurate`` (cvxpy's word) when they meet 1000× looser
+ones, and has no infeasibility certificate (a problem without a solution ends as
+``max_iter``, ``stalled``, ``numerical`` or ``diverged``). Its callers certify every solution
+on the original data and fall back to a general conic solver otherwise.
 """
 
 from __future__ import annotations
@@ -37,7 +37,7 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
 #: Statuses whose point is worth certifying.
-USABLE = ("optimal", "inaccurate")
+USABLE = ("optimal", "optimal_inaccurate")
 #: |objective| or gap beyond this (equilibrated scale): the iterates diverge.
 DIVERGED = 1e12
 
@@ -62,7 +62,7 @@ class IPMResult:
     ----------
     z : (P,) array
         Last primal iterate (the solution when ``status`` is in :data:`USABLE`).
-    status : {"optimal", "inaccurate", "max_iter", "stalled", "numerical", "diverged"}
+    status : {"optimal", "optimal_inaccurate", "max_iter", "stalled", "numerical", "diverged"}
     iterations : int
     pobj, dobj, gap : float
         Primal and dual objectives and duality gap (original objective scale).
@@ -315,7 +315,7 @@ def solve_lmi(c, group: BlockGroup, *, tol_gap_abs: float = 1e-9,
         Z = _sym(Z + ad * (RiT @ dZ @ Ri))
     if status != "optimal" and best is not None:
         z, res = best
-        status = "inaccurate"
+        status = "optimal_inaccurate"
     out = IPMResult(z * dz_scale, status, n_iter, solve_time=time.perf_counter() - t0,
                     history=hist)
     if res is not None:

@@ -190,7 +190,7 @@ class FaultEvent:
     """A sample at which the last certified solution was kept."""
 
     k: int
-    kind: str  # "infeasible", "solver", "deadline", "error"
+    kind: str  # "infeasible", "solver", "deadline", "error", "outside"
     message: str
 
 
