@@ -295,7 +295,8 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
                    THESIS["time_319_mean_s"] / THESIS["time_310_mean_s"],
                    (t319 / t310) if (t310 and t319) else None, kind="info",
                    note="thesis: 1.2 s vs 0.8 s mean (P4 2.4 GHz, LMI Control Toolbox); ours: "
-                        "solver-reported Clarabel times"),
+                        "solver-reported times of the accepted solves (dense IPM; Clarabel "
+                        "when it falls back); (3.19) has twice the LMIs of (3.10)"),
         Comparison("m_PR total variation, interpolated / abrupt (M=20)", 1.0,
                    tv_interp / tv_abrupt if tv_abrupt else None, rel_tol=0.0, kind="le",
                    note="thesis: interpolation visibly reduces the m_PR oscillation; "
@@ -339,7 +340,9 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
             "Before the first update, (3.10) is solved at x0; updates at k = nM, n >= 0; the "
             "previous gain of (3.19) is the gain running during the computation window.",
             "A failed, uncertified or late solve keeps the running gain (recorded as a fault).",
-            "SDP scaling: x by [15, 4.8, 1, 1], u by its bounds, gamma by 1000.",
+            "SDP scaling: x by [15, 4.8, 1, 1], u by its bounds, gamma by 1000; solved by the "
+            "dense IPM on cached LMI data (warm start on gamma), every solution certified, "
+            "Clarabel as fallback.",
         ],
         figures=figures,
         timings=dict(total_s=time.perf_counter() - t_start),
