@@ -269,11 +269,12 @@ def test_ipm_failure_falls_back_to_cvxpy(plant, monkeypatch):
     import lpvctrl.mpc.kothare as kothare
     from lpvctrl.lmi.ipm import IPMResult
 
-    monkeypatch.setattr(kothare, "solve_lmi",
-                        lambda c, g, **kw: IPMResult(np.zeros(c.size), "max_iter", 50))
+    monkeypatch.setattr(kothare, "solve_lmi", lambda c, g, **kw: IPMResult(
+        np.zeros(c.size), "max_iter", 50, solve_time=0.5))
     sol = RobustMPC(plant, Q1, R, u_max=1.0).solve([-2.0, 1.5])
     assert sol.solver != "IPM" and sol.certificate.ok
     assert sol.report.attempts[0] == ("IPM", "max_iter after 50 iterations")
+    assert sol.report.solve_time > 0.5   # the failed IPM's time is solver time too
 
 
 def test_ipm_point_failing_certificate_is_not_returned(plant, monkeypatch):

@@ -267,10 +267,14 @@ def solve_verified(problem: cp.Problem, check: Callable[[], Certificate],
     rep.wall_time = time.perf_counter() - t_all
     trail = "; ".join(f"{s}: {st}" for s, st in rep.attempts)
     if infeasible_seen or worst is not None:
-        raise InfeasibleError(
+        exc = InfeasibleError(
             f"{what} is infeasible or its solution failed verification ({trail})",
             status=rep.attempts[-1][1] if rep.attempts else None,
             margin=worst,
         )
-    raise SolverError(f"{what}: every solver failed ({trail})",
-                      status=rep.attempts[-1][1] if rep.attempts else None, attempts=rep.attempts)
+    else:
+        exc = SolverError(f"{what}: every solver failed ({trail})",
+                          status=rep.attempts[-1][1] if rep.attempts else None,
+                          attempts=rep.attempts)
+    exc.solve_time = rep.solve_time   # the solvers' own time spent on the failed attempts
+    raise exc

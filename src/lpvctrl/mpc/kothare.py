@@ -513,12 +513,13 @@ class RobustMPC:
             return self._certify(x, Qs, Ys, float(g), mv, mvp, Fp)
 
         rep, values = None, None
-        fast_attempts = []
+        fast_attempts, fast_time = [], 0.0
         if self._dense is not None:
-            rep, values = self._solve_dense(x, Fp, fast_attempts)
+            rep, values, fast_time = self._solve_dense(x, Fp, fast_attempts)
         if rep is None:
             rep = self._solve_path(check)
             rep.attempts = fast_attempts + rep.attempts
+            rep.solve_time += fast_time   # the IPM's time counts as solver time too
             values = (V["Q"].value, V["Y"].value, float(V["g"].value))
         Dx, Du = np.diag(self.Dx), np.diag(self.Du)
         Qs, Ys, g = values
@@ -544,8 +545,9 @@ class RobustMPC:
     def _solve_dense(self, x, Fp, attempts):
         """The fast path: dense IPM on the cached LMI data, then the certificate.
 
-        Returns ``(report, (Qs, Ys, γ̃))`` or ``(None, None)`` when its point is not usable or
-        fails the certificate (the attempt is recorded in ``attempts``).
+        Returns ``(report, (Qs, Ys, γ̃), ipm_time)``, with ``None, None`` in place of the first
+        two when its point is not usable or fails the certificate (the attempt is recorded in
+        ``attempts``).
         """
         dense = self._dense
         if Fp is not None:
@@ -559,7 +561,7 @@ class RobustMPC:
         rep = SolveReport(solve_time=res.solve_time)
         if res.status not in IPM_USABLE or not np.all(np.isfinite(res.z)):
             attempts.append(("IPM", f"{res.status} after {res.iterations} iterations"))
-            return None, None
+            return None, None, res.solve_time
         vals = dense.unpack(res.z)
         try:
             mv = self._values_original(dense.multiplier_values(vals, ""))
@@ -568,15 +570,15 @@ class RobustMPC:
             cert = self._certify(x, vals["Q"], vals["Y"], vals["g"], mv, mvp, Fp)
         except (ValueError, np.linalg.LinAlgError) as exc:
             attempts.append(("IPM", f"{res.status}, check failed to evaluate: {exc}"))
-            return None, None
+            return None, None, res.solve_time
         attempts.append(("IPM", f"{res.status} in {res.iterations} iterations, "
                                 f"worst margin {cert.worst:.3e}"))
         if not cert.ok:
-            return None, None
+            return None, None, res.solve_time
         rep.solver, rep.status, rep.certificate = "IPM", res.status, cert
         rep.attempts = list(attempts)
         rep.iterations = res.iterations
-        return rep, (vals["Q"], vals["Y"], vals["g"])
+        return rep, (vals["Q"], vals["Y"], vals["g"]), res.solve_time
 
     def _solve_path(self, check) -> SolveReport:
         """Try every (solver, options) variant until a solution passes ``check``.
@@ -601,9 +603,11 @@ class RobustMPC:
                     worst = exc.margin if worst is None or (
                         exc.margin is not None and exc.margin > worst) else worst
                     attempts.append((name, str(exc.status)))
+                    solve_time += getattr(exc, "solve_time", 0.0)
                     continue
                 except SolverError as exc:
                     attempts.append((name, str(exc.status)))
+                    solve_time += getattr(exc, "solve_time", 0.0)
                     continue
                 rep.solve_time += solve_time
                 rep.attempts = attempts + rep.attempts
