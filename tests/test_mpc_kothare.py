@@ -287,3 +287,37 @@ def test_ipm_point_failing_certificate_is_not_returned(plant, monkeypatch):
     sol = RobustMPC(plant, Q1, R, u_max=1.0).solve([-2.0, 1.5])
     assert sol.solver != "IPM" and sol.certificate.ok
     assert sol.report.attempts[0][0] == "IPM" and "worst margin" in sol.report.attempts[0][1]
+
+
+def test_ipm_backend_on_random_problems():
+    """Random polytopic plants, weights, bounds and states: both backends agree on feasibility
+    and on γ, and the fast path answers most of them itself."""
+    rng = np.random.default_rng(1)
+    answered, compared = 0, 0
+    for _ in range(16):
+        n, m, nv = int(rng.integers(2, 6)), int(rng.integers(1, 3)), int(rng.integers(2, 5))
+        A0 = rng.normal(size=(n, n))
+        A0 *= 1.1 / max(abs(np.linalg.eigvals(A0)))
+        B0 = rng.normal(size=(n, m))
+        sys = lc.PolytopicSystem(A=[A0 + 0.1 * rng.normal(size=(n, n)) for _ in range(nv)],
+                                 B2=[B0 + 0.1 * rng.normal(size=(n, m)) for _ in range(nv)],
+                                 dt=1.0)
+        kw = dict(u_max=rng.uniform(0.5, 3, size=m))
+        if rng.random() < 0.5:
+            kw.update(y_max=[rng.uniform(1, 4)], C_y=rng.normal(size=(1, n)))
+        Q1, R = np.diag(rng.uniform(0.1, 2, size=n)), np.diag(rng.uniform(0.01, 1, size=m))
+        x = rng.normal(size=n) * rng.uniform(0.1, 2)
+        out = []
+        for backend in ("ipm", "cvxpy"):
+            try:
+                out.append(RobustMPC(sys, Q1, R, backend=backend, **kw).solve(x))
+            except lc.InfeasibleError:
+                out.append(None)
+        a, b = out
+        assert (a is None) == (b is None)
+        if a is not None:
+            compared += 1
+            answered += a.solver == "IPM"
+            assert a.certificate.ok
+            assert a.gamma == pytest.approx(b.gamma, rel=1e-5)
+    assert compared >= 10 and answered >= compared - 2
