@@ -70,6 +70,9 @@ class IPMResult:
         Relative primal and dual residuals (equilibrated problem).
     solve_time : float
         Wall time, seconds.
+    history : list of tuples
+        Per iteration ``(pobj, dobj, gap, pres, dres, α_p, α_d, σ)`` (equilibrated scale; the
+        step lengths and σ are missing on the last row): the diagnostics of a slow solve.
     """
 
     z: np.ndarray
