@@ -57,6 +57,8 @@ C_Y = np.array([[1.0, 0, 0, 0], [0, 0, 0, 1.0]])  # (3.54)
 MPC_KW = dict(u_max=U_MAX, y_max=Y_MAX, C_y=C_Y, x_scale=[15.0, 4.8, 1.0, 1.0],
               u_scale="auto", gamma_scale=1000.0)
 SETTLING_FRACTION = 0.02
+#: M values whose N trajectories are drawn in Fig. 3.6 (all M are in the settling plot).
+FIG36_SHOWN = (10, 20, 40, 120, 400, 1000)
 
 
 def settling_time(t: np.ndarray, x1: np.ndarray, band: float) -> float:
@@ -172,7 +174,7 @@ def _literal_feasibility() -> dict:
         return dict(feasible=False, status=exc.status, message=str(exc)[:300])
 
 
-def _plot(out_dir: Path, runs: dict, sweep: dict, figures: list[str]):
+def _plot(out_dir: Path, runs: dict, sweep: dict, settle: dict, figures: list[str]):
     import matplotlib
 
     matplotlib.use("Agg")
@@ -229,7 +231,9 @@ def _plot(out_dir: Path, runs: dict, sweep: dict, figures: list[str]):
     figures.append("fig3_5_inputs_mPR.png")
     if sweep:
         fig, ax = plt.subplots(figsize=(9, 5))
-        for M, r in sweep.items():
+        shown = [M for M in sweep if M in FIG36_SHOWN] or list(sweep)
+        for M in shown:
+            r = sweep[M]
             ax.plot(np.arange(r.x.shape[0]), r.x[:, 0], label=f"M = {M}")
         ax.set_xlabel("t (s)")
         ax.set_ylabel("N − N̄ (%)")
@@ -240,6 +244,25 @@ def _plot(out_dir: Path, runs: dict, sweep: dict, figures: list[str]):
         fig.savefig(out_dir / "fig3_6_M_sweep.png", dpi=90)
         plt.close(fig)
         figures.append("fig3_6_M_sweep.png")
+    if settle:
+        fig, ax = plt.subplots(figsize=(8, 4.5))
+        Ms = sorted(settle)
+        cap = 3000.0   # "never settles within the run" drawn at the horizon
+        for band, vals in settle.items():
+            ax.plot(Ms, [min(vals[M], cap) for M in Ms], "o-", label=f"{band} band")
+        ax.axhline(THESIS["settling_limit_s"], color="k", ls="--", lw=1,
+                   label="2500 s (thesis limit)")
+        ax.axvline(THESIS["M_crossing"], color="grey", ls=":", lw=1,
+                   label="thesis crossing (M = 30)")
+        ax.set_xscale("log")
+        ax.set_xlabel("update period M (samples)")
+        ax.set_ylabel("settling time of N (s)")
+        ax.set_title("Settling time vs M ((3.20), ℓ = 2, interpolation)")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        fig.savefig(out_dir / "fig3_6b_settling_vs_M.png", dpi=90)
+        plt.close(fig)
+        figures.append("fig3_6b_settling_vs_M.png")
 
 
 def run(out_dir: Path, quick: bool = False) -> CaseResult:
@@ -267,7 +290,9 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
         metrics[key] = _metrics(r, band)
         metrics[key]["V_non_increasing_fraction_on_plant"] = _lyapunov_on_plant(r)
 
-    sweep_Ms = [] if quick else [10, 20, 30, 40, 60, 80, 100, 120]
+    # up to the crossing of 2500 s on this surrogate (each large-M run costs ~2 s)
+    sweep_Ms = [] if quick else [10, 20, 30, 40, 60, 80, 100, 120, 200, 400, 600, 800, 1000,
+                                 1200]
     sweep, sweep_settle, sweep_settle5 = {}, {}, {}
     for M in sweep_Ms:
         r = (runs["IV: (3.20) M=20 interpolated"] if M == 20
@@ -280,7 +305,8 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
 
     literal = _literal_feasibility()
     figures: list[str] = []
-    _plot(out_dir, runs, sweep, figures)
+    _plot(out_dir, runs, sweep,
+          {"2 %": sweep_settle, "5 %": sweep_settle5} if sweep_settle else {}, figures)
 
     t310 = metrics["I: (3.10) every step"]["solve_time_mean_s"]
     t319 = metrics["II: (3.18) l=2"]["solve_time_mean_s"]
@@ -310,7 +336,9 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
                                      "initial 15 % deviation) for the rest of the run"))
     comps.append(Comparison("M where settling exceeds 2500 s", THESIS["M_crossing"],
                             crossing if crossing is not None else f"> {max(sweep_Ms, default=0)}",
-                            kind="info", note="thesis: beyond M = 30 (Fig. 3.6)"))
+                            kind="info", note="thesis: beyond M = 30 (Fig. 3.6); ours: the "
+                                              "first M of the sweep whose 2 % settling time "
+                                              "exceeds 2500 s (fig3_6b)"))
     result = CaseResult(
         name=NAME, title=TITLE, comparisons=comps,
         metrics=dict(
