@@ -86,3 +86,15 @@ def test_quick_reproduction(tmp_path):
         pol["IV: (3.20) M=20 interpolated"]["faults"] == 2
     for f in res.figures:
         assert (tmp_path / f).stat().st_size > 1000
+
+
+def test_settling_vs_M_figure(tmp_path):
+    """The Fig. 3.6b plot takes {band: {M: seconds}}, including runs that never settle."""
+    figures = []
+    npp._plot_settling(tmp_path, {"2 %": {10: 300.0, 100: 900.0, 1500: float("inf")},
+                                  "5 %": {10: 50.0, 100: 240.0, 1500: 448.0}}, figures)
+    assert figures == ["fig3_6b_settling_vs_M.png"]
+    from PIL import Image
+
+    with Image.open(tmp_path / figures[0]) as im:
+        assert im.size[0] > 300 and im.size[1] > 200

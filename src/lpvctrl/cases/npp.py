@@ -245,24 +245,34 @@ def _plot(out_dir: Path, runs: dict, sweep: dict, settle: dict, figures: list[st
         plt.close(fig)
         figures.append("fig3_6_M_sweep.png")
     if settle:
-        fig, ax = plt.subplots(figsize=(8, 4.5))
-        Ms = sorted(settle)
-        cap = 3000.0   # "never settles within the run" drawn at the horizon
-        for band, vals in settle.items():
-            ax.plot(Ms, [min(vals[M], cap) for M in Ms], "o-", label=f"{band} band")
-        ax.axhline(THESIS["settling_limit_s"], color="k", ls="--", lw=1,
-                   label="2500 s (thesis limit)")
-        ax.axvline(THESIS["M_crossing"], color="grey", ls=":", lw=1,
-                   label="thesis crossing (M = 30)")
-        ax.set_xscale("log")
-        ax.set_xlabel("update period M (samples)")
-        ax.set_ylabel("settling time of N (s)")
-        ax.set_title("Settling time vs M ((3.20), ℓ = 2, interpolation)")
-        ax.legend(fontsize=8)
-        fig.tight_layout()
-        fig.savefig(out_dir / "fig3_6b_settling_vs_M.png", dpi=90)
-        plt.close(fig)
-        figures.append("fig3_6b_settling_vs_M.png")
+        _plot_settling(out_dir, settle, figures)
+
+
+def _plot_settling(out_dir: Path, settle: dict[str, dict[int, float]], figures: list[str]):
+    """Settling time vs M, one line per band (``{band: {M: seconds}}``), log M axis."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    cap = 3000.0   # "never settles within the run" drawn at the horizon
+    for band, vals in settle.items():
+        Ms = sorted(vals)
+        ax.plot(Ms, [min(vals[M], cap) for M in Ms], "o-", label=f"{band} band")
+    ax.axhline(THESIS["settling_limit_s"], color="k", ls="--", lw=1,
+               label="2500 s (thesis limit)")
+    ax.axvline(THESIS["M_crossing"], color="grey", ls=":", lw=1,
+               label="thesis crossing (M = 30)")
+    ax.set_xscale("log")
+    ax.set_xlabel("update period M (samples)")
+    ax.set_ylabel("settling time of N (s)")
+    ax.set_title("Settling time vs M ((3.20), ℓ = 2, interpolation)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_dir / "fig3_6b_settling_vs_M.png", dpi=90)
+    plt.close(fig)
+    figures.append("fig3_6b_settling_vs_M.png")
 
 
 def run(out_dir: Path, quick: bool = False) -> CaseResult:
