@@ -100,3 +100,13 @@ def _jsonable(v):
     if isinstance(v, (np.bool_,)):
         return bool(v)
     return v
+
+
+def save_figure(fig, out_dir: Path, name: str, dpi: int = 90) -> str:
+    """Lay out, write ``out_dir/name`` and close a matplotlib figure; returns ``name``."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(Path(out_dir) / name, dpi=dpi)
+    plt.close(fig)
+    return name

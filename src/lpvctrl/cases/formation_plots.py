@@ -11,13 +11,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..formation import mu  # noqa: E402
+from .common import save_figure  # noqa: E402
 
 
 def _save(fig, out_dir: Path, name: str) -> str:
-    fig.tight_layout()
-    fig.savefig(out_dir / name, dpi=110)
-    plt.close(fig)
-    return name
+    return save_figure(fig, out_dir, name, dpi=110)
 
 
 def _per_vehicle(ax, t, Y, label, ylabel):

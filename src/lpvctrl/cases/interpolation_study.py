@@ -27,7 +27,7 @@ from ..interpolation import (
     simulate,
 )
 from ..sets import max_d_invariant_set
-from .common import CaseResult, Comparison
+from .common import CaseResult, Comparison, save_figure
 
 #: Relative tolerance of the dissipation check: ``d_k ≤ DISS_TOL · max(1, V̂(x̂_0))``.
 DISS_TOL = 1e-7
@@ -136,11 +136,7 @@ def figures(st: Study, out_dir: Path, prefix: str, fig_numbers: dict) -> list[st
     files = []
 
     def save(fig, name):
-        p = out_dir / f"{prefix}_{name}.png"
-        fig.tight_layout()
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        files.append(p.name)
+        files.append(save_figure(fig, out_dir, f"{prefix}_{name}.png", dpi=110))
 
     from ..sets.plotting import plot_iterations
 

@@ -32,7 +32,7 @@ import numpy as np
 from ..errors import InfeasibleError, SolverError
 from ..mpc import MultirateMPC, RobustMPC, simulate
 from . import npp_model as nm
-from .common import CaseResult, Comparison
+from .common import CaseResult, Comparison, save_figure
 
 NAME = "npp"
 TITLE = "Nuclear power plant primary circuit: multirate robust MPC (3.5.1, Appendix C)"
@@ -203,10 +203,7 @@ def _plot(out_dir: Path, runs: dict, sweep: dict, settle: dict, figures: list[st
             a.set_xlabel("t (s)")
         ax[0].legend(fontsize=8)
         fig.suptitle(title)
-        fig.tight_layout()
-        fig.savefig(out_dir / fname, dpi=90)
-        plt.close(fig)
-        figures.append(fname)
+        figures.append(save_figure(fig, out_dir, fname))
 
     states(["I: (3.10) every step", "II: (3.18) l=2"], "fig3_3_policies_I_II.png",
            "Fig. 3.3 — (3.10) every step vs (3.18) with ℓ = 2 (surrogate plant)")
@@ -225,10 +222,7 @@ def _plot(out_dir: Path, runs: dict, sweep: dict, settle: dict, figures: list[st
     ax[2].set_xlabel("t (s)")
     ax[0].legend(fontsize=8)
     fig.suptitle("Fig. 3.5 — inputs and surge flow m_PR, first 400 s")
-    fig.tight_layout()
-    fig.savefig(out_dir / "fig3_5_inputs_mPR.png", dpi=90)
-    plt.close(fig)
-    figures.append("fig3_5_inputs_mPR.png")
+    figures.append(save_figure(fig, out_dir, "fig3_5_inputs_mPR.png"))
     if sweep:
         fig, ax = plt.subplots(figsize=(9, 5))
         shown = [M for M in sweep if M in FIG36_SHOWN] or list(sweep)
@@ -240,10 +234,7 @@ def _plot(out_dir: Path, runs: dict, sweep: dict, settle: dict, figures: list[st
         ax.set_ylim(-2, 1)
         ax.legend()
         ax.set_title("Fig. 3.6 — neutron flux for different update periods M (ℓ = 2)")
-        fig.tight_layout()
-        fig.savefig(out_dir / "fig3_6_M_sweep.png", dpi=90)
-        plt.close(fig)
-        figures.append("fig3_6_M_sweep.png")
+        figures.append(save_figure(fig, out_dir, "fig3_6_M_sweep.png"))
     if settle:
         _plot_settling(out_dir, settle, figures)
 
@@ -269,10 +260,7 @@ def _plot_settling(out_dir: Path, settle: dict[str, dict[int, float]], figures: 
     ax.set_ylabel("settling time of N (s)")
     ax.set_title("Settling time vs M ((3.20), ℓ = 2, interpolation)")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out_dir / "fig3_6b_settling_vs_M.png", dpi=90)
-    plt.close(fig)
-    figures.append("fig3_6b_settling_vs_M.png")
+    figures.append(save_figure(fig, out_dir, "fig3_6b_settling_vs_M.png"))
 
 
 def run(out_dir: Path, quick: bool = False) -> CaseResult:

@@ -47,7 +47,7 @@ from ..errors import InfeasibleError, SolverError
 from ..mpc import RobustMPC
 from ..mpc.piecewise import PiecewiseMPC, count_lmis
 from ..systems import Partition, PiecewisePolytopicSystem, PolytopicSystem
-from .common import CaseResult, Comparison
+from .common import CaseResult, Comparison, save_figure
 
 NAME = "vehicle-yaw"
 TITLE = "Heading tracking of a road vehicle by piecewise-polytopic LPV MPC (thesis 3.5.2)"
@@ -382,10 +382,7 @@ def _figure(sim: dict, out_dir: Path) -> list[str]:
     ax[4].set_ylabel("deviation")
     ax[4].set_xlabel("t [s]")
     fig.suptitle("Fig. 3.7 equivalent: heading tracking by piecewise-polytopic MPC")
-    fig.tight_layout()
-    p1 = out_dir / "vehicle_yaw_tracking.png"
-    fig.savefig(p1, dpi=90)
-    plt.close(fig)
+    n1 = save_figure(fig, out_dir, "vehicle_yaw_tracking.png")
     fig, ax = plt.subplots(figsize=(8, 3.5))
     ax.semilogy(tk, np.maximum(sim["gamma"], 1e-16), label="γ_k (bound of V)")
     ax.semilogy(tk, np.maximum(sim["Vb"], 1e-16), ls="--", label="V(x_k) = x'P_ℓx")
@@ -393,11 +390,7 @@ def _figure(sim: dict, out_dir: Path) -> list[str]:
         ax.axvline(ts, color="k", ls=":", lw=0.8)
     ax.set_xlabel("t [s]")
     ax.legend(loc="best")
-    fig.tight_layout()
-    p2 = out_dir / "vehicle_yaw_bound.png"
-    fig.savefig(p2, dpi=90)
-    plt.close(fig)
-    return [p1.name, p2.name]
+    return [n1, save_figure(fig, out_dir, "vehicle_yaw_bound.png")]
 
 
 # ---------------------------------------------------------------------------- run
