@@ -11,3 +11,13 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(scope="session")
+def plant():
+    """The unstable example (4.7.2) as a control-only polytopic model, dt = 1 (MPC tests)."""
+    import lpvctrl as lc
+    from lpvctrl.cases.data import unstable_system
+
+    s = unstable_system()
+    return lc.PolytopicSystem(A=list(s.A), B2=list(s.B2), dt=1.0)

@@ -5,15 +5,7 @@ import pytest
 from scipy.linalg import solve_discrete_are
 
 import lpvctrl as lc
-from lpvctrl.cases.data import unstable_system
 from lpvctrl.mpc import RobustMPC, input_rate_augmentation
-
-
-@pytest.fixture(scope="module")
-def plant():
-    s = unstable_system()
-    return lc.PolytopicSystem(A=list(s.A), B2=list(s.B2), dt=1.0)
-
 
 Q1 = np.eye(2)
 R = np.array([[0.1]])

@@ -4,16 +4,8 @@ import numpy as np
 import pytest
 
 import lpvctrl as lc
-from lpvctrl.cases.data import unstable_system
 from lpvctrl.mpc import MultirateMPC, RobustMPC, simulate
 from lpvctrl.mpc.multirate import REUSED
-
-
-@pytest.fixture(scope="module")
-def plant():
-    s = unstable_system()
-    return lc.PolytopicSystem(A=list(s.A), B2=list(s.B2), dt=1.0)
-
 
 Q1 = np.eye(2)
 R = np.array([[0.1]])
