@@ -364,7 +364,9 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
             "deviation) for the rest of the run; the 5 % band (0.75 %) is reported too.",
             "Output constraints act on successor states (Kothare): |x1| <= 10 checked for k >= 1.",
             "Before the first update, (3.10) is solved at x0; updates at k = nM, n >= 0; the "
-            "previous gain of (3.19) is the gain running during the computation window.",
+            "previous gain of (3.19) is the gain running during the computation window. The "
+            "k = 0 update (x0, F_bar = that gain) reuses the (3.10) solution: it is the "
+            "optimum of (3.19) there (exact; docs/mpc.md).",
             "A failed, uncertified or late solve keeps the running gain (recorded as a fault).",
             "SDP scaling: x by [15, 4.8, 1, 1], u by its bounds, gamma by 1000; solved by the "
             "dense IPM on cached LMI data (warm start on gamma), every solution certified, "
