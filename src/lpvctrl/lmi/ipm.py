@@ -34,7 +34,8 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+
+from ._kernels import cholesky_solve, max_step, nt_scaling
 
 #: Statuses whose point is worth certifying.
 USABLE = ("optimal", "optimal_inaccurate")
@@ -129,69 +130,36 @@ def pack_blocks(F0_list, Fp_list) -> BlockGroup:
 
 def _equilibrate(c, groups):
     """Unit-size blocks (positive factors) and unit-norm variable columns."""
-    out = []
+    out, scales = [], []
     for g in groups:
         s = np.maximum(np.abs(g.F0).max(axis=(1, 2)), np.abs(g.Fp).max(axis=(1, 2, 3)))
         s = 1.0 / np.where(s > 0, s, 1.0)
+        scales.append(s)
         out.append(BlockGroup(g.F0 * s[:, None, None], g.Fp * s[:, None, None, None]))
     col = np.sqrt(sum(np.einsum("kpij,kpij->p", g.Fp, g.Fp) for g in out))
     dz = 1.0 / np.where(col > 0, col, 1.0)
     out = [BlockGroup(g.F0, g.Fp * dz[None, :, None, None]) for g in out]
     c = c * dz
     cs = 1.0 / max(float(np.abs(c).max()), 1e-300)
-    return c * cs, out, dz, cs
-
-
-def _nt_scaling(S: np.ndarray, Z: np.ndarray):
-    """NT scaling per block: ``R``, ``R⁻¹``, ``λ`` with ``RᵀZR = R⁻¹SR⁻ᵀ = diag(λ)``.
-
-    With ``S = LsLsᵀ`` and ``Lsᵀ Z Ls = V diag(λ²) Vᵀ``: ``R = Ls V diag(λ)^{-1/2}`` and
-    ``R⁻¹ = diag(λ)^{1/2} Vᵀ Ls⁻¹``.
-    """
-    Ls = np.linalg.cholesky(S)
-    w, V = np.linalg.eigh(np.swapaxes(Ls, 1, 2) @ Z @ Ls)
-    if not np.all(w > 0):
-        raise np.linalg.LinAlgError("singular NT scaling")
-    lam = np.sqrt(w)
-    sq = np.sqrt(lam)
-    R = (Ls @ V) / sq[:, None, :]
-    Ri = sq[:, :, None] * (np.swapaxes(V, 1, 2) @ np.linalg.inv(Ls))
-    return R, Ri, lam
+    return c * cs, out, dz, cs, scales
 
 
 def _congruence_all(Ri: np.ndarray, Fcat: np.ndarray, P: int) -> np.ndarray:
     """``G_p = R⁻¹ F_p R⁻ᵀ`` for every variable, as rows of a (P, K·n·n) array.
 
-    Two matrix products per block: ``A = R⁻¹ [F_1 | … | F_P]`` and, since ``F_p`` is
-    symmetric, ``G_p = R⁻¹ A_pᵀ``.
+    Two batched matrix products per block: ``A = R⁻¹ [F_1 | … | F_P]``, whose rows regrouped
+    as a (n·P, n) matrix are the rows of every ``R⁻¹F_p``, and ``A R⁻ᵀ``.
     """
     K, n = Ri.shape[0], Ri.shape[1]
-    A = (Ri @ Fcat).reshape(K, n, P, n)
-    B = np.ascontiguousarray(A.transpose(0, 3, 2, 1)).reshape(K, n, P * n)
-    G = (Ri @ B).reshape(K, n, P, n)
+    A = (Ri @ Fcat).reshape(K, n * P, n)
+    G = (A @ np.ascontiguousarray(np.swapaxes(Ri, 1, 2))).reshape(K, n, P, n)
     return np.ascontiguousarray(G.transpose(2, 0, 1, 3)).reshape(P, -1)
 
 
 def _max_steps(lam: np.ndarray, dS: np.ndarray, dZ: np.ndarray,
                unit: float = 1.0) -> tuple[float, float]:
-    """Largest α_p, α_d with Λ + α ΔS̃ ⪰ 0 and Λ + α ΔZ̃ ⪰ 0 (inf when unbounded).
-
-    A side whose step ``unit`` is already inside the cone (one batched Cholesky, far cheaper
-    than the eigenvalues) is reported as ``unit``: callers only use ``min(·, unit)`` then.
-    """
-    li = 1.0 / np.sqrt(lam)
-    out = []
-    for D in (dS, dZ):
-        M = li[:, :, None] * D * li[:, None, :]
-        try:
-            np.linalg.cholesky(np.eye(M.shape[1]) + unit * M)
-            out.append(unit)
-            continue
-        except np.linalg.LinAlgError:
-            pass
-        lmin = float(np.linalg.eigvalsh(M)[:, 0].min())
-        out.append(np.inf if lmin >= 0 else -1.0 / lmin)
-    return out[0], out[1]
+    """Largest α_p, α_d ≤ ``unit`` with Λ + α ΔS̃ ⪰ 0 and Λ + α ΔZ̃ ⪰ 0 (compiled kernel)."""
+    return max_step(lam, dS, unit), max_step(lam, dZ, unit)
 
 
 def solve_lmi(c, group: BlockGroup, *, tol_gap_abs: float = 1e-9,
@@ -219,7 +187,7 @@ def solve_lmi(c, group: BlockGroup, *, tol_gap_abs: float = 1e-9,
     IPMResult
     """
     t0 = time.perf_counter()
-    c, (g,), dz_scale, c_scale = _equilibrate(np.asarray(c, dtype=float), [group])
+    c, (g,), dz_scale, c_scale, _ = _equilibrate(np.asarray(c, dtype=float), [group])
     P = c.size
     K, n = g.F0.shape[0], g.n
     N = K * n
@@ -242,9 +210,8 @@ def solve_lmi(c, group: BlockGroup, *, tol_gap_abs: float = 1e-9,
     status, hist, res, n_iter, best = "max_iter", [], None, 0, None
     for it in range(1, max_iter + 1):
         n_iter = it
-        try:
-            R, Ri, lam = _nt_scaling(S, Z)
-        except np.linalg.LinAlgError:
+        R, Ri, lam, ok = nt_scaling(S, Z)
+        if not ok:
             status = "numerical"
             break
         rp = S - g.F0 - (z @ FpF).reshape(S.shape)
@@ -270,7 +237,7 @@ def solve_lmi(c, group: BlockGroup, *, tol_gap_abs: float = 1e-9,
         Gf = _congruence_all(Ri, Fcat, P)            # rows vec(G_p), G_p = R⁻¹F_pR⁻ᵀ
         H = Gf @ Gf.T
         try:
-            cf = cho_factor(H + 1e-14 * np.trace(H) / P * np.eye(P), check_finite=False)
+            cf = np.linalg.cholesky(H + 1e-14 * np.trace(H) / P * np.eye(P))
         except np.linalg.LinAlgError:
             status = "numerical"
             break
@@ -282,12 +249,12 @@ def solve_lmi(c, group: BlockGroup, *, tol_gap_abs: float = 1e-9,
             # ΔS + WΔZW = R T Rᵀ with the residual equations; scaled:
             # ΔZ̃ = Ṽ − Σ Δz_p G_p with Ṽ = T + R⁻¹ rp R⁻ᵀ, and ΔS̃ = T − ΔZ̃
             V = T + rps
-            dz = cho_solve(cf, Gf @ V.reshape(-1) - rd, check_finite=False)
+            dz = cholesky_solve(cf, Gf @ V.reshape(-1) - rd)
             dZ = V - (dz @ Gf).reshape(V.shape)
             # one step of iterative refinement on the dual equation Σ⟨G_p, ΔZ̃⟩ = rd: H is
             # ill-conditioned near the solution, and its error would grow the dual residual
             e = rd - Gf @ dZ.reshape(-1)
-            dz2 = cho_solve(cf, -e, check_finite=False)
+            dz2 = cholesky_solve(cf, -e)
             dz = dz + dz2
             dZ = dZ - (dz2 @ Gf).reshape(V.shape)
             return dz, T - dZ, dZ

@@ -56,6 +56,33 @@ class _Layout:
         return out
 
 
+def _twins(names, F0, Fp, w) -> dict[int, int]:
+    """Blocks whose data equals an earlier block's exactly (index → index of the first copy).
+
+    Identical LMIs arise where vertices differ only in rows an output constraint does not see
+    (the NPP embedding's five vertices share the row of N, so (3.13) for |x1| ≤ 10 is one
+    LMI five times). The state-dependent (3.10c) block is never merged.
+    """
+    out = {}
+    for j in range(len(F0)):
+        if names[j] == "initial":
+            continue
+        for k in range(j):
+            if (k not in out and names[k] != "initial" and F0[k].shape == F0[j].shape
+                    and w[k] == w[j] and np.array_equal(F0[k], F0[j])
+                    and np.array_equal(Fp[k], Fp[j])):
+                out[j] = k
+                break
+    return out
+
+
+def _distinct_blocks(names, F0, Fp, w) -> list[int]:
+    """Indices of the blocks kept once exact duplicates are dropped (an exact reduction:
+    the feasible set is unchanged)."""
+    twins = _twins(names, F0, Fp, w)
+    return [j for j in range(len(F0)) if j not in twins]
+
+
 class DenseForm:
     """Dense LMI data of one :class:`~lpvctrl.mpc.kothare.RobustMPC` problem.
 
@@ -83,7 +110,14 @@ class DenseForm:
         self.c = np.zeros(self.P)
         self.c[lay.offsets["g"]] = 1.0
         self.d = mpc._scaled_data()
-        self.names, self.F0_base, Fp_ext, self.margin_w = self._evaluate(np.zeros(nx))
+        names, F0, Fp_ext, w = self._evaluate(np.zeros(nx))
+        keep = _distinct_blocks(names, F0, Fp_ext, w)
+        #: names of the LMIs that are solved; :attr:`duplicates` maps each dropped one to its twin
+        self.names = [names[j] for j in keep]
+        self.duplicates = {names[j]: names[k] for j, k in _twins(names, F0, Fp_ext, w).items()}
+        self.F0_base = [F0[j] for j in keep]
+        self.margin_w = w[keep]
+        Fp_ext = [Fp_ext[j] for j in keep]
         self._Fp_real = [F[:self.P] for F in Fp_ext]
         self._Fp_yp = [F[self.P:] for F in Fp_ext]
         self.Fp = self._Fp_real
