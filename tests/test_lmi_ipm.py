@@ -4,6 +4,7 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
+from lpvctrl.lmi import _kernels as kern
 from lpvctrl.lmi import ipm
 
 
@@ -57,19 +58,80 @@ def test_random_sdp_matches_clarabel(seed):
         assert np.linalg.eigvalsh(M)[0] >= -1e-8
 
 
-def test_packing_preserves_the_blocks(rng):
-    """Each packed block's spectrum is the union of its members' spectra plus ones (padding)."""
+def test_flat_storage_preserves_the_blocks(rng):
+    """Every block read back from the flat storage is its own F_j(z)."""
     c, F0, Fp = _random_problem(rng)
-    g = ipm.pack_blocks(F0, Fp)
-    assert g.F0.shape[1] == max(F.shape[0] for F in F0)
-    z = rng.normal(size=c.size) * 0.1
-    packed = np.sort(np.concatenate(
-        [np.linalg.eigvalsh(g.F0[k] + np.tensordot(z, g.Fp[k], axes=1)) for k in range(len(g.F0))]))
-    members = [np.linalg.eigvalsh(A0 + np.tensordot(z, A, axes=1)) for A0, A in zip(F0, Fp,
-                                                                                    strict=True)]
-    n_pad = g.F0.shape[0] * g.F0.shape[1] - sum(m.size for m in members)
-    expect = np.sort(np.concatenate(members + [np.ones(n_pad)]))
-    np.testing.assert_allclose(packed, expect, atol=1e-12)
+    b = ipm.pack_blocks(F0, Fp)
+    z = rng.normal(size=c.size)
+    for j, (A0, A) in enumerate(zip(F0, Fp, strict=True)):
+        np.testing.assert_array_equal(b.block(j), A0)
+        np.testing.assert_allclose(b.block(j, z), A0 + np.tensordot(z, A, axes=1), atol=1e-12)
+
+
+def test_pack_blocks_rejects_mismatched_data():
+    with pytest.raises(ValueError, match="do not match"):
+        ipm.pack_blocks([np.eye(2)], [np.zeros((1, 3, 3))])
+    with pytest.raises(ValueError, match="same number of variables"):
+        ipm.pack_blocks([np.eye(2), np.eye(1)], [np.zeros((1, 2, 2)), np.zeros((2, 1, 1))])
+    with pytest.raises(ValueError, match="variables"):
+        ipm.solve_lmi(np.ones(2), ipm.pack_blocks([np.eye(2)], [np.zeros((1, 2, 2))]))
+
+
+# -- compiled kernels against their numpy definitions ------------------------------------
+
+@pytest.mark.parametrize("n", [1, 2, 3, 7, 14])
+def test_lambda_min_matches_eigvalsh(n):
+    rng = np.random.default_rng(n)
+    for trial in range(200):
+        M = _sym(rng, n) * 10.0 ** rng.uniform(-4, 4)
+        if trial % 4 == 0:    # repeated and clustered eigenvalues, diagonal and rank-one cases
+            M = np.diag(np.repeat(rng.normal(size=1), n)) + (trial % 8 == 0) * np.outer(
+                *(2 * [rng.normal(size=n)]))
+        ref = np.linalg.eigvalsh(M)[0]
+        got = kern.lambda_min(M)
+        scale = max(np.abs(M).max(), 1e-300)
+        assert got <= ref + 1e-11 * scale     # a lower bound, to rounding
+        assert got == pytest.approx(ref, abs=1e-10 * scale)
+
+
+def test_block_max_step_is_the_boundary_of_the_cone(rng):
+    """α from the kernel: Λ + αD on the boundary (λmin = 0) or the cap, never outside."""
+    for _ in range(300):
+        n = int(rng.integers(1, 15))
+        lam = rng.uniform(0.01, 3.0, n)
+        D = _sym(rng, n) * rng.uniform(0.01, 5.0)
+        unit = 1.0 / 0.99
+        a = kern.block_max_step(lam, D, unit)
+        lmin = np.linalg.eigvalsh(np.diag(lam) + min(a, unit) * D)[0]
+        assert lmin >= -1e-9 * lam.max()
+        exact = np.linalg.eigvalsh(D / np.sqrt(np.outer(lam, lam)))[0]
+        expect = unit if exact >= 0 else min(unit, -1.0 / exact)
+        assert a == pytest.approx(expect, rel=1e-9)
+
+
+def test_nt_block_scaling_identities(rng):
+    """RᵀZR = R⁻¹SR⁻ᵀ = diag(λ) and R R⁻¹ = I; a non-definite S is refused."""
+    for n in (1, 3, 8, 14):
+        A, B = rng.normal(size=(2, n, n))
+        S, Z = A @ A.T + 0.1 * np.eye(n), B @ B.T + 0.1 * np.eye(n)
+        R, Ri, lam, ok = kern.nt_block(S, Z)
+        assert ok
+        scale = max(np.abs(S).max(), np.abs(Z).max())
+        np.testing.assert_allclose(R.T @ Z @ R, np.diag(lam), atol=1e-9 * scale)
+        np.testing.assert_allclose(Ri @ S @ Ri.T, np.diag(lam), atol=1e-9 * scale)
+        np.testing.assert_allclose(R @ Ri, np.eye(n), atol=1e-9)
+        # λ² are the eigenvalues of SZ
+        np.testing.assert_allclose(np.sort(lam ** 2), np.sort(np.linalg.eigvals(S @ Z).real),
+                                   rtol=1e-8)
+        assert not kern.nt_block(-S, Z)[3]
+
+
+def test_cholesky_solve_matches_numpy(rng):
+    A = rng.normal(size=(9, 9))
+    H = A @ A.T + np.eye(9)
+    b = rng.normal(size=9)
+    np.testing.assert_allclose(kern.cholesky_solve(np.linalg.cholesky(H), b),
+                               np.linalg.solve(H, b), rtol=1e-10)
 
 
 def test_infeasible_problem_is_not_usable():

@@ -1,11 +1,17 @@
-"""Compiled per-block kernels of the dense interior-point method (:mod:`lpvctrl.lmi.ipm`).
+"""Compiled core of the dense interior-point method of :mod:`lpvctrl.lmi.ipm` (numba).
 
-The on-line SDPs have a handful of blocks of size ≤ 14. At that size numpy's batched LAPACK
-calls cost a fixed few microseconds per matrix and the exact step length needs the eigenvalues
-of every block, even of those a cheap test shows to admit the full step. These kernels loop over
-the blocks in compiled code (numba), test each block with its own Cholesky factorization and
-call LAPACK's eigenvalue routine only for the blocks that fail the test.
+The on-line SDPs have a few dozen LMI blocks of size ≤ 14 and a few dozen variables. At that
+size the cost of a numpy implementation is the fixed cost of each call, not arithmetic, so the
+whole iteration runs here, block by block over blocks of their own sizes (no padding):
 
+* the Nesterov–Todd scaling of each block from its Cholesky factor and one symmetric
+  eigendecomposition;
+* the Schur complement ``H = GGᵀ`` with ``G_p = R⁻¹F_pR⁻ᵀ`` from two matrix products per block;
+* the step lengths: a block whose ``I + αM`` has a Cholesky factor admits the step, the others
+  get ``−1/λmin(M)`` from a tridiagonal reduction and bisection on Sturm counts.
+
+Data layout: every block ``k`` of size ``n_k`` occupies ``n_k²`` consecutive entries (row-major)
+of a flat vector from ``offs[k]``; ``Fp`` is (P, N) with one such vector per variable.
 Each kernel is checked against its numpy definition in ``tests/test_lmi_ipm.py``.
 """
 
@@ -13,6 +19,11 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+#: Status codes of :func:`ipm_iterate` (names in :mod:`lpvctrl.lmi.ipm`).
+OPTIMAL, MAX_ITER, STALLED, NUMERICAL, DIVERGED_CODE = 0, 2, 3, 4, 5
+#: |objective| or gap beyond this (equilibrated scale): the iterates diverge.
+DIVERGED = 1e12
 
 
 @njit(cache=True, nogil=True)
@@ -53,27 +64,45 @@ def _lower_inverse_into(L, Li):
 
 
 @njit(cache=True, nogil=True)
-def _lambda_min(M, T, d, e):
-    """Smallest eigenvalue of the symmetric ``M`` (``T`` is overwritten).
+def cholesky_solve(L, b):
+    """``x`` with ``L Lᵀ x = b`` (forward then backward substitution)."""
+    n = L.shape[0]
+    y = np.empty(n)
+    for i in range(n):
+        t = b[i]
+        for k in range(i):
+            t -= L[i, k] * y[k]
+        y[i] = t / L[i, i]
+    x = np.empty(n)
+    for i in range(n - 1, -1, -1):
+        t = y[i]
+        for k in range(i + 1, n):
+            t -= L[k, i] * x[k]
+        x[i] = t / L[i, i]
+    return x
 
-    Householder reduction to tridiagonal form (``d``, ``e``), then bisection on Sturm counts
-    from the Gershgorin bound to a relative width of 1e-12; returns the lower end of the last
-    interval, so ``λmin ≥`` the result up to the rounding of the reduction.
+
+@njit(cache=True, nogil=True)
+def lambda_min(M):
+    """Smallest eigenvalue of the symmetric ``M`` (a lower bound to rounding).
+
+    Householder reduction to tridiagonal form, then bisection on Sturm counts from the
+    Gershgorin bound to a relative width of 1e-12; the lower end of the last interval is
+    returned.
     """
     n = M.shape[0]
-    for i in range(n):
-        for j in range(n):
-            T[i, j] = M[i, j]
+    T = M.copy()
+    d = np.empty(n)
+    e = np.zeros(n)
     v = np.empty(n)
     p = np.empty(n)
     for k in range(n - 2):
-        # reflector that zeroes T[k+2:, k]
         alpha = 0.0
         for i in range(k + 1, n):
             alpha += T[i, k] * T[i, k]
         alpha = np.sqrt(alpha)
+        d[k] = T[k, k]
         if alpha == 0.0:
-            d[k] = T[k, k]
             e[k] = 0.0
             continue
         if T[k + 1, k] > 0.0:
@@ -84,9 +113,8 @@ def _lambda_min(M, T, d, e):
         vv = 0.0
         for i in range(k + 1, n):
             vv += v[i] * v[i]
+        e[k] = alpha
         if vv == 0.0:
-            d[k] = T[k, k]
-            e[k] = alpha
             continue
         # T ← H T H on the trailing block, H = I − 2vvᵀ/vᵀv
         for i in range(k + 1, n):
@@ -103,8 +131,6 @@ def _lambda_min(M, T, d, e):
         for i in range(k + 1, n):
             for j in range(k + 1, n):
                 T[i, j] -= v[i] * p[j] + p[i] * v[j]
-        d[k] = T[k, k]
-        e[k] = alpha
     if n >= 2:
         d[n - 2] = T[n - 2, n - 2]
         e[n - 2] = T[n - 1, n - 2]
@@ -124,8 +150,7 @@ def _lambda_min(M, T, d, e):
         mid = 0.5 * (lo + hi)
         if mid <= lo or mid >= hi:
             break
-        # Sturm count: number of eigenvalues < mid
-        count = 0
+        count = 0            # eigenvalues below mid
         q = d[0] - mid
         if q < 0.0:
             count += 1
@@ -143,98 +168,261 @@ def _lambda_min(M, T, d, e):
 
 
 @njit(cache=True, nogil=True)
-def max_step(lam, D, unit):
-    """Largest ``α`` with ``Λ + α D ⪰ 0`` over all blocks, capped at ``unit``.
+def block_max_step(lam, D, unit):
+    """Largest ``α ≤ unit`` with ``diag(lam) + α D ⪰ 0`` for one block.
 
-    ``lam`` (K, n) holds the diagonal ``Λ`` of each block, ``D`` (K, n, n) the symmetric
-    direction. A block is reduced to ``M = Λ^{-1/2} D Λ^{-1/2}``; when ``I + unit·M`` has a
-    Cholesky factor the block admits the step ``unit``, otherwise its bound ``−1/λmin(M)``
-    comes from its smallest eigenvalue. Returns ``inf`` only when ``unit`` is ``inf`` and no block
-    bounds the step.
+    With ``M = Λ^{-1/2} D Λ^{-1/2}``: when ``I + unit·M`` has a Cholesky factor the answer is
+    ``unit``, otherwise ``−1/λmin(M)``.
     """
-    K, n = lam.shape
-    amax = unit
+    n = lam.size
     M = np.empty((n, n))
     T = np.empty((n, n))
-    L = np.empty((n, n))
-    s = np.empty(n)
-    d = np.empty(n)
-    e = np.empty(n)
-    for k in range(K):
-        for i in range(n):
-            s[i] = 1.0 / np.sqrt(lam[k, i])
-        for i in range(n):
-            for j in range(n):
-                M[i, j] = s[i] * D[k, i, j] * s[j]
-                T[i, j] = unit * M[i, j]
-            T[i, i] += 1.0
-        if np.isfinite(unit) and _cholesky_into(T, L):
-            continue
-        lmin = _lambda_min(M, T, d, e)
-        if lmin < 0.0:
-            a = -1.0 / lmin
-            if a < amax:
-                amax = a
-    return amax
+    for i in range(n):
+        si = 1.0 / np.sqrt(lam[i])
+        for j in range(n):
+            M[i, j] = si * D[i, j] / np.sqrt(lam[j])
+            T[i, j] = unit * M[i, j]
+        T[i, i] += 1.0
+    if _cholesky_into(T, np.empty((n, n))):
+        return unit
+    lmin = lambda_min(M)
+    return min(unit, -1.0 / lmin) if lmin < 0.0 else unit
 
 
 @njit(cache=True, nogil=True)
-def nt_scaling(S, Z):
-    """Nesterov–Todd scaling per block: ``R``, ``R⁻¹``, ``λ`` with ``RᵀZR = R⁻¹SR⁻ᵀ = diag(λ)``.
+def nt_block(S, Z):
+    """NT scaling of one block: ``R``, ``R⁻¹``, ``λ`` with ``RᵀZR = R⁻¹SR⁻ᵀ = diag(λ)``.
 
     With ``S = LsLsᵀ`` and ``Lsᵀ Z Ls = V diag(λ²) Vᵀ``: ``R = Ls V diag(λ)^{-1/2}`` and
-    ``R⁻¹ = diag(λ)^{1/2} Vᵀ Ls⁻¹``. ``ok`` is False when a slack block is not positive
-    definite or the scaled dual has a non-positive eigenvalue.
+    ``R⁻¹ = diag(λ)^{1/2} Vᵀ Ls⁻¹``. ``ok`` is False when ``S`` is not positive definite or
+    the scaled dual has a non-positive eigenvalue.
     """
-    K, n = S.shape[0], S.shape[1]
-    R = np.empty((K, n, n))
-    Ri = np.empty((K, n, n))
-    lam = np.empty((K, n))
+    n = S.shape[0]
     Ls = np.empty((n, n))
+    R = np.empty((n, n))
+    Ri = np.empty((n, n))
+    lam = np.empty(n)
+    if not _cholesky_into(S, Ls):
+        return R, Ri, lam, False
+    w, V = np.linalg.eigh(Ls.T @ Z @ Ls)
+    if not w[0] > 0.0:
+        return R, Ri, lam, False
     Lsi = np.empty((n, n))
-    for k in range(K):
-        if not _cholesky_into(S[k], Ls):
-            return R, Ri, lam, False
-        w, V = np.linalg.eigh(Ls.T @ Z[k] @ Ls)
-        if not w[0] > 0.0:
-            return R, Ri, lam, False
-        _lower_inverse_into(Ls, Lsi)
-        LV = Ls @ V
-        VtLi = V.T @ Lsi
-        for i in range(n):
-            lam[k, i] = np.sqrt(w[i])
-        for i in range(n):
-            for j in range(n):
-                R[k, i, j] = LV[i, j] / np.sqrt(lam[k, j])
-                Ri[k, i, j] = np.sqrt(lam[k, i]) * VtLi[i, j]
+    _lower_inverse_into(Ls, Lsi)
+    LV = Ls @ V
+    VtLi = V.T @ Lsi
+    for i in range(n):
+        lam[i] = np.sqrt(w[i])
+    for i in range(n):
+        for j in range(n):
+            R[i, j] = LV[i, j] / np.sqrt(lam[j])
+            Ri[i, j] = np.sqrt(lam[i]) * VtLi[i, j]
     return R, Ri, lam, True
 
 
 @njit(cache=True, nogil=True)
-def cholesky_solve(L, b):
-    """``x`` with ``L Lᵀ x = b`` (forward then backward substitution)."""
-    n = L.shape[0]
-    y = np.empty(n)
-    for i in range(n):
-        t = b[i]
-        for k in range(i):
-            t -= L[i, k] * y[k]
-        y[i] = t / L[i, i]
-    x = np.empty(n)
-    for i in range(n - 1, -1, -1):
-        t = y[i]
-        for k in range(i + 1, n):
-            t -= L[k, i] * x[k]
-        x[i] = t / L[i, i]
-    return x
+def _blk(x, offs, sizes, k):
+    """Block ``k`` of a flat vector as an (n, n) view."""
+    n = sizes[k]
+    return x[offs[k]:offs[k] + n * n].reshape(n, n)
+
+
+@njit(cache=True, nogil=True)
+def _direction(T, rps, G, Lh, rd):
+    """``(Δz, ΔS̃, ΔZ̃)`` of the scaled Newton system for the right-hand side ``T``.
+
+    ``ΔZ̃ = Ṽ − Σ Δz_p G_p`` with ``Ṽ = T + R⁻¹rpR⁻ᵀ`` and ``ΔS̃ = T − ΔZ̃``; one step of iterative
+    refinement on the dual equation ``Σ⟨G_p, ΔZ̃⟩ = rd`` (``H`` is ill-conditioned near the
+    solution, and its error would grow the dual residual).
+    """
+    V = T + rps
+    dz = cholesky_solve(Lh, G @ V - rd)
+    dZ = V - dz @ G
+    dz2 = cholesky_solve(Lh, -(rd - G @ dZ))
+    dz += dz2
+    dZ -= dz2 @ G
+    return dz, T - dZ, dZ
+
+
+@njit(cache=True, nogil=True)
+def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_feas,
+                max_iter, hist):
+    """Mehrotra predictor–corrector iterations from ``(z, S, Z)`` (equilibrated data).
+
+    ``z``, ``S``, ``Z`` are updated in place. ``hist`` (max_iter, 8) receives per iteration
+    ``(pobj, dobj, gap, pres, dres, α_p, α_d, σ)``. Returns ``(status, iterations, best_z,
+    best_res, has_best)``: ``best`` is the last iterate within 1000× the tolerances.
+    """
+    P = c.size
+    J = sizes.size
+    N = F0.size
+    n_total = 0
+    for k in range(J):
+        n_total += sizes[k]
+    F0n = 1.0 + np.abs(F0).max()
+    cn = 1.0 + np.abs(c).max()
+    # Fcat: block k as (n, P·n), row l = [F_1[l, :], …, F_P[l, :]]
+    Fcat = np.empty(P * N)
+    for k in range(J):
+        n, o = sizes[k], offs[k]
+        for l in range(n):
+            for p in range(P):
+                for j in range(n):
+                    Fcat[P * o + l * P * n + p * n + j] = Fp[p, o + l * n + j]
+    R = np.empty(N)
+    Ri = np.empty(N)
+    lam = np.empty(n_total)
+    loff = np.empty(J + 1, dtype=np.int64)
+    loff[0] = 0
+    for k in range(J):
+        loff[k + 1] = loff[k] + sizes[k]
+    G = np.empty((P, N))
+    Lamf = np.zeros(N)          # Λ as a flat block-diagonal vector
+    best_z = z.copy()
+    best_res = np.zeros(5)
+    has_best = False
+    status = MAX_ITER
+    n_iter = 0
+    res = np.zeros(5)
+    for it in range(1, max_iter + 1):
+        n_iter = it
+        ok = True
+        for k in range(J):
+            n, o, lo = sizes[k], offs[k], loff[k]
+            Rk, Rik, lk, okk = nt_block(_blk(S, offs, sizes, k).copy(),
+                                        _blk(Z, offs, sizes, k).copy())
+            if not okk:
+                ok = False
+                break
+            R[o:o + n * n] = Rk.ravel()
+            Ri[o:o + n * n] = Rik.ravel()
+            lam[lo:lo + n] = lk
+        if not ok:
+            status = NUMERICAL
+            break
+        rp = S - F0 - z @ Fp
+        rd = c - Fp @ Z
+        gap = 0.0
+        for i in range(n_total):
+            gap += lam[i] * lam[i]
+        pobj = c @ z
+        dobj = -(F0 @ Z)
+        pres = np.abs(rp).max() / F0n
+        dres = np.abs(rd).max() / cn
+        res[0], res[1], res[2], res[3], res[4] = pobj, dobj, gap, pres, dres
+        hist[it - 1, :5] = res
+        if not np.isfinite(gap + pobj + dobj) or max(abs(pobj), abs(dobj), gap) > DIVERGED:
+            status = DIVERGED_CODE
+            break
+        gtol = max(tol_gap_abs, tol_gap_rel * max(1.0, abs(pobj)))
+        if pres <= tol_feas and dres <= tol_feas and gap <= gtol:
+            status = OPTIMAL
+            break
+        if pres <= 1e3 * tol_feas and dres <= 1e3 * tol_feas and gap <= 1e3 * gtol:
+            best_z[:] = z
+            best_res[:] = res
+            has_best = True
+        mu = gap / n_total
+        # G_p = R⁻¹F_pR⁻ᵀ and R⁻¹ rp R⁻ᵀ, block by block
+        rps = np.empty(N)
+        for k in range(J):
+            n, o = sizes[k], offs[k]
+            Rik = _blk(Ri, offs, sizes, k)
+            A = Rik @ Fcat[P * o:P * o + P * n * n].reshape(n, P * n)
+            B = A.reshape(n * P, n) @ Rik.T          # row i·P + p is row i of G_p
+            for i in range(n):
+                for p in range(P):
+                    G[p, o + i * n:o + (i + 1) * n] = B[i * P + p]
+            rps[o:o + n * n] = (Rik @ _blk(rp, offs, sizes, k) @ Rik.T).ravel()
+            Lamf[o:o + n * n] = 0.0
+            for i in range(n):
+                Lamf[o + i * n + i] = lam[loff[k] + i]
+        H = G @ G.T
+        tr = 0.0
+        for p in range(P):
+            tr += H[p, p]
+        for p in range(P):
+            H[p, p] += 1e-14 * tr / P
+        Lh = np.empty((P, P))
+        if not _cholesky_into(H, Lh):
+            status = NUMERICAL
+            break
+        # predictor (affine scaling): T = −Λ
+        _, dSa, dZa = _direction(-Lamf, rps, G, Lh, rd)
+        ap, ad = 1.0, 1.0
+        for k in range(J):
+            lk = lam[loff[k]:loff[k + 1]]
+            ap = min(ap, block_max_step(lk, _blk(dSa, offs, sizes, k), 1.0))
+            ad = min(ad, block_max_step(lk, _blk(dZa, offs, sizes, k), 1.0))
+        gap_aff = (Lamf + ap * dSa) @ (Lamf + ad * dZa)
+        expon = max(1.0, 3.0 * min(ap, ad) ** 2)
+        sigma = min(1.0, max(0.0, gap_aff / gap)) ** expon
+        # corrector: Λ∘(ΔS̃+ΔZ̃) = σμI − Λ² − ΔS̃a∘ΔZ̃a, solved entrywise for T
+        T = np.empty(N)
+        for k in range(J):
+            n, o, lo = sizes[k], offs[k], loff[k]
+            SZ = _blk(dSa, offs, sizes, k) @ _blk(dZa, offs, sizes, k)
+            for i in range(n):
+                for j in range(n):
+                    Dij = -0.5 * (SZ[i, j] + SZ[j, i])
+                    if i == j:
+                        Dij += sigma * mu - lam[lo + i] * lam[lo + i]
+                    T[o + i * n + j] = 2.0 * Dij / (lam[lo + i] + lam[lo + j])
+        dz, dS, dZ = _direction(T, rps, G, Lh, rd)
+        # a unit test step of 1/0.99: when it is inside the cone both steps are 1 below
+        unit = 1.0 / 0.99
+        ap, ad = unit, unit
+        for k in range(J):
+            lk = lam[loff[k]:loff[k + 1]]
+            ap = min(ap, block_max_step(lk, _blk(dS, offs, sizes, k), unit))
+            ad = min(ad, block_max_step(lk, _blk(dZ, offs, sizes, k), unit))
+        frac = 0.9 + 0.09 * min(ap, ad, 1.0)
+        ap, ad = min(1.0, frac * ap), min(1.0, frac * ad)
+        hist[it - 1, 5] = ap
+        hist[it - 1, 6] = ad
+        hist[it - 1, 7] = sigma
+        if ap < 1e-10 and ad < 1e-10:
+            status = STALLED
+            break
+        z += ap * dz
+        # add the corrections to S and Z instead of rebuilding them from Λ: R is
+        # ill-conditioned near the solution and R Λ Rᵀ would carry its rounding into the
+        # residuals
+        for k in range(J):
+            n, o = sizes[k], offs[k]
+            Rk = _blk(R, offs, sizes, k)
+            Rik = _blk(Ri, offs, sizes, k)
+            Sk = _blk(S, offs, sizes, k) + ap * (Rk @ _blk(dS, offs, sizes, k) @ Rk.T)
+            Zk = _blk(Z, offs, sizes, k) + ad * (Rik.T @ _blk(dZ, offs, sizes, k) @ Rik)
+            for i in range(n):
+                for j in range(n):
+                    S[o + i * n + j] = 0.5 * (Sk[i, j] + Sk[j, i])
+                    Z[o + i * n + j] = 0.5 * (Zk[i, j] + Zk[j, i])
+    return status, n_iter, best_z, best_res, has_best
+
+
+@njit(cache=True, nogil=True)
+def shift_to_interior(S, sizes, offs, shift):
+    """Add ``(max(0, −λmin) + shift)·I`` to each block of ``S`` (in place)."""
+    for k in range(sizes.size):
+        n, o = sizes[k], offs[k]
+        lmin = lambda_min(S[o:o + n * n].reshape(n, n).copy())
+        t = max(0.0, -lmin) + shift
+        for i in range(n):
+            S[o + i * n + i] += t
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) every kernel on a tiny problem."""
-    S = np.eye(2)[None] * 2.0
-    R, _, lam, _ = nt_scaling(S, S)
-    max_step(lam, -S, 1.0)
-    cholesky_solve(np.eye(2), np.ones(2))
+    """Compile (or load from the numba cache) every kernel on a one-variable problem."""
+    sizes = np.array([2, 1], dtype=np.int64)
+    offs = np.array([0, 4, 5], dtype=np.int64)
+    F0 = np.array([1.0, 0.0, 0.0, 1.0, 1.0])
+    Fp = np.array([[1.0, 0.0, 0.0, 0.5, -1.0]])
+    S = F0.copy()
+    shift_to_interior(S, sizes, offs, 0.1)
+    ipm_iterate(np.array([1.0]), F0, Fp, sizes, offs, np.zeros(1), S,
+                np.array([1.0, 0.0, 0.0, 1.0, 1.0]), 1e-9, 1e-8, 1e-9, 2, np.zeros((2, 8)))
 
 
-__all__ = ["cholesky_solve", "max_step", "nt_scaling", "warm_up"]
+__all__ = ["block_max_step", "cholesky_solve", "ipm_iterate", "lambda_min", "nt_block",
+           "shift_to_interior", "warm_up"]

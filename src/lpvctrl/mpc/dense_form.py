@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..lmi.core import sym_block_np
-from ..lmi.ipm import BlockGroup, pack_blocks
+from ..lmi.ipm import LMIBlocks, pack_blocks
 from . import constraints as cons
 
 #: LMI families of (3.19) whose margin is ``prev_margin_factor`` times the margin (as in the
@@ -120,11 +120,13 @@ class DenseForm:
         Fp_ext = [Fp_ext[j] for j in keep]
         self._Fp_real = [F[:self.P] for F in Fp_ext]
         self._Fp_yp = [F[self.P:] for F in Fp_ext]
-        self.Fp = self._Fp_real
+        self._set_Fp(self._Fp_real)
         self._Fbar = None
         if mpc.multirate:
             self.set_previous_gain(np.zeros((nu, nx)))
         self.initial = self.names.index("initial")
+        self._offsets = self._packed.offsets
+        self._eye = np.concatenate([np.eye(F.shape[0]).reshape(-1) for F in self.F0_base])
 
     # -- layout --------------------------------------------------------------------------
     def _add_multipliers(self, lay: _Layout, tag: str):
@@ -224,20 +226,22 @@ class DenseForm:
             F = real.copy()
             F[sl] += np.tensordot(Mq, yp, axes=(1, 0))
             Fp.append(F)
-        self.Fp = Fp
+        self._set_Fp(Fp)
 
-    def blocks(self, x_scaled: np.ndarray, margin: float) -> BlockGroup:
-        """The packed LMI data for the state ``x̃`` and the relative margin ``m``."""
-        F0 = []
-        fixed = self.mpc.margin
-        for j, M in enumerate(self.F0_base):
-            w = self.margin_w[j]
-            shift = fixed if w < 0 else w * margin
-            F0.append(M - shift * np.eye(M.shape[0]))
-        F0[self.initial] = F0[self.initial].copy()
-        F0[self.initial][1:, 0] = x_scaled
-        F0[self.initial][0, 1:] = x_scaled
-        return pack_blocks(F0, self.Fp)
+    def _set_Fp(self, Fp: list):
+        self.Fp = Fp
+        self._packed = pack_blocks(self.F0_base, Fp)
+
+    def blocks(self, x_scaled: np.ndarray, margin: float) -> LMIBlocks:
+        """The LMI data for the state ``x̃`` and the relative margin ``m``."""
+        base = self._packed
+        shift = np.where(self.margin_w < 0, self.mpc.margin, self.margin_w * margin)
+        F0 = base.F0 - np.repeat(shift, base.sizes ** 2) * self._eye
+        o, n = int(self._offsets[self.initial]), int(base.sizes[self.initial])
+        init = F0[o:o + n * n].reshape(n, n)        # a view: (3.10c) gets the state
+        init[1:, 0] = x_scaled
+        init[0, 1:] = x_scaled
+        return LMIBlocks(base.sizes, F0, base.Fp)
 
     @property
     def n_variables(self) -> int:
