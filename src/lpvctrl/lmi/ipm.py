@@ -194,10 +194,12 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
     code, n_iter, best_z, best_res, has_best = kern.ipm_iterate(
         c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_feas, max_iter, hist)
     status = _STATUS[code]
-    res = hist[n_iter - 1, :5] if n_iter else None
+    # an iteration whose scaling failed wrote no row
+    history = [tuple(r[:5]) if np.isnan(r[5]) else tuple(r) for r in hist[:n_iter]
+               if not np.all(np.isnan(r[:5]))]
+    res = np.array(history[-1][:5]) if history else None
     if status != "optimal" and has_best:
         z, res, status = best_z, best_res, "optimal_inaccurate"
-    history = [tuple(r[:5]) if np.isnan(r[5]) else tuple(r) for r in hist[:n_iter]]
     out = IPMResult(z * dz_scale, status, n_iter, solve_time=time.perf_counter() - t0,
                     history=history)
     if res is not None and np.all(np.isfinite(res[:3])):
