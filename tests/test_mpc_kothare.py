@@ -237,6 +237,24 @@ def test_ipm_backend_agrees_with_cvxpy(plant, kw):
         assert a.gamma == pytest.approx(b.gamma, rel=1e-4)
 
 
+def test_dense_form_drops_exact_duplicate_lmis():
+    """Vertices that differ only in a row the output constraint does not see give the same
+    (3.13) LMI once per vertex; the dense form keeps one copy and the solution is unchanged."""
+    A1 = np.array([[1.1, 0.2], [0.0, 0.9]])
+    A2 = A1.copy()
+    A2[1, 0] = 0.3           # the row of x2 differs; y = x1 sees only the first row
+    sys = lc.PolytopicSystem(A=[A1, A2], B2=[np.array([[0.0], [1.0]])] * 2, dt=1.0)
+    kw = dict(u_max=1.0, y_max=[2.0], C_y=[[1.0, 0.0]])
+    fast = RobustMPC(sys, Q1, R, **kw)
+    assert fast._dense.duplicates == {"output[0,1]": "output[0,0]"}
+    assert "output[0,1]" not in fast._dense.names
+    ref = RobustMPC(sys, Q1, R, backend="cvxpy", **kw)
+    a, b = fast.solve([1.5, -1.0]), ref.solve([1.5, -1.0])
+    assert a.solver == "IPM" and a.certificate.ok
+    assert "output[0,1]" in a.certificate.margins      # the certificate checks every copy
+    assert a.gamma == pytest.approx(b.gamma, rel=1e-4)
+
+
 def test_ipm_backend_algorithm_b_and_multirate():
     A = np.array([[1.0, 0.1], [0.0, 0.99]])
     B = np.array([[0.0], [0.0787]])

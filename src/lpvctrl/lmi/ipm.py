@@ -145,6 +145,20 @@ def _equilibrate(c, blocks: LMIBlocks):
     return c * cs, F0, Fp, dz, cs
 
 
+def warm_up() -> None:
+    """Compile the IPM's kernels (or load them from numba's on-disk cache) once per process.
+
+    Their first call otherwise carries the compilation (seconds) into a timed solve; an
+    on-line controller calls this at construction.
+    """
+    global _WARM
+    if not _WARM:
+        kern.warm_up()
+        _WARM = True
+
+
+_WARM = False
+
 _STATUS = {kern.OPTIMAL: "optimal", kern.MAX_ITER: "max_iter", kern.STALLED: "stalled",
            kern.NUMERICAL: "numerical", kern.DIVERGED_CODE: "diverged"}
 
@@ -208,4 +222,4 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
     return out
 
 
-__all__ = ["USABLE", "IPMResult", "LMIBlocks", "pack_blocks", "solve_lmi"]
+__all__ = ["USABLE", "IPMResult", "LMIBlocks", "pack_blocks", "solve_lmi", "warm_up"]

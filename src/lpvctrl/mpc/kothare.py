@@ -58,6 +58,7 @@ from ..lmi.core import (
 )
 from ..lmi.ipm import USABLE as IPM_USABLE
 from ..lmi.ipm import solve_lmi
+from ..lmi.ipm import warm_up as warm_up_ipm
 from ..systems import PolytopicSystem, UncertainSystem
 from . import constraints as cons
 from .dense_form import PREV_MARGIN_PREFIXES, DenseForm
@@ -276,6 +277,9 @@ class RobustMPC:
         self.solver_opts = opts
         self._build()
         self._dense = DenseForm(self) if backend == "ipm" else None
+        if backend == "ipm":
+            # compile (or load) the IPM kernels now, not inside the first timed solve
+            warm_up_ipm()
         self._last_gamma = None
 
     # -- problem construction ----------------------------------------------------------
