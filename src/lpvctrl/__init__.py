@@ -3,7 +3,7 @@
 The public API (see docs/ and SPEC §4) is re-exported here.
 """
 
-from .discretize import css, discretize_polytopic, euler, zoh
+from .discretize import css, css_interpolation_error, discretize_polytopic, euler, zoh
 from .errors import (
     DimensionError,
     InfeasibleError,
@@ -21,7 +21,8 @@ from .systems import Partition, PiecewisePolytopicSystem, PolytopicSystem, Uncer
 __version__ = "0.1.0"
 
 __all__ = [
-    "__version__", "css", "discretize_polytopic", "euler", "zoh", "DimensionError",
+    "__version__", "css", "css_interpolation_error", "discretize_polytopic", "euler", "zoh",
+    "DimensionError",
     "InfeasibleError", "LpvError", "NotConvergedError", "NotInSetError", "SolverError",
     "HinfDesign", "hinf_state_feedback", "l2_gain", "l2_gain_analysis", "quadratic_stability",
     "Partition", "PiecewisePolytopicSystem", "PolytopicSystem", "UncertainSystem",
