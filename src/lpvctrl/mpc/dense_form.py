@@ -76,13 +76,6 @@ def _twins(names, F0, Fp, w) -> dict[int, int]:
     return out
 
 
-def _distinct_blocks(names, F0, Fp, w) -> list[int]:
-    """Indices of the blocks kept once exact duplicates are dropped (an exact reduction:
-    the feasible set is unchanged)."""
-    twins = _twins(names, F0, Fp, w)
-    return [j for j in range(len(F0)) if j not in twins]
-
-
 class DenseForm:
     """Dense LMI data of one :class:`~lpvctrl.mpc.kothare.RobustMPC` problem.
 
@@ -111,10 +104,11 @@ class DenseForm:
         self.c[lay.offsets["g"]] = 1.0
         self.d = mpc._scaled_data()
         names, F0, Fp_ext, w = self._evaluate(np.zeros(nx))
-        keep = _distinct_blocks(names, F0, Fp_ext, w)
+        twins = _twins(names, F0, Fp_ext, w)
+        keep = [j for j in range(len(F0)) if j not in twins]   # an exact reduction
         #: names of the LMIs that are solved; :attr:`duplicates` maps each dropped one to its twin
         self.names = [names[j] for j in keep]
-        self.duplicates = {names[j]: names[k] for j, k in _twins(names, F0, Fp_ext, w).items()}
+        self.duplicates = {names[j]: names[k] for j, k in twins.items()}
         self.F0_base = [F0[j] for j in keep]
         self.margin_w = w[keep]
         Fp_ext = [Fp_ext[j] for j in keep]
