@@ -20,7 +20,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-#: Status codes of :func:`ipm_iterate` (names in :mod:`lpvctrl.lmi.ipm`).
+#: Status codes of :func:`ipm_iterate` (names in :mod:`lpvctrl.lmi.ipm`; 1, optimal_inaccurate,
+#: is decided by the caller from the best iterate).
 OPTIMAL, MAX_ITER, STALLED, NUMERICAL, DIVERGED_CODE = 0, 2, 3, 4, 5
 #: |objective| or gap beyond this (equilibrated scale): the iterates diverge.
 DIVERGED = 1e12
