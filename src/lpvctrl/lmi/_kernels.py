@@ -246,6 +246,18 @@ def _direction(T, rps, G, Lh, rd):
 
 
 @njit(cache=True, nogil=True)
+def _steps(lam, loff, dS, dZ, offs, sizes, unit):
+    """Primal and dual step lengths ``≤ unit``: the smallest :func:`block_max_step` of all
+    blocks for ``ΔS̃`` and for ``ΔZ̃``."""
+    ap, ad = unit, unit
+    for k in range(sizes.size):
+        lk = lam[loff[k]:loff[k + 1]]
+        ap = min(ap, block_max_step(lk, _blk(dS, offs, sizes, k), unit))
+        ad = min(ad, block_max_step(lk, _blk(dZ, offs, sizes, k), unit))
+    return ap, ad
+
+
+@njit(cache=True, nogil=True)
 def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_feas,
                 max_iter, hist):
     """Mehrotra predictor–corrector iterations from ``(z, S, Z)`` (equilibrated data).
@@ -350,11 +362,7 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
             break
         # predictor (affine scaling): T = −Λ
         _, dSa, dZa = _direction(-Lamf, rps, G, Lh, rd)
-        ap, ad = 1.0, 1.0
-        for k in range(J):
-            lk = lam[loff[k]:loff[k + 1]]
-            ap = min(ap, block_max_step(lk, _blk(dSa, offs, sizes, k), 1.0))
-            ad = min(ad, block_max_step(lk, _blk(dZa, offs, sizes, k), 1.0))
+        ap, ad = _steps(lam, loff, dSa, dZa, offs, sizes, 1.0)
         gap_aff = (Lamf + ap * dSa) @ (Lamf + ad * dZa)
         expon = max(1.0, 3.0 * min(ap, ad) ** 2)
         sigma = min(1.0, max(0.0, gap_aff / gap)) ** expon
@@ -371,12 +379,7 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
                     T[o + i * n + j] = 2.0 * Dij / (lam[lo + i] + lam[lo + j])
         dz, dS, dZ = _direction(T, rps, G, Lh, rd)
         # a unit test step of 1/0.99: when it is inside the cone both steps are 1 below
-        unit = 1.0 / 0.99
-        ap, ad = unit, unit
-        for k in range(J):
-            lk = lam[loff[k]:loff[k + 1]]
-            ap = min(ap, block_max_step(lk, _blk(dS, offs, sizes, k), unit))
-            ad = min(ad, block_max_step(lk, _blk(dZ, offs, sizes, k), unit))
+        ap, ad = _steps(lam, loff, dS, dZ, offs, sizes, 1.0 / 0.99)
         frac = 0.9 + 0.09 * min(ap, ad, 1.0)
         ap, ad = min(1.0, frac * ap), min(1.0, frac * ad)
         hist[it - 1, 5] = ap
