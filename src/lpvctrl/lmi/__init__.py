@@ -1,12 +1,17 @@
 """LMI toolkit: verified engine, H∞ synthesis, ℓ2 gains, quadratic stability."""
 
 from .core import (
-    CERT_TOL,
+    CERT_FLOOR,
     LMI_MARGIN,
+    Bound,
     Certificate,
     SolveReport,
+    affine_minimum,
+    cert_margin,
     certify,
+    exact_bound,
     lmi_margin,
+    proven_pd,
     solve_verified,
     solver_path,
     sym_block,
@@ -24,7 +29,8 @@ from .hinf import (
 from .stability import QuadraticStability, affine_vertices, quadratic_stability
 
 __all__ = [
-    "CERT_TOL", "LMI_MARGIN", "Certificate", "SolveReport", "certify", "lmi_margin",
+    "CERT_FLOOR", "LMI_MARGIN", "Bound", "Certificate", "SolveReport", "affine_minimum",
+    "cert_margin", "certify", "exact_bound", "lmi_margin", "proven_pd",
     "solve_verified", "solver_path", "sym_block", "sym_block_np", "HinfDesign", "Scaling",
     "auto_scaling", "hinf_state_feedback", "l2_gain", "l2_gain_analysis", "original_certificate",
     "QuadraticStability", "affine_vertices", "quadratic_stability",

@@ -10,7 +10,26 @@ carry the solver statuses and the worst margin instead.
 The margin of a symmetric matrix ``M`` is ``λmin(D^{-1/2} M D^{-1/2})`` with ``D = diag(M)``
 (Jacobi scaling). A congruence preserves the inertia, so its sign is exactly the sign of
 ``λmin(M)``, while its size is independent of how the rows are scaled — which matters for the
-badly conditioned data of the pressurizer (B1 ~ 1e-5, C = 1e3).
+badly conditioned data of the pressurizer (B1 ~ 1e-5, C = 1e3). The margin is *reported*; what
+*decides* is a proof.
+
+**What "certified" means.** A matrix passes only when it is proven positive definite: the
+Cholesky factorization of ``H − τ(n) I`` (``H`` the Jacobi-scaled matrix, unit diagonal)
+succeeds in floating point, with the strictly positive margin
+``τ(n) = CERT_FLOOR + 16 n (n+1) u`` (``u`` the unit round-off). A successful floating-point
+Cholesky of an ``n × n`` matrix ``G`` proves ``G + ΔG ⪰ 0`` for a perturbation of size
+``‖ΔG‖ ≤ n (n+1) u · max diag(G)`` (the classical backward-error bound of the Cholesky
+factorization); the factor 16 covers the round-off of the Jacobi scaling and of forming the
+LMI from its data, and ``CERT_FLOOR`` an absolute floor. So ``λmin(H) ≥ τ − ‖ΔH‖ > 0``: there
+is no negative tolerance anywhere, and a certified number is a bound.
+
+**Exact a-posteriori bounds.** With every other decision variable fixed, the LMIs of a
+minimum-γ problem are affine in one scalar ``t`` (``γ²`` in the bounded-real lemma (4.3),
+``γ`` in (3.10d)): ``M(t) = M(0) + t E`` with ``E ⪰ 0`` diagonal. :func:`exact_bound` computes
+the smallest such ``t`` by a Schur complement (a symmetric eigenvalue problem) and returns the
+first value above it, on a geometric ladder of relative steps, that passes the proven test. The
+reported bound is therefore the smallest value that the returned decision variables provably
+satisfy, whatever slack or infeasibility the solver's own ``t`` had.
 """
 
 from __future__ import annotations
@@ -28,8 +47,11 @@ from ..errors import InfeasibleError, SolverError
 
 #: Margin imposed inside the SDP (``M ⪰ LMI_MARGIN·I`` on the scaled problem).
 LMI_MARGIN = 1e-9
-#: A returned LMI passes the check when its Jacobi-scaled λmin is ≥ −CERT_TOL.
-CERT_TOL = 1e-7
+#: Absolute floor of the proven positive-definiteness margin τ(n) (Jacobi-scaled units).
+CERT_FLOOR = 1e-12
+#: Relative steps above the exact minimum tried by :func:`exact_bound` (geometric ladder).
+BOUND_STEPS = tuple(10.0 ** -k for k in range(12, 3, -1))
+_UNIT_ROUNDOFF = np.finfo(float).eps / 2
 #: Relative asymmetry tolerated in a numeric LMI before it is symmetrized for the check.
 SYM_TOL = 1e-9
 
@@ -116,16 +138,54 @@ def lmi_margin(M: np.ndarray) -> float:
     return float(np.linalg.eigvalsh(M * s[:, None] * s[None, :])[0])
 
 
+def cert_margin(n: int) -> float:
+    """The proven margin ``τ(n) = CERT_FLOOR + 16 n (n+1) u`` for an ``n × n`` LMI."""
+    return CERT_FLOOR + 16.0 * n * (n + 1) * _UNIT_ROUNDOFF
+
+
+def proven_pd(M: np.ndarray) -> bool:
+    """True only when the symmetric matrix ``M`` is *proven* positive definite.
+
+    The test is a floating-point Cholesky factorization of ``H − τ(n) I`` with ``H`` the
+    Jacobi-scaled ``M`` (see the module docstring for why its success is a proof). Non-finite,
+    asymmetric beyond :data:`SYM_TOL`, or non-positive diagonal entries fail outright.
+    """
+    M = np.asarray(M, dtype=float)
+    if M.ndim != 2 or M.shape[0] != M.shape[1] or M.shape[0] == 0:
+        return False
+    if not np.all(np.isfinite(M)):
+        return False
+    n = M.shape[0]
+    d = np.diag(M)
+    if np.any(d <= 0):
+        return False
+    tau = cert_margin(n)
+    if n == 1:
+        return True  # a positive 1×1 matrix: its scaled value is exactly 1 > τ
+    scale = max(1.0, float(np.abs(M).max()))
+    if float(np.abs(M - M.T).max()) / scale > SYM_TOL:
+        return False
+    s = 1.0 / np.sqrt(d)
+    H = 0.5 * (M + M.T) * s[:, None] * s[None, :]
+    H[np.diag_indices(n)] = 1.0 - tau
+    try:
+        np.linalg.cholesky(H)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
 @dataclass
 class Certificate:
-    """Margins of named LMIs at a numeric solution.
+    """Proven positive definiteness of named LMIs at a numeric solution.
 
-    ``ok`` holds when every margin is ≥ −tol and every matrix named in ``strict`` is positive
-    definite (margin > 0), e.g. a Lyapunov matrix.
+    ``ok`` holds when every matrix passed :func:`proven_pd` (no tolerance: strictly positive
+    definite with the margin τ(n)). ``margins`` holds the Jacobi-scaled λmin of each matrix,
+    for the record (a margin > 0 is necessary, the proof is the Cholesky test).
     """
 
     margins: dict[str, float] = field(default_factory=dict)
-    tol: float = CERT_TOL
+    proven: dict[str, bool] = field(default_factory=dict)
     strict: tuple[str, ...] = ()
 
     @property
@@ -137,24 +197,133 @@ class Certificate:
         return min(self.margins, key=self.margins.get) if self.margins else None
 
     @property
+    def failed(self) -> list[str]:
+        """Names of the matrices that are not proven positive definite."""
+        return [k for k in self.margins if not self.proven.get(k, False)]
+
+    @property
     def ok(self) -> bool:
         if not self.margins:
             return False  # nothing was checked: nothing is certified
         missing = [n for n in self.strict if n not in self.margins]
         if missing:
             raise KeyError(f"strict LMI names {missing} are not among the checked matrices")
-        if any(self.margins[n] <= 0 for n in self.strict):
-            return False
-        return self.worst >= -self.tol
+        return not self.failed
+
+    def update(self, other: Certificate) -> None:
+        """Merge the matrices of another certificate into this one."""
+        self.margins.update(other.margins)
+        self.proven.update(other.proven)
 
     def __repr__(self) -> str:
         return f"Certificate(ok={self.ok}, worst={self.worst:.3e} at {self.worst_name!r})"
 
 
-def certify(matrices: dict[str, np.ndarray], tol: float = CERT_TOL,
-            strict: Sequence[str] = ()) -> Certificate:
-    """Certificate of a dict of numeric LMI matrices (see :class:`Certificate`)."""
-    return Certificate({k: lmi_margin(M) for k, M in matrices.items()}, tol, tuple(strict))
+def certify(matrices: dict[str, np.ndarray], strict: Sequence[str] = ()) -> Certificate:
+    """Certificate of a dict of numeric LMI matrices (see :class:`Certificate`).
+
+    ``strict`` names matrices that must be among those checked (all are tested strictly).
+    """
+    return Certificate({k: lmi_margin(M) for k, M in matrices.items()},
+                       {k: proven_pd(M) for k, M in matrices.items()}, tuple(strict))
+
+
+def affine_minimum(M0: np.ndarray, M1: np.ndarray) -> float | None:
+    """Smallest ``t`` with ``M0 + t (M1 − M0) ⪰ 0``, for ``E = M1 − M0`` diagonal and ⪰ 0.
+
+    ``M0``, ``M1`` are one LMI evaluated at ``t = 0`` and ``t = 1``. With ``I`` the rows where
+    ``E > 0`` and ``N`` the rest, the LMI holds iff ``M0[N, N] ≻ 0`` and
+    ``t E_I ⪰ W N⁻¹ Wᵀ − G0`` (Schur complement), so ``t* = λmax(E_I^{-1/2}(W N⁻¹ Wᵀ − G0)
+    E_I^{-1/2})``. Returns ``-inf`` when ``E = 0`` and ``M0`` is proven definite, ``None``
+    when the ``t``-free part is not proven definite (no ``t`` certifies the point).
+
+    Raises
+    ------
+    ValueError
+        ``E`` is not diagonal with non-negative entries (the LMI is not of this form).
+    """
+    M0 = 0.5 * (M0 + M0.T)
+    E = 0.5 * (M1 + M1.T) - M0
+    e = np.diag(E).copy()
+    scale = max(1.0, float(np.abs(M1).max()), float(np.abs(M0).max()))
+    tol = 1e-12 * scale
+    off = E - np.diag(e)
+    if np.abs(off).max(initial=0.0) > tol or np.any(e < -tol):
+        raise ValueError("the LMI is not affine in t with a diagonal E ⪰ 0")
+    idx = e > tol
+    if not idx.any():
+        return -np.inf if proven_pd(M0) else None
+    rest = ~idx
+    G0 = M0[np.ix_(idx, idx)]
+    if rest.any():
+        N = M0[np.ix_(rest, rest)]
+        if not proven_pd(N):
+            return None
+        W = M0[np.ix_(idx, rest)]
+        L = np.linalg.cholesky(0.5 * (N + N.T))
+        Z = np.linalg.solve(L, W.T)
+        S = Z.T @ Z - G0
+    else:
+        S = -G0
+    r = 1.0 / np.sqrt(e[idx])
+    S = 0.5 * (S + S.T) * r[:, None] * r[None, :]
+    return float(np.linalg.eigvalsh(S)[-1])
+
+
+@dataclass
+class Bound:
+    """An exact a-posteriori bound (see :func:`exact_bound`).
+
+    Attributes
+    ----------
+    value : float
+        The certified value of ``t`` (every LMI proven definite there).
+    minimum : float
+        The exact infimum ``t*`` for the given decision variables (not itself certified).
+    certificate : Certificate
+        The proof at ``value``.
+    """
+
+    value: float
+    minimum: float
+    certificate: Certificate
+
+
+def exact_bound(build: Callable[[float], dict[str, np.ndarray]], floor: float = 0.0,
+                strict: Sequence[str] = ()) -> Bound | None:
+    """The smallest certified value of a scalar that enters the LMIs affinely.
+
+    Parameters
+    ----------
+    build : callable
+        ``build(t)`` returns every LMI matrix of the problem (original coordinates) with the
+        other decision variables fixed; it must be affine in ``t`` with a diagonal, positive
+        semidefinite coefficient (``γ²`` in (4.3), ``γ`` in (3.10d)).
+    floor : float
+        Lower limit of ``t`` (e.g. 0 for ``γ²``).
+    strict : list of str
+        Names that must be among the matrices (passed to :func:`certify`).
+
+    Returns
+    -------
+    Bound or None
+        ``None`` when no ``t`` certifies the point (its ``t``-free part is not proven
+        definite, or no step of :data:`BOUND_STEPS` passes).
+    """
+    at0, at1 = build(0.0), build(1.0)
+    t_star = floor
+    for k, M0 in at0.items():
+        tk = affine_minimum(np.asarray(M0, dtype=float), np.asarray(at1[k], dtype=float))
+        if tk is None:
+            return None
+        t_star = max(t_star, tk)
+    base = max(abs(t_star), np.finfo(float).tiny)
+    for step in (0.0,) + BOUND_STEPS:
+        t = t_star + step * base if step else np.nextafter(t_star, np.inf)
+        cert = certify(build(t), strict=strict)
+        if cert.ok:
+            return Bound(float(t), float(t_star), cert)
+    return None
 
 
 def default_solver_path() -> list[str]:

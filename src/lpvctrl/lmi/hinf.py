@@ -1,6 +1,6 @@
 """H∞ state-feedback synthesis and ℓ2-gain analysis of polytopic systems.
 
-Discrete bounded-real lemma (SPEC §2.2, thesis 1.4 and (4.3)) imposed at every joint vertex
+Discrete bounded-real lemma (thesis Section 1.4 and (4.3)) imposed at every joint vertex
 with a common ``Q = P⁻¹`` and ``Y = K Q``::
 
     [[Q,        0,    (A Q + B2 Y)ᵀ, (C Q + D2 Y)ᵀ],
@@ -13,6 +13,12 @@ which certifies ``V(x+) − V(x) ≤ γ² wᵀw − zᵀz`` with ``V = xᵀPx`` 
 Conditioning: the data are scaled before the SDP (``w = s_w w̃``, ``u = s_u ũ``, ``z̃ = s_z z``);
 the solution maps back exactly by the congruence ``Q = s_z² Q̃``, ``K = s_u K̃``,
 ``γ = γ̃ / (s_w s_z)``, and the certificate is evaluated on the *original* data.
+
+Exact bound: the reported γ is not the solver's. With ``K`` and ``P`` fixed the BRL is affine in
+``γ²`` (the ``γ² I`` block), so :func:`brl_bound` computes the smallest ``γ`` that the returned
+``(K, P)`` provably satisfies (:func:`lpvctrl.lmi.core.exact_bound`). ``HinfDesign.gamma`` is
+that value, ``gamma_solver`` the solver's, and the certified γ is an upper bound of the true
+ℓ2 gain: never below ``‖T_zw‖∞`` of an LTI closed loop.
 """
 
 from __future__ import annotations
@@ -23,20 +29,24 @@ import cvxpy as cp
 import numpy as np
 
 from .._validation import as_hrep
-from ..errors import DimensionError, InfeasibleError
+from ..errors import DimensionError, InfeasibleError, SolverError
 from ..systems import PolytopicSystem
 from .core import (
     LMI_MARGIN,
+    Bound,
     Certificate,
     SolveReport,
     certify,
+    exact_bound,
     solve_verified,
+    solver_path,
     sym_block,
     sym_block_np,
 )
 
-#: Relative γ inflations tried when the minimum-γ point fails its check by round-off.
-GAMMA_INFLATION = (0.0, 1e-7, 1e-6, 1e-5, 1e-4)
+#: Relative margin of the ellipsoid constraints ``aᵀQa ≤ b²(1 − m)`` inside the SDP, so that
+#: the returned ellipsoid lies strictly inside X (the certificate is strict).
+ELLIPSOID_MARGIN = 1e-9
 
 
 @dataclass
@@ -64,6 +74,9 @@ class HinfDesign:
         Margins of every vertex LMI and of ``P ≻ 0`` in the original coordinates.
     report : SolveReport
     scaling : Scaling
+    gamma_solver : float
+        The γ the SDP solver returned (mapped back to the original data); ``gamma`` is the
+        exact certified value for ``(K, P)`` and may lie above or below it.
     """
 
     K: np.ndarray | None
@@ -72,6 +85,12 @@ class HinfDesign:
     certificate: Certificate
     report: SolveReport = field(repr=False)
     scaling: Scaling = field(repr=False)
+    gamma_solver: float = field(default=np.nan, repr=False)
+
+    @property
+    def gamma_gap(self) -> float:
+        """``gamma − gamma_solver``: what the exact a-posteriori bound changed."""
+        return self.gamma - self.gamma_solver
 
     @property
     def Q(self) -> np.ndarray:
@@ -107,8 +126,13 @@ def auto_scaling(sys: PolytopicSystem) -> Scaling:
     return Scaling(sw, su, sz)
 
 
-def _brl_blocks(A, B1, B2, C, D1, D2, Q, Y, g, nw, nz, lib):
-    """Lower-triangular blocks of the BRL at one vertex (works for cvxpy and numpy)."""
+def _brl_blocks(A, B1, B2, C, D1, D2, Q, Y, g, nw, nz, lib, gz=None):
+    """Lower-triangular blocks of the BRL at one vertex (works for cvxpy and numpy).
+
+    ``gz`` (optional) replaces the identity of the z block: ``gz = γ`` with ``g = γ`` gives the
+    γ-linear form ``[[Q, 0, ·, ·], [0, γI, ·, ·], [·, B1, Q, 0], [·, D1, 0, γI]]`` with
+    ``Q = γ P⁻¹``, a congruence of the γ² form.
+    """
     nx = A.shape[0]
     AQ = A @ Q + (B2 @ Y if B2 is not None else 0)
     blocks = [[Q]]
@@ -118,7 +142,8 @@ def _brl_blocks(A, B1, B2, C, D1, D2, Q, Y, g, nw, nz, lib):
     blocks.append(row3)
     if nz:
         CQ = C @ Q + (D2 @ Y if D2 is not None else 0)
-        row4 = [CQ] + ([D1] if nw else []) + [np.zeros((nz, nx)), np.eye(nz)]
+        row4 = [CQ] + ([D1] if nw else []) + [np.zeros((nz, nx)),
+                                              np.eye(nz) if gz is None else gz * np.eye(nz)]
         blocks.append(row4)
     return blocks
 
@@ -134,21 +159,147 @@ def _scaled(sys: PolytopicSystem, s: Scaling):
     ]
 
 
-def original_certificate(sys: PolytopicSystem, K, P, gamma: float) -> Certificate:
-    """Check the BRL at every joint vertex for given ``K, P, γ`` on the original data."""
+def _brl_matrices(sys: PolytopicSystem, K, P, g: float) -> dict[str, np.ndarray]:
+    """The BRL of every joint vertex at ``γ² = g`` for given ``K, P`` (original data)."""
     Q = np.linalg.inv(P)
     Q = 0.5 * (Q + Q.T)
     Y = None if K is None else K @ Q
     mats = {"P>0": P}
     for i, v in enumerate(sys.vertices()):
         blocks = _brl_blocks(v.A, v.B1, v.B2 if K is not None else None, v.C, v.D1,
-                             v.D2 if K is not None else None, Q, Y, gamma**2, sys.nw, sys.nz, np)
+                             v.D2 if K is not None else None, Q, Y, g, sys.nw, sys.nz, np)
         mats[f"BRL[{i}]"] = sym_block_np(blocks)
-    return certify(mats, strict=("P>0",))
+    return mats
+
+
+def original_certificate(sys: PolytopicSystem, K, P, gamma: float) -> Certificate:
+    """Check the BRL at every joint vertex for given ``K, P, γ`` on the original data.
+
+    Every matrix must be *proven* positive definite (:func:`lpvctrl.lmi.core.proven_pd`).
+    """
+    return certify(_brl_matrices(sys, K, P, float(gamma) ** 2), strict=("P>0",))
+
+
+def brl_bound(sys: PolytopicSystem, K, P) -> Bound | None:
+    """Smallest γ² that ``(K, P)`` provably satisfies in the BRL at every vertex.
+
+    Returns the :class:`~lpvctrl.lmi.core.Bound` on ``γ²`` (``sqrt(bound.value)`` is the
+    certified γ), or None when ``P`` certifies no γ (e.g. the closed loop is not stable with
+    this storage matrix).
+    """
+    P = np.asarray(P, dtype=float)
+    if not np.all(np.isfinite(P)):
+        return None
+    try:
+        return exact_bound(lambda g: _brl_matrices(sys, K, P, g), floor=0.0, strict=("P>0",))
+    except np.linalg.LinAlgError:
+        return None
+
+
+def _constraint_blocks(cl, s: Scaling, synth: bool, Q, Y, g, Xh, Uh, lib,
+                       linear: bool = False):
+    """Every LMI of the (scaled) synthesis/analysis SDP as lower-triangular block lists.
+
+    One source for the cvxpy problem and the dense IPM data: ``Q``, ``Y``, ``g`` are cvxpy
+    expressions or arrays. The ellipsoid ``{xᵀQ⁻¹x ≤ 1}`` (original ``Q = s_z² Q̃``) inside
+    ``X`` reads ``s_z² aᵀQ̃a ≤ b²(1 − m)`` per row; ``K E ⊂ U`` is the LMI
+    ``[[b²/(s_z s_u)², a Ỹ], [·, Q̃]] ⪰ 0`` per row of U. With ``linear=True`` the variables
+    are those of the γ-linear form (``g = γ̃``, ``Q̃ = γ̃ Q̃'``, ``Ỹ = γ̃ Ỹ'``): the same
+    constraints multiplied by ``γ̃``.
+    """
+    f = g if linear else 1.0
+    out = {"Q": [[Q]]}
+    for i, (A, B1, B2, C, D1, D2) in enumerate(_scaled(cl, s)):
+        out[f"BRL[{i}]"] = _brl_blocks(A, B1, B2 if synth else None, C, D1,
+                                       D2 if synth else None, Q, Y, g, cl.nw, cl.nz, lib,
+                                       gz=g if linear else None)
+    if Xh is not None:
+        H, h = Xh
+        for k in range(H.shape[0]):
+            aQa = H[k] @ Q @ H[k]
+            aQa = cp.reshape(aQa, (1, 1), order="C") if lib is cp else np.reshape(aQa, (1, 1))
+            out[f"X[{k}]"] = [[f * h[k] ** 2 * (1 - ELLIPSOID_MARGIN) - s.sz ** 2 * aQa]]
+    if Uh is not None:
+        Hu, hu = Uh
+        for k in range(Hu.shape[0]):
+            out[f"U[{k}]"] = [[f * np.array([[hu[k] ** 2 / (s.sz * s.su) ** 2]])],
+                              [(Hu[k:k + 1] @ Y).T, Q]]
+    return out
+
+
+def _ipm_point(cl, s, synth, Xh, Uh, g_fixed, objective, linear=False):
+    """The dense IPM (:mod:`lpvctrl.lmi.ipm`) on the same LMIs; ``(Q̃, Ỹ, g̃, status)``."""
+    from .ipm import pack_blocks, solve_lmi, warm_up
+
+    nx, nu = cl.nx, cl.nu
+    iu = np.triu_indices(nx)
+    nq, ny = len(iu[0]), (nu * nx if synth else 0)
+    n = nq + ny + (1 if g_fixed is None else 0)
+
+    def unpack(z):
+        Qv = np.zeros((nx, nx))
+        Qv[iu] = z[:nq]
+        Qv = Qv + Qv.T - np.diag(np.diag(Qv))
+        Yv = z[nq:nq + ny].reshape(nu, nx) if synth else None
+        return Qv, Yv, (z[-1] if g_fixed is None else g_fixed)
+
+    def mats(z):
+        return [sym_block_np(b) for b in
+                _constraint_blocks(cl, s, synth, *unpack(z), Xh, Uh, np, linear).values()]
+
+    base = mats(np.zeros(n))
+    Fp = [np.empty((n,) + F.shape) for F in base]
+    for p in range(n):
+        e = np.zeros(n)
+        e[p] = 1.0
+        for j, F in enumerate(mats(e)):
+            Fp[j][p] = F - base[j]
+    F0 = [F - LMI_MARGIN * np.eye(F.shape[0]) for F in base]
+    c = np.zeros(n)
+    if objective == "trace":
+        c[np.flatnonzero(iu[0] == iu[1])] = -1.0
+    else:
+        c[-1] = 1.0
+    warm_up()
+    res = solve_lmi(c, pack_blocks(F0, Fp), max_iter=100, tol_gap_abs=1e-12,
+                    tol_gap_rel=1e-11, tol_feas=1e-11)
+    return (*unpack(res.z), res)
+
+
+#: Largest number of decision variables for which the dense IPM is tried first.
+IPM_MAX_VARIABLES = 400
+
+
+def _balancing(sys: PolytopicSystem) -> np.ndarray:
+    """Diagonal similarity ``x = T x̃`` (powers of 2) balancing the vertices of A."""
+    from scipy.linalg import matrix_balance
+
+    M = sum(np.abs(A) for A in sys.A)
+    _, (sc, _perm) = matrix_balance(M, permute=False, separate=True)
+    return np.asarray(sc, dtype=float)
+
+
+def _similar(sys: PolytopicSystem, t: np.ndarray) -> PolytopicSystem:
+    """The system in the coordinates ``x = diag(t) x̃`` (exact for powers of 2)."""
+    ti = 1.0 / t
+    f = lambda mats, L, R: None if mats is None else [L * M * R for M in mats]  # noqa: E731
+    col = t[None, :]
+    return PolytopicSystem(A=f(sys.A, ti[:, None], col), B1=f(sys.B1, ti[:, None], 1.0),
+                           B2=f(sys.B2, ti[:, None], 1.0), C=f(sys.C, 1.0, col),
+                           D1=None if sys.D1 is None else list(sys.D1),
+                           D2=None if sys.D2 is None else list(sys.D2), dt=sys.dt)
 
 
 def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X=None, U=None,
                scaling: Scaling | None = None, solvers=None, what="H-infinity synthesis"):
+    """The solver ladder of H∞ synthesis and ℓ2 analysis (see :func:`hinf_state_feedback`).
+
+    Rungs: the dense IPM on the LMIs (small problems with a linear objective), the cvxpy
+    problem along the solver path, and both again in balanced state coordinates. Every point
+    is certified on the original data with the exact γ of :func:`brl_bound`; the best
+    certified point is returned. If none is, the error lists every attempt and the data's
+    conditioning.
+    """
     if not sys.is_discrete:
         raise DimensionError("H∞ synthesis here is for discrete-time systems (dt is None)")
     if sys.nw == 0:
@@ -157,11 +308,96 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
         raise DimensionError("the system has no performance output z (C is None)")
     if K_fixed is not None:
         K_fixed = sys.check_gain(K_fixed)
-        cl = sys.closed_loop(K_fixed)
-        synth = False
-    else:
-        cl = sys
-        synth = sys.nu > 0
+    if gamma is not None:
+        gamma = float(gamma)
+        if not gamma > 0:
+            raise DimensionError(f"gamma must be positive, got {gamma}")
+    if objective not in (None, "gamma", "logdet", "trace"):
+        raise DimensionError(f"unknown objective {objective!r}; use 'gamma', 'logdet' or 'trace'")
+    if objective is None and gamma is not None:
+        raise DimensionError("with gamma fixed an objective is needed ('logdet' or 'trace')")
+    if objective in ("logdet", "trace") and X is None and U is None and gamma is None:
+        raise DimensionError(f"objective {objective!r} is unbounded without X or U")
+    Xh = Uh = None
+    if X is not None:
+        Xh = as_hrep(X, sys.nx, "X")
+        if np.any(Xh[1] <= 0):
+            raise DimensionError("X must contain the origin in its interior (some b <= 0)")
+    if U is not None:
+        if K_fixed is not None or sys.nu == 0:
+            raise DimensionError("U constrains u = Kx and needs a synthesis problem")
+        Uh = as_hrep(U, sys.nu, "U")
+        if np.any(Uh[1] <= 0):
+            raise DimensionError("U must contain the origin in its interior (some b <= 0)")
+    rungs = [(None, scaling, False), (None, scaling, True)]
+    t_bal = _balancing(sys)
+    if np.any(t_bal != 1.0):
+        rungs += [(t_bal, None, False), (t_bal, None, True)]
+    attempts: list[tuple[str, str]] = []
+    best = None
+    solve_time = 0.0
+    # phase 1: the dense IPM on every rung (milliseconds each), until one converges; phase 2:
+    # the conic solvers, the whole path until a rung is certified — or, when the IPM already
+    # gave a certified (inaccurate) point, the first solver on the first rung, to improve it
+    for phase in ("ipm", "cvxpy"):
+        for t, sc, linear in rungs:
+            sys_r = sys if t is None else _similar(sys, t)
+            K_r = None if K_fixed is None or t is None else K_fixed * t[None, :]
+            X_r = None if Xh is None or t is None else (Xh[0] * t[None, :], Xh[1])
+            label = (("" if t is None else "balanced ") + ("γ-linear" if linear else "γ²")
+                     + " form, ")
+            path = solvers
+            if phase == "cvxpy" and best is not None:
+                path = (list(solvers) if solvers is not None else solver_path())[:1]
+            found, tried, st = _hinf_attempts(
+                sys, sys_r, t, K_fixed if t is None else K_r, gamma, objective,
+                Xh if t is None else X_r, Uh, sc, path, what, linear, phase)
+            solve_time += st
+            attempts += [(f"{label}{n}", m) for n, m in tried]
+            for cand in found:
+                if best is None or _better(cand, best, objective):
+                    best = cand
+            if phase == "cvxpy" and (found or best is not None):
+                break
+            if phase == "ipm" and best is not None and best["report"].status == "optimal":
+                break
+        if best is not None and best["report"].status == "optimal":
+            break
+    if best is None:
+        trail = "; ".join(f"{n}: {m}" for n, m in attempts)
+        cond = max(float(np.linalg.cond(A)) for A in sys.A)
+        size = max(float(np.abs(A).max()) for A in sys.A)
+        hint = (f"; data: cond(A) = {cond:.3g}, max|A| = {size:.3g}"
+                f"{' (badly scaled)' if cond > 1e8 or size > 1e8 else ''}")
+        exc = InfeasibleError(f"{what} is infeasible or no solution passed its certificate "
+                              f"({trail}){hint}", status=attempts[-1][1] if attempts else None)
+        exc.solve_time = solve_time
+        raise exc
+    rep = best["report"]
+    rep.attempts = attempts
+    rep.solve_time = solve_time
+    return HinfDesign(best["K"], best["gamma"], best["P"], best["cert"], rep, best["scaling"],
+                      best["gamma_solver"])
+
+
+def _better(a: dict, b: dict, objective) -> bool:
+    if objective in ("logdet", "trace"):
+        Qa, Qb = np.linalg.inv(a["P"]), np.linalg.inv(b["P"])
+        if objective == "logdet":
+            return np.linalg.slogdet(Qa)[1] > np.linalg.slogdet(Qb)[1]
+        return np.trace(Qa) > np.trace(Qb)
+    return a["gamma"] < b["gamma"]
+
+
+def _hinf_attempts(sys, sys_r, t, K_r, gamma, objective, Xh, Uh, scaling, solvers, what,
+                   linear=False, phase="ipm"):
+    """One rung of the ladder: IPM, then cvxpy, on ``sys_r`` (``x = diag(t) x̃``), in the γ²
+    or the γ-linear form (``linear``; not with the log-det objective).
+
+    Returns ``(candidates, attempts, solver_time)``; each candidate is certified on ``sys``.
+    """
+    cl = sys_r if K_r is None else sys_r.closed_loop(K_r)
+    synth = K_r is None and sys_r.nu > 0
     s = scaling or auto_scaling(cl)
     for name in ("sw", "su", "sz"):
         val = getattr(s, name)
@@ -169,93 +405,115 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
             raise DimensionError(f"scaling.{name} must be positive and finite, got {val}")
     if not synth:
         s = Scaling(s.sw, 1.0, s.sz)
-    nx, nw, nz = cl.nx, cl.nw, cl.nz
+    if linear and objective == "logdet":
+        return [], [], 0.0   # log det(γ̃ Q̃') is not the objective: no γ-linear rung
+    g_fixed = ((gamma * s.sw * s.sz) ** (1 if linear else 2)) if gamma is not None else None
+    K_orig = None if K_r is None else (K_r if t is None else K_r / t[None, :])
+    found, attempts = [], []
+    solve_time = 0.0
+
+    def evaluate(Qs, Ys, gs, report, s=s):
+        """Map a scaled point back to the original data and certify it (exact γ)."""
+        if linear:   # γ-linear variables: Q̃ = γ̃ Q̃', Ỹ = γ̃ Ỹ' (see _constraint_blocks)
+            if not gs > 0:
+                raise ValueError(f"γ-linear form returned γ = {gs}")
+            Qs = Qs / gs
+            Ys = None if Ys is None else Ys / gs
+            gs = gs ** 2
+        Qs = 0.5 * (Qs + Qs.T)
+        Qo = s.sz ** 2 * Qs
+        Ko = K_orig if not synth else s.su * (Ys @ np.linalg.inv(Qs))
+        if t is not None:   # undo x = diag(t) x̃: Q = T Q̃ T, K = K̃ T⁻¹
+            Qo = t[:, None] * Qo * t[None, :]
+            if synth:
+                Ko = Ko / t[None, :]
+        gam_solver = float(np.sqrt(max(gs, 0.0)) / (s.sw * s.sz))
+        P = np.linalg.inv(Qo)
+        P = 0.5 * (P + P.T)
+        bound = brl_bound(sys, Ko, P)
+        if bound is None:   # no γ is provable at this point: report the failing matrices
+            cert, gam = original_certificate(sys, Ko, P, gam_solver), gam_solver
+        else:
+            cert, gam = bound.certificate, float(np.sqrt(bound.value))
+        if gamma is not None:   # the point must meet the γ that was asked for
+            cert.update(certify({"gamma<=requested": np.array([[1.0 - (gam / gamma) ** 2]])}))
+        extra = {}
+        if Xh is not None:   # on the original X: rows of X in x̃ are H T, so use sys's H
+            H, h = Xh
+            Hx = H if t is None else H / t[None, :]
+            for k in range(H.shape[0]):
+                extra[f"X[{k}]"] = np.array([[1.0 - (Hx[k] @ Qo @ Hx[k]) / h[k] ** 2]])
+        if Uh is not None:
+            Hu, hu = Uh
+            for k in range(Hu.shape[0]):
+                r = Hu[k:k + 1] @ Ko @ Qo
+                extra[f"U[{k}]"] = sym_block_np([[np.array([[hu[k] ** 2]])], [r.T, Qo]])
+        if extra:
+            cert.update(certify(extra))
+        report.certificate = cert
+        return dict(K=Ko, gamma=gam, P=P, cert=cert, report=report, scaling=s,
+                    gamma_solver=gam_solver)
+
+    n_vars = cl.nx * (cl.nx + 1) // 2 + (cl.nu * cl.nx if synth else 0) + 1
+    if phase == "ipm":
+        if objective == "logdet" or n_vars > IPM_MAX_VARIABLES:
+            return found, attempts, solve_time
+        try:
+            # the IPM equilibrates its blocks itself: it works on the unscaled data
+            s1 = Scaling()
+            g1 = None if gamma is None else gamma ** (1 if linear else 2)
+            Qs, Ys, gs, res = _ipm_point(cl, s1, synth, Xh, Uh, g1, objective, linear)
+            solve_time += res.solve_time
+            if not np.all(np.isfinite(res.z)):
+                raise np.linalg.LinAlgError("non-finite iterate")
+            cand = evaluate(Qs, Ys, float(gs), SolveReport(solver="IPM", status=res.status,
+                                                           solve_time=res.solve_time,
+                                                           iterations=res.iterations), s1)
+            attempts.append(("IPM", f"{res.status} in {res.iterations} iterations, "
+                                    f"worst margin {cand['cert'].worst:.3e}"))
+            if cand["cert"].ok:
+                found.append(cand)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            attempts.append(("IPM", f"failed: {exc}"))
+        return found, attempts, solve_time
+    nx = cl.nx
     Q = cp.Variable((nx, nx), symmetric=True)
     Y = cp.Variable((cl.nu, nx)) if synth else None
     g = cp.Variable(nonneg=True) if gamma is None else None
-    if gamma is not None:
-        gamma = float(gamma)
-        if not gamma > 0:
-            raise DimensionError(f"gamma must be positive, got {gamma}")
-    g_val = (gamma * s.sw * s.sz) ** 2 if gamma is not None else None
-    cons = [Q >> LMI_MARGIN * np.eye(nx)]
-    for (A, B1, B2, C, D1, D2) in _scaled(cl, s):
-        blocks = _brl_blocks(A, B1, B2 if synth else None, C, D1, D2 if synth else None, Q, Y,
-                             g if g is not None else g_val, nw, nz, cp)
-        M = sym_block(blocks)
-        cons.append(M >> LMI_MARGIN * np.eye(M.shape[0]))
-    # ellipsoid E = {x | xᵀ Q⁻¹ x ≤ 1} (original Q = sz² Q̃) inside X, and K E inside U
-    if X is not None:
-        H, h = as_hrep(X, nx, "X")
-        if np.any(h <= 0):
-            raise DimensionError("X must contain the origin in its interior (some b <= 0)")
-        for k in range(H.shape[0]):
-            cons.append(s.sz**2 * (H[k] @ Q @ H[k]) <= h[k] ** 2)
-    if U is not None:
-        if not synth:
-            raise DimensionError("U constrains u = Kx and needs a synthesis problem")
-        Hu, hu = as_hrep(U, cl.nu, "U")
-        if np.any(hu <= 0):
-            raise DimensionError("U must contain the origin in its interior (some b <= 0)")
-        for k in range(Hu.shape[0]):
-            row = (Hu[k:k + 1] @ Y)
-            cons.append(sym_block([[np.array([[hu[k] ** 2 / (s.sz * s.su) ** 2]])], [row.T, Q]])
-                        >> 0)
-    if objective is None:
-        if g is None:
-            raise DimensionError("with gamma fixed an objective is needed ('logdet' or 'trace')")
-        obj = cp.Minimize(g)
-    elif objective == "logdet":
+    blocks = _constraint_blocks(cl, s, synth, Q, Y, g if g is not None else g_fixed, Xh, Uh, cp,
+                                linear)
+    cons = []
+    for name, b in blocks.items():
+        if name.startswith("X["):
+            cons.append(b[0][0] >= 0)
+        else:
+            M = sym_block(b)
+            cons.append(M >> LMI_MARGIN * np.eye(M.shape[0]))
+    if objective == "logdet":
         obj = cp.Maximize(cp.log_det(Q))
     elif objective == "trace":
         obj = cp.Maximize(cp.trace(Q))
-    elif objective == "gamma":
-        obj = cp.Minimize(g)
     else:
-        raise DimensionError(f"unknown objective {objective!r}; use 'gamma', 'logdet' or 'trace'")
-    if objective in ("logdet", "trace") and X is None and U is None and g is not None:
-        raise DimensionError(f"objective {objective!r} is unbounded without X or U")
+        obj = cp.Minimize(g)
     prob = cp.Problem(obj, cons)
     result = {}
 
     def check() -> Certificate:
-        Qs = 0.5 * (Q.value + Q.value.T)
-        Qo = s.sz**2 * Qs
-        Ko = K_fixed if K_fixed is not None else (
-            s.su * (Y.value @ np.linalg.inv(Qs)) if synth else None)
-        gs = float(g.value) if g is not None else g_val
-        gam0 = np.sqrt(max(gs, 0.0)) / (s.sw * s.sz)
-        P = np.linalg.inv(Qo)
-        P = 0.5 * (P + P.T)
-        best = None
-        for infl in GAMMA_INFLATION if gamma is None else (0.0,):
-            gam = gam0 * (1 + infl)
-            cert = original_certificate(sys, Ko, P, gam)
-            if best is None or cert.worst > best[1].worst:
-                best = (gam, cert)
-            if cert.ok:
-                best = (gam, cert)
-                break
-        if X is not None or U is not None:  # the ellipsoid constraints, on the original data
-            extra = {}
-            if X is not None:
-                for k in range(H.shape[0]):
-                    # relative: 1 − aᵀQa / b² (the ellipsoid's extent along a, as a fraction)
-                    extra[f"X[{k}]"] = np.array([[1.0 - (H[k] @ Qo @ H[k]) / h[k] ** 2]])
-            if U is not None:
-                for k in range(Hu.shape[0]):
-                    r = Hu[k:k + 1] @ Ko @ Qo
-                    extra[f"U[{k}]"] = sym_block_np([[np.array([[hu[k] ** 2]])], [r.T, Qo]])
-            ex = certify(extra)
-            best[1].margins.update(ex.margins)
-        result.update(K=Ko, gamma=best[0], P=P)
-        return best[1]
+        gs = float(g.value) if g is not None else g_fixed
+        result.update(evaluate(Q.value, None if Y is None else Y.value, gs, SolveReport()))
+        return result["cert"]
 
-    rep = solve_verified(prob, check, solvers=solvers, what=what)
-    if not result["gamma"] > 0:  # γ enters the LMIs squared: its sign is ours to keep
-        raise InfeasibleError(f"{what} returned a non-positive gamma {result['gamma']}",
-                              status=rep.status)
-    return HinfDesign(result["K"], float(result["gamma"]), result["P"], rep.certificate, rep, s)
+    try:
+        rep = solve_verified(prob, check, solvers=solvers, what=what)
+    except (InfeasibleError, SolverError) as exc:
+        attempts.append(("cvxpy", str(exc)))
+        solve_time += getattr(exc, "solve_time", 0.0)
+        return found, attempts, solve_time
+    solve_time += rep.solve_time
+    attempts += rep.attempts
+    result["report"] = rep
+    found.append(result)
+    return found, attempts, solve_time
 
 
 def hinf_state_feedback(sys: PolytopicSystem, gamma: float | None = None,
@@ -293,19 +551,42 @@ def hinf_state_feedback(sys: PolytopicSystem, gamma: float | None = None,
 
 
 def l2_gain_analysis(sys: PolytopicSystem, K=None, scaling: Scaling | None = None,
-                     solvers=None) -> HinfDesign:
+                     solvers=None, hint: HinfDesign | None = None) -> HinfDesign:
     """Smallest ℓ2-gain bound of the closed loop ``u = Kx`` with a common quadratic storage.
 
     With ``K=None`` the system is taken as autonomous (its B2, if any, is ignored), e.g. the
     extended system Σ of Remark 4.1. Returns the design record with ``P`` (storage matrix).
+
+    Parameters
+    ----------
+    hint : HinfDesign, optional
+        A design whose storage matrix is tried first: when its ``P`` certifies the closed loop
+        of ``K`` (the exact bound of :func:`brl_bound`), that record is returned without an
+        SDP — so a certified design's own closed loop never fails the analysis.
     """
     if K is None and sys.nu:
         sys = PolytopicSystem(A=list(sys.A), B1=list(sys.B1) if sys.B1 else None,
                               C=list(sys.C) if sys.C else None,
                               D1=list(sys.D1) if sys.D1 else None, dt=sys.dt)
+    if hint is not None:
+        if not isinstance(hint, HinfDesign):
+            raise DimensionError(f"hint must be an HinfDesign, got {type(hint).__name__}")
+        Kc = None if K is None else sys.check_gain(K)
+        P = np.asarray(hint.P, dtype=float)
+        if P.shape == (sys.nx, sys.nx) and sys.nw and sys.nz:
+            bound = brl_bound(sys, Kc, 0.5 * (P + P.T))
+            if bound is not None:
+                rep = SolveReport(solver="hint", status="optimal", certificate=bound.certificate)
+                return HinfDesign(Kc, float(np.sqrt(bound.value)), P, bound.certificate, rep,
+                                  Scaling(), float(hint.gamma))
     return _hinf_core(sys, K, None, None, None, None, scaling, solvers, what="l2-gain analysis")
 
 
-def l2_gain(sys: PolytopicSystem, K=None) -> float:
-    """ℓ2-gain bound of the closed loop ``x+ = (A+B2K)x + B1w``, ``z = (C+D2K)x + D1w``."""
-    return l2_gain_analysis(sys, K).gamma
+def l2_gain(sys: PolytopicSystem, K=None, hint: HinfDesign | None = None) -> float:
+    """ℓ2-gain bound of the closed loop ``x+ = (A+B2K)x + B1w``, ``z = (C+D2K)x + D1w``.
+
+    The bound is certified: the exact smallest γ that a common quadratic storage function
+    provably satisfies at every vertex (bounded-real lemma, (4.3)). ``hint``: a design whose
+    storage matrix is tried first (see :func:`l2_gain_analysis`).
+    """
+    return l2_gain_analysis(sys, K, hint=hint).gamma

@@ -27,7 +27,9 @@ variant (3.19) adds the previous gain ``F̄`` as a second parameter (see
 
 **Verified.** Every solution is checked with :func:`lpvctrl.lmi.core.certify`: each LMI is
 rebuilt numerically *in the original coordinates* from the returned ``Q, Y, X, Λ, T`` and its
-Jacobi-scaled minimum eigenvalue must be ≥ −CERT_TOL; ``Q ≻ 0`` and ``Λ ≻ 0`` strictly. A
+every matrix must be proven positive definite (:func:`lpvctrl.lmi.core.proven_pd`, a Cholesky
+test with a strictly positive margin; ``Q``, ``Λ`` included), and the reported γ is the exact
+smallest bound that the returned ``Q, Y`` provably satisfy. A
 solution that fails is never returned (:class:`~lpvctrl.errors.InfeasibleError` or
 :class:`~lpvctrl.errors.SolverError` with the solver statuses instead).
 
@@ -51,12 +53,12 @@ from ..lmi.core import (
     Certificate,
     SolveReport,
     certify,
+    exact_bound,
     solve_verified,
     solver_path,
     sym_block,
     sym_block_np,
 )
-from ..lmi.ipm import USABLE as IPM_USABLE
 from ..lmi.ipm import solve_lmi
 from ..lmi.ipm import warm_up as warm_up_ipm
 from ..systems import PolytopicSystem, UncertainSystem
@@ -69,6 +71,12 @@ from .dense_form import PREV_MARGIN_PREFIXES, DenseForm
 #: interior slack so that the returned point passes the certificate (tolerance CERT_TOL) despite
 #: solver round-off, relative to the size of the state (the LMIs scale with ‖x‖²).
 MPC_LMI_MARGIN = 1e-4
+#: The small margin of the first IPM attempt. The reported γ is the exact bound of the
+#: returned ``Q, Y`` (not the solver's γ), so the margin costs optimality only through the
+#: slack it forces on ``Q``: with 1e-4 that was up to 1.7 % on ill-conditioned plants, with
+#: 1e-8 it is ≤ 2e-5 (relative) on the reference family of the tests. The robust margin is the
+#: second IPM attempt and the conic fallback's.
+MPC_LMI_MARGIN_FAST = 1e-8
 #: Factor on the margin of the F̄ family of (3.19).
 PREV_MARGIN_FACTOR = 0.1
 
@@ -126,6 +134,9 @@ class MPCSolution:
     certificate: Certificate | None = field(repr=False, default=None)
     report: SolveReport | None = field(repr=False, default=None)
     F_prev: np.ndarray | None = field(repr=False, default=None)
+    #: The solver's γ; ``gamma`` is the exact certified bound for ``(Q, Y)`` (see
+    #: :meth:`RobustMPC._certify`).
+    gamma_solver: float = field(repr=False, default=np.nan)
 
     @property
     def P(self) -> np.ndarray:
@@ -265,6 +276,8 @@ class RobustMPC:
             pass  # outputs are not scaled; C_y absorbs Dx
         self.Dx, self.Du = dx, du
         self.margin = MPC_LMI_MARGIN
+        self.margin_fast = MPC_LMI_MARGIN_FAST
+        self._cert_gamma = None
         self.prev_margin_factor = PREV_MARGIN_FACTOR
         self.gs = float(cons.positive_bounds(gamma_scale, "gamma_scale", 1)[0])
         if solvers is None:
@@ -525,6 +538,7 @@ class RobustMPC:
             rep.attempts = fast_attempts + rep.attempts
             rep.solve_time += fast_time   # the IPM's time counts as solver time too
             values = (V["Q"].value, V["Y"].value, float(V["g"].value))
+        gamma_cert = self._cert_gamma   # set by the certificate of the accepted point
         Dx, Du = np.diag(self.Dx), np.diag(self.Du)
         Qs, Ys, g = values
         self._last_gamma = g
@@ -533,26 +547,54 @@ class RobustMPC:
         Y = Du @ Ys @ Dx
         F = np.linalg.solve(Q.T, Y.T).T
         rep.wall_time = time.perf_counter() - t0
-        return MPCSolution(F=F, gamma=g * self.gs, Q=Q,
+        return MPCSolution(F=F, gamma=float(gamma_cert), Q=Q,
                            status=str(rep.status), x=x, Y=Y, solver=rep.solver,
-                           certificate=rep.certificate, report=rep, F_prev=Fp)
+                           certificate=rep.certificate, report=rep, F_prev=Fp,
+                           gamma_solver=g * self.gs)
 
     def _certify(self, x, Qs, Ys, g, mv, mvp, Fp) -> Certificate:
-        """Certificate of a scaled solution, rebuilt in the original coordinates."""
+        """Certificate of a scaled solution, rebuilt in the original coordinates.
+
+        The cost bound is exact: with ``Q, Y`` and the multipliers fixed every LMI of
+        (3.10)/(3.11)/(3.19) is affine in γ (the ``γI`` blocks of (3.10d)/(3.11d)), so the
+        certified γ is the smallest value those variables provably satisfy
+        (:func:`lpvctrl.lmi.core.exact_bound`), stored in ``self._cert_gamma``; the solver's
+        own γ only decides which point is checked.
+        """
         Dx, Du = np.diag(self.Dx), np.diag(self.Du)
         Q = Dx @ Qs @ Dx
         Q = 0.5 * (Q + Q.T)
         Y = Du @ Ys @ Dx
+        self._cert_gamma = None
+        try:
+            bound = exact_bound(lambda t: self._numeric_lmis(x, Q, Y, t, mv, Fp, mvp)[0],
+                                floor=0.0)
+        except np.linalg.LinAlgError:
+            bound = None
+        if bound is not None:
+            self._cert_gamma = bound.value
+            return bound.certificate
         mats, strict = self._numeric_lmis(x, Q, Y, g * self.gs, mv, Fp, mvp)
         return certify(mats, strict=strict)
 
     def _solve_dense(self, x, Fp, attempts):
-        """The fast path: dense IPM on the cached LMI data, then the certificate.
+        """The fast path: the dense IPM with the small margin, then with the robust one.
 
         Returns ``(report, (Qs, Ys, γ̃), ipm_time)``, with ``None, None`` in place of the first
-        two when its point is not usable or fails the certificate (the attempt is recorded in
-        ``attempts``).
+        two when no point passed the certificate (every attempt is recorded in ``attempts``).
         """
+        scale = float(self._m.value) / self.margin
+        total = 0.0
+        for m in (self.margin_fast, self.margin):
+            rep, values, t = self._solve_dense_once(x, Fp, attempts, m * scale)
+            total += t
+            if rep is not None:
+                rep.solve_time = total
+                return rep, values, total
+        return None, None, total
+
+    def _solve_dense_once(self, x, Fp, attempts, margin):
+        """One IPM solve on the cached LMI data with margin ``margin``, then the certificate."""
         dense = self._dense
         if Fp is not None:
             dense.set_previous_gain(self._Fbar.value)
@@ -560,10 +602,11 @@ class RobustMPC:
         if self._last_gamma is not None:   # warm start on γ̃ only (it changes slowly)
             z0 = np.zeros(dense.n_variables)
             z0[dense.layout.offsets["g"]] = self._last_gamma
-        res = solve_lmi(dense.c, dense.blocks(self._x.value, float(self._m.value)), z0=z0,
-                        **IPM_OPTS)
+        res = solve_lmi(dense.c, dense.blocks(self._x.value, margin), z0=z0, **IPM_OPTS)
         rep = SolveReport(solve_time=res.solve_time)
-        if res.status not in IPM_USABLE or not np.all(np.isfinite(res.z)):
+        # any finite iterate is worth certifying: an IPM that stopped on a numerical
+        # difficulty near the optimum still holds an interior point (the certificate decides)
+        if not np.all(np.isfinite(res.z)) or res.status == "diverged":
             attempts.append(("IPM", f"{res.status} after {res.iterations} iterations"))
             return None, None, res.solve_time
         vals = dense.unpack(res.z)
