@@ -7,7 +7,14 @@ from hypothesis import strategies as st
 
 import lpvctrl as lc
 from lpvctrl.cases.data import UNSTABLE_U, UNSTABLE_W, UNSTABLE_X, unstable_system
-from lpvctrl.errors import DimensionError, InfeasibleError, NotConvergedError, NotInSetError
+from lpvctrl.errors import (
+    ArgumentError,
+    DimensionError,
+    InfeasibleError,
+    LpvError,
+    NotConvergedError,
+    NotInSetError,
+)
 from lpvctrl.sets import Polytope, max_d_invariant_set, verify_d_invariant
 from lpvctrl.sets._bench import _extended_system, naive_max_d_invariant_set
 
@@ -59,7 +66,7 @@ def test_unstable_example_ka_kb(unstable_gains):
     sys, Ka, Kb = unstable_gains
     ra = max_d_invariant_set(sys, K=Ka, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W)
     rb = max_d_invariant_set(sys, K=Kb, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W)
-    # SPEC §2.3 (prototype measurements): Ka 8 facets / 2 iterations, Kb 12 facets / 4
+    # prototype measurements: Ka 8 facets / 2 iterations, Kb 12 facets / 4
     assert (ra.set.n_constraints, ra.iterations) == (8, 2)
     assert (rb.set.n_constraints, rb.iterations) == (12, 4)
     for r, K in ((ra, Ka), (rb, Kb)):
@@ -97,7 +104,7 @@ def test_extended_16d_matches_naive(unstable_gains):
     ext, Xh, Pi = _extended_system(sys, [Ka] * 7 + [Kb], UNSTABLE_X, UNSTABLE_U, 15.0)
     assert ext.nx == 16 and Xh.dim == 16
     res = max_d_invariant_set(ext, X=Xh, W=UNSTABLE_W)
-    # SPEC §2.3: 88 facets, 6 iterations
+    # prototype measurements: 88 facets, 6 iterations
     assert (res.set.n_constraints, res.iterations) == (88, 6)
     assert verify_d_invariant(res.set, ext, W=UNSTABLE_W, X=Xh) <= res.eps
     proj = res.set.projection(matrix=Pi)
@@ -411,5 +418,116 @@ def test_pressurizer_badly_scaled_data():
         Acl = Ai + B2i @ K
         for a, b in zip(S.A, S.b, strict=True):
             assert S.support(a @ Acl) + np.abs(a @ B1i) @ PRESSURIZER_W <= b + res.eps
-    with pytest.raises(TypeError, match="Polytope"):
+    with pytest.raises(ArgumentError, match="S must be a Polytope"):
         verify_d_invariant(np.eye(2), sys, K=K)
+
+
+# ---------------------------------------------------------------------- trust at the edges
+_LTI_X = (np.vstack([[[1, 1], [-1, -1]], np.eye(2), -np.eye(2)]),
+          np.array([1, 1, 10, 10, 10, 10.0]))
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"max_iter": 0}, "max_iter must be at least 1, got 0"),
+    ({"max_iter": -3}, "max_iter must be at least 1, got -3"),
+    ({"max_iter": True}, "max_iter must be an integer, got True"),
+    ({"max_iter": 2.0}, "max_iter must be an integer, got 2.0"),
+    ({"max_iter": "5"}, "max_iter must be an integer"),
+    ({"eps": 0.0}, "eps must be a finite positive number, got 0.0"),
+    ({"eps": -1e-9}, "eps must be a finite positive number"),
+    ({"eps": np.nan}, "eps must be a finite positive number"),
+    ({"eps": np.inf}, "eps must be a finite positive number"),
+    ({"eps": 1j}, "eps must be a real number"),
+    ({"reduce_every": 0}, "reduce_every must be at least 1"),
+    ({"shrink_tol": 1.0}, "shrink_tol must be in \\[0, 1\\)"),
+    ({"shrink_tol": np.nan}, "shrink_tol must be in \\[0, 1\\)"),
+    ({"progress": 3}, "progress must be None, a bool or a callable"),
+    ({"certify": "yes"}, "certify must be a bool"),
+    ({"verify": None}, "verify must be a bool"),
+])
+def test_option_validation(kw, match):
+    """Issue #8: max_iter ≤ 0 was an IndexError, eps = 0 a plain ValueError."""
+    sys = _diag_sys(0.5, -0.5, B1=np.eye(2))
+    with pytest.raises(ArgumentError, match=match):
+        max_d_invariant_set(sys, X=_LTI_X, W=[0.1, 0.1], **kw)
+
+
+def test_max_iter_one_and_numpy_options():
+    sys = _diag_sys(0.5, -0.5, B1=np.eye(2))
+    with pytest.raises(NotConvergedError, match="did not converge in 1 passes") as ei:
+        max_d_invariant_set(sys, X=_LTI_X, W=[0.1, 0.1], max_iter=1)
+    assert len(ei.value.result.cmax_history) == 1
+    res = max_d_invariant_set(sys, X=_LTI_X, W=[0.1, 0.1], max_iter=np.int64(50),
+                              eps=np.float64(1e-9), certify=np.bool_(False))
+    assert res.converged and res.eps == 1e-9
+
+
+@settings(max_examples=12, deadline=None)
+@given(log_c=st.floats(-15, 15), row=st.integers(0, 5), which=st.sampled_from("XW"))
+def test_algorithm1_row_scaling_invariant(log_c, row, which):
+    """Scaling one row of X (or of W) by c ∈ [1e-15, 1e15] gives the same maximal set."""
+    sys = _diag_sys(0.5, -0.5, B1=np.eye(2))
+    H, h = _LTI_X
+    HW, hW = np.vstack([np.eye(2), -np.eye(2)]), np.full(4, 0.1)
+    c = 10.0 ** log_c
+    if which == "X":
+        H, h = H.copy(), h.copy()
+        H[row] *= c
+        h[row] *= c
+    else:
+        HW, hW = HW.copy(), hW.copy()
+        HW[row % 4] *= c
+        hW[row % 4] *= c
+    res = max_d_invariant_set(sys, X=(H, h), W=(HW, hW))
+    expected = Polytope([[1, 1], [-1, -1], [1, -1], [-1, 1]], [1, 1, 1.6, 1.6])
+    assert res.converged and res.set.equals(expected, tol=1e-9)
+    assert res.set.n_constraints == 4 and res.iterations == 1
+
+
+def test_verify_arguments(unstable_gains):
+    sys, Ka, _ = unstable_gains
+    S = max_d_invariant_set(sys, K=Ka, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W).set
+    with pytest.raises(ArgumentError, match="S must be a Polytope"):
+        verify_d_invariant((S.A, S.b), sys, K=Ka)
+    with pytest.raises(ArgumentError, match="sys must be a PolytopicSystem"):
+        verify_d_invariant(S, "sys", K=Ka)
+    with pytest.raises(ArgumentError, match="sys must be a PolytopicSystem"):
+        max_d_invariant_set(np.eye(2), X=1.0)
+    with pytest.raises(DimensionError, match="K has shape"):
+        verify_d_invariant(S, sys, K=np.ones((1, 3)))
+    with pytest.raises(DimensionError, match="W contains NaN"):
+        verify_d_invariant(S, sys, K=Ka, W=[np.nan])
+    with pytest.raises(DimensionError, match="W.A is complex"):
+        verify_d_invariant(S, sys, K=Ka, W=(np.array([[1j], [-1]]), [0.3, 0.3]))
+    with pytest.raises(InfeasibleError, match="W is empty"):
+        verify_d_invariant(S, sys, K=Ka, W=Polytope([[1.0], [-1.0]], [-1.0, 0.5]))
+    with pytest.raises(DimensionError, match="X lives in R\\^3"):
+        verify_d_invariant(S, sys, K=Ka, X=Polytope.box([-1] * 3, [1] * 3))
+    with pytest.raises(DimensionError, match="U given but K is None"):
+        verify_d_invariant(S, sys, U=UNSTABLE_U)
+    for err in (ArgumentError, DimensionError, InfeasibleError):
+        assert issubclass(err, LpvError)
+
+
+def test_plot_arguments(unstable_gains):
+    import matplotlib.pyplot as plt
+
+    from lpvctrl.sets import plot_iterations, plot_sets
+
+    P = Polytope.box([-1, -1], [1, 1])
+    fig, ax = plt.subplots()
+    try:
+        with pytest.raises(ArgumentError, match="sets\\[1\\] must be a Polytope"):
+            plot_sets(ax, [P, "box"])
+        with pytest.raises(ArgumentError, match="sets must be a sequence"):
+            plot_sets(ax, P)
+        with pytest.raises(DimensionError, match="labels has 1 entries for 2 sets"):
+            plot_sets(ax, [P, P], labels=["a"])
+        with pytest.raises(DimensionError, match="trajectory has shape"):
+            plot_sets(ax, [P], trajectory=np.zeros((3, 3)))
+        with pytest.raises(DimensionError, match="sets\\[0\\] is 3-D"):
+            plot_sets(ax, [Polytope.box([-1] * 3, [1] * 3)])
+        with pytest.raises(ArgumentError, match="result must be an InvariantSetResult"):
+            plot_iterations(ax, P)
+    finally:
+        plt.close(fig)

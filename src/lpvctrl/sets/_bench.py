@@ -1,7 +1,7 @@
-"""Benchmark of Algorithm 1 on the 16-D extended system of the unstable example (SPEC §6).
+"""Benchmark of Algorithm 1 on the 16-D extended system of the unstable example (bench).
 
 Ours (:func:`lpvctrl.sets.max_d_invariant_set`: warm-started HiGHS model, only new rows
-re-checked, redundancy removal of new rows) against the naive prototype of SPEC §2.3
+re-checked, redundancy removal of new rows) against the naive prototype
 (:func:`naive_max_d_invariant_set`: ``scipy.optimize.linprog`` per LP, every row re-checked every
 pass, one final reduction), same machine, same run.
 
@@ -67,7 +67,7 @@ def _naive_reduce(H, h):
 
 
 def naive_max_d_invariant_set(Acl, B1, w_bound, H, h, eps=1e-9, max_iter=500):
-    """Naive prototype of SPEC §2.3: scipy ``linprog`` per LP, every row re-checked each pass.
+    """Naive prototype: scipy ``linprog`` per LP, every row re-checked each pass.
 
     Each pass checks every row of ``S_{t−1}`` at every vertex (one ``linprog`` each), appends
     the violated pre-image rows and removes redundant rows (one ``linprog`` per row).
@@ -103,7 +103,7 @@ def naive_max_d_invariant_set(Acl, B1, w_bound, H, h, eps=1e-9, max_iter=500):
 
 
 def unstable_extended_case(lam: float = 15.0, n_good: int = 7):
-    """(system Σ, X̂, W, Π_x) of the unstable example with ``n_good × Ka + Kb`` (SPEC §3.2)."""
+    """(system Σ, X̂, W, Π_x) of the unstable example with ``n_good × Ka + Kb`` (thesis 4.7.2)."""
     from ..cases.data import UNSTABLE_U, UNSTABLE_W, UNSTABLE_X, unstable_system
     from ..lmi import hinf_state_feedback
 
@@ -116,7 +116,7 @@ def unstable_extended_case(lam: float = 15.0, n_good: int = 7):
 
 @register("max_d_invariant_set_16d")
 def bench_invariant_16d(quick: bool = False) -> dict:
-    """Algorithm 1 on the 16-D extended unstable example vs the naive prototype (SPEC §6).
+    """Algorithm 1 on the 16-D extended unstable example vs the naive prototype.
 
     Ours is timed as called by users (including the final exact verification); the naive
     prototype has no verification.

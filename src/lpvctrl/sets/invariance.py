@@ -27,6 +27,10 @@ Implementation decisions (the printed algorithm leaves them open or is wrong):
   of the maximal d-invariant set. :func:`verify_d_invariant` is run on the result before it is
   returned; its value (``≤ ε``) is stored in ``.violation``.
 - ``W = None`` (or a system without ``B1``) means ``w = 0``: the maximal invariant set.
+- The rows of ``S_0`` and every added pre-image row are normalized by their own norm (scale
+  invariant; see :mod:`lpvctrl.sets.polytope`). A pre-image row that is a zero row
+  (``g ≈ 0`` relative to its offset) is only added when its offset is negative (S_0 is
+  bounded), and then empties the set: :class:`~lpvctrl.errors.InfeasibleError`.
 - An iteration whose set loses its interior (Chebyshev radius below ``shrink_tol`` times the
   radius of ``S_0``) or empties stops with :class:`~lpvctrl.errors.InfeasibleError`: the closed
   loop is then not contractive enough for the constraints and disturbance (e.g. unstable).
@@ -40,10 +44,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import DimensionError, InfeasibleError, NotConvergedError, NotInSetError
+from ..errors import (
+    ArgumentError,
+    DimensionError,
+    InfeasibleError,
+    NotConvergedError,
+    NotInSetError,
+)
 from ..systems import PolytopicSystem
 from .lp import LinearProgram
-from .polytope import REDUNDANCY_TOL, Polytope, _dedupe, _normalize, reduce_rows
+from .polytope import (
+    REDUNDANCY_TOL,
+    Polytope,
+    _check_int,
+    _check_tol,
+    _dedupe,
+    _normalize,
+    _real_scalar,
+    reduce_rows,
+)
 
 #: Default termination tolerance ε of Algorithm 1.
 EPS = 1e-9
@@ -118,7 +137,8 @@ class _Disturbance:
             lb = np.full(n, -np.inf)
             ub = np.full(n, np.inf)
             for a, bj in zip(A, W.b, strict=True):
-                k = int(np.flatnonzero(a)[0])
+                # the entry that makes the row axis-aligned (others are below 1e-15)
+                k = int(np.argmax(np.abs(a)))
                 if a[k] > 0:
                     ub[k] = min(ub[k], bj / a[k])
                 else:
@@ -191,7 +211,7 @@ class _VertexBases:
 
 def _closed_loop(sys: PolytopicSystem, K) -> tuple[list, list, np.ndarray | None]:
     if not isinstance(sys, PolytopicSystem):
-        raise TypeError(f"sys must be a PolytopicSystem, got {type(sys).__name__}")
+        raise ArgumentError(f"sys must be a PolytopicSystem, got {type(sys).__name__}")
     if sys.dt is None:
         raise DimensionError("max_d_invariant_set needs a discrete-time system (sys.dt is None); "
                              "discretize it first")
@@ -243,6 +263,24 @@ def _prepare_sets(sys, K, X, U, W):
     return Xp, Up, Wp
 
 
+def _check_options(eps, max_iter, reduce_every, shrink_tol, progress, **flags):
+    """Validate the options of :func:`max_d_invariant_set` (before any LP is solved)."""
+    eps = _check_tol(eps, "eps", positive=True)
+    max_iter = _check_int(max_iter, "max_iter", 1)
+    reduce_every = _check_int(reduce_every, "reduce_every", 1)
+    shrink_tol = _real_scalar(shrink_tol, "shrink_tol")
+    if not 0 <= shrink_tol < 1:
+        raise ArgumentError(f"shrink_tol must be in [0, 1) (a fraction of the Chebyshev radius "
+                            f"of S0), got {shrink_tol!r}")
+    if not (progress is None or isinstance(progress, bool) or callable(progress)):
+        raise ArgumentError(f"progress must be None, a bool or a callable, got "
+                            f"{type(progress).__name__}")
+    for name, value in flags.items():
+        if not isinstance(value, bool | np.bool_):
+            raise ArgumentError(f"{name} must be a bool, got {value!r}")
+    return eps, max_iter, reduce_every, shrink_tol
+
+
 def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, eps: float = EPS,
                         max_iter: int = 500, progress: Callable | bool | None = None,
                         reduce_every: int = 10, shrink_tol: float = SHRINK_TOL,
@@ -291,6 +329,10 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
 
     Raises
     ------
+    ArgumentError
+        ``eps`` not finite and positive, ``max_iter``/``reduce_every`` not a positive int
+        (bool refused), ``shrink_tol`` outside ``[0, 1)``, ``progress``/flags of the wrong
+        type, ``sys`` not a :class:`PolytopicSystem`.
     DimensionError
         Bad shapes, unbounded X or W, continuous-time system.
     NotInSetError
@@ -304,11 +346,12 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
     """
     t_start = time.perf_counter()
     lps_start = LinearProgram.total_solves
+    eps, max_iter, reduce_every, shrink_tol = _check_options(
+        eps, max_iter, reduce_every, shrink_tol, progress,
+        certify=certify, verify=verify, history=history)
     Acl, B1, Kc = _closed_loop(sys, K)
     Xp, Up, Wp = _prepare_sets(sys, Kc, X, U, W)
     nx = sys.nx
-    if not eps > 0:
-        raise ValueError(f"eps must be positive, got {eps}")
     rows_A = [Xp.A]
     rows_b = [Xp.b]
     if Up is not None:
@@ -511,15 +554,18 @@ def verify_d_invariant(S: Polytope, sys: PolytopicSystem, K=None, W=None, X=None
 
     Raises
     ------
+    ArgumentError
+        ``S`` not a Polytope (or result), ``sys`` not a PolytopicSystem.
     InfeasibleError
-        If S is empty.
+        If S or W is empty.
     DimensionError
-        Shape mismatches.
+        Shape mismatches, non-finite data, W given for a system without B1.
     """
     if isinstance(S, InvariantSetResult):
         S = S.set
     if not isinstance(S, Polytope):
-        raise TypeError(f"S must be a Polytope, got {type(S).__name__}")
+        raise ArgumentError(f"S must be a Polytope (or an InvariantSetResult), got "
+                            f"{type(S).__name__}")
     Acl, B1, Kc = _closed_loop(sys, K)
     if S.dim != sys.nx:
         raise DimensionError(f"S lives in R^{S.dim}, the system state in R^{sys.nx}")
@@ -534,4 +580,6 @@ def verify_d_invariant(S: Polytope, sys: PolytopicSystem, K=None, W=None, X=None
         if sys.nw == 0:
             raise DimensionError("W given but the system has no disturbance input (B1 is None)")
         Wp = Polytope.coerce(W, sys.nw, "W")
+        if Wp.is_empty():
+            raise InfeasibleError("the disturbance set W is empty", status="infeasible")
     return _verify(S, Acl, B1, Wp, Xp, Up, Kc)[0]

@@ -15,6 +15,7 @@ independent reference (tests) and as the naive baseline (benchmark).
 
 from __future__ import annotations
 
+import numbers
 import os
 import sys
 from dataclasses import dataclass
@@ -23,7 +24,7 @@ import highspy
 import numpy as np
 from scipy.optimize import linprog
 
-from ..errors import SolverError
+from ..errors import DimensionError, SolverError
 
 #: HiGHS treats bounds of magnitude ≥ this as infinite.
 INF = highspy.kHighsInf
@@ -55,6 +56,41 @@ class LPResult:
 _BANNER_DONE = False
 
 
+def _real(value, name: str, ndim: int) -> np.ndarray:
+    """``value`` as a real float array of ``ndim`` dimensions (1-D: flattened), finite."""
+    try:
+        arr = np.asarray(value)
+        if arr.dtype.kind == "c":
+            raise DimensionError(f"{name} is complex; expected real numbers")
+        arr = arr.astype(float, copy=False)
+    except (TypeError, ValueError) as exc:
+        raise DimensionError(f"{name} must be a real numeric array ({exc})") from None
+    arr = np.atleast_2d(arr) if ndim == 2 else arr.reshape(-1)
+    if arr.ndim != ndim:
+        raise DimensionError(f"{name} must be {ndim}-D, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise DimensionError(f"{name} contains NaN or inf")
+    return arr
+
+
+def _bounds(value, name: str, n: int, default: float) -> np.ndarray:
+    """Variable bounds: ``None`` → all ``default``; ±inf allowed, NaN not."""
+    if value is None:
+        return np.full(n, default)
+    try:
+        arr = np.asarray(value)
+        if arr.dtype.kind == "c":
+            raise DimensionError(f"{name} is complex; expected real numbers")
+        arr = arr.astype(float, copy=False).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise DimensionError(f"{name} must be a real numeric vector ({exc})") from None
+    if arr.shape[0] != n:
+        raise DimensionError(f"{name} has length {arr.shape[0]}, expected {n}")
+    if np.any(np.isnan(arr)):
+        raise DimensionError(f"{name} contains NaN")
+    return arr
+
+
 def _new_highs():
     """A Highs instance; the first one of a process prints a licence banner on the C-level
     stdout, which would land in the middle of CLI output and reports: it goes to /dev/null."""
@@ -73,6 +109,36 @@ def _new_highs():
         os.close(saved)
 
 
+def _unit_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows divided by their own norm unless already unit (to rounding) or zero.
+
+    The norm is taken after division by the largest entry, so it neither under- nor
+    overflows. Returns the rows, offsets and the positive factors they were divided by.
+    """
+    big = np.max(np.abs(A), axis=1) if A.size else np.zeros(A.shape[0])
+    safe = np.where(big > 0, big, 1.0)
+    As = A / safe[:, None]
+    ns = np.linalg.norm(As, axis=1)
+    with np.errstate(over="ignore"):
+        nrm = big * ns
+    unit = (big == 0) | (np.abs(nrm - 1.0) <= 1e-12)
+    if unit.all():
+        return A, b, np.ones(A.shape[0])
+    A = A.copy()
+    b = b.copy()
+    scale = np.ones(A.shape[0])
+    r = ~unit
+    A[r] = As[r] / ns[r, None]
+    with np.errstate(over="ignore"):
+        b[r] = b[r] / safe[r] / ns[r]
+        scale[r] = safe[r] * ns[r]
+    if not (np.all(np.isfinite(b)) and np.all(np.isfinite(scale))):
+        bad = int(np.flatnonzero(~(np.isfinite(b) & np.isfinite(scale)))[0])
+        raise DimensionError(f"row {bad} of A is too small (or large) for its offset b[{bad}]: "
+                             "the normalized offset leaves the float range")
+    return A, b, scale
+
+
 class LinearProgram:
     """A reusable HiGHS model of ``{x ∈ Rⁿ | A x ≤ b, lb ≤ x ≤ ub}``; maximize many costs.
 
@@ -89,18 +155,35 @@ class LinearProgram:
         Number of LPs solved with this model.
     total_solves : int
         Class-wide count of LPs solved by all models (for LP-count reports).
+
+    Notes
+    -----
+    Scale invariance: HiGHS drops matrix entries below ``1e-9`` and treats reduced costs below
+    its dual tolerance as zero, so a row ``1e-12·aᵀx ≤ 1e-12·b`` or a cost ``1e-12·c`` would
+    be solved as if it were zero. Every row that is not of unit norm is therefore passed to
+    HiGHS divided by its own norm (:meth:`set_row_upper` takes the bound of the row *as
+    given* and divides it the same way), and a cost with ``max|c|`` outside ``[1e-3, 1e3]``
+    is divided by ``max|c|`` (the maximizer is unchanged; the value is ``cᵀx`` with the
+    original ``c``). Unit rows and well-scaled costs are passed unchanged.
     """
 
     total_solves = 0
 
     def __init__(self, A, b, lb=None, ub=None):
-        A = np.asarray(A, dtype=float)
-        b = np.asarray(b, dtype=float).reshape(-1)
-        if A.ndim != 2 or A.shape[0] != b.shape[0]:
-            raise ValueError(f"A has shape {A.shape} and b has {b.shape[0]} entries")
+        A = _real(A, "A", 2)
+        b = _real(b, "b", 1)
+        if A.shape[0] != b.shape[0]:
+            raise DimensionError(f"A has shape {A.shape} and b has {b.shape[0]} entries")
+        if A.shape[1] == 0:
+            raise DimensionError(f"A has shape {A.shape}: an LP needs at least one variable")
+        lb = _bounds(lb, "lb", A.shape[1], -INF)
+        ub = _bounds(ub, "ub", A.shape[1], INF)
+        if np.any(lb > ub):
+            raise DimensionError("lb exceeds ub for some variable")
         self.n = A.shape[1]
         self.m = 0
         self.n_solves = 0
+        self._row_scale = np.ones(0)  # HiGHS row j = (given row j) / _row_scale[j]
         h = _new_highs()
         h.setOptionValue("output_flag", False)
         h.setOptionValue("presolve", "off")
@@ -110,8 +193,6 @@ class LinearProgram:
         # tight tolerances: Algorithm 1 decides c > ε with ε ~ 1e-9
         h.setOptionValue("primal_feasibility_tolerance", LP_TOL)
         h.setOptionValue("dual_feasibility_tolerance", LP_TOL)
-        lb = np.full(self.n, -INF) if lb is None else np.asarray(lb, dtype=float)
-        ub = np.full(self.n, INF) if ub is None else np.asarray(ub, dtype=float)
         h.addVars(self.n, lb, ub)
         h.changeObjectiveSense(highspy.ObjSense.kMaximize)
         self._h = h
@@ -120,27 +201,46 @@ class LinearProgram:
 
     def add_rows(self, A, b) -> None:
         """Append the rows ``A x ≤ b`` to the model (the basis is kept)."""
-        A = np.atleast_2d(np.asarray(A, dtype=float))
-        b = np.asarray(b, dtype=float).reshape(-1)
+        A = _real(A, "A", 2)
+        b = _real(b, "b", 1)
         k = A.shape[0]
-        if k == 0:
+        if k == 0 and b.shape[0] == 0:
             return
         if A.shape[1] != self.n:
-            raise ValueError(f"rows have {A.shape[1]} columns, expected {self.n}")
+            raise DimensionError(f"rows A have {A.shape[1]} columns, expected {self.n}")
+        if b.shape[0] != k:
+            raise DimensionError(f"A has {k} rows and b has {b.shape[0]} entries")
+        A, b, scale = _unit_rows(A, b)
         starts = np.arange(0, k * self.n, self.n, dtype=np.int32)
         idx = np.tile(self._idx, k)
         self._h.addRows(k, np.full(k, -INF), b, k * self.n, starts, idx, A.reshape(-1))
+        self._row_scale = np.concatenate([self._row_scale, scale])
         self.m += k
 
     def set_row_upper(self, j: int, value: float) -> None:
         """Change the right-hand side of row ``j`` (``INF`` removes the row's effect)."""
-        self._h.changeRowBounds(int(j), -INF, float(value))
+        if isinstance(j, bool | np.bool_) or not isinstance(j, numbers.Integral) or \
+                not 0 <= j < self.m:
+            raise DimensionError(f"row index j = {j!r} out of range 0..{self.m - 1}")
+        if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real) or \
+                np.isnan(value) or value == -np.inf:
+            raise DimensionError(f"row bound value must be a real number or +inf, got {value!r}")
+        value = float(value)
+        scale = self._row_scale[j]
+        if scale != 1.0:
+            value = value / scale
+        self._h.changeRowBounds(int(j), -INF, value)
 
     def maximize(self, c) -> LPResult:
         """Solve ``max cᵀx`` over the current feasible set (warm start from the last basis)."""
-        c = np.asarray(c, dtype=float).reshape(-1)
+        c = _real(c, "c", 1)
+        if c.shape[0] != self.n:
+            raise DimensionError(f"cost c has length {c.shape[0]}, expected {self.n}")
         h = self._h
-        h.changeColsCost(self.n, self._idx, c)
+        cmax = float(np.max(np.abs(c)))
+        # a tiny (huge) cost would be under (over) the dual tolerance scale: divide it out
+        cs = c / cmax if cmax > 0 and not 1e-3 <= cmax <= 1e3 else c
+        h.changeColsCost(self.n, self._idx, cs)
         h.run()
         self.n_solves += 1
         LinearProgram.total_solves += 1
@@ -184,9 +284,18 @@ def linprog_max(c, A, b, lb=None, ub=None) -> LPResult:
 
     A new model every call: the reference for tests and the naive baseline of the benchmark.
     """
+    c = _real(c, "c", 1)
+    A = _real(A, "A", 2)
+    b = _real(b, "b", 1)
     n = len(c)
-    bounds = [(None if lb is None else lb[i], None if ub is None else ub[i]) for i in range(n)]
-    r = linprog(-np.asarray(c, dtype=float), A_ub=A, b_ub=b, bounds=bounds, method="highs")
+    if A.shape != (b.shape[0], n):
+        raise DimensionError(f"A has shape {A.shape}, expected ({b.shape[0]}, {n}) for "
+                             f"{b.shape[0]} offsets b and {n} costs c")
+    lb = None if lb is None else _bounds(lb, "lb", n, -np.inf)
+    ub = None if ub is None else _bounds(ub, "ub", n, np.inf)
+    bounds = [(None if lb is None or not np.isfinite(lb[i]) else lb[i],
+               None if ub is None or not np.isfinite(ub[i]) else ub[i]) for i in range(n)]
+    r = linprog(-c, A_ub=A, b_ub=b, bounds=bounds, method="highs")
     if r.status == 0:
         return LPResult("optimal", float(-r.fun), np.asarray(r.x))
     if r.status == 3:

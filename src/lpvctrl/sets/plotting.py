@@ -11,7 +11,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .polytope import Polytope
+from ..errors import ArgumentError, DimensionError
+from .polytope import Polytope, _check_tol, _mat
 
 
 def plot_sets(ax, sets: Sequence[Polytope], labels: Sequence[str] | None = None,
@@ -33,10 +34,26 @@ def plot_sets(ax, sets: Sequence[Polytope], labels: Sequence[str] | None = None,
     trajectory : (N, 2) array, optional
         State points drawn as ``*`` markers (Fig. 4.2).
     """
+    if isinstance(sets, Polytope) or not isinstance(sets, Sequence):
+        raise ArgumentError(f"sets must be a sequence of Polytopes, got {type(sets).__name__}")
+    for k, S in enumerate(sets):
+        if not isinstance(S, Polytope):
+            raise ArgumentError(f"sets[{k}] must be a Polytope, got {type(S).__name__}")
+        if S.dim != 2 and matrix is None:
+            raise DimensionError(f"sets[{k}] is {S.dim}-D: give matrix=Π (2, {S.dim}) to "
+                                 "draw its projection")
     n = len(sets)
     labels = list(labels) if labels is not None else [None] * n
     colors = list(colors) if colors is not None else [f"C{i}" for i in range(n)]
     bold = list(bold) if bold is not None else [False] * n
+    for name, seq in (("labels", labels), ("colors", colors), ("bold", bold)):
+        if len(seq) != n:
+            raise DimensionError(f"{name} has {len(seq)} entries for {n} sets")
+    _check_tol(alpha, "alpha")
+    if alpha > 1:
+        raise ArgumentError(f"alpha must be in [0, 1], got {alpha!r}")
+    if trajectory is not None:
+        trajectory = _mat(trajectory, "trajectory", (None, 2))
     # draw the larger sets first so smaller ones stay visible
     areas = []
     for S in sets:
@@ -52,8 +69,7 @@ def plot_sets(ax, sets: Sequence[Polytope], labels: Sequence[str] | None = None,
         else:
             S.plot(ax, matrix=mat, color=colors[k], alpha=alpha, label=labels[k])
     if trajectory is not None:
-        tr = np.asarray(trajectory, dtype=float)
-        ax.plot(tr[:, 0], tr[:, 1], "k*", markersize=4, label="trajectory")
+        ax.plot(trajectory[:, 0], trajectory[:, 1], "k*", markersize=4, label="trajectory")
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     if title:
@@ -72,9 +88,17 @@ def plot_iterations(ax, result, cmap: str = "viridis", xlabel: str = "$x_1$",
     """
     import matplotlib
 
+    from .invariance import InvariantSetResult
+
+    if not isinstance(result, InvariantSetResult):
+        raise ArgumentError(f"result must be an InvariantSetResult, got {type(result).__name__}")
     hist = result.set_history
     if not hist:
-        raise ValueError("result has no set history: call max_d_invariant_set(..., history=True)")
+        raise ArgumentError("result has no set history: call "
+                            "max_d_invariant_set(..., history=True)")
+    if result.set.dim != 2:
+        raise DimensionError(f"plot_iterations draws 2-D iterates; this set is "
+                             f"{result.set.dim}-D")
     cm = matplotlib.colormaps[cmap]
     k = len(hist)
     # label a handful of iterates only: with many passes a full legend would cover the sets

@@ -1,8 +1,16 @@
 """Convex polytopes in H-representation ``{x | A x ≤ b}`` with normalized rows (thesis 4.3).
 
 Every row of ``A`` has unit Euclidean norm (so ``b_j`` is the distance of facet ``j`` from the
-origin and violations are distances). Rows with ``‖a‖ = 0`` are dropped when ``b ≥ 0``
-(always satisfied) and kept as the marker row ``0ᵀx ≤ b < 0`` of an empty set otherwise.
+origin and violations are distances). Each row is normalized by its **own** norm, so scaling a
+row ``(a_j, b_j)`` by any ``c > 0`` never changes the set.
+
+Zero rows. A row is a *zero row* when ``‖a_j‖ ≤ ZERO_ROW_FLOOR · |b_j|`` — exactly ``a_j = 0``,
+or a facet farther than ``1 / ZERO_ROW_FLOOR = 1e15`` from the origin, beyond the range in
+which the absolute tolerances of this module (``1e-9``) are above the rounding of a coordinate.
+The test compares ``a_j`` with *its own* ``b_j`` only, so it is invariant under row scaling. A
+zero row is decided by the sign of ``b_j`` alone: ``b_j ≥ 0`` (satisfied by every point of the
+representable range) drops it; ``b_j < 0`` makes the set empty, kept as the single marker row
+``0ᵀx ≤ −1``. The sign is exact: a zero row with ``b_j = −1e-300`` is an empty set.
 
 Decisions (the thesis is silent):
 
@@ -15,10 +23,14 @@ Decisions (the thesis is silent):
   (normal to the inner edge) is added wherever the two polygons differ by more than ``tol``.
   For a polytope it terminates with both polygons equal (every inner edge is a true facet).
   The returned :class:`ProjectionResult` reports both polygons, their areas and the gap.
+- Every public method validates its arguments (real, finite, shape, sign) and raises a
+  :class:`~lpvctrl.errors.LpvError` subclass naming the argument: ``DimensionError`` for data
+  (shape, NaN/inf, complex), ``ArgumentError`` for options (tolerances, factors, types).
 """
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -26,7 +38,7 @@ import highspy
 import numpy as np
 
 from .._validation import as_matrix, as_vector
-from ..errors import DimensionError, InfeasibleError
+from ..errors import ArgumentError, DimensionError, InfeasibleError
 from .lp import INF, LinearProgram, _new_highs
 
 #: Points at most this far outside a (unit-normal) facet count as inside.
@@ -37,18 +49,136 @@ FEAS_TOL = 1e-9
 REDUNDANCY_TOL = 1e-11
 #: Two normalized rows closer than this (and their offsets) are merged as duplicates.
 DUPLICATE_TOL = 1e-12
+#: A row ``aᵀx ≤ b`` with ``‖a‖ ≤ ZERO_ROW_FLOOR·|b|`` is a zero row (decided by the sign of b).
+ZERO_ROW_FLOOR = 1e-15
+
+# Rows whose largest entry lies in this range have no under/overflow in ‖a‖² (and are
+# normalized exactly as before, bit for bit); others are first divided by that entry.
+_SAFE_LO, _SAFE_HI = 1e-150, 1e150
+
+
+# ---------------------------------------------------------------------- argument checks
+def _reject_complex(value, name: str):
+    """Refuse complex data: a float conversion would silently drop the imaginary part."""
+    if isinstance(value, complex | np.complexfloating):
+        raise DimensionError(f"{name} is complex ({value!r}); expected real numbers")
+    if isinstance(value, np.ndarray):
+        arr = value
+    elif isinstance(value, list | tuple):
+        try:
+            arr = np.asarray(value)
+        except (TypeError, ValueError):
+            return value  # ragged: the shape check names it
+    else:
+        return value
+    if np.iscomplexobj(arr) or (arr.dtype == object and any(
+            isinstance(v, complex | np.complexfloating) for v in arr.reshape(-1))):
+        raise DimensionError(f"{name} is complex; expected real numbers")
+    return value
+
+
+def _mat(value, name: str, shape=None) -> np.ndarray:
+    """:func:`as_matrix` that also refuses complex input."""
+    return as_matrix(_reject_complex(value, name), name, shape)
+
+
+def _vec(value, name: str, size: int | None = None) -> np.ndarray:
+    """:func:`as_vector` that also refuses complex input."""
+    return as_vector(_reject_complex(value, name), name, size)
+
+
+def _real_scalar(value, name: str) -> float:
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise ArgumentError(f"{name} must be a real number, got {value!r}")
+    return float(value)
+
+
+def _check_tol(value, name: str = "tol", *, positive: bool = False) -> float:
+    """A finite tolerance ``≥ 0`` (``> 0`` with ``positive``), named in the error."""
+    v = _real_scalar(value, name)
+    if not np.isfinite(v) or v < 0 or (positive and v == 0):
+        kind = "positive" if positive else "non-negative"
+        raise ArgumentError(f"{name} must be a finite {kind} number, got {value!r}")
+    return v
+
+
+def _check_int(value, name: str, minimum: int = 1) -> int:
+    """An integer ``≥ minimum`` (bool refused: ``True`` is not a count)."""
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+        raise ArgumentError(f"{name} must be an integer, got {value!r}")
+    if value < minimum:
+        raise ArgumentError(f"{name} must be at least {minimum}, got {value}")
+    return int(value)
+
+
+def _finite(arr: np.ndarray, what: str) -> np.ndarray:
+    """A computed array must stay finite (products of finite data can overflow)."""
+    if not np.all(np.isfinite(arr)):
+        raise DimensionError(f"{what} overflows (entries beyond the float range)")
+    return arr
+
+
+def _check_polytope(obj, name: str, dim: int | None = None) -> Polytope:
+    if not isinstance(obj, Polytope):
+        raise ArgumentError(f"{name} must be a Polytope, got {type(obj).__name__}")
+    if dim is not None and obj.dim != dim:
+        raise DimensionError(f"{name} lives in R^{obj.dim}, expected R^{dim}")
+    return obj
+
+
+# ---------------------------------------------------------------------- normalization
+def _drop_zero_rows(A: np.ndarray, b: np.ndarray, nrm: np.ndarray
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Apply the zero-row rule (module docstring) given the row norms ``nrm``.
+
+    Returns the kept rows, their offsets and norms; an infeasible zero row becomes the marker
+    ``0ᵀx ≤ −1`` (norm 0) appended at the end.
+    """
+    zero = nrm <= ZERO_ROW_FLOOR * np.abs(b)  # also every exactly zero row (0 ≤ |b|)
+    if not zero.any():
+        return A, b, nrm
+    empty = bool(np.any(b[zero] < 0))
+    keep = ~zero
+    A, b, nrm = A[keep], b[keep], nrm[keep]
+    if empty:
+        A = np.vstack([A, np.zeros((1, A.shape[1]))])
+        b = np.append(b, -1.0)
+        nrm = np.append(nrm, 0.0)
+    return A, b, nrm
 
 
 def _normalize(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit-norm rows, each divided by its own norm; zero rows by :func:`_drop_zero_rows`."""
+    m, n = A.shape
+    big = np.max(np.abs(A), axis=1) if n and m else np.zeros(m)
+    # rows with a tiny or huge largest entry are divided by it first, so that ‖a‖ neither
+    # underflows to 0 (a = 1e-200·e₁) nor overflows; the others are left untouched
+    pre = (big > 0) & ((big < _SAFE_LO) | (big > _SAFE_HI))
+    if pre.any():
+        A = A.copy()
+        b = b.copy()
+        A[pre] /= big[pre, None]
+        with np.errstate(over="ignore"):
+            b[pre] /= big[pre]  # may overflow to ±inf: then the row is a zero row below
     nrm = np.linalg.norm(A, axis=1)
-    zero = nrm <= 1e-14 * max(1.0, float(np.max(np.abs(A))) if A.size else 1.0)
-    keep = ~zero
-    An = A[keep] / nrm[keep, None]
-    bn = b[keep] / nrm[keep]
-    if np.any(b[zero] < -FEAS_TOL):
-        An = np.vstack([An, np.zeros((1, A.shape[1]))])
-        bn = np.append(bn, float(np.min(b[zero])))
+    A, b, nrm = _drop_zero_rows(A, b, nrm)
+    live = nrm > 0
+    if live.all():
+        return A / nrm[:, None], b / nrm
+    An = A.copy()
+    bn = b.copy()
+    An[live] = A[live] / nrm[live, None]
+    bn[live] = b[live] / nrm[live]
     return An, bn
+
+
+def _is_marker(A: np.ndarray) -> np.ndarray:
+    """Rows that are the empty-set marker ``0ᵀx ≤ −1`` (the only zero rows ever kept)."""
+    return ~np.any(A != 0, axis=1)
 
 
 def _dedupe(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -88,8 +218,13 @@ class Polytope:
     __array_priority__ = 100  # let ``M @ P`` style code fail loudly rather than broadcast
 
     def __init__(self, A, b, *, minimal: bool = False, _normalized: bool = False):
-        A = as_matrix(A, "Polytope.A")
-        b = as_vector(b, "Polytope.b", A.shape[0])
+        A = _mat(A, "Polytope.A")
+        if A.shape[1] == 0:
+            raise DimensionError(f"Polytope.A has shape {A.shape}: a polytope needs n >= 1 "
+                                 "columns")
+        b = _vec(b, "Polytope.b", A.shape[0])
+        if not isinstance(minimal, bool | np.bool_):
+            raise ArgumentError(f"minimal must be a bool, got {minimal!r}")
         if not _normalized:
             A, b = _normalize(A, b)
             A, b = _dedupe(A, b)
@@ -97,41 +232,91 @@ class Polytope:
         self._b = b
         self._A.setflags(write=False)
         self._b.setflags(write=False)
-        self._minimal = minimal
+        self._minimal = bool(minimal)
         self._lp: LinearProgram | None = None
+
+    @classmethod
+    def _unit_rows(cls, A: np.ndarray, b: np.ndarray, minimal: bool) -> Polytope:
+        """Rows already of unit norm (or markers): only the zero-row rule applies (the
+        offsets may have left the representable range); no division, order kept."""
+        nrm = (~_is_marker(A)).astype(float)
+        A2, b2, _ = _drop_zero_rows(A, b, nrm)
+        # an empty set has no minimal representation (reduce() refuses it)
+        return cls(A2, b2, minimal=minimal and not _is_marker(A2).any(), _normalized=True)
 
     # ------------------------------------------------------------------ constructors
     @classmethod
     def box(cls, lb, ub) -> Polytope:
-        """The box ``{x | lb ≤ x ≤ ub}``; scalars broadcast against the other bound."""
-        lb = np.atleast_1d(np.asarray(lb, dtype=float))
-        ub = np.atleast_1d(np.asarray(ub, dtype=float))
-        lb, ub = np.broadcast_arrays(lb, ub)
-        lb = as_vector(lb, "lb")
-        ub = as_vector(ub, "ub", lb.size)
+        """The box ``{x | lb ≤ x ≤ ub}``; scalars broadcast against the other bound.
+
+        Raises
+        ------
+        DimensionError
+            ``lb`` or ``ub`` not real and finite, lengths that do not broadcast, ``lb > ub``.
+        """
+        lb = np.atleast_1d(_vec(lb, "lb"))
+        ub = np.atleast_1d(_vec(ub, "ub"))
+        try:
+            lb, ub = np.broadcast_arrays(lb, ub)
+        except ValueError:
+            raise DimensionError(f"lb has length {lb.size} and ub has length {ub.size}; "
+                                 "they must match (or one be a scalar)") from None
         if np.any(lb > ub):
-            raise DimensionError(f"box lower bound {lb.tolist()} exceeds upper bound {ub.tolist()}")
+            raise DimensionError(f"box lower bound lb = {lb.tolist()} exceeds upper bound "
+                                 f"ub = {ub.tolist()}")
         n = lb.size
-        return cls(np.vstack([np.eye(n), -np.eye(n)]), np.concatenate([ub, -lb]), minimal=True,
-                   _normalized=True)
+        if n == 0:
+            raise DimensionError("lb and ub are empty: a box needs at least one coordinate")
+        return cls._unit_rows(np.vstack([np.eye(n), -np.eye(n)]), np.concatenate([ub, -lb]),
+                              minimal=True)
 
     @classmethod
     def from_bounds(cls, bounds, n: int | None = None) -> Polytope:
         """Symmetric box ``{|x_i| ≤ bounds_i}`` (a scalar is repeated ``n`` times)."""
-        bnd = np.atleast_1d(np.asarray(bounds, dtype=float))
-        if bnd.size == 1 and n is not None:
-            bnd = np.repeat(bnd, n)
+        bnd = _vec(bounds, "bounds")
+        if n is not None:
+            n = _check_int(n, "n", 1)
+            if bnd.size == 1:
+                bnd = np.repeat(bnd, n)
+            elif bnd.size != n:
+                raise DimensionError(f"bounds has length {bnd.size}, expected 1 or n = {n}")
+        if np.any(bnd < 0):
+            raise DimensionError(f"bounds must be non-negative, got {bnd.tolist()}")
         return cls.box(-bnd, bnd)
 
     @classmethod
     def from_vertices(cls, V) -> Polytope:
-        """Convex hull of the rows of ``V`` (full-dimensional point sets; uses Qhull)."""
-        from scipy.spatial import ConvexHull
+        """Convex hull of the rows of ``V`` (a full-dimensional point set; uses Qhull).
 
-        V = as_matrix(V, "V")
-        if V.shape[1] == 1:
+        Raises
+        ------
+        DimensionError
+            ``V`` empty, not real and finite, fewer than ``n + 1`` points, or not
+            full-dimensional (e.g. collinear points in the plane).
+        """
+        from scipy.spatial import ConvexHull, QhullError
+
+        V = _mat(V, "V")
+        N, n = V.shape
+        if N == 0 or n == 0:
+            raise DimensionError(f"V has shape {V.shape}: from_vertices needs points as rows")
+        if N < n + 1:
+            raise DimensionError(f"V has {N} point(s) in R^{n}: the hull is not "
+                                 f"full-dimensional (needs at least {n + 1} points)")
+        # rank of the centred points, relative to their spread: Qhull's own error is opaque
+        sv = np.linalg.svd(V - V.mean(axis=0), compute_uv=False)
+        rank = int(np.sum(sv > 1e-12 * sv[0])) if sv[0] > 0 else 0
+        if rank < n:
+            raise DimensionError(f"V is not full-dimensional: its {N} points span an affine "
+                                 f"subspace of dimension {rank} < {n}")
+        if n == 1:
             return cls.box(V.min(), V.max())
-        hull = ConvexHull(V)
+        try:
+            hull = ConvexHull(V)
+        except QhullError as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else "QhullError"
+            raise DimensionError(f"V is not full-dimensional (numerically): Qhull: {first}"
+                                 ) from None
         eq = hull.equations  # [a, c] with a·x + c ≤ 0
         return cls(eq[:, :-1], -eq[:, -1])
 
@@ -140,10 +325,19 @@ class Polytope:
         """Polytope, ``(H, h)`` tuple or symmetric bounds -> Polytope in ``Rⁿ``."""
         from .._validation import as_hrep
 
+        n = _check_int(n, "n", 1)
         if isinstance(obj, Polytope):
             if obj.dim != n:
                 raise DimensionError(f"{name} lives in R^{obj.dim}, expected R^{n}")
             return obj
+        if isinstance(obj, tuple) and len(obj) == 2:
+            _reject_complex(obj[0], f"{name}.A")
+            _reject_complex(obj[1], f"{name}.b")
+        elif hasattr(obj, "A") and hasattr(obj, "b"):
+            _reject_complex(obj.A, f"{name}.A")
+            _reject_complex(obj.b, f"{name}.b")
+        else:
+            _reject_complex(obj, name)
         H, h = as_hrep(obj, n, name)
         return cls(H, h)
 
@@ -181,16 +375,23 @@ class Polytope:
         return self._lp
 
     def _check_dim(self, v, name: str) -> np.ndarray:
-        return as_vector(v, name, self.dim)
+        return _vec(v, name, self.dim)
 
     # ------------------------------------------------------------------ membership
     def contains(self, x, tol: float = CONTAINS_TOL):
-        """Whether ``x`` (one point, or the rows of an (N, n) array) satisfies ``A x ≤ b + tol``."""
-        x = np.asarray(x, dtype=float)
-        if x.ndim == 2:
-            if x.shape[1] != self.dim:
-                raise DimensionError(f"points have dimension {x.shape[1]}, expected {self.dim}")
-            return np.all(x @ self._A.T <= self._b + tol, axis=1)
+        """Whether ``x`` (one point, or the rows of an (N, n) array) satisfies ``A x ≤ b + tol``.
+
+        Raises
+        ------
+        DimensionError
+            ``x`` of the wrong size, complex, or with NaN/inf entries.
+        ArgumentError
+            ``tol`` negative, NaN or infinite.
+        """
+        tol = _check_tol(tol, "tol")
+        if np.ndim(_reject_complex(x, "x")) == 2:
+            X = _mat(x, "x", (None, self.dim))
+            return np.all(X @ self._A.T <= self._b + tol, axis=1)
         x = self._check_dim(x, "x")
         return bool(np.all(self._A @ x <= self._b + tol))
 
@@ -218,7 +419,7 @@ class Polytope:
 
     def supports(self, D) -> np.ndarray:
         """Support function at every row of ``D`` (one warm-started LP each)."""
-        D = as_matrix(D, "D", (None, self.dim))
+        D = _mat(D, "D", (None, self.dim))
         lp = self._model()
         return np.array([lp.value(d) for d in D])
 
@@ -247,6 +448,7 @@ class Polytope:
 
     def is_empty(self, tol: float = FEAS_TOL) -> bool:
         """True when no ``x`` satisfies ``A x ≤ b + tol`` (phase-1 LP with a slack)."""
+        tol = _check_tol(tol, "tol")
         n = self.dim
         A = np.hstack([self._A, -np.ones((self.n_constraints, 1))])
         lb = np.full(n + 1, -INF)
@@ -289,7 +491,8 @@ class Polytope:
     def intersect(self, other: Polytope) -> Polytope:
         """``P ∩ Q`` (rows stacked; call :meth:`reduce` for a minimal representation)."""
         if not isinstance(other, Polytope):
-            raise TypeError(f"cannot intersect a Polytope with {type(other).__name__}")
+            raise ArgumentError(f"other must be a Polytope to intersect with, got "
+                                f"{type(other).__name__}")
         if other.dim != self.dim:
             raise DimensionError(f"intersection of polytopes in R^{self.dim} and R^{other.dim}")
         return Polytope(np.vstack([self._A, other._A]), np.concatenate([self._b, other._b]))
@@ -298,16 +501,19 @@ class Polytope:
 
     def preimage(self, M, t=None) -> Polytope:
         """``{x | M x + t ∈ P}`` for any ``M`` of shape (n, k) — e.g. a vertex map (4.4)."""
-        M = as_matrix(M, "M", (self.dim, None))
-        bt = self._b if t is None else self._b - self._A @ self._check_dim(t, "t")
-        return Polytope(self._A @ M, bt)
+        M = _mat(M, "M", (self.dim, None))
+        t = None if t is None else self._check_dim(t, "t")
+        with np.errstate(over="ignore", invalid="ignore"):
+            AM = self._A @ M
+            bt = self._b if t is None else self._b - self._A @ t
+        return Polytope(_finite(AM, "A @ M"), _finite(bt, "b - A t"))
 
     def affine_map(self, M, t=None) -> Polytope:
         """Image ``{M x + t | x ∈ P}`` under an invertible square ``M``.
 
         For a non-invertible or non-square map use :meth:`project` (2-D images) instead.
         """
-        M = as_matrix(M, "M", (self.dim, self.dim))
+        M = _mat(M, "M", (self.dim, self.dim))
         cond = np.linalg.cond(M)
         if not np.isfinite(cond) or cond > 1e12:
             raise DimensionError(
@@ -315,19 +521,25 @@ class Polytope:
                 "use project() for the image under a singular or rectangular map"
             )
         Minv = np.linalg.inv(M)
-        A = self._A @ Minv
-        b = self._b.copy() if t is None else self._b + A @ self._check_dim(t, "t")
-        return Polytope(A, b)
+        t = None if t is None else self._check_dim(t, "t")
+        with np.errstate(over="ignore", invalid="ignore"):
+            A = self._A @ Minv
+            b = self._b.copy() if t is None else self._b + A @ t
+        return Polytope(_finite(A, "A M⁻¹"), _finite(b, "b + A M⁻¹ t"))
 
     def scale(self, lam: float) -> Polytope:
-        """``λP = {λx | x ∈ P}`` for ``λ > 0``."""
-        if not lam > 0:
-            raise ValueError(f"scale factor must be positive, got {lam}")
-        return Polytope(self._A, lam * self._b, minimal=self._minimal, _normalized=True)
+        """``λP = {λx | x ∈ P}`` for a finite ``λ > 0``."""
+        lam_f = _real_scalar(lam, "scale factor lam")
+        if not (np.isfinite(lam_f) and lam_f > 0):
+            raise ArgumentError(f"scale factor lam must be finite and positive, got {lam!r}")
+        with np.errstate(over="ignore"):
+            b = lam_f * self._b
+        # offsets pushed beyond 1/ZERO_ROW_FLOOR follow the zero-row rule like any other row
+        return Polytope._unit_rows(self._A, _finite(b, "lam * b"), minimal=self._minimal)
 
     def __mul__(self, lam):
-        if np.isscalar(lam):
-            return self.scale(float(lam))
+        if isinstance(lam, numbers.Number) or (isinstance(lam, np.ndarray) and lam.ndim == 0):
+            return self.scale(lam)
         return NotImplemented
 
     __rmul__ = __mul__
@@ -344,6 +556,7 @@ class Polytope:
         InfeasibleError
             If the polytope is empty (an empty set has no minimal representation).
         """
+        tol = _check_tol(tol, "tol")
         if self._minimal:
             return self
         A, b = self._A, self._b
@@ -358,6 +571,8 @@ class Polytope:
     # ------------------------------------------------------------------ comparisons
     def issubset(self, other: Polytope, tol: float = 1e-7) -> bool:
         """``P ⊆ Q`` up to ``tol``: every row of Q has support over P at most ``q_j + tol``."""
+        _check_polytope(other, "other")
+        tol = _check_tol(tol, "tol")
         if other.dim != self.dim:
             raise DimensionError(f"compare polytopes in R^{self.dim} and R^{other.dim}")
         if self.is_empty():
@@ -381,6 +596,7 @@ class Polytope:
 
     def equals(self, other: Polytope, tol: float = 1e-7) -> bool:
         """Mutual containment up to ``tol``."""
+        _check_polytope(other, "other")
         return self.issubset(other, tol) and other.issubset(self, tol)
 
     # ------------------------------------------------------------------ vertices, area
@@ -392,12 +608,14 @@ class Polytope:
         InfeasibleError
             If the polytope is empty or has no interior.
         """
-        from scipy.spatial import ConvexHull, HalfspaceIntersection
+        from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
 
         if self.dim == 1:
             lb, ub = self.bounding_box()
             if lb[0] > ub[0] + FEAS_TOL:
                 raise InfeasibleError("empty polytope has no vertices")
+            if not (np.isfinite(lb[0]) and np.isfinite(ub[0])):
+                raise InfeasibleError("vertices of an unbounded polyhedron do not describe it")
             return np.array([[lb[0]], [ub[0]]])
         c, r = self.chebyshev_ball()
         if c is None or not np.isfinite(r):
@@ -406,14 +624,16 @@ class Polytope:
                 else "vertices of an unbounded polyhedron do not describe it")
         if r <= 1e-12:
             raise InfeasibleError(f"polytope has (almost) no interior (Chebyshev radius {r:.3g})")
-        hs = HalfspaceIntersection(np.hstack([self._A, -self._b[:, None]]), c)
-        V = hs.intersections
-        hull = ConvexHull(V)
-        V = V[hull.vertices]
-        if self.dim == 2:
-            # ConvexHull returns 2-D vertices counter-clockwise
-            return V
-        return V
+        try:
+            hs = HalfspaceIntersection(np.hstack([self._A, -self._b[:, None]]), c)
+            V = hs.intersections
+            hull = ConvexHull(V)
+        except QhullError as exc:
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else "QhullError"
+            raise InfeasibleError(f"vertex enumeration failed (numerically degenerate "
+                                  f"polytope): Qhull: {first}") from None
+        # for 2-D, ConvexHull returns the vertices counter-clockwise
+        return V[hull.vertices]
 
     def area(self) -> float:
         """Area of a 2-D polytope (shoelace formula on the ordered vertices)."""
@@ -423,13 +643,16 @@ class Polytope:
         return polygon_area(self.vertices())
 
     def volume(self) -> float:
-        """n-D volume by Qhull (small dimensions)."""
-        from scipy.spatial import ConvexHull
+        """n-D volume by Qhull (small dimensions); needs a non-empty bounded polytope."""
+        from scipy.spatial import ConvexHull, QhullError
 
+        V = self.vertices()
         if self.dim == 1:
-            lb, ub = self.bounding_box()
-            return float(ub[0] - lb[0])
-        return float(ConvexHull(self.vertices()).volume)
+            return float(V[1, 0] - V[0, 0])
+        try:
+            return float(ConvexHull(V).volume)
+        except QhullError as exc:
+            raise InfeasibleError(f"volume: Qhull failed on the vertices ({exc})") from None
 
     # ------------------------------------------------------------------ projection
     def projection(self, dims=None, *, matrix=None, tol: float = 1e-9,
@@ -452,6 +675,8 @@ class Polytope:
             Inner and outer polygons, their areas, the final gap and the LP count.
         """
         Pi = _projection_matrix(self.dim, dims, matrix)
+        tol = _check_tol(tol, "tol")
+        max_directions = _check_int(max_directions, "max_directions", 8)
         return _sandwich_projection(self, Pi, tol, max_directions)
 
     def project(self, dims=None, *, matrix=None, tol: float = 1e-9) -> Polytope:
@@ -460,12 +685,13 @@ class Polytope:
 
     def projection_contains(self, y, dims=None, *, matrix=None, tol: float = CONTAINS_TOL) -> bool:
         """Whether ``y ∈ Π P`` — one LP: ``min s`` s.t. ``A x ≤ b + s``, ``Π x = y``."""
+        tol = _check_tol(tol, "tol")
         return self.projection_violation(y, dims, matrix=matrix) <= tol
 
     def projection_violation(self, y, dims=None, *, matrix=None) -> float:
         """``min_x max_j (a_jᵀx − b_j)`` over ``Π x = y`` (≤ 0 iff ``y ∈ Π P``); one LP."""
         Pi = _projection_matrix(self.dim, dims, matrix, any_rows=True)
-        y = as_vector(y, "y", Pi.shape[0])
+        y = _vec(y, "y", Pi.shape[0])
         n = self.dim
         m = self.n_constraints
         h = _new_highs()
@@ -504,6 +730,9 @@ class Polytope:
         import matplotlib.pyplot as plt
         from matplotlib.patches import Polygon as MplPolygon
 
+        if _check_tol(alpha, "alpha") > 1:
+            raise ArgumentError(f"alpha must be in [0, 1], got {alpha!r}")
+        _check_tol(linewidth, "linewidth")
         if ax is None:
             ax = plt.gca()
         if self.dim == 2 and dims is None and matrix is None:
@@ -530,16 +759,56 @@ def reduce_rows(A: np.ndarray, b: np.ndarray, tol: float = REDUNDANCY_TOL,
     ``candidates`` restricts the test to these row indices (the others are kept as they are).
     A supplied ``lp`` must hold exactly the rows ``A, b`` in this order; its row bounds are
     left relaxed (``INF``) for the rows found redundant.
+
+    The test is scale-invariant per row: row ``j`` is relaxed to ``b_j + ‖a_j‖`` and is
+    redundant when its support over the other rows is at most ``b_j + tol·‖a_j‖`` (for the
+    unit rows of a :class:`Polytope`: ``b_j + 1`` and ``b_j + tol``). A zero row
+    (``‖a_j‖ ≤ ZERO_ROW_FLOOR·|b_j|``) needs no LP: it is redundant iff ``b_j ≥ 0``.
+
+    Raises
+    ------
+    DimensionError
+        ``A``/``b`` of mismatched shapes or not finite; ``lp`` not of the shape of ``A``;
+        a candidate index out of range.
+    ArgumentError
+        ``tol`` negative or not finite.
+    InfeasibleError
+        The rows other than a candidate are infeasible (an empty set has no irredundant rows).
     """
-    m = A.shape[0]
-    keep = np.ones(m, dtype=bool)
+    A = _mat(A, "A")
+    m, n = A.shape
+    b = _vec(b, "b", m)
+    tol = _check_tol(tol, "tol")
     if lp is None:
         lp = LinearProgram(A, b)
-    rows = range(m) if candidates is None else candidates
+    elif not isinstance(lp, LinearProgram) or lp.m != m or lp.n != n:
+        raise DimensionError(f"lp must be a LinearProgram holding the {m}×{n} rows A, b")
+    if candidates is None:
+        rows = range(m)
+    else:
+        rows = [_check_int(j, "candidates[...]", 0) for j in np.atleast_1d(candidates).tolist()]
+        if any(j >= m for j in rows):
+            raise DimensionError(f"candidates {rows} out of range 0..{m - 1}")
+    big = np.max(np.abs(A), axis=1) if m else np.zeros(0)
+    with np.errstate(over="ignore"):
+        nrm = np.linalg.norm(A / np.where(big > 0, big, 1.0)[:, None], axis=1) * big
+    # unit rows (to rounding) use exactly 1: the normalized case is unchanged bit for bit
+    scale = np.where(np.abs(nrm - 1.0) <= 1e-12, 1.0, nrm)
+    zero = nrm <= ZERO_ROW_FLOOR * np.abs(b)
+    keep = np.ones(m, dtype=bool)
     for j in rows:
-        lp.set_row_upper(j, b[j] + 1.0)  # relaxed but still bounding: keeps the LP bounded
-        v = lp.value(A[j])
-        if v <= b[j] + tol:
+        if zero[j]:
+            if b[j] >= 0:
+                keep[j] = False
+                lp.set_row_upper(j, INF)
+            continue
+        lp.set_row_upper(j, b[j] + scale[j])  # relaxed but still bounding: keeps the LP bounded
+        r = lp.maximize(A[j])
+        if r.status == "infeasible":
+            lp.set_row_upper(j, b[j])
+            raise InfeasibleError(f"reduce_rows: the rows other than row {j} are infeasible "
+                                  "(empty polytope)", status="infeasible")
+        if r.value <= b[j] + tol * scale[j]:
             keep[j] = False
             lp.set_row_upper(j, INF)
         else:
@@ -549,6 +818,7 @@ def reduce_rows(A: np.ndarray, b: np.ndarray, tol: float = REDUNDANCY_TOL,
 
 def polygon_area(V: np.ndarray) -> float:
     """Area of a simple polygon with ordered vertices (shoelace)."""
+    V = _mat(V, "V", (None, 2))
     x, y = V[:, 0], V[:, 1]
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
@@ -559,13 +829,21 @@ def _projection_matrix(n: int, dims, matrix, any_rows: bool = False) -> np.ndarr
             return np.eye(2)
         raise DimensionError("give exactly one of dims=(i, j) or matrix=Π")
     if dims is not None:
-        dims = [int(i) for i in np.atleast_1d(dims)]
+        raw = np.atleast_1d(np.asarray(dims, dtype=object)).reshape(-1).tolist()
+        dims = [_check_int(i, "dims entry", 0) for i in raw]
         if len(dims) != 2 and not any_rows:
-            raise DimensionError(f"projection needs two coordinates, got {dims}")
+            raise DimensionError(f"projection needs two coordinates, got dims = {dims}")
+        if len(dims) == 0:
+            raise DimensionError("dims is empty: give the coordinates to keep")
         if any(not 0 <= i < n for i in dims):
-            raise DimensionError(f"projection coordinates {dims} out of range 0..{n - 1}")
+            raise DimensionError(f"projection coordinates dims = {dims} out of range 0..{n - 1}")
+        if len(set(dims)) != len(dims):
+            raise DimensionError(f"projection coordinates dims = {dims} repeat a coordinate")
         return np.eye(n)[dims]
-    Pi = as_matrix(matrix, "matrix", (None if any_rows else 2, n))
+    Pi = _mat(matrix, "matrix", (None if any_rows else 2, n))
+    if not any_rows and np.linalg.matrix_rank(Pi) < 2:
+        raise DimensionError("matrix must have rank 2: the image of a rank-deficient Π is not "
+                             "a polygon")
     return Pi
 
 
