@@ -42,3 +42,50 @@ def test_export_c_from_saved_law(tmp_path):
     assert r.exit_code == 2 and "no optimization-free" in " ".join(r.stdout.split())
     r = runner.invoke(app, ["export", "c", str(tmp_path / "missing.json")])
     assert r.exit_code == 2 and "does not exist" in " ".join(r.stdout.split())
+
+
+def _error_lines(r):
+    return [line for line in r.stdout.splitlines() if line.startswith("error:")]
+
+
+def test_export_c_of_a_directory_is_a_one_line_error(tmp_path):
+    d = tmp_path / "DIR.json"
+    d.mkdir()
+    r = runner.invoke(app, ["export", "c", str(d), "--out", str(tmp_path / "c")])
+    assert r.exit_code == 2, r.output
+    assert "Traceback" not in r.output
+    (line,) = _error_lines(r)  # one line, not wrapped at the terminal width
+    assert f"design file '{d}' is a directory" in line
+
+
+def test_export_c_of_a_tampered_law_is_refused(tmp_path):
+    import hashlib
+    import io
+    import json
+
+    import numpy as np
+
+    from lpvctrl.export import Type1Law
+    from lpvctrl.io import _body_hash, save_design
+
+    p = save_design(Type1Law([np.eye(2) * 0.5], [np.ones((2, 1))], [np.array([[-0.1, -0.2]])]),
+                    tmp_path / "law[bold]")  # markup-like characters are printed verbatim
+    doc = json.loads(p.read_text())
+    buf = io.BytesIO()
+    np.savez(buf, a0=np.eye(2), a1=np.ones((2, 1)), a2=np.ones((2, 2)))  # gain of wrong shape
+    p.with_suffix(".npz").write_bytes(buf.getvalue())
+    doc["npz_sha256"] = hashlib.sha256(buf.getvalue()).hexdigest()
+    doc["json_sha256"] = _body_hash(doc)
+    p.write_text(json.dumps(doc))
+    r = runner.invoke(app, ["export", "c", str(p), "--out", str(tmp_path / "c")])
+    assert r.exit_code == 2 and "Traceback" not in r.output
+    (line,) = _error_lines(r)
+    assert str(p) in line and "gains[0] has shape (2, 2)" in line
+
+
+def test_design_save_onto_a_directory_is_a_one_line_error(tmp_path):
+    (tmp_path / "f.json").mkdir()
+    r = runner.invoke(app, ["design", "formation", "--save", str(tmp_path / "f.json")])
+    assert r.exit_code == 2, r.output
+    (line,) = _error_lines(r)
+    assert f"'{tmp_path / 'f.json'}'" in line and "is a directory" in line

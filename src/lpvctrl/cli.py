@@ -140,6 +140,7 @@ def design(case: str = typer.Argument(..., help="Case id."),
            save: Path = typer.Option(..., "--save", help="Design file (.json, with .npz beside)."),
            quick: bool = typer.Option(False, "--quick", help="Faster, coarser design.")):
     """Compute the off-line design of a case study and save it (JSON + NPZ)."""
+    from .errors import LpvError
     from .io import save_design
 
     if case not in cases.CASE_MODULES:
@@ -151,8 +152,22 @@ def design(case: str = typer.Argument(..., help="Case id."),
         console.print(f"[red]error:[/red] case {case!r} has no savable design")
         raise typer.Exit(2)
     _check_out(save.parent if str(save.parent) else Path("."))
-    p = save_design(mod.design(quick=quick), save, meta={"case": case})
+    obj = mod.design(quick=quick)
+    try:
+        p = save_design(obj, save, meta={"case": case})
+    except LpvError as exc:  # an unusable path, a design that fails its own check
+        raise _error_exit(exc) from None
     console.print(f"saved {p} (+ {p.with_suffix('.npz').name})")
+
+
+def _error_exit(exc: Exception) -> typer.Exit:
+    """Print ``exc`` as one line (no wrapping, no markup from the message); the exit (code 2)
+    for the caller to raise."""
+    from rich.markup import escape
+
+    msg = " ".join(str(exc).split())
+    console.print(f"[red]error:[/red] {escape(msg)}", soft_wrap=True)
+    return typer.Exit(2)
 
 
 export_app = typer.Typer(help="Export on-line control laws as code.", no_args_is_help=True)
@@ -164,16 +179,15 @@ def export_c(design_file: Path = typer.Argument(..., help="A design saved by 'lp
              out: Path = typer.Option(Path("out/c"), "--out", help="Output folder."),
              prefix: str = typer.Option(None, "--prefix", help="C identifier prefix.")):
     """Generate C99 code (static storage, no allocation) of an optimization-free law."""
-    from .errors import DimensionError
+    from .errors import LpvError
     from .export import export_law
-    from .io import DesignFormatError, load_design
+    from .io import load_design
 
     try:
         obj = load_design(design_file)
         files = export_law(obj, _check_out(out), prefix)
-    except (DesignFormatError, DimensionError) as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
+    except LpvError as exc:  # every load/export refusal: DesignFormatError, DimensionError, ...
+        raise _error_exit(exc) from None
     for f in files:
         console.print(f"wrote {f}")
 
