@@ -107,26 +107,36 @@ def bench(json_file: Path = typer.Option(Path("out/bench.json"), "--json", help=
 def campaign(case: str = typer.Argument(..., help="Campaign name (a case id or built-in)."),
              runs: int = typer.Option(100, "--runs", help="Number of runs."),
              workers: int = typer.Option(2, "--workers", help="Local Dask workers, 0 = none."),
-             scheduler: str = typer.Option(None, "--scheduler", help="Dask scheduler address."),
+             scheduler: str = typer.Option(None, "--scheduler",
+                                           help="Dask scheduler address tcp://HOST:PORT."),
              out: Path = typer.Option(Path("out/campaign"), "--out", help="Output folder."),
-             seed: int = typer.Option(0, "--seed", help="Campaign seed."),
-             chunk_size: int = typer.Option(20, "--chunk-size", help="Runs per Parquet chunk.")):
+             seed: int = typer.Option(0, "--seed", help="Campaign seed (≥ 0)."),
+             chunk_size: int = typer.Option(20, "--chunk-size", help="Runs per Parquet chunk."),
+             connect_timeout: float = typer.Option(
+                 10.0, "--connect-timeout",
+                 help="Seconds allowed to reach and register with --scheduler.")):
     """Monte Carlo / sweep campaign on Dask; resumable; Parquet results and summary.json."""
     from . import campaign as camp
 
+    def fail(exc: Exception):
+        console.print(f"[red]error:[/red] {exc}")
+        raise typer.Exit(2) from None
+
+    # every argument is checked before a case module computes its design
+    try:
+        camp.check_settings(n_runs=runs, workers=workers, chunk_size=chunk_size, seed=seed,
+                            scheduler=scheduler, timeout=connect_timeout, out_dir=out, cli=True)
+    except camp.CampaignError as exc:
+        fail(exc)
     out = _check_out(out)
     try:
         spec = camp.make_campaign(case, runs, seed, out_dir=out)
-    except KeyError as exc:
-        console.print(f"[red]error:[/red] {exc.args[0]}")
-        raise typer.Exit(2) from None
-    try:
         camp.run_campaign(spec, out, workers=workers, scheduler=scheduler, chunk_size=chunk_size,
+                          timeout=connect_timeout,
                           progress=lambda d, n: console.print(f"chunks {d}/{n}"))
-    except camp.CampaignError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
-    cols = camp.load_results(out)
+        cols = camp.load_results(out)
+    except camp.CampaignError as exc:  # UnknownCampaignError included
+        fail(exc)
     summary = camp.summarize(cols)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     fig = camp.plot_results(cols, out / "summary.png")
