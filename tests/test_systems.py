@@ -44,11 +44,54 @@ def test_closed_loop():
     (dict(A=np.eye(2), B1=np.ones((2, 1)), C=np.ones((1, 2)), D1=np.ones((2, 1))),
      r"D1 has shape \(2, 1\), expected \(1, 1\)"),
     (dict(A=np.eye(2), D1=np.ones((1, 1))), "D1/D2 given without C"),
-    (dict(A=np.eye(2), dt=-1), "dt must be a positive"),
+    (dict(A=np.zeros((0, 0))), r"nx must be >= 1"),
+    (dict(A=np.zeros((0, 2, 2))), "empty array of vertices"),
+    (dict(A=[]), "empty list of vertices"),
+    (dict(A=np.eye(2) * (1 + 1j)), r"A\[0\] must be real"),
+    (dict(A=np.eye(2), B2=np.array([[1j], [0.0]])), "B2 must be real"),
+    (dict(A=[np.eye(2), np.array([[1, 0], [0, 1j]], dtype=object)]), r"A\[1\] must be real"),
+    (dict(A=[[True, False], [False, True]]), r"A\[0\] must be real numbers"),
+    (dict(A="eye"), r"A\[0\] must be a real numeric matrix"),
 ])
 def test_bad_input(kwargs, match):
     with pytest.raises(lc.DimensionError, match=match):
         lc.PolytopicSystem(**kwargs)
+
+
+@pytest.mark.parametrize("dt, match", [
+    (-1, "dt must be a positive"), (0.0, "dt must be a positive"), (True, "boolean"),
+    (np.bool_(True), "boolean"), (float("nan"), "dt must be a positive"),
+    (float("inf"), "dt must be a positive"), ("1", "dt must be a positive"),
+])
+def test_bad_dt(dt, match):
+    """Regression: dt=True was accepted as 1.0."""
+    with pytest.raises(lc.ArgumentError, match=match):
+        lc.PolytopicSystem(A=np.eye(2), dt=dt)
+    with pytest.raises(lc.ArgumentError, match=match):
+        lc.UncertainSystem(A=np.eye(2), B=np.ones((2, 1)), Bp=np.eye(2), Cq=np.eye(2), dt=dt)
+    part = lc.Partition.grid_1d([0.0, 1.0])
+    with pytest.raises(lc.ArgumentError, match=match if dt is not None else "None"):
+        lc.PiecewisePolytopicSystem(part, [(np.eye(2), np.ones((2, 1)))] * 2, dt=dt)
+
+
+def test_piecewise_refuses_continuous_time_and_bad_indices():
+    part = lc.Partition.grid_1d([0.0, 1.0, 2.0])
+    models = [(np.eye(2), np.ones((2, 1)))] * 3
+    with pytest.raises(lc.ArgumentError, match="dt must be a positive sampling time, got None"):
+        lc.PiecewisePolytopicSystem(part, models, dt=None)
+    with pytest.raises(lc.ArgumentError, match="integer"):
+        lc.PiecewisePolytopicSystem(part, models, transitions=[(0, 1.5)])
+    pw = lc.PiecewisePolytopicSystem(part, models)
+    with pytest.raises(lc.ArgumentError, match="cell = 5 is not a cell index"):
+        pw.evaluate(0.5, cell=5)
+    with pytest.raises(lc.ArgumentError, match="cell must be an integer"):
+        pw.evaluate(0.5, cell=True)
+    with pytest.raises(lc.ArgumentError, match="integer"):
+        lc.Partition([[0.0], [1.0]], [(0, 1.5)])
+    with pytest.raises(lc.DimensionError, match="rho must be real"):
+        part.locate(0.5 + 1j)
+    with pytest.raises(lc.ArgumentError, match="out of range"):
+        unstable_system().vertex(2)
 
 
 def test_dimension_error_is_value_error():
@@ -79,7 +122,7 @@ def test_from_statespace():
     np.testing.assert_allclose(sys.D2[0], [[0.5]])
     s3 = control.ss([[0.7, 0.1], [0, 0.8]], [[0.3, 1.0], [0.2, 0.0]], [[1.0, 1.0]],
                     [[0.0, 0.5]], dt=0.2)
-    with pytest.raises(lc.DimensionError, match="different dt"):
+    with pytest.raises(lc.ArgumentError, match="different dt"):
         lc.PolytopicSystem.from_statespace([s1, s3], nw=1)
 
 
@@ -127,7 +170,7 @@ def test_partition_2d_box_and_simplex_weights(rng):
 def test_from_statespace_unspecified_dt():
     control = pytest.importorskip("control")
     s = control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], True)
-    with pytest.raises(lc.DimensionError, match="unspecified sampling time"):
+    with pytest.raises(lc.ArgumentError, match="unspecified sampling time"):
         lc.PolytopicSystem.from_statespace([s])
 
 

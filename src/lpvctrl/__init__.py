@@ -5,10 +5,12 @@ The public API (see docs/ and SPEC §4) is re-exported here.
 
 from .discretize import css, css_interpolation_error, discretize_polytopic, euler, zoh
 from .errors import (
+    ArgumentError,
     DimensionError,
     InfeasibleError,
     LpvError,
     NotConvergedError,
+    NotInitializedError,
     NotInSetError,
     SolverError,
 )
@@ -22,7 +24,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "__version__", "css", "css_interpolation_error", "discretize_polytopic", "euler", "zoh",
-    "DimensionError",
+    "ArgumentError", "DimensionError", "NotInitializedError",
     "InfeasibleError", "LpvError", "NotConvergedError", "NotInSetError", "SolverError",
     "HinfDesign", "hinf_state_feedback", "l2_gain", "l2_gain_analysis", "quadratic_stability",
     "Partition", "PiecewisePolytopicSystem", "PolytopicSystem", "UncertainSystem",

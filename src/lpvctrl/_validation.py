@@ -1,12 +1,59 @@
-"""The one matrix normalizer of lpvctrl: every public entry point converts through here."""
+"""The one matrix normalizer of lpvctrl: every public entry point converts through here.
+
+Accepted: real numbers (Python or NumPy ints/floats, also in object arrays). Refused with a
+:class:`DimensionError` that names the argument: complex values (NumPy would drop the
+imaginary part with only a ``ComplexWarning``), booleans (a state given as ``True`` is a type
+confusion, not the number 1), strings (``"1.5"`` would otherwise convert silently), ``None``
+and other objects, ragged nesting, and NaN/inf. Scalar arguments that are options (signs,
+counts, time steps) are checked by :func:`positive_float`, :func:`count` and
+:func:`option`, which raise :class:`ArgumentError`.
+"""
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Sequence
 
 import numpy as np
 
-from .errors import DimensionError
+from .errors import ArgumentError, DimensionError
+
+
+def as_real_array(value, name: str, what: str) -> np.ndarray:
+    """``value`` as a float ndarray (any ndim), refusing every non-real input (see module)."""
+    if isinstance(value, np.ndarray) and value.dtype == np.float64:
+        # fast path: a copy (the caller's array is never aliased) and a plain ndarray (an
+        # np.matrix subclass would stay 2-D under reshape)
+        return np.array(value, dtype=float)
+    if isinstance(value, (str, bytes)):
+        raise DimensionError(f"{name} must be a real numeric {what}, got a string")
+    if value is None:
+        raise DimensionError(f"{name} must be a real numeric {what}, got None")
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as exc:  # ragged nesting
+        raise DimensionError(f"{name} must be a real numeric {what} ({exc})") from None
+    kind = raw.dtype.kind
+    if kind == "O":
+        for v in raw.flat:
+            if isinstance(v, numbers.Complex) and not isinstance(v, numbers.Real):
+                raise DimensionError(f"{name} must be real, got the complex value {v!r}")
+            if isinstance(v, (bool, np.bool_)):
+                raise DimensionError(f"{name} must be real numbers, got a boolean")
+            if not isinstance(v, numbers.Real):
+                raise DimensionError(
+                    f"{name} must be a real numeric {what}, got an entry of type "
+                    f"{type(v).__name__}")
+    elif kind == "c":
+        raise DimensionError(f"{name} must be real, got complex values (dtype {raw.dtype})")
+    elif kind == "b":
+        raise DimensionError(f"{name} must be real numbers, got booleans")
+    elif kind not in "iuf":
+        raise DimensionError(f"{name} must be a real numeric {what}, got dtype {raw.dtype}")
+    try:
+        return raw.astype(float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise DimensionError(f"{name} must be a real numeric {what} ({exc})") from None
 
 
 def as_matrix(value, name: str, shape: tuple[int | None, int | None] | None = None) -> np.ndarray:
@@ -25,12 +72,10 @@ def as_matrix(value, name: str, shape: tuple[int | None, int | None] | None = No
     Raises
     ------
     DimensionError
-        If the array is not 2-D after conversion, has the wrong shape, or is not finite.
+        If the array is not 2-D after conversion, has the wrong shape, is not finite, or is
+        not real (complex, boolean, string or object entries).
     """
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise DimensionError(f"{name} must be a real numeric matrix ({exc})") from None
+    arr = as_real_array(value, name, "matrix")
     if arr.ndim == 0:
         arr = arr.reshape(1, 1)
     elif arr.ndim == 1:
@@ -53,11 +98,12 @@ def as_matrix(value, name: str, shape: tuple[int | None, int | None] | None = No
 
 
 def as_vector(value, name: str, size: int | None = None) -> np.ndarray:
-    """Return ``value`` as a finite 1-D float array of length ``size`` (if given)."""
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise DimensionError(f"{name} must be a real numeric vector ({exc})") from None
+    """Return ``value`` as a finite 1-D float array of length ``size`` (if given).
+
+    A scalar is a vector of length 1; an (n, 1) or (1, n) matrix is flattened. Raises
+    :class:`DimensionError` naming ``name`` otherwise (and for non-real or non-finite data).
+    """
+    arr = as_real_array(value, name, "vector")
     if arr.ndim == 0:
         arr = arr.reshape(1)
     if arr.ndim == 2 and 1 in arr.shape:
@@ -82,16 +128,20 @@ def as_vertex_list(value, name: str) -> list | None:
         return None
     if isinstance(value, np.ndarray):
         if value.ndim == 3:
+            if value.shape[0] == 0:
+                raise DimensionError(f"{name} is an empty array of vertices")
             return [value[i] for i in range(value.shape[0])]
         return [value]
     if isinstance(value, Sequence) and not isinstance(value, str):
         if len(value) == 0:
             raise DimensionError(f"{name} is an empty list of vertices")
         try:
-            arr = np.array(value, dtype=float)
+            arr = np.asarray(value)
+            if arr.dtype.kind not in "iuf":
+                raise TypeError
         except (TypeError, ValueError):
-            # ragged: must be a list of matrices of (possibly) different shapes -> let the
-            # shape check name the offending vertex
+            # ragged or not plain floats: a list of vertex matrices of (possibly) different
+            # shapes or types -> the per-vertex check names the offending vertex
             return list(value)
         if arr.ndim == 3:
             return [arr[i] for i in range(arr.shape[0])]
@@ -102,7 +152,10 @@ def as_vertex_list(value, name: str) -> list | None:
 def check_simplex(delta, n: int, name: str = "delta", tol: float = 1e-9) -> np.ndarray:
     """Validate a point of the unit simplex of dimension ``n`` (δ ≥ 0, Σδ = 1)."""
     d = as_vector(delta, name, n)
-    if np.any(d < -tol) or abs(d.sum() - 1.0) > tol * max(1, n):
+    # written so that a NaN could not pass (as_vector already refuses NaN/inf)
+    with np.errstate(over="ignore"):  # huge entries: the sum overflows, the test fails
+        total = d.sum()
+    if not (np.all(d >= -tol) and abs(total - 1.0) <= tol * max(1, n)):
         raise DimensionError(
             f"{name} = {d.tolist()} is not in the unit simplex (entries >= 0 summing to 1)"
         )
@@ -135,3 +188,52 @@ def as_hrep(obj, n: int, name: str) -> tuple[np.ndarray, np.ndarray]:
     if not (np.all(np.isfinite(H)) and np.all(np.isfinite(h))):
         raise DimensionError(f"{name} contains NaN or inf")
     return H, h
+
+
+def positive_float(value, name: str, *, allow_zero: bool = False,
+                   allow_inf: bool = False) -> float:
+    """A real scalar option ``> 0`` (``≥ 0`` with ``allow_zero``), finite unless ``allow_inf``.
+
+    Raises
+    ------
+    ArgumentError
+        For booleans, non-numbers, NaN, a wrong sign or (unless allowed) inf.
+    """
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ArgumentError(f"{name} must be a real number, got {value!r}")
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond the float range
+        v = float("inf") if value > 0 else float("-inf")
+    if np.isnan(v) or (np.isinf(v) and not allow_inf) or v < 0 or (v == 0 and not allow_zero):
+        rel = ">= 0" if allow_zero else "> 0"
+        fin = "" if allow_inf else " and finite"
+        raise ArgumentError(f"{name} must be {rel}{fin}, got {v}")
+    return v
+
+
+def count(value, name: str, minimum: int = 0) -> int:
+    """An integer option ``≥ minimum`` (refuses booleans and non-integral floats like 2.5)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        if isinstance(value, (float, np.floating)) and float(value).is_integer():
+            value = int(value)  # 3.0 is the integer 3; 2.5 is refused below
+        else:
+            raise ArgumentError(f"{name} must be an integer, got {value!r}")
+    v = int(value)
+    if v < minimum:
+        raise ArgumentError(f"{name} must be >= {minimum}, got {v}")
+    return v
+
+
+def flag(value, name: str) -> bool:
+    """A boolean option (``True``/``False`` only: ``"no"`` would be truthy)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ArgumentError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def option(value, name: str, choices: Sequence[str]) -> str:
+    """A string option among ``choices``."""
+    if not isinstance(value, str) or value not in choices:
+        raise ArgumentError(f"{name} must be one of {tuple(choices)}, got {value!r}")
+    return value

@@ -21,6 +21,22 @@ class DimensionError(LpvError, ValueError):
     """
 
 
+class ArgumentError(LpvError, ValueError):
+    """An option value, sign or time domain is wrong.
+
+    For arguments that are not arrays: an unknown option string (``mode="type9"``), a number
+    outside its domain (``lam <= 0``, ``M = 0``, a negative deadline), a boolean or a
+    non-integer where a count is expected (``dt=True``, ``M=2.5``). The message names the
+    argument and the accepted values. Shape and NaN/inf problems of arrays stay
+    :class:`DimensionError`.
+    """
+
+
+class NotInitializedError(LpvError, RuntimeError):
+    """An on-line law was stepped before its state was initialized (``step()`` before
+    ``reset(x0)``). The message names the method to call first."""
+
+
 class InfeasibleError(LpvError, RuntimeError):
     """An optimization problem (LMI, LP, QP) is infeasible, or its solution failed its check.
 

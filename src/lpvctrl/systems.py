@@ -13,19 +13,49 @@
 from __future__ import annotations
 
 import itertools
+import numbers
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import nnls
 
-from ._validation import as_matrix, as_vector, as_vertex_list, check_simplex
-from .errors import DimensionError, NotInSetError
+from ._validation import as_matrix, as_real_array, as_vector, as_vertex_list, check_simplex, count
+from .errors import ArgumentError, DimensionError, NotInSetError
 
 #: Tolerance for "ρ lies in a cell" and for simplex-weight checks.
 CELL_TOL = 1e-9
 
 _SIGNALS = ("A", "B1", "B2", "C", "D1", "D2")
+
+
+def check_dt(dt, name: str = "dt", allow_none: bool = True) -> float | None:
+    """A sampling time: a finite number ``> 0`` (or ``None`` = continuous time if allowed).
+
+    Booleans are refused (``dt=True`` is python-control's "discrete, unspecified sampling
+    time", not 1 s), as are strings, NaN/inf and non-positive numbers.
+
+    Raises
+    ------
+    ArgumentError
+        Naming ``name`` and the value given.
+    """
+    if dt is None:
+        if allow_none:
+            return None
+        raise ArgumentError(f"{name} must be a positive sampling time, got None")
+    if isinstance(dt, (bool, np.bool_)):
+        raise ArgumentError(f"{name} must be a positive sampling time or None, got the boolean "
+                            f"{dt!r} (give the sampling time in seconds)")
+    if not isinstance(dt, numbers.Real):  # also refuses strings like "1"
+        raise ArgumentError(f"{name} must be a positive sampling time or None, got {dt!r}")
+    try:
+        val = float(dt)
+    except OverflowError:  # an int beyond the float range
+        val = float("inf")
+    if not np.isfinite(val) or val <= 0:
+        raise ArgumentError(f"{name} must be a positive sampling time or None, got {val}")
+    return val
 
 
 @dataclass(frozen=True)
@@ -58,8 +88,11 @@ class PolytopicSystem:
     Raises
     ------
     DimensionError
-        If vertex counts disagree, a matrix has the wrong shape, or contains NaN/inf. The message
-        names the matrix, the vertex and the expected shape.
+        If vertex counts disagree, a matrix has the wrong shape (also an empty state, nx = 0),
+        or is not real and finite. The message names the matrix, the vertex and the expected
+        shape.
+    ArgumentError
+        If ``dt`` is not a positive finite number or ``None`` (booleans are refused).
     """
 
     def __init__(self, A, B2=None, B1=None, C=None, D1=None, D2=None, dt: float | None = 1.0):
@@ -83,10 +116,13 @@ class PolytopicSystem:
                     f"{k} has {c} vertices but {ref} has {n_vert}; vertices are joint, "
                     "so every matrix given as a list needs the same number of vertices"
                 )
+        dt = check_dt(dt)
         A0 = as_matrix(lists["A"][0], "A[0]")
         nx = A0.shape[0]
         if A0.shape[1] != nx:
             raise DimensionError(f"A[0] has shape {A0.shape}, expected ({nx}, {nx})")
+        if nx == 0:
+            raise DimensionError("A has shape (0, 0): the state dimension nx must be >= 1")
 
         def norm(key, shape):
             vals = lists[key]
@@ -128,10 +164,6 @@ class PolytopicSystem:
             raise DimensionError("D2 given without B2: the input u needs B2")
         self._D1 = norm("D1", (nz, nw)) if nw and self._C is not None else None
         self._D2 = norm("D2", (nz, nu)) if nu and self._C is not None else None
-        if dt is not None:
-            dt = float(dt)
-            if not np.isfinite(dt) or dt <= 0:
-                raise DimensionError(f"dt must be a positive sampling time or None, got {dt}")
         self.dt = dt
 
     # -- construction -------------------------------------------------------------------
@@ -149,8 +181,11 @@ class PolytopicSystem:
         with_output : bool
             If False the output equation is dropped (no ``z``).
         """
+        if isinstance(systems, (str, bytes)) or not isinstance(systems, Sequence):
+            raise DimensionError("systems must be a list of StateSpace vertex models")
         if len(systems) == 0:
             raise DimensionError("from_statespace needs at least one StateSpace vertex")
+        nw = count(nw, "nw")
         A, B1, B2, C, D1, D2 = [], [], [], [], [], []
         dts = set()
         for i, s in enumerate(systems):
@@ -169,12 +204,14 @@ class PolytopicSystem:
             D2.append(Dm[:, nw:])
             dt = getattr(s, "dt", None)
             if dt is True:
-                raise DimensionError(
+                raise ArgumentError(
                     f"systems[{i}] is discrete with an unspecified sampling time (dt=True); "
                     "give it an explicit dt")
-            dts.add(None if dt in (0, None) else float(dt))
+            # python-control: dt = 0 (or False) is continuous time
+            dts.add(None if dt is None or (not isinstance(dt, str) and dt == 0)
+                    else check_dt(dt, f"systems[{i}].dt"))
         if len(dts) != 1:
-            raise DimensionError(
+            raise ArgumentError(
                 f"the StateSpace vertices have different dt: {sorted(map(str, dts))}")
         dt = dts.pop()
         has_w = nw > 0
@@ -224,8 +261,9 @@ class PolytopicSystem:
 
     def vertex(self, i: int) -> VertexModel:
         """Matrices of vertex ``i``."""
-        if not 0 <= i < self.n_vertices:
-            raise IndexError(f"vertex index {i} out of range 0..{self.n_vertices - 1}")
+        i = count(i, "i")
+        if not i < self.n_vertices:
+            raise ArgumentError(f"vertex index i = {i} out of range 0..{self.n_vertices - 1}")
         get = lambda t: None if t is None else t[i]  # noqa: E731
         return VertexModel(*(get(getattr(self, "_" + s)) for s in _SIGNALS))
 
@@ -309,7 +347,9 @@ class UncertainSystem:
         self.Dqu = (np.zeros((n_p, nu)) if Dqu is None else as_matrix(Dqu, "Dqu", (n_p, nu)))
         if blocks is None:
             blocks = [n_p]
-        blocks = [int(b) for b in blocks]
+        if isinstance(blocks, (str, bytes)) or not isinstance(blocks, Sequence):
+            raise DimensionError(f"blocks must be a sequence of block sizes, got {blocks!r}")
+        blocks = [count(b, f"blocks[{i}]", 1) for i, b in enumerate(blocks)]
         if any(b <= 0 for b in blocks) or sum(blocks) != n_p:
             raise DimensionError(
                 f"blocks={blocks} must be positive sizes summing to the size of p ({n_p})"
@@ -327,6 +367,8 @@ class UncertainSystem:
 
     def block_diag_delta(self, deltas: Sequence[np.ndarray]) -> np.ndarray:
         """Assemble ``∆ = diag(∆1..∆r)`` from blocks, checking sizes and ``‖∆i‖ ≤ 1``."""
+        if isinstance(deltas, (str, bytes)) or not isinstance(deltas, Sequence):
+            raise DimensionError("deltas must be a sequence of uncertainty blocks")
         if len(deltas) != len(self.blocks):
             raise DimensionError(
                 f"expected {len(self.blocks)} uncertainty blocks, got {len(deltas)}")
@@ -375,16 +417,24 @@ class Partition:
     """
 
     def __init__(self, points, cells: Sequence[Sequence[int]]):
-        pts = np.array(points, dtype=float)
+        pts = as_real_array(points, "points", "matrix")
         if pts.ndim == 1:
             pts = pts.reshape(-1, 1)
-        self.points = as_matrix(pts, "points")
+        pts = as_matrix(pts, "points")
+        self.points = pts
         self.n_rho = self.points.shape[1]
+        if self.n_rho == 0 or len(pts) == 0:
+            raise DimensionError(f"points has shape {pts.shape}: a partition needs corner "
+                                 "points in R^n_rho, n_rho >= 1")
+        if isinstance(cells, (str, bytes)) or not isinstance(cells, Sequence):
+            raise DimensionError("cells must be a list of corner-index sequences")
         if len(cells) == 0:
             raise DimensionError("a partition needs at least one cell")
         self.cells: list[Cell] = []
         for i, ids in enumerate(cells):
-            ids = tuple(int(j) for j in ids)
+            if isinstance(ids, (str, bytes)) or not isinstance(ids, (Sequence, np.ndarray)):
+                raise DimensionError(f"cell {i} must be a sequence of corner indices")
+            ids = tuple(count(j, f"cell {i} corner index") for j in ids)
             if len(set(ids)) != len(ids):
                 raise DimensionError(f"cell {i} lists a corner twice: {list(ids)}")
             if any(j < 0 or j >= len(self.points) for j in ids):
@@ -436,6 +486,13 @@ class Partition:
     def n_cells(self) -> int:
         return len(self.cells)
 
+    def check_cell(self, cell, name: str = "cell") -> int:
+        """Validate a cell index ``0 <= cell < n_cells`` (booleans refused)."""
+        c = count(cell, name)
+        if c >= self.n_cells:
+            raise ArgumentError(f"{name} = {c} is not a cell index in 0..{self.n_cells - 1}")
+        return c
+
     def cells_containing(self, rho, tol: float = CELL_TOL) -> list[int]:
         r = as_vector(rho, "rho", self.n_rho)
         return [i for i, c in enumerate(self.cells) if np.all(c.A_ineq @ r <= c.b_ineq + tol)]
@@ -456,6 +513,8 @@ class Partition:
             r = as_vector(rho, "rho", self.n_rho)
             dist = min(float(np.max(c.A_ineq @ r - c.b_ineq)) for c in self.cells)
             raise NotInSetError(f"rho = {r.tolist()} lies outside the partition Θ", dist)
+        if previous is not None:
+            previous = self.check_cell(previous, "previous")
         if previous is not None and previous in found:
             return previous
         return found[0]
@@ -466,7 +525,7 @@ class Partition:
         Simplices: barycentric coordinates; boxes: multilinear weights; other polytopes:
         the non-negative least-squares solution of ``Σ λ_j p_j = ρ, Σ λ_j = 1``.
         """
-        c = self.cells[cell]
+        c = self.cells[self.check_cell(cell)]
         r = as_vector(rho, "rho", self.n_rho)
         if np.any(c.A_ineq @ r > c.b_ineq + 1e-7):
             raise NotInSetError(f"rho = {r.tolist()} is not in cell {cell}")
@@ -534,13 +593,22 @@ class PiecewisePolytopicSystem:
 
     def __init__(self, partition: Partition, corner_models: Sequence, Bp=None, Cq=None, Dqu=None,
                  blocks=None, C=None, transitions=None, dt: float = 1.0):
+        if not isinstance(partition, Partition):
+            raise DimensionError(f"partition must be a Partition, got {type(partition).__name__}")
         self.partition = partition
+        if isinstance(corner_models, (str, bytes)) or not isinstance(corner_models, Sequence):
+            raise DimensionError("corner_models must be a list of (A, B) pairs")
+        for i, m in enumerate(corner_models):
+            if isinstance(m, (str, bytes)) or not isinstance(m, Sequence) or len(m) < 2:
+                raise DimensionError(f"corner_models[{i}] must be a pair (A, B)")
         if len(corner_models) != len(partition.points):
             raise DimensionError(
                 f"{len(corner_models)} corner models given for {len(partition.points)} corners"
             )
         A0 = as_matrix(corner_models[0][0], "corner_models[0].A")
         nx = A0.shape[0]
+        if nx == 0:
+            raise DimensionError("corner_models[0].A is empty: the state dimension must be >= 1")
         B0 = as_matrix(corner_models[0][1], "corner_models[0].B", (nx, None))
         nu = B0.shape[1]
         self.A_corner = tuple(as_matrix(m[0], f"corner_models[{i}].A", (nx, nx))
@@ -548,7 +616,7 @@ class PiecewisePolytopicSystem:
         self.B_corner = tuple(as_matrix(m[1], f"corner_models[{i}].B", (nx, nu))
                               for i, m in enumerate(corner_models))
         self.C = None if C is None else as_matrix(C, "C", (None, nx))
-        self.dt = float(dt)
+        self.dt = check_dt(dt, allow_none=False)
         if Bp is not None:
             self.uncertainty = UncertainSystem(A0, B0, Bp, Cq, Dqu, blocks, dt=dt)
         else:
@@ -558,7 +626,13 @@ class PiecewisePolytopicSystem:
         if transitions is None:
             S = partition.adjacency()
         else:
-            S = [tuple(map(int, t)) for t in transitions]
+            S = []
+            for t in transitions:
+                if isinstance(t, (str, bytes)) or not isinstance(t, (Sequence, np.ndarray)) \
+                        or len(t) != 2:
+                    raise DimensionError(f"transition {t!r} must be a pair of cell indices (i, j)")
+                S.append((count(t[0], "transition cell index"),
+                          count(t[1], "transition cell index")))
         for (i, j) in S:
             if not (0 <= i < partition.n_cells and 0 <= j < partition.n_cells):
                 raise DimensionError(
@@ -571,7 +645,7 @@ class PiecewisePolytopicSystem:
 
     def cell_system(self, i: int) -> PolytopicSystem:
         """The polytopic model Ω_i of cell ``i`` (3.22): vertices at the cell's corners."""
-        ids = self.partition.cells[i].corner_ids
+        ids = self.partition.cells[self.partition.check_cell(i, "i")].corner_ids
         return PolytopicSystem(A=[self.A_corner[j] for j in ids],
                                B2=[self.B_corner[j] for j in ids], C=self.C, dt=self.dt)
 
@@ -579,6 +653,7 @@ class PiecewisePolytopicSystem:
         """``(A(ρ), B(ρ))`` by (3.21b), in ``cell`` (located if not given)."""
         if cell is None:
             cell = self.partition.locate(rho)
+        cell = self.partition.check_cell(cell)
         lam = self.partition.weights(rho, cell)
         ids = self.partition.cells[cell].corner_ids
         A = sum(l * self.A_corner[j] for l, j in zip(lam, ids, strict=True))
