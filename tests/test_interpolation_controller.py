@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import lpvctrl as lc
-from lpvctrl import DimensionError, NotInSetError
+from lpvctrl import ArgumentError, DimensionError, NotInitializedError, NotInSetError
 from lpvctrl.cases.data import UNSTABLE_U, UNSTABLE_W, UNSTABLE_X, unstable_system
 from lpvctrl.interpolation import (
     InterpolatingController,
@@ -127,9 +127,11 @@ def test_disturbance_outside_W_is_flagged(plant, design):
 
 def test_bad_inputs(plant, design):
     ka = design.gains[0]
-    with pytest.raises(DimensionError, match="mode"):
+    with pytest.raises(ArgumentError, match="mode"):
         InterpolatingController(design=design, mode="type4")
-    with pytest.raises(DimensionError, match="lam must be"):
+    with pytest.raises(ArgumentError, match="outside"):
+        InterpolatingController(design=design, mode="type1", outside="clip")
+    with pytest.raises(ArgumentError, match="lam must be"):
         InterpolatingController(plant, [ka, KB], X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W,
                                 lam=0.9)
     with pytest.raises(DimensionError, match=r"gains\[1\]"):
@@ -139,11 +141,13 @@ def test_bad_inputs(plant, design):
         InterpolatingController(plant, [ka, np.zeros((1, 2))], X=UNSTABLE_X, U=UNSTABLE_U,
                                 W=UNSTABLE_W, lam=15)
     flat = interpolation_design(plant, [ka, KB], UNSTABLE_X, UNSTABLE_U, UNSTABLE_W, lam=15)
-    with pytest.raises(DimensionError, match="nested"):
+    with pytest.raises(ArgumentError, match="nested"):
         InterpolatingController(design=flat, mode="type3")
     ic = InterpolatingController(design=design, mode="type1")
-    with pytest.raises(DimensionError, match="reset"):
+    with pytest.raises(NotInitializedError, match=r"reset\(x0\) before step"):
         ic.step(X0)
+    with pytest.raises(NotInitializedError, match="reset"):
+        ic.storage()
     ic.reset(X0)
     ic.step(X0)
     with pytest.raises(DimensionError, match="delta"):
@@ -175,7 +179,7 @@ def test_lemma44_storage_variant(plant, rng):
                      UNSTABLE_W)
         assert r.max_violation <= 1e-9
         assert r.dissipation.max() <= 1e-7 * max(1.0, r.V[0])
-    with pytest.raises(DimensionError, match="storage"):
+    with pytest.raises(ArgumentError, match="storage"):
         interpolation_design(plant, [ka, KB], UNSTABLE_X, UNSTABLE_U, UNSTABLE_W, lam=15,
                              storage="other")
 
@@ -208,3 +212,129 @@ def test_type1_long_run_no_drift(plant, design):
         worst = max(worst, float(np.abs(ic.xhat.reshape(-1, 2).sum(0) - x).max()))
         assert np.all(np.abs(x) <= UNSTABLE_X + 1e-9) and np.all(np.abs(u) <= UNSTABLE_U + 1e-9)
     assert worst <= 1e-12
+
+
+# ---------------------------------------------------------------- trust at the edges
+
+
+@pytest.fixture(scope="module")
+def design8(plant):
+    """The thesis's extended system 7×Ka + Kb, λ = 15 (m = 8, 16-D Σ)."""
+    ka = hinf_state_feedback(plant).K
+    return interpolation_design(plant, [ka] * 7 + [KB], UNSTABLE_X, UNSTABLE_U, UNSTABLE_W,
+                                lam=15)
+
+
+def test_type1_step_outside_S_raises_instead_of_violating_U(design8):
+    """Regression: x̂ propagated by (4.20) to a state outside S gave u = −12.5 with |u| ≤ 1."""
+    ic = InterpolatingController(design=design8, mode="type1")
+    ic.reset([-1.0, 0.5])
+    ic.step(np.array([-1.0, 0.5]))
+    xh_before = ic.xhat.copy()
+    with pytest.raises(NotInSetError, match=r"Type1 update \(4.20\) left Ŝ") as e:
+        ic.step([4.9, 4.9], [0.5, 0.5])
+    assert e.value.distance > 1.0
+    np.testing.assert_array_equal(ic.xhat, xh_before)       # a failed step changes nothing
+    assert ic.k == 1
+    # Type2 at the same point refuses too
+    ic2 = InterpolatingController(design=design8, mode="type2")
+    ic2.reset([-1.0, 0.5])
+    ic2.step(np.array([-1.0, 0.5]))
+    with pytest.raises(NotInSetError, match="left S"):
+        ic2.step([4.9, 4.9])
+
+
+def test_type1_outside_type2_fallback(design8):
+    """outside="type2": a δ that is not the true one (here a vertex far from the plant's)
+    pushes x̂ out of Ŝ; the QP (4.21) gives a split inside Ŝ and u ∈ U."""
+    ic = InterpolatingController(design=design8, mode="type1", outside="type2")
+    x = np.array([-1.0, 0.5])
+    ic.reset(x)
+    ic.step(x)
+    with pytest.raises(NotInSetError, match="left S"):      # the fallback cannot help here
+        ic.step([4.9, 4.9], [0.5, 0.5])
+    assert ic.type1_fallbacks == 0
+    # find a state inside S that the Type1 update with δ = [1, 0] maps outside Ŝ
+    S = design8.top.S_hat
+    rng = np.random.default_rng(0)
+    for _ in range(400):
+        ic.reset(x)
+        ic.step(x)
+        cand = rng.uniform(-5, 5, size=2)
+        if not ic.contains(cand):
+            continue
+        xh = np.array([1.0, 0.0]) @ (ic._M @ ic.xhat).reshape(2, -1) + ic._T @ cand
+        if np.max(S.A @ xh - S.b) > 1e-6:
+            break
+    else:
+        pytest.fail("no state found whose Type1 update leaves Ŝ")
+    u = ic.step(cand, [1.0, 0.0])
+    assert ic.type1_fallbacks == 1
+    assert abs(u[0]) <= UNSTABLE_U[0] + 1e-9
+    assert np.max(S.A @ ic.xhat - S.b) <= 1e-9
+    strict = InterpolatingController(design=design8, mode="type1")
+    strict.reset(x)
+    strict.step(x)
+    with pytest.raises(NotInSetError, match="Type1 update"):
+        strict.step(cand, [1.0, 0.0])
+
+
+@pytest.mark.parametrize("mode", ["type1", "type2", "type3"])
+@pytest.mark.parametrize("bad, match", [
+    ([np.nan, 0.0], "contains NaN"), ([np.inf, 0.0], "contains NaN"),
+    (np.array([0.1 + 1e-3j, 0.0]), "must be real"), ([0.1, 0.0, 0.0], "length 3"),
+    ([True, False], "booleans"), ("0.1", "string"), (None, "None"),
+])
+def test_reset_and_step_reject_hostile_states(design, mode, bad, match):
+    """Regression: reset([nan, 0]) returned an all-NaN split, step gave u = [nan]."""
+    ic = InterpolatingController(design=design, mode=mode)
+    with pytest.raises(DimensionError, match="^x0 .*" + match):
+        ic.reset(bad)
+    ic.reset([0.1, 0.1])
+    ic.step(np.array([0.1, 0.1]))
+    with pytest.raises(DimensionError, match="^x .*" + match):
+        ic.step(bad, [0.5, 0.5])
+
+
+@pytest.mark.parametrize("mode", ["type1", "type2"])
+@pytest.mark.parametrize("bad, match", [
+    ([np.nan, np.nan], "delta_prev contains NaN"), ([np.nan, 1.0], "NaN"),
+    ([0.5, np.inf], "NaN or inf"), ([0.7, 0.7], "simplex"), ([-0.5, 1.5], "simplex"),
+    ([1.0], "length 1"), (np.array([0.5 + 0j, 0.5]), "must be real"),
+])
+def test_delta_prev_hostile(design, mode, bad, match):
+    """Regression: δ = [nan, nan] passed the simplex test (NaN comparisons are False)."""
+    ic = InterpolatingController(design=design, mode=mode)
+    ic.reset([0.1, 0.1])
+    ic.step(np.array([0.1, 0.1]))
+    with pytest.raises(DimensionError, match=match):
+        ic.step(np.array([0.1, 0.1]), bad)
+
+
+@pytest.mark.parametrize("v", [1e10, 1e19, 1e300, -1e308])
+@pytest.mark.parametrize("mode", ["type1", "type2", "type3"])
+def test_huge_states_are_outside_and_keep_the_workspace(design, mode, v):
+    """Regression: reset([-1e308, 0]) returned a bogus split and broke the DAQP workspace."""
+    ic = InterpolatingController(design=design, mode=mode)
+    with pytest.raises(NotInSetError, match="not in the region") as e:
+        ic.reset([v, 0.0])
+    assert e.value.distance > 1.0
+    ic.reset([0.1, 0.1])
+    ic.step(np.array([0.1, 0.1]))
+    with pytest.raises(NotInSetError):
+        ic.step(np.array([v, 0.0]), [0.5, 0.5])
+    # the controller still works afterwards
+    ic.reset([0.1, 0.1])
+    u = ic.step(np.array([0.1, 0.1]))
+    assert np.all(np.isfinite(u)) and abs(u[0]) <= 1.0
+
+
+def test_first_step_at_another_state_is_split_again(design):
+    """u is never computed from the split of a different state."""
+    ic = InterpolatingController(design=design, mode="type1")
+    ref = InterpolatingController(design=design, mode="type1")
+    ic.reset([0.1, 0.1])
+    u = ic.step(np.array([-0.3, 0.4]))
+    ref.reset([-0.3, 0.4])
+    np.testing.assert_allclose(u, ref.step(np.array([-0.3, 0.4])), atol=1e-12)
+    np.testing.assert_allclose(design.top.ext.Pi_x @ ic.xhat, [-0.3, 0.4], atol=1e-12)

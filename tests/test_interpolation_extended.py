@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lpvctrl import DimensionError, InfeasibleError
+from lpvctrl import ArgumentError, DimensionError, InfeasibleError
 from lpvctrl.cases.data import UNSTABLE_U, UNSTABLE_X, unstable_system
 from lpvctrl.interpolation import (
     extended_constraints,
@@ -90,7 +90,7 @@ def test_bad_inputs(plant, ka):
         extended_system(plant, [ka.K, np.zeros((2, 2))])
     with pytest.raises(DimensionError, match="does not stabilize"):
         check_gains(plant, [ka.K, np.zeros((1, 2))])   # open loop is unstable
-    with pytest.raises(DimensionError, match="lam must be"):
+    with pytest.raises(ArgumentError, match="lam must be"):
         extended_constraints(extended_system(plant, [ka.K]), UNSTABLE_X, UNSTABLE_U, 0.5)
     with pytest.raises(DimensionError, match="non-empty"):
         extended_system(plant, [])

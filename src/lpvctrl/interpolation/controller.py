@@ -13,6 +13,12 @@ On-line (:class:`InterpolatingController`):
   of the rows of Ŝ that makes the QP feasible, one LP).
 * Type1, step 3a (4.20): ``v = (x_k − A(δ_{k−1})x_{k−1} − B2(δ_{k−1})u_{k−1})/m`` and
   ``x̂ⁱ_k = (A(δ_{k−1}) + B2(δ_{k−1})Ki) x̂ⁱ_{k−1} + v``; needs the measured ``δ(k−1)``.
+  The update is trusted only while its premises hold (δ, w admissible, x_k measured from the
+  plant): the new ``x̂_k`` is checked against the rows of Ŝ (one matrix–vector product,
+  ``A_Ŝ x̂_k ≤ b_Ŝ + tol`` with ``tol = max(TYPE1_SET_TOL, ε)``). A violation means x_k ∉ S or
+  a non-admissible δ/w; Type1 then raises :class:`NotInSetError` (``outside="raise"``, the
+  default) or falls back to the Type2 QP (4.21) at x_k (``outside="type2"``). Inside Ŝ the
+  rows (4.17a) give ``u_k ∈ U``, so no input violating U is ever returned.
 * Type2, step 3b (4.21): the QP again at every ``x_k`` (no δ needed).
 * Type3: 3b with the active level r, then while ``r > 1``: first the direct drop to Σ1 (Ka
   alone: ``x ∈ S1`` and ``V̂1 ≤ V̂r``; our extension — the proof of Lemma 4.6 only uses
@@ -33,6 +39,7 @@ If the state lies outside S by no more than :data:`RELAX_TOL` (the ε of Algorit
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -40,7 +47,15 @@ import daqp
 import numpy as np
 import scipy.linalg as sla
 
-from ..errors import DimensionError, InfeasibleError, NotInSetError, SolverError
+from .._validation import as_vector, check_simplex, flag, option, positive_float
+from ..errors import (
+    ArgumentError,
+    DimensionError,
+    InfeasibleError,
+    NotInitializedError,
+    NotInSetError,
+    SolverError,
+)
 from ..sets import Polytope, max_d_invariant_set, verify_d_invariant
 from ..systems import PolytopicSystem
 from .extended import (
@@ -54,6 +69,16 @@ from .extended import (
 )
 
 MODES = ("type1", "type2", "type3")
+#: What Type1 does when its update (4.20) leaves Ŝ: raise NotInSetError, or solve QP (4.21).
+OUTSIDE = ("raise", "type2")
+#: Type1 accepts the updated x̂_k when no (unit-norm) row of Ŝ is violated by more than
+#: max(TYPE1_SET_TOL, ε of Algorithm 1): Ŝ is ε-invariant, and the propagation adds rounding
+#: of order 1e-15·|x̂| (measured worst 2e-15 over 2000 admissible steps of the unstable example).
+TYPE1_SET_TOL = 1e-8
+#: A state further than this (relative to the size of S's bounding box) outside that box is
+#: not handed to the LP/QP solvers (HiGHS treats |values| ≥ 1e20 as infinite): its distance to
+#: S is reported as inf.
+FAR_OUTSIDE = 1e12
 #: Relaxation of the rows of Ŝ accepted when a state is outside S by round-off / ε.
 RELAX_TOL = 1e-8
 #: DAQP primal feasibility tolerance (the solution is exact on its active set).
@@ -76,10 +101,37 @@ class Level:
     S_hat: Polytope
     set_result: object = field(repr=False)
     qp: _ReducedQP | None = field(default=None, repr=False)
+    _box: tuple | None = field(default=None, repr=False)
+    _far: tuple | None = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
         return self.ext.m
+
+    @property
+    def eps(self) -> float:
+        """ε of Algorithm 1 for this set (Ŝ is ε-invariant)."""
+        e = getattr(self.set_result, "eps", None)
+        return float(e) if e is not None and np.isfinite(e) else 0.0
+
+    def box(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounding box ``(lo, hi)`` of ``S = Πx Ŝ`` (2·nx LPs, computed once)."""
+        if self._box is None:
+            Pi = self.ext.Pi_x
+            sup = self.S_hat.supports(np.vstack([Pi, -Pi]))
+            nx = Pi.shape[0]
+            self._box = (-sup[nx:], sup[:nx])
+        return self._box
+
+    def is_far(self, x: np.ndarray) -> bool:
+        """Whether ``x`` lies more than :data:`FAR_OUTSIDE` × (size of S) outside S's box."""
+        if self._far is None:
+            lo, hi = self.box()
+            size = max(1.0, float(np.max(hi - lo)))
+            self._far = list(zip((lo - FAR_OUTSIDE * size).tolist(),
+                                 (hi + FAR_OUTSIDE * size).tolist(), strict=True))
+        # plain Python on the nx entries (cheaper than numpy here); NaN-safe (NaN is far)
+        return not all(lo <= v <= hi for v, (lo, hi) in zip(x.tolist(), self._far, strict=True))
 
     def region(self, tol: float = 1e-9):
         """``S = Πx Ŝ`` as the projection result (polygons, area) for nx = 2."""
@@ -119,18 +171,21 @@ class _ReducedQP:
         bu = self.bb - self.R @ x
         if relax:
             bu = bu + relax
+        # callers never pass a state far outside S (Level.is_far): bu is finite here; the DAQP
+        # workspace must never see non-finite data (it is left unusable: "not set up")
         if not self.nxi:
             xh = self.E @ x
             return xh, bool(np.all(bu >= -QP_PRIMAL_TOL))
         f = self.F @ x
         self.model.update(f=f, bupper=bu)
         xi, _, flag, _ = self.model.solve()
-        if flag < 0 or float(np.max(self.G @ xi - bu)) > CHECK_TOL:
+        # NaN-safe acceptance test: a NaN residual must not pass
+        if flag < 0 or not float(np.max(self.G @ xi - bu)) <= CHECK_TOL:
             # the workspace does not always detect infeasibility after an update of the
             # bounds: decide with a fresh solve (and keep only verified solutions)
             xi, _, flag, _ = daqp.solve(self.H, f, self.G, bu, self.blow, self.sense,
                                         primal_tol=QP_PRIMAL_TOL)
-            if flag < 0 or float(np.max(self.G @ xi - bu)) > CHECK_TOL:
+            if flag < 0 or not float(np.max(self.G @ xi - bu)) <= CHECK_TOL:
                 return None, False
             self.model.setup(self.H, f, self.G, bu, self.blow, self.sense)
             self.model.settings = dict(self.model.settings, primal_tol=QP_PRIMAL_TOL)
@@ -168,11 +223,14 @@ class InterpolationDesign:
         return len(self.levels) == len(self.gains) and len(self.gains) > 1
 
     def c_law(self):
-        """The Type1 law (4.20) of this design, for :func:`lpvctrl.export.export_law`."""
+        """The Type1 law (4.20) of this design, for :func:`lpvctrl.export.export_law`, with the
+        rows of Ŝ (the generated step refuses a split outside Ŝ, see :mod:`lpvctrl.export.c`)."""
         from ..export.c import Type1Law
 
-        return Type1Law(list(self.plant.A), list(self.plant.B2), [np.asarray(K) for K in
-                                                                   self.gains])
+        top = self.top
+        return Type1Law(list(self.plant.A), list(self.plant.B2),
+                        [np.asarray(K) for K in self.gains], S_A=np.asarray(top.S_hat.A),
+                        S_b=np.asarray(top.S_hat.b), set_tol=max(TYPE1_SET_TOL, top.eps))
 
     def to_record(self) -> dict:
         """Plain data for saving (the extended systems and QP workspaces are rebuilt on load)."""
@@ -207,6 +265,13 @@ class InterpolationDesign:
             levels.append(lev)
         return cls(plant, gains, list(d["gammas"]), float(d["lam"]), d["W"], levels,
                    d["storage"], float(d["lemma44"]), X, U)
+
+
+def _check_lam(lam) -> float:
+    lam = positive_float(lam, "lam")
+    if lam < 1.0:
+        raise ArgumentError(f"lam must be ≥ 1 (Lemma 4.5), got {lam}")
+    return lam
 
 
 def _level(sys, gains, X, U, W, lam, storage, gammas, eps) -> Level:
@@ -244,11 +309,12 @@ def interpolation_design(sys: PolytopicSystem, gains: Sequence, X, U, W, lam: fl
     eps : float
         ε of Algorithm 1.
     """
-    if storage not in ("remark41", "lemma44"):
-        raise DimensionError(f"storage must be 'remark41' or 'lemma44', got {storage!r}")
-    lam = float(lam)
-    if not np.isfinite(lam) or lam < 1.0:
-        raise DimensionError(f"lam must be ≥ 1 (Lemma 4.5), got {lam}")
+    option(storage, "storage", ("remark41", "lemma44"))
+    lam = _check_lam(lam)
+    nested = flag(nested, "nested")
+    eps = positive_float(eps, "eps")
+    if not isinstance(sys, PolytopicSystem):
+        raise ArgumentError(f"sys must be a PolytopicSystem, got {type(sys).__name__}")
     ext = extended_system(sys, gains)  # validates shapes and stability
     gammas = gain_gammas(sys, ext.gains, X)
     Wp = Polytope.coerce(W, sys.nw, "W")
@@ -273,6 +339,21 @@ class InterpolatingController:
     mode : {"type1", "type2", "type3"}
     design : InterpolationDesign, optional
         Reuse precomputed off-line data (must be nested for Type3).
+    outside : {"raise", "type2"}
+        Type1 only: when the update (4.20) leaves Ŝ (x_k ∉ S, or δ(k−1)/w(k−1) were not
+        admissible), raise :class:`NotInSetError` (default) or fall back to the Type2 QP (4.21)
+        at x_k (which raises :class:`NotInSetError` itself if x_k ∉ S). Fallbacks are counted
+        in :attr:`type1_fallbacks`.
+
+    Raises
+    ------
+    ArgumentError
+        Unknown ``mode``/``outside``/``storage``, ``lam < 1``, a ``design`` of the wrong type.
+    DimensionError
+        Wrong shapes or non-real/non-finite data (every on-line argument is validated; a
+        failed call leaves the controller's state unchanged).
+    NotInitializedError
+        :meth:`step` or :meth:`storage` before :meth:`reset`.
 
     Examples
     --------
@@ -282,16 +363,20 @@ class InterpolatingController:
 
     def __init__(self, sys: PolytopicSystem | None = None, gains: Sequence | None = None,
                  X=None, U=None, W=None, lam: float = 1.0, mode: str = "type2",
-                 design: InterpolationDesign | None = None, storage: str = "remark41"):
-        if mode not in MODES:
-            raise DimensionError(f"mode must be one of {MODES}, got {mode!r}")
+                 design: InterpolationDesign | None = None, storage: str = "remark41",
+                 outside: str = "raise"):
+        option(mode, "mode", MODES)
+        self.outside = option(outside, "outside", OUTSIDE)
         if design is None:
             if sys is None or gains is None or X is None or U is None or W is None:
-                raise DimensionError("give sys, gains, X, U, W, lam (or a design)")
+                raise ArgumentError("give sys, gains, X, U, W, lam (or a design)")
             design = interpolation_design(sys, gains, X, U, W, lam, nested=mode == "type3",
                                           storage=storage)
+        elif not isinstance(design, InterpolationDesign):
+            raise ArgumentError(f"design must be an InterpolationDesign, got "
+                                f"{type(design).__name__}")
         if mode == "type3" and not design.nested and len(design.gains) > 1:
-            raise DimensionError("type3 needs a nested design (interpolation_design(nested=True))")
+            raise ArgumentError("type3 needs a nested design (interpolation_design(nested=True))")
         self.design = design
         self.mode = mode
         self.plant = design.plant
@@ -312,15 +397,22 @@ class InterpolatingController:
         proj = np.eye(m * nx) - T @ np.hstack([np.eye(nx)] * m)
         self._M = np.vstack([proj @ Ah for Ah in top.sigma.A])
         self._Ku = [lv.ext.Pi_u_Khat for lv in design.levels]
+        # Type1 membership test of the updated x̂ (no LP): A_Ŝ x̂ ≤ b_Ŝ + tol
+        S = design.top.S_hat
+        self._SA = np.asarray(S.A, dtype=float)
+        self.set_tol = max(TYPE1_SET_TOL, design.top.eps)
+        self._Sb_tol = np.asarray(S.b, dtype=float) + self.set_tol
         self.reset_state()
 
     # ------------------------------------------------------------------ state
     def reset_state(self) -> None:
+        """Forget the split, the level, the step counter and the event logs."""
         self.k = 0
         self.xhat = None
         self.level = len(self.design.levels) - 1
         self.drops: list[tuple[int, int, int]] = []
         self.relaxed_steps = 0
+        self.type1_fallbacks = 0
         self._x_prev = None
         self._u_prev = None
         self._started = False
@@ -336,11 +428,38 @@ class InterpolatingController:
 
     def storage(self) -> float:
         """``V̂_r(x̂_k)`` of the active level at the current partition."""
+        if self.xhat is None:
+            raise NotInitializedError("call reset(x0) before storage()")
         return float(self.xhat @ self.active.P @ self.xhat)
 
+    # ------------------------------------------------------------------ validation
+    def _check_x(self, x, name: str) -> np.ndarray:
+        """A finite real state of length nx (fast path for float64 vectors)."""
+        nx = self.plant.nx
+        # plain-Python tests on the few entries are ~10x cheaper than numpy reductions here
+        if type(x) is np.ndarray and x.dtype == np.float64 and x.shape == (nx,) \
+                and all(map(math.isfinite, x.tolist())):
+            return x
+        return as_vector(x, name, nx)
+
+    def _check_delta(self, d) -> np.ndarray:
+        """δ(k−1) in the unit simplex of R^L (fast path; NaN/inf fail the comparisons)."""
+        if type(d) is np.ndarray and d.dtype == np.float64 and d.shape == (self._L,):
+            lst = d.tolist()
+            if min(lst) >= -1e-9 and abs(sum(lst) - 1.0) <= 1e-9 * max(1, self._L):
+                return d
+        return check_simplex(d, self._L, "delta_prev")
+
     def distance_to_S(self, x, level: Level | None = None) -> float:
-        """Smallest uniform relaxation ``s`` of Ŝ's rows with ``x ∈ Πx Ŝ(s)`` (≤ 0 inside)."""
+        """Smallest uniform relaxation ``s`` of Ŝ's rows with ``x ∈ Πx Ŝ(s)`` (≤ 0 inside).
+
+        One LP; ``inf`` for a state beyond :data:`FAR_OUTSIDE` times the size of S outside
+        the bounding box of S (the LP would be ill-posed there).
+        """
         lev = level or self.active
+        x = self._check_x(x, "x")
+        if lev.is_far(x):
+            return float("inf")
         return float(lev.S_hat.projection_violation(x, matrix=lev.ext.Pi_x))
 
     def contains(self, x) -> bool:
@@ -348,6 +467,8 @@ class InterpolatingController:
         return self.distance_to_S(x) <= 1e-9
 
     def _qp(self, lev: Level, x):
+        if lev.is_far(x):
+            return None, False
         xh, ok = lev.qp.solve(x)
         if not ok:
             xh, ok = lev.qp.solve(x, RELAX_TOL)
@@ -356,16 +477,22 @@ class InterpolatingController:
         return xh, ok
 
     def reset(self, x0) -> np.ndarray:
-        """Step 1, QP (4.19). Returns ``x̂0``; raises :class:`NotInSetError` if ``x0 ∉ S``."""
-        x0 = np.asarray(x0, dtype=float).reshape(-1)
-        if x0.shape != (self.plant.nx,):
-            raise DimensionError(f"x0 must have shape ({self.plant.nx},), got {x0.shape}")
+        """Step 1, QP (4.19). Returns ``x̂0``; raises :class:`NotInSetError` if ``x0 ∉ S``.
+
+        Raises
+        ------
+        DimensionError
+            ``x0`` of the wrong length, not real, or not finite.
+        NotInSetError
+            ``x0 ∉ S`` (``.distance`` as in :meth:`distance_to_S`).
+        """
+        x0 = self._check_x(x0, "x0")
         self.reset_state()
         top = self.design.top
-        xh, ok = top.qp.solve(x0)
+        xh, ok = (None, False) if top.is_far(x0) else top.qp.solve(x0)
         if not ok:
             d = self.distance_to_S(x0, top)
-            if d > RELAX_TOL:
+            if not d <= RELAX_TOL:
                 raise NotInSetError(f"x0 = {x0.tolist()} is not in the region of applicability S "
                                     f"(distance {d:.3g}: rows of Ŝ violated by at least that)",
                                     distance=d)
@@ -383,26 +510,40 @@ class InterpolatingController:
         Parameters
         ----------
         x : (nx,) array
-            Measured state ``x_k``.
+            Measured state ``x_k``. At the first step after :meth:`reset` it should be ``x0``;
+            another state gets its own split by QP (4.19) (u is never computed from the split
+            of a different state).
         delta_prev : (L,) array or None
-            ``δ(k−1)`` (Type1 needs it for k ≥ 1; Type2/3 ignore it).
+            ``δ(k−1)`` (Type1 needs it for k ≥ 1; Type2/3 do not use it, but a given value is
+            still validated).
+
+        Raises
+        ------
+        NotInitializedError
+            Before :meth:`reset`.
+        DimensionError
+            ``x`` or ``delta_prev`` of the wrong length, not real or not finite; ``delta_prev``
+            outside the unit simplex; Type1 without ``delta_prev``.
+        NotInSetError
+            ``x_k ∉ S`` (Type2/3), or the Type1 update left Ŝ (``outside="raise"``). The
+            controller's state is unchanged by a failed step.
         """
         if self.xhat is None:
-            raise DimensionError("call reset(x0) before step()")
-        if not (type(x) is np.ndarray and x.ndim == 1 and x.dtype == np.float64):
-            x = np.asarray(x, dtype=float).reshape(-1)
-        if x.shape[0] != self.plant.nx:
-            raise DimensionError(f"x must have {self.plant.nx} entries, got {x.shape[0]}")
+            raise NotInitializedError("call reset(x0) before step()")
+        x = self._check_x(x, "x")
+        if delta_prev is not None or (self.mode == "type1" and self._started):
+            if delta_prev is None:
+                raise DimensionError("type1 needs the measured delta_prev = δ(k−1) at every "
+                                     "step k ≥ 1")
+            delta_prev = self._check_delta(delta_prev)
         if self._started:
             if self.mode == "type1":
                 self._propagate(x, delta_prev)
             else:
-                xh, ok = self._qp(self.active, x)
-                if not ok:
-                    d = self.distance_to_S(x)
-                    raise NotInSetError(f"x_k = {x.tolist()} left S at step {self.k} (distance "
-                                        f"{d:.3g}); was the disturbance outside W?", distance=d)
-                self.xhat = xh
+                self.xhat = self._qp_or_raise(self.active, x)
+        elif not np.array_equal(x, self._x_prev):
+            # the first step at a state other than reset's x0: split x itself (4.19)
+            self.xhat = self._qp_or_raise(self.design.top, x)
         if self.mode == "type3":
             self._performance_update(x)
         u = self._Ku[self.level] @ self.xhat
@@ -411,17 +552,31 @@ class InterpolatingController:
         self.k += 1
         return u
 
-    def _propagate(self, x, delta_prev):
-        if delta_prev is None:
-            raise DimensionError("type1 needs the measured delta(k-1) at every step k >= 1")
-        d = delta_prev
-        if not (type(d) is np.ndarray and d.ndim == 1 and d.dtype == np.float64):
-            d = np.asarray(d, dtype=float).reshape(-1)
-        if d.shape[0] != self._L or d.min() < -1e-9 or abs(d.sum() - 1.0) > 1e-9:
-            raise DimensionError(f"delta_prev must be a point of the unit simplex in "
-                                 f"R^{self._L}, got {d.tolist()}")
+    def _qp_or_raise(self, lev: Level, x: np.ndarray) -> np.ndarray:
+        xh, ok = self._qp(lev, x)
+        if not ok:
+            d = self.distance_to_S(x, lev)
+            raise NotInSetError(f"x_k = {x.tolist()} left S at step {self.k} (distance "
+                                f"{d:.3g}); was the disturbance outside W?", distance=d)
+        return xh
+
+    def _propagate(self, x, d):
         # (4.20) with the estimated disturbance folded into M and T (see __init__)
-        self.xhat = d @ (self._M @ self.xhat).reshape(self._L, self._Nhat) + self._T @ x
+        xh = d @ (self._M @ self.xhat).reshape(self._L, self._Nhat) + self._T @ x
+        # Lemma 4.5 holds only while x̂ ∈ Ŝ: check the rows (NaN-safe form: max is NaN then)
+        if (self._SA @ xh - self._Sb_tol).max() <= 0.0:
+            self.xhat = xh
+            return
+        viol = float(np.max(self._SA @ xh - self._Sb_tol + self.set_tol))
+        if self.outside == "type2":
+            self.xhat = self._qp_or_raise(self.design.top, x)
+            self.type1_fallbacks += 1
+            return
+        raise NotInSetError(
+            f"x_k = {x.tolist()}: the Type1 update (4.20) left Ŝ at step {self.k} (largest row "
+            f"violation {viol:.3g} > {self.set_tol:g}); x_k is outside S or delta_prev/w(k−1) "
+            "were not admissible. No input is returned (outside='type2' falls back to QP "
+            "(4.21))", distance=viol if np.isfinite(viol) else float("inf"))
 
     def _performance_update(self, x):
         """Lemma 4.6: drop controllers while (4.26) is feasible and (4.22) holds."""

@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from .._validation import as_hrep
-from ..errors import DimensionError, InfeasibleError
+from .._validation import as_hrep, positive_float
+from ..errors import ArgumentError, DimensionError, InfeasibleError
 from ..lmi import l2_gain_analysis
 from ..systems import PolytopicSystem
 
@@ -238,12 +238,14 @@ def extended_constraints(ext: ExtendedSystem, X, U, lam: float) -> tuple[np.ndar
 
     Raises
     ------
+    ArgumentError
+        ``λ < 1`` (Lemma 4.5 needs λ ≥ 1), or λ not a real number.
     DimensionError
-        ``λ < 1`` (Lemma 4.5 needs λ ≥ 1) or sets of the wrong dimension.
+        Sets of the wrong dimension.
     """
-    lam = float(lam)
-    if not np.isfinite(lam) or lam < 1.0:
-        raise DimensionError(f"lam must be ≥ 1 (Lemma 4.5), got {lam}")
+    lam = positive_float(lam, "lam")
+    if lam < 1.0:
+        raise ArgumentError(f"lam must be ≥ 1 (Lemma 4.5), got {lam}")
     nx, nu, m = ext.nx, ext.plant.nu, ext.m
     Hx, hx = as_hrep(X, nx, "X")
     Hu, hu = as_hrep(U, nu, "U")
