@@ -216,3 +216,166 @@ def test_type1_export_bad_shapes(tmp_path, A, B, match):
 
     with pytest.raises(DimensionError, match=match):
         export_type1(A, B, [np.zeros((1, 2))], tmp_path)
+
+
+# ---------------------------------------------------------------- trust at the edges
+STATUS_DRIVER = r"""
+#include <stdio.h>
+#include "lpv_type1.h"
+/* commands on stdin: "i" + M*NX numbers (init), "s" + NX + NV numbers (step), "u" (u0).
+   Every command prints its status and then u (a sentinel 777 when u was not written). */
+int main(void) {
+    double xh[LPV_TYPE1_M * LPV_TYPE1_NX], x[LPV_TYPE1_NX], d[LPV_TYPE1_NV], u[LPV_TYPE1_NU];
+    char cmd[2];
+    int j, st;
+    while (scanf("%1s", cmd) == 1) {
+        for (j = 0; j < LPV_TYPE1_NU; ++j) u[j] = 777.0;
+        if (cmd[0] == 'i') {
+            for (j = 0; j < LPV_TYPE1_M * LPV_TYPE1_NX; ++j)
+                if (scanf("%lf", &xh[j]) != 1) return 1;
+            st = lpv_type1_init(xh);
+        } else if (cmd[0] == 'u') {
+            st = lpv_type1_u0(u);
+        } else {
+            for (j = 0; j < LPV_TYPE1_NX; ++j) if (scanf("%lf", &x[j]) != 1) return 1;
+            for (j = 0; j < LPV_TYPE1_NV; ++j) if (scanf("%lf", &d[j]) != 1) return 1;
+            st = lpv_type1_step(x, d, u);
+        }
+        printf("%d", st);
+        for (j = 0; j < LPV_TYPE1_NU; ++j) printf(" %.17g", u[j]);
+        printf("\n");
+    }
+    return 0;
+}
+"""
+
+
+@pytest.fixture(scope="module")
+def small_design():
+    from lpvctrl.cases.data import UNSTABLE_U, UNSTABLE_W, UNSTABLE_X
+    from lpvctrl.interpolation import interpolation_design
+    from lpvctrl.lmi import hinf_state_feedback
+
+    sys = unstable_system()
+    ka = hinf_state_feedback(sys).K
+    return interpolation_design(sys, [ka, ka, ka, np.array([[-0.47, -0.53]])], UNSTABLE_X,
+                                UNSTABLE_U, UNSTABLE_W, lam=15)
+
+
+def _run(exe, lines):
+    r = subprocess.run([str(exe)], input="\n".join(lines) + "\n", capture_output=True,
+                       text=True, check=True, timeout=60)
+    out = []
+    for ln in r.stdout.splitlines():
+        f = ln.split()
+        out.append((int(f[0]), np.array(f[1:], dtype=float)))
+    return out
+
+
+def _fmt_c(a):
+    # C's scanf("%lf") reads "nan" and "inf"
+    return " ".join("nan" if np.isnan(v) else ("inf" if v == np.inf else (
+        "-inf" if v == -np.inf else format(float(v), ".17g"))) for v in np.ravel(a))
+
+
+def test_exported_type1_status_codes(tmp_path, small_design):
+    """Regression: the C law returned u for x̂ outside Ŝ (|u| up to 12 with |u| ≤ 1) and for
+    NaN inputs. Now: status 1/2/3, u not written, state not advanced."""
+    from lpvctrl.export import export_law
+    from lpvctrl.interpolation import InterpolatingController
+
+    files = export_law(small_design, tmp_path)
+    exe = _build(tmp_path, STATUS_DRIVER, [f for f in files if f.suffix == ".c"])
+    ic = InterpolatingController(design=small_design, mode="type1")
+    x0 = np.array([-1.0, 0.5])
+    xh0 = ic.reset(x0)
+    u0 = ic.step(x0)
+    d = np.array([0.5, 0.5])
+    out = _run(exe, [
+        "s " + _fmt_c(x0) + " " + _fmt_c(d),               # before init
+        "u",                                                # before init
+        "i " + _fmt_c(np.full_like(xh0, np.nan)),            # non-finite x̂0
+        "i " + _fmt_c(100 * xh0),                            # x̂0 outside Ŝ
+        "i " + _fmt_c(xh0), "u",
+        "s " + _fmt_c([np.nan, 0.0]) + " " + _fmt_c(d),      # NaN state
+        "s " + _fmt_c([np.inf, 0.0]) + " " + _fmt_c(d),
+        "s " + _fmt_c(x0) + " " + _fmt_c([np.nan, np.nan]),  # NaN δ (passed the old check)
+        "s " + _fmt_c(x0) + " " + _fmt_c([0.7, 0.7]),        # δ not in the simplex
+        "s " + _fmt_c(x0) + " " + _fmt_c([-0.5, 1.5]),
+        "s 4.9 4.9 " + _fmt_c(d),                            # outside S: ERR_OUTSIDE
+        "s " + _fmt_c([1e300, -1e300]) + " " + _fmt_c(d),    # overflow or outside
+        "s " + _fmt_c(x0) + " " + _fmt_c(d),                 # a valid step still works
+    ])
+    st = [s for s, _ in out]
+    assert st == [3, 3, 1, 2, 0, 0, 1, 1, 1, 1, 1, 2, st[12], 0]
+    assert st[12] in (1, 2)
+    for s, u in out:
+        if s != 0:
+            assert np.all(u == 777.0)                        # u not written
+    np.testing.assert_allclose(out[5][1], u0, rtol=1e-12)
+    # the failed steps did not advance the state: the valid step equals the Python law's
+    # first step from x̂0
+    u1 = ic.step(x0, d)
+    np.testing.assert_allclose(out[-1][1], u1, rtol=1e-12, atol=1e-15)
+
+
+def test_exported_type1_matches_controller_with_set_check(tmp_path, small_design, rng):
+    """Along an admissible closed loop the set check never fires and C = Python Type1."""
+    from lpvctrl.cases.data import UNSTABLE_W
+    from lpvctrl.export import export_law
+    from lpvctrl.interpolation import InterpolatingController, random_admissible_signals
+
+    files = export_law(small_design, tmp_path)
+    exe = _build(tmp_path, STATUS_DRIVER, [f for f in files if f.suffix == ".c"])
+    sys = small_design.plant
+    ic = InterpolatingController(design=small_design, mode="type1")
+    x = np.array([-1.0, 0.5])
+    lines = ["i " + _fmt_c(ic.reset(x))]
+    u = ic.step(x)
+    ref = []
+    deltas, ws = random_admissible_signals(rng, 300, 2, UNSTABLE_W, 1)
+    for k in range(300):
+        mdl = sys.evaluate(deltas[k])
+        x = mdl.A @ x + mdl.B1 @ ws[k] + mdl.B2 @ u
+        u = ic.step(x, deltas[k])
+        lines.append("s " + _fmt_c(x) + " " + _fmt_c(deltas[k]))
+        ref.append(u)
+    out = _run(exe, lines)
+    assert [s for s, _ in out] == [0] * 301
+    got = np.concatenate([u for _, u in out[1:]])
+    np.testing.assert_allclose(got, np.concatenate(ref), rtol=1e-10, atol=1e-12)
+    assert np.abs(got).max() <= 1.0 + 1e-9
+
+
+@pytest.mark.parametrize("kw, exc, match", [
+    (dict(x=[np.nan, 0.0]), "DimensionError", "^x contains NaN"),
+    (dict(x=[0.1 + 1j, 0.0]), "DimensionError", "^x must be real"),
+    (dict(x=[0.1, 0.0, 0.0]), "DimensionError", "^x has length 3"),
+    (dict(delta_prev=[np.nan, np.nan]), "DimensionError", "^delta_prev contains NaN"),
+    (dict(delta_prev=[0.7, 0.7]), "DimensionError", "^delta_prev .* not in the unit simplex"),
+    (dict(xhat=[np.inf] * 8), "DimensionError", "^xhat contains NaN"),
+    (dict(x=[4.9, 4.9]), "NotInSetError", "left Ŝ"),
+    (dict(set_tol=-1.0), "ArgumentError", "set_tol must be"),
+])
+def test_reference_step_rejects_what_the_c_law_rejects(small_design, kw, exc, match):
+    import lpvctrl.errors as E
+    from lpvctrl.interpolation import InterpolatingController
+
+    ic = InterpolatingController(design=small_design, mode="type1")
+    x0 = np.array([-1.0, 0.5])
+    args = dict(A_vertices=small_design.plant.A, B2_vertices=small_design.plant.B2,
+                gains=small_design.gains, xhat=ic.reset(x0), x=x0, delta_prev=[0.5, 0.5],
+                S_hat=small_design.top.S_hat)
+    args.update(kw)
+    with pytest.raises(getattr(E, exc), match=match):
+        type1_reference_step(**args)
+
+
+def test_type1_law_roundtrip_keeps_the_set(tmp_path, small_design):
+    from lpvctrl.io import load_design, save_design
+
+    law = small_design.c_law()
+    back = load_design(save_design(law, tmp_path / "law"))
+    np.testing.assert_array_equal(back.S_A, small_design.top.S_hat.A)
+    np.testing.assert_array_equal(back.S_b, small_design.top.S_hat.b)
+    assert back.set_tol == law.set_tol

@@ -14,6 +14,14 @@
   plant (measured: ~1e105 after 2000 steps of the unstable example), whereas here it is reset
   every step. The initial split x̂_0 (QP (4.19)) is computed on the host and passed to
   ``*_init``.
+
+  **Trust at the edges.** Every call returns a status: ``x_k``/``δ_{k−1}`` must be finite and
+  ``δ_{k−1}`` in the unit simplex (``|Σδ − 1| ≤ 1e-9·max(1, NV)``, ``δ_q ≥ −1e-9``), and —
+  when the law was exported with the rows of Ŝ (always, from an interpolation design) — the
+  updated split must satisfy ``A_Ŝ x̂_k ≤ b_Ŝ + SET_TOL`` (one matrix–vector product; inside
+  Ŝ the rows (4.17a) give ``u_k ∈ U``). On a nonzero status ``u`` is not written and the
+  state is not advanced, so no input outside U is ever produced; the caller applies its own
+  fallback (e.g. the Type2 QP (4.21) on the host).
 * Gain transition law (3.20): after a new gain ``F_to`` arrives (at i = k+ℓ, when ``F_from`` is
   still running), ``F(i) = F_from + (j / (M−ℓ)) (F_to − F_from)`` with ``j = i − k − ℓ``,
   clamped at ``j = M − ℓ``; ``u = F(i) x``.
@@ -32,19 +40,31 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validation import as_matrix
-from ..errors import DimensionError
+from .._validation import as_matrix, as_vector, check_simplex, positive_float
+from ..errors import DimensionError, NotInSetError
 
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
+#: Default tolerance of the Ŝ membership test of the exported Type1 law (as
+#: :data:`lpvctrl.interpolation.controller.TYPE1_SET_TOL`).
+SET_TOL = 1e-8
+#: Status codes of the generated ``*_step``/``*_init``/``*_u0`` functions.
+STATUS = {"OK": 0, "ERR_INPUT": 1, "ERR_OUTSIDE": 2, "ERR_NOT_INIT": 3}
+
+
 @dataclass
 class Type1Law:
-    """Data of the Type1 law (4.20): vertex matrices of A and B2 and the gains K_1..K_m."""
+    """Data of the Type1 law (4.20): vertex matrices of A and B2, the gains K_1..K_m and the
+    rows ``S_A x̂ ≤ S_b`` of Ŝ checked after every update (``None``: no set check, only the
+    finiteness and simplex checks of the inputs)."""
 
     A: list
     B2: list
     gains: list
+    S_A: np.ndarray | None = None
+    S_b: np.ndarray | None = None
+    set_tol: float = SET_TOL
 
 
 @dataclass
@@ -63,7 +83,9 @@ def export_law(law, out_dir, prefix: str | None = None) -> list[Path]:
     if hasattr(law, "c_law"):
         law = law.c_law()
     if isinstance(law, Type1Law):
-        return export_type1(law.A, law.B2, law.gains, out_dir, prefix or "lpv_type1")
+        S = None if law.S_A is None and law.S_b is None else (law.S_A, law.S_b)
+        return export_type1(law.A, law.B2, law.gains, out_dir, prefix or "lpv_type1",
+                            S_hat=S, set_tol=law.set_tol)
     if isinstance(law, GainScheduleLaw):
         return export_gain_schedule(law.nx, law.nu, law.M, law.ell, out_dir,
                                     prefix or "lpv_gsched")
@@ -86,41 +108,20 @@ def _arr(name: str, a: np.ndarray) -> str:
     return f"static const double {name}[{flat.size}] = {{{body}}};\n"
 
 
-def type1_reference_step(A_vertices, B2_vertices, gains, xhat, x, delta_prev):
-    """NumPy reference of (4.20) in its drift-free form (the law the C code implements).
-
-    Returns ``(xhat_k, u_k)``.
-    """
-    d = np.asarray(delta_prev, dtype=float)
-    A = np.tensordot(d, np.asarray(A_vertices), axes=1)
-    B = np.tensordot(d, np.asarray(B2_vertices), axes=1)
-    m = len(gains)
-    nx = A.shape[0]
-    xh = np.asarray(xhat, dtype=float).reshape(m, nx)
-    pred = np.stack([(A + B @ K) @ xh[i] for i, K in enumerate(gains)])
-    new = pred + (np.asarray(x, dtype=float) - pred.sum(0)) / m
-    u = sum(K @ new[i] for i, K in enumerate(gains))
-    return new.ravel(), u
-
-
-def export_type1(A_vertices, B2_vertices, gains, out_dir, prefix: str = "lpv_type1") -> list[Path]:
-    """Write ``PREFIX.h`` and ``PREFIX.c`` implementing the Type1 law (4.20).
-
-    API of the generated code::
-
-        void PREFIX_init(const double xhat0[M*NX]);  /* x̂_0 from QP (4.19) */
-        void PREFIX_u0(double u[NU]);                /* u_0 = Σ K_i x̂ⁱ_0 */
-        void PREFIX_step(const double x[NX], const double delta_prev[NV], double u[NU]);
-        const double *PREFIX_xhat(void);             /* current split x̂, M*NX entries */
-    """
-    prefix = _check_prefix(prefix)
-    A_vertices = list(A_vertices)
+def _check_type1_data(A_vertices, B2_vertices, gains):
+    """Validate the vertex data of (4.20): ``(A list, B2 list, gains list, nx, nu)``."""
+    for name, v in (("A_vertices", A_vertices), ("B2_vertices", B2_vertices),
+                    ("gains", gains)):
+        if isinstance(v, (str, bytes)) or v is None or not hasattr(v, "__len__"):
+            raise DimensionError(f"{name} must be a list of matrices, got {type(v).__name__}")
+    A_vertices, B2_vertices, gains = list(A_vertices), list(B2_vertices), list(gains)
     if not A_vertices:
         raise DimensionError("at least one vertex of A is needed")
     nx = as_matrix(A_vertices[0], "A[0]").shape[0]
+    if nx == 0:
+        raise DimensionError("A[0] is empty: the state dimension must be >= 1")
     A_vertices = [as_matrix(a, f"A[{i}]", (nx, nx)) for i, a in enumerate(A_vertices)]
     nv = len(A_vertices)
-    B2_vertices = list(B2_vertices)
     if len(B2_vertices) != nv:
         raise DimensionError(f"{len(B2_vertices)} B2 vertices for {nv} A vertices")
     nu = as_matrix(B2_vertices[0], "B2[0]", (nx, None)).shape[1]
@@ -128,9 +129,102 @@ def export_type1(A_vertices, B2_vertices, gains, out_dir, prefix: str = "lpv_typ
         raise DimensionError("B2 has no columns: there is no input to compute")
     B2_vertices = [as_matrix(b, f"B2[{i}]", (nx, nu)) for i, b in enumerate(B2_vertices)]
     gains = [as_matrix(k, f"gains[{i}]", (nu, nx)) for i, k in enumerate(gains)]
-    m = len(gains)
-    if m == 0:
+    if not gains:
         raise DimensionError("at least one gain is needed")
+    return A_vertices, B2_vertices, gains, nx, nu
+
+
+def _check_set(S_hat, n: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """Rows ``(S_A, S_b)`` of Ŝ in R^n from a Polytope, an ``(A, b)`` pair or None."""
+    if S_hat is None:
+        return None
+    if hasattr(S_hat, "A") and hasattr(S_hat, "b"):
+        SA, Sb = S_hat.A, S_hat.b
+    elif isinstance(S_hat, tuple) and len(S_hat) == 2:
+        SA, Sb = S_hat
+    else:
+        raise DimensionError("S_hat must be a Polytope or a pair (A, b) of the rows of Ŝ")
+    SA = as_matrix(SA, "S_hat.A", (None, n))
+    Sb = as_vector(Sb, "S_hat.b", SA.shape[0])
+    if SA.shape[0] == 0:
+        raise DimensionError("S_hat has no rows")
+    return SA, Sb
+
+
+def type1_reference_step(A_vertices, B2_vertices, gains, xhat, x, delta_prev, S_hat=None,
+                         set_tol: float = SET_TOL):
+    """NumPy reference of (4.20) in its drift-free form (the law the C code implements).
+
+    Returns ``(xhat_k, u_k)``. Every argument is validated as the C law does: ``x`` and
+    ``xhat`` finite of the right length, ``delta_prev`` in the unit simplex; with ``S_hat``
+    (a Polytope or ``(A, b)``) the updated split must satisfy ``A x̂_k ≤ b + set_tol``.
+
+    Raises
+    ------
+    DimensionError
+        The C law's status ``ERR_INPUT`` (and wrong shapes of the data).
+    NotInSetError
+        The C law's status ``ERR_OUTSIDE``: the updated split left Ŝ (``.distance`` = largest
+        row violation).
+    """
+    A_vertices, B2_vertices, gains, nx, _ = _check_type1_data(A_vertices, B2_vertices, gains)
+    m = len(gains)
+    xh = as_vector(xhat, "xhat", m * nx).reshape(m, nx)
+    x = as_vector(x, "x", nx)
+    d = check_simplex(delta_prev, len(A_vertices), "delta_prev")
+    S = _check_set(S_hat, m * nx)
+    tol = positive_float(set_tol, "set_tol")
+    A = np.tensordot(d, np.asarray(A_vertices), axes=1)
+    B = np.tensordot(d, np.asarray(B2_vertices), axes=1)
+    pred = np.stack([(A + B @ K) @ xh[i] for i, K in enumerate(gains)])
+    new = pred + (x - pred.sum(0)) / m
+    if S is not None:
+        viol = float(np.max(S[0] @ new.ravel() - S[1]))
+        if not viol <= tol:  # NaN-safe
+            raise NotInSetError(
+                f"x = {x.tolist()}: the Type1 update (4.20) left Ŝ (largest row violation "
+                f"{viol:.3g} > {tol:g}); the C law returns ERR_OUTSIDE and no input",
+                distance=viol if np.isfinite(viol) else float("inf"))
+    u = sum(K @ new[i] for i, K in enumerate(gains))
+    if not np.all(np.isfinite(u)):
+        raise DimensionError(f"x = {x.tolist()} and xhat overflow: u is not finite")
+    return new.ravel(), u
+
+
+def export_type1(A_vertices, B2_vertices, gains, out_dir, prefix: str = "lpv_type1", *,
+                 S_hat=None, set_tol: float = SET_TOL) -> list[Path]:
+    """Write ``PREFIX.h`` and ``PREFIX.c`` implementing the Type1 law (4.20).
+
+    Parameters
+    ----------
+    A_vertices, B2_vertices : lists of (nx, nx) and (nx, nu) arrays
+    gains : list of (nu, nx) arrays ``K_1..K_m``
+    out_dir : path
+    prefix : str
+        A C identifier; the functions are ``PREFIX_init``, ``PREFIX_step``, …
+    S_hat : Polytope or (A, b), optional
+        Rows of Ŝ in R^{m·nx}; the generated step checks ``A x̂_k ≤ b + set_tol`` after every
+        update. Without it only the inputs are checked (finite, δ in the simplex) — export
+        from an interpolation design (``design.c_law()``) always includes Ŝ.
+    set_tol : float
+        Tolerance of the Ŝ test (Ŝ is ε-invariant; default :data:`SET_TOL`).
+
+    API of the generated code (status: ``PREFIX_OK`` = 0, ``PREFIX_ERR_INPUT`` = 1 (a
+    non-finite x, δ or x̂0, δ outside the simplex, or an overflow), ``PREFIX_ERR_OUTSIDE`` = 2
+    (x̂ outside Ŝ), ``PREFIX_ERR_NOT_INIT`` = 3 (no successful ``init`` yet)); on a nonzero
+    status ``u`` is not written and the state is unchanged::
+
+        int PREFIX_init(const double xhat0[M*NX]);   /* x̂_0 from QP (4.19); checked */
+        int PREFIX_u0(double u[NU]);                 /* u_0 = Σ K_i x̂ⁱ_0 */
+        int PREFIX_step(const double x[NX], const double delta_prev[NV], double u[NU]);
+        const double *PREFIX_xhat(void);             /* current split x̂, M*NX entries */
+    """
+    prefix = _check_prefix(prefix)
+    A_vertices, B2_vertices, gains, nx, nu = _check_type1_data(A_vertices, B2_vertices, gains)
+    nv, m = len(A_vertices), len(gains)
+    S = _check_set(S_hat, m * nx)
+    tol = positive_float(set_tol, "set_tol")
+    ns = 0 if S is None else S[0].shape[0]
     P = prefix.upper()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -141,51 +235,119 @@ def export_type1(A_vertices, B2_vertices, gains, out_dir, prefix: str = "lpv_typ
 #define {P}_NU {nu}
 #define {P}_NV {nv}
 #define {P}_M {m}
-void {prefix}_init(const double xhat0[{P}_M * {P}_NX]);
-void {prefix}_u0(double u[{P}_NU]);
-void {prefix}_step(const double x[{P}_NX], const double delta_prev[{P}_NV], double u[{P}_NU]);
+#define {P}_NS {ns} /* rows of the set check A x̂ <= b + SET_TOL (0: no set check) */
+#define {P}_SET_TOL {tol!r}
+/* status codes: on a nonzero status u is not written and the state is unchanged */
+#define {P}_OK 0
+#define {P}_ERR_INPUT 1     /* x, delta_prev or xhat0 not finite, delta_prev not in the simplex, overflow */
+#define {P}_ERR_OUTSIDE 2   /* the split left S_hat: x_k not in S, or delta/w not admissible */
+#define {P}_ERR_NOT_INIT 3  /* no successful {prefix}_init yet */
+int {prefix}_init(const double xhat0[{P}_M * {P}_NX]);
+int {prefix}_u0(double u[{P}_NU]);
+int {prefix}_step(const double x[{P}_NX], const double delta_prev[{P}_NV], double u[{P}_NU]);
 const double *{prefix}_xhat(void);
 #endif
 """
-    c = [f'/* Type1 interpolating controller (4.20), generated by lpvctrl. */\n#include "{prefix}.h"\n\n']
+    c = [f'/* Type1 interpolating controller (4.20), generated by lpvctrl. */\n#include <math.h> /* isfinite (a C99 macro: no libm needed) */\n#include "{prefix}.h"\n\n']
     c.append(_arr(f"{prefix}_A", np.stack(A_vertices)))
     c.append(_arr(f"{prefix}_B", np.stack(B2_vertices)))
     c.append(_arr(f"{prefix}_K", np.stack(gains)))
+    if S is not None:
+        c.append(_arr(f"{prefix}_SA", S[0]))
+        c.append(_arr(f"{prefix}_Sb", S[1]))
+        set_check = f"""
+/* 1 when A x̂ <= b + SET_TOL holds for every row of S_hat (NaN fails the test). Four partial
+   sums per row break the add-latency chain (measured ~3x faster at -O2); the rounding of the
+   row products is far below SET_TOL. */
+static int {prefix}_in_set(const double xh[{P}_M * {P}_NX])
+{{
+    int r, c;
+    for (r = 0; r < {P}_NS; ++r) {{
+        const double *a = &{prefix}_SA[r * {P}_M * {P}_NX];
+        double s0 = 0.0, s1 = 0.0, s2 = 0.0, s3 = 0.0;
+        for (c = 0; c + 3 < {P}_M * {P}_NX; c += 4) {{
+            s0 += a[c] * xh[c];
+            s1 += a[c + 1] * xh[c + 1];
+            s2 += a[c + 2] * xh[c + 2];
+            s3 += a[c + 3] * xh[c + 3];
+        }}
+        for (; c < {P}_M * {P}_NX; ++c) s0 += a[c] * xh[c];
+        if (!((s0 + s1) + (s2 + s3) <= {prefix}_Sb[r] + {P}_SET_TOL)) return 0;
+    }}
+    return 1;
+}}
+"""
+    else:
+        set_check = f"""
+/* exported without the rows of S_hat: no set check (inputs are still checked) */
+static int {prefix}_in_set(const double xh[{P}_M * {P}_NX])
+{{
+    (void)xh;
+    return 1;
+}}
+"""
     c.append(f"""
 static struct {{
     double xhat[{P}_M * {P}_NX];
     double u0[{P}_NU];
+    int ready; /* static storage starts at 0: not initialized */
 }} {prefix}_state;
+{set_check}
+static int {prefix}_all_finite(const double *v, int n)
+{{
+    int j;
+    for (j = 0; j < n; ++j) if (!isfinite(v[j])) return 0;
+    return 1;
+}}
 
-static void {prefix}_output(double u[{P}_NU])
+static void {prefix}_output(const double xh[{P}_M * {P}_NX], double u[{P}_NU])
 {{
     int i, r, c;
     for (r = 0; r < {P}_NU; ++r) u[r] = 0.0;
     for (i = 0; i < {P}_M; ++i)
         for (r = 0; r < {P}_NU; ++r)
             for (c = 0; c < {P}_NX; ++c)
-                u[r] += {prefix}_K[(i * {P}_NU + r) * {P}_NX + c] * {prefix}_state.xhat[i * {P}_NX + c];
+                u[r] += {prefix}_K[(i * {P}_NU + r) * {P}_NX + c] * xh[i * {P}_NX + c];
 }}
 
-void {prefix}_init(const double xhat0[{P}_M * {P}_NX])
+int {prefix}_init(const double xhat0[{P}_M * {P}_NX])
 {{
+    double u0[{P}_NU];
     int j;
+    if (!{prefix}_all_finite(xhat0, {P}_M * {P}_NX)) return {P}_ERR_INPUT;
+    if (!{prefix}_in_set(xhat0)) return {P}_ERR_OUTSIDE;
+    {prefix}_output(xhat0, u0);
+    if (!{prefix}_all_finite(u0, {P}_NU)) return {P}_ERR_INPUT;
     for (j = 0; j < {P}_M * {P}_NX; ++j) {prefix}_state.xhat[j] = xhat0[j];
-    {prefix}_output({prefix}_state.u0);
+    for (j = 0; j < {P}_NU; ++j) {prefix}_state.u0[j] = u0[j];
+    {prefix}_state.ready = 1;
+    return {P}_OK;
 }}
 
-void {prefix}_u0(double u[{P}_NU])
+int {prefix}_u0(double u[{P}_NU])
 {{
     int r;
+    if (!{prefix}_state.ready) return {P}_ERR_NOT_INIT;
     for (r = 0; r < {P}_NU; ++r) u[r] = {prefix}_state.u0[r];
+    return {P}_OK;
 }}
 
 const double *{prefix}_xhat(void) {{ return {prefix}_state.xhat; }}
 
-void {prefix}_step(const double x[{P}_NX], const double delta_prev[{P}_NV], double u[{P}_NU])
+int {prefix}_step(const double x[{P}_NX], const double delta_prev[{P}_NV], double u[{P}_NU])
 {{
     double A[{P}_NX * {P}_NX], B[{P}_NX * {P}_NU], pred[{P}_M * {P}_NX], v[{P}_NX];
+    double un[{P}_NU], dsum = 0.0;
     int i, j, r, c, q;
+    if (!{prefix}_state.ready) return {P}_ERR_NOT_INIT;
+    if (!{prefix}_all_finite(x, {P}_NX) || !{prefix}_all_finite(delta_prev, {P}_NV))
+        return {P}_ERR_INPUT;
+    for (q = 0; q < {P}_NV; ++q) {{
+        if (!(delta_prev[q] >= -1e-9)) return {P}_ERR_INPUT;
+        dsum += delta_prev[q];
+    }}
+    if (!(dsum - 1.0 <= 1e-9 * ({P}_NV > 1 ? {P}_NV : 1) && 1.0 - dsum <= 1e-9 * ({P}_NV > 1 ? {P}_NV : 1)))
+        return {P}_ERR_INPUT;
     for (j = 0; j < {P}_NX * {P}_NX; ++j) A[j] = 0.0;
     for (j = 0; j < {P}_NX * {P}_NU; ++j) B[j] = 0.0;
     for (q = 0; q < {P}_NV; ++q) {{
@@ -214,8 +376,15 @@ void {prefix}_step(const double x[{P}_NX], const double delta_prev[{P}_NV], doub
     /* v = (x - Σ pred_i) / m : the estimated B1 w / m of (4.20) */
     for (r = 0; r < {P}_NX; ++r) v[r] /= (double){P}_M;
     for (i = 0; i < {P}_M; ++i)
-        for (r = 0; r < {P}_NX; ++r) {prefix}_state.xhat[i * {P}_NX + r] = pred[i * {P}_NX + r] + v[r];
-    {prefix}_output(u);
+        for (r = 0; r < {P}_NX; ++r) pred[i * {P}_NX + r] += v[r];
+    /* the new split is committed only if it lies in S_hat (then u is in U by (4.17a)) */
+    if (!{prefix}_all_finite(pred, {P}_M * {P}_NX)) return {P}_ERR_INPUT;
+    if (!{prefix}_in_set(pred)) return {P}_ERR_OUTSIDE;
+    {prefix}_output(pred, un);
+    if (!{prefix}_all_finite(un, {P}_NU)) return {P}_ERR_INPUT;
+    for (j = 0; j < {P}_M * {P}_NX; ++j) {prefix}_state.xhat[j] = pred[j];
+    for (r = 0; r < {P}_NU; ++r) u[r] = un[r];
+    return {P}_OK;
 }}
 """)
     hp, cp_ = out / f"{prefix}.h", out / f"{prefix}.c"
