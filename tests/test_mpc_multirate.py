@@ -142,9 +142,14 @@ def test_lyapunov_bound_non_increasing_every_step_and_multirate(plant, rng):
 @pytest.mark.parametrize("kw, match", [
     (dict(M=0), "M must be"), (dict(M=2, ell=3), "ell must satisfy"),
     (dict(M=2, ell=2, interpolate=True), "needs M > ell"), (dict(deadline=-1.0), "deadline"),
+    (dict(M=2.5), "M must be an integer"), (dict(M=True), "M must be an integer"),
+    (dict(ell=-1), "ell must be >= 0"), (dict(interpolate="no"), "interpolate must be True"),
+    (dict(deadline=float("nan")), "deadline"), (dict(deadline="1"), "deadline"),
+    (dict(fault_injector=3), "fault_injector must be callable"),
+    (dict(previous_gain_lmis=1), "previous_gain_lmis must be True"),
 ])
 def test_bad_policy(plant, kw, match):
-    with pytest.raises(lc.DimensionError, match=match):
+    with pytest.raises(lc.ArgumentError, match=match):
         MultirateMPC(plant, Q1, R, **kw)
 
 
@@ -177,3 +182,35 @@ def test_first_update_reuses_the_initial_solution_exactly(plant, policy):
     args = (X0, ctl.initial.F) if mpc.multirate else (X0,)
     real = mpc.rebuilt(backend="cvxpy").solve(*args)
     assert real.gamma == pytest.approx(ctl.initial.gamma, rel=1e-4)
+
+
+def test_online_calls_validated(plant):
+    """step() before reset() is NotInitializedError; NaN/complex/huge states are refused
+    without advancing the controller."""
+    ctl = MultirateMPC(plant, Q1, R, M=3, ell=1, **KW)
+    with pytest.raises(lc.NotInitializedError, match=r"reset\(x0\) before step"):
+        ctl.step(X0)
+    with pytest.raises(lc.NotInitializedError, match="reset"):
+        ctl.gain(0)
+    with pytest.raises(RuntimeError):          # NotInitializedError is still a RuntimeError
+        ctl.step(X0)
+    with pytest.raises(lc.DimensionError, match="^x0 contains NaN"):
+        ctl.reset([np.nan, 0.0])
+    with pytest.raises(lc.InfeasibleError, match=r"x0 = \[100.0, 0.0\]"):
+        ctl.reset([100.0, 0.0])
+    ctl.reset(X0)
+    ctl.step(X0)
+    for bad, match in (([np.nan, 0.0], "^x contains NaN"), ([np.inf, 1.0], "^x contains NaN"),
+                       (np.array([1.0 + 2j, 0.0]), "^x must be real"), ([1.0], "^x has length"),
+                       ([True, False], "^x must be real numbers"), ("ab", "^x must be a real"),
+                       (-1.7e308 * np.sign(ctl.running_gain[0]), "too large")):
+        k = ctl.k
+        with pytest.raises(lc.DimensionError, match=match):
+            ctl.step(bad)
+        assert ctl.k == k
+    u = ctl.step(X0)
+    assert np.all(np.isfinite(u))
+    with pytest.raises(lc.ArgumentError, match="current period"):
+        ctl.gain(ctl.k + 10)
+    with pytest.raises(lc.ArgumentError, match="k must be an integer"):
+        ctl.gain(True)

@@ -249,3 +249,35 @@ def test_bad_online_input(mpc):
         mpc.step([0.1, 0.0], 2.5)
     with pytest.raises(DimensionError, match="ell must be a cell index"):
         mpc.solve([0.1, 0.0], 7)
+
+
+@pytest.mark.parametrize("x, rho, match", [
+    ([np.inf, 0.0], 0.5, "^x contains NaN"),
+    (np.array([0.1 + 0.5j, 0.0]), 0.5, "^x must be real"),
+    ([True, False], 0.5, "^x must be real numbers"),
+    ("0.1", 0.5, "^x must be a real"),
+    ([1e160, 0.0], 0.5, "^x is too large"),
+    ([0.1, 0.0], np.nan, "^rho contains NaN"),
+    ([0.1, 0.0], 0.5 + 0j, "^rho must be real"),
+    ([0.1, 0.0], [0.5, 0.5], "^rho has length 2"),
+    ([0.1, 0.0], True, "^rho must be real numbers"),
+    ([0.1, 0.0], None, "^rho must be a real"),
+])
+def test_step_rejects_hostile_arguments(mpc, x, rho, match):
+    mpc.reset()
+    with pytest.raises(DimensionError, match=match):
+        mpc.step(x, rho)
+    assert mpc.k == 0 and not mpc.history
+
+
+@pytest.mark.parametrize("ell", [True, 1.0, -1, 2, "0", None])
+def test_solve_rejects_bad_cell_index(mpc, ell):
+    """ell=True was accepted as cell 1 (bool is an int)."""
+    with pytest.raises(DimensionError, match="ell must be a cell index"):
+        mpc.solve([0.1, 0.0], ell)
+
+
+@pytest.mark.parametrize("ell", [True, 1.0, -1, 2, "0"])
+def test_select_cell_rejects_bad_cell_index(mpc, ell):
+    with pytest.raises(DimensionError, match="ell must be a cell index"):
+        mpc.select_cell(0.5, ell)

@@ -35,7 +35,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import DimensionError, InfeasibleError, LpvError, SolverError
+from .._validation import as_vector, count, flag, positive_float
+from ..errors import (
+    ArgumentError,
+    DimensionError,
+    InfeasibleError,
+    LpvError,
+    NotInitializedError,
+    SolverError,
+)
 from .kothare import MPCSolution, RobustMPC
 
 
@@ -80,21 +88,35 @@ class MultirateMPC:
         ``fault_injector(k) -> None | "infeasible" | "exception" | "inaccurate" | "deadline"``;
         simulates a failing solve at update instant ``k`` (the solve is still run for
         "deadline" and "inaccurate", and its result discarded).
+
+    Raises
+    ------
+    ArgumentError
+        ``M``/``ell`` not integers (booleans and 2.5 are refused) or out of range, a
+        non-boolean ``interpolate``/``previous_gain_lmis``, a deadline that is not a positive
+        number, a ``fault_injector`` that is not callable.
+    NotInitializedError
+        :meth:`step` or :meth:`gain` before :meth:`reset`.
     """
 
     def __init__(self, sys, Q1, R, *, M: int = 1, ell: int = 0, interpolate: bool = False,
                  previous_gain_lmis: bool | None = None, deadline: float | None = None,
                  fault_injector: Callable[[int], str | None] | None = None, **mpc_kw):
-        M, ell = int(M), int(ell)
-        if M < 1:
-            raise DimensionError(f"M must be ≥ 1, got {M}")
-        if not 0 <= ell <= M:
-            raise DimensionError(f"ell must satisfy 0 ≤ ell ≤ M = {M}, got {ell}")
+        M = count(M, "M", 1)
+        ell = count(ell, "ell")
+        if not ell <= M:
+            raise ArgumentError(f"ell must satisfy 0 ≤ ell ≤ M = {M}, got {ell}")
+        interpolate = flag(interpolate, "interpolate")
         if interpolate and M - ell < 1:
-            raise DimensionError("interpolation (3.20) needs M > ell")
-        if deadline is not None and not deadline > 0:
-            raise DimensionError(f"deadline must be positive seconds, got {deadline}")
-        self.M, self.ell, self.interpolate = M, ell, bool(interpolate)
+            raise ArgumentError("interpolation (3.20) needs M > ell")
+        if deadline is not None:
+            deadline = positive_float(deadline, "deadline (seconds)", allow_inf=True)
+        if fault_injector is not None and not callable(fault_injector):
+            raise ArgumentError(f"fault_injector must be callable, got "
+                                f"{type(fault_injector).__name__}")
+        if previous_gain_lmis is not None:
+            previous_gain_lmis = flag(previous_gain_lmis, "previous_gain_lmis")
+        self.M, self.ell, self.interpolate = M, ell, interpolate
         self.deadline = deadline
         self.fault_injector = fault_injector
         self.base = RobustMPC(sys, Q1, R, **mpc_kw)  # (3.10): start, and the every-step policy
@@ -118,9 +140,25 @@ class MultirateMPC:
 
     # ------------------------------------------------------------------------------
     def reset(self, x0) -> MPCSolution:
-        """Solve (3.10) at ``x0`` (raises InfeasibleError when no safe gain exists)."""
+        """Solve (3.10) at ``x0`` (raises InfeasibleError when no safe gain exists).
+
+        Raises
+        ------
+        DimensionError
+            ``x0`` of the wrong length, not real or not finite.
+        InfeasibleError, SolverError
+            From (3.10) at ``x0`` (the message names ``x0``).
+        """
+        x0 = as_vector(x0, "x0", self.nx)
         self._reset_state()
-        sol = self.base.solve(x0)
+        try:
+            sol = self.base.solve(x0)
+        except InfeasibleError as exc:
+            raise InfeasibleError(f"reset: no safe initial gain at x0 = {x0.tolist()}: {exc}",
+                                  status=exc.status, margin=exc.margin) from exc
+        except SolverError as exc:
+            raise SolverError(f"reset: (3.10) at x0 = {x0.tolist()}: {exc}", status=exc.status,
+                              attempts=exc.attempts) from exc
         self.initial = sol
         self.F_old = self.F_new = sol.F
         self.solutions.append((0, sol))
@@ -178,7 +216,16 @@ class MultirateMPC:
                 self.solutions.append((k, sol))
 
     def gain(self, k: int) -> np.ndarray:
-        """The gain in force at sample ``k`` (after the bookkeeping of :meth:`step`)."""
+        """The gain in force at sample ``k`` (after the bookkeeping of :meth:`step`).
+
+        ``k`` is a sample of the current period, ``k_update ≤ k < k_update + M``.
+        """
+        if self.k_update is None:
+            raise NotInitializedError("call reset(x0) and step() before gain(k)")
+        k = count(k, "k")
+        if not self.k_update <= k < self.k_update + self.M:
+            raise ArgumentError(f"k = {k} is not a sample of the current period "
+                                f"[{self.k_update}, {self.k_update + self.M})")
         t = k - self.k_update
         if self.F_new is self.F_old or t < self.ell:
             return self.F_old
@@ -188,10 +235,24 @@ class MultirateMPC:
         return self.F_old + w * (self.F_new - self.F_old)
 
     def step(self, x) -> np.ndarray:
-        """Control input at the current sample for the measured state ``x``; advances time."""
+        """Control input at the current sample for the measured state ``x``; advances time.
+
+        Raises
+        ------
+        NotInitializedError
+            Before :meth:`reset`.
+        DimensionError
+            ``x`` of the wrong length, not real or not finite, or so large that ``u = F x``
+            overflows (then nothing is advanced).
+        """
         if self.F_old is None:
-            raise RuntimeError("call reset(x0) before step()")
+            raise NotInitializedError("call reset(x0) before step()")
         x = self.base.check_state(x)
+        with np.errstate(over="ignore", invalid="ignore"):
+            finite = np.all(np.isfinite(self.F_old @ x)) and np.all(np.isfinite(self.F_new @ x))
+        if not finite:
+            # checked before any bookkeeping, so a refused x leaves the controller unchanged
+            raise DimensionError(f"x = {x.tolist()} is too large: u = F x overflows")
         k = self.k
         self._adopt(k)  # a result due now (with M = ℓ it is due exactly at the next update)
         if k % self.M == 0:
@@ -203,8 +264,13 @@ class MultirateMPC:
             self._pending = (k + self.ell, sol)
             self._adopt(k)  # ℓ = 0: available at once
         F = self.gain(k)
+        u = F @ x
+        if not np.all(np.isfinite(u)):
+            # only a gain adopted at this very sample can get here (the running and target
+            # gains were checked above); the result is refused all the same
+            raise DimensionError(f"x = {x.tolist()} is too large: u = F x overflows")
         self.k += 1
-        return F @ x
+        return u
 
     @property
     def n_faults(self) -> int:

@@ -498,10 +498,9 @@ class PiecewiseMPC:
         SolverError
             Every solver failed.
         """
-        x = as_vector(x, "x", self.nx)
+        x = self._check_x(x)
+        ell = self._check_ell(ell)
         K = self.sys.n_cells
-        if not (isinstance(ell, (int, np.integer)) and 0 <= ell < K):
-            raise DimensionError(f"ell must be a cell index in 0..{K - 1}, got {ell!r}")
         nrm = float(np.linalg.norm(x))
         if nrm > 0:
             s = max(nrm, SCALE_FLOOR * float(np.min(self.u_max)))
@@ -535,6 +534,25 @@ class PiecewiseMPC:
             solver=rep.solver, solve_time=rep.solve_time, wall_time=rep.wall_time,
             certificate=rep.certificate)
 
+    # ------------------------------------------------------------------ argument checks
+    def _check_x(self, x) -> np.ndarray:
+        """A real finite state of length nx with a representable ``‖x‖²`` (the SDP is solved at
+        ``x/‖x‖`` and its solution scaled back by ``‖x‖²``)."""
+        x = as_vector(x, "x", self.nx)
+        with np.errstate(over="ignore"):
+            sq = float(x @ x)
+        if not np.isfinite(sq):
+            raise DimensionError(f"x is too large: ‖x‖² overflows (max |x_i| = "
+                                 f"{float(np.max(np.abs(x))):.3g})")
+        return x
+
+    def _check_ell(self, ell) -> int:
+        K = self.sys.n_cells
+        if isinstance(ell, (bool, np.bool_)) or not isinstance(ell, (int, np.integer)) \
+                or not 0 <= ell < K:
+            raise DimensionError(f"ell must be a cell index in 0..{K - 1}, got {ell!r}")
+        return int(ell)
+
     # ------------------------------------------------------------------ on-line policy
     def reset(self) -> None:
         """Forget the previous cell, the last certified solution and the fault log."""
@@ -553,6 +571,9 @@ class PiecewiseMPC:
             ρ outside Θ, or no cell containing ρ is reachable from ``ell`` in ``S``.
         """
         part = self.sys.partition
+        rho = as_vector(rho, "rho", part.n_rho)
+        if ell is not None:
+            ell = self._check_ell(ell)
         found = part.cells_containing(rho, tol=CELL_TOL)
         if not found:
             part.locate(rho)  # raises NotInSetError with the distance
@@ -583,11 +604,12 @@ class PiecewiseMPC:
         NotInSetError
             ρ(k) outside Θ or the transition is not in ``S``.
         DimensionError
-            ``x`` of the wrong size or not finite.
+            ``x``/``rho`` of the wrong size, not real (complex, boolean, string) or not finite;
+            ``x`` whose 2-norm overflows.
         InfeasibleError, SolverError
             Only when no certified solution exists yet (first sample).
         """
-        x = as_vector(x, "x", self.nx)
+        x = self._check_x(x)
         rho_v = as_vector(rho, "rho", self.sys.partition.n_rho)
         if self.cell_prev is None:
             ell = self.select_cell(rho_v, None)  # ρ(−1) = ρ(0)
@@ -623,9 +645,10 @@ class PiecewiseMPC:
             if self.last is None:
                 if event.kind == "infeasible":
                     raise InfeasibleError(
-                        f"no certified solution of (3.31) at the initial state: {event.message}",
-                        status=event.message)
-                raise InfeasibleError(f"no certified solution yet: {event.message}")
+                        f"no certified solution of (3.31) at the initial state x = "
+                        f"{x.tolist()}: {event.message}", status=event.message)
+                raise InfeasibleError(f"no certified solution yet at x = {x.tolist()}: "
+                                      f"{event.message}")
             self.events.append(event)
         used = self.last
         x_apply = x
