@@ -124,3 +124,54 @@ def test_bad_inputs():
         error_certificate(P, K=[[1.0, 0.0], [0.0, 0.0]])
     with pytest.raises(DimensionError, match="must be > 0"):
         error_matrix(P, [0.0])
+
+
+def _ok_inputs(N=3):
+    x = np.zeros((N, 6))
+    x[:, 2], x[:, 3] = 0.7, 10.0
+    return x, np.zeros((N, 2)), np.zeros((N, 2)), FrameState(13.0, 0.0, 0.01, 0.0)
+
+
+@pytest.mark.parametrize("which, bad, match", [
+    ("x", lambda x: np.where(np.arange(6) == 0, np.nan, x), "^x contains NaN"),
+    ("x", lambda x: x.astype(complex) + 1e-3j, "^x must be real"),
+    ("x", lambda x: x[:, :5], r"^x has shape \(3, 5\)"),
+    ("x", lambda x: np.where(np.arange(6) == 3, -1.0, x), r"speed v\) must be > 0"),
+    ("z3c", lambda z: z[:2], r"^z3c has shape \(2, 2\), expected \(3, 2\)"),
+    ("z3c", lambda z: z + np.inf, "^z3c contains NaN"),
+    ("vc", lambda v: v.astype(bool), "^vc must be real numbers"),
+    ("vc", lambda v: v + 1.7e308, "^uc is not finite"),
+])
+def test_inverse_control_rejects_hostile_inputs(which, bad, match):
+    """Regression: NaN states gave NaN inputs, complex ones were silently made real."""
+    x, z3c, vc, fr = _ok_inputs()
+    args = dict(x=x, z3c=z3c, vc=vc)
+    args[which] = bad(args[which])
+    with pytest.raises(DimensionError, match=match):
+        inverse_control(P, args["x"], args["z3c"], args["vc"], fr)
+
+
+def test_inverse_control_rejects_bad_frame_and_params():
+    from lpvctrl.errors import ArgumentError
+
+    x, z3c, vc, fr = _ok_inputs()
+    with pytest.raises(DimensionError, match=r"^fr.c must be a finite"):
+        inverse_control(P, x, z3c, vc, FrameState(13.0, 0.0, np.nan, 0.0))
+    with pytest.raises(ArgumentError, match="fr must be a FrameState"):
+        inverse_control(P, x, z3c, vc, (13.0, 0.0, 0.0, 0.0))
+    with pytest.raises(ArgumentError, match="params must be VehicleParameters"):
+        inverse_control(dict(VEHICLE), x, z3c, vc, fr)
+    assert np.all(np.isfinite(inverse_control(P, x, z3c, vc, fr)))
+
+
+def test_external_feedback_validated():
+    from lpvctrl.formation import external_feedback
+
+    J = np.tile(np.eye(2), (3, 1, 1))
+    with pytest.raises(DimensionError, match="^z2 contains NaN"):
+        external_feedback(np.eye(2), J, np.full((3, 2), np.nan))
+    with pytest.raises(DimensionError, match=r"^JA2 has shape \(3, 3, 3\)"):
+        external_feedback(np.eye(2), np.zeros((3, 3, 3)), np.zeros((3, 2)))
+    with pytest.raises(DimensionError, match="^W_inv must be real"):
+        external_feedback(np.eye(2) * 1j, J, np.zeros((3, 2)))
+    np.testing.assert_allclose(external_feedback(np.eye(2), J, np.ones((3, 2))), -1.0)

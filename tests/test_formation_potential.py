@@ -73,3 +73,22 @@ def test_bad_inputs():
         POT.gradient(np.zeros((4, 2)))
     with pytest.raises(DimensionError, match="d must be positive"):
         FormationPotential(TARGETS, d=0.0)
+
+
+def test_hostile_positions_and_high_level_inputs():
+    """Regression: NaN positions gave a NaN gradient; complex ones were silently made real."""
+    from lpvctrl.errors import ArgumentError
+
+    Z = np.array(TARGETS, dtype=float)
+    with pytest.raises(DimensionError, match="positions contain NaN"):
+        POT.gradient(np.where(Z == Z[0, 0], np.nan, Z))
+    with pytest.raises(DimensionError, match="positions must be real"):
+        POT.value(Z.astype(complex))
+    with pytest.raises(DimensionError, match="^Z2 has shape"):
+        high_level_control(POT, Z, np.zeros((2, 2)))
+    with pytest.raises(DimensionError, match="^Z2 contains NaN"):
+        high_level_control(POT, Z, np.full_like(Z, np.inf))
+    with pytest.raises(ArgumentError, match="^k must be > 0"):
+        high_level_control(POT, Z, np.zeros_like(Z), k=-1.0)
+    with pytest.raises(ArgumentError, match="gradient"):
+        high_level_control(object(), Z, np.zeros_like(Z))

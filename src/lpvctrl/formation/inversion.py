@@ -38,7 +38,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import DimensionError, InfeasibleError
+from .._validation import as_matrix
+from ..errors import ArgumentError, DimensionError, InfeasibleError
 from ..lmi import quadratic_stability
 from ..lmi.stability import affine_vertices
 from .vehicle import VehicleParameters, check_speed
@@ -115,6 +116,25 @@ class FrameState:
     dc: float
 
 
+def check_frame(fr, name: str = "fr") -> FrameState:
+    """A :class:`FrameState` with finite real entries."""
+    if not isinstance(fr, FrameState):
+        raise ArgumentError(f"{name} must be a FrameState, got {type(fr).__name__}")
+    for k in ("s_dot", "s_ddot", "c", "dc"):
+        v = getattr(fr, k)
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer,
+                                                                 np.floating)) \
+                or not np.isfinite(v):
+            raise DimensionError(f"{name}.{k} must be a finite real number, got {v!r}")
+    return fr
+
+
+def check_rows(value, name: str, ncols: int, n: int | None = None) -> np.ndarray:
+    """``value`` as a finite real (N, ncols) array (one row per vehicle; a 1-D array is one
+    vehicle)."""
+    return as_matrix(value, name, (n, ncols))
+
+
 def inverse_control(params: VehicleParameters, x: np.ndarray, z3c: np.ndarray, vc: np.ndarray,
                     fr: FrameState) -> np.ndarray:
     """Dynamic-inversion control ``uc = [δ, α]`` of (2.20), vectorized over vehicles.
@@ -123,7 +143,32 @@ def inverse_control(params: VehicleParameters, x: np.ndarray, z3c: np.ndarray, v
     ----------
     x : (N, 6) plant states ``[s1, y1, θ, v, β, r]`` (only x1, x2 are used: z1, z2 measured)
     z3c : (N, 2) estimator states; vc : (N, 2) high-level input ``v`` of (2.20).
+
+    Raises
+    ------
+    DimensionError
+        Wrong shapes, non-real or non-finite data, a speed ``v ≤ 0`` (the inverse needs
+        ``v > 0``), or data so large that ``uc`` overflows.
+    ArgumentError
+        ``params`` or ``fr`` of the wrong type.
     """
+    if not isinstance(params, VehicleParameters):
+        raise ArgumentError(f"params must be VehicleParameters, got {type(params).__name__}")
+    x = check_rows(x, "x", 6)
+    N = x.shape[0]
+    z3c = check_rows(z3c, "z3c", 2, N)
+    vc = check_rows(vc, "vc", 2, N)
+    fr = check_frame(fr)
+    check_speed(x[:, 3], "x[:, 3] (speed v)")
+    with np.errstate(over="ignore", invalid="ignore"):
+        uc = _inverse_control(params, x, z3c, vc, fr)
+    if not np.all(np.isfinite(uc)):
+        raise DimensionError("uc is not finite: x, z3c, vc or fr are too large for double "
+                             "precision (overflow)")
+    return uc
+
+
+def _inverse_control(params, x, z3c, vc, fr) -> np.ndarray:
     x1, x2 = x[:, 0:2], x[:, 2:4]
     v = x2[:, 1]
     z2 = output_map(x1, x2, fr.s_dot, fr.c)

@@ -24,12 +24,32 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validation import as_matrix, as_real_array
 from ..errors import DimensionError
 
 
 def external_feedback(W_inv: np.ndarray, JA2: np.ndarray, z2: np.ndarray) -> np.ndarray:
-    """``wⁱ = −(Wⁱ)⁻¹ (Jx2ⁱ A2ⁱ)ᵀ z2ⁱ`` (2.29), vectorized: JA2 (N, 2, 2), z2 (N, 2)."""
-    return -np.einsum("ij,nkj,nk->ni", W_inv, JA2, z2)
+    """``wⁱ = −(Wⁱ)⁻¹ (Jx2ⁱ A2ⁱ)ᵀ z2ⁱ`` (2.29), vectorized: JA2 (N, 2, 2), z2 (N, 2).
+
+    Raises
+    ------
+    DimensionError
+        Wrong shapes, non-real or non-finite data, or an overflowing result.
+    """
+    W_inv = as_matrix(W_inv, "W_inv", (2, 2))
+    J = as_real_array(JA2, "JA2", "array")
+    if J.ndim == 2:
+        J = J[None]
+    if J.ndim != 3 or J.shape[1:] != (2, 2):
+        raise DimensionError(f"JA2 has shape {J.shape}, expected (N, 2, 2)")
+    if not np.all(np.isfinite(J)):
+        raise DimensionError("JA2 contains NaN or inf")
+    z2 = as_matrix(z2, "z2", (J.shape[0], 2))
+    with np.errstate(over="ignore", invalid="ignore"):
+        w = -np.einsum("ij,nkj,nk->ni", W_inv, J, z2)
+    if not np.all(np.isfinite(w)):
+        raise DimensionError("w is not finite: W_inv, JA2 or z2 are too large (overflow)")
+    return w
 
 
 def storage(V: float, z2: np.ndarray, e3: np.ndarray, W: np.ndarray) -> float:

@@ -36,7 +36,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ..errors import DimensionError
+from .._validation import as_matrix, as_real_array, positive_float
+from ..errors import ArgumentError, DimensionError
 
 
 @runtime_checkable
@@ -63,8 +64,30 @@ def mu_prime(x, M: float = 4.0, m: float = 0.1) -> np.ndarray:
 
 def high_level_control(potential: Potential, Z1: np.ndarray, Z2: np.ndarray,
                        k: float = 1.0) -> np.ndarray:
-    """``vc = −∂V/∂ζ1 − k ζ2`` (2.23–2.24)."""
-    return -potential.gradient(Z1) - k * Z2
+    """``vc = −∂V/∂ζ1 − k ζ2`` (2.23–2.24).
+
+    Raises
+    ------
+    DimensionError
+        ``Z1``/``Z2`` of different or wrong shapes (N, 2), non-real or non-finite, or an
+        overflowing result.
+    ArgumentError
+        ``k`` not a positive number (2.23 needs damping ``k > 0``), ``potential`` without a
+        gradient.
+    """
+    if not callable(getattr(potential, "gradient", None)):
+        raise ArgumentError(f"potential must have a gradient(Z) method, got "
+                            f"{type(potential).__name__}")
+    k = positive_float(k, "k")
+    Z1 = as_matrix(Z1, "Z1", (None, 2))
+    Z2 = as_matrix(Z2, "Z2", Z1.shape)
+    G = np.asarray(potential.gradient(Z1), dtype=float)
+    with np.errstate(over="ignore", invalid="ignore"):
+        vc = -G - k * Z2
+    if vc.shape != Z1.shape or not np.all(np.isfinite(vc)):
+        raise DimensionError("vc is not finite (or the potential's gradient has the wrong "
+                             "shape): Z1, Z2 or k are too large")
+    return vc
 
 
 @dataclass
@@ -110,10 +133,12 @@ class FormationPotential:
         return self.targets.shape[0]
 
     def _check(self, Z) -> np.ndarray:
-        Z = np.asarray(Z, dtype=float)
+        Z = as_real_array(Z, "positions", "matrix")
         if Z.shape != self.targets.shape:
             raise DimensionError(f"positions have shape {Z.shape}, expected {self.targets.shape} "
                                  f"(one row per vehicle, {self.n} vehicles)")
+        if not np.all(np.isfinite(Z)):
+            raise DimensionError("positions contain NaN or inf")
         return Z
 
     def value(self, Z) -> float:
@@ -122,8 +147,11 @@ class FormationPotential:
         e = np.hypot(*(Z - self.targets).T)
         dist = self.pair_distances(Z)
         np.fill_diagonal(dist, np.inf)
-        return float(self.kV * (np.sum(mu(e, self.M, self.m))
-                                + np.sum(mu(self.d - dist, self.M, self.m))))
+        V = float(self.kV * (np.sum(mu(e, self.M, self.m))
+                             + np.sum(mu(self.d - dist, self.M, self.m))))
+        if not np.isfinite(V):
+            raise DimensionError("V is not finite: positions too large (overflow)")
+        return V
 
     @staticmethod
     def pair_distances(Z) -> np.ndarray:
@@ -151,7 +179,10 @@ class FormationPotential:
                                 mu_prime(self.d - dist, self.M, self.m) / dist, 0.0)
             grad[:, 0] -= 2.0 * np.sum(coef * dx, axis=1)
             grad[:, 1] -= 2.0 * np.sum(coef * dy, axis=1)
-        return self.kV * grad
+        grad = self.kV * grad
+        if not np.all(np.isfinite(grad)):
+            raise DimensionError("the gradient is not finite: positions too large (overflow)")
+        return grad
 
 
 def formation_gradient_loop(pot: FormationPotential, Z) -> np.ndarray:
