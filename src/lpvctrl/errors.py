@@ -97,7 +97,3 @@ class NotConvergedError(LpvError, RuntimeError):
     def __init__(self, message: str, result: Any = None):
         super().__init__(message)
         self.result = result
-
-
-class ArgumentError(LpvError, ValueError):
-    """An option value, sign or domain is wrong."""
