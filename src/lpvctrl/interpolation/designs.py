@@ -33,7 +33,7 @@ from scipy.optimize import minimize
 
 from .._validation import as_hrep
 from ..errors import DimensionError, InfeasibleError, SolverError
-from ..lmi import hinf_state_feedback
+from ..lmi import hinf_state_feedback, l2_gain_analysis
 from ..lmi.hinf import _hinf_core
 from ..systems import PolytopicSystem
 from .extended import certified_l2_gain
@@ -186,6 +186,13 @@ def max_area_gain(sys: PolytopicSystem, X, U, W, gamma_max: float, starts=(),
     def gamma_of(K):
         # certificate of γ(K) ≤ gamma_max: the fixed-γ bounded-real LMI (well conditioned
         # even for slow closed loops), primary SDP solver only; failure counts as γ = ∞
+        # first the minimum-γ analysis (the dense IPM answers it in milliseconds), then the
+        # fixed-γ problem, which conditions better for slow closed loops
+        try:
+            if l2_gain_analysis(sys, K, solvers=["CLARABEL"]).gamma <= gamma_max:
+                return gamma_max
+        except (InfeasibleError, SolverError):
+            pass
         try:
             _hinf_core(sys, K, gamma_max, "logdet", X, None, solvers=["CLARABEL"],
                        what="fixed-gamma l2 analysis")

@@ -329,10 +329,12 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
         Uh = as_hrep(U, sys.nu, "U")
         if np.any(Uh[1] <= 0):
             raise DimensionError("U must contain the origin in its interior (some b <= 0)")
+    # balanced coordinates first when the balancing is not trivial (a diagonal similarity by
+    # powers of 2: exact), then the data as given
     rungs = [(None, scaling, False), (None, scaling, True)]
     t_bal = _balancing(sys)
     if np.any(t_bal != 1.0):
-        rungs += [(t_bal, None, False), (t_bal, None, True)]
+        rungs = [(t_bal, None, False), (t_bal, None, True)] + rungs
     attempts: list[tuple[str, str]] = []
     best = None
     solve_time = 0.0
