@@ -50,7 +50,8 @@ def test_pressurizer_Ka_needs_large_u0():
 def test_fixed_gamma_with_ellipsoid_objective():
     sys = unstable_system()
     d = hinf_state_feedback(sys, gamma=2.0, objective="logdet", X=[5, 5], U=[1.0])
-    assert d.gamma == 2.0 and d.certificate.ok
+    # the certified γ of the returned point is at most the requested one (and close to it)
+    assert 2.0 * (1 - 1e-6) <= d.gamma <= 2.0 and d.certificate.ok
     # the ellipsoid xᵀPx ≤ 1 lies in X and K maps it into U
     Q = np.linalg.inv(d.P)
     assert np.all(np.diag(Q) <= 25 * (1 + 1e-6))

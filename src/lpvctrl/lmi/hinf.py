@@ -342,14 +342,16 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
     # the conic solvers, the whole path until a rung is certified — or, when the IPM already
     # gave a certified (inaccurate) point, the first solver on the first rung, to improve it
     for phase in ("ipm", "cvxpy"):
-        for t, sc, linear in rungs:
+        for rung, (t, sc, linear) in enumerate(rungs):
             sys_r = sys if t is None else _similar(sys, t)
             K_r = None if K_fixed is None or t is None else K_fixed * t[None, :]
             X_r = None if Xh is None or t is None else (Xh[0] * t[None, :], Xh[1])
             label = (("" if t is None else "balanced ") + ("γ-linear" if linear else "γ²")
                      + " form, ")
             path = solvers
-            if phase == "cvxpy" and best is not None:
+            if phase == "cvxpy" and (best is not None or rung > 0):
+                # the whole path once; the other rungs and the improvement of a certified
+                # IPM point with the first solver only (SCS on every rung costs minutes)
                 path = (list(solvers) if solvers is not None else solver_path())[:1]
             found, tried, st = _hinf_attempts(
                 sys, sys_r, t, K_fixed if t is None else K_r, gamma, objective,
