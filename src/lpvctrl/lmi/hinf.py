@@ -341,27 +341,34 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
     # phase 1: the dense IPM on every rung (milliseconds each), until one converges; phase 2:
     # the conic solvers, the whole path until a rung is certified — or, when the IPM already
     # gave a certified (inaccurate) point, the first solver on the first rung, to improve it
-    for phase in ("ipm", "cvxpy"):
+    full_path = list(solvers) if solvers is not None else solver_path()
+    for phase in ("ipm", "cvxpy", "rest"):
+        if phase == "rest":
+            # the rest of the solver path (SCS: minutes on a hard problem) only when no conic
+            # solver proved infeasibility and nothing is certified yet
+            said_infeasible = any("infeasible (" in m or m.endswith(": infeasible")
+                                  or "CLARABEL: infeasible" in m for _, m in attempts)
+            if best is not None or said_infeasible or len(full_path) < 2:
+                break
         for rung, (t, sc, linear) in enumerate(rungs):
+            if phase == "rest" and rung > 0:
+                break
             sys_r = sys if t is None else _similar(sys, t)
             K_r = None if K_fixed is None or t is None else K_fixed * t[None, :]
             X_r = None if Xh is None or t is None else (Xh[0] * t[None, :], Xh[1])
             label = (("" if t is None else "balanced ") + ("γ-linear" if linear else "γ²")
                      + " form, ")
-            path = solvers
-            if phase == "cvxpy" and (best is not None or rung > 0):
-                # the whole path once; the other rungs and the improvement of a certified
-                # IPM point with the first solver only (SCS on every rung costs minutes)
-                path = (list(solvers) if solvers is not None else solver_path())[:1]
+            path = full_path[:1] if phase == "cvxpy" else full_path[1:]
             found, tried, st = _hinf_attempts(
                 sys, sys_r, t, K_fixed if t is None else K_r, gamma, objective,
-                Xh if t is None else X_r, Uh, sc, path, what, linear, phase)
+                Xh if t is None else X_r, Uh, sc, path, what, linear,
+                "ipm" if phase == "ipm" else "cvxpy")
             solve_time += st
             attempts += [(f"{label}{n}", m) for n, m in tried]
             for cand in found:
                 if best is None or _better(cand, best, objective):
                     best = cand
-            if phase == "cvxpy" and (found or best is not None):
+            if phase != "ipm" and (found or best is not None):
                 break
             if phase == "ipm" and best is not None and best["report"].status == "optimal":
                 break
