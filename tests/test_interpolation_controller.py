@@ -162,7 +162,8 @@ def test_spec_constructor(plant):
                                  lam=15, mode="type2")
     ic.reset([0.5, 0.5])
     u = ic.step(np.array([0.5, 0.5]))
-    assert u.shape == (1,) and abs(u[0]) <= 1.0
+    # |u| ≤ 1 up to the round-off of the QP's last operation (a few ulps)
+    assert u.shape == (1,) and abs(u[0]) <= 1.0 + 8 * np.finfo(float).eps
 
 
 def test_lemma44_storage_variant(plant, rng):

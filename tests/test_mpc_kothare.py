@@ -283,7 +283,9 @@ def test_ipm_failure_falls_back_to_cvxpy(plant, monkeypatch):
         np.zeros(c.size), "max_iter", 50, solve_time=0.5))
     sol = RobustMPC(plant, Q1, R, u_max=1.0).solve([-2.0, 1.5])
     assert sol.solver != "IPM" and sol.certificate.ok
-    assert sol.report.attempts[0] == ("IPM", "max_iter after 50 iterations")
+    # a finite iterate is certified whatever the IPM's status; this one fails the certificate
+    assert sol.report.attempts[0][0] == "IPM"
+    assert sol.report.attempts[0][1].startswith("max_iter in 50 iterations, worst margin")
     assert sol.report.solve_time > 0.5   # the failed IPM's time is solver time too
 
 

@@ -534,7 +534,16 @@ class RobustMPC:
         if self._dense is not None:
             rep, values, fast_time = self._solve_dense(x, Fp, fast_attempts)
         if rep is None:
-            rep = self._solve_path(check)
+            # the conic path with the small margin first (the same optimum as the IPM's), then
+            # with the robust one
+            robust = float(self._m.value)
+            self._m.value = robust * self.margin_fast / self.margin
+            try:
+                rep = self._solve_path(check)
+            except (InfeasibleError, SolverError) as exc:
+                fast_attempts.append(("conic, small margin", str(exc.status)))
+                self._m.value = robust
+                rep = self._solve_path(check)
             rep.attempts = fast_attempts + rep.attempts
             rep.solve_time += fast_time   # the IPM's time counts as solver time too
             values = (V["Q"].value, V["Y"].value, float(V["g"].value))
