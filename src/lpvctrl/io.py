@@ -769,11 +769,11 @@ def _symmetric(P, name: str, n: int) -> np.ndarray:
 
 
 def _fail_certificate(cert, what: str):
-    bad = [n for n in cert.strict if cert.margins[n] <= 0] or [cert.worst_name]
+    bad = cert.failed or [cert.worst_name]
     margin = cert.margins[bad[0]]
     raise DesignVerificationError(
-        f"{what}: {bad[0]} has margin {margin:.3g} (needs ≥ {-cert.tol:g}"
-        f"{', > 0' if bad[0] in cert.strict else ''})", check=bad[0], margin=margin)
+        f"{what}: {bad[0]} is not proven positive definite (margin {margin:.3g})",
+        check=bad[0], margin=margin)
 
 
 def _decode_scaling(d):
