@@ -772,7 +772,7 @@ def _fail_certificate(cert, what: str):
     bad = cert.failed or [cert.worst_name]
     margin = cert.margins[bad[0]]
     raise DesignVerificationError(
-        f"{what}: {bad[0]} is not proven positive definite (margin {margin:.3g})",
+        f"{what}: {bad[0]} has margin {margin:.3g} (it must be proven positive definite)",
         check=bad[0], margin=margin)
 
 
@@ -801,8 +801,7 @@ def _encode_hinf(h) -> dict:
 def _decode_hinf(d):
     """H∞ design: the BRL (4.3) at every joint vertex at the stored P, K, γ, on the stored system
     (and the ellipsoid constraints in X, U when they were saved)."""
-    from .lmi.core import certify, sym_block_np
-    from .lmi.hinf import HinfDesign, Scaling, original_certificate
+    from .lmi.hinf import HinfDesign, Scaling, ellipsoid_certificate, original_certificate
     from .sets.polytope import Polytope
     from .systems import PolytopicSystem
 
@@ -837,17 +836,9 @@ def _decode_hinf(d):
     if X is not None or U is not None:
         # the ellipsoid {xᵀPx ≤ 1} in X and K{xᵀPx ≤ 1} in U, as checked after the synthesis
         Q = np.linalg.inv(P)
-        Q = 0.5 * (Q + Q.T)
-        extra = {}
-        if X is not None:
-            for k in range(X.n_constraints):
-                a = X.A[k]
-                extra[f"X[{k}]"] = np.array([[1.0 - (a @ Q @ a) / X.b[k] ** 2]])
-        if U is not None:
-            for k in range(U.n_constraints):
-                r = U.A[k:k + 1] @ K @ Q
-                extra[f"U[{k}]"] = sym_block_np([[np.array([[U.b[k] ** 2]])], [r.T, Q]])
-        cert.margins.update(certify(extra).margins)
+        cert.update(ellipsoid_certificate(0.5 * (Q + Q.T), K,
+                                          None if X is None else (X.A, X.b),
+                                          None if U is None else (U.A, U.b)))
     if not cert.ok:
         _fail_certificate(cert, "the H∞ certificate fails when re-run at the stored P, K, γ")
     return HinfDesign(K=K, gamma=gamma, P=P, certificate=cert, report=None,

@@ -172,6 +172,26 @@ def _brl_matrices(sys: PolytopicSystem, K, P, g: float) -> dict[str, np.ndarray]
     return mats
 
 
+def ellipsoid_certificate(Q, K, X=None, U=None) -> Certificate:
+    """``E = {xᵀQ⁻¹x ≤ 1} ⊂ X`` and ``K E ⊂ U``, proven on the original data.
+
+    ``X``, ``U`` are ``(H, h)`` pairs. Per row of X the 1×1 matrix ``1 − aᵀQa / b²`` (the
+    ellipsoid's extent along ``a`` as a fraction); per row of U the LMI
+    ``[[b², a K Q], [·, Q]] ⪰ 0``. Both must be proven positive definite.
+    """
+    mats = {}
+    if X is not None:
+        H, h = X
+        for k in range(H.shape[0]):
+            mats[f"X[{k}]"] = np.array([[1.0 - (H[k] @ Q @ H[k]) / h[k] ** 2]])
+    if U is not None:
+        Hu, hu = U
+        for k in range(Hu.shape[0]):
+            r = Hu[k:k + 1] @ K @ Q
+            mats[f"U[{k}]"] = sym_block_np([[np.array([[hu[k] ** 2]])], [r.T, Q]])
+    return certify(mats)
+
+
 def original_certificate(sys: PolytopicSystem, K, P, gamma: float) -> Certificate:
     """Check the BRL at every joint vertex for given ``K, P, γ`` on the original data.
 
@@ -448,19 +468,10 @@ def _hinf_attempts(sys, sys_r, t, K_r, gamma, objective, Xh, Uh, scaling, solver
             cert, gam = bound.certificate, float(np.sqrt(bound.value))
         if gamma is not None:   # the point must meet the γ that was asked for
             cert.update(certify({"gamma<=requested": np.array([[1.0 - (gam / gamma) ** 2]])}))
-        extra = {}
-        if Xh is not None:   # on the original X: rows of X in x̃ are H T, so use sys's H
-            H, h = Xh
-            Hx = H if t is None else H / t[None, :]
-            for k in range(H.shape[0]):
-                extra[f"X[{k}]"] = np.array([[1.0 - (Hx[k] @ Qo @ Hx[k]) / h[k] ** 2]])
-        if Uh is not None:
-            Hu, hu = Uh
-            for k in range(Hu.shape[0]):
-                r = Hu[k:k + 1] @ Ko @ Qo
-                extra[f"U[{k}]"] = sym_block_np([[np.array([[hu[k] ** 2]])], [r.T, Qo]])
-        if extra:
-            cert.update(certify(extra))
+        # on the original X: the rows of X in x̃ are H T, so undo T
+        X0 = None if Xh is None else (Xh[0] if t is None else Xh[0] / t[None, :], Xh[1])
+        if X0 is not None or Uh is not None:
+            cert.update(ellipsoid_certificate(Qo, Ko, X0, Uh))
         report.certificate = cert
         return dict(K=Ko, gamma=gam, P=P, cert=cert, report=report, scaling=s,
                     gamma_solver=gam_solver)
