@@ -272,7 +272,7 @@ def test_type1_reference_step(controllers, ip_design, x, delta, xhat):
 @settings(max_examples=15, **FAST)
 @given(x=hostile_vector(2, -3, 3))
 def test_robust_mpc_solve(robust, x):
-    """kothare.py is not edited here: its solve() must already validate x."""
+    """RobustMPC.solve validates x itself (finite, real, length nx)."""
     CASES["RobustMPC.solve"] += 1
     sol = outcome(lambda: robust.solve(x), ("x",))
     if sol is not None:

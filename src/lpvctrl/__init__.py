@@ -1,6 +1,6 @@
 """lpvctrl — constrained and robust control of linear parameter-varying systems.
 
-The public API (see docs/ and SPEC §4) is re-exported here.
+The public API (see docs/) is re-exported here.
 """
 
 from .discretize import css, css_interpolation_error, discretize_polytopic, euler, zoh

@@ -1,4 +1,7 @@
-"""Numeric data of the case studies, exactly as printed in the thesis (see SPEC §3)."""
+"""Numeric data of the case studies, exactly as printed in the thesis.
+
+Sections 2.5, 3.5, 4.7 and Appendices C, D.
+"""
 
 from __future__ import annotations
 

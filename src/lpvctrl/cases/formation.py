@@ -1,4 +1,4 @@
-"""Five-vehicle formation reconfiguration (thesis 2.5, SPEC §3.5) and large formations.
+"""Five-vehicle formation reconfiguration (thesis 2.5) and large formations.
 
 Data (2.39), (2.41–2.44) as printed. Decisions where the thesis is silent (also in
 ``ASSUMPTIONS`` and docs/formation.md):
@@ -48,7 +48,7 @@ TITLE = "Hierarchical formation control: five-vehicle reconfiguration on a splin
 
 #: Vehicle data (2.44).
 VEHICLE = dict(a11=-147.1481, a12=0.0645, a21=0.0123, a22=-147.1494, b1=66.2026, b2=31.9835)
-#: Physical data of 3.5.2 (SPEC §3.3) from which (2.44) follows by (2.2).
+#: Physical data of 3.5.2 from which (2.44) follows by (2.2).
 PHYSICAL = dict(m=10344.0, lf=2.53, lr=2.07, cf=6.848e5, cr=8.373e5, J=54170.0)
 #: Reference points (2.39).
 PATH_POINTS = np.array([[0.0, 75, 190, 300, 350, 650], [75.0, 75, -40, -40, 20, 20]])
@@ -78,7 +78,8 @@ ASSUMPTIONS = [
     "the LMI is homogeneous; the scale trades the small-gain bound 1/max(25, lambda_max(W)) "
     "against the damping the external feedback (2.29) adds to the lateral channel (sweep "
     "reported).",
-    "Lyapunov function S = V(zeta1) + 1/2 |zeta2|^2 + 1/2 sum e3' W e3 (SPEC 2.6).",
+    "Lyapunov function S = V(zeta1) + 1/2 |zeta2|^2 + 1/2 sum e3' W e3 (2.30), with the 1/2 "
+    "that the (2.29) cross terms need.",
     "No yaw-rate error feedback (K = 0), as in the thesis.",
     "Horizon 55 s; frame speed vs = 13 m/s, s0 = 5 m; solve_ivp RK45, rtol 1e-7, atol 1e-9.",
     "Robustness: Delta is the static output perturbation d1 = g min(1,v) Jx2^-1 zeta2, "
@@ -218,7 +219,7 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
     M["robustness_bound_thesis_W"] = rb_thesis.as_dict()
     res.comparisons += [
         Comparison("lambda* (2.28) with the thesis W (2.45), 1<=v<=25", THESIS["lambda_star"],
-                   ls_thesis, 0.02, note="thesis value ~1.36e3 (SPEC 2.6)"),
+                   ls_thesis, 0.02, note="thesis value ~1.36e3 ((2.28) with the W of (2.45))"),
         Comparison("alpha = min(k, lambda*) (2.46)", THESIS["alpha"], rb.alpha, 1e-9),
         Comparison("lambda_max(W) (2.45)", THESIS["lambda_max_W"], cert.lambda_max, kind="info",
                    note="any feasible W is acceptable; ours is W_SCALE * W0"),

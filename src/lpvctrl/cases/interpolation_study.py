@@ -1,7 +1,7 @@
 """The common procedure of the two Chapter-4 case studies (pressurizer, unstable LPV plant).
 
 ``study(...)`` designs Ka, Kb, Kc (methods in :mod:`lpvctrl.interpolation.designs`), the
-extended system with ``(m−1)×Ka + Kb`` (SPEC §2.5), γ̂ by Remark 4.1 and the Lemma 4.4 bound,
+extended system with ``(m−1)×Ka + Kb`` (Remark 4.3), γ̂ by Remark 4.1 and the Lemma 4.4 bound,
 the maximal d-invariant sets Sa, Sb, Sc and the region of applicability S (Lemma 4.5), runs the
 Type1/Type2/Type3 controllers and Ka, Kb alone on the documented signals, checks constraints and
 the dissipation inequality over random admissible sequences, and draws the figures.
@@ -278,8 +278,8 @@ def case_result(name, title, sys, X, U, W, x0, m, lam, deltas, ws, thesis: dict,
                                 settle_abs_x1_final=float(abs(r.x[-1, 0])))
                         for k, r in st.sims.items()},
         supply_type2=t2.supply, supply_type3=t3.supply,
-        supply_note="sum z'z - gamma_hat^2 w'w on the documented signals (a measurement, "
-                    "SPEC 7)",
+        supply_note="sum z'z - gamma_hat^2 w'w on the documented signals (a measurement: "
+                    "Lemma 4.6 only bounds the overall gain by gamma_hat_m)",
         type3_drops=t3.drops, random_checks=rnd,
     )
     figs = figures(st, out_dir, name.replace("-", "_"), fig_numbers)

@@ -2,7 +2,7 @@
 
 The plant is the **documented surrogate** of :mod:`lpvctrl.cases.npp_model` (published
 parameter set of Fazekas et al. 2007, losses and neutron kinetics calibrated to the thesis's
-operating point; SPEC §3.4). It is simulated as the continuous hybrid model (C.1), (C.2); the
+operating point; docs/npp.md). It is simulated as the continuous hybrid model (C.1), (C.2); the
 controller uses the centered 5-vertex polytopic embedding (C.10) at Ts = 1 s.
 
 Simulations (Figs. 3.3–3.6): I — (3.10) every step; II — (3.18) with ℓ = 2 (gain computed by
@@ -354,7 +354,7 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
         ),
         assumptions=[
             "Plant: documented surrogate (Fazekas et al. 2007 parameters, Paks Unit 3), losses "
-            "and neutron kinetics calibrated to the thesis operating point (SPEC §3.4).",
+            "and neutron kinetics calibrated to the thesis operating point (docs/npp.md).",
             "Insurge enthalpy of (C.1d) in the mixing form c_pPR m_PR (T_HL − T_PR); the literal "
             "form makes (3.10) with the constraints infeasible at x(0) (see "
             "literal_enthalpy_problem_at_x0).",

@@ -1,9 +1,9 @@
-"""Documented surrogate of the Paks primary-circuit model (Appendix C, SPEC §3.4).
+"""Documented surrogate of the Paks primary-circuit model (Appendix C).
 
 The thesis gives the model *structure* (C.1)–(C.10), the operating point (3.50)–(3.51) and the
 linearized eigenvalues, but no physical parameters. This module is a **surrogate**: the
 published parameter set of Fazekas, Szederkényi, Hangos (Nuclear Engineering and Design 237,
-2007) for Paks Unit 3, with two calibrations of ours (SPEC §3.4):
+2007) for Paks Unit 3, with two calibrations of ours (docs/npp.md):
 
 * the heat losses ``W_loss,PC`` and ``W_loss,SG`` are chosen so that the thesis operating point
   (N̄ = 100 %, T̄_PC = 553.7398 K, T̄_SG = 530.3435 K, T̄_PR = 599 K) is an exact equilibrium;
@@ -217,7 +217,7 @@ def discrete_lpv(Ts: float = 1.0, p: NppParameters = PARAMS):
     return (Ad0, Ad1, Ad2, Ad3), (Bd0, Bd1, Bd2, Bd3)
 
 
-#: Scheduling box (ours, SPEC §5): ρ1 = T_PC deviation covers the load-increase transient from
+#: Scheduling box (ours, docs/npp.md): ρ1 = T_PC deviation covers the load-increase transient from
 #: −4.8 K with margin, ρ2 = T_PR deviation is its constraint interval.
 RHO_BOUNDS = ((-6.0, 1.0), (-1.0, 1.0))
 

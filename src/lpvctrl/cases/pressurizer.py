@@ -1,6 +1,6 @@
 """Case study 4.7.1 / Appendix D: interpolation-based constrained H∞ control of the pressurizer.
 
-Thesis data (SPEC §3.1): 5×Ka + Kb (m = 6), λ = 2, x0 = [−1, −1], γ* = 1, Ts = 5 s.
+Thesis data (4.7.1, Appendix D): 5×Ka + Kb (m = 6), λ = 2, x0 = [−1, −1], γ* = 1, Ts = 5 s.
 
 Our assumptions (the signals of Fig. 4.3 are not in the text): the parameter varies much faster
 than the physics, as in the thesis, ``δ1(k) = 0.5 + 0.5·sin(2πk/40)`` (period 200 s); the
@@ -48,7 +48,7 @@ ASSUMPTIONS = [
     "Extended system 5xKa + Kb, lambda = 2, storage P_hat from Remark 4.1 (LMI on Sigma).",
     "delta1(k) = 0.5 + 0.5 sin(2 pi k/40) (faster than the physics, as in the thesis); "
     "w1 = 60 sin(2 pi k/50) exp(-k/150), w2 = 1.2e4 cos(2 pi k/80) exp(-k/150) (ours).",
-    "Nested sets S_hat_n of Type3 use the same lambda as S_hat (SPEC 2.5).",
+    "Nested sets S_hat_n of Type3 use the same lambda as S_hat (our assumption).",
     "Random checks: points of S = random convex combinations of the vertices of S (scaled "
     "by 0.999); delta(k) Dirichlet or vertex; w(k) uniform or vertex of W.",
 ]

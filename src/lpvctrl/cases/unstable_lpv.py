@@ -1,6 +1,6 @@
 """Case study 4.7.2: interpolation-based constrained H∞ control of an unstable LPV plant.
 
-Thesis data (SPEC §3.2): 7×Ka + Kb (m = 8), λ = 15, x0 = [−4.4, 2.6], γ* = 1,
+Thesis data (4.7.2): 7×Ka + Kb (m = 8), λ = 15, x0 = [−4.4, 2.6], γ* = 1,
 δ1 = 0.5 + 0.5·sin(2πk/60) (amplitude 0.5, period 60, between 0 and 1), δ2 = 1 − δ1.
 
 Our assumptions (the thesis is silent): Ka/Kb/Kc design methods (see
@@ -46,7 +46,7 @@ ASSUMPTIONS = [
     "gamma <= gamma_hat.",
     "Extended system 7xKa + Kb, lambda = 15, storage P_hat from Remark 4.1 (LMI on Sigma).",
     "delta1(k) = 0.5 + 0.5 sin(2 pi k/60); w(k) = 0.3 sin(2 pi k/12) exp(-k/25) (ours).",
-    "Nested sets S_hat_n of Type3 use the same lambda as S_hat (SPEC 2.5).",
+    "Nested sets S_hat_n of Type3 use the same lambda as S_hat (our assumption).",
     "Random checks: points of S = random convex combinations of the vertices of S (scaled "
     "by 0.999); delta(k) Dirichlet or vertex; w(k) uniform or vertex of W.",
 ]

@@ -1,4 +1,4 @@
-"""Road-vehicle heading tracking by piecewise-polytopic LPV MPC (thesis 3.5.2, SPEC §3.3).
+"""Road-vehicle heading tracking by piecewise-polytopic LPV MPC (thesis 3.5.2).
 
 Model (3.57)–(3.58): ``x = [β+ψ, β, r]``, ``y = β+ψ``, ``u = δ``, parameter ``v ∈ [4, 20]`` m/s,
 coefficients (2.2) with ``cf, cr, J`` uncertain by ±10 %. The CSS discretization (3.24)–(3.27)

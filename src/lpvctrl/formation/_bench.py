@@ -1,4 +1,4 @@
-"""Formation benchmarks (SPEC §6): closed-loop simulation speed, each with its baseline.
+"""Formation benchmarks (docs/benchmarks.md): closed-loop simulation speed, each with its baseline.
 
 * ``formation_5_vehicles_60s`` — the five-vehicle case, 60 s simulated (target ≤ 2 s wall).
   Baseline: the same integration with the right-hand side composed from the generic building

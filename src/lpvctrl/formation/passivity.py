@@ -2,7 +2,7 @@
 
 Coupled dynamics (2.26): ``ζ̇1 = ζ2``, ``ζ̇2 = vc + 𝒜2 ε3``, ``ε̇3 = 𝒜3 ε3 + ω`` with
 ``𝒜2 = diag(Jx2ⁱ A2ⁱ)``, ``𝒜3 = diag(Ā3ⁱ)``. The storage functions are (the extraction lost
-the calligraphic letters; SPEC §2.6)::
+the calligraphic letters)::
 
     𝒱(ζ1, ζ2) = V(ζ1) + ½‖ζ2‖²            (2.22)
     𝒲(ε3)     = ½ Σᵢ e3ⁱᵀ Wⁱ e3ⁱ
@@ -53,7 +53,7 @@ def external_feedback(W_inv: np.ndarray, JA2: np.ndarray, z2: np.ndarray) -> np.
 
 
 def storage(V: float, z2: np.ndarray, e3: np.ndarray, W: np.ndarray) -> float:
-    """``S = V(ζ1) + ½‖ζ2‖² + ½ Σ e3ᵀ W e3`` (2.30, SPEC §2.6)."""
+    """``S = V(ζ1) + ½‖ζ2‖² + ½ Σ e3ᵀ W e3`` (2.30)."""
     return float(V + 0.5 * np.sum(z2 * z2) + 0.5 * np.einsum("ni,ij,nj->", e3, W, e3))
 
 

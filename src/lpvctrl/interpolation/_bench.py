@@ -1,4 +1,4 @@
-"""Benchmarks of the on-line interpolation controller (SPEC §6).
+"""Benchmarks of the on-line interpolation controller (docs/benchmarks.md).
 
 Per-step medians of Type1 / Type2 / Type3 along the documented closed-loop trajectory of each
 example, against a baseline measured in the same run: the QP (4.21) written in cvxpy and

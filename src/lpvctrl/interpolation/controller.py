@@ -4,7 +4,7 @@ Off-line (:func:`interpolation_design`): the extended system Σ of the gains, it
 ``V̂ = x̂ᵀP̂x̂`` (Remark 4.1 by default, or Lemma 4.4's ``P̂ = m·blkdiag(Pi)``), the maximal
 d-invariant set Ŝ of Σ under the constraints (4.17) (Algorithm 1, :func:`max_d_invariant_set`)
 and the region of applicability ``S = Πx Ŝ``. For Type3 the nested systems Σ1..Σm (first n
-gains) each get their own Ŝn, P̂n, γ̂n — all with the same λ (our assumption, SPEC §2.5).
+gains) each get their own Ŝn, P̂n, γ̂n — all with the same λ (our assumption, docs/interpolation.md).
 
 On-line (:class:`InterpolatingController`):
 

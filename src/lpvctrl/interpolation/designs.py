@@ -1,4 +1,4 @@
-"""Design of the gains Ka, Kb, Kc of the interpolation examples (thesis 4.7; SPEC §2.5).
+"""Design of the gains Ka, Kb, Kc of the interpolation examples (thesis 4.7; docs/interpolation.md).
 
 The thesis gives only the ℓ2 gains of its controllers, not how Kb and Kc were obtained.
 Our documented methods:

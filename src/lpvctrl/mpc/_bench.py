@@ -1,4 +1,4 @@
-"""Benchmarks of the robust MPC (SPEC §6), each against a baseline measured in the same run.
+"""Benchmarks of the robust MPC, each against a baseline measured in the same run.
 
 * ``kothare_step_npp`` — one (3.10) step on the NPP embedding (4 states, 5 vertices, both
   constraint families): our wall time per solve (data update, dense IPM, certificate) vs the

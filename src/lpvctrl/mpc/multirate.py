@@ -1,6 +1,6 @@
 """Multirate gain update with computation delay (3.17)–(3.19), smooth transition (3.20), faults.
 
-Timing (thesis 3.3, index convention of SPEC §2.4). Updates happen at the measurement instants
+Timing (thesis 3.3, index convention in docs/mpc.md). Updates happen at the measurement instants
 ``k = n·M`` (n = 0, 1, …). The gain computed from ``x_k`` becomes available ``ℓ`` samples later.
 With ``t = i − k`` the position inside the period ``i = k … k+M−1``:
 

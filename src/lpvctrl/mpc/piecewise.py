@@ -20,8 +20,8 @@ The plant (3.21a) is ``x+ = A(ρ)x + B(ρ)u + Bp p``, ``q = Cq x + Dqu u``, ``p 
 * input constraint (3.42) ``[[G_j + G_jᵀ − Q_i, Y_ijᵀ], [Y_ij, u²max I]] ⪰ 0`` for every pair
   (Euclidean bound; a vector ``u_max`` gives the componentwise form with a symmetric ``X_ij``,
   ``X_ij,hh ≤ u²max,h``, as in (3.15));
-* output constraint by the **corrected** (3.43) (SPEC §2.4; the printed form uses ``Q_i`` and
-  ``A Q_i + B Y_ij``, inconsistent with ``F = Y_ij G_j⁻¹``)::
+* output constraint by the **corrected** (3.43) (docs/piecewise_mpc.md; the printed form uses
+  ``Q_i`` and ``A Q_i + B Y_ij``, inconsistent with ``F = Y_ij G_j⁻¹``)::
 
       [[y²max (G_j + G_jᵀ − Q_i), ·,   ·                    ],
        [Cq G_j + Dqu Y_ij,        T̃_ij, ·                    ],

@@ -1,4 +1,4 @@
-"""Benchmark: piecewise-polytopic MPC step on the vehicle case (SPEC §6).
+"""Benchmark: piecewise-polytopic MPC step on the vehicle case (docs/benchmarks.md).
 
 ``piecewise_mpc_vehicle_step``: one on-line step of :class:`PiecewiseMPC` (13 pairs, 26 vertex
 LMIs of (3.31c), 13 of (3.42)) with the SDP built once (cvxpy Parameters, no
