@@ -182,3 +182,19 @@ def test_unconstrained_kothare_equals_lqr(seed):
     assert (np.linalg.norm(sol.F - F_lqr) <= 1e-3 * np.linalg.norm(F_lqr)
             or cost <= opt * (1 + 1e-4)), f"seed {seed}"
     assert opt * (1 - 1e-9) <= cost <= sol.gamma * (1 + 1e-9)
+
+
+def test_reported_bounds_are_the_smallest_certified():
+    """At the reported γ the point is proven; at 0.999·γ it is not (H∞ and Kothare)."""
+    from lpvctrl.cases.data import unstable_system
+    from lpvctrl.lmi.hinf import original_certificate
+
+    sys = unstable_system()
+    des = lc.hinf_state_feedback(sys)
+    assert original_certificate(sys, des.K, des.P, des.gamma).ok
+    assert not original_certificate(sys, des.K, des.P, 0.999 * des.gamma).ok
+    mpc = lc.RobustMPC(sys, np.eye(2), np.eye(1))      # unconstrained: no multipliers
+    x = np.array([1.0, -0.5])
+    sol = mpc.solve(x)
+    for g, proven in ((sol.gamma, True), (0.999 * sol.gamma, False)):
+        assert certify(mpc._numeric_lmis(x, sol.Q, sol.Y, g, {})[0]).ok == proven

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from lpvctrl.errors import DimensionError, InfeasibleError, NotInSetError
-from lpvctrl.mpc.piecewise import FaultEvent, PiecewiseMPC, count_lmis
+from lpvctrl.lmi import certify
+from lpvctrl.mpc.piecewise import SCALE_FLOOR, FaultEvent, PiecewiseMPC, count_lmis
 from lpvctrl.systems import Partition, PiecewisePolytopicSystem
 
 U_MAX = 1.0
@@ -281,3 +282,16 @@ def test_solve_rejects_bad_cell_index(mpc, ell):
 def test_select_cell_rejects_bad_cell_index(mpc, ell):
     with pytest.raises(DimensionError, match="ell must be a cell index"):
         mpc.select_cell(0.5, ell)
+
+
+def test_gamma_is_the_exact_certified_bound(mpc):
+    """γ is proven at its value and not at 0.999·γ: the smallest bound of the returned point."""
+    x = np.array([0.8, -0.3])
+    sol = mpc.solve(x, 1)
+    assert sol.certificate.ok
+    assert sol.gamma <= sol.gamma_solver * (1 + 1e-6)
+    nrm = float(np.linalg.norm(x))
+    s = max(nrm, SCALE_FLOOR * float(np.min(mpc.u_max)))
+    g_hat = sol.gamma / s ** 2
+    assert certify(mpc._numeric_lmis(x / s, 1, s, g=g_hat)).ok
+    assert not certify(mpc._numeric_lmis(x / s, 1, s, g=0.999 * g_hat)).ok

@@ -81,7 +81,14 @@ import numpy as np
 
 from .._validation import as_matrix, as_vector
 from ..errors import DimensionError, InfeasibleError, LpvError, NotInSetError, SolverError
-from ..lmi.core import Certificate, certify, solve_verified, sym_block, sym_block_np
+from ..lmi.core import (
+    Certificate,
+    certify,
+    exact_bound,
+    solve_verified,
+    sym_block,
+    sym_block_np,
+)
 from ..systems import CELL_TOL, PiecewisePolytopicSystem
 
 #: Margin imposed inside the normalized SDP (``M ⪰ margin·I``); the normalized problem is
@@ -151,7 +158,10 @@ class PiecewiseSolution:
     Q, G : tuple of arrays
         ``Q_i`` and ``G_j`` per cell.
     gamma : float
-        The optimal γ; ``V(x) = xᵀ P_ℓ x ≤ γ`` with ``P_i = γ Q_i⁻¹``.
+        The certified γ — the exact smallest value the returned ``Q, G, Y, Λ`` provably
+        satisfy; ``V(x) = xᵀ P_ℓ x ≤ γ`` with ``P_i = γ Q_i⁻¹``.
+    gamma_solver : float
+        The solver's γ.
     ell : int
         The cell of ρ(k−1) used in (3.31b).
     x : array
@@ -173,6 +183,7 @@ class PiecewiseSolution:
     solve_time: float
     wall_time: float
     certificate: Certificate
+    gamma_solver: float = np.nan
 
     @property
     def P(self) -> tuple:
@@ -406,19 +417,21 @@ class PiecewiseMPC:
         self.lmi_names = tuple(self._lmi_expr)
 
     # ------------------------------------------------------------------ numerics
-    def _numeric_lmis(self, x: np.ndarray, ell: int, s: float = 1.0) -> dict[str, np.ndarray]:
+    def _numeric_lmis(self, x: np.ndarray, ell: int, s: float = 1.0,
+                      g: float | None = None) -> dict[str, np.ndarray]:
         """Every LMI of the problem rebuilt in numpy from the variable values.
 
         ``x`` is the normalized state x̂ and ``s`` the scale of :meth:`solve` (``x = s·x̂``);
         the matrices are those of the normalized problem, congruent to the original ones up to
-        a positive factor, so their Jacobi-scaled margins are the same.
+        a positive factor, so their Jacobi-scaled margins are the same. ``g`` replaces the
+        solver's γ̂ (the LMIs are affine in it: the ``γ I`` blocks of (3.31c)).
         """
         pw = self.sys
         unc = pw.uncertainty
         nx, nu = self.nx, self.nu
         Q = [np.asarray(q.value) for q in self.Qv]
         G = [np.asarray(gv.value) for gv in self.Gv]
-        g = float(self.gv.value)
+        g = float(self.gv.value) if g is None else float(g)
         nL1 = self._L1.shape[0]
         out = {"3.31b": sym_block_np([[np.ones((1, 1))], [x.reshape(-1, 1), Q[ell]]])}
         for i in range(pw.n_cells):
@@ -475,9 +488,23 @@ class PiecewiseMPC:
         return tuple(n for n in self.lmi_names if n.endswith(">0"))
 
     def certify_current(self, x_hat, ell: int, s: float = 1.0) -> Certificate:
-        """Certificate of the variables' current values at x̂, cell ``ell`` and scale ``s``."""
-        mats = self._numeric_lmis(np.asarray(x_hat, dtype=float), ell, s)
-        return certify(mats, strict=self._strict_names())
+        """Certificate of the variables' current values at x̂, cell ``ell`` and scale ``s``.
+
+        The cost bound is exact: with ``Q, G, Y, Λ, X, T̃`` fixed every LMI is affine in γ̂, so
+        the certified γ̂ is the smallest value those variables provably satisfy
+        (:func:`lpvctrl.lmi.core.exact_bound`), stored in ``self._cert_gamma``.
+        """
+        x_hat = np.asarray(x_hat, dtype=float)
+        self._cert_gamma = None
+        try:
+            bound = exact_bound(lambda t: self._numeric_lmis(x_hat, ell, s, g=t), floor=0.0,
+                                strict=self._strict_names())
+        except np.linalg.LinAlgError:
+            bound = None
+        if bound is not None:
+            self._cert_gamma = bound.value
+            return bound.certificate
+        return certify(self._numeric_lmis(x_hat, ell, s), strict=self._strict_names())
 
     def solve(self, x, ell: int) -> PiecewiseSolution:
         """Solve (3.31) with (3.42)/(3.43) at state ``x`` with ρ(k−1) in cell ``ell``.
@@ -530,9 +557,9 @@ class PiecewiseMPC:
                                 np.asarray(self.Yv[p].value).T).T for p in self.S}
         return PiecewiseSolution(
             F=F, Q=tuple(s2 * np.array(q.value) for q in self.Qv), G=G,
-            gamma=s2 * float(self.gv.value), ell=int(ell), x=x.copy(), status=rep.status,
+            gamma=s2 * float(self._cert_gamma), ell=int(ell), x=x.copy(), status=rep.status,
             solver=rep.solver, solve_time=rep.solve_time, wall_time=rep.wall_time,
-            certificate=rep.certificate)
+            certificate=rep.certificate, gamma_solver=s2 * float(self.gv.value))
 
     # ------------------------------------------------------------------ argument checks
     def _check_x(self, x) -> np.ndarray:
