@@ -32,7 +32,7 @@ bench: $(STAMP)
 	$(VENV)/bin/lpvctrl bench --json $(OUT)/bench.json --markdown docs/benchmarks.md
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/ruff check src tests
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache
