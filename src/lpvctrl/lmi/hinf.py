@@ -286,8 +286,11 @@ def _ipm_point(cl, s, synth, Xh, Uh, g_fixed, objective, linear=False):
     return (*unpack(res.z), res)
 
 
-#: Largest number of decision variables for which the dense IPM is tried first.
+#: Largest number of decision variables for which the dense IPM is tried at all.
 IPM_MAX_VARIABLES = 400
+#: Largest number of decision variables for which the dense IPM is tried before the conic
+#: solver (measured: 10 ms for a 4-state synthesis, 2.6 s for the 16-state extended system).
+IPM_FIRST_VARIABLES = 60
 
 
 def _balancing(sys: PolytopicSystem) -> np.ndarray:
@@ -362,7 +365,14 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
     # the conic solvers, the whole path until a rung is certified — or, when the IPM already
     # gave a certified (inaccurate) point, the first solver on the first rung, to improve it
     full_path = list(solvers) if solvers is not None else solver_path()
-    for phase in ("ipm", "cvxpy", "rest"):
+    n_vars = sys.nx * (sys.nx + 1) // 2 + (sys.nu * sys.nx if K_fixed is None else 0) + 1
+    # small problems: the dense IPM first (milliseconds); large ones (e.g. the extended systems
+    # of Chapter 4, 137 variables): the conic solver first, the IPM only when it fails
+    phases = (("ipm", "cvxpy", "rest") if n_vars <= IPM_FIRST_VARIABLES
+              else ("cvxpy", "ipm", "rest"))
+    for n_phase, phase in enumerate(phases):
+        if n_phase and best is not None and (phase == "ipm" or phases[0] == "cvxpy"):
+            break   # the conic solver (first) certified a point: no IPM needed
         if phase == "rest":
             # the rest of the solver path (SCS: minutes on a hard problem) only when no conic
             # solver proved infeasibility and nothing is certified yet
@@ -390,8 +400,8 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
                     best = cand
             if phase != "ipm" and (found or best is not None):
                 break
-            if phase == "ipm" and best is not None and best["report"].status == "optimal":
-                break
+            if phase == "ipm" and best is not None:
+                break   # one certified IPM point; the conic solver may still improve it
         if best is not None and best["report"].status == "optimal":
             break
     if best is None:
