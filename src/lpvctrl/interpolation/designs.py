@@ -186,10 +186,11 @@ def max_area_gain(sys: PolytopicSystem, X, U, W, gamma_max: float, starts=(),
     def gamma_of(K):
         # certificate of γ(K) ≤ gamma_max: the fixed-γ bounded-real LMI (well conditioned
         # even for slow closed loops), primary SDP solver only; failure counts as γ = ∞
-        # first the minimum-γ analysis (the dense IPM answers it in milliseconds), then the
-        # fixed-γ problem, which conditions better for slow closed loops
+        # first the minimum-γ analysis by the dense IPM alone (milliseconds; no conic solver:
+        # only γ ≤ γmax is asked), then the fixed-γ problem, which conditions better for slow
+        # closed loops
         try:
-            if l2_gain_analysis(sys, K, solvers=["CLARABEL"]).gamma <= gamma_max:
+            if l2_gain_analysis(sys, K, solvers=()).gamma <= gamma_max:
                 return gamma_max
         except (InfeasibleError, SolverError):
             pass
