@@ -186,14 +186,15 @@ def max_area_gain(sys: PolytopicSystem, X, U, W, gamma_max: float, starts=(),
     def gamma_of(K):
         # certificate of γ(K) ≤ gamma_max: the fixed-γ bounded-real LMI (well conditioned
         # even for slow closed loops), primary SDP solver only; failure counts as γ = ∞
-        # first the minimum-γ analysis by the dense IPM alone (milliseconds; no conic solver:
-        # only γ ≤ γmax is asked), then the fixed-γ problem, which conditions better for slow
-        # closed loops
-        try:
-            if l2_gain_analysis(sys, K, solvers=()).gamma <= gamma_max:
-                return gamma_max
-        except (InfeasibleError, SolverError):
-            pass
+        # the minimum-γ analysis by the dense IPM alone (milliseconds), then with Clarabel
+        # (the IPM's storage matrix can be poor on the pressurizer's slow loops), then the
+        # fixed-γ problem, which conditions better for slow closed loops
+        for path in ((), ("CLARABEL",)):
+            try:
+                if l2_gain_analysis(sys, K, solvers=path).gamma <= gamma_max:
+                    return gamma_max
+            except (InfeasibleError, SolverError):
+                pass
         try:
             _hinf_core(sys, K, gamma_max, "logdet", X, None, solvers=["CLARABEL"],
                        what="fixed-gamma l2 analysis")
