@@ -104,8 +104,34 @@ def _symmetrize_diag(b):
 
 
 def sym_block_np(blocks: Sequence[Sequence]) -> np.ndarray:
-    """Numeric twin of :func:`sym_block` (used by certificates)."""
-    return np.block(_full_rows(blocks, lambda b: np.atleast_2d(np.asarray(b, dtype=float))))
+    """Numeric twin of :func:`sym_block` (used by certificates).
+
+    Assembled into one preallocated array (``np.block`` costs more than the arithmetic at
+    these sizes, and certificates run at every on-line step); every block's shape is checked.
+
+    Raises
+    ------
+    ValueError
+        A block's shape does not match its row and column.
+    """
+    n = len(blocks)
+    B = [[np.atleast_2d(np.asarray(blocks[i][j], dtype=float)) for j in range(i + 1)]
+         for i in range(n)]
+    sizes = [B[i][i].shape[0] for i in range(n)]
+    offs = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+    M = np.empty((offs[-1], offs[-1]))
+    for i in range(n):
+        oi, ri = offs[i], sizes[i]
+        for j in range(i + 1):
+            b, oj, cj = B[i][j], offs[j], sizes[j]
+            if b.shape != (ri, cj):
+                raise ValueError(f"block ({i}, {j}) has shape {b.shape}, expected {(ri, cj)}")
+            if i == j:
+                M[oi:oi + ri, oi:oi + ri] = 0.5 * (b + b.T)
+            else:
+                M[oi:oi + ri, oj:oj + cj] = b
+                M[oj:oj + cj, oi:oi + ri] = b.T
+    return M
 
 
 def lmi_margin(M: np.ndarray) -> float:
@@ -312,14 +338,35 @@ def exact_bound(build: Callable[[float], dict[str, np.ndarray]], floor: float = 
     """
     at0, at1 = build(0.0), build(1.0)
     t_star = floor
+    varying = {}   # name -> (M0, diag(E)) of the matrices that depend on t
     for k, M0 in at0.items():
-        tk = affine_minimum(np.asarray(M0, dtype=float), np.asarray(at1[k], dtype=float))
+        M0 = np.asarray(M0, dtype=float)
+        M1 = np.asarray(at1[k], dtype=float)
+        tk = affine_minimum(M0, M1)   # also proves the t-free matrices (−inf) or fails (None)
         if tk is None:
             return None
+        if tk != -np.inf:
+            E = M1 - M0
+            e = np.diag(E).copy()
+            if np.any(E - np.diag(e)):   # M(t) = M0 + t diag(e) must be the built matrix
+                break
+            varying[k] = (M0, e)
         t_star = max(t_star, tk)
+    else:
+        base = max(abs(t_star), np.finfo(float).tiny)
+        for step in BOUND_STEPS:
+            t = t_star + step * base
+            # only the t-dependent matrices change; M0 + t·diag(e) is the LMI at t exactly as
+            # the builder forms it (E has exact zeros off its diagonal)
+            at_t = {k: M0 + t * np.diag(e) for k, (M0, e) in varying.items()}
+            if all(proven_pd(M) for M in at_t.values()):
+                mats = {k: at_t.get(k, M0) for k, M0 in at0.items()}
+                return Bound(float(t), float(t_star), certify(mats, strict=strict))
+        return None
+    # the coefficient of t is not exactly diagonal: certify the built matrices at each step
     base = max(abs(t_star), np.finfo(float).tiny)
-    for step in (0.0,) + BOUND_STEPS:
-        t = t_star + step * base if step else np.nextafter(t_star, np.inf)
+    for step in BOUND_STEPS:
+        t = t_star + step * base
         cert = certify(build(t), strict=strict)
         if cert.ok:
             return Bound(float(t), float(t_star), cert)
