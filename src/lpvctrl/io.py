@@ -946,12 +946,19 @@ def _decode_interpolation(d):
     return des
 
 
+def _encode_type1(t) -> dict:
+    d = dict(A=t.A, B2=t.B2, gains=t.gains, set_tol=float(t.set_tol))
+    if t.S_A is not None:
+        d.update(S_A=t.S_A, S_b=t.S_b)
+    return d
+
+
 def _decode_type1(d):
     """Type1 law (4.20): vertex matrices and gains of consistent shapes, finite."""
-    from ._validation import as_matrix
-    from .export.c import Type1Law
+    from ._validation import as_matrix, as_vector
+    from .export.c import SET_TOL, Type1Law
 
-    _only_keys(d, {"A", "B2", "gains"}, set(), "type1_law")
+    _only_keys(d, {"A", "B2", "gains"}, {"S_A", "S_b", "set_tol"}, "type1_law")
     A, B2, gains = (list(d[k]) if isinstance(d[k], (list, tuple)) else None
                     for k in ("A", "B2", "gains"))
     if not A or not B2 or not gains or len(A) != len(B2):
@@ -961,7 +968,17 @@ def _decode_type1(d):
     nu = as_matrix(B2[0], "type1_law B2[0]", (nx, None)).shape[1]
     B2 = [as_matrix(b, f"type1_law B2[{i}]", (nx, nu)) for i, b in enumerate(B2)]
     gains = [as_matrix(k, f"type1_law gains[{i}]", (nu, nx)) for i, k in enumerate(gains)]
-    return Type1Law(A, B2, gains)
+    # the rows of Ŝ checked after every update (optional: a law without them has no set check)
+    S_A, S_b = d.get("S_A"), d.get("S_b")
+    if (S_A is None) != (S_b is None):
+        raise DesignFormatError("type1_law needs both S_A and S_b, or neither")
+    if S_A is not None:
+        S_A = as_matrix(S_A, "type1_law S_A", (None, len(gains) * nx))
+        S_b = as_vector(S_b, "type1_law S_b", S_A.shape[0])
+    set_tol = _real(d.get("set_tol", SET_TOL), "type1_law set_tol")
+    if set_tol < 0:
+        raise DesignFormatError(f"type1_law set_tol must be >= 0, got {set_tol}")
+    return Type1Law(A, B2, gains, S_A, S_b, set_tol)
 
 
 def _decode_gain_schedule(d):
@@ -1039,8 +1056,7 @@ def _register_builtin_kinds() -> None:
     register_kind("hinf_design", HinfDesign, _encode_hinf, _decode_hinf)
     from .export.c import GainScheduleLaw, Type1Law
 
-    register_kind("type1_law", Type1Law, lambda t: dict(A=t.A, B2=t.B2, gains=t.gains),
-                  _decode_type1)
+    register_kind("type1_law", Type1Law, _encode_type1, _decode_type1)
     _register_formation_kinds()
     from .sets.invariance import InvariantSetResult
     from .sets.polytope import Polytope
