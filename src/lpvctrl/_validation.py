@@ -152,10 +152,10 @@ def as_vertex_list(value, name: str) -> list | None:
 def check_simplex(delta, n: int, name: str = "delta", tol: float = 1e-9) -> np.ndarray:
     """Validate a point of the unit simplex of dimension ``n`` (δ ≥ 0, Σδ = 1)."""
     d = as_vector(delta, name, n)
-    # written so that a NaN could not pass (as_vector already refuses NaN/inf)
-    with np.errstate(over="ignore"):  # huge entries: the sum overflows, the test fails
-        total = d.sum()
-    if not (np.all(d >= -tol) and abs(total - 1.0) <= tol * max(1, n)):
+    # written so that a NaN could not pass (as_vector already refuses NaN/inf); entries are
+    # bounded first, so the sum cannot overflow (np.errstate costs more than the whole check)
+    ok = bool(np.all((d >= -tol) & (d <= 1.0 + tol)))
+    if not (ok and abs(float(d.sum()) - 1.0) <= tol * max(1, n)):
         raise DimensionError(
             f"{name} = {d.tolist()} is not in the unit simplex (entries >= 0 summing to 1)"
         )
