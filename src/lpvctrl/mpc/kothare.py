@@ -537,11 +537,17 @@ class RobustMPC:
             # the conic path with the small margin first (the same optimum as the IPM's), then
             # with the robust one
             robust = float(self._m.value)
-            self._m.value = robust * self.margin_fast / self.margin
-            try:
-                rep = self._solve_path(check)
-            except (InfeasibleError, SolverError) as exc:
-                fast_attempts.append(("conic, small margin", str(exc.status)))
+            # the small margin only when the IPM reached a point at all (an IPM that diverged
+            # on both margins signals infeasibility: one conic attempt, with the robust margin)
+            reached = self._dense is None or any("worst margin" in m for _, m in fast_attempts)
+            rep = None
+            if reached:
+                self._m.value = robust * self.margin_fast / self.margin
+                try:
+                    rep = self._solve_path(check)
+                except (InfeasibleError, SolverError) as exc:
+                    fast_attempts.append(("conic, small margin", str(exc.status)))
+            if rep is None:
                 self._m.value = robust
                 rep = self._solve_path(check)
             rep.attempts = fast_attempts + rep.attempts
