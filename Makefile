@@ -19,7 +19,8 @@ run: $(STAMP)
 	$(VENV)/bin/lpvctrl reproduce all --out $(OUT)
 
 test: $(STAMP) browser-deps
-	$(PY) -m pytest -q
+	# two workers on the 2-core machine, one BLAS thread each (the LMI data are small)
+	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 $(PY) -m pytest -q -n 2 --dist loadgroup
 
 # headless Chromium for the report's browser test (Debian package; needs root, else skipped)
 browser-deps:

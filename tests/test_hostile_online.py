@@ -47,6 +47,8 @@ try:  # the time limits need pytest-timeout (declared in the "test" extra)
     pytestmark = [pytest.mark.timeout(120)]
 except ImportError:  # pragma: no cover
     pytestmark = []
+# the closing count test reads the counter this module fills: one xdist worker runs it all
+pytestmark.append(pytest.mark.xdist_group("hostile_online"))
 
 CASES: collections.Counter = collections.Counter()
 FAST = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])

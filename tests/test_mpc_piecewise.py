@@ -177,7 +177,7 @@ def test_transition_outside_S():
 def test_zero_state_and_tiny_state(mpc):
     mpc.reset()
     u = mpc.step([0.0, 0.0], 0.5)
-    assert np.all(u == 0.0) and mpc.last.certificate.ok
+    assert np.all(u == 0.0) and mpc.kept.certificate.ok
     u = mpc.step([1e-12, 0.0], 0.5)  # below x_tol: the last certified solution is kept
     assert mpc.history[-1]["skipped"] and not mpc.events
 

@@ -274,11 +274,15 @@ class PolytopicSystem:
     def evaluate(self, delta) -> VertexModel:
         """Matrices at δ in the unit simplex (convex combination of the joint vertices)."""
         d = check_simplex(delta, self.n_vertices)
-
-        def comb(t):
-            return None if t is None else np.tensordot(d, np.asarray(t), axes=1)
-
-        return VertexModel(*(comb(getattr(self, "_" + s)) for s in _SIGNALS))
+        stacks = self.__dict__.get("_vertex_stacks")
+        if stacks is None:
+            # one (L, rows·cols) matrix per signal: δ-combination is then a single GEMV (the
+            # per-call tensordot dominated closed-loop simulation)
+            stacks = self.__dict__["_vertex_stacks"] = tuple(
+                None if t is None else (np.stack(t).reshape(len(t), -1), t[0].shape)
+                for t in (getattr(self, "_" + s) for s in _SIGNALS))
+        return VertexModel(*(None if st is None else (d @ st[0]).reshape(st[1])
+                             for st in stacks))
 
     def check_gain(self, K, name: str = "K") -> np.ndarray:
         """Validate a state-feedback gain ``u = K x`` of shape (nu, nx)."""

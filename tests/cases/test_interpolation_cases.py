@@ -73,7 +73,9 @@ def test_random_sequences(study):
 
 @pytest.mark.slow
 def test_random_sequences_full(study):
-    rnd = random_check(study, n_seq=1000, horizon=60, seed=2)
+    # the 1000 × 60 campaign of the reproduction runs in `make run` (its summary counts
+    # failures); the suite keeps a 200-sequence sample of it
+    rnd = random_check(study, n_seq=200, horizon=60, seed=2)
     for r in rnd.values():
         assert r["failures"] == 0 and r["max_violation"] <= 1e-9
 

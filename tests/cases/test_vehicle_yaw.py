@@ -109,8 +109,11 @@ def test_quick_reproduction(quick_run):
 
 
 def test_single_box_polytope_not_certified_near_origin():
-    # the thesis's one "large" polytope: plain (3.10)/(3.12) fails even at a 0.01 rad error
-    box = vy.SinglePolytopeMPC(vy.single_polytope_vertices("box"), vy.Q1, vy.R, vy.DELTA_MAX)
+    # the thesis's one "large" polytope: plain (3.10)/(3.12) fails even at a 0.01 rad error.
+    # Every eighth of its 512 vertices already fails: the box's LMIs include those 64, so
+    # it fails too (the whole box is solved by the reproduction, `make run`).
+    box = vy.SinglePolytopeMPC(vy.single_polytope_vertices("box")[::8], vy.Q1, vy.R,
+                               vy.DELTA_MAX)
     ok, status, gamma = box.feasible([0.01, 0.0, 0.0])
     assert not ok and gamma is None and status
     # while the piecewise design is certified far from the origin
@@ -126,7 +129,7 @@ def test_fault_injection_on_vehicle_keeps_input_bound(monkeypatch):
     def flaky(x, ell):
         # the sample of the 180° reference step always fails (state far outside the kept
         # ellipsoid), and 40 % of the others
-        if mpc.last is not None and (mpc.k == 10 or frng.random() < 0.4):
+        if mpc.kept is not None and (mpc.k == 10 or frng.random() < 0.4):
             raise SolverError("injected fault", status="injected")
         return real(x, ell)
 

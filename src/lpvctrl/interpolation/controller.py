@@ -40,6 +40,7 @@ If the state lies outside S by no more than :data:`RELAX_TOL` (the ε of Algorit
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -57,6 +58,7 @@ from ..errors import (
     SolverError,
 )
 from ..sets import Polytope, max_d_invariant_set, verify_d_invariant
+from ..sim import StepRecord
 from ..systems import PolytopicSystem
 from .extended import (
     ExtendedSystem,
@@ -416,6 +418,8 @@ class InterpolatingController:
         self._x_prev = None
         self._u_prev = None
         self._started = False
+        self._delta_kept = None
+        self.last: StepRecord | None = None
 
     @property
     def active(self) -> Level:
@@ -504,8 +508,13 @@ class InterpolatingController:
         return xh
 
     # ------------------------------------------------------------------ on-line step
-    def step(self, x, delta_prev=None) -> np.ndarray:
+    def step(self, x, delta_prev=None, *, delta=None, rho=None, t=None) -> np.ndarray:
         """Control input ``u_k = Σ Ki x̂ⁱ_k`` (step 4) for the measured state ``x_k``.
+
+        Two ways to give δ: ``delta_prev = δ(k−1)`` (the thesis's form), or, under the
+        :class:`lpvctrl.sim.Controller` contract, ``delta = δ(k)`` at every step (the
+        controller keeps it and uses it as δ(k−1) at the next step). ``rho``/``t`` are not
+        used. The step's :class:`lpvctrl.sim.StepRecord` is :attr:`last`.
 
         Parameters
         ----------
@@ -530,7 +539,14 @@ class InterpolatingController:
         """
         if self.xhat is None:
             raise NotInitializedError("call reset(x0) before step()")
+        t_start = time.perf_counter()
         x = self._check_x(x, "x")
+        if delta is not None:
+            if delta_prev is not None:
+                raise ArgumentError("give delta_prev = δ(k−1) or delta = δ(k), not both")
+            delta_now = self._check_delta(delta)
+            delta_prev = self._delta_kept
+        fallbacks_before = self.type1_fallbacks
         if delta_prev is not None or (self.mode == "type1" and self._started):
             if delta_prev is None:
                 raise DimensionError("type1 needs the measured delta_prev = δ(k−1) at every "
@@ -549,6 +565,13 @@ class InterpolatingController:
         u = self._Ku[self.level] @ self.xhat
         self._x_prev, self._u_prev = x, u
         self._started = True
+        if delta is not None:
+            self._delta_kept = delta_now
+        fb = (("the Type1 update left Ŝ: QP (4.21) at x_k instead",)
+              if self.type1_fallbacks > fallbacks_before else ())
+        lev = self.active
+        self.last = StepRecord(self.k, u, self.mode, True, time.perf_counter() - t_start,
+                               float(lev.gamma), fb, {"level": lev.n, "xhat": self.xhat})
         self.k += 1
         return u
 

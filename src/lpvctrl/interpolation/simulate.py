@@ -18,6 +18,8 @@ import numpy as np
 
 from .._validation import as_hrep
 from ..errors import DimensionError
+from ..sim import StateFeedback
+from ..sim import simulate as run
 from ..systems import PolytopicSystem
 from .controller import InterpolatingController
 
@@ -58,6 +60,9 @@ def simulate(sys: PolytopicSystem, controller, x0, deltas, ws, X, U, W,
              gamma: float | None = None) -> SimulationResult:
     """Simulate ``N = len(deltas)`` steps from ``x0``.
 
+    A view of :func:`lpvctrl.sim.simulate` (the one closed-loop driver) with the monitors of
+    Chapter 4 computed from its per-step records.
+
     Parameters
     ----------
     controller : InterpolatingController or (nu, nx) gain
@@ -78,49 +83,29 @@ def simulate(sys: PolytopicSystem, controller, x0, deltas, ws, X, U, W,
     Hx, hx = as_hrep(X, sys.nx, "X")
     Hu, hu = as_hrep(U, sys.nu, "U")
     Hw, hw = as_hrep(W, sys.nw, "W")
-    N = len(deltas)
-    x = np.asarray(x0, float).copy()
     ic = controller if isinstance(controller, InterpolatingController) else None
-    K = None if ic else sys.check_gain(controller)
+    law = ic if ic else StateFeedback(sys.check_gain(controller))
+    g_supply = (ic.design.gamma_hat if gamma is None else gamma) if ic else (gamma or 0.0)
+    tr = run(law, sys, x0, len(deltas), delta=deltas, w=ws)
+    z = tr.z if tr.z is not None else np.zeros((tr.n, 0))
+    V_, D_, NA = [], [], []
     if ic:
-        ic.reset(x)
-        g_supply = ic.design.gamma_hat if gamma is None else gamma
-    else:
-        g_supply = gamma if gamma is not None else 0.0
-    X_, U_, Z_, V_, D_, NA = [x.copy()], [], [], [], [], []
-    xv, uv, wout = _viol(Hx, hx, x), -np.inf, []
-    d_prev = None
-    supply = 0.0
-    for k in range(N):
-        d, w = deltas[k], ws[k]
-        if _viol(Hw, hw, w) > 1e-12:
-            wout.append(k)
-        if ic:
-            u = ic.step(x, d_prev)
-            lev = ic.active
-            xh = ic.xhat
+        levels = {lv.n: lv for lv in ic.design.levels}
+        for k, rec in enumerate(tr.records):
+            lev, xh = levels[rec.info["level"]], rec.info["xhat"]
+            s = lev.ext.sigma.evaluate(tr.delta[k])
+            xp = s.A @ xh + s.B1 @ ws[k]
             Vk = float(xh @ lev.P @ xh)
-        else:
-            u = K @ x
-        v = sys.evaluate(d)
-        z = v.C @ x + (v.D1 @ w if v.D1 is not None else 0) + (v.D2 @ u if v.D2 is not None else 0)
-        if ic:
-            s = lev.ext.sigma.evaluate(d)
-            xp = s.A @ xh + s.B1 @ w
-            Vp = float(xp @ lev.P @ xp)
-            D_.append(float(z @ z) - lev.gamma**2 * float(w @ w) + Vp - Vk)
+            D_.append(float(z[k] @ z[k]) - lev.gamma**2 * float(ws[k] @ ws[k])
+                      + float(xp @ lev.P @ xp) - Vk)
             V_.append(Vk)
-            NA.append(ic.n_active)
-        uv = max(uv, _viol(Hu, hu, u))
-        supply += float(z @ z) - g_supply**2 * float(w @ w)
-        x = v.A @ x + v.B1 @ w + v.B2 @ u
-        xv = max(xv, _viol(Hx, hx, x))
-        X_.append(x.copy())
-        U_.append(u)
-        Z_.append(z)
-        d_prev = d
-    return SimulationResult(np.array(X_), np.array(U_), np.array(Z_), ws, deltas,
-                            np.array(V_), np.array(D_), np.array(NA, dtype=int), xv, uv, wout,
+            NA.append(lev.n)
+    wout = [k for k in range(tr.n) if _viol(Hw, hw, ws[k]) > 1e-12]
+    xv = float(np.max(tr.x @ Hx.T - hx))
+    uv = float(np.max(tr.u @ Hu.T - hu)) if tr.n else -np.inf
+    supply = float(np.sum(z * z) - g_supply**2 * np.sum(ws * ws))
+    return SimulationResult(tr.x, tr.u, z, ws, deltas, np.array(V_), np.array(D_),
+                            np.array(NA, dtype=int), xv, uv, wout,
                             list(ic.drops) if ic else [], supply)
 
 

@@ -48,7 +48,7 @@ import cvxpy as cp
 import numpy as np
 
 from .._validation import as_matrix, as_vector
-from ..errors import DimensionError, InfeasibleError, SolverError
+from ..errors import DimensionError, InfeasibleError, NotInitializedError, SolverError
 from ..lmi.core import (
     Certificate,
     SolveReport,
@@ -61,6 +61,7 @@ from ..lmi.core import (
 )
 from ..lmi.ipm import solve_lmi
 from ..lmi.ipm import warm_up as warm_up_ipm
+from ..sim import StepRecord
 from ..systems import PolytopicSystem, UncertainSystem
 from . import constraints as cons
 from .dense_form import PREV_MARGIN_PREFIXES, DenseForm
@@ -142,6 +143,11 @@ class MPCSolution:
     def P(self) -> np.ndarray:
         """``P = γ Q⁻¹`` (3.10a); ``V(x) = xᵀPx``."""
         return self.gamma * np.linalg.inv(self.Q)
+
+    @property
+    def u(self) -> np.ndarray:
+        """The input ``u = F x`` at the state the problem was solved for."""
+        return self.F @ self.x
 
     def V(self, x) -> float:
         """The upper bound ``xᵀPx`` at a state."""
@@ -478,6 +484,82 @@ class RobustMPC:
 
     def check_gain(self, F, name: str = "F_prev") -> np.ndarray:
         return as_matrix(F, name, (self.nu, self.nx))
+
+    # ------------------------------------------------------------ on-line contract (sim.py)
+    @property
+    def last(self):
+        """:class:`lpvctrl.sim.StepRecord` of the latest :meth:`step` (None before)."""
+        return self.__dict__.get("_last_record")
+
+    def reset(self, x0) -> MPCSolution:
+        """Start a receding-horizon run: solve at ``x0`` (raises when no certified solution).
+
+        Raises
+        ------
+        DimensionError
+            ``x0`` of the wrong length, not real or not finite.
+        InfeasibleError, SolverError
+            No certified solution at ``x0`` (the message names ``x0``).
+        """
+        x0 = self.check_state(x0)
+        self._k = 0
+        self._last_record = None
+        try:
+            self._kept = self.solve(x0)
+        except (InfeasibleError, SolverError) as exc:
+            raise type(exc)(f"reset: no certified solution at x0 = {x0.tolist()}: {exc}",
+                            status=exc.status) from exc
+        self._kept_fresh_at = x0
+        return self._kept
+
+    def step(self, x, *, delta=None, rho=None, t=None) -> np.ndarray:
+        """One sample of the receding-horizon policy: solve at ``x_k``, return ``u_k = F x_k``.
+
+        A solve that fails (infeasible, solver fault) keeps the last certified solution when
+        ``x_k`` lies in its invariant ellipsoid ``x_kᵀQ⁻¹x_k ≤ 1``: (3.10) holds for every
+        vertex there, so the kept gain still satisfies the constraints and decreases ``V``
+        (the fallback is recorded in :attr:`last`). ``delta``, ``rho``, ``t`` are not used
+        (the MPC is robust to δ).
+
+        Raises
+        ------
+        NotInitializedError
+            Before :meth:`reset`.
+        DimensionError
+            ``x`` of the wrong length, not real or not finite.
+        InfeasibleError, SolverError
+            The solve failed and ``x_k`` is outside the kept solution's ellipsoid.
+        """
+        kept = self.__dict__.get("_kept")
+        if kept is None:
+            raise NotInitializedError("call reset(x0) before step()")
+        x = self.check_state(x)
+        t0 = time.perf_counter()
+        fallbacks: tuple[str, ...] = ()
+        if self._k == 0 and np.array_equal(x, self._kept_fresh_at):
+            sol, mode = kept, "kothare"  # reset solved at this very state
+        else:
+            try:
+                sol, mode = self.solve(x), "kothare"
+            except (InfeasibleError, SolverError) as exc:
+                if not kept.in_ellipsoid(x):
+                    raise type(exc)(f"step {self._k}: no certified solution at x = "
+                                    f"{x.tolist()} and x is outside the kept solution's "
+                                    f"invariant ellipsoid: {exc}", status=exc.status) from exc
+                sol, mode = kept, "kept"
+                fallbacks = (f"{type(exc).__name__}: kept the solution of x = "
+                             f"{kept.x.tolist()} (x inside its invariant ellipsoid)",)
+        with np.errstate(over="ignore", invalid="ignore"):
+            u = sol.F @ x
+        if not np.all(np.isfinite(u)):
+            raise DimensionError(f"x = {x.tolist()} is too large: u = F x overflows")
+        self._kept = sol
+        self._last_record = StepRecord(self._k, u, mode, bool(sol.certificate is None
+                                                              or sol.certificate.ok),
+                                       time.perf_counter() - t0, float(sol.gamma), fallbacks,
+                                       {"F": sol.F, "solver": sol.solver})
+        self._k += 1
+        return u
 
     def to_record(self) -> dict:
         """System and settings, for :func:`lpvctrl.io.save_design` (solver options excluded)."""

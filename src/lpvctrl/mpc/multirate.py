@@ -44,6 +44,7 @@ from ..errors import (
     NotInitializedError,
     SolverError,
 )
+from ..sim import StepRecord
 from .kothare import MPCSolution, RobustMPC
 
 
@@ -137,6 +138,7 @@ class MultirateMPC:
         self.events: list[GainEvent] = []
         self.solutions: list[tuple[int, MPCSolution]] = []  # (k available, solution)
         self.initial: MPCSolution | None = None
+        self.last: StepRecord | None = None
 
     # ------------------------------------------------------------------------------
     def reset(self, x0) -> MPCSolution:
@@ -234,8 +236,11 @@ class MultirateMPC:
         w = (t - self.ell) / (self.M - self.ell)
         return self.F_old + w * (self.F_new - self.F_old)
 
-    def step(self, x) -> np.ndarray:
+    def step(self, x, *, delta=None, rho=None, t=None) -> np.ndarray:
         """Control input at the current sample for the measured state ``x``; advances time.
+
+        ``delta``, ``rho``, ``t`` are not used (the MPC is robust to δ); the step's
+        :class:`lpvctrl.sim.StepRecord` is :attr:`last`.
 
         Raises
         ------
@@ -247,6 +252,8 @@ class MultirateMPC:
         """
         if self.F_old is None:
             raise NotInitializedError("call reset(x0) before step()")
+        t_start = time.perf_counter()
+        n_events = len(self.events)
         x = self.base.check_state(x)
         with np.errstate(over="ignore", invalid="ignore"):
             finite = np.all(np.isfinite(self.F_old @ x)) and np.all(np.isfinite(self.F_new @ x))
@@ -269,6 +276,14 @@ class MultirateMPC:
             # only a gain adopted at this very sample can get here (the running and target
             # gains were checked above); the result is refused all the same
             raise DimensionError(f"x = {x.tolist()} is too large: u = F x overflows")
+        ev = [e for e in self.events[n_events:] if e.k == k]
+        faults = tuple(f"fault at k = {e.k}: {e.reason} (the running gain is kept)"
+                       for e in ev if e.kind == "fault")
+        mode = "update" if any(e.kind == "update" for e in ev) else "hold"
+        in_force = self.solutions[-1][1] if self.solutions else self.initial
+        self.last = StepRecord(k, u, mode, True, time.perf_counter() - t_start,
+                               float(in_force.gamma), faults,
+                               {"F": F, "solve_time": sum(e.solve_time for e in ev)})
         self.k += 1
         return u
 
@@ -305,22 +320,18 @@ def simulate(controller: MultirateMPC, plant_step: Callable[[np.ndarray, np.ndar
              x0, n_steps: int, record: Callable[[np.ndarray], float] | None = None) -> SimResult:
     """Run the closed loop ``u_k = controller.step(x_k)``, ``x_{k+1} = plant_step(x_k, u_k)``.
 
-    The computation delay is modelled in sample time exactly as in the thesis: the gain computed
-    from ``x_k`` is used only from ``k+ℓ`` (see :class:`MultirateMPC`). ``record(x)`` is an
-    optional scalar signal logged at each state (e.g. m_PR of the NPP).
+    A view of :func:`lpvctrl.sim.simulate` (the one closed-loop driver) with the gain in force
+    and the event log. The computation delay is modelled in sample time exactly as in the
+    thesis: the gain computed from ``x_k`` is used only from ``k+ℓ`` (see
+    :class:`MultirateMPC`). ``record(x)`` is an optional scalar signal logged at each state
+    (e.g. m_PR of the NPP).
     """
-    x = np.asarray(x0, dtype=float)
-    controller.reset(x)
-    xs, us, Fs, rec = [x], [], [], []
-    for _ in range(int(n_steps)):
-        if record is not None:
-            rec.append(record(x))
-        u = controller.step(x)
-        Fs.append(controller.gain(controller.k - 1))
-        us.append(u)
-        x = np.asarray(plant_step(x, u), dtype=float)
-        xs.append(x)
-    if record is not None:
-        rec.append(record(x))
-    return SimResult(np.array(xs), np.array(us), np.array(Fs), list(controller.events),
-                     {"record": np.array(rec)} if record is not None else {})
+    from ..sim import simulate as run
+
+    if not callable(plant_step):
+        raise ArgumentError(f"plant_step must be callable, got {type(plant_step).__name__}")
+    tr = run(controller, lambda x, u, k: plant_step(x, u), x0, n_steps)
+    F = np.array([r.info["F"] for r in tr.records]).reshape(tr.n, controller.base.nu,
+                                                             controller.base.nx)
+    extra = {"record": np.array([record(x) for x in tr.x])} if record is not None else {}
+    return SimResult(tr.x, tr.u, F, list(controller.events), extra)

@@ -80,7 +80,13 @@ import cvxpy as cp
 import numpy as np
 
 from .._validation import as_matrix, as_vector
-from ..errors import DimensionError, InfeasibleError, LpvError, NotInSetError, SolverError
+from ..errors import (
+    DimensionError,
+    InfeasibleError,
+    LpvError,
+    NotInSetError,
+    SolverError,
+)
 from ..lmi.core import (
     Certificate,
     certify,
@@ -89,6 +95,7 @@ from ..lmi.core import (
     sym_block,
     sym_block_np,
 )
+from ..sim import StepRecord
 from ..systems import CELL_TOL, PiecewisePolytopicSystem
 
 #: Margin imposed inside the normalized SDP (``M ⪰ margin·I``); the normalized problem is
@@ -585,7 +592,8 @@ class PiecewiseMPC:
         """Forget the previous cell, the last certified solution and the fault log."""
         self.k = 0
         self.cell_prev: int | None = None
-        self.last: PiecewiseSolution | None = None
+        self.kept: PiecewiseSolution | None = None   # the last certified solution
+        self.last: StepRecord | None = None           # the record of the latest step
         self.events: list[FaultEvent] = []
         self.history: list[dict] = []
 
@@ -616,8 +624,12 @@ class PiecewiseMPC:
                 "transition")
         return ok[0]
 
-    def step(self, x, rho) -> np.ndarray:
+    def step(self, x, rho=None, *, delta=None, t=None) -> np.ndarray:
         """One sample of policy (3.29): solve at ``x_k`` and return ``u_k = F_ℓj x_k``.
+
+        The step's :class:`lpvctrl.sim.StepRecord` is :attr:`last` (mode ``"fresh"``: solved
+        and certified at ``x_k``; ``"kept"``: the last certified solution, with the reason in
+        ``fallbacks``; ``"skipped"``: ``|x_k| ≤ x_tol``). ``delta`` and ``t`` are not used.
 
         Parameters
         ----------
@@ -638,6 +650,7 @@ class PiecewiseMPC:
         """
         x = self._check_x(x)
         rho_v = as_vector(rho, "rho", self.sys.partition.n_rho)
+        n_events = len(self.events)
         if self.cell_prev is None:
             ell = self.select_cell(rho_v, None)  # ρ(−1) = ρ(0)
         else:
@@ -645,7 +658,7 @@ class PiecewiseMPC:
         j = self.select_cell(rho_v, ell)
         t0 = time.perf_counter()
         sol, event = None, None
-        skip = self.last is not None and float(np.linalg.norm(x)) <= self.x_tol
+        skip = self.kept is not None and float(np.linalg.norm(x)) <= self.x_tol
         try:
             if not skip:
                 sol = self.solve(x, ell)
@@ -653,7 +666,7 @@ class PiecewiseMPC:
                 late = FaultEvent(self.k, "deadline",
                                   f"solve took {time.perf_counter() - t0:.3g} s > deadline "
                                   f"{self.deadline:.3g} s")
-                if self.last is None:  # nothing to fall back on: use the late solution
+                if self.kept is None:  # nothing to fall back on: use the late solution
                     self.events.append(late)
                 else:
                     event, sol = late, None
@@ -665,11 +678,11 @@ class PiecewiseMPC:
             event = FaultEvent(self.k, "error", f"{type(exc).__name__}: {exc}")
         wall = time.perf_counter() - t0
         if sol is not None:
-            self.last = sol
+            self.kept = sol
         elif skip:
             pass
         else:
-            if self.last is None:
+            if self.kept is None:
                 if event.kind == "infeasible":
                     raise InfeasibleError(
                         f"no certified solution of (3.31) at the initial state x = "
@@ -677,7 +690,7 @@ class PiecewiseMPC:
                 raise InfeasibleError(f"no certified solution yet at x = {x.tolist()}: "
                                       f"{event.message}")
             self.events.append(event)
-        used = self.last
+        used = self.kept
         x_apply = x
         if sol is None and not skip:
             # the kept solution certifies |u| only inside its ellipsoid x'Q_ell^-1 x <= 1
@@ -692,6 +705,10 @@ class PiecewiseMPC:
                                  V=used.V(x, ell), fresh=sol is not None, skipped=skip,
                                  wall=wall,
                                  solve_time=sol.solve_time if sol is not None else np.nan))
+        mode = "fresh" if sol is not None else ("skipped" if skip else "kept")
+        self.last = StepRecord(self.k, u, mode, True, wall, float(used.gamma),
+                               tuple(f"{e.kind}: {e.message}" for e in self.events[n_events:]),
+                               {"ell": ell, "j": j, "F": used.F[(ell, j)]})
         self.cell_prev = j
         self.k += 1
         return u

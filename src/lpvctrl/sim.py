@@ -1,0 +1,461 @@
+"""One on-line contract: the :class:`Controller` protocol, plants, :func:`simulate`.
+
+Every on-line law of the toolbox — the Kothare MPC (3.10)/(3.11), the multirate MPC (3.20), the
+piecewise-polytopic MPC (3.29)/(3.31), the interpolating controllers Type1/2/3 (Algorithm 2)
+and a fixed state feedback ``u = K x`` — has the same shape:
+
+``reset(x0)``
+    Start a run at ``x0`` (solve the first problem, split ``x0``, forget logs).
+``step(x, *, delta=None, rho=None, t=None) -> u``
+    The input for the measured state ``x_k``. ``delta`` is the measured vertex weight δ(k)
+    of the current sample (laws that need δ(k−1), as Type1's update (4.20), keep it from the
+    previous call), ``rho`` the measured scheduling parameter ρ(k) (piecewise MPC), ``t`` the
+    time. Laws ignore what they do not use, but a given value is still validated.
+``last``
+    The :class:`StepRecord` of the latest step: its input, mode, certified flag, bound and
+    on-line time, and every fallback taken.
+
+:func:`simulate` closes the loop with a plant — a :class:`~lpvctrl.systems.PolytopicSystem`
+(δ-weighted vertices), a :class:`~lpvctrl.systems.PiecewisePolytopicSystem` (ρ-scheduled
+cells), a :class:`SampledPlant` (a continuous nonlinear right-hand side under a zero-order
+hold) or any callable ``plant(x, u, k) -> x⁺`` — and returns a :class:`Trajectory` of NumPy
+arrays.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from ._validation import as_matrix, as_vector, check_simplex, count, positive_float
+from .errors import ArgumentError, DimensionError
+from .systems import PiecewisePolytopicSystem, PolytopicSystem
+
+__all__ = ["StepRecord", "Controller", "StateFeedback", "SampledPlant", "Trajectory",
+           "simulate"]
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """What one controller step did.
+
+    Attributes
+    ----------
+    k : int
+        Sample index since :meth:`Controller.reset`.
+    u : (nu,) array
+        The input returned.
+    mode : str
+        The law's mode at this step (e.g. ``"type1"``, ``"kothare"``, ``"update"``/``"hold"``
+        for the multirate MPC, ``"fresh"``/``"kept"`` for the piecewise MPC).
+    certified : bool
+        The input comes from a solution whose certificate was proven (at this step, or kept
+        from an earlier step where the theory allows it, see ``fallbacks``).
+    solve_time : float
+        Wall time of the on-line computation of this step, s.
+    gamma : float
+        The certified bound in force (cost bound of the MPC, ℓ2 gain γ̂ of the active
+        interpolating level); NaN when the law has none.
+    fallbacks : tuple of str
+        One text per fallback taken at this step (kept gain, Type1 → Type2, deadline…).
+    info : mapping
+        Law-specific data (the active level and x̂, the cell pair (ℓ, j), the gain F…).
+    """
+
+    k: int
+    u: np.ndarray
+    mode: str
+    certified: bool
+    solve_time: float
+    gamma: float = math.nan
+    fallbacks: tuple[str, ...] = ()
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+    def __repr__(self) -> str:
+        fb = f", fallbacks={len(self.fallbacks)}" if self.fallbacks else ""
+        return (f"StepRecord(k={self.k}, mode={self.mode!r}, certified={self.certified}, "
+                f"gamma={self.gamma:.6g}, solve_time={self.solve_time * 1e3:.3g} ms{fb})")
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """The on-line contract every law of the toolbox satisfies (see the module docstring)."""
+
+    def reset(self, x0) -> Any:
+        """Start a run at ``x0``."""
+
+    def step(self, x, *, delta=None, rho=None, t=None) -> np.ndarray:
+        """The input ``u_k`` for the measured state ``x_k``."""
+
+    @property
+    def last(self) -> StepRecord | None:
+        """The record of the latest step (``None`` before the first)."""
+
+
+class StateFeedback:
+    """A fixed gain ``u = K x`` behind the :class:`Controller` contract (the thesis's ``Ka``).
+
+    Parameters
+    ----------
+    K : (nu, nx) array or design with a ``.K`` (e.g. :class:`lpvctrl.lmi.HinfDesign`)
+    gamma : float, optional
+        A certified bound to report with every step (e.g. the design's ℓ2 gain).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ctrl = StateFeedback(np.array([[-0.5, -1.0]]))
+    >>> ctrl.reset([1.0, 0.0]); ctrl.step([1.0, 0.0])
+    array([-0.5])
+    """
+
+    def __init__(self, K, gamma: float | None = None):
+        K = getattr(K, "K", K)
+        self.K = as_matrix(K, "K")
+        self.nu, self.nx = self.K.shape
+        self.gamma = math.nan if gamma is None else positive_float(gamma, "gamma",
+                                                                   allow_zero=True)
+        self.k = 0
+        self._last: StepRecord | None = None
+
+    @property
+    def last(self) -> StepRecord | None:
+        return self._last
+
+    def reset(self, x0) -> None:
+        """Check ``x0`` and restart the sample counter."""
+        as_vector(x0, "x0", self.nx)
+        self.k = 0
+        self._last = None
+
+    def step(self, x, *, delta=None, rho=None, t=None) -> np.ndarray:
+        """``u = K x``; ``delta``/``rho``/``t`` are not used."""
+        t0 = time.perf_counter()
+        x = as_vector(x, "x", self.nx)
+        with np.errstate(over="ignore", invalid="ignore"):
+            u = self.K @ x
+        if not np.all(np.isfinite(u)):
+            raise DimensionError(f"x = {x.tolist()} is too large: u = K x overflows")
+        self._last = StepRecord(self.k, u, "feedback", True, time.perf_counter() - t0,
+                                self.gamma)
+        self.k += 1
+        return u
+
+    def __repr__(self) -> str:
+        return f"StateFeedback(nu={self.nu}, nx={self.nx}, gamma={self.gamma:.6g})"
+
+
+class SampledPlant:
+    """A continuous plant ``ẋ = f(t, x, u, w)`` under a zero-order hold of period ``Ts``.
+
+    Parameters
+    ----------
+    rhs : callable
+        ``rhs(t, x, u, w) -> ẋ`` (``w`` is ``None`` when no disturbance is simulated).
+    Ts : float
+        Sample time, > 0.
+    nx : int
+        State dimension.
+    method, rtol, atol
+        Passed to :func:`scipy.integrate.solve_ivp`.
+    """
+
+    def __init__(self, rhs: Callable, Ts: float, nx: int, method: str = "RK45",
+                 rtol: float = 1e-8, atol: float = 1e-10):
+        if not callable(rhs):
+            raise ArgumentError(f"rhs must be callable, got {type(rhs).__name__}")
+        self.rhs = rhs
+        self.Ts = positive_float(Ts, "Ts")
+        self.nx = count(nx, "nx")
+        self.method, self.rtol, self.atol = method, rtol, atol
+
+    def __call__(self, x, u, k: int, w=None) -> np.ndarray:
+        from scipy.integrate import solve_ivp
+
+        t0 = k * self.Ts
+        sol = solve_ivp(lambda t, y: self.rhs(t, y, u, w), (t0, t0 + self.Ts), x,
+                        method=self.method, rtol=self.rtol, atol=self.atol)
+        if not sol.success:
+            raise ArgumentError(f"the plant's rhs could not be integrated over sample {k}: "
+                                f"{sol.message}")
+        return sol.y[:, -1]
+
+    def __repr__(self) -> str:
+        return f"SampledPlant(nx={self.nx}, Ts={self.Ts:g}, method={self.method!r})"
+
+
+@dataclass
+class Trajectory:
+    """A closed-loop run of :func:`simulate` (rows are samples).
+
+    Attributes
+    ----------
+    x : (n+1, nx) array
+    u : (n, nu) array
+    z : (n, nz) array or None
+        Performance output of a polytopic plant with ``C`` (``z = C x + D1 w + D2 u``).
+    w : (n, nw) array or None
+    delta : (n, L) array or None
+        The vertex weights applied to the plant (and given to the controller).
+    rho : (n, n_rho) array or None
+    t : (n+1,) array
+        Sample times (``k·Ts``; ``Ts = 1`` for a plant without a sample time).
+    records : list of StepRecord
+    """
+
+    x: np.ndarray
+    u: np.ndarray
+    t: np.ndarray
+    records: list[StepRecord]
+    z: np.ndarray | None = None
+    w: np.ndarray | None = None
+    delta: np.ndarray | None = None
+    rho: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        """Number of steps."""
+        return len(self.u)
+
+    @property
+    def solve_times(self) -> np.ndarray:
+        """On-line time of every step, s."""
+        return np.array([r.solve_time for r in self.records])
+
+    @property
+    def certified(self) -> np.ndarray:
+        """Per step: the input came from a proven certificate."""
+        return np.array([r.certified for r in self.records], dtype=bool)
+
+    @property
+    def gamma(self) -> np.ndarray:
+        """Per step: the certified bound in force (NaN where the law has none)."""
+        return np.array([r.gamma for r in self.records], dtype=float)
+
+    @property
+    def n_fallbacks(self) -> int:
+        """Number of fallbacks taken over the run."""
+        return sum(len(r.fallbacks) for r in self.records)
+
+    def max_violation(self, X=None, U=None) -> float:
+        """Largest violation of ``x ∈ X`` (all samples) and ``u ∈ U`` (0 or less: none)."""
+        from ._validation import as_hrep
+
+        v = -np.inf
+        if X is not None:
+            H, h = as_hrep(X, self.x.shape[1], "X")
+            v = max(v, float(np.max(self.x @ H.T - h)))
+        if U is not None and self.n:
+            H, h = as_hrep(U, self.u.shape[1], "U")
+            v = max(v, float(np.max(self.u @ H.T - h)))
+        return v
+
+    def to_frame(self):
+        """A pandas DataFrame, one row per step (``x_i``, ``u_i``, mode, certified, time)."""
+        import pandas as pd
+
+        cols: dict[str, Any] = {"t": self.t[:-1]}
+        for i in range(self.x.shape[1]):
+            cols[f"x{i}"] = self.x[:-1, i]
+        for i in range(self.u.shape[1]):
+            cols[f"u{i}"] = self.u[:, i]
+        cols["mode"] = [r.mode for r in self.records]
+        cols["certified"] = self.certified
+        cols["gamma"] = self.gamma
+        cols["solve_time"] = self.solve_times
+        return pd.DataFrame(cols)
+
+    def plot(self, ax=None, states: Sequence[int] | None = None):
+        """States and inputs against time (two axes); returns the figure."""
+        import matplotlib.pyplot as plt
+
+        if ax is None:
+            fig, ax = plt.subplots(2, 1, sharex=True, figsize=(7, 4.5))
+        else:
+            fig = np.atleast_1d(ax)[0].figure
+        ax = np.atleast_1d(ax)
+        idx = range(self.x.shape[1]) if states is None else states
+        for i in idx:
+            ax[0].plot(self.t, self.x[:, i], label=f"x{i + 1}")
+        ax[0].set_ylabel("x")
+        ax[0].legend(loc="best")
+        if len(ax) > 1:
+            for i in range(self.u.shape[1]):
+                ax[1].step(self.t[:-1], self.u[:, i], where="post", label=f"u{i + 1}")
+            ax[1].set_ylabel("u")
+            ax[1].set_xlabel("t")
+        return fig
+
+    def __repr__(self) -> str:
+        st = self.solve_times
+        med = f"{np.median(st) * 1e3:.3g} ms" if len(st) else "—"
+        return (f"Trajectory(n={self.n}, nx={self.x.shape[1]}, nu={self.u.shape[1]}, "
+                f"certified={int(self.certified.sum())}/{self.n}, "
+                f"fallbacks={self.n_fallbacks}, median step={med})")
+
+
+# ------------------------------------------------------------------------------- signals
+def _signal(spec, name: str, n: int, dim: int, rng: np.random.Generator, kind: str):
+    """Resolve a signal specification into a per-sample function ``k, x -> value``."""
+    if spec is None:
+        return None
+    if callable(spec) and not isinstance(spec, np.ndarray):
+        return lambda k, x: spec(k, x)
+    if isinstance(spec, str):
+        if kind != "delta" or spec not in ("random-vertex", "random"):
+            raise ArgumentError(f"{name} = {spec!r}: the only named signals are "
+                                "'random-vertex' and 'random' (for delta)")
+        if spec == "random-vertex":
+            seq = np.eye(dim)[rng.integers(0, dim, n)]
+        else:
+            seq = rng.dirichlet(np.ones(dim), size=n)
+        return lambda k, x: seq[k]
+    arr = np.asarray(spec) if not isinstance(spec, np.ndarray) else spec
+    if kind == "w" and arr.ndim <= 1 and arr.size in (1, dim):
+        # symmetric bounds |w_i| ≤ b_i: a uniform random disturbance in that box
+        b = as_vector(np.broadcast_to(np.asarray(spec, dtype=float), (dim,)), name, dim)
+        if np.any(b < 0):
+            raise ArgumentError(f"{name} bounds must be >= 0, got {b.tolist()}")
+        seq = rng.uniform(-1.0, 1.0, (n, dim)) * b
+        return lambda k, x: seq[k]
+    seq = as_matrix(np.reshape(arr, (len(arr), -1)) if np.ndim(arr) >= 1 else arr, name,
+                    (None, dim))
+    if len(seq) < n:
+        raise DimensionError(f"{name} has {len(seq)} rows, the run needs n = {n}")
+    return lambda k, x: seq[k]
+
+
+def _plant_dims(plant):
+    if isinstance(plant, PiecewisePolytopicSystem):
+        return plant.nx, plant.partition.n_rho
+    if isinstance(plant, PolytopicSystem):
+        return plant.nx, None
+    if isinstance(plant, SampledPlant):
+        return plant.nx, None
+    if callable(plant):
+        return None, None
+    raise ArgumentError(f"plant must be a PolytopicSystem, PiecewisePolytopicSystem, "
+                        f"SampledPlant or a callable plant(x, u, k), got {type(plant).__name__}")
+
+
+def simulate(controller: Controller, plant, x0, n: int, *, delta=None, rho=None, w=None,
+             rng: np.random.Generator | int | None = None, Ts: float | None = None,
+             t0: float = 0.0) -> Trajectory:
+    """Close the loop ``u_k = controller.step(x_k, …)``, ``x_{k+1} = plant(x_k, u_k, …)``.
+
+    Parameters
+    ----------
+    controller : Controller
+        Any on-line law of the toolbox (:class:`StateFeedback` wraps a fixed gain).
+    plant : PolytopicSystem, PiecewisePolytopicSystem, SampledPlant or callable
+        A polytopic plant steps ``x⁺ = A(δ)x + B1(δ)w + B2(δ)u`` with ``z`` recorded when it
+        has ``C``; a piecewise plant steps the model of the cell of ρ(k) (its corner
+        interpolation (3.22)); a :class:`SampledPlant` integrates its right-hand side over one
+        sample; a callable is ``plant(x, u, k) -> x⁺`` (or ``plant(x, u, k, w)`` when ``w``
+        is given).
+    x0 : (nx,) array
+    n : int
+        Number of steps.
+    delta : None, "random-vertex", "random", (n, L) array or callable ``(k, x) -> δ``
+        Vertex weights δ(k) (polytopic plants need one; default "random-vertex" there).
+    rho : None, (n, n_rho) array or callable ``(k, x) -> ρ``
+        Scheduling parameter ρ(k) (required by a piecewise plant).
+    w : None, bounds, (n, nw) array or callable ``(k, x) -> w``
+        Disturbance; symmetric bounds (a scalar or an (nw,) vector) draw a uniform random
+        ``w`` in that box.
+    rng : Generator or int, optional
+        Randomness of the named/box signals (default: seed 0, so runs repeat).
+    Ts : float, optional
+        Sample time for ``t`` (default: the plant's ``dt``/``Ts``, else 1).
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    ArgumentError
+        A plant or signal of the wrong kind; ``n`` negative.
+    DimensionError
+        Signals of the wrong shape; δ outside the simplex.
+    LpvError
+        Whatever the controller raises (e.g. :class:`NotInSetError` when x leaves its
+        region of applicability); nothing is returned for a failed run.
+
+    Examples
+    --------
+    >>> import numpy as np, lpvctrl as lc
+    >>> sys = lc.PolytopicSystem(A=[np.array([[1.0, 0.1], [0.0, 1.0]])],
+    ...                          B2=[np.array([[0.0], [0.1]])], dt=0.1)
+    >>> tr = lc.simulate(lc.StateFeedback(np.array([[-5.0, -6.0]])), sys, [1.0, 0.0], 50)
+    >>> bool(np.linalg.norm(tr.x[-1]) < 0.1)
+    True
+    """
+    n = count(n, "n")
+    nx, n_rho = _plant_dims(plant)
+    x = as_vector(x0, "x0", nx)
+    nx = len(x)
+    if not isinstance(rng, np.random.Generator):
+        rng = np.random.default_rng(0 if rng is None else count(rng, "rng"))
+    L = plant.n_vertices if isinstance(plant, PolytopicSystem) else None
+    if L is not None and delta is None:
+        delta = "random-vertex" if L > 1 else np.ones((n, 1))
+    d_of = _signal(delta, "delta", n, L or 1, rng, "delta") if L is not None or \
+        delta is not None else None
+    if isinstance(plant, PiecewisePolytopicSystem) and rho is None:
+        raise ArgumentError("a piecewise-polytopic plant needs rho (array or callable)")
+    r_of = _signal(rho, "rho", n, n_rho or 1, rng, "rho")
+    nw = plant.nw if isinstance(plant, PolytopicSystem) else None
+    if w is not None and nw == 0:
+        raise ArgumentError("w given but the plant has no disturbance input (B1 is None)")
+    w_of = _signal(w, "w", n, nw or (np.size(w) if np.ndim(w) <= 1 and not callable(w)
+                                      else np.shape(w)[-1] if not callable(w) else 1),
+                   rng, "w") if w is not None else None
+    if Ts is None:
+        Ts = getattr(plant, "dt", None) or getattr(plant, "Ts", None) or 1.0
+    Ts = positive_float(Ts, "Ts")
+    t0 = float(as_vector([t0], "t0", 1)[0])
+    controller.reset(x)
+    xs, us, zs, ws, ds, rs, recs = [x], [], [], [], [], [], []
+    for k in range(n):
+        d_k = None if d_of is None else np.asarray(d_of(k, x), dtype=float)
+        if d_k is not None and L is not None:
+            d_k = check_simplex(d_k, L, f"delta[{k}]")
+        r_k = None if r_of is None else np.asarray(r_of(k, x), dtype=float)
+        w_k = None if w_of is None else np.atleast_1d(np.asarray(w_of(k, x), dtype=float))
+        u = np.atleast_1d(controller.step(x, delta=d_k, rho=r_k, t=t0 + k * Ts))
+        recs.append(controller.last)
+        if isinstance(plant, PolytopicSystem):
+            v = plant.evaluate(d_k)
+            x_next = v.A @ x + v.B2 @ u
+            if w_k is not None:
+                x_next = x_next + v.B1 @ w_k
+            if v.C is not None:
+                z = v.C @ x
+                if v.D2 is not None:
+                    z = z + v.D2 @ u
+                if v.D1 is not None and w_k is not None:
+                    z = z + v.D1 @ w_k
+                zs.append(z)
+        elif isinstance(plant, PiecewisePolytopicSystem):
+            A, B = plant.evaluate(r_k)
+            x_next = A @ x + B @ u
+        elif isinstance(plant, SampledPlant):
+            x_next = plant(x, u, k, w_k)
+        else:
+            x_next = plant(x, u, k) if w_k is None else plant(x, u, k, w_k)
+        x = as_vector(x_next, f"the plant's state at sample {k + 1}", nx)
+        xs.append(x)
+        us.append(u)
+        ws.append(w_k)
+        ds.append(d_k)
+        rs.append(r_k)
+    stack = lambda seq: None if not seq or seq[0] is None else np.array(seq)  # noqa: E731
+    nu = us[0].shape[0] if us else 0
+    return Trajectory(np.array(xs), np.array(us).reshape(n, nu), t0 + Ts * np.arange(n + 1),
+                      recs, z=stack(zs), w=stack(ws), delta=stack(ds), rho=stack(rs))
