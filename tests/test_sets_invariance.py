@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import lpvctrl as lc
+from lpvctrl.bench.baselines import naive_max_d_invariant_set, reference_extended_system
 from lpvctrl.cases.data import UNSTABLE_U, UNSTABLE_W, UNSTABLE_X, unstable_system
 from lpvctrl.errors import (
     ArgumentError,
@@ -16,7 +17,6 @@ from lpvctrl.errors import (
     NotInSetError,
 )
 from lpvctrl.sets import Polytope, max_d_invariant_set, verify_d_invariant
-from lpvctrl.sets._bench import _extended_system, naive_max_d_invariant_set
 
 
 @pytest.fixture(scope="module")
@@ -101,7 +101,7 @@ def test_simulation_stays_in_set(unstable_gains, rng):
 
 def test_extended_16d_matches_naive(unstable_gains):
     sys, Ka, Kb = unstable_gains
-    ext, Xh, Pi = _extended_system(sys, [Ka] * 7 + [Kb], UNSTABLE_X, UNSTABLE_U, 15.0)
+    ext, Xh, Pi = reference_extended_system(sys, [Ka] * 7 + [Kb], UNSTABLE_X, UNSTABLE_U, 15.0)
     assert ext.nx == 16 and Xh.dim == 16
     res = max_d_invariant_set(ext, X=Xh, W=UNSTABLE_W)
     # prototype measurements: 88 facets, 6 iterations
@@ -375,7 +375,7 @@ def test_verify_equals_brute_force_linprog(seed):
 def test_extended_12d_projection_and_membership(unstable_gains, rng):
     """5×Ka + Kb (12-D): verified set, exact projection, membership in Πx Ŝ by one LP."""
     sys, Ka, Kb = unstable_gains
-    ext, Xh, Pi = _extended_system(sys, [Ka] * 5 + [Kb], UNSTABLE_X, UNSTABLE_U, 15.0)
+    ext, Xh, Pi = reference_extended_system(sys, [Ka] * 5 + [Kb], UNSTABLE_X, UNSTABLE_U, 15.0)
     res = max_d_invariant_set(ext, X=Xh, W=UNSTABLE_W)
     assert ext.nx == 12 and res.violation <= res.eps
     pr = res.set.projection(matrix=Pi)

@@ -14,9 +14,8 @@ from __future__ import annotations
 
 import time
 
-from ..bench import register
-from .potential import formation_gradient_loop
-from .simulate import simulate_formation
+from ..formation import formation_gradient_loop, simulate_formation
+from . import register
 
 
 def _timed(f, repeat: int) -> float:

@@ -7,6 +7,11 @@
   Clarabel is reported beside them.
 * ``multirate_amortized_npp`` — compute per sample of the (3.20) policy with M = 20, ℓ = 2
   vs the every-step policy (3.10), closed loop on the LPV model (target ≤ 1/10).
+* ``piecewise_mpc_vehicle_step`` — one on-line step of :class:`~lpvctrl.mpc.PiecewiseMPC` on
+  the vehicle case (13 pairs, 26 vertex LMIs of (3.31c), 13 of (3.42)) with the SDP built once
+  (cvxpy Parameters, no re-canonicalization), against the baseline of rebuilding the problem
+  for every step (new controller object + canonicalization + solve). The solver's own time is
+  reported too. The thesis gives no time for this algorithm.
 
 Thesis reference (3.5.1, P4 2.4 GHz, MATLAB LMI Control Toolbox): (3.10) 0.7–1.02 s, mean
 0.8 s; (3.19) 1.1–1.4 s, mean 1.2 s per gain computation.
@@ -19,7 +24,7 @@ import time
 
 import numpy as np
 
-from ..bench import register
+from . import register
 
 
 def _npp():
@@ -31,7 +36,7 @@ def _npp():
 
 def _states(sys, npp, n):
     """States along a closed loop of the LPV model (vertex 0), the NPP transient."""
-    from .kothare import RobustMPC
+    from ..mpc import RobustMPC
 
     mpc = RobustMPC(sys, npp.Q1, npp.R, **npp.MPC_KW)
     x = npp.X0.copy()
@@ -86,7 +91,7 @@ def bench_kothare_step(quick: bool = False) -> dict:
 
 @register("multirate_amortized_npp")
 def bench_multirate(quick: bool = False) -> dict:
-    from .multirate import REUSED, MultirateMPC
+    from ..mpc.multirate import REUSED, MultirateMPC
 
     npp, sys = _npp()
     n_steps = 40 if quick else 100
@@ -115,3 +120,39 @@ def bench_multirate(quick: bool = False) -> dict:
         note=(f"(3.20) M=20, ℓ=2 vs (3.10) every step, {n_steps} samples on the LPV model; "
               f"(3.19)/(3.10) solve-time ratio {t319 / t310:.2f} (thesis 1.2 s / 0.8 s = 1.5)"),
     )
+
+
+#: States and velocities visited by a tracking run (heading error up to 180°).
+_STATES = (np.array([-np.pi, 0.0, 0.0]), np.array([-1.5, 0.02, 0.3]),
+           np.array([-0.3, 0.01, 0.2]), np.array([-0.05, 0.0, 0.02]))
+_V = (8.0, 9.0, 12.0, 15.0)
+
+
+@register("piecewise_mpc_vehicle_step")
+def bench_piecewise_vehicle(quick: bool = False) -> dict:
+    """Built-once step time vs rebuilt-each-step, vehicle case (K = 5, |S| = 13)."""
+    from ..cases.vehicle_yaw import make_controller
+
+    reps = 1 if quick else 3
+    mpc = make_controller()
+    mpc.step(_STATES[0], _V[0])  # compile once (first solve canonicalizes)
+    ours, solver = [], []
+    for _ in range(reps):
+        mpc.reset()  # the velocity sequence restarts: 15 → 8 m/s is not a transition of S
+        for x, v in zip(_STATES, _V, strict=True):
+            t0 = time.perf_counter()
+            mpc.step(x, v)
+            ours.append(time.perf_counter() - t0)
+            solver.append(mpc.history[-1]["solve_time"])
+    base = []
+    for x, v in list(zip(_STATES, _V, strict=True))[: (2 if quick else 4)]:
+        t0 = time.perf_counter()
+        ctrl = make_controller()
+        ctrl.step(x, v)
+        base.append(time.perf_counter() - t0)
+    med, bmed = statistics.median(ours), statistics.median(base)
+    smed = float(np.nanmedian(solver))
+    return dict(name="piecewise_mpc_vehicle_step", median_s=med, baseline_median_s=bmed,
+                ratio=bmed / med, solver_median_s=smed, wall_over_solver=med / smed,
+                target="reported (no thesis time); baseline = rebuild each step",
+                note="(3.31)+(3.42), K=5, |S|=13, Clarabel; wall includes the certificate")

@@ -2,7 +2,12 @@
 
 Each benchmark is a function returning a dict with at least ``name``, ``median_s`` (ours),
 ``baseline_median_s`` (the baseline), ``ratio`` (baseline/ours, > 1 is faster than baseline)
-and ``target``. Register new ones in :data:`BENCHMARKS`.
+and ``target``. Register new ones in :data:`BENCHMARKS` with :func:`register`, in a module of
+this package listed in :data:`BENCH_MODULES` (one module per area).
+
+This package is a product layer, like the command line: it imports the library and the case
+studies, and no library module imports it. The naive reference implementations the benchmarks
+measure against live in :mod:`lpvctrl.bench.baselines`.
 """
 
 from __future__ import annotations
@@ -16,15 +21,16 @@ BENCHMARKS: dict[str, Callable[..., dict]] = {}
 #: Benchmark modules that were not found (reported in the results, never skipped silently).
 MISSING: list[str] = []
 
-#: Modules holding ``@register``-ed benchmarks; the ones not present are skipped.
+#: Modules holding ``@register``-ed benchmarks, in the order of the results table; the ones not
+#: present are reported as not measured.
 BENCH_MODULES = (
-    "lpvctrl.sets._bench",
-    "lpvctrl.interpolation._bench",
-    "lpvctrl.mpc._bench",
-    "lpvctrl.mpc.piecewise_bench",
-    "lpvctrl.formation._bench",
-    "lpvctrl.export._bench",
-    "lpvctrl.campaign_bench",
+    "lpvctrl.bench.lmi",
+    "lpvctrl.bench.sets",
+    "lpvctrl.bench.interpolation",
+    "lpvctrl.bench.mpc",
+    "lpvctrl.bench.formation",
+    "lpvctrl.bench.export",
+    "lpvctrl.bench.campaign",
 )
 
 
@@ -61,19 +67,6 @@ def median_time(f: Callable[[], object], repeat: int = 50, warmup: int = 3) -> f
         f()
         ts.append(time.perf_counter() - t0)
     return statistics.median(ts)
-
-
-@register("hinf_synthesis_pressurizer")
-def _bench_hinf(quick: bool = False) -> dict:
-    """Cached-structure H∞ synthesis vs python-level rebuild (baseline: first solve incl. setup)."""
-    from .cases.data import pressurizer_system
-    from .lmi import hinf_state_feedback
-
-    sys = pressurizer_system()
-    n = 3 if quick else 10
-    ours = median_time(lambda: hinf_state_feedback(sys), repeat=n, warmup=1)
-    return dict(name="hinf_synthesis_pressurizer", median_s=ours, baseline_median_s=None,
-                ratio=None, target="reported only", note="min-γ BRL synthesis, 2 vertices")
 
 
 def run_all(quick: bool = False, progress: Callable[[str], None] | None = None,

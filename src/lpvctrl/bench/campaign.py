@@ -5,8 +5,8 @@ from __future__ import annotations
 import tempfile
 import time
 
-from . import campaign as camp
-from .bench import register
+from .. import campaign as camp
+from . import register
 
 
 @register("campaign_workers_1_vs_2")

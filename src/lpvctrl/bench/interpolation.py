@@ -12,9 +12,8 @@ from __future__ import annotations
 import statistics
 import time
 
-import numpy as np
-
-from ..bench import register
+from . import register
+from .baselines import cvxpy_qp_step
 
 THESIS_TIMES = {
     "pressurizer": (1.7e-4, 1.5e-2, 1.6e-2),
@@ -60,26 +59,8 @@ def _per_step_times(ic, xs, deltas, repeat: int) -> list[float]:
     return ts
 
 
-def _cvxpy_rebuilt_step(level, x) -> np.ndarray:
-    """Baseline: QP (4.21) built from scratch in cvxpy and solved (default QP solver)."""
-    import cvxpy as cp
-
-    n = level.ext.Pi_x.shape[1]
-    xh = cp.Variable(n)
-    P = 0.5 * (level.P + level.P.T)
-    prob = cp.Problem(cp.Minimize(cp.quad_form(xh, cp.psd_wrap(P))),
-                      [np.asarray(level.S_hat.A) @ xh <= np.asarray(level.S_hat.b),
-                       level.ext.Pi_x @ xh == x])
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)   # the baseline's own accuracy notes
-        prob.solve()
-    return xh.value
-
-
 def _bench_case(case: str, quick: bool) -> list[dict]:
-    from .controller import InterpolatingController
+    from ..interpolation import InterpolatingController
 
     st = _study(case, quick)
     traj = st.sims["type2"]
@@ -91,7 +72,7 @@ def _bench_case(case: str, quick: bool) -> list[dict]:
     for k in range(nb):
         x = xs[k * max(1, n_steps // nb)]
         t0 = time.perf_counter()
-        _cvxpy_rebuilt_step(st.design.top, x)
+        cvxpy_qp_step(st.design.top, x)
         base.append(time.perf_counter() - t0)
     base_med = statistics.median(base)
     out = []

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..bench import median_time, register
-from .c import export_type1
+from ..export import export_type1
+from . import median_time, register
 
 _DRIVER = r"""
 #define _POSIX_C_SOURCE 199309L
