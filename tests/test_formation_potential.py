@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
+from lpvctrl.bench.baselines import formation_gradient_loop
 from lpvctrl.cases.formation import TARGETS
 from lpvctrl.errors import DimensionError
-from lpvctrl.formation import FormationPotential, Potential, formation_gradient_loop, mu, mu_prime
+from lpvctrl.formation import FormationPotential, Potential, mu, mu_prime
 from lpvctrl.formation.potential import high_level_control
 
 POT = FormationPotential(TARGETS)

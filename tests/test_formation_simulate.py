@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from lpvctrl.bench.baselines import reference_rhs
 from lpvctrl.cases.formation import (
     TARGETS,
     X0,
@@ -46,7 +47,7 @@ def test_fused_rhs_equals_reference(setup, rng):
         L = ClosedLoop(su, 5, pert)
         for t in (0.0, 4.2, 13.7, 70.0):
             y = _state(rng)
-            np.testing.assert_allclose(L.rhs(t, y), L.rhs_reference(t, y), atol=1e-11)
+            np.testing.assert_allclose(L.rhs(t, y), reference_rhs(L, t, y), atol=1e-11)
 
 
 def _S(L, t, y):

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import lpvctrl as lc
+from lpvctrl.bench.baselines import cvxpy_robust_mpc
 from lpvctrl.mpc import MultirateMPC, RobustMPC, simulate
 from lpvctrl.mpc.multirate import REUSED
 
@@ -180,7 +181,7 @@ def test_first_update_reuses_the_initial_solution_exactly(plant, policy):
     assert ctl.events[0].reason == REUSED
     mpc = ctl.update_mpc
     args = (X0, ctl.initial.F) if mpc.multirate else (X0,)
-    real = mpc.rebuilt(backend="cvxpy").solve(*args)
+    real = cvxpy_robust_mpc(mpc).solve(*args)
     assert real.gamma == pytest.approx(ctl.initial.gamma, rel=1e-4)
 
 

@@ -1100,8 +1100,7 @@ def _register_formation_kinds() -> None:
         return ReferencePath(d["points"])
 
     register_kind("reference_path", ReferencePath, lambda p: {"points": p.points}, decode_path)
-    # the benchmark-only gradient override is not part of a design
-    register_dataclass("formation_setup", FormationSetup, exclude=("gradient",))
+    register_dataclass("formation_setup", FormationSetup)
 
 
 #: Callables run once on first use to register kinds of optional subpackages.

@@ -2,20 +2,23 @@
 
 * ``formation_5_vehicles_60s`` — the five-vehicle case, 60 s simulated (target ≤ 2 s wall).
   Baseline: the same integration with the right-hand side composed from the generic building
-  blocks (per-vehicle matrices, :meth:`ClosedLoop.rhs_reference`) and the naive per-pair
-  Python-loop potential gradient.
+  blocks (per-vehicle matrices, :func:`~lpvctrl.bench.baselines.reference_rhs`) and the naive
+  per-pair Python-loop potential gradient.
 * ``formation_100_vehicles_20s`` — the documented 100-vehicle layout, 20 s simulated
   (target ≤ 60 s wall). Baseline: the same simulation with the per-pair Python-loop gradient
-  (:func:`formation_gradient_loop`); because that baseline is slow, both are timed on the
-  first ``T_ratio`` seconds for the ratio, and ours is also timed on the full 20 s.
+  (:func:`~lpvctrl.bench.baselines.formation_gradient_loop`); because that baseline is slow,
+  both are timed on the first ``T_ratio`` seconds for the ratio, and ours is also timed on the
+  full 20 s.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
-from ..formation import formation_gradient_loop, simulate_formation
+from ..formation import simulate_formation
 from . import register
+from .baselines import LoopGradientPotential, simulate_reference
 
 
 def _timed(f, repeat: int) -> float:
@@ -34,8 +37,8 @@ def bench_five(quick: bool = False) -> dict:
 
     W = design_certificate().W
     ours_setup = thesis_setup(W=W)
-    pot = ours_setup.potential
-    base_setup = thesis_setup(W=W, gradient=lambda Z: formation_gradient_loop(pot, Z))
+    base_setup = dataclasses.replace(ours_setup,
+                                     potential=LoopGradientPotential(ours_setup.potential))
     T = 60.0
     n_rep = 1 if quick else 3
     runs = {}
@@ -44,8 +47,7 @@ def bench_five(quick: bool = False) -> dict:
         runs["ours"] = simulate_formation(ours_setup, X0, T, z3c0=Z3C0, n_eval=61)
 
     def base():
-        runs["base"] = simulate_formation(base_setup, X0, T, z3c0=Z3C0, n_eval=61,
-                                          reference_rhs=True)
+        runs["base"] = simulate_reference(base_setup, X0, T, z3c0=Z3C0, n_eval=61)
 
     ours()  # warm-up
     t_ours = _timed(ours, n_rep)
@@ -64,8 +66,7 @@ def bench_hundred(quick: bool = False) -> dict:
 
     W = design_certificate().W
     su, x0, _ = large_formation(100, W=W)
-    pot = su.potential
-    su_b, _, _ = large_formation(100, W=W, gradient=lambda Z: formation_gradient_loop(pot, Z))
+    su_b = dataclasses.replace(su, potential=LoopGradientPotential(su.potential))
     T = 5.0 if quick else 20.0
     T_ratio = 0.5 if quick else 2.0
     t_full = _timed(lambda: simulate_formation(su, x0, T, n_eval=21), 1 if quick else 3)

@@ -25,6 +25,7 @@ import time
 import numpy as np
 
 from . import register
+from .baselines import cvxpy_robust_mpc
 
 
 def _npp():
@@ -54,7 +55,7 @@ def bench_kothare_step(quick: bool = False) -> dict:
     npp, sys = _npp()
     n = 4 if quick else 12
     mpc, states = _states(sys, npp, n)
-    cached = mpc.rebuilt(backend="cvxpy")   # the same SDP as a cached cvxpy problem (Clarabel)
+    cached = cvxpy_robust_mpc(mpc)   # the same SDP as a cached cvxpy problem (Clarabel)
     walls, solver, iters, clar = [], [], [], []
     for x in states:
         t0 = time.perf_counter()
@@ -68,7 +69,7 @@ def bench_kothare_step(quick: bool = False) -> dict:
     rebuild = []
     for x in states[: max(2, n // 3)]:
         t0 = time.perf_counter()
-        mpc.rebuilt().solve(x)
+        cvxpy_robust_mpc(mpc).solve(x)
         rebuild.append(time.perf_counter() - t0)
     ours = statistics.median(walls)
     ratio_solver = statistics.median(w / s for w, s in zip(walls, solver, strict=True) if s > 0)

@@ -104,15 +104,13 @@ def design_certificate(scale: float = W_SCALE, embedding: str = "box"):
     return error_certificate(thesis_vehicle(), *V_RANGE, embedding=embedding, scale=scale)
 
 
-def thesis_setup(W=None, path: ReferencePath | None = None, targets=TARGETS,
-                 gradient=None) -> FormationSetup:
+def thesis_setup(W=None, path: ReferencePath | None = None, targets=TARGETS) -> FormationSetup:
     """Closed-loop setup of 2.5 (W defaults to :func:`design_certificate`)."""
     if W is None:
         W = design_certificate().W
     return FormationSetup(params=thesis_vehicle(), path=path or thesis_path(),
                           motion=FrameMotion(VS, S0),
-                          potential=FormationPotential(targets, **POTENTIAL), W=W, k=K_DAMP,
-                          gradient=gradient)
+                          potential=FormationPotential(targets, **POTENTIAL), W=W, k=K_DAMP)
 
 
 def design(quick: bool = False) -> FormationSetup:
@@ -128,7 +126,7 @@ def grid_layout(n: int, spacing: float, n_across: int) -> np.ndarray:
 
 
 def large_formation(n: int, n_across: int | None = None, seed: int = 1, W=None,
-                    path: ReferencePath | None = None, gradient=None):
+                    path: ReferencePath | None = None):
     """Setup, initial state and targets of the documented large-formation scenario."""
     if n_across is None:
         n_across = max(1, int(np.ceil(np.sqrt(n))))
@@ -139,7 +137,7 @@ def large_formation(n: int, n_across: int | None = None, seed: int = 1, W=None,
     x0[:, 0:2] = grid_layout(n, 13.0, n_across) + rng.uniform(-1, 1, (n, 2))
     x0[:, 3] = VS + rng.uniform(-2, 2, n)
     x0[:, 2] = rng.uniform(-0.05, 0.05, n)
-    return thesis_setup(W=W, path=path, targets=targets, gradient=gradient), x0, targets
+    return thesis_setup(W=W, path=path, targets=targets), x0, targets
 
 
 def run_metrics(run, targets, S_tol: float = 1e-6) -> dict:

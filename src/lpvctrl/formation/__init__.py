@@ -24,7 +24,7 @@ from .inversion import (
 )
 from .passivity import OutputPerturbation, RobustnessBound, external_feedback, robustness_bound
 from .path import FrameMotion, ReferencePath, from_frame, rotation, to_frame
-from .potential import FormationPotential, Potential, formation_gradient_loop, mu, mu_prime
+from .potential import FormationPotential, Potential, mu, mu_prime
 from .simulate import FormationRun, FormationSetup, simulate_formation
 from .vehicle import VehicleParameters, inertial_rhs, path_frame_rhs, rho
 
@@ -34,7 +34,7 @@ __all__ = [
     "jacobian_x1", "jacobian_x2", "lambda_star", "output_map", "rho_embedding",
     "OutputPerturbation", "RobustnessBound", "external_feedback", "robustness_bound",
     "FrameMotion", "ReferencePath", "from_frame", "rotation", "to_frame",
-    "FormationPotential", "Potential", "formation_gradient_loop", "mu", "mu_prime",
+    "FormationPotential", "Potential", "mu", "mu_prime",
     "FormationRun", "FormationSetup", "simulate_formation",
     "VehicleParameters", "inertial_rhs", "path_frame_rhs", "rho",
 ]

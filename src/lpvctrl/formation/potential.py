@@ -24,9 +24,7 @@ collision ``Δᵢⱼ = 0`` the repulsion direction is undefined; we set it to ze
 the thesis's potential is bounded there, ``µ(d)``, so collision avoidance is not guaranteed,
 only encouraged — the simulation reports the minimum distance).
 
-The gradient is vectorized over all ``N(N−1)`` ordered pairs (O(N²) memory and time);
-:func:`formation_gradient_loop` is the naive per-pair Python loop kept as the benchmark
-baseline and as an independent reference in the tests.
+The gradient is vectorized over all ``N(N−1)`` ordered pairs (O(N²) memory and time).
 """
 
 from __future__ import annotations
@@ -183,23 +181,3 @@ class FormationPotential:
         if not np.all(np.isfinite(grad)):
             raise DimensionError("the gradient is not finite: positions too large (overflow)")
         return grad
-
-
-def formation_gradient_loop(pot: FormationPotential, Z) -> np.ndarray:
-    """Naive per-vehicle, per-pair Python loop for ``∂V/∂ζ1`` (benchmark baseline, reference)."""
-    Z = pot._check(Z)
-    N = Z.shape[0]
-    G = np.zeros((N, 2))
-    for i in range(N):
-        e = Z[i] - pot.targets[i]
-        ne = float(np.hypot(e[0], e[1]))
-        if ne > 0:
-            G[i] += float(mu_prime(ne, pot.M, pot.m)) * e / ne
-        for j in range(N):
-            if j == i:
-                continue
-            dv = Z[i] - Z[j]
-            nd = float(np.hypot(dv[0], dv[1]))
-            if 0 < nd < pot.d:
-                G[i] -= 2.0 * float(mu_prime(pot.d - nd, pot.M, pot.m)) * dv / nd
-    return pot.kV * G

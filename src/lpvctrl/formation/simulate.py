@@ -54,7 +54,6 @@ class FormationSetup:
     potential : high-level potential (e.g. :class:`FormationPotential`, (2.37))
     W : (2, 2) common Lyapunov matrix of Assumption 2.1 (used in (2.29) and in S)
     k : damping of (2.23); K : optional yaw-rate error gain ``(k1, k2)`` (Assumption 2.1)
-    gradient : optional replacement of ``potential.gradient`` (benchmark baseline)
     """
 
     params: VehicleParameters
@@ -64,7 +63,6 @@ class FormationSetup:
     W: np.ndarray
     k: float = 1.0
     K: object = None
-    gradient: object = None
 
     def __post_init__(self):
         W = np.array(self.W, dtype=float)
@@ -107,7 +105,7 @@ class ClosedLoop:
         self.n = n
         self.perturbation = perturbation
         self.W_inv = np.linalg.inv(setup.W)
-        self.grad = setup.gradient or setup.potential.gradient
+        self.grad = setup.potential.gradient
         self.nfev = 0
 
     def frame(self, t: float) -> FrameState:
@@ -182,25 +180,6 @@ class ClosedLoop:
             dX[:, 4:6] += d2
         return dX.ravel()
 
-    def rhs_reference(self, t: float, y: np.ndarray) -> np.ndarray:
-        """Right-hand side composed from the generic building blocks (test reference)."""
-        p = self.setup.params
-        X = y.reshape(self.n, NX)
-        sg = self.signals_at(t, X)
-        fr, u, w = sg["fr"], sg["u"], sg["w"]
-        from .vehicle import path_frame_rhs
-
-        dx = path_frame_rhs(p, X[:, :6], u, fr.s_dot, fr.c)
-        z3c = X[:, 6:]
-        A3 = np.stack([p.A3(vi) for vi in X[:, 3]])
-        B3 = np.stack([p.B3(vi) for vi in X[:, 3]])
-        dz = np.einsum("nij,nj->ni", A3, z3c) + np.einsum("nij,nj->ni", B3, u) - w
-        if self.perturbation is not None:
-            d1, d2 = self.perturbation(X[:, 2:4], sg["z2"], sg["e3"])
-            dx[:, 2:4] += d1
-            dx[:, 4:6] += d2
-        return np.concatenate([dx, dz], axis=1).ravel()
-
 
 @dataclass
 class FormationRun:
@@ -265,8 +244,7 @@ class FormationRun:
 def simulate_formation(setup: FormationSetup, x0, t_end: float, z3c0=None, t_eval=None,
                        n_eval: int = 601, perturbation=None, rtol: float = 1e-7,
                        atol: float = 1e-9, method: str = "RK45", v_floor: float = 0.1,
-                       v_ceiling: float = 100.0, max_step: float = np.inf,
-                       reference_rhs: bool = False) -> FormationRun:
+                       v_ceiling: float = 100.0, max_step: float = np.inf) -> FormationRun:
     """Simulate N vehicles under the hierarchical controller.
 
     Parameters
@@ -277,8 +255,6 @@ def simulate_formation(setup: FormationSetup, x0, t_end: float, z3c0=None, t_eva
     t_eval : output times (default ``n_eval`` equally spaced)
     perturbation : optional callable ``(x2, z2, e3) -> (d1, d2)`` (2.31), e.g.
         :class:`~lpvctrl.formation.passivity.OutputPerturbation`
-    reference_rhs : integrate the right-hand side composed from the generic building blocks
-        (:meth:`ClosedLoop.rhs_reference`, slower; the benchmark baseline) instead of the fused one
     v_floor, v_ceiling : the run stops if a speed leaves ``[v_floor, v_ceiling]`` (status
         ``"speed_floor"`` / ``"speed_ceiling"``: the loop left any sensible operating range)
 
@@ -308,8 +284,7 @@ def simulate_formation(setup: FormationSetup, x0, t_end: float, z3c0=None, t_eva
     high_speed.terminal = True
     high_speed.direction = -1
     t0 = time.perf_counter()
-    f = loop.rhs_reference if reference_rhs else loop.rhs
-    sol = solve_ivp(f, (0.0, float(t_end)), y0, method=method, t_eval=t_eval,
+    sol = solve_ivp(loop.rhs, (0.0, float(t_end)), y0, method=method, t_eval=t_eval,
                     rtol=rtol, atol=atol, events=(low_speed, high_speed), max_step=max_step)
     wall = time.perf_counter() - t0
     Y = sol.y.T.reshape(-1, N, NX)

@@ -682,22 +682,6 @@ class RobustMPC:
         raise SolverError(f"{what}: every solver failed ({trail})", status=last,
                           attempts=attempts)
 
-    def rebuilt(self, backend: str = "cvxpy") -> RobustMPC:
-        """A fresh copy whose problem is built again (the rebuild-every-step baseline).
-
-        ``backend="cvxpy"`` (default): the copy solves the cvxpy problem only — the baseline of
-        a controller that formulates and canonicalizes its SDP for every new state.
-        """
-        new = object.__new__(RobustMPC)
-        new.__dict__.update({k: v for k, v in self.__dict__.items()
-                             if k not in ("problem", "_x", "_vars", "_mv", "_mvb", "_Fbar",
-                                          "_dense")})
-        new.backend = backend
-        new._build()
-        new._dense = DenseForm(new) if backend == "ipm" else None
-        new._last_gamma = None
-        return new
-
     def __repr__(self) -> str:
         return (f"RobustMPC(algorithm={self.algorithm!r}, nx={self.nx}, nu={self.nu}, "
                 f"vertices={len(self.A)}, lmis={self.n_lmis}, multirate={self.multirate})")
