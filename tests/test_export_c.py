@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from lpvctrl.cases.data import unstable_system
-from lpvctrl.export import export_gain_schedule, export_type1, type1_reference_step
+from lpvctrl.export import export_gain_schedule, export_type1, type1_law, type1_reference_step
 from lpvctrl.export.c import gain_schedule_reference
 
 gcc = shutil.which("gcc")
@@ -374,8 +374,21 @@ def test_reference_step_rejects_what_the_c_law_rejects(small_design, kw, exc, ma
 def test_type1_law_roundtrip_keeps_the_set(tmp_path, small_design):
     from lpvctrl.io import load_design, save_design
 
-    law = small_design.c_law()
+    law = type1_law(small_design)
     back = load_design(save_design(law, tmp_path / "law"))
     np.testing.assert_array_equal(back.S_A, small_design.top.S_hat.A)
     np.testing.assert_array_equal(back.S_b, small_design.top.S_hat.b)
     assert back.set_tol == law.set_tol
+
+
+def test_type1_law_of_a_design_and_only_of_a_design(small_design):
+    """type1_law carries the design's vertices, gains, Ŝ rows and max(1e-8, ε) tolerance;
+    anything else is refused naming the argument (export_law exports a design through it)."""
+    law = type1_law(small_design)
+    assert len(law.A) == len(small_design.plant.A) and len(law.gains) == len(small_design.gains)
+    np.testing.assert_array_equal(law.S_A, small_design.top.S_hat.A)
+    assert law.set_tol == max(1e-8, small_design.top.eps)
+    from lpvctrl.errors import ArgumentError
+
+    with pytest.raises(ArgumentError, match="^design must be an InterpolationDesign, got Type1Law"):
+        type1_law(law)

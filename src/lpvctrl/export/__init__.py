@@ -6,8 +6,9 @@ from .c import (
            export_gain_schedule,
            export_law,
            export_type1,
+           type1_law,
            type1_reference_step,
 )
 
 __all__ = ["GainScheduleLaw", "Type1Law", "export_gain_schedule", "export_law", "export_type1",
-           "type1_reference_step"]
+           "type1_law", "type1_reference_step"]

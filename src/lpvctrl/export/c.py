@@ -41,7 +41,8 @@ from pathlib import Path
 import numpy as np
 
 from .._validation import as_matrix, as_vector, check_simplex, positive_float
-from ..errors import DimensionError, NotInSetError
+from ..errors import ArgumentError, DimensionError, NotInSetError
+from ..interpolation.controller import TYPE1_SET_TOL, InterpolationDesign
 
 _IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
@@ -77,11 +78,30 @@ class GainScheduleLaw:
     ell: int
 
 
+def type1_law(design: InterpolationDesign) -> Type1Law:
+    """The Type1 law (4.20) of an interpolation design, for :func:`export_law`, with the rows
+    of its Ŝ (the generated step refuses a split outside Ŝ) and the on-line controller's
+    tolerance ``max(TYPE1_SET_TOL, ε)``.
+
+    Raises
+    ------
+    ArgumentError
+        ``design`` is not an :class:`~lpvctrl.interpolation.InterpolationDesign`.
+    """
+    if not isinstance(design, InterpolationDesign):
+        raise ArgumentError(f"design must be an InterpolationDesign, got "
+                            f"{type(design).__name__}")
+    top = design.top
+    return Type1Law(list(design.plant.A), list(design.plant.B2),
+                    [np.asarray(K) for K in design.gains], S_A=np.asarray(top.S_hat.A),
+                    S_b=np.asarray(top.S_hat.b), set_tol=max(TYPE1_SET_TOL, top.eps))
+
+
 def export_law(law, out_dir, prefix: str | None = None) -> list[Path]:
-    """Export a :class:`Type1Law`, a :class:`GainScheduleLaw`, or an object with a
-    ``c_law()`` method returning one of them."""
-    if hasattr(law, "c_law"):
-        law = law.c_law()
+    """Export a :class:`Type1Law`, a :class:`GainScheduleLaw`, or an interpolation design
+    (its Type1 law, :func:`type1_law`)."""
+    if isinstance(law, InterpolationDesign):
+        law = type1_law(law)
     if isinstance(law, Type1Law):
         S = None if law.S_A is None and law.S_b is None else (law.S_A, law.S_b)
         return export_type1(law.A, law.B2, law.gains, out_dir, prefix or "lpv_type1",
@@ -205,7 +225,7 @@ def export_type1(A_vertices, B2_vertices, gains, out_dir, prefix: str = "lpv_typ
     S_hat : Polytope or (A, b), optional
         Rows of Ŝ in R^{m·nx}; the generated step checks ``A x̂_k ≤ b + set_tol`` after every
         update. Without it only the inputs are checked (finite, δ in the simplex) — export
-        from an interpolation design (``design.c_law()``) always includes Ŝ.
+        from an interpolation design (:func:`type1_law`) always includes Ŝ.
     set_tol : float
         Tolerance of the Ŝ test (Ŝ is ε-invariant; default :data:`SET_TOL`).
 

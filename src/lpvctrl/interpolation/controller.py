@@ -222,16 +222,6 @@ class InterpolationDesign:
     def nested(self) -> bool:
         return len(self.levels) == len(self.gains) and len(self.gains) > 1
 
-    def c_law(self):
-        """The Type1 law (4.20) of this design, for :func:`lpvctrl.export.export_law`, with the
-        rows of Ŝ (the generated step refuses a split outside Ŝ, see :mod:`lpvctrl.export.c`)."""
-        from ..export.c import Type1Law
-
-        top = self.top
-        return Type1Law(list(self.plant.A), list(self.plant.B2),
-                        [np.asarray(K) for K in self.gains], S_A=np.asarray(top.S_hat.A),
-                        S_b=np.asarray(top.S_hat.b), set_tol=max(TYPE1_SET_TOL, top.eps))
-
     def to_record(self) -> dict:
         """Plain data for saving (the extended systems and QP workspaces are rebuilt on load)."""
         return dict(plant=self.plant, gains=[np.asarray(K) for K in self.gains],
