@@ -19,11 +19,15 @@ instead of a hang or an allocation of gibibytes.
 
 Every run's seed derives from the campaign seed and the run index only, so the results do not
 depend on the number of workers.
+
+This module is the runner (scheduling, chunks, resume, the campaign registry); what a campaign
+is — :class:`CampaignSpec`, :func:`run_seeds`, :func:`sweep`, the campaign errors — is defined
+in :mod:`lpvctrl.campaign_spec`, which the case studies import (no Dask there), and
+re-exported here.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import numbers
@@ -34,78 +38,40 @@ import struct
 import threading
 import time
 import warnings
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-from .errors import LpvError
+from .campaign_spec import (
+    MAX_RUNS,
+    CampaignError,
+    CampaignSettingsError,
+    CampaignSpec,
+    UnknownCampaignError,
+    _check_int,
+    _label,
+    run_seeds,
+    sweep,
+)
+
+__all__ = ["CONNECT_TIMEOUT_S", "MAX_RUNS", "STALL_TIMEOUT_S", "BUILTIN_CAMPAIGNS",
+           "CampaignError", "CampaignSettingsError", "CampaignSpec", "UnknownCampaignError",
+           "available_campaigns", "builtin_campaign", "check_settings", "load_results",
+           "make_campaign", "max_local_workers", "parse_scheduler_address", "plot_results",
+           "run_campaign", "run_seeds", "summarize", "sweep"]
 
 #: Default bound, in seconds, on connecting to a scheduler address (``--connect-timeout``).
 CONNECT_TIMEOUT_S = 10.0
 #: Default bound, in seconds, on a cluster that has no live worker while chunks are pending.
 STALL_TIMEOUT_S = 60.0
-#: Largest campaign accepted: its run list, seeds and fingerprint are held in memory.
-MAX_RUNS = 1_000_000
 #: A Dask handshake is a small msgpack map (~60 bytes); anything larger is not one.
 _MAX_HANDSHAKE_BYTES = 1 << 16
 #: Interval of the cluster-health check while chunks are pending.
 _POLL_S = 1.0
 
 
-class CampaignError(LpvError, RuntimeError):
-    """A campaign cannot start, resume or finish (unreachable or non-Dask scheduler,
-    mismatched specification, damaged output folder, failed chunk)."""
-
-
-class CampaignSettingsError(CampaignError, ValueError):
-    """A campaign argument is out of its domain; the message names the argument."""
-
-
-class UnknownCampaignError(CampaignSettingsError, KeyError):
-    """No campaign has this name (a ``KeyError`` too, as the look-up it is)."""
-
-    def __str__(self) -> str:  # KeyError would quote the whole sentence
-        return str(self.args[0]) if self.args else ""
-
-
-@dataclass
-class CampaignSpec:
-    """What to run: a named task over a list of runs."""
-
-    name: str
-    task: Callable[[dict], dict]
-    runs: list[dict]
-
-    def fingerprint(self) -> str:
-        body = json.dumps({"name": self.name, "runs": self.runs}, sort_keys=True, default=str)
-        return hashlib.sha256(body.encode()).hexdigest()
-
-
 # -- argument checks ---------------------------------------------------------------------------
-#: How the command line spells each argument, so its messages name the option the user typed.
-_CLI_NAMES = {"n_runs": "--runs", "workers": "--workers", "chunk_size": "--chunk-size",
-              "seed": "--seed", "scheduler": "--scheduler", "timeout": "--connect-timeout",
-              "out_dir": "--out"}
-
-
-def _label(name: str, cli: bool) -> str:
-    return _CLI_NAMES.get(name, name) if cli else name
-
-
-def _check_int(name: str, value, lo: int, hi: int | None = None, cli: bool = False) -> int:
-    # bool is an int subclass; `workers=True` is a mistake, not one worker
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise CampaignSettingsError(
-            f"{_label(name, cli)} must be an integer, got {value!r}")
-    value = int(value)
-    if value < lo or (hi is not None and value > hi):
-        rng = f"≥ {lo}" if hi is None else f"in [{lo}, {hi}]"
-        raise CampaignSettingsError(f"{_label(name, cli)} must be {rng}, got {value}")
-    return value
-
-
 def max_local_workers() -> int:
     """Most local worker processes a campaign starts (4 per CPU, at least 8)."""
     return max(8, 4 * (os.cpu_count() or 1))
@@ -165,13 +131,6 @@ def check_settings(*, n_runs=None, workers=1, chunk_size=20, seed=0, scheduler=N
         if out.exists() and not out.is_dir():
             raise CampaignSettingsError(
                 f"{_label('out_dir', cli)} {str(out)!r} is a file, not a folder")
-
-
-def run_seeds(seed: int, n: int) -> list[int]:
-    """Independent per-run seeds from one campaign seed (``numpy.random.SeedSequence``)."""
-    seed = _check_int("seed", seed, 0)
-    n = _check_int("n_runs", n, 0, MAX_RUNS)
-    return [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(seed).spawn(n)]
 
 
 # -- running chunks ----------------------------------------------------------------------------
@@ -781,12 +740,6 @@ def make_campaign(name: str, n_runs: int, seed: int = 0, out_dir=None, **kw) -> 
             return fn(n_runs, seed, out_dir=out_dir, **kw)
     raise UnknownCampaignError(
         f"unknown campaign {name!r}; available: {', '.join(available_campaigns())}")
-
-
-def sweep(values: Sequence, key: str, base: dict, seed: int = 0) -> list[dict]:
-    """Runs of a parameter sweep: ``base`` with ``key`` set to each value (own seeds)."""
-    return [{**base, key: v, "seed": s} for v, s in zip(values, run_seeds(seed, len(values)),
-                                                      strict=True)]
 
 
 def plot_results(cols: dict[str, np.ndarray], path, max_panels: int = 6) -> Path | None:

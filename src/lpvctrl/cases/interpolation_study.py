@@ -322,7 +322,7 @@ def campaign_task(params: dict) -> dict:
 def campaign_spec_for(name: str, design_fn, X, U, W, n_runs: int, seed: int, steps: int = 60,
                       out_dir=None):
     """CampaignSpec of a Chapter 4 case: the design is computed once and saved beside the runs."""
-    from ..campaign import CampaignSpec, run_seeds
+    from ..campaign_spec import CampaignSpec, run_seeds
     from ..io import save_design
 
     folder = Path(out_dir or ".") / "design"
@@ -353,7 +353,7 @@ def lambda_sweep_task(params: dict) -> dict:
 def lambda_sweep_spec_for(name: str, design_fn, X, U, W, n_runs: int, seed: int, lam_max: float,
                           out_dir=None):
     """Sweep of λ ∈ [1, lam_max] (``n_runs`` points) with the case's gains (Lemma 4.5)."""
-    from ..campaign import CampaignSpec, sweep
+    from ..campaign_spec import CampaignSpec, sweep
 
     spec = campaign_spec_for(name, design_fn, X, U, W, 1, seed, out_dir=out_dir)
     base = {k: v for k, v in spec.runs[0].items() if k in ("design_file", "X", "U", "W")}

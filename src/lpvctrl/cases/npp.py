@@ -132,7 +132,7 @@ def M_sweep_spec(n_runs: int, seed: int = 0, out_dir=None, steps: int | None = N
     the thesis's x0 for ``steps`` seconds (default 3000). The runs are deterministic (no
     random signal enters the NPP scenario); each still carries its own seed.
     """
-    from ..campaign import CampaignSpec, sweep
+    from ..campaign_spec import CampaignSpec, sweep
 
     Ms = [5 * (i + 1) for i in range(int(n_runs))]
     base = {"ell": 2, "interpolate": True, "steps": int(steps or 3000)}
