@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(VENV)/bin/lpvctrl reproduce all --out $(OUT)
 
-test: $(STAMP) browser-deps
+test: $(STAMP) browser-deps lint
 	$(PY) -m pytest -q
 
 # headless Chromium for the report's browser test (Debian package; needs root, else skipped)
@@ -31,8 +31,10 @@ browser-deps:
 bench: $(STAMP)
 	$(VENV)/bin/lpvctrl bench --json $(OUT)/bench.json --markdown docs/benchmarks.md
 
+# ruff, then the layer contracts of [tool.importlinter] in pyproject.toml
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests
+	$(VENV)/bin/lint-imports
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache
