@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(VENV)/bin/lpvctrl reproduce all --out $(OUT)
 
-test: $(STAMP) browser-deps
+test: $(STAMP) browser-deps lint
 	# two workers on the 2-core machine, one BLAS thread each (the LMI data are small)
 	OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 $(PY) -m pytest -q -n 2 --dist loadgroup
 
@@ -32,8 +32,10 @@ browser-deps:
 bench: $(STAMP)
 	$(VENV)/bin/lpvctrl bench --json $(OUT)/bench.json --markdown docs/benchmarks.md
 
+# ruff, then the layer contracts of [tool.importlinter] in pyproject.toml
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests
+	$(VENV)/bin/lint-imports
 
 clean:
 	rm -rf $(VENV) $(OUT) .pytest_cache
