@@ -557,7 +557,8 @@ class RobustMPC:
         self._last_record = StepRecord(self._k, u, mode, bool(sol.certificate is None
                                                               or sol.certificate.ok),
                                        time.perf_counter() - t0, float(sol.gamma), fallbacks,
-                                       {"F": sol.F, "solver": sol.solver})
+                                       {"F": sol.F, "Q": sol.Q, "solver": sol.solver,
+                                        "certificate": sol.certificate})
         self._k += 1
         return u
 

@@ -283,7 +283,8 @@ class MultirateMPC:
         in_force = self.solutions[-1][1] if self.solutions else self.initial
         self.last = StepRecord(k, u, mode, True, time.perf_counter() - t_start,
                                float(in_force.gamma), faults,
-                               {"F": F, "solve_time": sum(e.solve_time for e in ev)})
+                               {"F": F, "solve_time": sum(e.solve_time for e in ev),
+                                "certificate": in_force.certificate})
         self.k += 1
         return u
 

@@ -588,8 +588,14 @@ class PiecewiseMPC:
         return int(ell)
 
     # ------------------------------------------------------------------ on-line policy
-    def reset(self) -> None:
-        """Forget the previous cell, the last certified solution and the fault log."""
+    def reset(self, x0=None) -> None:
+        """Forget the previous cell, the last certified solution and the fault log.
+
+        ``x0`` (the :class:`lpvctrl.sim.Controller` contract) is validated only: the first
+        :meth:`step` solves (3.31) at the state it is given.
+        """
+        if x0 is not None:
+            self._check_x(x0)
         self.k = 0
         self.cell_prev: int | None = None
         self.kept: PiecewiseSolution | None = None   # the last certified solution
@@ -708,7 +714,8 @@ class PiecewiseMPC:
         mode = "fresh" if sol is not None else ("skipped" if skip else "kept")
         self.last = StepRecord(self.k, u, mode, True, wall, float(used.gamma),
                                tuple(f"{e.kind}: {e.message}" for e in self.events[n_events:]),
-                               {"ell": ell, "j": j, "F": used.F[(ell, j)]})
+                               {"ell": ell, "j": j, "F": used.F[(ell, j)], "Q": used.Q[ell],
+                                "certificate": used.certificate})
         self.cell_prev = j
         self.k += 1
         return u
