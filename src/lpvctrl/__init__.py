@@ -18,7 +18,15 @@ from .interpolation import InterpolatingController
 from .lmi import HinfDesign, hinf_state_feedback, l2_gain, l2_gain_analysis, quadratic_stability
 from .mpc import PiecewiseMPC, RobustMPC
 from .sets import Polytope, max_d_invariant_set, verify_d_invariant
-from .sim import Controller, SampledPlant, StateFeedback, StepRecord, Trajectory, simulate
+from .sim import (
+    Controller,
+    SampledPlant,
+    StateFeedback,
+    StepRecord,
+    Tracking,
+    Trajectory,
+    simulate,
+)
 from .systems import Partition, PiecewisePolytopicSystem, PolytopicSystem, UncertainSystem
 
 __version__ = "0.1.0"
@@ -31,5 +39,5 @@ __all__ = [
     "Partition", "PiecewisePolytopicSystem", "PolytopicSystem", "UncertainSystem",
     "Polytope", "max_d_invariant_set", "verify_d_invariant", "RobustMPC", "PiecewiseMPC",
     "InterpolatingController", "Controller", "SampledPlant", "StateFeedback", "StepRecord",
-    "Trajectory", "simulate",
+    "Tracking", "Trajectory", "simulate",
 ]

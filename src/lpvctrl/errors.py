@@ -46,12 +46,19 @@ class InfeasibleError(LpvError, RuntimeError):
         The solver's status string.
     margin : float or None
         The worst certificate margin found at the returned point (negative = violated).
+    attempts : list of tuple
+        ``(solver_name, status_or_exception_text)`` for every attempt (empty if unknown).
+    solve_time : float
+        The solvers' own time spent on the failed attempts, s.
     """
 
-    def __init__(self, message: str, status: str | None = None, margin: float | None = None):
+    def __init__(self, message: str, status: str | None = None, margin: float | None = None,
+                 attempts: list | None = None, solve_time: float = 0.0):
         super().__init__(message)
         self.status = status
         self.margin = margin
+        self.attempts = list(attempts or [])
+        self.solve_time = float(solve_time)
 
 
 class SolverError(LpvError, RuntimeError):
@@ -63,12 +70,16 @@ class SolverError(LpvError, RuntimeError):
         Status of the last solver attempt.
     attempts : list of tuple
         ``(solver_name, status_or_exception_text)`` for every attempt.
+    solve_time : float
+        The solvers' own time spent on the failed attempts, s.
     """
 
-    def __init__(self, message: str, status: str | None = None, attempts: list | None = None):
+    def __init__(self, message: str, status: str | None = None, attempts: list | None = None,
+                 solve_time: float = 0.0):
         super().__init__(message)
         self.status = status
         self.attempts = list(attempts or [])
+        self.solve_time = float(solve_time)
 
 
 class NotInSetError(LpvError, ValueError):

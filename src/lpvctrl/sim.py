@@ -36,8 +36,8 @@ from ._validation import as_matrix, as_vector, check_simplex, count, positive_fl
 from .errors import ArgumentError, DimensionError
 from .systems import PiecewisePolytopicSystem, PolytopicSystem
 
-__all__ = ["StepRecord", "Controller", "StateFeedback", "SampledPlant", "Trajectory",
-           "simulate"]
+__all__ = ["StepRecord", "Controller", "StateFeedback", "Tracking", "SampledPlant",
+           "Trajectory", "simulate"]
 
 
 @dataclass(frozen=True)
@@ -148,6 +148,46 @@ class StateFeedback:
 
     def __repr__(self) -> str:
         return f"StateFeedback(nu={self.nu}, nx={self.nx}, gamma={self.gamma:.6g})"
+
+
+class Tracking:
+    """A regulator run on the tracking error: ``u_k = law.step(x_k − x_ref(t_k), …)``.
+
+    The laws of the toolbox regulate to the origin; a reference is tracked by feeding them the
+    error to the reference state (as the vehicle case does with the heading reference).
+
+    Parameters
+    ----------
+    law : Controller
+    reference : callable
+        ``reference(t) -> x_ref`` (an ``(nx,)`` array).
+    """
+
+    def __init__(self, law: Controller, reference: Callable[[float], np.ndarray]):
+        if not callable(reference):
+            raise ArgumentError(f"reference must be callable, got {type(reference).__name__}")
+        self.law = law
+        self.reference = reference
+
+    @property
+    def last(self) -> StepRecord | None:
+        return self.law.last
+
+    def reset(self, x0) -> Any:
+        """Reset the law at the error of ``x0`` to the reference at ``t = 0``."""
+        x0 = as_vector(x0, "x0")
+        return self.law.reset(x0 - as_vector(self.reference(0.0), "reference(0)", len(x0)))
+
+    def step(self, x, *, delta=None, rho=None, t=None) -> np.ndarray:
+        """``law.step(x − reference(t), …)``; ``t`` is required."""
+        if t is None:
+            raise ArgumentError("Tracking.step needs the time t of the sample")
+        x = as_vector(x, "x")
+        ref = as_vector(self.reference(t), f"reference({t:g})", len(x))
+        return self.law.step(x - ref, delta=delta, rho=rho, t=t)
+
+    def __repr__(self) -> str:
+        return f"Tracking({self.law!r})"
 
 
 class SampledPlant:

@@ -46,6 +46,8 @@ from ..discretize import css, zoh
 from ..errors import InfeasibleError, SolverError
 from ..mpc import RobustMPC
 from ..mpc.piecewise import PiecewiseMPC, count_lmis
+from ..sim import Tracking
+from ..sim import simulate as run_closed_loop
 from ..systems import Partition, PiecewisePolytopicSystem, PolytopicSystem
 from .common import CaseResult, Comparison, save_figure
 
@@ -156,32 +158,26 @@ def plant_step(x: np.ndarray, u: np.ndarray, t: float, period: float = 30.0,
 
 
 def simulate(mpc: PiecewiseMPC, quick: bool = False, x0=X0, devs=deviations) -> dict:
-    """Closed loop of the documented scenario on the real plant."""
+    """Closed loop of the documented scenario on the real plant (through :func:`lpvctrl.simulate`).
+
+    The MPC regulates the error to the heading reference (:class:`lpvctrl.sim.Tracking`);
+    ρ(k) is the measured velocity; the plant is the continuous model with the true
+    parameter deviations, integrated over each sample (:func:`plant_step`).
+    """
     sc = scenario(quick)
     n = int(round(sc["T"] / TS))
-    x = np.array(x0, dtype=float)
-    mpc.reset()
-    X, U, Yref, V, wall = [x.copy()], [], [], [], []
-    for k in range(n):
-        t = k * TS
-        yr = reference(t, sc["steps"])
-        v = float(velocity(t, sc["period"]))
-        e = x - np.array([yr, 0.0, 0.0])
-        t0 = time.perf_counter()
-        u = mpc.step(e, v)
-        wall.append(time.perf_counter() - t0)
-        x = plant_step(x, u, t, sc["period"], devs)
-        X.append(x.copy())
-        U.append(u.copy())
-        Yref.append(yr)
-        V.append(v)
+    law = Tracking(mpc, lambda t: np.array([reference(t, sc["steps"]), 0.0, 0.0]))
+    tr = run_closed_loop(law, lambda x, u, k: plant_step(x, u, k * TS, sc["period"], devs),
+                         np.array(x0, dtype=float), n, Ts=TS,
+                         rho=lambda k, x: [float(velocity(k * TS, sc["period"]))])
     hist = mpc.history
-    return dict(t=np.arange(n + 1) * TS, x=np.array(X), u=np.array(U).reshape(n, -1),
-                yref=np.array(Yref), v=np.array(V), wall=np.array(wall),
+    return dict(t=tr.t, x=tr.x, u=tr.u, yref=np.array([reference(k * TS, sc["steps"])
+                                                       for k in range(n)]),
+                v=tr.rho[:, 0], wall=tr.solve_times,
                 gamma=np.array([h["gamma"] for h in hist]), Vb=np.array([h["V"] for h in hist]),
                 cell=np.array([h["j"] for h in hist]), fresh=np.array([h["fresh"] for h in hist]),
                 events=list(mpc.events), steps=sc["steps"],
-                solve_time=np.array([h["solve_time"] for h in hist]))
+                solve_time=np.array([h["solve_time"] for h in hist]), trajectory=tr)
 
 
 def settling_times(t, y, yref, steps, band: float = 0.02) -> list[dict]:
@@ -219,24 +215,19 @@ def simulate_model(mpc: PiecewiseMPC, x0, n: int, rng: np.random.Generator,
     """
     pw = mpc.sys
     unc = pw.uncertainty
-    x = np.array(x0, dtype=float)
-    mpc.reset()
-    cell = None
-    gam, us, xs = [], [], [x.copy()]
-    for k in range(n):
-        v = float(velocity(k * TS, period))
-        u = mpc.step(x, v)
-        cell = mpc.cell_prev
-        A, B = pw.evaluate([v], cell)
+
+    def model(x, u, k):
+        # the cell the MPC selected for ρ(k) (mpc.cell_prev after its step)
+        A, B = pw.evaluate([float(velocity(k * TS, period))], mpc.cell_prev)
         x_next = A @ x + B @ u
         if unc is not None:
             D = np.diag(rng.uniform(-1.0, 1.0, unc.n_p))
             x_next = x_next + unc.Bp @ D @ (unc.Cq @ x + unc.Dqu @ u)
-        x = x_next
-        gam.append(mpc.history[-1]["gamma"])
-        us.append(u.copy())
-        xs.append(x.copy())
-    return dict(gamma=np.array(gam), u=np.array(us), x=np.array(xs),
+        return x_next
+
+    tr = run_closed_loop(mpc, model, np.array(x0, dtype=float), n, Ts=TS,
+                         rho=lambda k, x: [float(velocity(k * TS, period))])
+    return dict(gamma=tr.gamma, u=tr.u, x=tr.x,
                 fresh=np.array([h["fresh"] for h in mpc.history]), events=list(mpc.events))
 
 
@@ -267,6 +258,11 @@ def single_polytope_vertices(kind: str = "box") -> list[tuple[np.ndarray, np.nda
     return out
 
 
+def _trail(exc: InfeasibleError | SolverError) -> str:
+    """The solver attempts of a failed solve, ``"SOLVER: status; …"`` (from the error's fields)."""
+    return "; ".join(f"{s}: {st}" for s, st in exc.attempts) or str(exc.status)
+
+
 class SinglePolytopeMPC:
     """The thesis's failed alternative: plain Kothare (3.10) with the input bound (3.12) on one
     polytope containing every CSS model (:class:`lpvctrl.mpc.RobustMPC` on its vertices)."""
@@ -281,7 +277,7 @@ class SinglePolytopeMPC:
             sol = self.mpc.solve(np.asarray(x, dtype=float))
             return True, str(sol.status), float(sol.gamma)
         except (InfeasibleError, SolverError) as exc:
-            return False, str(exc).split("(", 1)[-1].rstrip(")"), None
+            return False, _trail(exc), None
 
 
 def largest_feasible_step(ctrl: SinglePolytopeMPC, x_dir, hi: float, iters: int) -> dict:
@@ -321,7 +317,7 @@ def uncertainty_scale_boundary(iters: int) -> dict:
             sol = make_controller(sig, solver_opts=_ONE_ATTEMPT).solve(x, 0)
             return True, sol.status, sol.gamma
         except (InfeasibleError, SolverError) as exc:
-            return False, str(exc).split("(", 1)[-1].rstrip(")"), None
+            return False, _trail(exc), None
 
     ok1, st1, g1 = feasible(1.0)
     lo, hi, trail = UNC_SCALE, 1.0, []

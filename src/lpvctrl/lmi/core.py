@@ -486,11 +486,10 @@ def solve_verified(problem: cp.Problem, check: Callable[[], Certificate],
         exc = InfeasibleError(
             f"{what} is infeasible or its solution failed verification ({trail})",
             status=rep.attempts[-1][1] if rep.attempts else None,
-            margin=worst,
+            margin=worst, attempts=rep.attempts, solve_time=rep.solve_time,
         )
     else:
         exc = SolverError(f"{what}: every solver failed ({trail})",
                           status=rep.attempts[-1][1] if rep.attempts else None,
-                          attempts=rep.attempts)
-    exc.solve_time = rep.solve_time   # the solvers' own time spent on the failed attempts
+                          attempts=rep.attempts, solve_time=rep.solve_time)
     raise exc

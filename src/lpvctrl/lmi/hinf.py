@@ -411,8 +411,8 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
         hint = (f"; data: cond(A) = {cond:.3g}, max|A| = {size:.3g}"
                 f"{' (badly scaled)' if cond > 1e8 or size > 1e8 else ''}")
         exc = InfeasibleError(f"{what} is infeasible or no solution passed its certificate "
-                              f"({trail}){hint}", status=attempts[-1][1] if attempts else None)
-        exc.solve_time = solve_time
+                              f"({trail}){hint}", status=attempts[-1][1] if attempts else None,
+                              attempts=attempts, solve_time=solve_time)
         raise exc
     rep = best["report"]
     rep.attempts = attempts
@@ -539,7 +539,7 @@ def _hinf_attempts(sys, sys_r, t, K_r, gamma, objective, Xh, Uh, scaling, solver
         rep = solve_verified(prob, check, solvers=solvers, what=what)
     except (InfeasibleError, SolverError) as exc:
         attempts.append(("cvxpy", str(exc)))
-        solve_time += getattr(exc, "solve_time", 0.0)
+        solve_time += exc.solve_time
         return found, attempts, solve_time
     solve_time += rep.solve_time
     attempts += rep.attempts

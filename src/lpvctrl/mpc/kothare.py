@@ -748,11 +748,11 @@ class RobustMPC:
                     worst = exc.margin if worst is None or (
                         exc.margin is not None and exc.margin > worst) else worst
                     attempts.append((name, str(exc.status)))
-                    solve_time += getattr(exc, "solve_time", 0.0)
+                    solve_time += exc.solve_time
                     continue
                 except SolverError as exc:
                     attempts.append((name, str(exc.status)))
-                    solve_time += getattr(exc, "solve_time", 0.0)
+                    solve_time += exc.solve_time
                     continue
                 rep.solve_time += solve_time
                 rep.attempts = attempts + rep.attempts
@@ -761,9 +761,10 @@ class RobustMPC:
         last = attempts[-1][1] if attempts else None
         if infeasible:
             raise InfeasibleError(f"{what} is infeasible or its solution failed verification "
-                                  f"({trail})", status=last, margin=worst)
+                                  f"({trail})", status=last, margin=worst, attempts=attempts,
+                                  solve_time=solve_time)
         raise SolverError(f"{what}: every solver failed ({trail})", status=last,
-                          attempts=attempts)
+                          attempts=attempts, solve_time=solve_time)
 
     def __repr__(self) -> str:
         return (f"RobustMPC(algorithm={self.algorithm!r}, nx={self.nx}, nu={self.nu}, "
