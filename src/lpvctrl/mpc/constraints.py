@@ -5,7 +5,10 @@ the cvxpy problem (blocks are cvxpy expressions, assembled by
 :func:`lpvctrl.lmi.core.sym_block`) and the numeric certificate (blocks are arrays, assembled by
 :func:`lpvctrl.lmi.core.sym_block_np`), so what is solved and what is checked cannot drift apart.
 ``Y`` is the gain variable ``Y = F Q``; the multirate LMIs (3.19c–e) call the same builders with
-``Y = F̄ Q`` (F̄ data).
+``Y = F̄ Q`` (F̄ data). The piecewise LMIs of Theorem 3.5 / Proposition 3.1 ((3.31b), (3.31c),
+(3.42), corrected (3.43)) are built here too, for :class:`lpvctrl.mpc.piecewise.PiecewiseMPC`.
+The builders use only ``@``, ``+``, ``−``, ``.T``, scalar products and indexing, so the same code
+runs on cvxpy expressions and on numpy arrays.
 """
 
 from __future__ import annotations
@@ -21,8 +24,21 @@ from ..errors import DimensionError
 WEIGHT_TOL = 1e-10
 
 
-def psd_sqrt(M: np.ndarray, name: str, definite: bool) -> np.ndarray:
-    """Symmetric square root of a weight; validates symmetry and (semi)definiteness.
+def psd_sqrt(M: np.ndarray, name: str, definite: bool, factor: bool = False) -> np.ndarray:
+    """Square root of a weight; validates symmetry and (semi)definiteness.
+
+    Parameters
+    ----------
+    M : (n, n) array
+        Symmetric weight.
+    name : str
+        Used in error messages.
+    definite : bool
+        Require ``M ≻ 0`` (``R``) instead of ``M ⪰ 0`` (``Q1``).
+    factor : bool
+        ``False``: the symmetric root ``M^½`` (n × n). ``True``: a factor ``L`` with
+        ``LᵀL = M`` and one row per eigenvalue above ``WEIGHT_TOL·λmax`` (the rank of ``M``),
+        so a semidefinite ``Q1`` adds only its range to an LMI ((3.31c) of the piecewise MPC).
 
     Raises
     ------
@@ -30,6 +46,7 @@ def psd_sqrt(M: np.ndarray, name: str, definite: bool) -> np.ndarray:
         If ``M`` is not symmetric, not positive semidefinite (``definite=False``) or not
         positive definite (``definite=True``).
     """
+    M = np.asarray(M, dtype=float)
     scale = max(1.0, float(np.abs(M).max()))
     if np.abs(M - M.T).max() > WEIGHT_TOL * scale:
         raise DimensionError(f"{name} must be symmetric")
@@ -41,6 +58,9 @@ def psd_sqrt(M: np.ndarray, name: str, definite: bool) -> np.ndarray:
     if not definite and w.min() < -WEIGHT_TOL * scale:
         raise DimensionError(
             f"{name} must be positive semidefinite (smallest eigenvalue {w.min():.3g})")
+    if factor:
+        keep = w > WEIGHT_TOL * scale
+        return np.sqrt(w[keep])[:, None] * V[:, keep].T
     w = np.clip(w, 0.0, None)
     return (V * np.sqrt(w)) @ V.T
 
@@ -165,3 +185,102 @@ def output_blocks_B(A, B, Bp, Cq, Dqu, Q, Y, c, y_max: float, T):
         [Cq @ Q + Dqu @ Y, T],
         [c @ (A @ Q + B @ Y), np.zeros((ny, n_p)), np.eye(ny) - cBp @ T @ cBp.T],
     ]
+
+
+# ---------------------------------------------------------------------------------------
+# Piecewise-polytopic LMIs (Theorem 3.5, Proposition 3.1). (3.31b) is
+# :func:`initial_state_blocks` at ``Q_ℓ``. ``G`` is the slack ``G_j`` of the cell ``j`` of ρ(k),
+# ``Qi``/``Qj`` the matrices of the cells of ρ(k−1)/ρ(k), ``Y = Y_ij``; ``g``, ``u2`` and
+# ``inv_s2`` may be cvxpy scalars (variables/parameters) or floats.
+
+def relaxed_inverse_block(G, Qi):
+    """``G + Gᵀ − Q_i``, a lower bound of ``Gᵀ Q_i⁻¹ G`` (3.41): the (1,1) block of (3.31c),
+    (3.42) and (3.43)."""
+    return G + G.T - Qi
+
+
+def multiplier_blocks(vec, blocks):
+    """``diag(v_1 I_n1, v_2 I_n2, …)`` for the ∆ block sizes ``blocks`` (``Λ_ij``, ``T̃_ij``).
+
+    Written as ``Σ_b v_b E_b`` with constant 0/1 diagonal matrices ``E_b``, so that it is the
+    same expression for a cvxpy vector and for a numpy one.
+    """
+    n = int(sum(blocks))
+    out, k = 0, 0
+    for b, nb in enumerate(blocks):
+        E = np.zeros((n, n))
+        E[range(k, k + nb), range(k, k + nb)] = 1.0
+        out = out + vec[b] * E
+        k += nb
+    return out
+
+
+def piecewise_vertex_blocks(A, B, G, Qi, Qj, Y, g, L1, Rh, Bp=None, Cq=None, Dqu=None,
+                            Lam=None):
+    """(3.31c) at one vertex ``[A, B]`` of ``Ω_j`` for the pair ``(i, j) ∈ S``::
+
+        [[G + Gᵀ − Q_i,     ·,   ·,   ·,   ·            ],
+         [R^½ Y,            γI,  ·,   ·,   ·            ],
+         [L1 G,             0,   γI,  ·,   ·            ],
+         [Cq G + Dqu Y,     0,   0,   Λ,   ·            ],
+         [A G + B Y,        0,   0,   0,   Q_j − Bp Λ Bpᵀ]] ⪰ 0
+
+    ``L1`` is a factor of ``Q1`` (``L1ᵀL1 = Q1``; its row is omitted when ``L1`` has no rows);
+    the ``Λ`` row and the ``Bp Λ Bpᵀ`` term only with uncertainty (``Lam`` given).
+    """
+    nx, nu = B.shape
+    nL1 = L1.shape[0]
+    rows = [[relaxed_inverse_block(G, Qi)], [Rh @ Y, g * np.eye(nu)]]
+    widths = [nu]
+    if nL1:
+        rows.append([L1 @ G, np.zeros((nL1, nu)), g * np.eye(nL1)])
+        widths.append(nL1)
+    last = Qj
+    if Lam is not None:
+        n_p = Bp.shape[1]
+        rows.append([Cq @ G + Dqu @ Y] + [np.zeros((n_p, w)) for w in widths] + [Lam])
+        widths.append(n_p)
+        last = Qj - Bp @ Lam @ Bp.T
+    rows.append([A @ G + B @ Y] + [np.zeros((nx, w)) for w in widths] + [last])
+    return rows
+
+
+def piecewise_input_blocks_euclidean(G, Qi, Y, u2):
+    """(3.42): ``[[G + Gᵀ − Q_i, Yᵀ], [Y, u²max I]] ⪰ 0`` ⇒ ``‖F_ij x‖₂ ≤ u_max`` on
+    ``E(Q_i)`` (``u2 = u²max``)."""
+    nu = Y.shape[0]
+    return [[relaxed_inverse_block(G, Qi)], [Y, u2 * np.eye(nu)]]
+
+
+def piecewise_input_blocks_componentwise(G, Qi, Y, X):
+    """(3.42) componentwise, as (3.15): ``[[X, Y], [Yᵀ, G + Gᵀ − Q_i]] ⪰ 0`` with
+    ``X_hh ≤ u²max,h`` (:func:`input_diagonal_slack`)."""
+    return [[X], [Y.T, relaxed_inverse_block(G, Qi)]]
+
+
+def input_diagonal_slack(X, u2):
+    """``u²max,h − X_hh`` (must be ≥ 0): the diagonal bound of the componentwise (3.42)."""
+    idx = np.arange(X.shape[0])
+    return u2 - X[idx, idx]
+
+
+def piecewise_output_blocks(A, B, G, Qi, Y, c, y_max: float, inv_s2, Bp=None, Cq=None,
+                            Dqu=None, T=None):
+    """Corrected (3.43) at one vertex ``[A, B]`` of ``Ω_j`` for the output rows ``c``::
+
+        [[y²max (G + Gᵀ − Q_i), ·,  ·                   ],
+         [Cq G + Dqu Y,         T̃,  ·                   ],
+         [c (A G + B Y),        0,  σ I − c Bp T̃ Bpᵀ cᵀ]] ⪰ 0
+
+    with ``σ = inv_s2`` (1 in original coordinates, ``1/s²`` in the normalized problem of
+    :meth:`lpvctrl.mpc.piecewise.PiecewiseMPC.solve`); without uncertainty (``T`` not given)
+    ``[[y²max (G + Gᵀ − Q_i), ·], [c (A G + B Y), σ I]] ⪰ 0``.
+    """
+    ny = c.shape[0]
+    first = y_max ** 2 * relaxed_inverse_block(G, Qi)
+    succ = c @ (A @ G + B @ Y)
+    if T is None:
+        return [[first], [succ, inv_s2 * np.eye(ny)]]
+    n_p = Bp.shape[1]
+    return [[first], [Cq @ G + Dqu @ Y, T],
+            [succ, np.zeros((ny, n_p)), inv_s2 * np.eye(ny) - c @ Bp @ T @ Bp.T @ c.T]]

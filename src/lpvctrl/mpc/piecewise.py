@@ -57,7 +57,9 @@ Decisions where the thesis is silent (also in docs/piecewise_mpc.md)
   gap and more regularization (each attempt certified); all failing = a fault.
 * **Certificate**: every LMI ((3.31b), each (3.31c) vertex LMI, (3.42), (3.43)) is re-evaluated
   in numpy at the returned numbers by :func:`lpvctrl.lmi.core.certify`, with ``Q_i``, ``Λ_ij``
-  and ``T̃_ij`` strictly positive definite. A solution failing it is never used.
+  and ``T̃_ij`` strictly positive definite. A solution failing it is never used. The cvxpy
+  problem and the certificate get their blocks from the same builders of
+  :mod:`lpvctrl.mpc.constraints` (through :meth:`PiecewiseMPC._lmi_family`).
 * **Faults**: when a solve is infeasible, fails its certificate, raises, or exceeds
   ``deadline`` seconds, :meth:`PiecewiseMPC.step` keeps the last certified solution (its gains
   stay feasible by Theorem 3.6), records a :class:`FaultEvent` and continues. With no certified
@@ -97,6 +99,7 @@ from ..lmi.core import (
 )
 from ..sim import StepRecord
 from ..systems import CELL_TOL, PiecewisePolytopicSystem
+from . import constraints as cons
 
 #: Margin imposed inside the normalized SDP (``M ⪰ margin·I``); the normalized problem is
 #: O(1)-scaled, so this absolute margin absorbs the solver's inaccuracy before the certificate.
@@ -126,6 +129,9 @@ __all__ = [
 def psd_factor(M: np.ndarray, name: str, strict: bool) -> np.ndarray:
     """A factor ``L`` with ``LᵀL = M`` (rows only for the non-zero eigenvalues).
 
+    The same as :func:`lpvctrl.mpc.constraints.psd_sqrt` with ``factor=True`` (one validation
+    rule for every MPC weight).
+
     Parameters
     ----------
     M : (n, n) array
@@ -140,18 +146,7 @@ def psd_factor(M: np.ndarray, name: str, strict: bool) -> np.ndarray:
     DimensionError
         If ``M`` is not symmetric or not (semi)definite.
     """
-    M = np.asarray(M, dtype=float)
-    scale = max(1.0, float(np.abs(M).max()))
-    if float(np.abs(M - M.T).max()) > 1e-9 * scale:
-        raise DimensionError(f"{name} must be symmetric")
-    w, V = np.linalg.eigh(0.5 * (M + M.T))
-    tol = 1e-12 * scale
-    if strict and w.min() <= tol:
-        raise DimensionError(f"{name} must be positive definite (λmin = {w.min():.3g})")
-    if w.min() < -tol:
-        raise DimensionError(f"{name} must be positive semidefinite (λmin = {w.min():.3g})")
-    keep = w > tol
-    return (np.sqrt(w[keep])[:, None] * V[:, keep].T)
+    return cons.psd_sqrt(M, name, definite=strict, factor=True)
 
 
 @dataclass(frozen=True)
@@ -337,91 +332,106 @@ class PiecewiseMPC:
         nx, nu, K = self.nx, self.nu, s.n_cells
         unc = s.uncertainty
         self._has_unc = unc is not None
-        if unc is not None:
-            Bp, Cq, Dqu, blocks = unc.Bp, unc.Cq, unc.Dqu, unc.blocks
-        n_p = unc.n_p if unc is not None else 0
-        nL1 = self._L1.shape[0]
+        self._blocks = tuple(unc.blocks) if unc is not None else ()
         m = self.margin
 
         self.Qv = [cp.Variable((nx, nx), symmetric=True, name=f"Q{i}") for i in range(K)]
         self.Gv = [cp.Variable((nx, nx), name=f"G{j}") for j in range(K)]
         self.Yv = {p: cp.Variable((nu, nx), name=f"Y{p[0]}{p[1]}") for p in self.S}
         self.gv = cp.Variable(name="gamma")
-        self.lv = {p: cp.Variable(len(blocks), name=f"lam{p[0]}{p[1]}") for p in self.S} \
-            if n_p else {}
+        self.lv = {p: cp.Variable(len(self._blocks), name=f"lam{p[0]}{p[1]}") for p in self.S} \
+            if self._has_unc else {}
+        self._Xv = {p: cp.Variable((nu, nu), symmetric=True, name=f"X{p[0]}{p[1]}")
+                    for p in self.S} if np.ndim(self.u_max) else {}
+        n_rows = len(self._output_rows()) if self.y_max is not None else 0
+        self._Tv = {(i, j, r): cp.Variable(len(self._blocks), name=f"t{i}{j}_{r}")
+                    for (i, j) in self.S for r in range(n_rows)} if self._has_unc else {}
         self.x_par = cp.Parameter(nx, name="x")
         self.sel_par = cp.Parameter(K, nonneg=True, name="ell_selector")
         # normalization x = s·x̂ (see solve): the bounds enter as (u_max/s)² and 1/s²
         self.u2_par = cp.Parameter(nu if np.ndim(self.u_max) else (), nonneg=True, name="u2")
         self.is2_par = cp.Parameter(nonneg=True, name="inv_s2")
 
-        def diag_blocks(vec):
-            return cp.diag(cp.hstack([vec[b] * np.ones(n) for b, n in enumerate(blocks)]))
-
-        cons = []
+        cons_list = []
         self._lmi_expr: dict[str, cp.Expression] = {}
-
-        def add(name, M):
-            self._lmi_expr[name] = M
-            cons.append(M >> m * np.eye(M.shape[0]))
-
+        self._slack_expr: dict[str, cp.Expression] = {}
         Qsel = sum(self.sel_par[i] * self.Qv[i] for i in range(K))
-        x_col = cp.reshape(self.x_par, (nx, 1), order="F")
-        add("3.31b", sym_block([[np.ones((1, 1))], [x_col, Qsel]]))
-        for i in range(K):
-            add(f"Q{i}>0", self.Qv[i])
-        g = self.gv
-        for (i, j) in self.S:
-            Y, G, Qi, Qj = self.Yv[(i, j)], self.Gv[j], self.Qv[i], self.Qv[j]
-            M11 = G + G.T - Qi
-            if n_p:
-                Lam = diag_blocks(self.lv[(i, j)])
-                add(f"Lam{i}{j}>0", Lam)
-            for v, (A, B) in enumerate(self._vertices[j]):
-                rows = [[M11], [self._Rh @ Y, g * np.eye(nu)]]
-                if nL1:
-                    rows.append([self._L1 @ G, np.zeros((nL1, nu)), g * np.eye(nL1)])
-                if n_p:
-                    rows.append([Cq @ G + Dqu @ Y] + [np.zeros((n_p, r[-1].shape[1]))
-                                                     for r in rows[1:]] + [Lam])
-                last = Qj - Bp @ Lam @ Bp.T if n_p else Qj
-                rows.append([A @ G + B @ Y] + [np.zeros((nx, r[-1].shape[1]))
-                                               for r in rows[1:]] + [last])
-                add(f"3.31c[{i},{j}]v{v}", sym_block(rows))
-            # input constraint (3.42)
-            if np.ndim(self.u_max) == 0:
-                add(f"3.42[{i},{j}]", sym_block([[M11], [Y, self.u2_par * np.eye(nu)]]))
-            else:
-                X = cp.Variable((nu, nu), symmetric=True, name=f"X{i}{j}")
-                add(f"3.42[{i},{j}]", sym_block([[X], [Y.T, M11]]))
-                cons.append(cp.diag(X) <= self.u2_par)
-                self._Xv = getattr(self, "_Xv", {})
-                self._Xv[(i, j)] = X
-            # output constraint, corrected (3.43)
-            if self.y_max is not None:
-                for r, (Cr, yb) in enumerate(self._output_rows()):
-                    ny = Cr.shape[0]
-                    if n_p:
-                        tv = cp.Variable(len(blocks), name=f"t{i}{j}_{r}")
-                        T = diag_blocks(tv)
-                        add(f"T{i}{j}_{r}>0", T)
-                        self._Tv = getattr(self, "_Tv", {})
-                        self._Tv[(i, j, r)] = tv
-                    for v, (A, B) in enumerate(self._vertices[j]):
-                        if n_p:
-                            rows = [[yb ** 2 * M11], [Cq @ G + Dqu @ Y, T],
-                                    [Cr @ (A @ G + B @ Y), np.zeros((ny, n_p)),
-                                     self.is2_par * np.eye(ny) - Cr @ Bp @ T @ Bp.T @ Cr.T]]
-                        else:
-                            rows = [[yb ** 2 * M11],
-                                    [Cr @ (A @ G + B @ Y), self.is2_par * np.eye(ny)]]
-                        add(f"3.43[{i},{j}]r{r}v{v}", sym_block(rows))
-        self.problem = cp.Problem(cp.Minimize(g), cons)
-        self._blocks = blocks if n_p else ()
+        family = self._lmi_family(
+            cp.reshape(self.x_par, (nx, 1), order="F"), Qsel, self.Qv, self.Gv, self.Yv,
+            self.gv, self.lv, self._Xv, self._Tv, self.u2_par, self.is2_par)
+        for name, (kind, val) in family.items():
+            if kind == "nonneg":
+                self._slack_expr[name] = val
+                cons_list.append(val >= 0)
+                continue
+            M = sym_block(val) if kind == "lmi" else val
+            self._lmi_expr[name] = M
+            cons_list.append(M >> m * np.eye(M.shape[0]))
+        self.problem = cp.Problem(cp.Minimize(self.gv), cons_list)
         # compile once (the first solve canonicalizes; later ones reuse the cached data)
         if not self.problem.is_dcp(dpp=True):  # pragma: no cover - construction guarantees DPP
             raise RuntimeError("the piecewise MPC problem is not DPP")
         self.lmi_names = tuple(self._lmi_expr)
+
+    def _lmi_family(self, x_col, Q_ell, Q, G, Y, g, lam, X, t, u2, inv_s2) -> dict:
+        """Every constraint of (3.31) with (3.42)/(3.43), from the builders of
+        :mod:`lpvctrl.mpc.constraints`; the same code for the cvxpy problem (variables and
+        parameters) and for the numeric certificate (their values).
+
+        Parameters
+        ----------
+        x_col, Q_ell
+            The state as an (nx, 1) column and ``Q_ℓ`` of (3.31b).
+        Q, G : sequences
+            ``Q_i`` and ``G_j`` per cell.
+        Y, lam, X : dicts
+            Per pair of ``S``: ``Y_ij``, the ∆-block entries of ``Λ_ij`` (with uncertainty) and
+            ``X_ij`` (componentwise ``u_max`` only).
+        t : dict
+            Per ``(i, j, output row)``: the ∆-block entries of ``T̃_ij`` (with ``y_max`` and
+            uncertainty).
+        g, u2, inv_s2
+            γ, ``(u_max/s)²`` and ``1/s²``.
+
+        Returns
+        -------
+        dict
+            name → ``("lmi", lower-triangular block list)``, ``("pd", matrix)`` (strictly
+            positive definite: ``Q_i``, ``Λ_ij``, ``T̃_ij``) or ``("nonneg", vector)`` (the
+            diagonal bound ``X_hh ≤ u²max,h``), in the order of the constraints of the problem.
+        """
+        unc = self.sys.uncertainty
+        Bp, Cq, Dqu = (unc.Bp, unc.Cq, unc.Dqu) if self._has_unc else (None, None, None)
+        out = {"3.31b": ("lmi", cons.initial_state_blocks(x_col, Q_ell))}
+        for i in range(self.sys.n_cells):
+            out[f"Q{i}>0"] = ("pd", Q[i])
+        for (i, j) in self.S:
+            Yij = Y[(i, j)]
+            Lam = None
+            if self._has_unc:
+                Lam = cons.multiplier_blocks(lam[(i, j)], self._blocks)
+                out[f"Lam{i}{j}>0"] = ("pd", Lam)
+            for v, (A, B) in enumerate(self._vertices[j]):
+                out[f"3.31c[{i},{j}]v{v}"] = ("lmi", cons.piecewise_vertex_blocks(
+                    A, B, G[j], Q[i], Q[j], Yij, g, self._L1, self._Rh, Bp, Cq, Dqu, Lam))
+            if np.ndim(self.u_max) == 0:
+                out[f"3.42[{i},{j}]"] = ("lmi", cons.piecewise_input_blocks_euclidean(
+                    G[j], Q[i], Yij, u2))
+            else:
+                out[f"3.42[{i},{j}]"] = ("lmi", cons.piecewise_input_blocks_componentwise(
+                    G[j], Q[i], Yij, X[(i, j)]))
+                out[f"3.42diag[{i},{j}]"] = ("nonneg", cons.input_diagonal_slack(X[(i, j)], u2))
+            if self.y_max is None:
+                continue
+            for r, (Cr, yb) in enumerate(self._output_rows()):
+                T = None
+                if self._has_unc:
+                    T = cons.multiplier_blocks(t[(i, j, r)], self._blocks)
+                    out[f"T{i}{j}_{r}>0"] = ("pd", T)
+                for v, (A, B) in enumerate(self._vertices[j]):
+                    out[f"3.43[{i},{j}]r{r}v{v}"] = ("lmi", cons.piecewise_output_blocks(
+                        A, B, G[j], Q[i], Yij, Cr, yb, inv_s2, Bp, Cq, Dqu, T))
+        return out
 
     # ------------------------------------------------------------------ numerics
     def _numeric_lmis(self, x: np.ndarray, ell: int, s: float = 1.0,
@@ -431,64 +441,28 @@ class PiecewiseMPC:
         ``x`` is the normalized state x̂ and ``s`` the scale of :meth:`solve` (``x = s·x̂``);
         the matrices are those of the normalized problem, congruent to the original ones up to
         a positive factor, so their Jacobi-scaled margins are the same. ``g`` replaces the
-        solver's γ̂ (the LMIs are affine in it: the ``γ I`` blocks of (3.31c)).
+        solver's γ̂ (the LMIs are affine in it: the ``γ I`` blocks of (3.31c)). The blocks come
+        from :meth:`_lmi_family`, the code that built the cvxpy problem.
         """
-        pw = self.sys
-        unc = pw.uncertainty
-        nx, nu = self.nx, self.nu
         Q = [np.asarray(q.value) for q in self.Qv]
         G = [np.asarray(gv.value) for gv in self.Gv]
+        Y = {p: np.asarray(y.value) for p, y in self.Yv.items()}
+        lam = {p: np.asarray(v.value) for p, v in self.lv.items()}
+        X = {p: np.asarray(v.value) for p, v in self._Xv.items()}
+        t = {k: np.asarray(v.value) for k, v in self._Tv.items()}
         g = float(self.gv.value) if g is None else float(g)
-        nL1 = self._L1.shape[0]
-        out = {"3.31b": sym_block_np([[np.ones((1, 1))], [x.reshape(-1, 1), Q[ell]]])}
-        for i in range(pw.n_cells):
-            out[f"Q{i}>0"] = Q[i]
-
-        def dblk(vec):
-            return np.diag(np.concatenate([vec[b] * np.ones(n)
-                                           for b, n in enumerate(self._blocks)]))
-
-        for (i, j) in self.S:
-            Y = np.asarray(self.Yv[(i, j)].value)
-            M11 = G[j] + G[j].T - Q[i]
-            if self._has_unc:
-                Bp, Cq, Dqu = unc.Bp, unc.Cq, unc.Dqu
-                n_p = unc.n_p
-                Lam = dblk(np.asarray(self.lv[(i, j)].value))
-                out[f"Lam{i}{j}>0"] = Lam
-            for v, (A, B) in enumerate(self._vertices[j]):
-                rows = [[M11], [self._Rh @ Y, g * np.eye(nu)]]
-                if nL1:
-                    rows.append([self._L1 @ G[j], np.zeros((nL1, nu)), g * np.eye(nL1)])
-                if self._has_unc:
-                    rows.append([Cq @ G[j] + Dqu @ Y] + [np.zeros((n_p, r[-1].shape[1]))
-                                                        for r in rows[1:]] + [Lam])
-                last = Q[j] - Bp @ Lam @ Bp.T if self._has_unc else Q[j]
-                rows.append([A @ G[j] + B @ Y] + [np.zeros((nx, r[-1].shape[1]))
-                                                  for r in rows[1:]] + [last])
-                out[f"3.31c[{i},{j}]v{v}"] = sym_block_np(rows)
-            if np.ndim(self.u_max) == 0:
-                out[f"3.42[{i},{j}]"] = sym_block_np(
-                    [[M11], [Y, (self.u_max / s) ** 2 * np.eye(nu)]])
+        # exactly the parameter values solve() sets for this scale
+        u2 = (np.asarray(self.u_max) / s) ** 2
+        family = self._lmi_family(np.asarray(x, dtype=float).reshape(-1, 1), Q[ell], Q, G, Y,
+                                  g, lam, X, t, u2, 1.0 / s ** 2)
+        out = {}
+        for name, (kind, val) in family.items():
+            if kind == "lmi":
+                out[name] = sym_block_np(val)
+            elif kind == "pd":
+                out[name] = np.asarray(val, dtype=float)
             else:
-                X = np.asarray(self._Xv[(i, j)].value)
-                out[f"3.42[{i},{j}]"] = sym_block_np([[X], [Y.T, M11]])
-                out[f"3.42diag[{i},{j}]"] = np.diag((self.u_max / s) ** 2 - np.diag(X))
-            if self.y_max is not None:
-                for r, (Cr, yb) in enumerate(self._output_rows()):
-                    ny = Cr.shape[0]
-                    if self._has_unc:
-                        T = dblk(np.asarray(self._Tv[(i, j, r)].value))
-                        out[f"T{i}{j}_{r}>0"] = T
-                    for v, (A, B) in enumerate(self._vertices[j]):
-                        if self._has_unc:
-                            rows = [[yb ** 2 * M11], [Cq @ G[j] + Dqu @ Y, T],
-                                    [Cr @ (A @ G[j] + B @ Y), np.zeros((ny, n_p)),
-                                     np.eye(ny) / s ** 2 - Cr @ Bp @ T @ Bp.T @ Cr.T]]
-                        else:
-                            rows = [[yb ** 2 * M11],
-                                    [Cr @ (A @ G[j] + B @ Y), np.eye(ny) / s ** 2]]
-                        out[f"3.43[{i},{j}]r{r}v{v}"] = sym_block_np(rows)
+                out[name] = np.diag(val)
         return out
 
     def _strict_names(self) -> tuple[str, ...]:
