@@ -1,8 +1,9 @@
 """Figures of invariant sets in the style of the thesis (Figs. 4.1, 4.2, 4.7).
 
-Every function draws onto a given matplotlib axis (Agg-safe, nothing is shown) and returns it.
-Sets in more than two dimensions are drawn through their exact 2-D projection
-(:meth:`Polytope.projection`), e.g. ``S = Πx Ŝ`` with ``matrix=Πx``.
+Every function draws onto a given matplotlib axis (Agg-safe, nothing is shown) and returns it
+(:func:`plot_polytope`: the patch it added). Sets in more than two dimensions are drawn through
+their exact 2-D projection (:func:`lpvctrl.sets.projection.project`), e.g. ``S = Πx Ŝ`` with
+``matrix=Πx``. :meth:`Polytope.plot` is :func:`plot_polytope`.
 """
 
 from __future__ import annotations
@@ -12,7 +13,70 @@ from collections.abc import Sequence
 import numpy as np
 
 from ..errors import ArgumentError, DimensionError
-from .polytope import Polytope, _check_tol, _mat
+from .polytope import Polytope, _check_polytope, _check_tol, _mat
+from .projection import project, vertices
+
+
+def plot_polytope(P: Polytope, ax=None, dims=None, *, matrix=None, color="C0", alpha=0.35,
+                  label=None, edgecolor=None, linewidth=1.2, fill=True, **kw):
+    """Draw a polytope (or its 2-D projection) on a matplotlib axis, filled with edge.
+
+    Parameters
+    ----------
+    P : Polytope
+    ax : matplotlib axis, optional
+        Default: the current axis.
+    dims, matrix : optional
+        Projection of a set that is not 2-D (as :func:`lpvctrl.sets.projection.project`;
+        drawn is the inner polygon at ``tol=1e-7``).
+    color, edgecolor : matplotlib colors
+        Face and edge color (edge = face color by default).
+    alpha : float
+        Face opacity in [0, 1].
+    label : str, optional
+    linewidth : float
+        Non-negative edge width.
+    fill : bool
+        ``False`` draws the outline only.
+    **kw
+        Passed to :class:`matplotlib.patches.Polygon`.
+
+    Returns
+    -------
+    matplotlib.patches.Polygon
+        The patch added to the axis.
+
+    Raises
+    ------
+    ArgumentError
+        ``P`` is not a :class:`Polytope`; ``alpha`` outside [0, 1]; ``linewidth`` negative.
+    DimensionError, InfeasibleError
+        As :func:`~lpvctrl.sets.projection.vertices` / :func:`~lpvctrl.sets.projection.project`.
+    """
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Polygon as MplPolygon
+
+    _check_polytope(P, "P")
+    if _check_tol(alpha, "alpha") > 1:
+        raise ArgumentError(f"alpha must be in [0, 1], got {alpha!r}")
+    _check_tol(linewidth, "linewidth")
+    if ax is None:
+        ax = plt.gca()
+    if P.dim == 2 and dims is None and matrix is None:
+        V = vertices(P)
+    else:
+        V = project(P, dims, matrix=matrix, tol=1e-7).inner
+    edge = color if edgecolor is None else edgecolor
+    patch = MplPolygon(V, closed=True, facecolor=color if fill else "none",
+                       alpha=None, edgecolor=edge, linewidth=linewidth, label=label, **kw)
+    if fill:
+        from matplotlib.colors import to_rgba
+
+        patch.set_facecolor(to_rgba(color, alpha))
+    ax.add_patch(patch)
+    ax.update_datalim(V)
+    ax.autoscale_view()
+    return patch
 
 
 def plot_sets(ax, sets: Sequence[Polytope], labels: Sequence[str] | None = None,

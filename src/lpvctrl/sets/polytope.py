@@ -22,7 +22,16 @@ Decisions (the thesis is silent):
   maximizers, outer polygon = intersection of the supporting half-planes; a new direction
   (normal to the inner edge) is added wherever the two polygons differ by more than ``tol``.
   For a polytope it terminates with both polygons equal (every inner edge is a true facet).
-  The returned :class:`ProjectionResult` reports both polygons, their areas and the gap.
+  The returned :class:`~lpvctrl.sets.projection.ProjectionResult` reports both polygons, their
+  areas and the gap.
+- This module keeps the data and what is decided on the H-representation directly
+  (membership, support, emptiness, intersection, maps, redundancy). Projection and vertex
+  enumeration (:mod:`lpvctrl.sets.projection`) and drawing (:mod:`lpvctrl.sets.plotting`)
+  are module-level functions there; the methods of :class:`Polytope` that expose them
+  (``projection``, ``project``, ``projection_contains``, ``projection_violation``,
+  ``vertices``, ``area``, ``volume``, ``plot``) are thin delegates that resolve those modules
+  by name when called (:func:`_impl`). Those modules import this one and this one imports
+  neither, so the import graph stays one-way (an import-linter contract).
 - Every public method validates its arguments (real, finite, shape, sign) and raises a
   :class:`~lpvctrl.errors.LpvError` subclass naming the argument: ``DimensionError`` for data
   (shape, NaN/inf, complex), ``ArgumentError`` for options (tolerances, factors, types).
@@ -30,16 +39,19 @@ Decisions (the thesis is silent):
 
 from __future__ import annotations
 
+import importlib
 import numbers
-from dataclasses import dataclass
-from functools import cached_property
+from types import ModuleType
+from typing import TYPE_CHECKING
 
-import highspy
 import numpy as np
 
 from .._validation import as_matrix, as_vector
 from ..errors import ArgumentError, DimensionError, InfeasibleError
-from .lp import INF, LinearProgram, _new_highs
+from .lp import INF, LinearProgram
+
+if TYPE_CHECKING:  # annotations only: projection.py imports this module
+    from .projection import ProjectionResult
 
 #: Points at most this far outside a (unit-normal) facet count as inside.
 CONTAINS_TOL = 1e-9
@@ -55,6 +67,28 @@ ZERO_ROW_FLOOR = 1e-15
 # Rows whose largest entry lies in this range have no under/overflow in ‖a‖² (and are
 # normalized exactly as before, bit for bit); others are first divided by that entry.
 _SAFE_LO, _SAFE_HI = 1e-150, 1e150
+
+
+# ---------------------------------------------------------------------- implementations
+#: Public names that moved to :mod:`lpvctrl.sets.projection` (still importable from here).
+_MOVED = {"ProjectionResult": "projection", "polygon_area": "projection"}
+
+
+def _impl(module: str) -> ModuleType:
+    """The sibling module (``"projection"`` or ``"plotting"``) that implements a delegate.
+
+    Resolved by name at call time, not imported: those modules import this one, and a static
+    import back (even inside a method) would make the import graph circular. After the first
+    call this is a lookup in ``sys.modules``.
+    """
+    return importlib.import_module(f"{__package__}.{module}")
+
+
+def __getattr__(name: str):
+    # PEP 562: ``from lpvctrl.sets.polytope import ProjectionResult`` keeps working
+    if name in _MOVED:
+        return getattr(_impl(_MOVED[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 # ---------------------------------------------------------------------- argument checks
@@ -599,157 +633,58 @@ class Polytope:
         _check_polytope(other, "other")
         return self.issubset(other, tol) and other.issubset(self, tol)
 
-    # ------------------------------------------------------------------ vertices, area
+    # ------------------------------------------------------------------ delegates
+    # Implemented in projection.py / plotting.py (see the module docstring).
     def vertices(self) -> np.ndarray:
         """Vertices (rows); for 2-D in counter-clockwise order. Needs a bounded, full-dim set.
 
-        Raises
-        ------
-        InfeasibleError
-            If the polytope is empty or has no interior.
+        See :func:`lpvctrl.sets.projection.vertices`.
         """
-        from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
-
-        if self.dim == 1:
-            lb, ub = self.bounding_box()
-            if lb[0] > ub[0] + FEAS_TOL:
-                raise InfeasibleError("empty polytope has no vertices")
-            if not (np.isfinite(lb[0]) and np.isfinite(ub[0])):
-                raise InfeasibleError("vertices of an unbounded polyhedron do not describe it")
-            return np.array([[lb[0]], [ub[0]]])
-        c, r = self.chebyshev_ball()
-        if c is None or not np.isfinite(r):
-            raise InfeasibleError(
-                "vertices need a non-empty bounded polytope" if c is None or r < 0
-                else "vertices of an unbounded polyhedron do not describe it")
-        if r <= 1e-12:
-            raise InfeasibleError(f"polytope has (almost) no interior (Chebyshev radius {r:.3g})")
-        try:
-            hs = HalfspaceIntersection(np.hstack([self._A, -self._b[:, None]]), c)
-            V = hs.intersections
-            hull = ConvexHull(V)
-        except QhullError as exc:
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else "QhullError"
-            raise InfeasibleError(f"vertex enumeration failed (numerically degenerate "
-                                  f"polytope): Qhull: {first}") from None
-        # for 2-D, ConvexHull returns the vertices counter-clockwise
-        return V[hull.vertices]
+        return _impl("projection").vertices(self)
 
     def area(self) -> float:
-        """Area of a 2-D polytope (shoelace formula on the ordered vertices)."""
-        if self.dim != 2:
-            raise DimensionError(f"area() is for 2-D polytopes, this one is {self.dim}-D; "
-                                 "use volume() or project() first")
-        return polygon_area(self.vertices())
+        """Area of a 2-D polytope; see :func:`lpvctrl.sets.projection.area`."""
+        return _impl("projection").area(self)
 
     def volume(self) -> float:
-        """n-D volume by Qhull (small dimensions); needs a non-empty bounded polytope."""
-        from scipy.spatial import ConvexHull, QhullError
+        """n-D volume by Qhull; see :func:`lpvctrl.sets.projection.volume`."""
+        return _impl("projection").volume(self)
 
-        V = self.vertices()
-        if self.dim == 1:
-            return float(V[1, 0] - V[0, 0])
-        try:
-            return float(ConvexHull(V).volume)
-        except QhullError as exc:
-            raise InfeasibleError(f"volume: Qhull failed on the vertices ({exc})") from None
-
-    # ------------------------------------------------------------------ projection
     def projection(self, dims=None, *, matrix=None, tol: float = 1e-9,
                    max_directions: int = 2000) -> ProjectionResult:
         """Image ``{Π x | x ∈ P}`` in 2-D by adaptive support-function refinement.
 
-        Parameters
-        ----------
-        dims : pair of int, optional
-            Coordinates to keep (``Π`` = the corresponding rows of the identity).
-        matrix : (2, n) array, optional
-            General projection ``y = Π x`` (e.g. ``Πx = [I, …, I]`` of (4.17)).
-        tol : float
-            Stop when every outer vertex is within ``tol`` (absolute, scaled by the size of the
-            image) of the inner polygon.
-
-        Returns
-        -------
-        ProjectionResult
-            Inner and outer polygons, their areas, the final gap and the LP count.
+        See :func:`lpvctrl.sets.projection.project` (``dims``: two coordinates to keep;
+        ``matrix``: a (2, n) ``Π``).
         """
-        Pi = _projection_matrix(self.dim, dims, matrix)
-        tol = _check_tol(tol, "tol")
-        max_directions = _check_int(max_directions, "max_directions", 8)
-        return _sandwich_projection(self, Pi, tol, max_directions)
+        return _impl("projection").project(self, dims, matrix=matrix, tol=tol,
+                                           max_directions=max_directions)
 
     def project(self, dims=None, *, matrix=None, tol: float = 1e-9) -> Polytope:
         """2-D projection as a :class:`Polytope` (the converged polygon; see :meth:`projection`)."""
         return self.projection(dims, matrix=matrix, tol=tol).polytope
 
     def projection_contains(self, y, dims=None, *, matrix=None, tol: float = CONTAINS_TOL) -> bool:
-        """Whether ``y ∈ Π P`` — one LP: ``min s`` s.t. ``A x ≤ b + s``, ``Π x = y``."""
-        tol = _check_tol(tol, "tol")
-        return self.projection_violation(y, dims, matrix=matrix) <= tol
+        """Whether ``y ∈ Π P`` (one LP); see :func:`lpvctrl.sets.projection.projection_contains`."""
+        return _impl("projection").projection_contains(self, y, dims, matrix=matrix, tol=tol)
 
     def projection_violation(self, y, dims=None, *, matrix=None) -> float:
-        """``min_x max_j (a_jᵀx − b_j)`` over ``Π x = y`` (≤ 0 iff ``y ∈ Π P``); one LP."""
-        Pi = _projection_matrix(self.dim, dims, matrix, any_rows=True)
-        y = _vec(y, "y", Pi.shape[0])
-        n = self.dim
-        m = self.n_constraints
-        h = _new_highs()
-        h.setOptionValue("output_flag", False)
-        h.addVars(n + 1, np.full(n + 1, -INF), np.full(n + 1, INF))
-        # A x - s ≤ b
-        Ab = np.hstack([self._A, -np.ones((m, 1))])
-        starts = np.arange(0, m * (n + 1), n + 1, dtype=np.int32)
-        idx = np.tile(np.arange(n + 1, dtype=np.int32), m)
-        h.addRows(m, np.full(m, -INF), self._b, m * (n + 1), starts, idx, Ab.reshape(-1))
-        k = Pi.shape[0]
-        Pe = np.hstack([Pi, np.zeros((k, 1))])
-        starts = np.arange(0, k * (n + 1), n + 1, dtype=np.int32)
-        idx = np.tile(np.arange(n + 1, dtype=np.int32), k)
-        h.addRows(k, y, y, k * (n + 1), starts, idx, Pe.reshape(-1))
-        c = np.zeros(n + 1)
-        c[-1] = 1.0
-        h.changeColsCost(n + 1, np.arange(n + 1, dtype=np.int32), c)
-        h.run()
-        st = h.getModelStatus()
-        if st == highspy.HighsModelStatus.kOptimal:
-            return float(h.getSolution().col_value[-1])
-        if st == highspy.HighsModelStatus.kInfeasible:
-            return np.inf  # y outside the range of Π
-        if st == highspy.HighsModelStatus.kUnbounded:
-            return -np.inf
-        raise InfeasibleError(f"projection membership LP: {h.modelStatusToString(st)}")
+        """``min_x max_j (a_jᵀx − b_j)`` over ``Π x = y`` (≤ 0 iff ``y ∈ Π P``); one LP.
 
-    # ------------------------------------------------------------------ plotting
+        See :func:`lpvctrl.sets.projection.projection_violation`.
+        """
+        return _impl("projection").projection_violation(self, y, dims, matrix=matrix)
+
     def plot(self, ax=None, dims=None, *, matrix=None, color="C0", alpha=0.35, label=None,
              edgecolor=None, linewidth=1.2, fill=True, **kw):
         """Draw the polytope (or its 2-D projection) on a matplotlib axis, filled with edge.
 
-        Returns the patch added to the axis.
+        Returns the patch added to the axis; see :func:`lpvctrl.sets.plotting.plot_polytope`.
         """
-        import matplotlib.pyplot as plt
-        from matplotlib.patches import Polygon as MplPolygon
+        return _impl("plotting").plot_polytope(
+            self, ax, dims, matrix=matrix, color=color, alpha=alpha, label=label,
+            edgecolor=edgecolor, linewidth=linewidth, fill=fill, **kw)
 
-        if _check_tol(alpha, "alpha") > 1:
-            raise ArgumentError(f"alpha must be in [0, 1], got {alpha!r}")
-        _check_tol(linewidth, "linewidth")
-        if ax is None:
-            ax = plt.gca()
-        if self.dim == 2 and dims is None and matrix is None:
-            V = self.vertices()
-        else:
-            V = self.projection(dims, matrix=matrix, tol=1e-7).inner
-        edge = color if edgecolor is None else edgecolor
-        patch = MplPolygon(V, closed=True, facecolor=color if fill else "none",
-                           alpha=None, edgecolor=edge, linewidth=linewidth, label=label, **kw)
-        if fill:
-            from matplotlib.colors import to_rgba
-
-            patch.set_facecolor(to_rgba(color, alpha))
-        ax.add_patch(patch)
-        ax.update_datalim(V)
-        ax.autoscale_view()
-        return patch
 
 
 def reduce_rows(A: np.ndarray, b: np.ndarray, tol: float = REDUNDANCY_TOL,
@@ -814,174 +749,3 @@ def reduce_rows(A: np.ndarray, b: np.ndarray, tol: float = REDUNDANCY_TOL,
         else:
             lp.set_row_upper(j, b[j])
     return keep
-
-
-def polygon_area(V: np.ndarray) -> float:
-    """Area of a simple polygon with ordered vertices (shoelace)."""
-    V = _mat(V, "V", (None, 2))
-    x, y = V[:, 0], V[:, 1]
-    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
-
-
-def _projection_matrix(n: int, dims, matrix, any_rows: bool = False) -> np.ndarray:
-    if (dims is None) == (matrix is None):
-        if dims is None and n == 2:
-            return np.eye(2)
-        raise DimensionError("give exactly one of dims=(i, j) or matrix=Π")
-    if dims is not None:
-        raw = np.atleast_1d(np.asarray(dims, dtype=object)).reshape(-1).tolist()
-        dims = [_check_int(i, "dims entry", 0) for i in raw]
-        if len(dims) != 2 and not any_rows:
-            raise DimensionError(f"projection needs two coordinates, got dims = {dims}")
-        if len(dims) == 0:
-            raise DimensionError("dims is empty: give the coordinates to keep")
-        if any(not 0 <= i < n for i in dims):
-            raise DimensionError(f"projection coordinates dims = {dims} out of range 0..{n - 1}")
-        if len(set(dims)) != len(dims):
-            raise DimensionError(f"projection coordinates dims = {dims} repeat a coordinate")
-        return np.eye(n)[dims]
-    Pi = _mat(matrix, "matrix", (None if any_rows else 2, n))
-    if not any_rows and np.linalg.matrix_rank(Pi) < 2:
-        raise DimensionError("matrix must have rank 2: the image of a rank-deficient Π is not "
-                             "a polygon")
-    return Pi
-
-
-@dataclass
-class ProjectionResult:
-    """Outcome of the sandwich projection of a polytope onto 2-D.
-
-    Attributes
-    ----------
-    inner : (p, 2) array
-        Vertices (counter-clockwise) of the inner polygon, conv of projected support points.
-    outer : (q, 2) array
-        Vertices of the outer polygon, the intersection of all supporting half-planes.
-    inner_area, outer_area : float
-    gap : float
-        Largest distance of an outer vertex from the inner polygon (0 when exact).
-    converged : bool
-    n_lps : int
-    """
-
-    inner: np.ndarray
-    outer: np.ndarray
-    inner_area: float
-    outer_area: float
-    gap: float
-    converged: bool
-    n_lps: int
-    directions: np.ndarray
-    offsets: np.ndarray
-
-    @cached_property
-    def polytope(self) -> Polytope:
-        """The projection as a Polytope (supporting half-planes of the outer polygon)."""
-        return Polytope(self.directions, self.offsets).reduce()
-
-    @property
-    def area(self) -> float:
-        """Area of the projection (inner area; equals ``outer_area`` up to the gap)."""
-        return self.inner_area
-
-
-def _sandwich_projection(P: Polytope, Pi: np.ndarray, tol: float,
-                         max_directions: int) -> ProjectionResult:
-    # LP over x with cost Πᵀd
-    lp = P._model()
-    n_lps = 0
-
-    def supp(d):
-        nonlocal n_lps
-        r = lp.maximize(Pi.T @ d)
-        n_lps += 1
-        if r.status == "infeasible":
-            raise InfeasibleError("projection of an empty polytope")
-        if r.status == "unbounded":
-            raise InfeasibleError("projection of an unbounded polyhedron is unbounded")
-        return r.value, Pi @ r.x
-
-    ang = np.linspace(0, 2 * np.pi, 8, endpoint=False)
-    dirs = [np.array([np.cos(t), np.sin(t)]) for t in ang]
-    data = [supp(d) for d in dirs]  # (h, point)
-    angles = list(ang)
-    scale = max(1.0, max(abs(h) for h, _ in data))
-    converged = False
-    gap = np.inf
-    while True:
-        order = np.argsort(angles)
-        angles = [angles[i] for i in order]
-        dirs = [dirs[i] for i in order]
-        data = [data[i] for i in order]
-        k = len(dirs)
-        new = []
-        gap = 0.0
-        for i in range(k):
-            j = (i + 1) % k
-            d1, d2 = dirs[i], dirs[j]
-            h1, p1 = data[i]
-            h2, p2 = data[j]
-            # outer vertex between the two supporting lines d1ᵀy = h1, d2ᵀy = h2
-            M = np.vstack([d1, d2])
-            det = np.linalg.det(M)
-            if abs(det) < 1e-14:
-                continue
-            q = np.linalg.solve(M, [h1, h2])
-            e = p2 - p1
-            le = np.linalg.norm(e)
-            if le <= 1e-14 * scale:
-                continue  # same support point: the outer vertex is that point
-            nrm = np.array([e[1], -e[0]]) / le  # outward normal of the inner edge (ccw order)
-            dist = float(nrm @ (q - p1))
-            if dist > gap:
-                gap = dist
-            if dist > tol * scale:
-                t = np.arctan2(nrm[1], nrm[0]) % (2 * np.pi)
-                if all(abs(t - a) > 1e-12 for a in angles) and all(
-                        abs(t - a) > 1e-12 for a, _ in new):
-                    new.append((t, nrm))
-        if not new:
-            converged = gap <= tol * scale
-            break
-        if len(dirs) + len(new) > max_directions:
-            break
-        for t, d in new:
-            angles.append(t)
-            dirs.append(d)
-            data.append(supp(d))
-    D = np.array(dirs)
-    h = np.array([v for v, _ in data])
-    pts = np.array([p for _, p in data])
-    inner = _convex_hull_2d(pts)
-    outer_poly = Polytope(D, h)
-    try:
-        outer = outer_poly.vertices()
-        outer_area = polygon_area(outer)
-    except InfeasibleError:
-        outer, outer_area = inner, polygon_area(inner) if len(inner) > 2 else 0.0
-    inner_area = polygon_area(inner) if len(inner) > 2 else 0.0
-    return ProjectionResult(inner=inner, outer=outer, inner_area=inner_area, outer_area=outer_area,
-                            gap=float(gap), converged=converged, n_lps=n_lps, directions=D,
-                            offsets=h)
-
-
-def _convex_hull_2d(pts: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull (Andrew's monotone chain; tolerant to duplicates)."""
-    P = np.unique(np.round(pts, 13), axis=0)
-    if len(P) <= 2:
-        return P
-    P = P[np.lexsort((P[:, 1], P[:, 0]))]
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower, upper = [], []
-    for p in P:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    for p in P[::-1]:
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return np.array(lower[:-1] + upper[:-1])
