@@ -51,6 +51,11 @@ class SimulationResult:
     def max_violation(self) -> float:
         return max(self.x_violation, self.u_violation)
 
+    def __repr__(self) -> str:
+        return (f"SimulationResult(steps={len(self.u)}, max_violation={self.max_violation:.3g}, "
+                f"w_outside={len(self.w_outside)}, drops={len(self.drops)}, "
+                f"supply={self.supply:.4g})")
+
 
 def _viol(H, h, v):
     return float(np.max(H @ v - h))
