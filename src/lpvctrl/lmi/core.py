@@ -419,8 +419,12 @@ class SolveReport:
 
 def solve_verified(problem: cp.Problem, check: Callable[[], Certificate],
                    solvers: Sequence[str] | None = None, what: str = "LMI problem",
-                   solver_opts: dict | None = None) -> SolveReport:
+                   solver_opts: dict | None = None,
+                   ladder: Sequence[tuple[str, dict]] | None = None) -> SolveReport:
     """Solve along the solver path until a solution passes ``check``.
+
+    The one solver ladder of the package: every cvxpy path (H∞ synthesis, the Kothare and
+    piecewise MPCs) runs its attempts through here.
 
     Parameters
     ----------
@@ -432,6 +436,11 @@ def solve_verified(problem: cp.Problem, check: Callable[[], Certificate],
         Solver path (default :func:`solver_path`).
     what : str
         Name of the problem for error messages.
+    solver_opts : dict, optional
+        ``{solver: options}`` overriding the defaults of each solver of ``solvers``.
+    ladder : sequence of (solver, options), optional
+        The attempts in order, each solver's options on top of its defaults (the same solver
+        may appear with several variants); replaces ``solvers``/``solver_opts``.
 
     Raises
     ------
@@ -445,10 +454,11 @@ def solve_verified(problem: cp.Problem, check: Callable[[], Certificate],
     worst = None
     infeasible_seen = False
     t_all = time.perf_counter()
-    for s in solvers:
+    if ladder is None:
+        ladder = [(s, (solver_opts or {}).get(s, {})) for s in solvers]
+    for s, extra in ladder:
         opts = dict(_SOLVER_OPTS.get(s, {}))
-        if solver_opts:
-            opts.update(solver_opts.get(s, {}))
+        opts.update(extra)
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")

@@ -726,45 +726,20 @@ class RobustMPC:
         return rep, (vals["Q"], vals["Y"], vals["g"]), res.solve_time
 
     def _solve_path(self, check) -> SolveReport:
-        """Try every (solver, options) variant until a solution passes ``check``.
+        """The cvxpy attempts: every solver of the path with its options, then its variants.
 
-        Same semantics as :func:`lpvctrl.lmi.core.solve_verified` (which runs each attempt):
+        One call of :func:`lpvctrl.lmi.core.solve_verified` (the package's one ladder):
         InfeasibleError when some attempt reported infeasibility or failed its certificate,
         SolverError when every attempt failed otherwise.
         """
-        attempts, solve_time = [], 0.0
-        infeasible, worst = False, None
-        what = f"robust MPC (Algorithm {self.algorithm}) at x"
+        ladder = []
         for name in self.solvers:
             variants = [self.solver_opts.get(name, {})] + MPC_SOLVER_VARIANTS.get(name, [])
             if self.multirate and name in MPC_SOLVER_OPTS:
                 variants.insert(1, MPC_SOLVER_OPTS[name])
-            for opts in variants:
-                try:
-                    rep = solve_verified(self.problem, check, [name], what=what,
-                                         solver_opts={name: opts})
-                except InfeasibleError as exc:
-                    infeasible = True
-                    worst = exc.margin if worst is None or (
-                        exc.margin is not None and exc.margin > worst) else worst
-                    attempts.append((name, str(exc.status)))
-                    solve_time += exc.solve_time
-                    continue
-                except SolverError as exc:
-                    attempts.append((name, str(exc.status)))
-                    solve_time += exc.solve_time
-                    continue
-                rep.solve_time += solve_time
-                rep.attempts = attempts + rep.attempts
-                return rep
-        trail = "; ".join(f"{s}: {st}" for s, st in attempts)
-        last = attempts[-1][1] if attempts else None
-        if infeasible:
-            raise InfeasibleError(f"{what} is infeasible or its solution failed verification "
-                                  f"({trail})", status=last, margin=worst, attempts=attempts,
-                                  solve_time=solve_time)
-        raise SolverError(f"{what}: every solver failed ({trail})", status=last,
-                          attempts=attempts, solve_time=solve_time)
+            ladder += [(name, opts) for opts in variants]
+        return solve_verified(self.problem, check, what=f"robust MPC (Algorithm "
+                              f"{self.algorithm}) at x", ladder=ladder)
 
     def __repr__(self) -> str:
         return (f"RobustMPC(algorithm={self.algorithm!r}, nx={self.nx}, nu={self.nu}, "
