@@ -137,7 +137,7 @@ def test_bad_inputs(plant, design):
     with pytest.raises(DimensionError, match=r"gains\[1\]"):
         InterpolatingController(plant, [ka, np.ones((2, 1))], X=UNSTABLE_X, U=UNSTABLE_U,
                                 W=UNSTABLE_W, lam=15)
-    with pytest.raises(DimensionError, match="does not stabilize"):
+    with pytest.raises(lc.UnstableLoopError, match="unstable at vertex"):
         InterpolatingController(plant, [ka, np.zeros((1, 2))], X=UNSTABLE_X, U=UNSTABLE_U,
                                 W=UNSTABLE_W, lam=15)
     flat = interpolation_design(plant, [ka, KB], UNSTABLE_X, UNSTABLE_U, UNSTABLE_W, lam=15)

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+import lpvctrl as lc
 from lpvctrl import ArgumentError, DimensionError, InfeasibleError
 from lpvctrl.cases.data import UNSTABLE_U, UNSTABLE_X, unstable_system
 from lpvctrl.interpolation import (
@@ -88,7 +89,7 @@ def test_extended_constraints_rows(plant, ka):
 def test_bad_inputs(plant, ka):
     with pytest.raises(DimensionError, match=r"gains\[1\]"):
         extended_system(plant, [ka.K, np.zeros((2, 2))])
-    with pytest.raises(DimensionError, match="does not stabilize"):
+    with pytest.raises(lc.UnstableLoopError, match="unstable at vertex"):
         check_gains(plant, [ka.K, np.zeros((1, 2))])   # open loop is unstable
     with pytest.raises(ArgumentError, match="lam must be"):
         extended_constraints(extended_system(plant, [ka.K]), UNSTABLE_X, UNSTABLE_U, 0.5)

@@ -19,6 +19,7 @@ from .errors import (
     NotInitializedError,
     NotInSetError,
     SolverError,
+    UnstableLoopError,
 )
 
 __version__ = "0.1.0"
@@ -47,6 +48,7 @@ __all__ = [
     "__version__", "css", "css_interpolation_error", "discretize_polytopic", "euler", "zoh",
     "ArgumentError", "DimensionError", "NotInitializedError",
     "InfeasibleError", "LpvError", "NotConvergedError", "NotInSetError", "SolverError",
+    "UnstableLoopError",
     "HinfDesign", "hinf_state_feedback", "l2_gain", "l2_gain_analysis", "quadratic_stability",
     "Partition", "PiecewisePolytopicSystem", "PolytopicSystem", "UncertainSystem",
     "Polytope", "max_d_invariant_set", "verify_d_invariant", "RobustMPC", "PiecewiseMPC",

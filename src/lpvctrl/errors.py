@@ -82,6 +82,29 @@ class SolverError(LpvError, RuntimeError):
         self.solve_time = float(solve_time)
 
 
+class UnstableLoopError(InfeasibleError, ArgumentError):
+    """A gain does not stabilize a vertex of the closed loop ``A_i + B2_i K``.
+
+    Raised within milliseconds (one eigenvalue computation per vertex) before any LMI or LP is
+    set up, by the methods that need a stable loop. An :class:`InfeasibleError` (the
+    bounded-real LMI (4.3) has no solution then) and an :class:`ArgumentError` (the gain given
+    is the wrong one — often ``u = −Kx`` instead of lpvctrl's ``u = Kx``).
+
+    Attributes
+    ----------
+    vertex : int
+        The first vertex found unstable.
+    radius : float
+        Its spectral radius (discrete time) or largest real part of the eigenvalues
+        (continuous time).
+    """
+
+    def __init__(self, message: str, vertex: int, radius: float):
+        super().__init__(message, status="unstable closed loop")
+        self.vertex = vertex
+        self.radius = radius
+
+
 class NotInSetError(LpvError, ValueError):
     """A state lies outside the region where a controller is defined (e.g. x0 not in S).
 

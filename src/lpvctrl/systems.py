@@ -21,7 +21,7 @@ import numpy as np
 from scipy.optimize import nnls
 
 from ._validation import as_matrix, as_real_array, as_vector, as_vertex_list, check_simplex, count
-from .errors import ArgumentError, DimensionError, NotInSetError
+from .errors import ArgumentError, DimensionError, NotInSetError, UnstableLoopError
 
 #: Tolerance for "ρ lies in a cell" and for simplex-weight checks.
 CELL_TOL = 1e-9
@@ -669,3 +669,55 @@ class PiecewisePolytopicSystem:
         """Evaluate ``model(rho) -> (A, B)`` at every corner point."""
         pts = partition.points
         return cls(partition, [model(p if partition.n_rho > 1 else p[0]) for p in pts], **kw)
+
+
+def check_loop_stable(sys: PolytopicSystem, K, name: str = "K", what: str = "") -> np.ndarray:
+    """Refuse a gain that does not stabilize every vertex of ``A_i + B2_i K`` (fast, exact).
+
+    A vertex with spectral radius ``> 1`` (discrete time; a real part ``> 0`` in continuous
+    time) is unstable for the constant parameter at that vertex, so no common quadratic
+    storage (4.3) and no invariant set of Algorithm 1 exists: the methods that need a stable
+    loop fail here in milliseconds instead of after an SDP. Marginal loops (radius within
+    1e-9 of the boundary) are left to the LMI, which decides them strictly.
+
+    Parameters
+    ----------
+    sys : PolytopicSystem
+    K : (nu, nx) array
+    name : str
+        The argument's name in the message.
+    what : str
+        The method, for the message.
+
+    Returns
+    -------
+    (nu, nx) array
+        The validated gain.
+
+    Raises
+    ------
+    UnstableLoopError
+        With the vertex, its radius, and a hint on the sign convention (``u = K x``) —
+        naming ``−K`` when ``−K`` stabilizes every vertex.
+    """
+    Kc = sys.check_gain(K, name)
+    discrete = sys.is_discrete
+
+    def radius(F):
+        ev = np.linalg.eigvals(F)
+        return float(np.max(np.abs(ev))) if discrete else float(np.max(ev.real))
+
+    limit = 1.0 + 1e-9 if discrete else 1e-9
+    for i, (A, B) in enumerate(zip(sys.A, sys.B2, strict=True)):
+        r = radius(A + B @ Kc)
+        if r > limit:
+            flip = all(radius(a - b @ Kc) < (1.0 if discrete else 0.0)
+                       for a, b in zip(sys.A, sys.B2, strict=True))
+            kind = "spectral radius" if discrete else "largest real part of the eigenvalues"
+            hint = (f" −{name} stabilizes every vertex: lpvctrl uses u = K x — did you pass a "
+                    "u = −K x gain (python-control's lqr/dlqr)?" if flip else
+                    " lpvctrl uses u = K x — is the sign right?")
+            raise UnstableLoopError(
+                f"{what + ': ' if what else ''}closed loop unstable at vertex {i} ({kind} of "
+                f"A + B2·{name} = {r:.6g});{hint}", vertex=i, radius=r)
+    return Kc

@@ -28,9 +28,9 @@ import numpy as np
 import scipy.linalg as sla
 
 from .._validation import as_hrep, positive_float
-from ..errors import ArgumentError, DimensionError, InfeasibleError
+from ..errors import ArgumentError, DimensionError, InfeasibleError, UnstableLoopError
 from ..lmi import l2_gain_analysis
-from ..systems import PolytopicSystem
+from ..systems import PolytopicSystem, check_loop_stable
 
 #: A closed loop whose vertex spectral radius reaches this value is called unstable.
 STABILITY_RADIUS = 1.0 - 1e-9
@@ -86,12 +86,14 @@ def check_gains(sys: PolytopicSystem, gains: Sequence) -> tuple:
             Ki = sys.check_gain(K, name=f"gains[{i}]")
         except DimensionError as e:
             raise DimensionError(f"gains[{i}]: {e}") from None
+        # Lemma 4.3 needs stabilizing gains (the sign hint of check_loop_stable included)
+        check_loop_stable(sys, Ki, f"gains[{i}]", "interpolation")
         for j, v in enumerate(sys.vertices()):
             rho = max(abs(np.linalg.eigvals(v.A + v.B2 @ Ki)))
             if not rho < STABILITY_RADIUS:
-                raise DimensionError(
+                raise UnstableLoopError(
                     f"gains[{i}] does not stabilize vertex {j}: spectral radius of A+B2K is "
-                    f"{rho:.4g} ≥ 1 (Lemma 4.3 needs stabilizing gains)")
+                    f"{rho:.4g} ≥ 1 (Lemma 4.3 needs stabilizing gains)", vertex=j, radius=rho)
         out.append(Ki)
     return tuple(out)
 

@@ -30,7 +30,7 @@ import numpy as np
 
 from .._validation import as_hrep
 from ..errors import DimensionError, InfeasibleError, SolverError
-from ..systems import PolytopicSystem
+from ..systems import PolytopicSystem, check_loop_stable
 from .core import (
     LMI_MARGIN,
     Bound,
@@ -596,6 +596,8 @@ def l2_gain_analysis(sys: PolytopicSystem, K=None, scaling: Scaling | None = Non
         of ``K`` (the exact bound of :func:`brl_bound`), that record is returned without an
         SDP — so a certified design's own closed loop never fails the analysis.
     """
+    if K is not None and isinstance(sys, PolytopicSystem) and sys.nu:
+        check_loop_stable(sys, getattr(K, "K", K), "K", "l2-gain analysis")
     if K is None and sys.nu:
         sys = PolytopicSystem(A=list(sys.A), B1=list(sys.B1) if sys.B1 else None,
                               C=list(sys.C) if sys.C else None,

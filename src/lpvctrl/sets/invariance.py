@@ -51,7 +51,7 @@ from ..errors import (
     NotConvergedError,
     NotInSetError,
 )
-from ..systems import PolytopicSystem
+from ..systems import PolytopicSystem, check_loop_stable
 from .lp import LinearProgram
 from .polytope import (
     REDUNDANCY_TOL,
@@ -350,6 +350,8 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
         eps, max_iter, reduce_every, shrink_tol, progress,
         certify=certify, verify=verify, history=history)
     Acl, B1, Kc = _closed_loop(sys, K)
+    if Kc is not None:
+        check_loop_stable(sys, Kc, "K", "max_d_invariant_set")
     Xp, Up, Wp = _prepare_sets(sys, Kc, X, U, W)
     nx = sys.nx
     rows_A = [Xp.A]
