@@ -5,8 +5,8 @@ Accepted: real numbers (Python or NumPy ints/floats, also in object arrays). Ref
 imaginary part with only a ``ComplexWarning``), booleans (a state given as ``True`` is a type
 confusion, not the number 1), strings (``"1.5"`` would otherwise convert silently), ``None``
 and other objects, ragged nesting, and NaN/inf. Scalar arguments that are options (signs,
-counts, time steps) are checked by :func:`positive_float`, :func:`count` and
-:func:`option`, which raise :class:`ArgumentError`.
+counts, time steps) are checked by :func:`positive_float`, :func:`real_number`, :func:`count`,
+:func:`flag` and :func:`option`, which raise :class:`ArgumentError`.
 """
 
 from __future__ import annotations
@@ -34,6 +34,9 @@ def as_real_array(value, name: str, what: str) -> np.ndarray:
     except (TypeError, ValueError) as exc:  # ragged nesting
         raise DimensionError(f"{name} must be a real numeric {what} ({exc})") from None
     kind = raw.dtype.kind
+    if kind in "iuf" and isinstance(value, (list, tuple)) and _has_bool(value):
+        # NumPy converts [True, 0.5] to [1.0, 0.5] without a trace
+        raise DimensionError(f"{name} must be real numbers, got a boolean")
     if kind == "O":
         for v in raw.flat:
             if isinstance(v, numbers.Complex) and not isinstance(v, numbers.Real):
@@ -54,6 +57,15 @@ def as_real_array(value, name: str, what: str) -> np.ndarray:
         return raw.astype(float)
     except (TypeError, ValueError, OverflowError) as exc:
         raise DimensionError(f"{name} must be a real numeric {what} ({exc})") from None
+
+
+def _has_bool(value) -> bool:
+    """A boolean anywhere in nested lists/tuples (or a boolean array inside them)."""
+    if isinstance(value, (bool, np.bool_)):
+        return True
+    if isinstance(value, (list, tuple)):
+        return any(_has_bool(v) for v in value)
+    return isinstance(value, np.ndarray) and value.dtype.kind == "b"
 
 
 def as_matrix(value, name: str, shape: tuple[int | None, int | None] | None = None) -> np.ndarray:
@@ -212,8 +224,27 @@ def positive_float(value, name: str, *, allow_zero: bool = False,
     return v
 
 
-def count(value, name: str, minimum: int = 0) -> int:
-    """An integer option ``≥ minimum`` (refuses booleans and non-integral floats like 2.5)."""
+def real_number(value, name: str) -> float:
+    """A real scalar as a float, for arguments whose *domain* the caller checks itself.
+
+    Refused with :class:`ArgumentError`: booleans, strings, complex numbers, ``None``, lists
+    and arrays of more than one entry (a 0-d real array is accepted). NaN/inf pass through
+    (an int beyond the float range becomes ±inf), so that the caller's own finite/sign test
+    decides, with its own message.
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ArgumentError(f"{name} must be a real number, got {value!r}"[:200])
+    try:
+        return float(value)
+    except OverflowError:  # an int beyond the float range
+        return float("inf") if value > 0 else float("-inf")
+
+
+def count(value, name: str, minimum: int = 0, maximum: int | None = None) -> int:
+    """An integer option ``≥ minimum`` (and ``≤ maximum`` if given: a sample count that would
+    exhaust memory); refuses booleans and non-integral floats like 2.5."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         if isinstance(value, (float, np.floating)) and float(value).is_integer():
             value = int(value)  # 3.0 is the integer 3; 2.5 is refused below
@@ -222,6 +253,8 @@ def count(value, name: str, minimum: int = 0) -> int:
     v = int(value)
     if v < minimum:
         raise ArgumentError(f"{name} must be >= {minimum}, got {v}")
+    if maximum is not None and v > maximum:
+        raise ArgumentError(f"{name} must be <= {maximum}, got {v}"[:200])
     return v
 
 

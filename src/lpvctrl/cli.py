@@ -30,6 +30,42 @@ def main(version: bool = typer.Option(False, "--version", callback=_version, is_
     """lpvctrl command line."""
 
 
+def _fail(message: str) -> typer.Exit:
+    """Print ``message`` as one ``error:`` line; the exit (code 2) for the caller to raise."""
+    from rich.markup import escape
+
+    console.print(f"[red]error:[/red] {escape(' '.join(message.split()))}", soft_wrap=True)
+    return typer.Exit(2)
+
+
+def _path_option(value: str, option: str) -> Path:
+    """A path option as given on the command line: an empty string is refused (``Path("")``
+    would silently mean the current folder)."""
+    if not value.strip():
+        raise _fail(f"{option} is empty: give a path")
+    if "\x00" in value:
+        raise _fail(f"{option} {value!r} contains a NUL character")
+    return Path(value)
+
+
+def _check_target_file(path: Path, option: str) -> Path:
+    """A file the command will write at its end, checked before any work: not a directory,
+    FIFO or device (writing a FIFO blocks until someone reads it), in a writable folder."""
+    import stat
+
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise _fail(f"{option} '{path}' cannot be used: {exc.strerror or exc}") from None
+    if st is not None and not stat.S_ISREG(st.st_mode):
+        kind = "a directory" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+        raise _fail(f"{option} '{path}' is {kind}")
+    _check_out(path.parent if str(path.parent) else Path("."))
+    return path
+
+
 def _check_out(out: Path) -> Path:
     out = Path(out)
     try:
@@ -45,7 +81,7 @@ def _check_out(out: Path) -> Path:
 
 @app.command()
 def reproduce(case: str = typer.Argument(..., help="Case id, or 'all'."),
-              out: Path = typer.Option(Path("out"), "--out", help="Output folder."),
+              out: str = typer.Option("out", "--out", help="Output folder."),
               quick: bool = typer.Option(False, "--quick", help="Shorter horizons (smoke run).")):
     """Reproduce a thesis case study: figures and summary.json under OUT/CASE/."""
     names = cases.available() if case == "all" else [case]
@@ -54,7 +90,7 @@ def reproduce(case: str = typer.Argument(..., help="Case id, or 'all'."),
             known = ", ".join(cases.available()) or "(none yet)"
             console.print(f"[red]error:[/red] unknown case {n!r}; known cases: {known}, all")
             raise typer.Exit(2)
-    out = _check_out(out)
+    out = _check_out(_path_option(out, "--out"))
     table = Table(title="lpvctrl reproduce")
     for col in ("case", "within tolerance", "time [s]"):
         table.add_column(col)
@@ -89,14 +125,17 @@ def reproduce(case: str = typer.Argument(..., help="Case id, or 'all'."),
 
 
 @app.command()
-def bench(json_file: Path = typer.Option(Path("out/bench.json"), "--json", help="JSON output."),
-          markdown: Path = typer.Option(None, "--markdown", help="Also write this Markdown table."),
+def bench(json_file: str = typer.Option("out/bench.json", "--json", help="JSON output."),
+          markdown: str = typer.Option(None, "--markdown", help="Also write this Markdown table."),
           quick: bool = typer.Option(False, "--quick", help="Fewer repetitions.")):
     """Run every benchmark with its baseline in the same run."""
     from . import bench as bench_mod
 
+    # the output files are checked before the (minutes-long) run, not after it
+    json_file = _check_target_file(_path_option(json_file, "--json"), "--json")
+    if markdown is not None:
+        markdown = _check_target_file(_path_option(markdown, "--markdown"), "--markdown")
     results = bench_mod.run_all(quick=quick, progress=console.print)
-    json_file.parent.mkdir(parents=True, exist_ok=True)
     json_file.write_text(json.dumps(results, indent=2))
     if markdown is not None:
         markdown.write_text(bench_mod.to_markdown(results))
@@ -109,7 +148,7 @@ def campaign(case: str = typer.Argument(..., help="Campaign name (a case id or b
              workers: int = typer.Option(2, "--workers", help="Local Dask workers, 0 = none."),
              scheduler: str = typer.Option(None, "--scheduler",
                                            help="Dask scheduler address tcp://HOST:PORT."),
-             out: Path = typer.Option(Path("out/campaign"), "--out", help="Output folder."),
+             out: str = typer.Option("out/campaign", "--out", help="Output folder."),
              seed: int = typer.Option(0, "--seed", help="Campaign seed (≥ 0)."),
              chunk_size: int = typer.Option(20, "--chunk-size", help="Runs per Parquet chunk."),
              connect_timeout: float = typer.Option(
@@ -123,6 +162,7 @@ def campaign(case: str = typer.Argument(..., help="Campaign name (a case id or b
         raise typer.Exit(2) from None
 
     # every argument is checked before a case module computes its design
+    out = _path_option(out, "--out")
     try:
         camp.check_settings(n_runs=runs, workers=workers, chunk_size=chunk_size, seed=seed,
                             scheduler=scheduler, timeout=connect_timeout, out_dir=out, cli=True)
@@ -147,11 +187,11 @@ def campaign(case: str = typer.Argument(..., help="Campaign name (a case id or b
 
 @app.command()
 def design(case: str = typer.Argument(..., help="Case id."),
-           save: Path = typer.Option(..., "--save", help="Design file (.json, with .npz beside)."),
+           save: str = typer.Option(..., "--save", help="Design file (.json, with .npz beside)."),
            quick: bool = typer.Option(False, "--quick", help="Faster, coarser design.")):
     """Compute the off-line design of a case study and save it (JSON + NPZ)."""
     from .errors import LpvError
-    from .io import save_design
+    from .io import check_save_path, save_design
 
     if case not in cases.CASE_MODULES:
         known = ", ".join(cases.available()) or "(none yet)"
@@ -161,7 +201,12 @@ def design(case: str = typer.Argument(..., help="Case id."),
     if not hasattr(mod, "design"):
         console.print(f"[red]error:[/red] case {case!r} has no savable design")
         raise typer.Exit(2)
-    _check_out(save.parent if str(save.parent) else Path("."))
+    # the target is checked before the design is computed (seconds to minutes)
+    try:
+        jpath, _ = check_save_path(_path_option(save, "--save"), "--save")
+    except LpvError as exc:
+        raise _fail(f"--save: {exc}") from None
+    _check_out(jpath.parent)
     obj = mod.design(quick=quick)
     try:
         p = save_design(obj, save, meta={"case": case})
@@ -173,11 +218,7 @@ def design(case: str = typer.Argument(..., help="Case id."),
 def _error_exit(exc: Exception) -> typer.Exit:
     """Print ``exc`` as one line (no wrapping, no markup from the message); the exit (code 2)
     for the caller to raise."""
-    from rich.markup import escape
-
-    msg = " ".join(str(exc).split())
-    console.print(f"[red]error:[/red] {escape(msg)}", soft_wrap=True)
-    return typer.Exit(2)
+    return _fail(str(exc))
 
 
 export_app = typer.Typer(help="Export on-line control laws as code.", no_args_is_help=True)
@@ -185,8 +226,8 @@ app.add_typer(export_app, name="export")
 
 
 @export_app.command("c")
-def export_c(design_file: Path = typer.Argument(..., help="A design saved by 'lpvctrl design'."),
-             out: Path = typer.Option(Path("out/c"), "--out", help="Output folder."),
+def export_c(design_file: str = typer.Argument(..., help="A design saved by 'lpvctrl design'."),
+             out: str = typer.Option("out/c", "--out", help="Output folder."),
              prefix: str = typer.Option(None, "--prefix", help="C identifier prefix.")):
     """Generate C99 code (static storage, no allocation) of an optimization-free law."""
     from .errors import LpvError
@@ -194,8 +235,9 @@ def export_c(design_file: Path = typer.Argument(..., help="A design saved by 'lp
     from .io import load_design
 
     try:
-        obj = load_design(design_file)
-        files = export_law(obj, _check_out(out), prefix)
+        out_dir = _path_option(out, "--out")
+        obj = load_design(_path_option(design_file, "DESIGN_FILE"))
+        files = export_law(obj, _check_out(out_dir), prefix)
     except LpvError as exc:  # every load/export refusal: DesignFormatError, DimensionError, ...
         raise _error_exit(exc) from None
     for f in files:

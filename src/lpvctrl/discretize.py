@@ -16,24 +16,52 @@ from collections.abc import Callable
 import numpy as np
 from scipy.linalg import expm
 
-from ._validation import as_matrix
-from .errors import DimensionError
-from .systems import Partition, PiecewisePolytopicSystem, PolytopicSystem
+from ._validation import as_matrix, as_vector
+from .errors import ArgumentError, DimensionError, NotInSetError
+from .systems import Partition, PiecewisePolytopicSystem, PolytopicSystem, check_dt
 
 
 def _check_ts(Ts: float) -> float:
-    Ts = float(Ts)
-    if not np.isfinite(Ts) or Ts <= 0:
-        raise DimensionError(f"sampling time Ts must be positive and finite, got {Ts}")
-    return Ts
+    # the sampling-time rules of PolytopicSystem (booleans, strings, NaN/inf and Ts <= 0
+    # refused); kept a DimensionError here, as documented for the discretization functions
+    try:
+        return check_dt(Ts, "sampling time Ts", allow_none=False)
+    except ArgumentError as exc:
+        raise DimensionError(str(exc)) from None
 
 
-def _check_abt(A, B, Ts) -> tuple[np.ndarray, np.ndarray, float]:
-    A = as_matrix(A, "A")
+def _check_abt(A, B, Ts, names=("A", "B")) -> tuple[np.ndarray, np.ndarray, float]:
+    A = as_matrix(A, names[0])
     n = A.shape[0]
     if A.shape[1] != n:
-        raise DimensionError(f"A has shape {A.shape}, expected ({n}, {n})")
-    return A, as_matrix(B, "B", (n, None)), _check_ts(Ts)
+        raise DimensionError(f"{names[0]} has shape {A.shape}, expected ({n}, {n})")
+    return A, as_matrix(B, names[1], (n, None)), _check_ts(Ts)
+
+
+def _finite_result(Ad, Bd, Ts: float, names) -> tuple[np.ndarray, np.ndarray]:
+    # finite data can still overflow (e^{A Ts} with a large ‖A‖·Ts): never return inf/NaN
+    if not (np.all(np.isfinite(Ad)) and np.all(np.isfinite(Bd))):
+        raise DimensionError(f"the discretization of ({names[0]}, {names[1]}) with sampling "
+                             f"time Ts = {Ts:g} overflows (entries beyond the float range)")
+    return Ad, Bd
+
+
+def _zoh(A, B, Ts, names=("A", "B")) -> tuple[np.ndarray, np.ndarray]:
+    A, B, Ts = _check_abt(A, B, Ts, names)
+    n, m = B.shape
+    M = np.zeros((n + m, n + m))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported below
+        E = expm(M * Ts)
+    return _finite_result(E[:n, :n], E[:n, n:], Ts, names)
+
+
+def _euler(A, B, Ts, names=("A", "B")) -> tuple[np.ndarray, np.ndarray]:
+    A, B, Ts = _check_abt(A, B, Ts, names)
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported below
+        Ad, Bd = np.eye(A.shape[0]) + Ts * A, Ts * B
+    return _finite_result(Ad, Bd, Ts, names)
 
 
 def zoh(A, B, Ts: float) -> tuple[np.ndarray, np.ndarray]:
@@ -42,23 +70,43 @@ def zoh(A, B, Ts: float) -> tuple[np.ndarray, np.ndarray]:
     Returns
     -------
     Ad, Bd : ndarray
+
+    Raises
+    ------
+    DimensionError
+        ``A`` not square, ``B`` of the wrong height, non-real or non-finite data, ``Ts`` not a
+        positive finite number (booleans and strings refused), or a result that overflows.
     """
-    A, B, Ts = _check_abt(A, B, Ts)
-    n, m = B.shape
-    M = np.zeros((n + m, n + m))
-    M[:n, :n] = A
-    M[:n, n:] = B
-    E = expm(M * Ts)
-    return E[:n, :n], E[:n, n:]
+    return _zoh(A, B, Ts)
 
 
 def euler(A, B, Ts: float) -> tuple[np.ndarray, np.ndarray]:
-    """Forward Euler: ``A_d = I + Ts A``, ``B_d = Ts B``."""
-    A, B, Ts = _check_abt(A, B, Ts)
-    return np.eye(A.shape[0]) + Ts * A, Ts * B
+    """Forward Euler: ``A_d = I + Ts A``, ``B_d = Ts B`` (the checks of :func:`zoh`)."""
+    return _euler(A, B, Ts)
 
 
-_METHODS = {"zoh": zoh, "euler": euler}
+_METHODS = {"zoh": _zoh, "euler": _euler}
+
+
+def _method(method) -> Callable:
+    if not isinstance(method, str) or method not in _METHODS:
+        raise DimensionError(f"unknown method {method!r}; expected one of {sorted(_METHODS)}")
+    return _METHODS[method]
+
+
+def _check_family(family) -> Callable:
+    if not callable(family):
+        raise ArgumentError(f"family must be a callable rho -> (Ac, Bc), got "
+                            f"{type(family).__name__}")
+    return family
+
+
+def _family_at(family: Callable, rho) -> tuple:
+    out = family(rho)
+    if not isinstance(out, tuple) or len(out) < 2:
+        raise DimensionError(f"family({rho!r}) must return a tuple (Ac, Bc), got "
+                             f"{type(out).__name__}")
+    return out
 
 
 def discretize_polytopic(sys: PolytopicSystem, Ts: float, method: str = "zoh") -> PolytopicSystem:
@@ -66,16 +114,17 @@ def discretize_polytopic(sys: PolytopicSystem, Ts: float, method: str = "zoh") -
 
     B1 and B2 are discretized together (both held constant over a sample); C, D1, D2 are kept.
     """
+    if not isinstance(sys, PolytopicSystem):
+        raise ArgumentError(f"sys must be a PolytopicSystem, got {type(sys).__name__}")
     if sys.is_discrete:
-        raise DimensionError(f"system is already discrete (dt={sys.dt})")
-    if method not in _METHODS:
-        raise DimensionError(f"unknown method {method!r}; expected one of {sorted(_METHODS)}")
-    f = _METHODS[method]
+        raise DimensionError(f"sys is already discrete (dt={sys.dt})")
+    f = _method(method)
+    Ts = _check_ts(Ts)
     A, B1, B2 = [], [], []
-    for v in sys.vertices():
+    for i, v in enumerate(sys.vertices()):
         Bs = [b for b in (v.B1, v.B2) if b is not None]
         Bcat = np.hstack(Bs) if Bs else np.zeros((sys.nx, 0))
-        Ad, Bd = f(v.A, Bcat, Ts)
+        Ad, Bd = f(v.A, Bcat, Ts, (f"A[{i}]", f"[B1, B2][{i}]"))
         A.append(Ad)
         B1.append(Bd[:, : sys.nw])
         B2.append(Bd[:, sys.nw:])
@@ -86,7 +135,7 @@ def discretize_polytopic(sys: PolytopicSystem, Ts: float, method: str = "zoh") -
         C=None if sys.C is None else list(sys.C),
         D1=None if sys.D1 is None else list(sys.D1),
         D2=None if sys.D2 is None else list(sys.D2),
-        dt=_check_ts(Ts),
+        dt=Ts,
     )
 
 
@@ -107,17 +156,22 @@ def css(family: Callable, partition: Partition, Ts: float, method: str = "zoh",
     **kwargs
         Passed to :class:`PiecewisePolytopicSystem` (``Bp, Cq, Dqu, blocks, C, transitions``).
     """
-    if method not in _METHODS:
-        raise DimensionError(f"unknown method {method!r}; expected one of {sorted(_METHODS)}")
-    f = _METHODS[method]
+    f = _method(method)
+    family = _check_family(family)
+    if not isinstance(partition, Partition):
+        raise ArgumentError(f"partition must be a Partition, got {type(partition).__name__}")
+    Ts = _check_ts(Ts)
     models = []
     for p in partition.points:
         rho = float(p[0]) if partition.n_rho == 1 else p.copy()
-        out = family(rho)
-        if not isinstance(out, tuple) or len(out) < 2:
-            raise DimensionError("family(rho) must return a tuple (Ac, Bc)")
-        models.append(f(out[0], out[1], Ts))
-    return PiecewisePolytopicSystem(partition, models, dt=_check_ts(Ts), **kwargs)
+        out = _family_at(family, rho)
+        Ad, Bd = f(out[0], out[1], Ts, (f"family({rho!r}).Ac", f"family({rho!r}).Bc"))
+        if models and (Ad.shape, Bd.shape) != (models[0][0].shape, models[0][1].shape):
+            raise DimensionError(f"family({rho!r}) has shapes {Ad.shape}, {Bd.shape}; at the "
+                                 f"first corner it had {models[0][0].shape}, "
+                                 f"{models[0][1].shape}")
+        models.append((Ad, Bd))
+    return PiecewisePolytopicSystem(partition, models, dt=Ts, **kwargs)
 
 
 def css_interpolation_error(family: Callable, pw: PiecewisePolytopicSystem, samples) -> float:
@@ -125,11 +179,45 @@ def css_interpolation_error(family: Callable, pw: PiecewisePolytopicSystem, samp
 
     Compares exact ZOH at ρ with the piecewise interpolation (3.27) — the approximation error
     that the uncertainty model ``Bp, Cq, Dqu`` must cover (step 4 of the CSS method).
+
+    Parameters
+    ----------
+    samples : (n_samples,) or (n_samples, n_rho) array
+        Parameter values inside the partition (a 1-D array for a 1-D partition).
+
+    Raises
+    ------
+    DimensionError
+        Non-real, non-finite or wrongly shaped samples, or a family value that is not a pair of
+        real finite matrices.
+    NotInSetError
+        A sample outside the partition.
     """
+    family = _check_family(family)
+    if not isinstance(pw, PiecewisePolytopicSystem):
+        raise ArgumentError(f"pw must be a PiecewisePolytopicSystem, got {type(pw).__name__}")
+    n_rho = pw.partition.n_rho
+    if n_rho == 1:  # a vector of scalar parameters (also an (n, 1) column)
+        S = as_vector(samples, "samples").reshape(-1, 1)
+    else:
+        S = as_matrix(samples, "samples", (None, n_rho))
+    if S.shape[0] == 0:
+        raise DimensionError("samples is empty")
     err = 0.0
-    for r in samples:
-        rv = np.atleast_1d(np.asarray(r, dtype=float))
-        Ae, Be = zoh(*family(float(rv[0]) if rv.size == 1 else rv)[:2], pw.dt)
-        Ai, Bi = pw.evaluate(rv)
-        err = max(err, float(np.linalg.norm(np.hstack([Ae - Ai, Be - Bi]), 2)))
+    for k, rv in enumerate(S):
+        rho = float(rv[0]) if n_rho == 1 else rv.copy()
+        try:
+            Ai, Bi = pw.evaluate(rv)
+        except NotInSetError as exc:
+            raise NotInSetError(f"samples[{k}]: {exc}", exc.distance) from None
+        out = _family_at(family, rho)
+        Ae, Be = _zoh(out[0], out[1], pw.dt, (f"family({rho!r}).Ac", f"family({rho!r}).Bc"))
+        if Ae.shape != Ai.shape or Be.shape != Bi.shape:
+            raise DimensionError(f"family({rho!r}) has shapes {Ae.shape}, {Be.shape}; the "
+                                 f"piecewise model has {Ai.shape}, {Bi.shape}")
+        with np.errstate(over="ignore", invalid="ignore"):
+            e = float(np.linalg.norm(np.hstack([Ae - Ai, Be - Bi]), 2))
+        if not np.isfinite(e):
+            raise DimensionError(f"the interpolation error at rho = {rho!r} overflows")
+        err = max(err, e)
     return err

@@ -401,6 +401,35 @@ def _paths(p: Path) -> tuple[Path, Path]:
     return p.with_name(p.name + ".json"), p.with_name(p.name + ".npz")
 
 
+def check_save_path(path, name: str = "path") -> tuple[Path, Path]:
+    """The ``(NAME.json, NAME.npz)`` pair :func:`save_design` would write for ``path``, checked
+    before a (possibly long) design computation: a usable name, neither file a directory, and
+    a folder that exists or can be created and is writable.
+
+    Raises
+    ------
+    DesignFormatError
+        Naming ``name`` and the path.
+    """
+    jpath, npath = _paths(_as_path(path, name))
+    for p in (jpath, npath):
+        try:
+            mode = p.stat().st_mode
+        except OSError:  # absent (or unreachable: the folder check below reports it)
+            continue
+        if not stat.S_ISREG(mode):  # a FIFO or device would be replaced, a folder cannot be
+            raise DesignFormatError(f"cannot write design file '{p}': it is "
+                                    f"{_kind_of_mode(mode)}")
+    folder = jpath.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DesignFormatError(f"cannot create the folder of '{jpath}': {_oserr(exc)}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise DesignFormatError(f"the folder of '{jpath}' is not writable")
+    return jpath, npath
+
+
 def _kind_of_mode(mode: int) -> str:
     for test, what in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
                        (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
@@ -687,13 +716,7 @@ def save_design(obj, path, meta: dict | None = None, *,
                                       check=exc.check, margin=exc.margin) from None
     except DesignFormatError as exc:
         raise DesignFormatError(f"not saved (load_design would refuse it): {exc}") from None
-    try:
-        jpath.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise DesignFormatError(f"cannot create the folder of '{jpath}': {_oserr(exc)}") from None
-    for p in (npath, jpath):  # checked before either file is written
-        if p.is_dir():
-            raise DesignFormatError(f"cannot write design file '{p}': it is a directory")
+    check_save_path(jpath)  # before either file is written
     _atomic_write(npath, raw)
     _atomic_write(jpath, jraw)
     return jpath

@@ -20,7 +20,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import nnls
 
-from ._validation import as_matrix, as_real_array, as_vector, as_vertex_list, check_simplex, count
+from ._validation import (
+    as_matrix,
+    as_real_array,
+    as_vector,
+    as_vertex_list,
+    check_simplex,
+    count,
+    flag,
+)
 from .errors import ArgumentError, DimensionError, NotInSetError
 
 #: Tolerance for "ρ lies in a cell" and for simplex-weight checks.
@@ -44,17 +52,18 @@ def check_dt(dt, name: str = "dt", allow_none: bool = True) -> float | None:
         if allow_none:
             return None
         raise ArgumentError(f"{name} must be a positive sampling time, got None")
+    what = "a positive sampling time" + (" or None" if allow_none else "")
     if isinstance(dt, (bool, np.bool_)):
-        raise ArgumentError(f"{name} must be a positive sampling time or None, got the boolean "
+        raise ArgumentError(f"{name} must be {what}, got the boolean "
                             f"{dt!r} (give the sampling time in seconds)")
     if not isinstance(dt, numbers.Real):  # also refuses strings like "1"
-        raise ArgumentError(f"{name} must be a positive sampling time or None, got {dt!r}")
+        raise ArgumentError(f"{name} must be {what}, got {dt!r}"[:300])
     try:
         val = float(dt)
     except OverflowError:  # an int beyond the float range
         val = float("inf")
     if not np.isfinite(val) or val <= 0:
-        raise ArgumentError(f"{name} must be a positive sampling time or None, got {val}")
+        raise ArgumentError(f"{name} must be {what}, got {val}")
     return val
 
 
@@ -184,22 +193,28 @@ class PolytopicSystem:
         if isinstance(systems, (str, bytes)) or not isinstance(systems, Sequence):
             raise DimensionError("systems must be a list of StateSpace vertex models")
         if len(systems) == 0:
-            raise DimensionError("from_statespace needs at least one StateSpace vertex")
+            raise DimensionError("systems is empty: from_statespace needs at least one "
+                                 "StateSpace vertex")
         nw = count(nw, "nw")
+        with_output = flag(with_output, "with_output")
         A, B1, B2, C, D1, D2 = [], [], [], [], [], []
         dts = set()
         for i, s in enumerate(systems):
             for attr in ("A", "B", "C", "D"):
                 if not hasattr(s, attr):
                     raise DimensionError(f"systems[{i}] is not a StateSpace (no attribute {attr})")
-            Bm = np.asarray(s.B, dtype=float)
-            Dm = np.asarray(s.D, dtype=float)
+            # the shapes of a StateSpace (A square, B/C/D conforming) are checked below by the
+            # constructor; here only that each is a real finite matrix
+            Am = as_matrix(s.A, f"systems[{i}].A")
+            Bm = as_matrix(s.B, f"systems[{i}].B", (Am.shape[0], None))
+            Cm = as_matrix(s.C, f"systems[{i}].C", (None, Am.shape[0]))
+            Dm = as_matrix(s.D, f"systems[{i}].D", (Cm.shape[0], Bm.shape[1]))
             if not 0 <= nw <= Bm.shape[1]:
                 raise DimensionError(f"nw={nw} but systems[{i}] has {Bm.shape[1]} inputs")
-            A.append(np.asarray(s.A, dtype=float))
+            A.append(Am)
             B1.append(Bm[:, :nw])
             B2.append(Bm[:, nw:])
-            C.append(np.asarray(s.C, dtype=float))
+            C.append(Cm)
             D1.append(Dm[:, :nw])
             D2.append(Dm[:, nw:])
             dt = getattr(s, "dt", None)
@@ -289,10 +304,15 @@ class PolytopicSystem:
     def closed_loop(self, K) -> PolytopicSystem:
         """The closed loop under ``u = K x``: vertices ``A_i + B2_i K``, ``C_i + D2_i K``."""
         K = self.check_gain(K)
-        A = [a + b @ K for a, b in zip(self._A, self._B2, strict=True)]
-        C = None
-        if self._C is not None:
-            C = [c + d @ K for c, d in zip(self._C, self._D2, strict=True)]
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported below
+            A = [a + b @ K for a, b in zip(self._A, self._B2, strict=True)]
+            C = None
+            if self._C is not None:
+                C = [c + d @ K for c, d in zip(self._C, self._D2, strict=True)]
+        # finite data can still overflow: name the gain, not the (internal) closed-loop matrix
+        if not all(np.all(np.isfinite(m)) for m in A + (C or [])):
+            raise DimensionError("K is too large: the closed loop A + B2 K (or C + D2 K) "
+                                 "overflows the float range")
         return PolytopicSystem(A=A, B1=self._B1, C=C, D1=self._D1, dt=self.dt)
 
     def with_dt(self, dt: float | None) -> PolytopicSystem:
@@ -337,7 +357,8 @@ class UncertainSystem:
 
     def __init__(self, A, B, Bp, Cq, Dqu=None, blocks: Sequence[int] | None = None, C=None,
                  dt: float = 1.0):
-        self.nominal = PolytopicSystem(A=A, B2=B, dt=dt)
+        # (3.3) is a discrete-time model: dt=None (continuous time) is refused
+        self.nominal = PolytopicSystem(A=A, B2=B, dt=check_dt(dt, allow_none=False))
         nx, nu = self.nominal.nx, self.nominal.nu
         if nu == 0:
             raise DimensionError("B is required for an UncertainSystem")
@@ -357,6 +378,13 @@ class UncertainSystem:
         self.blocks = tuple(blocks)
         self.C = None if C is None else as_matrix(C, "C", (None, nx))
         self.dt = self.nominal.dt
+        # ‖∆‖ ≤ 1 bounds A + Bp ∆ Cq entrywise by |A| + |Bp||Cq|: that must stay finite
+        with np.errstate(over="ignore", invalid="ignore"):
+            worst = [np.abs(a) + np.abs(self.Bp) @ np.abs(self.Cq) for a in self.nominal.A]
+            worst += [np.abs(b) + np.abs(self.Bp) @ np.abs(self.Dqu) for b in self.nominal.B2]
+        if not all(np.all(np.isfinite(w)) for w in worst):
+            raise DimensionError("Bp, Cq, Dqu are too large: A + Bp ∆ Cq (or B + Bp ∆ Dqu) "
+                                 "overflows the float range for some ‖∆‖ ≤ 1")
 
     A = property(lambda self: self.nominal.A)
     B = property(lambda self: self.nominal.B2)
@@ -421,6 +449,11 @@ class Partition:
         if pts.ndim == 1:
             pts = pts.reshape(-1, 1)
         pts = as_matrix(pts, "points")
+        with np.errstate(over="ignore", invalid="ignore"):
+            span = pts.max(axis=0) - pts.min(axis=0) if len(pts) else np.zeros(0)
+        if not np.all(np.isfinite(span)):  # cell widths and weights would be inf/NaN
+            raise DimensionError("points span more than the float range (a cell width "
+                                 "overflows)")
         self.points = pts
         self.n_rho = self.points.shape[1]
         if self.n_rho == 0 or len(pts) == 0:
@@ -461,8 +494,13 @@ class Partition:
     def grid_1d(cls, breakpoints) -> Partition:
         """1-D partition ``[p0,p1], [p1,p2], …`` as in (3.59)."""
         bp = as_vector(breakpoints, "breakpoints")
-        if len(bp) < 2 or np.any(np.diff(bp) <= 0):
+        with np.errstate(over="ignore", invalid="ignore"):
+            widths = np.diff(bp)
+        if len(bp) < 2 or np.any(widths <= 0):
             raise DimensionError("breakpoints must be strictly increasing with at least 2 entries")
+        if not np.all(np.isfinite(widths)):
+            raise DimensionError("breakpoints span more than the float range (a cell width "
+                                 "overflows)")
         return cls(bp.reshape(-1, 1), [(i, i + 1) for i in range(len(bp) - 1)])
 
     @classmethod
@@ -470,8 +508,11 @@ class Partition:
         """Box partition of a rectangle: the product of 1-D breakpoint vectors."""
         axes = [as_vector(a, f"axis {i}") for i, a in enumerate(axes)]
         for i, a in enumerate(axes):
-            if len(a) < 2 or np.any(np.diff(a) <= 0):
-                raise DimensionError(f"axis {i} must be strictly increasing with >= 2 entries")
+            with np.errstate(over="ignore", invalid="ignore"):
+                widths = np.diff(a)
+            if len(a) < 2 or np.any(widths <= 0) or not np.all(np.isfinite(widths)):
+                raise DimensionError(f"axis {i} must be strictly increasing with >= 2 entries "
+                                     "(and span less than the float range)")
         shape = [len(a) for a in axes]
         pts = np.array(list(itertools.product(*axes)))
         idx = np.arange(len(pts)).reshape(shape)
@@ -603,7 +644,8 @@ class PiecewisePolytopicSystem:
                 raise DimensionError(f"corner_models[{i}] must be a pair (A, B)")
         if len(corner_models) != len(partition.points):
             raise DimensionError(
-                f"{len(corner_models)} corner models given for {len(partition.points)} corners"
+                f"corner_models has {len(corner_models)} models for the "
+                f"{len(partition.points)} corner points of the partition"
             )
         A0 = as_matrix(corner_models[0][0], "corner_models[0].A")
         nx = A0.shape[0]
@@ -626,6 +668,13 @@ class PiecewisePolytopicSystem:
         if transitions is None:
             S = partition.adjacency()
         else:
+            if isinstance(transitions, (str, bytes)) or not isinstance(
+                    transitions, (Sequence, np.ndarray, set, frozenset)):
+                raise DimensionError(f"transitions must be a list of cell-index pairs (i, j), "
+                                     f"got {type(transitions).__name__}")
+            if len(transitions) == 0:
+                raise DimensionError("transitions is empty: the transition set S (3.30) needs "
+                                     "at least the pairs (i, i)")
             S = []
             for t in transitions:
                 if isinstance(t, (str, bytes)) or not isinstance(t, (Sequence, np.ndarray)) \
@@ -663,5 +712,10 @@ class PiecewisePolytopicSystem:
     @classmethod
     def from_function(cls, partition: Partition, model: Callable, **kw) -> PiecewisePolytopicSystem:
         """Evaluate ``model(rho) -> (A, B)`` at every corner point."""
+        if not isinstance(partition, Partition):
+            raise DimensionError(f"partition must be a Partition, got {type(partition).__name__}")
+        if not callable(model):
+            raise ArgumentError(f"model must be a callable rho -> (A, B), got "
+                                f"{type(model).__name__}")
         pts = partition.points
         return cls(partition, [model(p if partition.n_rho > 1 else p[0]) for p in pts], **kw)

@@ -84,18 +84,20 @@ def export_law(law, out_dir, prefix: str | None = None) -> list[Path]:
         law = law.c_law()
     if isinstance(law, Type1Law):
         S = None if law.S_A is None and law.S_b is None else (law.S_A, law.S_b)
-        return export_type1(law.A, law.B2, law.gains, out_dir, prefix or "lpv_type1",
+        return export_type1(law.A, law.B2, law.gains, out_dir,
+                            "lpv_type1" if prefix is None else prefix,
                             S_hat=S, set_tol=law.set_tol)
     if isinstance(law, GainScheduleLaw):
         return export_gain_schedule(law.nx, law.nu, law.M, law.ell, out_dir,
-                                    prefix or "lpv_gsched")
+                                    "lpv_gsched" if prefix is None else prefix)
     raise DimensionError(
         f"a {type(law).__name__} has no optimization-free on-line law to export "
         "(expected a Type1 interpolating design or a gain-transition schedule)")
 
 
 def _check_prefix(prefix: str) -> str:
-    if not _IDENT.match(prefix):
+    # an empty prefix is refused too (it is not "use the default": that is None)
+    if not isinstance(prefix, str) or not _IDENT.match(prefix):
         raise DimensionError(f"prefix {prefix!r} is not a valid C identifier")
     return prefix
 

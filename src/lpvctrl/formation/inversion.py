@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_matrix
+from .._validation import as_matrix, as_real_array, count, real_number
 from ..errors import ArgumentError, DimensionError, InfeasibleError
 from ..lmi import quadratic_stability
 from ..lmi.stability import affine_vertices
@@ -88,6 +88,7 @@ def drift_f(s_dot: float, c: float) -> np.ndarray:
 # --- internal dynamics (2.15–2.19) -----------------------------------------------------------
 def internal_dynamics_matrix(params: VehicleParameters, v) -> np.ndarray:
     """``A3 − B3 B2⁻¹ A2 = [[0, −1], [A, B/v]]`` (2.16), shape (..., 2, 2)."""
+    _check_params(params)
     v = check_speed(v)
     z = np.zeros_like(v)
     return np.stack([np.stack([z, z - 1.0], -1), np.stack([z + params.A, params.B / v], -1)], -2)
@@ -199,12 +200,17 @@ def rho_embedding(v_min: float, v_max: float, embedding: str = "box",
     of the arc of the parabola ``ρ2 = ρ1²`` is bounded above by its chord and below by the
     parabola; ``n_tangents`` tangent lines at equally spaced ρ1 replace the parabola.
     """
+    v_min, v_max = real_number(v_min, "v_min"), real_number(v_max, "v_max")
     if not (np.isfinite(v_min) and np.isfinite(v_max) and 0 < v_min < v_max):
         raise DimensionError(f"need 0 < v_min < v_max, got v_min={v_min}, v_max={v_max}")
+    if not isinstance(embedding, str):
+        raise DimensionError(f"unknown embedding {embedding!r}; expected 'box' or 'polytope'"
+                             [:200])
     a, b = 1.0 / v_max, 1.0 / v_min
     if embedding == "box":
         return np.array([[a, a * a], [a, b * b], [b, a * a], [b, b * b]])
     if embedding == "polytope":
+        n_tangents = count(n_tangents, "n_tangents", 0, 10_000)
         if n_tangents < 2:
             raise DimensionError("n_tangents must be ≥ 2")
         t = np.linspace(a, b, n_tangents)
@@ -215,6 +221,7 @@ def rho_embedding(v_min: float, v_max: float, embedding: str = "box",
 
 def error_matrix(params: VehicleParameters, v, K=None) -> np.ndarray:
     """``Ā3(ρ) = A3(ρ) (+ K)`` of Assumption 2.1, shape (..., 2, 2)."""
+    _check_params(params)
     v = check_speed(v)
     A0, A1, A2_ = params.affine("A3")
     Kmat = np.zeros((2, 2)) if K is None else _yaw_gain(K)
@@ -223,7 +230,9 @@ def error_matrix(params: VehicleParameters, v, K=None) -> np.ndarray:
 
 
 def _yaw_gain(K) -> np.ndarray:
-    Km = np.array(K, dtype=float)
+    Km = as_real_array(K, "K", "yaw-rate gain")
+    if not np.all(np.isfinite(Km)):
+        raise DimensionError("K contains NaN or inf")
     if Km.shape == (2,):
         Km = np.array([[0.0, Km[0]], [0.0, Km[1]]])
     if Km.shape != (2, 2) or Km[0, 0] != 0 or Km[1, 0] != 0:
@@ -240,15 +249,30 @@ def lambda_star(W: np.ndarray, params: VehicleParameters, v_min: float = 1.0, v_
     ``vertices`` of a ρ-embedding are given, exactly over that polytope (the function is concave
     in ρ, so its minimum is at a vertex).
     """
-    W = np.asarray(W, dtype=float)
+    W = as_matrix(W, "W", (2, 2))
+    _check_params(params)
+    n = count(n, "n", 1, 10**6)  # also when unused (vertices given): never silently ignored
     if vertices is None:
+        v_min, v_max = real_number(v_min, "v_min"), real_number(v_max, "v_max")
+        if not (np.isfinite(v_min) and np.isfinite(v_max) and 0 < v_min <= v_max):
+            raise DimensionError(f"need 0 < v_min <= v_max, got v_min={v_min}, v_max={v_max}")
         Ab = error_matrix(params, np.geomspace(v_min, v_max, n), K)
     else:
+        vertices = as_matrix(vertices, "vertices", (None, 2))
         A0, A1, A2_ = params.affine("A3")
         Kmat = np.zeros((2, 2)) if K is None else _yaw_gain(K)
         Ab = np.array([A0 + Kmat + r[0] * A1 + r[1] * A2_ for r in vertices])
-    M = -(W @ Ab + np.swapaxes(Ab, -1, -2) @ W)
+    with np.errstate(over="ignore", invalid="ignore"):
+        M = -(W @ Ab + np.swapaxes(Ab, -1, -2) @ W)
+    if not np.all(np.isfinite(M)):
+        raise DimensionError("W is too large: W Ā3 + Ā3ᵀ W overflows the float range")
     return 0.5 * float(np.min(np.linalg.eigvalsh(M)[..., 0]))
+
+
+def _check_params(params) -> VehicleParameters:
+    if not isinstance(params, VehicleParameters):
+        raise ArgumentError(f"params must be VehicleParameters, got {type(params).__name__}")
+    return params
 
 
 @dataclass
@@ -297,6 +321,8 @@ def error_certificate(params: VehicleParameters, v_min: float = 1.0, v_max: floa
     InfeasibleError
         No common quadratic Lyapunov function on the embedding.
     """
+    _check_params(params)
+    scale = real_number(scale, "scale")
     verts = rho_embedding(v_min, v_max, embedding, n_tangents)
     A0, A1, A2_ = params.affine("A3")
     Kmat = np.zeros((2, 2)) if K is None else _yaw_gain(K)

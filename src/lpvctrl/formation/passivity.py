@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import as_matrix, as_real_array
+from .._validation import as_matrix, as_real_array, real_number
 from ..errors import DimensionError
 
 
@@ -84,10 +84,16 @@ def robustness_bound(k: float, lambda_star: float, v_max, lambda_max_W) -> Robus
     v_max : float or array, speeds bounding ``‖Jx2ⁱ‖`` (e.g. the certified range's top)
     lambda_max_W : float or array, ``λmax(Wⁱ)``
     """
-    if not (k > 0 and lambda_star > 0):
+    k, lambda_star = real_number(k, "k"), real_number(lambda_star, "lambda_star")
+    if not (0 < k < np.inf and 0 < lambda_star < np.inf):
         raise DimensionError(f"need k > 0 and λ* > 0, got k={k}, λ*={lambda_star}")
-    vm = float(np.max(np.atleast_1d(v_max)))
-    lw = float(np.max(np.atleast_1d(lambda_max_W)))
+    vals = {}
+    for name, val in (("v_max", v_max), ("lambda_max_W", lambda_max_W)):
+        a = as_real_array(val, name, "number or array")
+        if a.size == 0 or not np.all(np.isfinite(a)):
+            raise DimensionError(f"{name} must be finite numbers (at least one), got {val!r}"[:200])
+        vals[name] = float(np.max(a))
+    vm, lw = vals["v_max"], vals["lambda_max_W"]
     alpha = min(float(k), float(lambda_star))
     gamma = max(1.0, vm, lw)
     return RobustnessBound(alpha=alpha, gamma=gamma, gamma_delta_max=alpha / gamma, k=float(k),
@@ -107,6 +113,13 @@ class OutputPerturbation:
 
     g1: float = 0.0
     g2: float = 0.0
+
+    def __post_init__(self):
+        for k in ("g1", "g2"):
+            val = real_number(getattr(self, k), k)
+            if not np.isfinite(val):
+                raise DimensionError(f"{k} must be finite, got {val}")
+            object.__setattr__(self, k, val)
 
     @property
     def gain(self) -> float:

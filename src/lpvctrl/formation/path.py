@@ -30,10 +30,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
+from .._validation import as_real_array, count, real_number
 from ..errors import DimensionError
 
 #: Minimum number of reference points (a cubic spline segment needs four).
 MIN_PATH_POINTS = 4
+#: Largest ``quad_pieces`` (sub-intervals per segment of the arc-length table).
+MAX_QUAD_PIECES = 10_000
+#: Largest number of samples of :meth:`ReferencePath.curvature_bound`.
+MAX_SAMPLES = 10**6
 
 
 @dataclass(frozen=True)
@@ -64,20 +69,22 @@ class ReferencePath:
     """
 
     def __init__(self, points, quad_pieces: int = 200):
-        try:
-            P = np.array(points, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise DimensionError(f"path points must be a numeric (2, n) array ({exc})") from None
+        P = as_real_array(points, "path points", "(2, n) array")
+        quad_pieces = count(quad_pieces, "quad_pieces", 1, MAX_QUAD_PIECES)
         if P.ndim != 2 or 2 not in P.shape:
             raise DimensionError(f"path points must have shape (2, n) or (n, 2), got {P.shape}")
         if P.shape[0] != 2:
             P = P.T
         if P.shape[1] < MIN_PATH_POINTS:
             raise DimensionError(
-                f"a cubic-spline path needs at least {MIN_PATH_POINTS} points, got {P.shape[1]}")
+                f"path points: a cubic-spline path needs at least {MIN_PATH_POINTS} points, "
+                f"got {P.shape[1]}")
         if not np.all(np.isfinite(P)):
             raise DimensionError("path points contain NaN or inf")
-        chord = np.hypot(*np.diff(P, axis=1))
+        with np.errstate(over="ignore", invalid="ignore"):
+            chord = np.hypot(*np.diff(P, axis=1))
+        if not np.isfinite(np.sum(chord)):  # the arc-length parameter would overflow
+            raise DimensionError("path points span more than the float range")
         if np.any(chord <= 1e-9 * max(1.0, float(np.max(np.abs(P))))):
             i = int(np.flatnonzero(chord <= 1e-9 * max(1.0, float(np.max(np.abs(P)))))[0])
             raise DimensionError(f"path points {i} and {i + 1} coincide")
@@ -131,7 +138,9 @@ class ReferencePath:
 
         Outside ``[0, length]`` the path is the straight continuation of its end tangent.
         """
-        s = np.asarray(s, dtype=float)
+        s = as_real_array(s, "s", "arc length")
+        if not np.all(np.isfinite(s)):
+            raise DimensionError("s contains NaN or inf")
         scalar = s.ndim == 0
         s = np.atleast_1d(s)
         inside = np.clip(s, 0.0, self.length)
@@ -153,7 +162,9 @@ class ReferencePath:
         Same values as :meth:`evaluate` (tested), evaluated with plain-float Horner schemes
         on the stored polynomial pieces instead of four vectorized spline calls.
         """
-        s = float(s)
+        s = real_number(s, "s")
+        if not math.isfinite(s):
+            raise DimensionError(f"s must be finite, got {s}")
         if s < 0.0 or s > self.length:
             return 0.0, 0.0
         i = min(max(bisect.bisect_right(self._hx, s) - 1, 0), len(self._hx) - 2)
@@ -178,6 +189,7 @@ class ReferencePath:
 
     def curvature_bound(self, n: int = 4000) -> float:
         """max |c(s)| over a dense sample of the path."""
+        n = count(n, "n", 2, MAX_SAMPLES)
         return float(np.max(np.abs(self.evaluate(np.linspace(0, self.length, n)).c)))
 
 
@@ -209,6 +221,8 @@ class FrameMotion:
     s0: float = 5.0
 
     def __post_init__(self):
+        for k in ("vs", "s0"):
+            object.__setattr__(self, k, real_number(getattr(self, k), k))
         if not (np.isfinite(self.vs) and np.isfinite(self.s0)):
             raise DimensionError("vs and s0 must be finite")
 

@@ -36,7 +36,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from .._validation import as_matrix, as_real_array, positive_float
+from .._validation import as_matrix, as_real_array, positive_float, real_number
 from ..errors import ArgumentError, DimensionError
 
 
@@ -108,15 +108,24 @@ class FormationPotential:
     m: float = 0.1
 
     def __post_init__(self):
-        T = np.array(self.targets, dtype=float)
+        T = as_real_array(self.targets, "targets", "(N, 2) array")
         if T.ndim != 2 or T.shape[1] != 2 or T.shape[0] < 1:
             raise DimensionError(f"targets must have shape (N, 2), got {T.shape}")
         if not np.all(np.isfinite(T)):
             raise DimensionError("targets contain NaN or inf")
         for name in ("d", "kV", "M", "m"):
-            val = getattr(self, name)
+            val = real_number(getattr(self, name), f"potential parameter {name}")
+            setattr(self, name, val)
             if not (np.isfinite(val) and val > 0):
                 raise DimensionError(f"potential parameter {name} must be positive, got {val}")
+        # µ (2.38) needs M²/m and m·d²: parameters that overflow there would make every V inf
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            scale = np.float64(self.kV) * (0.5 * np.float64(self.M) ** 2 / self.m
+                                           + self.M * np.float64(self.d)
+                                           + 0.5 * self.m * np.float64(self.d) ** 2)
+        if not np.isfinite(scale):
+            raise DimensionError("potential parameters d, kV, M, m overflow the float range in "
+                                 "the scaling function µ (2.38)")
         N = T.shape[0]
         if N > 1:
             D = np.hypot(T[:, None, 0] - T[None, :, 0], T[:, None, 1] - T[None, :, 1])

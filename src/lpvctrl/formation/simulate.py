@@ -25,7 +25,16 @@ from functools import cached_property
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..errors import DimensionError
+from .._validation import (
+    as_real_array,
+    as_vector,
+    count,
+    flag,
+    option,
+    positive_float,
+    real_number,
+)
+from ..errors import ArgumentError, DimensionError, NotConvergedError
 from .inversion import (
     FrameState,
     _yaw_gain,
@@ -41,6 +50,22 @@ from .vehicle import VehicleParameters, check_speed
 
 #: Number of states per vehicle: plant (6) + estimator z3c (2).
 NX = 8
+#: Integration methods of :func:`scipy.integrate.solve_ivp`.
+IVP_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+#: Longest horizon [s] of one simulation (the thesis run is 55 s): a longer one is refused
+#: rather than left to run for hours.
+MAX_T_END = 1e4
+#: Most integrator steps that ``max_step`` may force over the horizon.
+MAX_FORCED_STEPS = 10**7
+#: Default budget of right-hand-side evaluations: ``RHS_BUDGET_BASE + RHS_BUDGET_PER_S·t_end``
+#: (the 55 s five-vehicle run of Fig. 2.2 takes about 6500). A stiff, diverging loop (e.g. an
+#: estimator state of 1e170) would otherwise make the step size collapse and never end.
+RHS_BUDGET_BASE = 100_000
+RHS_BUDGET_PER_S = 20_000
+
+
+class _BudgetExhausted(Exception):
+    """Raised by the counting right-hand side; never leaves :func:`simulate_formation`."""
 
 
 @dataclass
@@ -67,27 +92,38 @@ class FormationSetup:
     gradient: object = None
 
     def __post_init__(self):
-        W = np.array(self.W, dtype=float)
+        for name, cls in (("params", VehicleParameters), ("path", ReferencePath),
+                          ("motion", FrameMotion), ("potential", Potential)):
+            if not isinstance(getattr(self, name), cls):
+                raise ArgumentError(f"{name} must be a {cls.__name__}, got "
+                                    f"{type(getattr(self, name)).__name__}")
+        if self.gradient is not None and not callable(self.gradient):
+            raise ArgumentError(f"gradient must be a callable or None, got "
+                                f"{type(self.gradient).__name__}")
+        W = as_real_array(self.W, "W", "2×2 matrix")
         if W.shape != (2, 2) or not np.all(np.isfinite(W)):
             raise DimensionError(f"W must be a finite 2×2 matrix, got shape {W.shape}")
-        W = 0.5 * (W + W.T)
+        W = 0.5 * W + 0.5 * W.T  # (W + Wᵀ)/2 overflows near the float maximum
         if np.linalg.eigvalsh(W)[0] <= 0:
             raise DimensionError("W must be positive definite")
         self.W = W
+        self.k = real_number(self.k, "k")
         if not (np.isfinite(self.k) and self.k > 0):
             raise DimensionError(f"k must be > 0 (2.23), got {self.k}")
         self.Kmat = np.zeros((2, 2)) if self.K is None else _yaw_gain(self.K)
 
 
 def _check_initial(setup: FormationSetup, x0, z3c0) -> tuple[np.ndarray, np.ndarray]:
-    x0 = np.array(x0, dtype=float)
+    if not isinstance(setup, FormationSetup):
+        raise ArgumentError(f"setup must be a FormationSetup, got {type(setup).__name__}")
+    x0 = as_real_array(x0, "x0", "(N, 6) array")
     if x0.ndim != 2 or x0.shape[1] != 6:
         raise DimensionError(f"x0 must have shape (N, 6) [s1, y1, θ, v, β, r], got {x0.shape}")
     if not np.all(np.isfinite(x0)):
         raise DimensionError("x0 contains NaN or inf")
     N = x0.shape[0]
     check_speed(x0[:, 3], "initial speed v(0)")
-    z3c0 = np.zeros((N, 2)) if z3c0 is None else np.array(z3c0, dtype=float)
+    z3c0 = np.zeros((N, 2)) if z3c0 is None else as_real_array(z3c0, "z3c0", "(N, 2) array")
     if z3c0.shape != (N, 2):
         raise DimensionError(f"z3c0 must have shape ({N}, 2), got {z3c0.shape}")
     if not np.all(np.isfinite(z3c0)):
@@ -266,35 +302,76 @@ def simulate_formation(setup: FormationSetup, x0, t_end: float, z3c0=None, t_eva
                        n_eval: int = 601, perturbation=None, rtol: float = 1e-7,
                        atol: float = 1e-9, method: str = "RK45", v_floor: float = 0.1,
                        v_ceiling: float = 100.0, max_step: float = np.inf,
-                       reference_rhs: bool = False) -> FormationRun:
+                       reference_rhs: bool = False,
+                       max_rhs_evals: int | None = None) -> FormationRun:
     """Simulate N vehicles under the hierarchical controller.
 
     Parameters
     ----------
     setup : FormationSetup
     x0 : (N, 6) initial plant states ``[s1, y1, θ, v, β, r]`` (2.41); every ``v > 0``
-    t_end : horizon [s]; z3c0 : (N, 2) initial estimator states (2.42), default zeros
+    t_end : horizon [s], at most :data:`MAX_T_END`
+    z3c0 : (N, 2) initial estimator states (2.42), default zeros
     t_eval : output times (default ``n_eval`` equally spaced)
     perturbation : optional callable ``(x2, z2, e3) -> (d1, d2)`` (2.31), e.g.
         :class:`~lpvctrl.formation.passivity.OutputPerturbation`
     reference_rhs : integrate the right-hand side composed from the generic building blocks
         (:meth:`ClosedLoop.rhs_reference`, slower; the benchmark baseline) instead of the fused one
+    max_rhs_evals : budget of right-hand-side evaluations (default
+        ``RHS_BUDGET_BASE + RHS_BUDGET_PER_S · t_end``); exceeding it raises
+        :class:`~lpvctrl.errors.NotConvergedError` instead of integrating for hours
     v_floor, v_ceiling : the run stops if a speed leaves ``[v_floor, v_ceiling]`` (status
         ``"speed_floor"`` / ``"speed_ceiling"``: the loop left any sensible operating range)
 
     Raises
     ------
     DimensionError
-        Bad shapes, non-positive initial speed, N mismatch between targets and vehicles.
+        Bad shapes, non-real or non-finite data, non-positive initial speed, N mismatch
+        between targets and vehicles, ``t_end ≤ 0``, ``t_eval`` outside ``[0, t_end]``.
+    ArgumentError
+        ``setup`` not a :class:`FormationSetup`; integrator options of the wrong kind
+        (``rtol``/``atol``/``max_step`` not positive numbers, an unknown ``method``,
+        ``n_eval < 2``, ``v_floor ≥ v_ceiling``, a non-callable ``perturbation``), a horizon
+        above :data:`MAX_T_END` or a ``max_step`` forcing more than :data:`MAX_FORCED_STEPS`
+        steps.
+    NotConvergedError
+        The integration used ``max_rhs_evals`` right-hand-side evaluations before ``t_end``.
     """
     x0, z3c0 = _check_initial(setup, x0, z3c0)
+    t_end = real_number(t_end, "t_end")
     if not (np.isfinite(t_end) and t_end > 0):
         raise DimensionError(f"t_end must be > 0, got {t_end}")
+    if t_end > MAX_T_END:
+        raise ArgumentError(f"t_end = {t_end:g} s exceeds the limit of {MAX_T_END:g} s of one "
+                            "simulation (split the run)")
+    # the integrator options, checked here rather than deep inside solve_ivp
+    rtol, atol = positive_float(rtol, "rtol"), positive_float(atol, "atol")
+    max_step = positive_float(max_step, "max_step", allow_inf=True)
+    if t_end / max_step > MAX_FORCED_STEPS:  # the run would not end in reasonable time
+        raise ArgumentError(f"max_step = {max_step:g} forces more than {MAX_FORCED_STEPS:g} "
+                            f"integrator steps over t_end = {t_end:g} s")
+    option(method, "method", IVP_METHODS)
+    reference_rhs = flag(reference_rhs, "reference_rhs")
+    v_floor = positive_float(v_floor, "v_floor", allow_zero=True)
+    v_ceiling = positive_float(v_ceiling, "v_ceiling", allow_inf=True)
+    if not v_floor < v_ceiling:
+        raise ArgumentError(f"v_floor = {v_floor} must be below v_ceiling = {v_ceiling}")
+    budget = (int(RHS_BUDGET_BASE + RHS_BUDGET_PER_S * t_end) if max_rhs_evals is None
+              else count(max_rhs_evals, "max_rhs_evals", 1))
+    if perturbation is not None and not callable(perturbation):
+        raise ArgumentError(f"perturbation must be a callable (x2, z2, e3) -> (d1, d2) or "
+                            f"None, got {type(perturbation).__name__}")
+    if t_eval is None:
+        t_eval = np.linspace(0.0, t_end, count(n_eval, "n_eval", 2, 10**6))
+    else:
+        t_eval = as_vector(t_eval, "t_eval")
+        if t_eval.size == 0:
+            raise DimensionError("t_eval is empty")
+        if np.any(t_eval < 0) or np.any(t_eval > t_end) or np.any(np.diff(t_eval) < 0):
+            raise DimensionError(f"t_eval must be sorted times in [0, t_end = {t_end:g}]")
     N = x0.shape[0]
     loop = ClosedLoop(setup, N, perturbation)
     y0 = np.concatenate([x0, z3c0], axis=1).ravel()
-    if t_eval is None:
-        t_eval = np.linspace(0.0, t_end, n_eval)
 
     def low_speed(t, y):
         return float(np.min(y.reshape(N, NX)[:, 3]) - v_floor)
@@ -308,9 +385,23 @@ def simulate_formation(setup: FormationSetup, x0, t_end: float, z3c0=None, t_eva
     high_speed.terminal = True
     high_speed.direction = -1
     t0 = time.perf_counter()
-    f = loop.rhs_reference if reference_rhs else loop.rhs
-    sol = solve_ivp(f, (0.0, float(t_end)), y0, method=method, t_eval=t_eval,
-                    rtol=rtol, atol=atol, events=(low_speed, high_speed), max_step=max_step)
+    rhs = loop.rhs_reference if reference_rhs else loop.rhs
+    calls = [0]
+
+    def f(t, y):
+        calls[0] += 1
+        if calls[0] > budget:
+            raise _BudgetExhausted(t)
+        return rhs(t, y)
+
+    try:
+        sol = solve_ivp(f, (0.0, float(t_end)), y0, method=method, t_eval=t_eval,
+                        rtol=rtol, atol=atol, events=(low_speed, high_speed), max_step=max_step)
+    except _BudgetExhausted as stop:
+        raise NotConvergedError(
+            f"simulate_formation: {budget} right-hand-side evaluations (max_rhs_evals) did "
+            f"not reach t_end = {t_end:g} s (stopped at t = {stop.args[0]:.3g} s): the loop is "
+            "too stiff or diverging (x0, z3c0 far outside the operating range?)") from None
     wall = time.perf_counter() - t0
     Y = sol.y.T.reshape(-1, N, NX)
     if sol.status == 1:

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validation import as_real_array, real_number
 from ..errors import DimensionError
 
 
@@ -41,11 +42,18 @@ class VehicleParameters:
 
     def __post_init__(self):
         for k in ("a11", "a12", "a21", "a22", "b1", "b2"):
-            val = getattr(self, k)
+            val = real_number(getattr(self, k), f"vehicle parameter {k}")
+            object.__setattr__(self, k, val)  # a plain float (frozen dataclass)
             if not np.isfinite(val):
                 raise DimensionError(f"vehicle parameter {k} must be finite, got {val}")
         if self.b1 == 0.0:
             raise DimensionError("vehicle parameter b1 must be nonzero (B2(ρ) must be invertible)")
+        with np.errstate(over="ignore", invalid="ignore"):
+            AB = (np.float64(self.a21) - np.float64(self.b2) * self.a11 / self.b1,
+                  np.float64(self.a22) - np.float64(self.b2) * self.a12 / self.b1)
+        if not np.all(np.isfinite(AB)):  # A, B of (2.16) overflow
+            raise DimensionError("vehicle parameters a11, a12, a21, a22, b1, b2 overflow the "
+                                 "float range in A = a21 − b2 a11/b1, B = a22 − b2 a12/b1 (2.16)")
 
     @classmethod
     def from_physical(cls, m: float, lf: float, lr: float, cf: float, cr: float,
@@ -58,10 +66,23 @@ class VehicleParameters:
         cf, cr : front/rear cornering stiffness [N/rad]; J : yaw inertia [kg m²].
         """
         for name, val in dict(m=m, lf=lf, lr=lr, cf=cf, cr=cr, J=J).items():
+            val = real_number(val, f"physical parameter {name}")
             if not (np.isfinite(val) and val > 0):
                 raise DimensionError(f"physical parameter {name} must be positive, got {val}")
-        return cls(a11=-(cf + cr) / m, a12=(cr * lr - cf * lf) / m, a21=(cr * lr - cf * lf) / J,
-                   a22=-(cr * lr**2 + cf * lf**2) / J, b1=cf / m, b2=cf * lf / J)
+        try:
+            coef = dict(a11=-(cf + cr) / m, a12=(cr * lr - cf * lf) / m,
+                        a21=(cr * lr - cf * lf) / J, a22=-(cr * lr**2 + cf * lf**2) / J,
+                        b1=cf / m, b2=cf * lf / J)
+        except OverflowError:  # lr**2 of a huge float
+            coef = dict(a11=np.inf)
+        bad = [k for k, v in coef.items() if not np.isfinite(v)]
+        if bad or len(coef) < 6:
+            raise DimensionError("physical parameters out of the float range: the "
+                                 f"coefficients {bad} of (2.2) overflow")
+        try:
+            return cls(**coef)
+        except DimensionError as exc:  # named by the physical data the caller gave
+            raise DimensionError(f"physical parameters m, lf, lr, cf, cr, J: {exc}") from None
 
     # --- the matrices of (2.10) -------------------------------------------------------------
     def A2(self, v: float) -> np.ndarray:
@@ -82,6 +103,8 @@ class VehicleParameters:
 
     def affine(self, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(M0, M1, M2)`` with ``M(ρ) = M0 + ρ1 M1 + ρ2 M2``, for name in A2, B2, A3, B3, Azd."""
+        if not isinstance(name, str):
+            raise DimensionError(f"unknown matrix {name!r}; expected A2, B2, A3, B3 or Azd"[:200])
         z = np.zeros((2, 2))
         if name == "A2":
             return z, np.array([[self.a11, 0.0], [0.0, 0.0]]), np.array([[0.0, self.a12], [0, 0]])
@@ -112,14 +135,20 @@ class VehicleParameters:
 
 def check_speed(v, name: str = "v") -> np.ndarray:
     """Raise a clear error unless every speed is finite and strictly positive (ρ = [1/v, 1/v²])."""
-    v = np.asarray(v, dtype=float)
+    v = as_real_array(v, name, "array of speeds")
     if not np.all(np.isfinite(v)):
         raise DimensionError(f"{name} contains NaN or inf")
     if np.any(v <= 0):
         bad = np.flatnonzero(np.atleast_1d(v) <= 0)
         raise DimensionError(
             f"{name} must be > 0 (the model is scheduled by ρ = [1/v, 1/v²]); "
-            f"non-positive at index {bad.tolist()}: {np.atleast_1d(v)[bad].tolist()}")
+            f"non-positive at (flat) index {bad.tolist()}: {v.ravel()[bad].tolist()}")
+    with np.errstate(over="ignore", divide="ignore"):
+        too_slow = ~np.isfinite(1.0 / np.atleast_1d(v) ** 2)
+    if np.any(too_slow):  # ρ2 = 1/v² would be inf
+        bad = np.flatnonzero(too_slow)
+        raise DimensionError(f"{name} is too small at index {bad.tolist()}: ρ = [1/v, 1/v²] "
+                             f"overflows the float range")
     return v
 
 

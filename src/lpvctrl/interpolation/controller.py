@@ -367,6 +367,8 @@ class InterpolatingController:
                  outside: str = "raise"):
         option(mode, "mode", MODES)
         self.outside = option(outside, "outside", OUTSIDE)
+        # checked also when a design is given (then it is unused): a bad value is never ignored
+        option(storage, "storage", ("remark41", "lemma44"))
         if design is None:
             if sys is None or gains is None or X is None or U is None or W is None:
                 raise ArgumentError("give sys, gains, X, U, W, lam (or a design)")

@@ -78,8 +78,12 @@ def check_gains(sys: PolytopicSystem, gains: Sequence) -> tuple:
     """Validate ``K1..Km``: shapes ``(nu, nx)`` and stabilizing at every vertex (Lemma 4.3)."""
     if sys.nu == 0:
         raise DimensionError("the plant has no control input u (B2 is None)")
-    if gains is None or len(gains) == 0:
-        raise DimensionError("gains must be a non-empty sequence of (nu, nx) matrices")
+    if isinstance(gains, np.ndarray) and gains.ndim == 3:
+        gains = list(gains)
+    if gains is None or isinstance(gains, (str, bytes)) or not isinstance(gains, Sequence) \
+            or len(gains) == 0:
+        raise DimensionError("gains must be a non-empty sequence of (nu, nx) matrices, got "
+                             f"{type(gains).__name__}")
     out = []
     for i, K in enumerate(gains):
         try:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import cvxpy as cp
 import numpy as np
 
-from .._validation import as_matrix
+from .._validation import as_matrix, flag, option, real_number
 from ..errors import DimensionError
 from .core import Certificate, SolveReport, certify, solve_verified
 
@@ -57,18 +57,35 @@ def affine_vertices(A0, terms: Sequence, bounds: Sequence[tuple[float, float]] |
         Vertices of a general polytope of ρ instead of a box.
     """
     A0 = as_matrix(A0, "A0")
+    terms = _matrix_list(terms, "terms")
     terms = [as_matrix(t, f"terms[{k}]", A0.shape) for k, t in enumerate(terms)]
     if (bounds is None) == (points is None):
         raise DimensionError("give exactly one of bounds (a box) or points (polytope vertices)")
     if bounds is not None:
-        if len(bounds) != len(terms):
-            raise DimensionError(f"{len(bounds)} bounds for {len(terms)} parameters")
-        pts = list(itertools.product(*[(float(lo), float(hi)) for lo, hi in bounds]))
+        # one (lo, hi) row per parameter: a (p, 2) real finite matrix
+        box = as_matrix(bounds, "bounds", (None, 2))
+        if box.shape[0] != len(terms):
+            raise DimensionError(f"{box.shape[0]} bounds for {len(terms)} parameters")
+        pts = list(itertools.product(*[(lo, hi) for lo, hi in box]))
     else:
-        pts = np.atleast_2d(np.asarray(points, dtype=float))
-        if pts.shape[1] != len(terms):
-            raise DimensionError(f"points have {pts.shape[1]} coordinates, expected {len(terms)}")
-    return [A0 + sum(r * T for r, T in zip(p, terms, strict=True)) for p in pts]
+        pts = as_matrix(points, "points", (None, len(terms)))
+        if pts.shape[0] == 0:
+            raise DimensionError("points is empty")
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported below
+        out = [A0 + sum(r * T for r, T in zip(p, terms, strict=True)) for p in pts]
+    if not all(np.all(np.isfinite(V)) for V in out):
+        raise DimensionError("the vertices A0 + Σ ρ_k A_k overflow the float range (terms "
+                             "and bounds/points too large)")
+    return out
+
+
+def _matrix_list(value, name: str) -> list:
+    """A list (or tuple, or 3-D array) of matrices; refuses scalars, strings, dicts, None."""
+    if isinstance(value, np.ndarray) and value.ndim == 3:
+        return list(value)
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise DimensionError(f"{name} must be a list of matrices, got {type(value).__name__}")
+    return list(value)
 
 
 def quadratic_stability(vertices: Sequence, continuous: bool = True, decay: float = 0.0,
@@ -91,16 +108,19 @@ def quadratic_stability(vertices: Sequence, continuous: bool = True, decay: floa
     InfeasibleError
         No common quadratic Lyapunov function exists (to solver accuracy).
     """
+    vertices = _matrix_list(vertices, "vertices")
     if len(vertices) == 0:
         raise DimensionError("vertices is empty")
     V = [as_matrix(A, f"vertices[{i}]") for i, A in enumerate(vertices)]
     n = V[0].shape[0]
     for i, A in enumerate(V):
-        if A.shape != (n, n):
+        if A.shape != (n, n) or n == 0:
             raise DimensionError(f"vertices[{i}] has shape {A.shape}, expected ({n}, {n})")
-    decay = float(decay)
-    if not (np.isfinite(decay) and decay >= 0):
-        raise DimensionError(f"decay must be >= 0, got {decay}")
+    continuous = flag(continuous, "continuous")
+    option(normalize, "normalize", ("min_cond", "min_trace"))
+    decay = real_number(decay, "decay")
+    if not (np.isfinite(2.0 * decay) and decay >= 0):  # 2·decay enters the LMI
+        raise DimensionError(f"decay must be >= 0 and finite, got {decay}")
     if not continuous and decay >= 1:
         raise DimensionError(f"a discrete-time decay must be in [0, 1), got {decay}")
     eps = 1e-6
@@ -115,8 +135,6 @@ def quadratic_stability(vertices: Sequence, continuous: bool = True, decay: floa
             M = cp.bmat([[(1 - decay) * W, (W @ A).T], [W @ A, W]])
             cons.append((M + M.T) / 2 >> eps * np.eye(2 * n))
     obj = cp.Minimize(t if normalize == "min_cond" else cp.trace(W))
-    if normalize not in ("min_cond", "min_trace"):
-        raise DimensionError(f"unknown normalize {normalize!r}")
     prob = cp.Problem(obj, cons)
 
     def check() -> Certificate:

@@ -10,15 +10,18 @@ the cvxpy problem (blocks are cvxpy expressions, assembled by
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import as_matrix, as_vector
-from ..errors import DimensionError
+from .._validation import as_matrix, as_vector, flag
+from ..errors import ArgumentError, DimensionError
 
 #: Relative tolerance for "symmetric" and "positive semidefinite" weight checks.
 WEIGHT_TOL = 1e-10
+#: Largest bound (u_max, y_max, scales) whose square is a finite float.
+MAX_BOUND = float(np.sqrt(np.finfo(float).max))
 
 
 def psd_sqrt(M: np.ndarray, name: str, definite: bool) -> np.ndarray:
@@ -33,7 +36,7 @@ def psd_sqrt(M: np.ndarray, name: str, definite: bool) -> np.ndarray:
     scale = max(1.0, float(np.abs(M).max()))
     if np.abs(M - M.T).max() > WEIGHT_TOL * scale:
         raise DimensionError(f"{name} must be symmetric")
-    w, V = np.linalg.eigh(0.5 * (M + M.T))
+    w, V = np.linalg.eigh(0.5 * M + 0.5 * M.T)  # (M + Mᵀ)/2 overflows near the float max
     scale = max(float(np.abs(w).max()), np.finfo(float).tiny)
     if definite and w.min() <= WEIGHT_TOL * scale:
         raise DimensionError(
@@ -54,7 +57,36 @@ def positive_bounds(value, name: str, size: int) -> np.ndarray:
         raise DimensionError(f"{name} has {b.size} entries, expected {size}")
     if np.any(b <= 0):
         raise DimensionError(f"{name} must be positive, got {b.tolist()}")
+    if np.any(b > MAX_BOUND):  # the LMIs hold squared bounds: b² must stay finite
+        raise DimensionError(f"{name} = {b.tolist()} is too large: the LMIs use its square, "
+                             f"which overflows above {MAX_BOUND:.3g}")
     return b
+
+
+def check_solver_settings(backend="ipm", solvers=None, solver_opts=None) -> None:
+    """Validate the solver arguments of the MPC classes (before anything is built).
+
+    ``backend`` is ``"ipm"`` or ``"cvxpy"``; ``solvers`` a non-empty list of solver names
+    (a bare string would be read letter by letter); ``solver_opts`` a dict of per-solver
+    option dicts.
+
+    Raises
+    ------
+    ArgumentError
+        Naming the argument.
+    """
+    if not isinstance(backend, str) or backend not in ("ipm", "cvxpy"):
+        raise ArgumentError(f"backend must be 'ipm' or 'cvxpy', got {backend!r}"[:200])
+    if solvers is not None:
+        if isinstance(solvers, (str, bytes)) or not isinstance(solvers, Sequence) \
+                or len(solvers) == 0 or not all(isinstance(v, str) for v in solvers):
+            raise ArgumentError(f"solvers must be a non-empty list of solver names, got "
+                                f"{solvers!r}"[:200])
+    if solver_opts is not None:
+        if not isinstance(solver_opts, Mapping) or not all(
+                isinstance(k, str) and isinstance(v, Mapping) for k, v in solver_opts.items()):
+            raise ArgumentError("solver_opts must be a dict {solver name: {option: value}}, "
+                                f"got {solver_opts!r}"[:200])
 
 
 @dataclass(frozen=True)
@@ -86,8 +118,9 @@ def make_constraints(nx: int, nu: int, u_max=None, y_max=None, C_y=None,
                      X_diagonal: bool = False, default_C=None) -> Constraints:
     """Validate constraint data (sizes, positivity, norm kinds)."""
     for nm, v in (("u_norm", u_norm), ("y_norm", y_norm)):
-        if v not in ("componentwise", "euclidean"):
+        if not isinstance(v, str) or v not in ("componentwise", "euclidean"):
             raise DimensionError(f"{nm} must be 'componentwise' or 'euclidean', got {v!r}")
+    X_diagonal = flag(X_diagonal, "X_diagonal")
     ub = None
     if u_max is not None:
         ub = positive_bounds(u_max, "u_max", 1 if u_norm == "euclidean" else nu)
@@ -102,7 +135,7 @@ def make_constraints(nx: int, nu: int, u_max=None, y_max=None, C_y=None,
         yb = positive_bounds(y_max, "y_max", 1 if y_norm == "euclidean" else Cy.shape[0])
     elif C_y is not None:
         Cy = as_matrix(C_y, "C_y", (None, nx))
-    return Constraints(ub, u_norm, yb, y_norm, Cy, bool(X_diagonal))
+    return Constraints(ub, u_norm, yb, y_norm, Cy, X_diagonal)
 
 
 # ---------------------------------------------------------------------------------------

@@ -44,6 +44,7 @@ from ..errors import (
     NotInitializedError,
     SolverError,
 )
+from .constraints import check_solver_settings
 from .kothare import MPCSolution, RobustMPC
 
 
@@ -94,7 +95,8 @@ class MultirateMPC:
     ArgumentError
         ``M``/``ell`` not integers (booleans and 2.5 are refused) or out of range, a
         non-boolean ``interpolate``/``previous_gain_lmis``, a deadline that is not a positive
-        number, a ``fault_injector`` that is not callable.
+        number, a ``fault_injector`` that is not callable; a ``backend``, ``solvers`` or
+        ``solver_opts`` of the wrong kind, or ``multirate`` (set here) among ``mpc_kw``.
     NotInitializedError
         :meth:`step` or :meth:`gain` before :meth:`reset`.
     """
@@ -116,6 +118,12 @@ class MultirateMPC:
                                 f"{type(fault_injector).__name__}")
         if previous_gain_lmis is not None:
             previous_gain_lmis = flag(previous_gain_lmis, "previous_gain_lmis")
+        if "multirate" in mpc_kw:
+            raise ArgumentError("multirate is set by MultirateMPC itself (through M, ell and "
+                                "previous_gain_lmis); do not pass it")
+        # the solver arguments are checked here, before the two RobustMPC problems are built
+        check_solver_settings(mpc_kw.get("backend", "ipm"), mpc_kw.get("solvers"),
+                              mpc_kw.get("solver_opts"))
         self.M, self.ell, self.interpolate = M, ell, interpolate
         self.deadline = deadline
         self.fault_injector = fault_injector

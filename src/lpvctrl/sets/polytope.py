@@ -91,8 +91,11 @@ def _real_scalar(value, name: str) -> float:
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value.item()
     if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
-        raise ArgumentError(f"{name} must be a real number, got {value!r}")
-    return float(value)
+        raise ArgumentError(f"{name} must be a real number, got {value!r}"[:200])
+    try:
+        return float(value)
+    except OverflowError:  # an int beyond the float range: the caller's domain check refuses
+        return float("inf") if value > 0 else float("-inf")
 
 
 def _check_tol(value, name: str = "tol", *, positive: bool = False) -> float:

@@ -1,0 +1,1583 @@
+"""Hostile inputs at every off-line entry point and every CLI command (issue "Trust at the edges").
+
+The property is the same everywhere: a call either succeeds with a verified, finite result
+(checked here against its definition: the closed loop is ``A + B2 K``, the Lyapunov matrix
+satisfies its LMI, the invariant set passes :func:`verify_d_invariant`, …) and only for inputs
+that are actually valid, or it raises an :class:`~lpvctrl.errors.LpvError`. An argument error
+(:class:`DimensionError`, :class:`ArgumentError`, …) must name the offending argument; the
+numerical outcomes (:class:`InfeasibleError`, :class:`SolverError`,
+:class:`NotConvergedError`) report what failed instead. A raw builtin (``TypeError`` from a
+``float()``, ``ValueError`` from numpy/scipy, ``AttributeError``, a Rust ``PanicException`` from
+a solver) or a NaN in an output fails the test; pytest-timeout bounds every test (no hang).
+
+The on-line laws, :func:`lpvctrl.io.load_design` and :class:`Polytope` are covered elsewhere
+(tests/test_hostile_online.py, tests/test_io.py, tests/test_sets_*.py).
+
+Escapes that remain inside modules this change does not touch (``lmi/hinf.py``,
+``mpc/kothare.py``, ``mpc/piecewise.py``) are excluded from the properties by the predicates
+``_hinf_known``, ``_kothare_known`` and ``_piecewise_known`` and pinned by the
+``xfail(strict=True)`` regression tests at the end: when one is fixed its test XPASSes (and
+fails, being strict), so the exclusion is removed with the xfail marker.
+
+``CASES`` counts the examples per entry point; the last test checks every entry point got its
+share and prints the counts (``-s``).
+"""
+
+from __future__ import annotations
+
+import collections
+import numbers
+import os
+import re
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+import lpvctrl as lc
+from lpvctrl.cases.data import UNSTABLE_U, UNSTABLE_W, UNSTABLE_X, unstable_system
+from lpvctrl.errors import InfeasibleError, LpvError, NotConvergedError, SolverError
+from lpvctrl.formation import (
+    FormationPotential,
+    FormationSetup,
+    FrameMotion,
+    OutputPerturbation,
+    ReferencePath,
+    VehicleParameters,
+    error_certificate,
+    error_matrix,
+    lambda_star,
+    rho_embedding,
+    robustness_bound,
+    simulate_formation,
+)
+from lpvctrl.interpolation import InterpolatingController, interpolation_design
+from lpvctrl.lmi import (
+    Scaling,
+    affine_vertices,
+    hinf_state_feedback,
+    l2_gain,
+    l2_gain_analysis,
+    quadratic_stability,
+)
+from lpvctrl.mpc import MultirateMPC, PiecewiseMPC, RobustMPC, input_rate_augmentation
+from lpvctrl.systems import Partition, PiecewisePolytopicSystem, UncertainSystem
+
+pytestmark = [pytest.mark.timeout(120)]
+
+CASES: collections.Counter = collections.Counter()
+#: Calls that succeeded, per test function (the success branch must be exercised too).
+SUCCEEDED: collections.Counter = collections.Counter()
+FAST = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow,
+                                                  HealthCheck.filter_too_much])
+#: Numerical outcomes: they report what failed, not an argument name.
+NUMERICAL = (InfeasibleError, SolverError, NotConvergedError)
+BIG = float(np.sqrt(np.finfo(float).max))  # the largest number whose square is finite
+
+
+# ------------------------------------------------------------------ outcome checking
+def _names_it(exc: Exception, names: tuple[str, ...]) -> bool:
+    msg = str(exc)
+    return any(re.search(rf"(?<![A-Za-z0-9_]){re.escape(n)}(?![A-Za-z0-9])", msg) for n in names)
+
+
+def outcome(fn, names: tuple[str, ...]):
+    """Run ``fn``: its result, or None when it raised an LpvError (an argument error naming
+    one of ``names``). Anything else — also a BaseException such as a solver's Rust panic —
+    fails the test."""
+    try:
+        out = fn()
+        SUCCEEDED[sys._getframe(1).f_code.co_name] += 1
+        return out
+    except NUMERICAL:
+        return None
+    except LpvError as exc:
+        assert _names_it(exc, names), f"{type(exc).__name__} does not name {names}: {exc}"
+        return None
+    except Exception as exc:  # noqa: BLE001 - the point: no raw builtin may escape
+        pytest.fail(f"raw {type(exc).__name__} escaped: {exc!r}"[:600])
+    except BaseException as exc:
+        if isinstance(exc, (KeyboardInterrupt, SystemExit)) or \
+                type(exc).__module__.split(".")[0] in ("_pytest", "pytest", "hypothesis"):
+            raise
+        pytest.fail(f"raw {type(exc).__name__} (a BaseException) escaped: {exc!r}"[:600])
+
+
+def _finite(*arrays) -> bool:
+    return all(np.all(np.isfinite(np.asarray(a, dtype=float))) for a in arrays)
+
+
+def _has_bool(v) -> bool:
+    if isinstance(v, (bool, np.bool_)):
+        return True
+    if isinstance(v, (list, tuple)):
+        return any(_has_bool(x) for x in v)
+    return isinstance(v, np.ndarray) and v.dtype.kind == "b"
+
+
+def _plain(v):
+    """``v`` as a finite float array if it is plain real numeric data (list/tuple/ndarray or
+    a real scalar), else None."""
+    if isinstance(v, (bool, np.bool_)) or _has_bool(v):
+        return None
+    if not isinstance(v, (list, tuple, np.ndarray, numbers.Real)):
+        return None
+    try:
+        a = np.asarray(v)
+    except (ValueError, TypeError):
+        return None
+    if a.dtype.kind not in "iuf":
+        return None
+    try:
+        a = a.astype(float)
+    except OverflowError:
+        return None
+    return a if np.all(np.isfinite(a)) else None
+
+
+def _mat(v, shape):
+    """``v`` as a (r, c) matrix by the rules of ``as_matrix`` when it is valid data, else None."""
+    a = _plain(v)
+    if a is None:
+        return None
+    if a.ndim == 0:
+        a = a.reshape(1, 1)
+    elif a.ndim == 1:
+        a = a.reshape(-1, 1) if shape[1] == 1 and shape[0] != 1 else a.reshape(1, -1)
+    if a.ndim != 2 or any(e is not None and s != e for s, e in zip(a.shape, shape, strict=True)):
+        return None
+    return a
+
+
+def _real(v) -> bool:
+    """A real scalar (not a boolean), finite."""
+    if isinstance(v, np.ndarray) and v.ndim == 0:
+        v = v.item()
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+        return False
+    try:
+        return bool(np.isfinite(float(v)))
+    except OverflowError:
+        return False
+
+
+def _pos(v) -> bool:
+    return _real(v) and float(v) > 0
+
+
+def _int(v, lo=0, hi=None) -> bool:
+    if isinstance(v, (bool, np.bool_)):
+        return False
+    if isinstance(v, numbers.Integral):
+        iv = int(v)
+    elif isinstance(v, (float, np.floating)) and np.isfinite(v) and float(v).is_integer():
+        iv = int(v)
+    else:
+        return False
+    return iv >= lo and (hi is None or iv <= hi)
+
+
+# ------------------------------------------------------------------ strategies
+def _scalars():
+    """Every kind of scalar a hostile caller could pass."""
+    return st.one_of(
+        st.floats(-10, 10),
+        st.floats(allow_nan=True, allow_infinity=True),
+        st.sampled_from([np.nan, np.inf, -np.inf, 1e308, -1e308, 1e-320, 1e200, 0.0, -0.0]),
+        st.complex_numbers(max_magnitude=10),
+        st.booleans(),
+        st.text(max_size=3),
+        st.sampled_from(["1.5", "nan", "", "zoh", "type1"]),
+        st.none(),
+        st.integers(-(10 ** 400), 10 ** 400),
+    )
+
+
+def hostile_scalar():
+    """A scalar option: every scalar kind plus arrays, lists, dicts and 0-d arrays."""
+    return st.one_of(_scalars(), st.sampled_from([
+        [1.0, 2.0], np.array([1.0]), np.zeros((2, 2)), {"a": 1}, np.float64(0.5),
+        np.array(0.5), np.array(["a"]), [], np.nan * np.ones(2)]))
+
+
+def mostly(valid, hostile, k: int = 3):
+    """``valid`` with probability about k/(k+1), else ``hostile``: with several arguments per
+    call, all of them are valid together often enough to exercise the success branch."""
+    return st.one_of(*([valid] * k), hostile)
+
+
+def hostile_option(valid):
+    return st.one_of(st.sampled_from(list(valid)), st.sampled_from(list(valid)),
+                     hostile_scalar(), st.text(max_size=6))
+
+
+def hostile_flag():
+    return st.one_of(st.booleans(), st.booleans(), hostile_scalar())
+
+
+def matrix(r, c, lo=-2.0, hi=2.0):
+    return st.lists(st.floats(lo, hi), min_size=r * c, max_size=r * c).map(
+        lambda v: np.reshape(v, (r, c)))
+
+
+def hostile_matrix(r, c, lo=-2.0, hi=2.0):
+    """Valid (r, c) matrices (often) and every kind of hostile one."""
+    valid = matrix(r, c, lo, hi)
+    n = r * c
+    return st.one_of(
+        valid, valid, valid,
+        valid.map(lambda m: m.tolist()),
+        st.lists(_scalars(), min_size=n, max_size=n).map(
+            lambda v: [v[i * c:(i + 1) * c] for i in range(r)]),
+        st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=n, max_size=n).map(
+            lambda v: np.reshape(v, (r, c))),
+        st.lists(st.complex_numbers(max_magnitude=3), min_size=n, max_size=n).map(
+            lambda v: np.reshape(np.array(v), (r, c))),
+        st.lists(st.booleans(), min_size=n, max_size=n).map(lambda v: np.reshape(v, (r, c))),
+        st.sampled_from([1e300, 1e308, -1e308, 1e-320]).map(lambda s: np.full((r, c), s)),
+        st.sampled_from([(r + 1, c), (r, c + 1), (0, 0), (0, c), (2, r, c), (r * c,)]).map(
+            lambda sh: np.ones(sh) * 0.5),
+        st.just([[0.1] * c] + [[0.2]] * max(r - 1, 1)),                  # ragged
+        _scalars(),
+        st.sampled_from(["0.1", None, {"x": 1}, [[None] * c] * r, np.array([["a"] * c] * r)]),
+    )
+
+
+def hostile_box(n, valid_bounds):
+    """Constraint sets in R^n: valid bounds and polytopes, and hostile ones (unbounded, not
+    containing 0, NaN, complex, wrong dimension, strings, huge)."""
+    return st.one_of(
+        st.sampled_from(valid_bounds),
+        st.sampled_from(valid_bounds),
+        st.sampled_from([
+            lc.Polytope.box(-np.ones(n), np.ones(n)), lc.Polytope.box(-np.ones(n + 1),
+                                                                      np.ones(n + 1)),
+            (np.eye(n), np.ones(n)),                       # unbounded
+            (np.vstack([np.eye(n), -np.eye(n)]), np.r_[np.ones(n), -0.5 * np.ones(n)]),
+            (np.vstack([np.eye(n), -np.eye(n)]), np.r_[-np.ones(n), -np.ones(n)]),  # empty
+            ([[1.0] * n], [np.nan]), ([[1j] * n], [1.0]), ((1, 2), (3, 4)),
+            [-1.0] * n, [0.0] * n, [1.0] * (n + 2), [1e300] * n, [1e-300] * n, [np.nan] * n,
+            [1j] * n, "abc", {"a": 1}, [True] * n, np.ones((2, 2)), 10 ** 400,
+        ]),
+        _scalars(),
+    )
+
+
+SYS = unstable_system()                     # 2 states, 2 joint vertices, B1, B2, C, dt = 1
+PLANT = lc.PolytopicSystem(A=list(SYS.A), B2=list(SYS.B2), dt=1.0)   # control-only (MPC)
+K_OK = np.array([[-0.47, -0.53]])           # stabilizes both vertices (spectral radius 0.95)
+K_A = np.array([[-0.6, -0.8]])              # another stabilizing gain (0.96)
+A_C = np.array([[0.0, 1.0], [-2.0, -0.5]])  # Hurwitz
+B_C = np.array([[0.0], [1.0]])
+CSYS = lc.PolytopicSystem(A=[A_C, 1.1 * A_C], B2=B_C, B1=[[0.1], [0.0]], C=[[1.0, 0.0]],
+                          dt=None)
+PART = Partition.grid_1d([0.0, 1.0, 2.0])
+
+
+def _family(rho):
+    return A_C * (1.0 + 0.1 * rho), B_C
+
+
+# ------------------------------------------------------------------ discretization
+def hostile_ts():
+    return st.one_of(st.floats(1e-3, 5.0), st.floats(1e-3, 5.0), st.just(700.0), hostile_scalar())
+
+
+@settings(max_examples=150, **FAST)
+@given(method=st.sampled_from(["zoh", "euler"]), A=mostly(matrix(2, 2), hostile_matrix(2, 2)),
+       B=mostly(st.just(B_C), hostile_matrix(2, 1)), Ts=mostly(st.floats(1e-3, 5.0),
+                                                               hostile_ts()))
+def test_zoh_euler(method, A, B, Ts):
+    CASES[method] += 1
+    out = outcome(lambda: getattr(lc, method)(A, B, Ts), ("A", "B", "Ts"))
+    if out is None:
+        return
+    Ad, Bd = out
+    Am = _mat(A, (None, None))                                 # only valid inputs succeed
+    assert _pos(Ts) and Am is not None and Am.shape[0] == Am.shape[1] >= 1
+    Bm = _mat(B, (Am.shape[0], None))
+    assert Bm is not None
+    assert _finite(Ad, Bd) and Ad.shape == Am.shape and Bd.shape == Bm.shape
+    if method == "euler":
+        np.testing.assert_allclose(Ad, np.eye(Am.shape[0]) + float(Ts) * Am)
+        np.testing.assert_allclose(Bd, float(Ts) * Bm)
+
+
+@settings(max_examples=80, **FAST)
+@given(Ts=mostly(st.floats(1e-3, 5.0), hostile_ts()),
+       method=mostly(st.sampled_from(["zoh", "euler"]), hostile_option(["zoh", "euler"])),
+       sys=st.sampled_from(["continuous"] * 6 + ["discrete", "junk", "none"]))
+def test_discretize_polytopic(Ts, method, sys):
+    CASES["discretize_polytopic"] += 1
+    s = {"continuous": CSYS, "discrete": SYS, "junk": "CSYS", "none": None}[sys]
+    d = outcome(lambda: lc.discretize_polytopic(s, Ts, method), ("Ts", "method", "sys"))
+    if d is None:
+        return
+    assert sys == "continuous" and _pos(Ts) and method in ("zoh", "euler")
+    assert d.dt == float(Ts) and _finite(*d.A, *d.B1, *d.B2)
+    Ad, Bd = getattr(lc, method)(CSYS.A[1], np.hstack([CSYS.B1[1], CSYS.B2[1]]), Ts)
+    np.testing.assert_allclose(d.A[1], Ad)
+    np.testing.assert_allclose(d.B2[1], Bd[:, 1:])
+
+
+def _bad_family(kind):
+    return {
+        "ok": _family,
+        "nan": lambda r: (A_C * np.nan, B_C),
+        "complex": lambda r: (A_C * 1j, B_C),
+        "string": lambda r: "AB",
+        "one": lambda r: (A_C,),
+        "list": lambda r: [A_C, B_C],
+        "shape": lambda r: (np.eye(3), B_C),
+        "grows": lambda r: (np.eye(2 + int(r)), np.ones((2 + int(r), 1))),
+        "huge": lambda r: (A_C * 1e300, B_C),
+        "none": None,
+        "int": 5,
+    }[kind]
+
+
+FAMILIES = ["ok", "ok", "nan", "complex", "string", "one", "list", "shape", "grows", "huge",
+            "none", "int"]
+
+
+@settings(max_examples=80, **FAST)
+@given(Ts=mostly(st.floats(1e-3, 5.0), hostile_ts()),
+       method=mostly(st.sampled_from(["zoh", "euler"]), hostile_option(["zoh", "euler"])),
+       family=mostly(st.just("ok"), st.sampled_from(FAMILIES), 2),
+       partition=st.sampled_from(["ok"] * 6 + ["str", "none"]))
+def test_css(Ts, method, family, partition):
+    CASES["css"] += 1
+    part = {"ok": PART, "str": "PART", "none": None}[partition]
+    pw = outcome(lambda: lc.css(_bad_family(family), part, Ts, method),
+                 ("Ts", "method", "family", "partition"))
+    if pw is None:
+        return
+    assert family in ("ok", "huge") and partition == "ok" and _pos(Ts)
+    assert method in ("zoh", "euler")
+    assert pw.n_cells == 2 and pw.dt == float(Ts) and _finite(*pw.A_corner, *pw.B_corner)
+    Ad, Bd = getattr(lc, method)(*_bad_family(family)(2.0), Ts)
+    np.testing.assert_allclose(pw.A_corner[2], Ad)
+
+
+PW_CSS = lc.css(_family, PART, 0.1)
+
+
+@settings(max_examples=80, **FAST)
+@given(samples=st.one_of(
+    st.lists(st.floats(0.0, 2.0), min_size=1, max_size=5),
+    st.lists(st.floats(0.0, 2.0), min_size=1, max_size=5).map(lambda v: np.array(v)[:, None]),
+    st.lists(st.floats(-5, 5), min_size=1, max_size=3), hostile_matrix(2, 1, 0.0, 2.0),
+    hostile_scalar(), st.just([]), st.just(np.full((2, 2), 0.5))),
+    family=st.sampled_from(["ok", "ok", "ok", "nan", "shape", "none", "string"]),
+    pw=st.sampled_from(["ok", "ok", "junk"]))
+def test_css_interpolation_error(samples, family, pw):
+    CASES["css_interpolation_error"] += 1
+    p = PW_CSS if pw == "ok" else "PW"
+    err = outcome(lambda: lc.css_interpolation_error(_bad_family(family), p, samples),
+                  ("samples", "samples[0]", "samples[1]", "samples[2]", "family", "pw"))
+    if err is None:
+        return
+    s = _plain(samples)
+    assert family == "ok" and pw == "ok" and s is not None and s.size >= 1
+    assert s.ndim <= 1 or 1 in s.shape                       # a vector of scalar parameters
+    assert np.all((s >= -1e-9) & (s <= 2 + 1e-9)) and np.isfinite(err) and err >= 0
+
+
+# ------------------------------------------------------------------ PolytopicSystem methods
+@settings(max_examples=150, **FAST)
+@given(K=st.one_of(hostile_matrix(1, 2), st.just(np.array([[1.5e308, 1.5e308]]))))
+def test_closed_loop_and_check_gain(K):
+    CASES["PolytopicSystem.closed_loop/check_gain"] += 1
+    Km = outcome(lambda: SYS.check_gain(K), ("K",))
+    cl = outcome(lambda: SYS.closed_loop(K), ("K",))
+    if Km is None:
+        assert cl is None
+        return
+    ref = _mat(K, (1, 2))
+    assert ref is not None
+    np.testing.assert_array_equal(Km, ref)
+    if cl is not None:
+        for i in range(SYS.n_vertices):
+            np.testing.assert_allclose(cl.A[i], SYS.A[i] + SYS.B2[i] @ ref)
+        assert _finite(*cl.A, *cl.C) and cl.nu == 0 and cl.nw == SYS.nw
+
+
+def hostile_delta(L):
+    simplex = st.lists(st.floats(0.0, 1.0), min_size=L, max_size=L).filter(
+        lambda v: sum(v) > 1e-3).map(lambda v: np.array(v) / sum(v))
+    return st.one_of(simplex, simplex, st.lists(st.floats(-2, 2), min_size=L, max_size=L),
+                     hostile_matrix(L, 1, 0.0, 1.0), hostile_scalar())
+
+
+@settings(max_examples=120, **FAST)
+@given(delta=hostile_delta(2), i=st.one_of(st.integers(-2, 3), hostile_scalar()))
+def test_vertices_and_evaluate(delta, i):
+    CASES["PolytopicSystem.vertex/evaluate"] += 1
+    m = outcome(lambda: SYS.evaluate(delta), ("delta",))
+    if m is not None:
+        d = _plain(delta).ravel()
+        assert np.all(d >= -1e-9) and abs(d.sum() - 1) <= 1e-8
+        np.testing.assert_allclose(m.A, d[0] * SYS.A[0] + d[1] * SYS.A[1])
+        assert _finite(m.A, m.B1, m.B2, m.C, m.D1, m.D2)
+    v = outcome(lambda: SYS.vertex(i), ("i", "vertex index i"))
+    if v is not None:
+        assert _int(i, 0, SYS.n_vertices - 1)
+        np.testing.assert_array_equal(v.A, SYS.A[int(i)])
+    assert len(list(SYS.vertices())) == SYS.n_vertices
+
+
+class _FakeSS:
+    def __init__(self, A, B, C, D, dt=1.0):
+        self.A, self.B, self.C, self.D, self.dt = A, B, C, D, dt
+
+
+def _statespace_lists():
+    import control
+
+    ss = lambda A, dt=1.0: control.ss(A, [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]], dt)  # noqa: E731
+    good = [ss(SYS.A[0]), ss(SYS.A[1])]
+    return {
+        "good": good, "continuous": [ss(A_C, 0), ss(1.1 * A_C, 0)],
+        "mixed_dt": [ss(SYS.A[0]), ss(SYS.A[1], 0.5)], "dt_true": [ss(SYS.A[0], True)],
+        "mixed_dim": [good[0], control.ss(np.eye(3) * 0.5, np.ones((3, 1)), np.ones((1, 3)),
+                                          0, 1.0)],
+        "complex": [_FakeSS(np.eye(2) * 1j, np.ones((2, 1)), np.ones((1, 2)), [[0.0]])],
+        "string": [_FakeSS("ab", np.ones((2, 1)), np.ones((1, 2)), [[0.0]])],
+        "1d_B": [_FakeSS(np.eye(2), np.ones(2), np.ones((1, 2)), [[0.0]])],
+        "nan": [_FakeSS(np.eye(2) * np.nan, np.ones((2, 1)), np.ones((1, 2)), [[0.0]])],
+        "bad_D": [_FakeSS(np.eye(2), np.ones((2, 1)), np.ones((1, 2)), np.ones((3, 3)))],
+        "str_dt": [_FakeSS(np.eye(2), np.ones((2, 1)), np.ones((1, 2)), [[0.0]], "1")],
+        "not_ss": [good[0], "x"], "empty": [], "scalar": 5, "string_list": "abc", "none": None,
+    }
+
+
+SS_LISTS = _statespace_lists()
+
+
+@settings(max_examples=100, **FAST)
+@given(which=mostly(st.sampled_from(["good", "continuous"]), st.sampled_from(sorted(SS_LISTS))),
+       nw=mostly(st.integers(0, 1), st.one_of(st.integers(-1, 2), hostile_scalar())),
+       with_output=mostly(st.booleans(), hostile_flag()))
+def test_from_statespace(which, nw, with_output):
+    CASES["PolytopicSystem.from_statespace"] += 1
+    s = outcome(lambda: lc.PolytopicSystem.from_statespace(SS_LISTS[which], nw=nw,
+                                                           with_output=with_output),
+                ("systems", "systems[0]", "systems[0].A", "systems[0].B", "systems[0].D",
+                 "systems[0].dt", "systems[1]", "systems[1].A", "nw", "with_output", "A",
+                 "A[1]", "dt"))
+    if s is None:
+        return
+    assert which in ("good", "continuous") and _int(nw, 0, 1)
+    assert isinstance(with_output, (bool, np.bool_))
+    assert _finite(*s.A) and s.nw == int(nw) and s.nu == 1 - int(nw)
+    assert (s.nz == 1) == bool(with_output)
+
+
+@settings(max_examples=120, **FAST)
+@given(Bp=mostly(matrix(2, 1), hostile_matrix(2, 1)),
+       Cq=mostly(matrix(1, 2), hostile_matrix(1, 2)),
+       Dqu=mostly(st.one_of(st.none(), matrix(1, 1)), hostile_matrix(1, 1)),
+       blocks=mostly(st.sampled_from([None, [1], (1,)]),
+                     st.one_of(st.lists(st.integers(-1, 2), max_size=2), hostile_scalar(),
+                               st.sampled_from([[1.5], [True], "1", [1, 0]]))),
+       C=mostly(st.one_of(st.none(), matrix(1, 2)), hostile_matrix(1, 2)),
+       dt=mostly(st.floats(0.01, 10), hostile_ts()))
+def test_uncertain_system(Bp, Cq, Dqu, blocks, C, dt):
+    CASES["UncertainSystem"] += 1
+    u = outcome(lambda: UncertainSystem(list(PLANT.A), list(PLANT.B2), Bp, Cq, Dqu, blocks, C,
+                                        dt),
+                ("Bp", "Cq", "Dqu", "blocks", "C", "dt"))
+    if u is None:
+        return
+    assert _mat(Bp, (2, 1)) is not None and _mat(Cq, (1, 2)) is not None and _pos(dt)
+    assert Dqu is None or _mat(Dqu, (1, 1)) is not None
+    assert blocks is None or list(u.blocks) == [1]
+    assert _finite(u.Bp, u.Cq, u.Dqu) and u.n_p == 1
+    A, B = u.perturbed([[1.0]], [0.5, 0.5])
+    assert _finite(A, B)
+
+
+TRIANGLES = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+
+
+@settings(max_examples=120, **FAST)
+@given(points=mostly(st.just(TRIANGLES), st.one_of(
+           hostile_matrix(4, 2, -1, 2),
+           st.just([[0.0, 0.0], [1e308, 0.0], [-1e308, 1.0], [0.0, 1.0]]),
+           st.just([[0, 0], [1, 0], [2, 0], [3, 0]]))),
+       cells=mostly(st.sampled_from([[(0, 1, 2), (1, 2, 3)], [(0, 1, 2, 3)], [(0, 1, 3)]]),
+                    st.one_of(st.lists(st.lists(st.integers(-1, 5), max_size=4), max_size=3),
+                              st.sampled_from([[(0, 1)], [(0, 0, 1)], [(0, 1.5, 2)],
+                                               [(True, 1, 2)], "012", []]),
+                              hostile_scalar())),
+       breakpoints=mostly(st.lists(st.floats(-5, 5), min_size=2, max_size=4).map(sorted),
+                          st.one_of(st.lists(st.floats(-5, 5), max_size=4),
+                                    hostile_matrix(3, 1),
+                                    st.sampled_from([[-1e308, 1e308], [0.0, 1e-320],
+                                                     [2.0, 1.0]]))))
+def test_partition(points, cells, breakpoints):
+    CASES["Partition"] += 1
+    p = outcome(lambda: Partition(points, cells), ("points", "cells", "cell"))
+    if p is not None:
+        pts = _mat(points, (None, 2))
+        assert pts is not None and p.n_rho == 2 and p.n_cells == len(cells) >= 1
+        for c in p.cells:                           # every corner inside its own cell
+            assert np.all(c.A_ineq @ c.corners.T <= c.b_ineq[:, None] + 1e-7 *
+                          (1 + np.abs(c.corners).max()))
+    g = outcome(lambda: Partition.grid_1d(breakpoints), ("breakpoints",))
+    if g is not None:
+        bp = _plain(breakpoints).ravel()
+        assert np.all(np.diff(bp) > 0) and g.n_cells == len(bp) - 1
+        lam = g.weights([0.5 * (bp[0] + bp[1])], 0)
+        assert _finite(lam) and abs(lam.sum() - 1) < 1e-12
+
+
+def _corner(rho):
+    return (np.array([[1.0 + 0.02 * rho, 0.1], [0.0, 0.9 - 0.1 * rho]]),
+            np.array([[0.05], [0.2 + 0.05 * rho]]))
+
+
+GOOD_CORNERS = [_corner(r) for r in (0.0, 1.0, 2.0)]
+CORNERS = {
+    "good": GOOD_CORNERS, "short": GOOD_CORNERS[:2], "nan": [GOOD_CORNERS[0],
+                                                             (np.eye(2) * np.nan, B_C),
+                                                             GOOD_CORNERS[2]],
+    "shape": [GOOD_CORNERS[0], (np.eye(3), B_C), GOOD_CORNERS[2]],
+    "bad_B": [GOOD_CORNERS[0], (np.eye(2), np.ones((3, 1))), GOOD_CORNERS[2]],
+    "single": [GOOD_CORNERS[0], (np.eye(2),), GOOD_CORNERS[2]],
+    "string": "ABC", "scalar": 5, "none": None, "complex": [(np.eye(2) * 1j, B_C)] * 3,
+}
+
+
+@settings(max_examples=120, **FAST)
+@given(corners=mostly(st.just("good"), st.sampled_from(sorted(CORNERS))),
+       transitions=mostly(st.sampled_from([None, [(0, 0), (1, 1), (0, 1)], [(1, 0)]]),
+                          st.one_of(st.lists(st.tuples(st.integers(-1, 3), st.integers(-1, 3)),
+                                             max_size=3),
+                                    st.sampled_from([[(0, 1.5)], [(True, 0)], [(0,)], ["ab"]]),
+                                    hostile_scalar())),
+       C=mostly(st.one_of(st.none(), matrix(1, 2)), hostile_matrix(1, 2)),
+       dt=mostly(st.floats(0.01, 10), hostile_ts()),
+       Bp=mostly(st.one_of(st.none(), matrix(2, 1, -0.1, 0.1)), hostile_matrix(2, 1)))
+def test_piecewise_polytopic_system(corners, transitions, C, dt, Bp):
+    CASES["PiecewisePolytopicSystem"] += 1
+    Cq = None if Bp is None else np.array([[1.0, 0.0]])
+    s = outcome(lambda: PiecewisePolytopicSystem(PART, CORNERS[corners], Bp=Bp, Cq=Cq, C=C,
+                                                 transitions=transitions, dt=dt),
+                ("partition", "corner_models", "corner_models[0].A", "corner_models[1].A",
+                 "corner_models[1].B", "corner_models[1]", "corner_models[0]",
+                 "corner_models[0].B", "Bp", "Cq", "C", "transitions", "transition",
+                 "transition cell index", "dt"))
+    if s is None:
+        return
+    assert corners == "good" and _pos(dt) and (C is None or _mat(C, (1, 2)) is not None)
+    assert s.transitions and all(0 <= i < 2 and 0 <= j < 2 for i, j in s.transitions)
+    A, B = s.evaluate([0.5])
+    assert _finite(A, B) and A.shape == (2, 2)
+
+
+# ------------------------------------------------------------------ LMI toolkit
+def hostile_terms():
+    return st.one_of(st.just([np.eye(2) * 0.1]), st.just([np.eye(2) * 0.1, np.ones((2, 2))]),
+                     st.lists(hostile_matrix(2, 2), min_size=1, max_size=2),
+                     st.just(np.ones((1, 2, 2))), hostile_scalar(), st.just("ab"))
+
+
+@settings(max_examples=150, **FAST)
+@given(A0=mostly(matrix(2, 2), hostile_matrix(2, 2)),
+       terms=mostly(st.sampled_from([[np.eye(2) * 0.1], [np.ones((2, 2))]]), hostile_terms()),
+       bounds=mostly(st.sampled_from([[(0.0, 1.0)], None]), st.one_of(
+           st.just([(-1.0, 1.0), (0.0, 2.0)]),
+           st.lists(st.tuples(_scalars(), _scalars()), max_size=2),
+           st.sampled_from([[(0.0, np.inf)], [(0.0, 1e308)], [(0, 1, 2)], [5.0]]),
+           hostile_scalar())),
+       points=st.one_of(st.none(), st.none(), st.just([[0.0], [1.0]]),
+                        hostile_matrix(3, 1), hostile_matrix(2, 2), st.just(np.zeros((0, 1)))))
+def test_affine_vertices(A0, terms, bounds, points):
+    CASES["lmi.affine_vertices"] += 1
+    V = outcome(lambda: affine_vertices(A0, terms, bounds=bounds, points=points),
+                ("A0", "terms", "terms[0]", "terms[1]", "bounds", "points"))
+    if V is None:
+        return
+    A = _mat(A0, (2, 2))
+    assert A is not None and (bounds is None) != (points is None)
+    T = [np.asarray(t, float) for t in terms]
+    if bounds is not None:
+        box = _mat(bounds, (None, 2))
+        assert box is not None and len(V) == 2 ** len(T)
+        first = box[:, 0]
+    else:
+        pts = _mat(points, (None, len(T)))
+        assert pts is not None and len(V) == pts.shape[0] >= 1
+        first = pts[0]
+    assert all(_finite(v) and v.shape == (2, 2) for v in V)
+    np.testing.assert_allclose(V[0], A + sum(r * t for r, t in zip(first, T, strict=True)))
+
+
+CONT_V = [A_C, np.array([[-1.0, 0.5], [0.0, -2.0]])]       # Hurwitz, common V exists
+DISC_V = [np.array([[0.5, 0.1], [0.0, 0.4]]), np.array([[0.3, 0.0], [0.2, 0.6]])]
+
+
+@settings(max_examples=40, **FAST)
+@given(vertices=mostly(st.just("matching"), st.one_of(
+           st.lists(hostile_matrix(2, 2), min_size=1, max_size=2),
+           st.sampled_from([[np.eye(2), np.eye(3)], [], "AB"]), hostile_scalar())),
+       continuous=mostly(st.booleans(), hostile_flag()),
+       decay=mostly(st.floats(0.0, 0.2), hostile_scalar()),
+       normalize=mostly(st.sampled_from(["min_cond", "min_trace"]),
+                        hostile_option(["min_cond", "min_trace"])))
+def test_quadratic_stability(vertices, continuous, decay, normalize):
+    CASES["lmi.quadratic_stability"] += 1
+    # "matching": stable vertices of the kind the flag asks for (so that a W exists)
+    matching = isinstance(vertices, str) and vertices == "matching"
+    V = (CONT_V if continuous is True else DISC_V) if matching else vertices
+    qs = outcome(lambda: quadratic_stability(V, continuous=continuous, decay=decay,
+                                             normalize=normalize),
+                 ("vertices", "vertices[0]", "vertices[1]", "continuous", "decay", "normalize"))
+    if qs is None:
+        return
+    assert isinstance(continuous, (bool, np.bool_)) and _real(decay) and float(decay) >= 0
+    assert normalize in ("min_cond", "min_trace")
+    W = qs.W
+    assert _finite(W) and qs.certificate.ok and qs.lambda_min >= 1 - 1e-6
+    for A in V:                                  # the certified inequality, re-checked here
+        A = np.asarray(A, float)
+        M = (A.T @ W + W @ A + 2 * qs.decay * W if continuous
+             else A.T @ W @ A - (1 - qs.decay) * W)
+        assert np.linalg.eigvalsh(0.5 * (M + M.T)).max() <= 1e-7 * np.abs(W).max()
+
+
+@pytest.fixture(scope="module")
+def hinf_design():
+    return hinf_state_feedback(SYS)
+
+
+def _real_type(v) -> bool:
+    """A real scalar type (not a boolean) that converts to a float (NaN/inf allowed)."""
+    if isinstance(v, np.ndarray) and v.ndim == 0:
+        v = v.item()
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, numbers.Real):
+        return False
+    try:
+        float(v)
+    except OverflowError:
+        return False
+    return True
+
+
+def _hinf_known(gamma, objective, X, scaling) -> bool:
+    """Inputs that still escape inside lmi/hinf.py (pinned by the xfail tests below)."""
+    if gamma is not None:
+        # refused properly: NaN and values <= 0; escapes: non-real types, bool, inf, > BIG
+        if not _real_type(gamma):
+            return True
+        g = float(gamma.item() if isinstance(gamma, np.ndarray) else gamma)
+        if not (np.isnan(g) or g <= 0 or g <= BIG):
+            return True
+    if isinstance(objective, np.ndarray) and objective.size != 1:
+        return True
+    a = _plain(X) if not isinstance(X, (tuple, lc.Polytope)) else None
+    if a is not None and a.size and np.abs(a).max() > 1e9:
+        return True                            # badly scaled / overflowing: a solver panic
+    return scaling is not None and not isinstance(scaling, Scaling)
+
+
+@settings(max_examples=25, **FAST)
+@given(gamma=mostly(st.one_of(st.none(), st.floats(0.7, 5.0)), hostile_scalar()),
+       objective=mostly(st.sampled_from([None, "gamma", "logdet", "trace"]),
+                        hostile_option(["gamma"])),
+       X=mostly(st.sampled_from([None, [5.0, 5.0], 5.0]), hostile_box(2, [[5.0, 5.0]])),
+       U=mostly(st.sampled_from([None, [1.0], 1.0]), hostile_box(1, [[1.0]])),
+       scaling=mostly(st.sampled_from([None, Scaling(1.0, 1.0, 1.0)]),
+                      st.sampled_from([Scaling(np.nan, 1.0, 1.0), Scaling(-1.0, 1.0, 1.0),
+                                       Scaling(1.0, 0.0, 1.0)])))
+def test_hinf_state_feedback(gamma, objective, X, U, scaling):
+    assume(not _hinf_known(gamma, objective, X, scaling))
+    # tiny state bounds: a correct InfeasibleError, but only after ~10 s of solver ladder
+    x = _plain(X) if not isinstance(X, (tuple, lc.Polytope)) else None
+    assume(x is None or x.size == 0 or np.abs(x).min() > 1e-6)
+    CASES["hinf_state_feedback"] += 1
+    d = outcome(lambda: hinf_state_feedback(SYS, gamma=gamma, objective=objective, X=X, U=U,
+                                            scaling=scaling),
+                ("gamma", "objective", "X", "U", "scaling", "scaling.sw", "X.A", "X.b", "U.A",
+                 "U.b"))
+    if d is None:
+        return
+    assert _finite(d.K, d.P) and d.K.shape == (1, 2) and d.certificate.ok
+    assert np.isfinite(d.gamma) and d.gamma > 0
+    if gamma is not None:
+        assert d.gamma <= float(gamma) * (1 + 1e-9)
+    # the certified bound is a bound of the closed loop: the analysis proves it again
+    assert l2_gain(SYS, d.K, hint=d) <= d.gamma * (1 + 1e-9)
+
+
+@settings(max_examples=20, **FAST)
+@given(K=st.one_of(st.just("design"), st.sampled_from([K_OK, [[-1.0, -1.0]]]),
+                   # invalid data only: a valid gain without a common storage is a correct
+                   # InfeasibleError after ~12 s of solver ladder (covered in test_lmi.py)
+                   # (K=None is valid: the open loop, unstable here, hence also ~10 s)
+                   hostile_matrix(1, 2).filter(lambda v: v is not None and
+                                               _mat(v, (1, 2)) is None)),
+       hint=st.one_of(st.none(), st.just("design"), st.sampled_from([5, "hint", K_OK])),
+       which=st.sampled_from(["l2_gain", "l2_gain_analysis"]))
+def test_l2_gain(hinf_design, K, hint, which):
+    CASES["l2_gain/l2_gain_analysis"] += 1
+    Kv = hinf_design.K if isinstance(K, str) else K
+    h = hinf_design if isinstance(hint, str) and hint == "design" else hint
+    f = l2_gain if which == "l2_gain" else (lambda s, k, hint: l2_gain_analysis(s, k,
+                                                                                 hint=hint).gamma)
+    g = outcome(lambda: f(SYS, Kv, hint=h), ("K", "hint"))
+    if g is None:
+        return
+    assert _mat(Kv, (1, 2)) is not None and (h is None or h is hinf_design)
+    assert np.isfinite(g) and g > 0
+    if isinstance(K, str):
+        assert g <= hinf_design.gamma * (1 + 1e-9)
+
+
+# ------------------------------------------------------------------ Algorithm 1 (4.3)
+@pytest.fixture(scope="module")
+def invariant():
+    return lc.max_d_invariant_set(SYS, K_OK, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W)
+
+
+@settings(max_examples=40, **FAST)
+@given(K=mostly(st.sampled_from([K_OK, K_A]),
+                 st.one_of(st.none(), hostile_matrix(1, 2, -1.0, 0.0))),
+       X=mostly(st.sampled_from([UNSTABLE_X, 5.0, lc.Polytope.box([-5, -5], [5, 5])]),
+                hostile_box(2, [UNSTABLE_X])),
+       U=mostly(st.sampled_from([None, UNSTABLE_U, 1.0]), hostile_box(1, [UNSTABLE_U])),
+       W=mostly(st.sampled_from([None, UNSTABLE_W, 0.3]), hostile_box(1, [UNSTABLE_W])),
+       eps=mostly(st.floats(1e-10, 1e-3), hostile_scalar()),
+       max_iter=mostly(st.sampled_from([500, 200]), st.one_of(st.integers(1, 50),
+                                                             hostile_scalar())))
+def test_max_d_invariant_set(K, X, U, W, eps, max_iter):
+    CASES["max_d_invariant_set"] += 1
+    res = outcome(lambda: lc.max_d_invariant_set(SYS, K, X=X, U=U, W=W, eps=eps,
+                                                  max_iter=max_iter),
+                  ("K", "X", "U", "W", "eps", "max_iter", "X.A", "X.b", "U.A", "U.b", "W.A",
+                   "W.b"))
+    if res is None:
+        return
+    assert _pos(eps) and _int(max_iter, 1) and res.converged
+    S = res.set
+    assert S.contains(np.zeros(2)) and _finite(S.A, S.b)
+    # the returned set is (ε-)invariant and inside the constraints: re-verified here
+    viol = lc.verify_d_invariant(S, SYS, K, W=W, X=X, U=U)
+    assert np.isfinite(viol) and viol <= float(eps) + 1e-9
+
+
+@settings(max_examples=60, **FAST)
+@given(S=mostly(st.sampled_from(["result", "set"]), st.sampled_from(["wrong_dim", "string",
+                                                                     "none"])),
+       K=mostly(st.sampled_from([K_OK, K_A]), st.one_of(st.none(),
+                                                        hostile_matrix(1, 2, -1.0, 0.0))),
+       W=mostly(st.sampled_from([UNSTABLE_W, None]), hostile_box(1, [0.3])),
+       X=mostly(st.sampled_from([None, UNSTABLE_X]), hostile_box(2, [UNSTABLE_X])),
+       U=mostly(st.sampled_from([None, UNSTABLE_U]), hostile_box(1, [UNSTABLE_U])))
+def test_verify_d_invariant(invariant, S, K, W, X, U):
+    CASES["verify_d_invariant"] += 1
+    s = {"result": invariant, "set": invariant.set, "wrong_dim": lc.Polytope.box([-1], [1]),
+         "string": "S", "none": None}[S]
+    v = outcome(lambda: lc.verify_d_invariant(s, SYS, K, W=W, X=X, U=U),
+                ("S", "K", "W", "X", "U", "X.A", "X.b", "U.A", "U.b", "W.A", "W.b"))
+    if v is None:
+        return
+    assert S in ("result", "set") and isinstance(v, float) and np.isfinite(v)
+    if K is K_OK and W is UNSTABLE_W and X is None and U is None:
+        assert v <= invariant.eps
+
+
+# ------------------------------------------------------------------ MPC (Chapter 3)
+def _kothare_known(kw) -> bool:
+    """Arguments that still escape inside mpc/kothare.py (pinned by the xfail tests below)."""
+    b = kw.get("backend", "ipm")
+    return (not isinstance(b, str) and isinstance(b, np.ndarray) and b.size != 1) or \
+        not isinstance(kw.get("multirate", False), (bool, np.bool_)) or \
+        kw.get("solvers") is not None or kw.get("solver_opts") is not None
+
+
+def mpc_kwargs():
+    return st.fixed_dictionaries({}, optional={
+        "u_max": mostly(st.sampled_from([1.0, [1.0]]),
+                        st.one_of(hostile_scalar(), st.just(1e200))),
+        "y_max": mostly(st.just([3.0]), st.one_of(hostile_scalar(), st.just(1e200))),
+        "C_y": mostly(st.just([[1.0, 0.0]]), hostile_matrix(1, 2)),
+        "u_norm": mostly(st.sampled_from(["componentwise", "euclidean"]),
+                         hostile_option(["componentwise", "euclidean"])),
+        "y_norm": mostly(st.sampled_from(["componentwise", "euclidean"]),
+                         hostile_option(["componentwise", "euclidean"])),
+        "X_diagonal": mostly(st.booleans(), hostile_flag()),
+        "x_scale": mostly(st.just([1.0, 2.0]), st.one_of(hostile_scalar(),
+                                                          st.just([1e200, 1.0]))),
+        "u_scale": mostly(st.sampled_from(["auto", [0.5]]), hostile_scalar()),
+        "gamma_scale": mostly(st.just(10.0), hostile_scalar()),
+        "backend": mostly(st.sampled_from(["cvxpy", "cvxpy", "ipm"]),
+                          st.one_of(hostile_scalar(), st.text(max_size=5))),
+    })
+
+
+def _check_mpc(m, kw):
+    """What a constructed RobustMPC may only be built from."""
+    for key in ("u_norm", "y_norm"):
+        assert kw.get(key, "componentwise") in ("componentwise", "euclidean")
+    assert isinstance(kw.get("X_diagonal", False), (bool, np.bool_))
+    assert kw.get("backend", "ipm") in ("ipm", "cvxpy")
+    assert _finite(m.Q1, m.R, m.Dx, m.Du) and np.all(m.Dx > 0) and np.all(m.Du > 0)
+    for b in (m.con.u_max, m.con.y_max):
+        assert b is None or (_finite(b) and np.all(b > 0) and np.all(b <= BIG))
+
+
+@settings(max_examples=60, **FAST)
+@given(Q1=mostly(st.just(np.eye(2)), st.one_of(hostile_matrix(2, 2, 0.0, 2.0),
+                                                st.sampled_from([-np.eye(2),
+                                                                 [[1.0, 2.0], [0.0, 1.0]]]))),
+       R=mostly(st.just([[0.1]]), st.one_of(hostile_matrix(1, 1, 0.01, 1.0),
+                                            st.sampled_from([[[1e308]], [[0.0]]]))),
+       kw=mpc_kwargs())
+def test_robust_mpc_construction(Q1, R, kw):
+    assume(not _kothare_known(kw))
+    CASES["RobustMPC()"] += 1
+    m = outcome(lambda: RobustMPC(PLANT, Q1, R, **kw),
+                ("Q1", "R", "u_max", "y_max", "C_y", "u_norm", "y_norm", "X_diagonal",
+                 "x_scale", "u_scale", "gamma_scale", "backend"))
+    if m is not None:
+        assert _mat(Q1, (2, 2)) is not None and _mat(R, (1, 1)) is not None
+        _check_mpc(m, kw)
+
+
+@settings(max_examples=40, **FAST)
+@given(M=mostly(st.integers(1, 5), hostile_scalar()),
+       ell=mostly(st.integers(0, 1), st.one_of(st.integers(0, 9), hostile_scalar())),
+       interpolate=mostly(st.just(False), hostile_flag()),
+       previous=mostly(st.sampled_from([None, True, False]), hostile_flag()),
+       deadline=mostly(st.one_of(st.none(), st.floats(0.01, 10)), hostile_scalar()),
+       injector=mostly(st.sampled_from([None, lambda k: None]),
+                       st.sampled_from(["infeasible", 5])),
+       extra=st.fixed_dictionaries({}, optional={
+           "backend": mostly(st.just("cvxpy"), st.one_of(hostile_scalar(),
+                                                         st.just(np.zeros((2, 2))))),
+           "solvers": mostly(st.just(["CLARABEL"]), st.one_of(
+               hostile_scalar(), st.sampled_from(["CLARABEL", [5], []]))),
+           "solver_opts": mostly(st.just({"CLARABEL": {}}), st.one_of(
+               hostile_scalar(), st.just({"CLARABEL": 5}))),
+           "multirate": hostile_flag(),
+           "u_max": mostly(st.just(1.0), hostile_scalar())}))
+def test_multirate_construction(M, ell, interpolate, previous, deadline, injector, extra):
+    CASES["MultirateMPC()"] += 1
+    extra = {"backend": "cvxpy", **extra}
+    m = outcome(lambda: MultirateMPC(PLANT, np.eye(2), [[0.1]], M=M, ell=ell,
+                                     interpolate=interpolate, previous_gain_lmis=previous,
+                                     deadline=deadline, fault_injector=injector, **extra),
+                ("M", "ell", "interpolate", "previous_gain_lmis", "deadline",
+                 "deadline (seconds)", "fault_injector", "backend", "solvers", "solver_opts",
+                 "multirate", "u_max"))
+    if m is None:
+        return
+    assert _int(M, 1) and _int(ell, 0, int(M)) and isinstance(interpolate, (bool, np.bool_))
+    assert previous is None or isinstance(previous, (bool, np.bool_))
+    assert deadline is None or _pos(deadline)
+    assert injector is None or callable(injector)
+    assert "multirate" not in extra and m.M == int(M) and m.ell == int(ell)
+    _check_mpc(m.base, extra)
+
+
+@settings(max_examples=80, **FAST)
+@given(sys=st.sampled_from(["plant"] * 5 + ["sys", "no_u", "string"]),
+       Q1=mostly(st.just(np.eye(2)), hostile_matrix(2, 2)),
+       R=mostly(st.just([[0.1]]), hostile_matrix(1, 1)),
+       u_max=mostly(st.sampled_from([None, 1.0]), hostile_scalar()),
+       du_max=mostly(st.sampled_from([None, 0.2]), hostile_scalar()),
+       y_max=mostly(st.sampled_from([None, [3.0]]), hostile_scalar()),
+       C_y=mostly(st.just([[1.0, 0.0]]), hostile_matrix(1, 2)),
+       upw=mostly(st.none(), hostile_matrix(1, 1)))
+def test_input_rate_augmentation(sys, Q1, R, u_max, du_max, y_max, C_y, upw):
+    # a system without B2 and an empty R: still a raw TypeError in mpc/kothare.py (xfail below)
+    assume(not (sys == "no_u" and np.shape(R) == (0, 0)))
+    CASES["input_rate_augmentation"] += 1
+    s = {"plant": PLANT, "sys": SYS, "no_u": lc.PolytopicSystem(A=list(SYS.A)),
+         "string": "PLANT"}[sys]
+    # "PolytopicSystem": the message for a non-system does not say "sys" (mpc/kothare.py,
+    # test_known_input_rate_augmentation_sys_message)
+    out = outcome(lambda: input_rate_augmentation(s, Q1, R, u_max=u_max, du_max=du_max,
+                                                  y_max=y_max, C_y=C_y, u_prev_weight=upw),
+                  ("sys", "Q1", "R", "u_max", "du_max", "y_max", "C_y", "u_prev_weight",
+                   "PolytopicSystem"))
+    if out is None:
+        return
+    aug, kw = out
+    assert sys in ("plant", "sys") and aug.nx == 3 and aug.nu == 1
+    assert _finite(*aug.A, *aug.B2, kw["Q1"], kw["R"])
+    for key in ("u_max", "y_max"):
+        assert kw[key] is None or (_finite(kw[key]) and np.all(kw[key] > 0))
+
+
+def _piecewise_known(u_max, y_max, deadline) -> bool:
+    """Arguments that still escape inside mpc/piecewise.py (pinned by the xfail tests below):
+    scalar bounds and the deadline are converted with float()/np.isfinite unchecked (strings,
+    complex, None, dicts, booleans), and a scalar y_max above BIG overflows in (3.43)."""
+    def scalar(v):
+        return np.isscalar(v) or np.ndim(v) == 0
+    if scalar(u_max) and not _real_type(u_max):
+        return True
+    if y_max is not None and scalar(y_max) and not (_real_type(y_max) and not
+                                                    abs(float(y_max)) > BIG):
+        return True
+    return deadline is not None and not _real_type(deadline)
+
+
+PW_SYS = PiecewisePolytopicSystem(PART, GOOD_CORNERS, C=np.array([[1.0, 0.0]]), dt=1.0)
+
+
+@settings(max_examples=40, **FAST)
+@given(pw=st.sampled_from(["ok"] * 6 + ["plant", "none"]),
+       Q1=mostly(st.just(np.eye(2)), hostile_matrix(2, 2, 0.0, 2.0)),
+       R=mostly(st.just([[0.1]]), hostile_matrix(1, 1, 0.01, 1.0)),
+       u_max=mostly(st.sampled_from([1.0, [1.0]]), st.one_of(hostile_scalar(),
+                                                            hostile_matrix(1, 1))),
+       y_max=mostly(st.sampled_from([None, 2.0]), hostile_scalar()),
+       C_y=mostly(st.none(), hostile_matrix(1, 2)),
+       deadline=mostly(st.one_of(st.none(), st.floats(0.01, 5)), hostile_scalar()))
+def test_piecewise_mpc_construction(pw, Q1, R, u_max, y_max, C_y, deadline):
+    assume(not _piecewise_known(u_max, y_max, deadline))
+    CASES["PiecewiseMPC()"] += 1
+    s = {"ok": PW_SYS, "plant": PLANT, "none": None}[pw]
+    m = outcome(lambda: PiecewiseMPC(s, Q1, R, u_max, y_max=y_max, C_y=C_y, deadline=deadline),
+                ("pw_sys", "Q1", "R", "u_max", "y_max", "C_y", "deadline"))
+    if m is None:
+        return
+    assert pw == "ok" and _mat(Q1, (2, 2)) is not None and _mat(R, (1, 1)) is not None
+    assert _finite(m.u_max) and np.all(m.u_max > 0)
+    assert m.y_max is None or (_finite(m.y_max) and np.all(m.y_max > 0))
+
+
+# ------------------------------------------------------------------ interpolation (Chapter 4)
+@pytest.fixture(scope="module")
+def ip_design():
+    return interpolation_design(SYS, [K_A, K_OK], UNSTABLE_X, UNSTABLE_U, UNSTABLE_W, lam=2.0,
+                                nested=True)
+
+
+def hostile_gains():
+    return st.one_of(
+        st.just([K_A, K_OK]), st.just([K_A, K_OK]), st.just([K_A, K_OK]),
+        st.sampled_from([[], [K_A, np.eye(2)], [K_A, K_OK * np.nan], [K_A, "x"], [K_A * 1j],
+                         [[[0.1, 0.2], [0.3]]], [np.array([[5.0, 5.0]])], np.stack([K_OK] * 2),
+                         K_OK, 5, "gains", None, iter([K_OK]), [K_OK, None], [[True, False]]]),
+        st.sampled_from([[K_OK], [K_A, K_A, K_OK], (K_A, K_OK)]),
+        # invalid data only (a valid gain without a certified ℓ2 gain costs ~12 s to refuse)
+        st.lists(hostile_matrix(1, 2).filter(lambda v: _mat(v, (1, 2)) is None), min_size=1,
+                 max_size=2))
+
+
+@settings(max_examples=12, **FAST)
+@given(gains=hostile_gains(), lam=mostly(st.just(2.0), st.one_of(hostile_scalar(),
+                                                                  st.just(0.5))),
+       X=mostly(st.just(UNSTABLE_X), hostile_box(2, [UNSTABLE_X])),
+       U=mostly(st.just(UNSTABLE_U), hostile_box(1, [UNSTABLE_U])),
+       W=mostly(st.just(UNSTABLE_W), hostile_box(1, [UNSTABLE_W])))
+def test_interpolating_controller_from_data(gains, lam, X, U, W):
+    CASES["InterpolatingController(sys, gains, ...)"] += 1
+    ic = outcome(lambda: InterpolatingController(SYS, gains, X=X, U=U, W=W, lam=lam),
+                 ("gains", "gains[0]", "gains[1]", "lam", "X", "U", "W", "X.A", "X.b", "U.A",
+                  "U.b", "W.A", "W.b"))
+    if ic is None:
+        return
+    assert _pos(lam) and float(lam) >= 1
+    top = ic.design.top
+    assert np.isfinite(top.gamma) and top.S_hat.contains(np.zeros(top.ext.sigma.nx))
+    assert _finite(*ic.design.gains) and len(ic.design.gains) == len(gains)
+
+
+@settings(max_examples=60, **FAST)
+@given(mode=hostile_option(["type1", "type2", "type3"]), outside=hostile_option(["raise",
+                                                                                  "type2"]),
+       design=st.sampled_from(["design", "design", "string", "system", "none"]),
+       storage=hostile_option(["remark41", "lemma44"]))
+def test_interpolating_controller_options(ip_design, mode, outside, design, storage):
+    CASES["InterpolatingController(design=...)"] += 1
+    d = {"design": ip_design, "string": "design", "system": SYS, "none": None}[design]
+    ic = outcome(lambda: InterpolatingController(design=d, mode=mode, outside=outside,
+                                                 storage=storage),
+                 ("mode", "outside", "design", "sys", "storage"))
+    if ic is None:
+        return
+    assert design == "design" and mode in ("type1", "type2", "type3")
+    assert outside in ("raise", "type2") and storage in ("remark41", "lemma44")
+    x = ic.reset([0.0, 0.0])
+    assert _finite(x) and ic.design is ip_design
+
+
+# ------------------------------------------------------------------ formation (Chapter 2)
+VEH = dict(a11=-130.0, a12=-3.0, a21=-1.5, a22=-145.0, b1=60.0, b2=80.0)
+PHYS = dict(m=1500.0, lf=1.2, lr=1.4, cf=5e4, cr=5e4, J=2500.0)
+V = VehicleParameters(**VEH)
+PATH_POINTS = [[0, 10, 20, 30, 40, 50], [0, 1, 0, -1, 0, 1]]
+PATH = ReferencePath(PATH_POINTS, quad_pieces=20)
+TARGETS = np.array([[0.0, 0.0], [-10.0, 5.0], [-10.0, -5.0]])
+POT = FormationPotential(TARGETS)
+
+
+@settings(max_examples=120, **FAST)
+@given(field=st.sampled_from(sorted(VEH)), value=st.one_of(st.floats(-200, 200),
+                                                           hostile_scalar()),
+       pfield=st.sampled_from(sorted(PHYS)), pvalue=st.one_of(st.floats(0.1, 1e5),
+                                                              hostile_scalar()))
+def test_vehicle_parameters(field, value, pfield, pvalue):
+    CASES["VehicleParameters"] += 1
+    v = outcome(lambda: VehicleParameters(**{**VEH, field: value}), (f"vehicle parameter {field}",
+                                                                      field))
+    if v is not None:
+        assert _real(value) and isinstance(getattr(v, field), float)
+        assert _finite(v.A, v.B, *v.affine("A3"))
+    p = outcome(lambda: VehicleParameters.from_physical(**{**PHYS, pfield: pvalue}),
+                (f"physical parameter {pfield}", pfield, "physical parameters"))
+    if p is not None:
+        assert _pos(pvalue) and _finite(*(getattr(p, k) for k in VEH))
+    outcome(lambda: V.affine(value), ("matrix", "name"))
+
+
+@settings(max_examples=80, **FAST)
+@given(points=st.one_of(st.just(PATH_POINTS), st.just(np.array(PATH_POINTS).T.tolist()),
+                        hostile_matrix(2, 4, -5, 5), st.just([[0, 0, 0, 0], [0, 0, 0, 0]]),
+                        st.just([[0, 1e308, -1e308, 1e308], [0, 1, 2, 3]]),
+                        st.just([[0, 1, 2], [0, 1, 2]])),
+       quad=st.one_of(st.integers(1, 30), hostile_scalar(), st.just(10 ** 9)),
+       s=st.one_of(st.floats(-10, 80), hostile_scalar()), n=st.one_of(st.integers(2, 50),
+                                                                       hostile_scalar()))
+def test_reference_path(points, quad, s, n):
+    CASES["ReferencePath"] += 1
+    p = outcome(lambda: ReferencePath(points, quad_pieces=quad), ("path points", "quad_pieces"))
+    if p is not None:
+        assert _int(quad, 1) and np.isfinite(p.length) and p.length > 0
+        assert _finite(p.evaluate(0.0).p)
+    pt = outcome(lambda: PATH.evaluate(s), ("s",))
+    if pt is not None:
+        assert _plain(s) is not None and _finite(pt.p, pt.phi, pt.c, pt.dc)
+    c = outcome(lambda: PATH.curvature(s), ("s",))
+    if c is not None:
+        assert _real(s) and _finite(*c)
+    b = outcome(lambda: PATH.curvature_bound(n), ("n",))
+    if b is not None:
+        assert _int(n, 2) and np.isfinite(b)
+
+
+@settings(max_examples=100, **FAST)
+@given(vs=st.one_of(st.floats(0, 30), hostile_scalar()), s0=st.one_of(st.floats(0, 10),
+                                                                        hostile_scalar()),
+       targets=st.one_of(st.just(TARGETS), hostile_matrix(3, 2, -20, 20),
+                         st.just([[0.0, 0.0], [0.0, 0.0]])),
+       pname=st.sampled_from(["d", "kV", "M", "m"]), pval=st.one_of(st.floats(0.1, 20),
+                                                                    hostile_scalar()),
+       g=st.one_of(st.floats(-2, 2), hostile_scalar()))
+def test_frame_potential_perturbation(vs, s0, targets, pname, pval, g):
+    CASES["FrameMotion/FormationPotential/OutputPerturbation"] += 1
+    fm = outcome(lambda: FrameMotion(vs=vs, s0=s0), ("vs", "s0"))
+    if fm is not None:
+        assert _real(vs) and _real(s0) and _finite(fm.s(0.0), fm.s_dot(1.0))
+    fp = outcome(lambda: FormationPotential(targets, **{pname: pval}),
+                 ("targets", f"potential parameter {pname}", pname))
+    if fp is not None:
+        assert _mat(targets, (None, 2)) is not None and _pos(pval)
+        assert np.isfinite(fp.value(fp.targets + 1.0))
+    op = outcome(lambda: OutputPerturbation(g1=g, g2=0.5), ("g1", "g2"))
+    if op is not None:
+        assert _real(g) and np.isfinite(op.gain)
+
+
+@settings(max_examples=100, **FAST)
+@given(which=st.sampled_from(["params", "path", "motion", "potential", "W", "k", "K",
+                              "gradient", "none"]),
+       value=st.one_of(hostile_scalar(), hostile_matrix(2, 2, 0.5, 2.0),
+                       st.sampled_from([np.eye(2), -np.eye(2), [0.1, 0.2], [[0, 1], [0, 2]]])))
+def test_formation_setup(which, value):
+    CASES["FormationSetup"] += 1
+    kw = dict(params=V, path=PATH, motion=FrameMotion(), potential=POT, W=np.eye(2))
+    if which != "none":
+        kw[which] = value
+    s = outcome(lambda: FormationSetup(**kw), (which, "k", "W", "K"))
+    if s is None:
+        return
+    assert which in ("W", "k", "K", "none") or (which == "gradient" and value is None)
+    assert _finite(s.W, s.Kmat) and np.linalg.eigvalsh(s.W)[0] > 0 and _pos(s.k)
+    if which == "k":
+        assert _pos(value)
+
+
+@settings(max_examples=60, **FAST)
+@given(v_min=st.one_of(st.floats(0.5, 5), hostile_scalar()),
+       v_max=st.one_of(st.floats(10, 30), hostile_scalar()),
+       embedding=hostile_option(["box", "polytope"]),
+       n_tangents=st.one_of(st.integers(2, 8), hostile_scalar(), st.just(10 ** 9)),
+       W=st.one_of(st.just(np.eye(2)), hostile_matrix(2, 2, 0.5, 2.0)),
+       n=st.one_of(st.integers(1, 100), hostile_scalar(), st.just(10 ** 9)),
+       vertices=st.one_of(st.none(), hostile_matrix(3, 2, 0.0, 1.0)),
+       v=st.one_of(st.floats(0.5, 30), hostile_scalar(), st.just([1.0, 1e-160])))
+def test_rho_embedding_lambda_star_error_matrix(v_min, v_max, embedding, n_tangents, W, n,
+                                                vertices, v):
+    CASES["rho_embedding/lambda_star/error_matrix"] += 1
+    e = outcome(lambda: rho_embedding(v_min, v_max, embedding, n_tangents),
+                ("v_min", "v_max", "embedding", "n_tangents"))
+    if e is not None:
+        assert _pos(v_min) and _pos(v_max) and float(v_min) < float(v_max)
+        assert embedding in ("box", "polytope") and _finite(e) and e.shape[1] == 2
+    ls = outcome(lambda: lambda_star(W, V, v_min=1.0, v_max=25.0, n=n, vertices=vertices),
+                 ("W", "n", "vertices", "params"))
+    if ls is not None:
+        assert _mat(W, (2, 2)) is not None and np.isfinite(ls) and _int(n, 1)
+    m = outcome(lambda: error_matrix(V, v), ("v",))
+    if m is not None:
+        assert _plain(v) is not None and np.all(_plain(v) > 0) and _finite(m)
+
+
+@settings(max_examples=15, **FAST)
+@given(params=st.sampled_from(["veh"] * 5 + ["string"]),
+       v_min=mostly(st.floats(0.5, 5.0), hostile_scalar()),
+       K=mostly(st.sampled_from([None, [0.0, -5.0]]), hostile_matrix(2, 2)),
+       normalize=mostly(st.sampled_from(["min_cond", "min_trace"]),
+                        hostile_option(["min_cond", "min_trace"])),
+       scale=mostly(st.floats(0.1, 10.0), hostile_scalar()))
+def test_error_certificate(params, v_min, K, normalize, scale):
+    CASES["error_certificate"] += 1
+    p = V if params == "veh" else "V"
+    c = outcome(lambda: error_certificate(p, v_min=v_min, K=K, normalize=normalize,
+                                          scale=scale),
+                ("params", "v_min", "K", "normalize", "scale"))
+    if c is None:
+        return
+    assert params == "veh" and _pos(v_min) and _pos(scale)
+    assert normalize in ("min_cond", "min_trace")
+    assert _finite(c.W) and c.lambda_min > 0 and c.lambda_star > 0
+
+
+@settings(max_examples=80, **FAST)
+@given(k=st.one_of(st.floats(0.1, 5), hostile_scalar()), ls=st.one_of(st.floats(0.1, 5),
+                                                                       hostile_scalar()),
+       vm=st.one_of(st.floats(1, 30), hostile_scalar(), st.just([]), st.just([1.0, np.nan])),
+       lw=st.one_of(st.floats(1, 30), hostile_scalar()))
+def test_robustness_bound(k, ls, vm, lw):
+    CASES["robustness_bound"] += 1
+    r = outcome(lambda: robustness_bound(k, ls, vm, lw),
+                ("k", "lambda_star", "v_max", "lambda_max_W"))
+    if r is not None:
+        assert _pos(k) and _pos(ls) and _plain(vm) is not None and _plain(lw) is not None
+        assert _finite(r.alpha, r.gamma, r.gamma_delta_max) and r.gamma_delta_max > 0
+
+
+SETUP = FormationSetup(params=V, path=PATH, motion=FrameMotion(), potential=POT, W=np.eye(2))
+X0 = np.zeros((3, 6))
+X0[:, 0], X0[:, 1], X0[:, 3] = TARGETS[:, 0] + 5.0, TARGETS[:, 1], 13.0
+
+
+@settings(max_examples=60, **FAST)
+@given(key=st.sampled_from(["x0", "t_end", "z3c0", "t_eval", "n_eval", "rtol", "atol",
+                            "method", "v_floor", "v_ceiling", "max_step", "perturbation",
+                            "reference_rhs", "max_rhs_evals", "setup", "none"]),
+       value=st.one_of(hostile_scalar(), hostile_matrix(3, 2, -1, 1),
+                       st.sampled_from([[0.0, 0.01, 0.02], [0.02, 0.0], [], "RK23", "bogus",
+                                        X0 * np.nan, np.zeros((3, 6)),
+                                        OutputPerturbation(0.1, 0.1)])))
+def test_simulate_formation(key, value):
+    # a valid but absurd estimator state (|z3c| of 1e3 and more) makes the loop stiff: it
+    # runs into the evaluation budget after seconds (test_simulation_budget), too slow here
+    z = _plain(value) if key == "z3c0" else None
+    assume(z is None or z.size == 0 or np.abs(z).max() <= 10)
+    CASES["simulate_formation"] += 1
+    kw = dict(x0=X0, t_end=0.02, n_eval=3)
+    setup = SETUP
+    if key == "setup":
+        setup = value
+    elif key == "t_end" and _real(value) and float(value) > 0.05:
+        return                                   # a valid (long) horizon: nothing to refuse
+    elif key != "none":
+        kw[key] = value
+    run = outcome(lambda: simulate_formation(setup, **kw),
+                  (key, "initial speed v(0)", "x0", "z3c0"))
+    if run is None:
+        return
+    assert run.status in ("ok", "speed_floor", "speed_ceiling", "failed")
+    assert _finite(run.x, run.z3c, run.t)
+
+
+@pytest.mark.timeout(60)
+def test_simulation_budget():
+    """A diverging, stiff loop stops at its evaluation budget with NotConvergedError (before,
+    the step size collapsed and the call never returned)."""
+    z = np.array([[3.9e16, -2.3e16], [1e-99, 3.8e174], [-2.3e16, 9e15]])
+    with pytest.raises(NotConvergedError, match="max_rhs_evals"):
+        simulate_formation(SETUP, X0, 0.02, z3c0=z, n_eval=3, max_rhs_evals=2000)
+    with pytest.raises(lc.ArgumentError, match="t_end"):
+        simulate_formation(SETUP, X0, 1e308)
+    with pytest.raises(lc.ArgumentError, match="max_step"):
+        simulate_formation(SETUP, X0, 1.0, max_step=1e-300)
+
+
+# ------------------------------------------------------------------ command line
+@pytest.fixture(scope="module")
+def cli(tmp_path_factory):
+    """The CLI with every expensive computation replaced by a sentinel that fails the test:
+    a hostile argument must be refused before anything runs. Runs in a scratch folder."""
+    from typer.testing import CliRunner
+
+    import lpvctrl.bench as bench_mod
+    import lpvctrl.campaign as camp
+    from lpvctrl import cases
+    from lpvctrl.cli import app
+    from lpvctrl.export import Type1Law
+    from lpvctrl.io import save_design
+
+    class Ran(BaseException):
+        pass
+
+    def ran(*a, **k):
+        raise Ran("a computation started although an argument was hostile")
+
+    d = tmp_path_factory.mktemp("cli")
+    (d / "dir").mkdir()
+    (d / "dir.json").mkdir()
+    os.mkfifo(d / "fifo")
+    os.mkfifo(d / "fifo.json")
+    (d / "file").write_text("x")
+    (d / "garbage.json").write_text("{not json")
+    law = save_design(Type1Law([np.eye(2) * 0.5], [np.ones((2, 1))],
+                               [np.array([[-0.1, -0.2]])]), d / "law")
+    real_make = camp.make_campaign
+
+    def make_unknown_only(name, *a, **k):
+        # an unknown name must be refused by make_campaign itself; a known one must never
+        # get this far with a hostile option
+        if name in CLI_TAKEN:
+            ran()
+        return real_make(name, *a, **k)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.chdir(d)
+        mp.setattr(bench_mod, "run_all", ran)
+        mp.setattr(camp, "make_campaign", make_unknown_only)
+        mp.setattr(camp, "run_campaign", ran)
+        for name in cases.available():
+            mod = cases.load(name)
+            mp.setattr(mod, "run", ran)
+            if hasattr(mod, "design"):
+                mp.setattr(mod, "design", ran)
+        yield dict(runner=CliRunner(), app=app, dir=d, law=law, known=cases.available())
+
+
+def _taken_names() -> list[str]:
+    from lpvctrl import cases
+    from lpvctrl.campaign import available_campaigns
+
+    return ["all", *cases.available(), *available_campaigns()]
+
+
+#: Every name a command would run (never drawn as an "unknown" name).
+CLI_TAKEN = _taken_names()
+#: Hostile values per kind of path option (each refused before any computation).
+BAD_OUT = ["", " ", "fifo", "file", "fifo/sub", "file/sub"]
+BAD_SAVE = ["", " ", "fifo", "fifo/x", "file/sub", "dir"]   # fifo.json is a FIFO, dir.json a dir
+BAD_FILE = ["", " ", "fifo", "dir", "dir.json", "fifo/x.json", "file/sub.json"]
+BAD_NUMBERS = {"--runs": ["nan", "inf", "-1", "0", "1.5", "abc", "", "1" + "0" * 30],
+               "--workers": ["-1", "nan", "1000000", "abc", ""],
+               "--seed": ["-1", "nan", "1.5", ""], "--chunk-size": ["0", "-3", "nan", "x"],
+               "--connect-timeout": ["nan", "inf", "-inf", "0", "-1", "abc", "1e400"],
+               "--scheduler": ["", "tcp://", "http://h:1", "tcp://h:0", "tcp://h:99999", "h"]}
+
+
+def _command(draw_name, kind, value, known):
+    if kind == "reproduce-case":
+        return ["reproduce", value, "--out", "o"]
+    if kind == "reproduce-out":
+        return ["reproduce", known[0], "--out", value]
+    if kind == "design-case":
+        return ["design", value, "--save", "d.json"]
+    if kind == "design-save":
+        return ["design", known[1], "--save", value]
+    if kind == "export-file":
+        return ["export", "c", value, "--out", "c"]
+    if kind == "export-out":
+        return ["export", "c", "law.json", "--out", value]
+    if kind == "export-prefix":
+        return ["export", "c", "law.json", "--out", "c", "--prefix", value]
+    if kind == "campaign-case":
+        return ["campaign", value, "--out", "camp"]
+    if kind == "campaign-out":
+        return ["campaign", known[1], "--out", value]
+    if kind.startswith("campaign--"):
+        return ["campaign", draw_name, kind[len("campaign"):], value, "--out", "camp"]
+    if kind == "bench-json":
+        return ["bench", "--json", value]
+    return ["bench", "--markdown", value]
+
+
+@st.composite
+def hostile_command(draw):
+    known = ["unstable-lpv", "pressurizer"]
+    taken = set(CLI_TAKEN)
+    name = st.text(max_size=8).filter(lambda s: s not in taken and not s.startswith("-"))
+    kinds = ["reproduce-case", "reproduce-out", "design-case", "design-save", "export-file",
+             "export-out", "export-prefix", "campaign-case", "campaign-out", "bench-json",
+             "bench-markdown"] + [f"campaign{k}" for k in BAD_NUMBERS]
+    kind = draw(st.sampled_from(kinds))
+    if kind.endswith("-case"):
+        value = draw(name)
+    elif kind.startswith("campaign--"):
+        value = draw(st.sampled_from(BAD_NUMBERS[kind[len("campaign"):]]))
+    elif kind == "export-file":
+        value = draw(st.sampled_from(["", "missing.json", "dir.json", "fifo.json", "file",
+                                      "garbage.json", "dir/", "fifo"]))
+    elif kind == "export-prefix":
+        value = draw(st.sampled_from(["", "1abc", "a b", "a-b", "é", "x;y", "a\x00"]))
+    elif kind == "design-save":
+        value = draw(st.sampled_from(BAD_SAVE))
+    elif kind.startswith("bench"):
+        value = draw(st.sampled_from(BAD_FILE))
+    else:
+        value = draw(st.sampled_from(BAD_OUT))
+    return _command(draw(st.sampled_from(known)), kind, value, known), kind, value
+
+
+@settings(max_examples=80, **FAST)
+@given(cmd=hostile_command())
+def test_cli_hostile_arguments(cli, cmd):
+    args, kind, value = cmd
+    CASES[f"cli {args[0]}"] += 1
+    r = cli["runner"].invoke(cli["app"], args)
+    out = r.output
+    assert "Traceback" not in out, out
+    assert r.exception is None or isinstance(r.exception, SystemExit), \
+        f"{args}: {type(r.exception).__name__}: {r.exception}"
+    assert r.exit_code == 2, (args, r.exit_code, out)
+    errors = [ln for ln in out.splitlines() if ln.startswith("error:")]
+    if errors:                                       # our own refusal: one line, naming it
+        assert len(errors) == 1, out
+        line = errors[0]
+        opt = args[args.index(value) - 1] if value in args[1:] else ""
+        assert (opt.startswith("-") and opt in line) or repr(value) in line or \
+            (value.strip() and value.rstrip("/") in line) or \
+            (not value.strip() and "is empty" in line), (args, line)
+    else:                                            # click's usage error for a bad type
+        assert "Usage:" in out and ("Invalid value" in out or "Error" in out), out
+
+
+# ------------------------------------------------------------------ known escapes (xfail)
+def _refused(fn) -> None:
+    """``fn`` raises an LpvError; any other exception (or none) is an AssertionError."""
+    try:
+        fn()
+    except LpvError:
+        return
+    except BaseException as exc:  # noqa: BLE001 - also a solver's PanicException
+        if isinstance(exc, (KeyboardInterrupt, SystemExit)):
+            raise
+        raise AssertionError(f"raw {type(exc).__name__}: {exc}"[:300]) from None
+    raise AssertionError("accepted")
+
+
+HINF = "lmi/hinf.py (not edited here): "
+
+
+@pytest.mark.xfail(strict=True, reason=HINF + "hinf_state_feedback/l2_gain do not check that "
+                   "sys is a PolytopicSystem: AttributeError")
+@pytest.mark.parametrize("fn", ["hinf_state_feedback", "l2_gain", "l2_gain_analysis"])
+def test_known_hinf_sys_not_a_system(fn):
+    f = {"hinf_state_feedback": lambda: hinf_state_feedback("sys"),
+         "l2_gain": lambda: l2_gain("sys", K_OK),
+         "l2_gain_analysis": lambda: l2_gain_analysis(None, K_OK)}[fn]
+    _refused(f)
+
+
+@pytest.mark.xfail(strict=True, reason=HINF + "_hinf_core converts gamma with float(): "
+                   "'abc' -> ValueError, 1j/[1]/dict -> TypeError, 10**400 -> OverflowError, "
+                   "'1.5' and True accepted silently")
+@pytest.mark.parametrize("gamma", ["abc", 1j, [1.0], 10 ** 400, "1.5", True],
+                         ids=["str", "complex", "list", "bigint", "numeric-str", "bool"])
+def test_known_hinf_gamma_type(gamma):
+    _refused(lambda: hinf_state_feedback(SYS, gamma=gamma, objective="trace", X=UNSTABLE_X))
+
+
+@pytest.mark.xfail(strict=True, reason=HINF + "gamma=inf passes `gamma > 0`; gamma=1e300 "
+                   "overflows in gamma**2 (OverflowError); inf reaches Clarabel: a Rust "
+                   "PanicException (a BaseException)")
+@pytest.mark.parametrize("gamma", [1e300, np.inf], ids=["huge", "inf"])
+def test_known_hinf_gamma_not_finite(gamma):
+    _refused(lambda: hinf_state_feedback(SYS, gamma=gamma, objective="trace", X=UNSTABLE_X))
+
+
+@pytest.mark.xfail(strict=True, reason=HINF + "X bounds of ~1e10 and more (squared into the "
+                   "LMI data; inf above ~1.3e154) make Clarabel panic, and solve_verified "
+                   "(lmi/core.py) lets the PanicException (a BaseException) through. (U bounds "
+                   "that large give a misleading InfeasibleError instead.)")
+@pytest.mark.parametrize("bound", [1e12, 1e300])
+def test_known_hinf_huge_state_bounds(bound):
+    _refused(lambda: hinf_state_feedback(SYS, X=[bound, bound]))
+
+
+@pytest.mark.xfail(strict=True, reason=HINF + "scaling is not checked to be a Scaling "
+                   "(AttributeError), nor its fields real (TypeError in np.isfinite); an "
+                   "ndarray objective fails the `in` test (ValueError)")
+@pytest.mark.parametrize("kw", [dict(scaling=1.0), dict(scaling=Scaling("a", 1.0, 1.0)),
+                                dict(objective=np.zeros(2))],
+                         ids=["scaling-float", "scaling-str-field", "objective-array"])
+def test_known_hinf_scaling_objective(kw):
+    _refused(lambda: hinf_state_feedback(SYS, **kw))
+
+
+KOTHARE = "mpc/kothare.py (not edited here): RobustMPC.__init__ "
+
+
+@pytest.mark.xfail(strict=True, reason=KOTHARE + "checks backend with `not in` (an ndarray: "
+                   "ValueError), converts multirate with bool() (any object accepted), "
+                   "solvers with list() (TypeError for a number, a string read letter by "
+                   "letter) and solver_opts with .items() (AttributeError)")
+@pytest.mark.parametrize("kw", [dict(backend=np.zeros(2)), dict(multirate="no"),
+                                dict(solvers=5), dict(solvers="CLARABEL"),
+                                dict(solver_opts=5)],
+                         ids=["backend-array", "multirate-str", "solvers-int", "solvers-str",
+                              "solver_opts-int"])
+def test_known_robust_mpc_options(kw):
+    _refused(lambda: RobustMPC(PLANT, np.eye(2), [[0.1]], u_max=1.0, **kw))
+
+
+@pytest.mark.xfail(strict=True, reason="mpc/kothare.py (not edited here): "
+                   "input_rate_augmentation zips sys.A with sys.B2 unchecked: a system "
+                   "without B2 (and R of shape (0, 0)) -> TypeError")
+def test_known_input_rate_augmentation_without_input():
+    _refused(lambda: input_rate_augmentation(lc.PolytopicSystem(A=list(SYS.A)), np.eye(2),
+                                             np.zeros((0, 0))))
+
+
+@pytest.mark.xfail(strict=True, reason="mpc/kothare.py (not edited here): "
+                   "input_rate_augmentation refuses a non-system with 'input_rate_augmentation "
+                   "needs a PolytopicSystem', which does not name the argument sys")
+def test_known_input_rate_augmentation_sys_message():
+    with pytest.raises(LpvError, match=r"(?<![A-Za-z_])sys(?![A-Za-z_])"):
+        input_rate_augmentation("PLANT", np.eye(2), [[0.1]])
+
+
+PIECEWISE = "mpc/piecewise.py (not edited here): PiecewiseMPC.__init__ "
+
+
+@pytest.mark.xfail(strict=True, reason=PIECEWISE + "_bound converts scalar u_max/y_max with "
+                   "np.asarray(v, float): 'abc' -> ValueError, 1j -> TypeError, 10**400 -> "
+                   "OverflowError, '1.5'/True accepted; y_max=1e200 overflows in (3.43) "
+                   "(OverflowError)")
+@pytest.mark.parametrize("kw", [dict(u_max="abc"), dict(u_max=1j), dict(u_max=10 ** 400),
+                                dict(u_max="1.5"), dict(u_max=True),
+                                dict(u_max=1.0, y_max=1e200)],
+                         ids=["str", "complex", "bigint", "numeric-str", "bool", "y_max-huge"])
+def test_known_piecewise_bounds(kw):
+    u_max = kw.pop("u_max")
+    _refused(lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], u_max, **kw))
+
+
+@pytest.mark.xfail(strict=True, reason=PIECEWISE + "deadline/x_tol/margin are compared or "
+                   "converted unchecked (TypeError/ValueError for strings, None, lists; True "
+                   "accepted); solvers=5 -> TypeError in list()")
+@pytest.mark.parametrize("kw", [dict(deadline="1"), dict(deadline=True), dict(x_tol=None),
+                                dict(x_tol="a"), dict(margin="x"), dict(solvers=5)],
+                         ids=["deadline-str", "deadline-bool", "x_tol-None", "x_tol-str",
+                              "margin-str", "solvers-int"])
+def test_known_piecewise_options(kw):
+    _refused(lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], 1.0, **kw))
+
+
+# ------------------------------------------------------------------ regression examples
+def test_fixed_escapes_are_refused_with_the_argument_named(tmp_path):
+    """One deterministic example per escape fixed with this module (the properties above
+    find them too, but not on every run)."""
+    cases = [
+        (lambda: lc.zoh(A_C, B_C, "abc"), "Ts"),
+        (lambda: lc.zoh(A_C, B_C, True), "Ts"),
+        (lambda: lc.euler(A_C, B_C, 10 ** 400), "Ts"),
+        (lambda: lc.zoh(np.eye(2) * 10.0, B_C, 700.0), "overflows"),
+        (lambda: lc.discretize_polytopic("sys", 0.1), "sys"),
+        (lambda: lc.discretize_polytopic(CSYS, 0.1, method=[1]), "method"),
+        (lambda: lc.css(None, PART, 0.1), "family"),
+        (lambda: lc.css(_family, "PART", 0.1), "partition"),
+        (lambda: lc.css(_bad_family("grows"), PART, 0.1), "family"),
+        (lambda: lc.css_interpolation_error(_family, PW_CSS, 0.5 * np.ones((2, 2))), "samples"),
+        (lambda: lc.css_interpolation_error(_family, PW_CSS, ["a"]), "samples"),
+        (lambda: SYS.closed_loop([[1.5e308, 1.5e308]]), "K"),
+        (lambda: lc.PolytopicSystem.from_statespace(SS_LISTS["complex"]), "systems[0].A"),
+        (lambda: lc.PolytopicSystem.from_statespace(SS_LISTS["1d_B"]), "systems[0].B"),
+        (lambda: lc.PolytopicSystem.from_statespace(SS_LISTS["good"], with_output=np.ones(2)),
+         "with_output"),
+        (lambda: PiecewisePolytopicSystem(PART, GOOD_CORNERS, transitions=5), "transitions"),
+        (lambda: PiecewisePolytopicSystem(PART, GOOD_CORNERS, transitions=[]), "transitions"),
+        (lambda: PiecewisePolytopicSystem.from_function(PART, None), "model"),
+        (lambda: Partition.grid_1d([-1e308, 1e308]), "points"),
+        (lambda: lc.PolytopicSystem(A=[[True, 0.5], [0.0, 1.0]]), "A"),
+        (lambda: affine_vertices(A_C, 5, bounds=[(0, 1)]), "terms"),
+        (lambda: affine_vertices(A_C, [A_C], bounds=[(0, np.inf)]), "bounds"),
+        (lambda: affine_vertices(A_C, [A_C * 1e307], bounds=[(0, 100.0)]), "overflow"),
+        (lambda: quadratic_stability(5), "vertices"),
+        (lambda: quadratic_stability(CONT_V, decay="abc"), "decay"),
+        (lambda: quadratic_stability(CONT_V, continuous=np.ones(2)), "continuous"),
+        (lambda: quadratic_stability(CONT_V, normalize=np.ones(2)), "normalize"),
+        (lambda: RobustMPC(PLANT, np.eye(2), [[0.1]], u_norm=np.ones(2)), "u_norm"),
+        (lambda: RobustMPC(PLANT, np.eye(2), [[0.1]], X_diagonal="no"), "X_diagonal"),
+        (lambda: RobustMPC(PLANT, np.eye(2), [[0.1]], y_max=1e200, C_y=[[1.0, 0.0]]),
+         "y_max"),
+        (lambda: MultirateMPC(PLANT, np.eye(2), [[0.1]], solvers="CLARABEL"), "solvers"),
+        (lambda: MultirateMPC(PLANT, np.eye(2), [[0.1]], multirate=True), "multirate"),
+        (lambda: MultirateMPC(PLANT, np.eye(2), [[0.1]], backend=np.zeros(2)), "backend"),
+        (lambda: InterpolatingController(SYS, 5, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W,
+                                         lam=2.0), "gains"),
+        (lambda: VehicleParameters(**{**VEH, "a11": "1"}), "a11"),
+        (lambda: VehicleParameters.from_physical(**{**PHYS, "lf": 1e308}), "physical"),
+        (lambda: ReferencePath(PATH_POINTS, quad_pieces=1e308), "quad_pieces"),
+        (lambda: ReferencePath([[0, 1e308, -1e308, 1e308], [0, 1, 2, 3]]), "path points"),
+        (lambda: FormationPotential(TARGETS, d="abc"), "d"),
+        (lambda: FormationPotential([[0, 0], [1]]), "targets"),
+        (lambda: FormationSetup(params=V, path=PATH, motion=FrameMotion(), potential=POT,
+                                W=np.eye(2), k="1"), "k"),
+        (lambda: FormationSetup(params="V", path=PATH, motion=FrameMotion(), potential=POT,
+                                W=np.eye(2)), "params"),
+        (lambda: rho_embedding(1.0, 25.0, np.ones(2)), "embedding"),
+        (lambda: lambda_star("W", V), "W"),
+        (lambda: robustness_bound("1", 1.0, 25.0, 2.0), "k"),
+        (lambda: error_matrix(V, 1e-160), "v"),
+        (lambda: simulate_formation(SETUP, X0, 0.02, method="bogus"), "method"),
+        (lambda: simulate_formation(SETUP, X0, 0.02, t_eval=[]), "t_eval"),
+        (lambda: simulate_formation(SETUP, X0, 0.02, n_eval=10 ** 9), "n_eval"),
+        (lambda: lc.max_d_invariant_set(SYS, K_OK, X=UNSTABLE_X, eps=10 ** 400), "eps"),
+    ]
+    for k, (fn, word) in enumerate(cases):
+        with pytest.raises(LpvError) as info:
+            fn()
+            pytest.fail(f"case {k} ({word!r}) was accepted")
+        assert word in str(info.value), (k, word, str(info.value))
+
+
+# ------------------------------------------------------------------ coverage of the run
+MIN_CASES = {
+    "zoh": 40, "euler": 40, "discretize_polytopic": 40, "css": 40,
+    "css_interpolation_error": 40, "PolytopicSystem.closed_loop/check_gain": 80,
+    "PolytopicSystem.vertex/evaluate": 60, "PolytopicSystem.from_statespace": 50,
+    "UncertainSystem": 60, "Partition": 60, "PiecewisePolytopicSystem": 60,
+    "lmi.affine_vertices": 80, "lmi.quadratic_stability": 20, "hinf_state_feedback": 8,
+    "l2_gain/l2_gain_analysis": 10, "max_d_invariant_set": 20, "verify_d_invariant": 30,
+    "RobustMPC()": 20, "MultirateMPC()": 20, "input_rate_augmentation": 40,
+    "PiecewiseMPC()": 15, "InterpolatingController(sys, gains, ...)": 8,
+    "InterpolatingController(design=...)": 30, "VehicleParameters": 60, "ReferencePath": 40,
+    "FrameMotion/FormationPotential/OutputPerturbation": 50, "FormationSetup": 50,
+    "rho_embedding/lambda_star/error_matrix": 30, "error_certificate": 8,
+    "robustness_bound": 40, "simulate_formation": 30, "cli reproduce": 5, "cli design": 5,
+    "cli export": 5, "cli campaign": 10, "cli bench": 3,
+}
+
+
+def test_zz_every_entry_point_was_exercised():
+    """Runs last (file order): hypothesis really generated cases for every entry point."""
+    print("\nhostile cases per entry point:")
+    for k, v in sorted(CASES.items()):
+        print(f"  {k:48s} {v}")
+    print("calls that succeeded (verified), per test:")
+    for k, v in sorted(SUCCEEDED.items()):
+        print(f"  {k:48s} {v}")
+    if not CASES:
+        pytest.skip("run together with the property tests above")
+    for k, n in MIN_CASES.items():
+        assert CASES[k] >= n, (k, CASES[k])
