@@ -13,11 +13,10 @@ a solver) or a NaN in an output fails the test; pytest-timeout bounds every test
 The on-line laws, :func:`lpvctrl.io.load_design` and :class:`Polytope` are covered elsewhere
 (tests/test_hostile_online.py, tests/test_io.py, tests/test_sets_*.py).
 
-Escapes that remain inside modules this change does not touch (``lmi/hinf.py``,
-``mpc/kothare.py``, ``mpc/piecewise.py``) are excluded from the properties by the predicates
-``_hinf_known``, ``_kothare_known`` and ``_piecewise_known`` and pinned by the
-``xfail(strict=True)`` regression tests at the end: when one is fixed its test XPASSes (and
-fails, being strict), so the exclusion is removed with the xfail marker.
+Every escape found by these properties is fixed in the library and pinned by a deterministic
+regression example (``test_fixed_escapes_are_refused_with_the_argument_named``,
+``test_solver_layer_escape_is_refused``, ``test_cli_regressions``): no input class is excluded
+from a property because it still escapes.
 
 ``CASES`` counts the examples per entry point; the last test checks every entry point got its
 share and prints the counts (``-s``).
@@ -667,21 +666,18 @@ def _real_type(v) -> bool:
     return True
 
 
-def _hinf_known(gamma, objective, X, scaling) -> bool:
-    """Inputs that still escape inside lmi/hinf.py (pinned by the xfail tests below)."""
-    if gamma is not None:
-        # refused properly: NaN and values <= 0; escapes: non-real types, bool, inf, > BIG
-        if not _real_type(gamma):
-            return True
-        g = float(gamma.item() if isinstance(gamma, np.ndarray) else gamma)
-        if not (np.isnan(g) or g <= 0 or g <= BIG):
-            return True
-    if isinstance(objective, np.ndarray) and objective.size != 1:
-        return True
-    a = _plain(X) if not isinstance(X, (tuple, lc.Polytope)) else None
-    if a is not None and a.size and np.abs(a).max() > 1e9:
-        return True                            # badly scaled / overflowing: a solver panic
-    return scaling is not None and not isinstance(scaling, Scaling)
+def hostile_scaling():
+    """``Scaling`` field triples (built inside the call: the constructor validates) and
+    objects that are no Scaling at all."""
+    return st.one_of(st.none(), st.just((1.0, 1.0, 1.0)), st.just((3.0, 0.5, 2.0)),
+                     st.sampled_from([(np.nan, 1.0, 1.0), (-1.0, 1.0, 1.0), (1.0, 0.0, 1.0),
+                                      ("a", 1.0, 1.0), (1.0, True, 1.0), (1e300, 1.0, 1.0),
+                                      (1.0, 1.0, 1e-300), (1.0, 1j, 1.0)]),
+                     st.sampled_from([1.0, "scaling", (1.0, 1.0), {"sw": 1.0}]))
+
+
+def _scaling(spec):
+    return Scaling(*spec) if isinstance(spec, tuple) and len(spec) == 3 else spec
 
 
 @settings(max_examples=25, **FAST)
@@ -690,21 +686,22 @@ def _hinf_known(gamma, objective, X, scaling) -> bool:
                         hostile_option(["gamma"])),
        X=mostly(st.sampled_from([None, [5.0, 5.0], 5.0]), hostile_box(2, [[5.0, 5.0]])),
        U=mostly(st.sampled_from([None, [1.0], 1.0]), hostile_box(1, [[1.0]])),
-       scaling=mostly(st.sampled_from([None, Scaling(1.0, 1.0, 1.0)]),
-                      st.sampled_from([Scaling(np.nan, 1.0, 1.0), Scaling(-1.0, 1.0, 1.0),
-                                       Scaling(1.0, 0.0, 1.0)])))
-def test_hinf_state_feedback(gamma, objective, X, U, scaling):
-    assume(not _hinf_known(gamma, objective, X, scaling))
+       scaling=mostly(st.none(), hostile_scaling()),
+       solvers=mostly(st.none(), st.sampled_from([["CLARABEL"], "CLARABEL", [], ["NOPE"], 5,
+                                                  [5]])))
+def test_hinf_state_feedback(gamma, objective, X, U, scaling, solvers):
     # tiny state bounds: a correct InfeasibleError, but only after ~10 s of solver ladder
     x = _plain(X) if not isinstance(X, (tuple, lc.Polytope)) else None
     assume(x is None or x.size == 0 or np.abs(x).min() > 1e-6)
     CASES["hinf_state_feedback"] += 1
     d = outcome(lambda: hinf_state_feedback(SYS, gamma=gamma, objective=objective, X=X, U=U,
-                                            scaling=scaling),
-                ("gamma", "objective", "X", "U", "scaling", "scaling.sw", "X.A", "X.b", "U.A",
-                 "U.b"))
+                                            scaling=_scaling(scaling), solvers=solvers),
+                ("gamma", "objective", "X", "U", "scaling", "scaling.sw", "scaling.su",
+                 "scaling.sz", "X.A", "X.b", "U.A", "U.b", "solvers"))
     if d is None:
         return
+    assert _real(gamma) or gamma is None
+    assert scaling is None or (isinstance(scaling, tuple) and all(map(_pos, scaling)))
     assert _finite(d.K, d.P) and d.K.shape == (1, 2) and d.certificate.ok
     assert np.isfinite(d.gamma) and d.gamma > 0
     if gamma is not None:
@@ -791,14 +788,6 @@ def test_verify_d_invariant(invariant, S, K, W, X, U):
 
 
 # ------------------------------------------------------------------ MPC (Chapter 3)
-def _kothare_known(kw) -> bool:
-    """Arguments that still escape inside mpc/kothare.py (pinned by the xfail tests below)."""
-    b = kw.get("backend", "ipm")
-    return (not isinstance(b, str) and isinstance(b, np.ndarray) and b.size != 1) or \
-        not isinstance(kw.get("multirate", False), (bool, np.bool_)) or \
-        kw.get("solvers") is not None or kw.get("solver_opts") is not None
-
-
 def mpc_kwargs():
     return st.fixed_dictionaries({}, optional={
         "u_max": mostly(st.sampled_from([1.0, [1.0]]),
@@ -816,6 +805,11 @@ def mpc_kwargs():
         "gamma_scale": mostly(st.just(10.0), hostile_scalar()),
         "backend": mostly(st.sampled_from(["cvxpy", "cvxpy", "ipm"]),
                           st.one_of(hostile_scalar(), st.text(max_size=5))),
+        "multirate": mostly(st.just(False), hostile_flag()),
+        "solvers": mostly(st.just(["CLARABEL"]), st.one_of(
+            hostile_scalar(), st.sampled_from(["CLARABEL", [5], [], ["NOPE"]]))),
+        "solver_opts": mostly(st.just({"CLARABEL": {}}), st.one_of(
+            hostile_scalar(), st.just({"CLARABEL": 5}), st.just({5: {}}))),
     })
 
 
@@ -825,6 +819,9 @@ def _check_mpc(m, kw):
         assert kw.get(key, "componentwise") in ("componentwise", "euclidean")
     assert isinstance(kw.get("X_diagonal", False), (bool, np.bool_))
     assert kw.get("backend", "ipm") in ("ipm", "cvxpy")
+    assert isinstance(kw.get("multirate", False), (bool, np.bool_))
+    assert kw.get("solvers") is None or (isinstance(kw["solvers"], list) and kw["solvers"])
+    assert kw.get("solver_opts") is None or isinstance(kw["solver_opts"], dict)
     assert _finite(m.Q1, m.R, m.Dx, m.Du) and np.all(m.Dx > 0) and np.all(m.Du > 0)
     for b in (m.con.u_max, m.con.y_max):
         assert b is None or (_finite(b) and np.all(b > 0) and np.all(b <= BIG))
@@ -838,11 +835,11 @@ def _check_mpc(m, kw):
                                             st.sampled_from([[[1e308]], [[0.0]]]))),
        kw=mpc_kwargs())
 def test_robust_mpc_construction(Q1, R, kw):
-    assume(not _kothare_known(kw))
     CASES["RobustMPC()"] += 1
     m = outcome(lambda: RobustMPC(PLANT, Q1, R, **kw),
                 ("Q1", "R", "u_max", "y_max", "C_y", "u_norm", "y_norm", "X_diagonal",
-                 "x_scale", "u_scale", "gamma_scale", "backend"))
+                 "x_scale", "u_scale", "gamma_scale", "backend", "multirate", "solvers",
+                 "solver_opts"))
     if m is not None:
         assert _mat(Q1, (2, 2)) is not None and _mat(R, (1, 1)) is not None
         _check_mpc(m, kw)
@@ -894,17 +891,12 @@ def test_multirate_construction(M, ell, interpolate, previous, deadline, injecto
        C_y=mostly(st.just([[1.0, 0.0]]), hostile_matrix(1, 2)),
        upw=mostly(st.none(), hostile_matrix(1, 1)))
 def test_input_rate_augmentation(sys, Q1, R, u_max, du_max, y_max, C_y, upw):
-    # a system without B2 and an empty R: still a raw TypeError in mpc/kothare.py (xfail below)
-    assume(not (sys == "no_u" and np.shape(R) == (0, 0)))
     CASES["input_rate_augmentation"] += 1
     s = {"plant": PLANT, "sys": SYS, "no_u": lc.PolytopicSystem(A=list(SYS.A)),
          "string": "PLANT"}[sys]
-    # "PolytopicSystem": the message for a non-system does not say "sys" (mpc/kothare.py,
-    # test_known_input_rate_augmentation_sys_message)
     out = outcome(lambda: input_rate_augmentation(s, Q1, R, u_max=u_max, du_max=du_max,
                                                   y_max=y_max, C_y=C_y, u_prev_weight=upw),
-                  ("sys", "Q1", "R", "u_max", "du_max", "y_max", "C_y", "u_prev_weight",
-                   "PolytopicSystem"))
+                  ("sys", "Q1", "R", "u_max", "du_max", "y_max", "C_y", "u_prev_weight"))
     if out is None:
         return
     aug, kw = out
@@ -912,20 +904,6 @@ def test_input_rate_augmentation(sys, Q1, R, u_max, du_max, y_max, C_y, upw):
     assert _finite(*aug.A, *aug.B2, kw["Q1"], kw["R"])
     for key in ("u_max", "y_max"):
         assert kw[key] is None or (_finite(kw[key]) and np.all(kw[key] > 0))
-
-
-def _piecewise_known(u_max, y_max, deadline) -> bool:
-    """Arguments that still escape inside mpc/piecewise.py (pinned by the xfail tests below):
-    scalar bounds and the deadline are converted with float()/np.isfinite unchecked (strings,
-    complex, None, dicts, booleans), and a scalar y_max above BIG overflows in (3.43)."""
-    def scalar(v):
-        return np.isscalar(v) or np.ndim(v) == 0
-    if scalar(u_max) and not _real_type(u_max):
-        return True
-    if y_max is not None and scalar(y_max) and not (_real_type(y_max) and not
-                                                    abs(float(y_max)) > BIG):
-        return True
-    return deadline is not None and not _real_type(deadline)
 
 
 PW_SYS = PiecewisePolytopicSystem(PART, GOOD_CORNERS, C=np.array([[1.0, 0.0]]), dt=1.0)
@@ -939,16 +917,26 @@ PW_SYS = PiecewisePolytopicSystem(PART, GOOD_CORNERS, C=np.array([[1.0, 0.0]]), 
                                                             hostile_matrix(1, 1))),
        y_max=mostly(st.sampled_from([None, 2.0]), hostile_scalar()),
        C_y=mostly(st.none(), hostile_matrix(1, 2)),
-       deadline=mostly(st.one_of(st.none(), st.floats(0.01, 5)), hostile_scalar()))
-def test_piecewise_mpc_construction(pw, Q1, R, u_max, y_max, C_y, deadline):
-    assume(not _piecewise_known(u_max, y_max, deadline))
+       deadline=mostly(st.one_of(st.none(), st.floats(0.01, 5)), hostile_scalar()),
+       opts=st.fixed_dictionaries({}, optional={
+           "x_tol": mostly(st.just(1e-9), hostile_scalar()),
+           "margin": mostly(st.just(1e-9), hostile_scalar()),
+           "solvers": mostly(st.just(["CLARABEL"]), st.one_of(
+               hostile_scalar(), st.sampled_from(["CLARABEL", [5], [], ["NOPE"]]))),
+           "solver_opts": mostly(st.just({"CLARABEL": {}}), st.one_of(
+               hostile_scalar(), st.just({"CLARABEL": 5})))}))
+def test_piecewise_mpc_construction(pw, Q1, R, u_max, y_max, C_y, deadline, opts):
     CASES["PiecewiseMPC()"] += 1
     s = {"ok": PW_SYS, "plant": PLANT, "none": None}[pw]
-    m = outcome(lambda: PiecewiseMPC(s, Q1, R, u_max, y_max=y_max, C_y=C_y, deadline=deadline),
-                ("pw_sys", "Q1", "R", "u_max", "y_max", "C_y", "deadline"))
+    m = outcome(lambda: PiecewiseMPC(s, Q1, R, u_max, y_max=y_max, C_y=C_y, deadline=deadline,
+                                     **opts),
+                ("pw_sys", "Q1", "R", "u_max", "y_max", "C_y", "deadline", "x_tol", "margin",
+                 "solvers", "solver_opts"))
     if m is None:
         return
     assert pw == "ok" and _mat(Q1, (2, 2)) is not None and _mat(R, (1, 1)) is not None
+    assert deadline is None or _pos(deadline)
+    assert all(_pos(opts[k]) for k in ("x_tol", "margin") if k in opts)
     assert _finite(m.u_max) and np.all(m.u_max > 0)
     assert m.y_max is None or (_finite(m.y_max) and np.all(m.y_max > 0))
 
@@ -1361,126 +1349,111 @@ def test_cli_hostile_arguments(cli, cmd):
         assert "Usage:" in out and ("Invalid value" in out or "Error" in out), out
 
 
-# ------------------------------------------------------------------ known escapes (xfail)
-def _refused(fn) -> None:
-    """``fn`` raises an LpvError; any other exception (or none) is an AssertionError."""
-    try:
+# ------------------------------------------------------------------ fixed escapes: H∞, MPC
+#: One deterministic example per escape found (and fixed) in lmi/hinf.py, lmi/core.py,
+#: mpc/kothare.py and mpc/piecewise.py: (call, word the message must contain).
+SOLVER_LAYER_ESCAPES = {
+    "hinf sys str": (lambda: hinf_state_feedback("sys"), "sys"),                 # AttributeError
+    "l2_gain sys str": (lambda: l2_gain("sys", K_OK), "sys"),
+    "l2_gain_analysis None": (lambda: l2_gain_analysis(None, K_OK), "sys"),
+    "gamma str": (lambda: hinf_state_feedback(SYS, gamma="abc", objective="trace",
+                                              X=UNSTABLE_X), "gamma"),          # ValueError
+    "gamma complex": (lambda: hinf_state_feedback(SYS, gamma=1j, objective="trace",
+                                                  X=UNSTABLE_X), "gamma"),      # TypeError
+    "gamma list": (lambda: hinf_state_feedback(SYS, gamma=[1.0], objective="trace",
+                                               X=UNSTABLE_X), "gamma"),
+    "gamma bigint": (lambda: hinf_state_feedback(SYS, gamma=10 ** 400, objective="trace",
+                                                 X=UNSTABLE_X), "gamma"),       # OverflowError
+    "gamma numeric str": (lambda: hinf_state_feedback(SYS, gamma="1.5", objective="trace",
+                                                      X=UNSTABLE_X), "gamma"),  # accepted
+    "gamma bool": (lambda: hinf_state_feedback(SYS, gamma=True, objective="trace",
+                                               X=UNSTABLE_X), "gamma"),         # accepted
+    "gamma huge": (lambda: hinf_state_feedback(SYS, gamma=1e300, objective="trace",
+                                               X=UNSTABLE_X), "gamma"),         # OverflowError
+    "gamma inf": (lambda: hinf_state_feedback(SYS, gamma=np.inf, objective="trace",
+                                              X=UNSTABLE_X), "gamma"),          # solver panic
+    "X squared overflows": (lambda: hinf_state_feedback(SYS, X=[1e300, 1e300]), "X"),
+    "scaling float": (lambda: hinf_state_feedback(SYS, scaling=1.0), "scaling"),
+    "scaling str field": (lambda: Scaling("a", 1.0, 1.0), "scaling.sw"),        # TypeError
+    "objective array": (lambda: hinf_state_feedback(SYS, objective=np.zeros(2)), "objective"),
+    "hinf solvers str": (lambda: hinf_state_feedback(SYS, solvers="CLARABEL"), "solvers"),
+    "original_certificate P": (lambda: lc.lmi.original_certificate(SYS, K_OK, "P", 1.0), "P"),
+    "mpc backend array": (lambda: RobustMPC(PLANT, np.eye(2), [[0.1]], u_max=1.0,
+                                            backend=np.zeros(2)), "backend"),   # ValueError
+    "mpc multirate str": (lambda: RobustMPC(PLANT, np.eye(2), [[0.1]], u_max=1.0,
+                                            multirate="no"), "multirate"),      # accepted
+    "mpc solvers int": (lambda: RobustMPC(PLANT, np.eye(2), [[0.1]], u_max=1.0, solvers=5),
+                        "solvers"),                                             # TypeError
+    "mpc solvers str": (lambda: RobustMPC(PLANT, np.eye(2), [[0.1]], u_max=1.0,
+                                          solvers="CLARABEL"), "solvers"),      # letters
+    "mpc solvers unknown": (lambda: RobustMPC(PLANT, np.eye(2), [[0.1]], u_max=1.0,
+                                              solvers=["NOPE"]), "solvers"),
+    "mpc solver_opts int": (lambda: RobustMPC(PLANT, np.eye(2), [[0.1]], u_max=1.0,
+                                              solver_opts=5), "solver_opts"),  # AttributeError
+    "rate aug without input": (lambda: input_rate_augmentation(
+        lc.PolytopicSystem(A=list(SYS.A)), np.eye(2), np.zeros((0, 0))), "sys"),  # TypeError
+    "rate aug sys str": (lambda: input_rate_augmentation("PLANT", np.eye(2), [[0.1]]), "sys"),
+    "pw u_max str": (lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], "abc"), "u_max"),
+    "pw u_max complex": (lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], 1j), "u_max"),
+    "pw u_max bigint": (lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], 10 ** 400), "u_max"),
+    "pw u_max numeric str": (lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], "1.5"),
+                             "u_max"),
+    "pw u_max bool": (lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], True), "u_max"),
+    "pw y_max huge": (lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], 1.0, y_max=1e200),
+                      "y_max"),                                                 # OverflowError
+    "pw deadline str": (lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], 1.0, deadline="1"),
+                        "deadline"),
+    "pw deadline bool": (lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], 1.0, deadline=True),
+                         "deadline"),
+    "pw x_tol None": (lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], 1.0, x_tol=None),
+                      "x_tol"),
+    "pw x_tol str": (lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], 1.0, x_tol="a"),
+                     "x_tol"),
+    "pw margin str": (lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], 1.0, margin="x"),
+                      "margin"),
+    "pw solvers int": (lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], 1.0, solvers=5),
+                       "solvers"),
+    "pw Q1 overflow": (lambda: PiecewiseMPC(PW_SYS, np.full((2, 2), 1e308), [[0.1]], 1.0),
+                       "Q1"),                                                   # overflow
+}
+
+
+@pytest.mark.parametrize("key", sorted(SOLVER_LAYER_ESCAPES))
+def test_solver_layer_escape_is_refused(key):
+    fn, word = SOLVER_LAYER_ESCAPES[key]
+    with pytest.raises(LpvError) as info:
         fn()
-    except LpvError:
-        return
-    except BaseException as exc:  # noqa: BLE001 - also a solver's PanicException
-        if isinstance(exc, (KeyboardInterrupt, SystemExit)):
-            raise
-        raise AssertionError(f"raw {type(exc).__name__}: {exc}"[:300]) from None
-    raise AssertionError("accepted")
+    assert word in str(info.value), str(info.value)
 
 
-HINF = "lmi/hinf.py (not edited here): "
+@pytest.mark.timeout(60)
+def test_huge_state_bounds_do_not_panic_the_solver():
+    """State bounds of 1e12 make Clarabel panic (a pyo3 ``PanicException``, a BaseException
+    that ``except Exception`` let through): now one failed attempt of the ladder, and the
+    design is certified by another rung (the bounds are inactive)."""
+    d = hinf_state_feedback(SYS, X=[1e12, 1e12])
+    assert d.certificate.ok and np.isfinite(d.gamma)
 
 
-@pytest.mark.xfail(strict=True, reason=HINF + "hinf_state_feedback/l2_gain do not check that "
-                   "sys is a PolytopicSystem: AttributeError")
-@pytest.mark.parametrize("fn", ["hinf_state_feedback", "l2_gain", "l2_gain_analysis"])
-def test_known_hinf_sys_not_a_system(fn):
-    f = {"hinf_state_feedback": lambda: hinf_state_feedback("sys"),
-         "l2_gain": lambda: l2_gain("sys", K_OK),
-         "l2_gain_analysis": lambda: l2_gain_analysis(None, K_OK)}[fn]
-    _refused(f)
+def test_solver_panic_is_one_failed_attempt(monkeypatch):
+    """solve_verified turns a solver's panic into a SolverError; other BaseExceptions pass."""
+    import cvxpy as cp
 
+    from lpvctrl.lmi.core import solve_verified
 
-@pytest.mark.xfail(strict=True, reason=HINF + "_hinf_core converts gamma with float(): "
-                   "'abc' -> ValueError, 1j/[1]/dict -> TypeError, 10**400 -> OverflowError, "
-                   "'1.5' and True accepted silently")
-@pytest.mark.parametrize("gamma", ["abc", 1j, [1.0], 10 ** 400, "1.5", True],
-                         ids=["str", "complex", "list", "bigint", "numeric-str", "bool"])
-def test_known_hinf_gamma_type(gamma):
-    _refused(lambda: hinf_state_feedback(SYS, gamma=gamma, objective="trace", X=UNSTABLE_X))
+    class PanicException(BaseException):  # the name pyo3 gives a Rust panic
+        pass
 
-
-@pytest.mark.xfail(strict=True, reason=HINF + "gamma=inf passes `gamma > 0`; gamma=1e300 "
-                   "overflows in gamma**2 (OverflowError); inf reaches Clarabel: a Rust "
-                   "PanicException (a BaseException)")
-@pytest.mark.parametrize("gamma", [1e300, np.inf], ids=["huge", "inf"])
-def test_known_hinf_gamma_not_finite(gamma):
-    _refused(lambda: hinf_state_feedback(SYS, gamma=gamma, objective="trace", X=UNSTABLE_X))
-
-
-@pytest.mark.xfail(strict=True, reason=HINF + "X bounds of ~1e10 and more (squared into the "
-                   "LMI data; inf above ~1.3e154) make Clarabel panic, and solve_verified "
-                   "(lmi/core.py) lets the PanicException (a BaseException) through. (U bounds "
-                   "that large give a misleading InfeasibleError instead.)")
-@pytest.mark.parametrize("bound", [1e12, 1e300])
-def test_known_hinf_huge_state_bounds(bound):
-    _refused(lambda: hinf_state_feedback(SYS, X=[bound, bound]))
-
-
-@pytest.mark.xfail(strict=True, reason=HINF + "scaling is not checked to be a Scaling "
-                   "(AttributeError), nor its fields real (TypeError in np.isfinite); an "
-                   "ndarray objective fails the `in` test (ValueError)")
-@pytest.mark.parametrize("kw", [dict(scaling=1.0), dict(scaling=Scaling("a", 1.0, 1.0)),
-                                dict(objective=np.zeros(2))],
-                         ids=["scaling-float", "scaling-str-field", "objective-array"])
-def test_known_hinf_scaling_objective(kw):
-    _refused(lambda: hinf_state_feedback(SYS, **kw))
-
-
-KOTHARE = "mpc/kothare.py (not edited here): RobustMPC.__init__ "
-
-
-@pytest.mark.xfail(strict=True, reason=KOTHARE + "checks backend with `not in` (an ndarray: "
-                   "ValueError), converts multirate with bool() (any object accepted), "
-                   "solvers with list() (TypeError for a number, a string read letter by "
-                   "letter) and solver_opts with .items() (AttributeError)")
-@pytest.mark.parametrize("kw", [dict(backend=np.zeros(2)), dict(multirate="no"),
-                                dict(solvers=5), dict(solvers="CLARABEL"),
-                                dict(solver_opts=5)],
-                         ids=["backend-array", "multirate-str", "solvers-int", "solvers-str",
-                              "solver_opts-int"])
-def test_known_robust_mpc_options(kw):
-    _refused(lambda: RobustMPC(PLANT, np.eye(2), [[0.1]], u_max=1.0, **kw))
-
-
-@pytest.mark.xfail(strict=True, reason="mpc/kothare.py (not edited here): "
-                   "input_rate_augmentation zips sys.A with sys.B2 unchecked: a system "
-                   "without B2 (and R of shape (0, 0)) -> TypeError")
-def test_known_input_rate_augmentation_without_input():
-    _refused(lambda: input_rate_augmentation(lc.PolytopicSystem(A=list(SYS.A)), np.eye(2),
-                                             np.zeros((0, 0))))
-
-
-@pytest.mark.xfail(strict=True, reason="mpc/kothare.py (not edited here): "
-                   "input_rate_augmentation refuses a non-system with 'input_rate_augmentation "
-                   "needs a PolytopicSystem', which does not name the argument sys")
-def test_known_input_rate_augmentation_sys_message():
-    with pytest.raises(LpvError, match=r"(?<![A-Za-z_])sys(?![A-Za-z_])"):
-        input_rate_augmentation("PLANT", np.eye(2), [[0.1]])
-
-
-PIECEWISE = "mpc/piecewise.py (not edited here): PiecewiseMPC.__init__ "
-
-
-@pytest.mark.xfail(strict=True, reason=PIECEWISE + "_bound converts scalar u_max/y_max with "
-                   "np.asarray(v, float): 'abc' -> ValueError, 1j -> TypeError, 10**400 -> "
-                   "OverflowError, '1.5'/True accepted; y_max=1e200 overflows in (3.43) "
-                   "(OverflowError)")
-@pytest.mark.parametrize("kw", [dict(u_max="abc"), dict(u_max=1j), dict(u_max=10 ** 400),
-                                dict(u_max="1.5"), dict(u_max=True),
-                                dict(u_max=1.0, y_max=1e200)],
-                         ids=["str", "complex", "bigint", "numeric-str", "bool", "y_max-huge"])
-def test_known_piecewise_bounds(kw):
-    u_max = kw.pop("u_max")
-    _refused(lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], u_max, **kw))
-
-
-@pytest.mark.xfail(strict=True, reason=PIECEWISE + "deadline/x_tol/margin are compared or "
-                   "converted unchecked (TypeError/ValueError for strings, None, lists; True "
-                   "accepted); solvers=5 -> TypeError in list()")
-@pytest.mark.parametrize("kw", [dict(deadline="1"), dict(deadline=True), dict(x_tol=None),
-                                dict(x_tol="a"), dict(margin="x"), dict(solvers=5)],
-                         ids=["deadline-str", "deadline-bool", "x_tol-None", "x_tol-str",
-                              "margin-str", "solvers-int"])
-def test_known_piecewise_options(kw):
-    _refused(lambda: PiecewiseMPC(PW_SYS, np.eye(2), [[0.1]], 1.0, **kw))
+    x = cp.Variable()
+    prob = cp.Problem(cp.Minimize(x), [x >= 1])
+    monkeypatch.setattr(cp.Problem, "solve", lambda self, **k: (_ for _ in ()).throw(
+        PanicException("index out of bounds")))
+    with pytest.raises(SolverError, match="solver panic: index out of bounds"):
+        solve_verified(prob, lambda: None, solvers=["CLARABEL"])
+    monkeypatch.setattr(cp.Problem, "solve", lambda self, **k: (_ for _ in ()).throw(
+        KeyboardInterrupt()))
+    with pytest.raises(KeyboardInterrupt):
+        solve_verified(prob, lambda: None, solvers=["CLARABEL"])
 
 
 # ------------------------------------------------------------------ regression examples

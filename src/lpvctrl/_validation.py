@@ -180,8 +180,9 @@ def as_hrep(obj, n: int, name: str) -> tuple[np.ndarray, np.ndarray]:
     Accepts an object with ``.A`` and ``.b`` (e.g. :class:`lpvctrl.Polytope`), a tuple
     ``(H, h)``, or a vector/scalar of symmetric bounds ``|x_i| ≤ b_i`` (a box).
     """
-    if hasattr(obj, "A") and hasattr(obj, "b"):
-        H, h = np.asarray(obj.A, dtype=float), np.asarray(obj.b, dtype=float)
+    if hasattr(obj, "A") and hasattr(obj, "b"):  # a Polytope (or anything shaped like one)
+        H = as_matrix(obj.A, f"{name}.A")
+        h = as_vector(obj.b, f"{name}.b", H.shape[0])
     elif isinstance(obj, tuple) and len(obj) == 2:
         H = as_matrix(obj[0], f"{name}.A", (None, n))
         h = as_vector(obj[1], f"{name}.b", H.shape[0])
@@ -256,6 +257,44 @@ def count(value, name: str, minimum: int = 0, maximum: int | None = None) -> int
     if maximum is not None and v > maximum:
         raise ArgumentError(f"{name} must be <= {maximum}, got {v}"[:200])
     return v
+
+
+#: Largest float whose square is finite: a bound that enters an LMI squared (``u_max²``,
+#: ``b²`` of a state bound, ``γ²``) must not exceed it.
+MAX_SQUARABLE = float(np.sqrt(np.finfo(float).max))
+
+
+def solver_list(value, name: str = "solvers") -> list[str] | None:
+    """A solver path: None (the default path) or a non-empty list of installed cvxpy solver
+    names. A bare string is refused (``list("SCS")`` would be read letter by letter), and so
+    is an unknown name (cvxpy would only fail at the first solve)."""
+    if value is None:
+        return None
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) == 0 \
+            or not all(isinstance(v, str) for v in value):
+        raise ArgumentError(f"{name} must be a non-empty list of solver names, got "
+                            f"{value!r}"[:200])
+    import cvxpy as cp  # here, not at import time: _validation is imported by everything
+
+    installed = cp.installed_solvers()
+    unknown = [v for v in value if v not in installed]
+    if unknown:
+        raise ArgumentError(f"{name}: solver {unknown[0]!r} is not installed; installed: "
+                            f"{', '.join(installed)}"[:300])
+    return list(value)
+
+
+def solver_options(value, name: str = "solver_opts") -> dict | None:
+    """Per-solver options ``{solver name: {option: value}}`` (or None)."""
+    if value is None:
+        return None
+    from collections.abc import Mapping
+
+    if not isinstance(value, Mapping) or not all(
+            isinstance(k, str) and isinstance(v, Mapping) for k, v in value.items()):
+        raise ArgumentError(f"{name} must be a dict {{solver name: {{option: value}}}}, got "
+                            f"{value!r}"[:200])
+    return {k: dict(v) for k, v in value.items()}
 
 
 def flag(value, name: str) -> bool:

@@ -803,7 +803,10 @@ def _decode_scaling(d):
     from .lmi.hinf import Scaling
 
     _only_keys(d, set(), {"sw", "su", "sz"}, "scaling")
-    s = Scaling(**d)
+    try:
+        s = Scaling(**d)  # the constructor checks the fields itself
+    except LpvError as exc:
+        raise DesignFormatError(str(exc)) from None
     for k in ("sw", "su", "sz"):
         _real(getattr(s, k), f"scaling.{k}", positive=True)
     return s

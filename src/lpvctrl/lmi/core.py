@@ -404,6 +404,18 @@ def solver_path() -> list[str]:
     return list(_SOLVER_PATH)
 
 
+def is_solver_panic(exc: BaseException) -> bool:
+    """True for the panic of a solver written in Rust (Clarabel).
+
+    pyo3 turns a Rust panic into ``pyo3_runtime.PanicException``, which derives from
+    ``BaseException`` — not ``Exception`` — so an ``except Exception`` lets it through (seen with
+    LMI data of 1e20 and more, e.g. squared state bounds of 1e10). It is one failed solver
+    attempt like any other crash; every other ``BaseException`` (``KeyboardInterrupt``, a
+    time limit) must keep propagating, hence the test on the type's name.
+    """
+    return type(exc).__name__ == "PanicException"
+
+
 @dataclass
 class SolveReport:
     """What happened on the way to a verified solution."""
@@ -458,6 +470,11 @@ def solve_verified(problem: cp.Problem, check: Callable[[], Certificate],
             continue
         except Exception as exc:  # noqa: BLE001 - a crashing solver is one failed attempt
             rep.attempts.append((s, f"{type(exc).__name__}: {exc}"))
+            continue
+        except BaseException as exc:
+            if not is_solver_panic(exc):  # KeyboardInterrupt, SystemExit, a test timeout, …
+                raise
+            rep.attempts.append((s, f"solver panic: {exc}"))
             continue
         status = problem.status
         stats = problem.solver_stats

@@ -28,8 +28,15 @@ from dataclasses import dataclass, field
 import cvxpy as cp
 import numpy as np
 
-from .._validation import as_hrep
-from ..errors import DimensionError, InfeasibleError, SolverError
+from .._validation import (
+    MAX_SQUARABLE,
+    as_hrep,
+    as_matrix,
+    option,
+    real_number,
+    solver_list,
+)
+from ..errors import ArgumentError, DimensionError, InfeasibleError, SolverError
 from ..systems import PolytopicSystem
 from .core import (
     LMI_MARGIN,
@@ -56,6 +63,24 @@ class Scaling:
     sw: float = 1.0
     su: float = 1.0
     sz: float = 1.0
+
+    def __post_init__(self):
+        # the SDP divides by and squares these: real, positive and finite only
+        for name in ("sw", "su", "sz"):
+            val = real_number(getattr(self, name), f"scaling.{name}")
+            if not (np.isfinite(val) and 0 < val <= MAX_SQUARABLE
+                    and 1 / val <= MAX_SQUARABLE):
+                # a DimensionError, as this check raised before it moved here
+                raise DimensionError(f"scaling.{name} must be positive and finite (and its "
+                                     f"square and inverse square too), got {val}")
+            setattr(self, name, val)
+
+
+def check_system(sys, name: str = "sys") -> PolytopicSystem:
+    """``sys`` must be a :class:`~lpvctrl.systems.PolytopicSystem` (else ArgumentError)."""
+    if not isinstance(sys, PolytopicSystem):
+        raise ArgumentError(f"{name} must be a PolytopicSystem, got {type(sys).__name__}")
+    return sys
 
 
 @dataclass
@@ -105,10 +130,13 @@ def _norm_max(mats) -> float:
 
 def auto_scaling(sys: PolytopicSystem) -> Scaling:
     """Scalars that bring ``B1, B2, [C, D1, D2]`` to the size of ``A`` (powers of 2)."""
+    check_system(sys)
     na = max(_norm_max(sys.A), 1e-12)
 
     def p2(x):
-        return float(2.0 ** np.round(np.log2(x))) if x > 0 and np.isfinite(x) else 1.0
+        # clipped to 2^±500: a scale whose square over- or underflows helps no solver
+        return (float(2.0 ** np.clip(np.round(np.log2(x)), -500, 500))
+                if x > 0 and np.isfinite(x) else 1.0)
 
     nb1, nb2 = _norm_max(sys.B1), _norm_max(sys.B2)
     sw = p2(na / nb1) if nb1 > 0 else 1.0
@@ -196,8 +224,48 @@ def original_certificate(sys: PolytopicSystem, K, P, gamma: float) -> Certificat
     """Check the BRL at every joint vertex for given ``K, P, γ`` on the original data.
 
     Every matrix must be *proven* positive definite (:func:`lpvctrl.lmi.core.proven_pd`).
+
+    Raises
+    ------
+    ArgumentError
+        ``sys`` not a PolytopicSystem; ``gamma`` not a positive number whose square is finite.
+    DimensionError
+        ``K`` or ``P`` of the wrong shape, non-real or non-finite.
     """
+    check_system(sys)
+    if sys.nw == 0 or sys.nz == 0:
+        raise DimensionError("sys needs B1 (w) and C (z) for the bounded-real lemma")
+    K = None if K is None else sys.check_gain(K)
+    P = as_matrix(P, "P", (sys.nx, sys.nx))
+    if not np.allclose(P, P.T, rtol=1e-12, atol=0.0):
+        raise DimensionError("P must be symmetric")
+    gamma = _check_gamma(gamma)
+    try:
+        return _original_certificate(sys, K, P, gamma)
+    except np.linalg.LinAlgError:  # P singular: nothing is certified
+        raise DimensionError("P is singular (no storage matrix)") from None
+
+
+def _original_certificate(sys: PolytopicSystem, K, P, gamma: float) -> Certificate:
+    # the unchecked form, for the points of the solver ladder (their failures are margins)
     return certify(_brl_matrices(sys, K, P, float(gamma) ** 2), strict=("P>0",))
+
+
+def _check_gamma(gamma) -> float:
+    gamma = real_number(gamma, "gamma")
+    # γ² enters the LMI (and γ·s_w·s_z of the scaled SDP): its square must be a float
+    if not (np.isfinite(gamma) and 0 < gamma <= MAX_SQUARABLE):
+        raise ArgumentError(f"gamma must be positive and finite (at most {MAX_SQUARABLE:.3g}),"
+                            f" got {gamma}")
+    return gamma
+
+
+def _check_bounds_squarable(H: np.ndarray, h: np.ndarray, name: str) -> None:
+    # the SDP holds b² of every row (ellipsoid inside X, K·E inside U): it must be finite
+    scale = np.max(np.abs(H), axis=1)
+    if np.any(np.abs(h) > MAX_SQUARABLE) or np.any(scale > MAX_SQUARABLE):
+        raise ArgumentError(f"{name} is too large: the LMIs hold the squares of its bounds, "
+                            f"which overflow above {MAX_SQUARABLE:.3g}")
 
 
 def brl_bound(sys: PolytopicSystem, K, P) -> Bound | None:
@@ -323,6 +391,7 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
     certified point is returned. If none is, the error lists every attempt and the data's
     conditioning.
     """
+    check_system(sys)
     if not sys.is_discrete:
         raise DimensionError("H∞ synthesis here is for discrete-time systems (dt is None)")
     if sys.nw == 0:
@@ -332,11 +401,12 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
     if K_fixed is not None:
         K_fixed = sys.check_gain(K_fixed)
     if gamma is not None:
-        gamma = float(gamma)
-        if not gamma > 0:
-            raise DimensionError(f"gamma must be positive, got {gamma}")
-    if objective not in (None, "gamma", "logdet", "trace"):
-        raise DimensionError(f"unknown objective {objective!r}; use 'gamma', 'logdet' or 'trace'")
+        gamma = _check_gamma(gamma)
+    if objective is not None:
+        option(objective, "objective", ("gamma", "logdet", "trace"))
+    if scaling is not None and not isinstance(scaling, Scaling):
+        raise ArgumentError(f"scaling must be a Scaling or None, got {type(scaling).__name__}")
+    solvers = solver_list(solvers, "solvers")
     if objective is None and gamma is not None:
         raise DimensionError("with gamma fixed an objective is needed ('logdet' or 'trace')")
     if objective in ("logdet", "trace") and X is None and U is None and gamma is None:
@@ -346,12 +416,14 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
         Xh = as_hrep(X, sys.nx, "X")
         if np.any(Xh[1] <= 0):
             raise DimensionError("X must contain the origin in its interior (some b <= 0)")
+        _check_bounds_squarable(*Xh, "X")
     if U is not None:
         if K_fixed is not None or sys.nu == 0:
             raise DimensionError("U constrains u = Kx and needs a synthesis problem")
         Uh = as_hrep(U, sys.nu, "U")
         if np.any(Uh[1] <= 0):
             raise DimensionError("U must contain the origin in its interior (some b <= 0)")
+        _check_bounds_squarable(*Uh, "U")
     # balanced coordinates first when the balancing is not trivial (a diagonal similarity by
     # powers of 2: exact), then the data as given
     rungs = [(None, scaling, False), (None, scaling, True)]
@@ -448,7 +520,12 @@ def _hinf_attempts(sys, sys_r, t, K_r, gamma, objective, Xh, Uh, scaling, solver
         s = Scaling(s.sw, 1.0, s.sz)
     if linear and objective == "logdet":
         return [], [], 0.0   # log det(γ̃ Q̃') is not the objective: no γ-linear rung
-    g_fixed = ((gamma * s.sw * s.sz) ** (1 if linear else 2)) if gamma is not None else None
+    g_fixed = None
+    if gamma is not None:
+        with np.errstate(over="ignore"):  # reported as a failed rung below, not raised
+            g_fixed = float(np.float64(gamma * s.sw * s.sz) ** (1 if linear else 2))
+        if not np.isfinite(g_fixed):
+            return [], [(f"{phase}", "the scaled γ overflows the float range")], 0.0
     K_orig = None if K_r is None else (K_r if t is None else K_r / t[None, :])
     found, attempts = [], []
     solve_time = 0.0
@@ -473,7 +550,7 @@ def _hinf_attempts(sys, sys_r, t, K_r, gamma, objective, Xh, Uh, scaling, solver
         P = 0.5 * (P + P.T)
         bound = brl_bound(sys, Ko, P)
         if bound is None:   # no γ is provable at this point: report the failing matrices
-            cert, gam = original_certificate(sys, Ko, P, gam_solver), gam_solver
+            cert, gam = _original_certificate(sys, Ko, P, gam_solver), gam_solver
         else:
             cert, gam = bound.certificate, float(np.sqrt(bound.value))
         if gamma is not None:   # the point must meet the γ that was asked for
@@ -575,8 +652,17 @@ def hinf_state_feedback(sys: PolytopicSystem, gamma: float | None = None,
 
     Raises
     ------
-    InfeasibleError, SolverError, DimensionError
+    InfeasibleError, SolverError
+        No certified design.
+    DimensionError
+        Missing B1/B2/C, a continuous-time system, bad shapes or NaN/inf in ``X``, ``U``.
+    ArgumentError
+        ``sys`` not a PolytopicSystem; ``gamma`` not a positive finite number (booleans and
+        strings refused); an unknown ``objective``; ``scaling`` not a :class:`Scaling`;
+        ``solvers`` not a list of installed solver names; bounds of ``X``/``U`` whose square
+        overflows.
     """
+    check_system(sys)
     if sys.nu == 0:
         raise DimensionError("the system has no control input u (B2 is None)")
     return _hinf_core(sys, None, gamma, objective, X, U, scaling, solvers)
@@ -596,15 +682,16 @@ def l2_gain_analysis(sys: PolytopicSystem, K=None, scaling: Scaling | None = Non
         of ``K`` (the exact bound of :func:`brl_bound`), that record is returned without an
         SDP — so a certified design's own closed loop never fails the analysis.
     """
+    check_system(sys)
     if K is None and sys.nu:
         sys = PolytopicSystem(A=list(sys.A), B1=list(sys.B1) if sys.B1 else None,
                               C=list(sys.C) if sys.C else None,
                               D1=list(sys.D1) if sys.D1 else None, dt=sys.dt)
     if hint is not None:
         if not isinstance(hint, HinfDesign):
-            raise DimensionError(f"hint must be an HinfDesign, got {type(hint).__name__}")
+            raise ArgumentError(f"hint must be an HinfDesign, got {type(hint).__name__}")
         Kc = None if K is None else sys.check_gain(K)
-        P = np.asarray(hint.P, dtype=float)
+        P = as_matrix(hint.P, "hint.P")
         if P.shape == (sys.nx, sys.nx) and sys.nw and sys.nz:
             bound = brl_bound(sys, Kc, 0.5 * (P + P.T))
             if bound is not None:
@@ -621,4 +708,5 @@ def l2_gain(sys: PolytopicSystem, K=None, hint: HinfDesign | None = None) -> flo
     provably satisfies at every vertex (bounded-real lemma, (4.3)). ``hint``: a design whose
     storage matrix is tried first (see :func:`l2_gain_analysis`).
     """
+    check_system(sys)
     return l2_gain_analysis(sys, K, hint=hint).gamma

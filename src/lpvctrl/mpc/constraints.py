@@ -10,18 +10,25 @@ the cvxpy problem (blocks are cvxpy expressions, assembled by
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import as_matrix, as_vector, flag
-from ..errors import ArgumentError, DimensionError
+from .._validation import (
+    MAX_SQUARABLE,
+    as_matrix,
+    as_vector,
+    flag,
+    option,
+    solver_list,
+    solver_options,
+)
+from ..errors import DimensionError
 
 #: Relative tolerance for "symmetric" and "positive semidefinite" weight checks.
 WEIGHT_TOL = 1e-10
 #: Largest bound (u_max, y_max, scales) whose square is a finite float.
-MAX_BOUND = float(np.sqrt(np.finfo(float).max))
+MAX_BOUND = MAX_SQUARABLE
 
 
 def psd_sqrt(M: np.ndarray, name: str, definite: bool) -> np.ndarray:
@@ -34,9 +41,13 @@ def psd_sqrt(M: np.ndarray, name: str, definite: bool) -> np.ndarray:
         positive definite (``definite=True``).
     """
     scale = max(1.0, float(np.abs(M).max()))
-    if np.abs(M - M.T).max() > WEIGHT_TOL * scale:
+    with np.errstate(over="ignore"):  # M − Mᵀ of entries near the float max: inf, refused
+        asym = float(np.abs(M - M.T).max())
+    if not asym <= WEIGHT_TOL * scale:
         raise DimensionError(f"{name} must be symmetric")
     w, V = np.linalg.eigh(0.5 * M + 0.5 * M.T)  # (M + Mᵀ)/2 overflows near the float max
+    if not np.all(np.isfinite(w)):
+        raise DimensionError(f"{name} is too large: its eigenvalues overflow the float range")
     scale = max(float(np.abs(w).max()), np.finfo(float).tiny)
     if definite and w.min() <= WEIGHT_TOL * scale:
         raise DimensionError(
@@ -66,27 +77,18 @@ def positive_bounds(value, name: str, size: int) -> np.ndarray:
 def check_solver_settings(backend="ipm", solvers=None, solver_opts=None) -> None:
     """Validate the solver arguments of the MPC classes (before anything is built).
 
-    ``backend`` is ``"ipm"`` or ``"cvxpy"``; ``solvers`` a non-empty list of solver names
-    (a bare string would be read letter by letter); ``solver_opts`` a dict of per-solver
-    option dicts.
+    ``backend`` is ``"ipm"`` or ``"cvxpy"``; ``solvers`` a non-empty list of installed solver
+    names (a bare string would be read letter by letter); ``solver_opts`` a dict of
+    per-solver option dicts.
 
     Raises
     ------
     ArgumentError
         Naming the argument.
     """
-    if not isinstance(backend, str) or backend not in ("ipm", "cvxpy"):
-        raise ArgumentError(f"backend must be 'ipm' or 'cvxpy', got {backend!r}"[:200])
-    if solvers is not None:
-        if isinstance(solvers, (str, bytes)) or not isinstance(solvers, Sequence) \
-                or len(solvers) == 0 or not all(isinstance(v, str) for v in solvers):
-            raise ArgumentError(f"solvers must be a non-empty list of solver names, got "
-                                f"{solvers!r}"[:200])
-    if solver_opts is not None:
-        if not isinstance(solver_opts, Mapping) or not all(
-                isinstance(k, str) and isinstance(v, Mapping) for k, v in solver_opts.items()):
-            raise ArgumentError("solver_opts must be a dict {solver name: {option: value}}, "
-                                f"got {solver_opts!r}"[:200])
+    option(backend, "backend", ("ipm", "cvxpy"))
+    solver_list(solvers, "solvers")
+    solver_options(solver_opts, "solver_opts")
 
 
 @dataclass(frozen=True)

@@ -47,8 +47,8 @@ from dataclasses import dataclass, field
 import cvxpy as cp
 import numpy as np
 
-from .._validation import as_matrix, as_vector
-from ..errors import DimensionError, InfeasibleError, SolverError
+from .._validation import as_matrix, as_vector, flag
+from ..errors import ArgumentError, DimensionError, InfeasibleError, SolverError
 from ..lmi.core import (
     Certificate,
     SolveReport,
@@ -206,7 +206,12 @@ class RobustMPC:
     Raises
     ------
     DimensionError
-        Wrong sizes, Q1 not PSD, R not PD, non-positive bounds, unknown norm kinds.
+        Wrong sizes, Q1 not PSD, R not PD, non-positive bounds (or bounds whose square
+        overflows), unknown norm kinds.
+    ArgumentError
+        ``backend`` not ``"ipm"``/``"cvxpy"``, ``solvers`` not a list of installed solver
+        names, ``solver_opts`` not a dict of option dicts, ``multirate``/``X_diagonal`` not
+        booleans.
     """
 
     def __init__(self, sys, Q1, R, u_max=None, y_max=None, C_y=None, *,
@@ -214,14 +219,15 @@ class RobustMPC:
                  X_diagonal: bool = False, multirate: bool = False,
                  x_scale=None, u_scale=None, gamma_scale: float = 1.0, solvers=None,
                  solver_opts=None, backend: str = "ipm"):
+        # the options of the wrong kind first, before anything is stored or built
+        cons.check_solver_settings(backend, solvers, solver_opts)
+        multirate = flag(multirate, "multirate")
         # the settings as given: what a saved design stores (the SDP is rebuilt on load)
         self.settings = dict(Q1=Q1, R=R, u_max=u_max, y_max=y_max, C_y=C_y, u_norm=u_norm,
                              y_norm=y_norm, X_diagonal=X_diagonal, multirate=multirate,
                              x_scale=x_scale, u_scale=u_scale, gamma_scale=gamma_scale,
                              solvers=None if solvers is None else list(solvers),
                              backend=backend)
-        if backend not in ("ipm", "cvxpy"):
-            raise DimensionError(f"backend must be 'ipm' or 'cvxpy', got {backend!r}")
         self.backend = backend
         if isinstance(sys, UncertainSystem):
             self.algorithm = "B"
@@ -258,7 +264,7 @@ class RobustMPC:
                                          default_C)
         if self.con.y_max is not None and default_C is None and C_y is None:
             raise DimensionError("y_max needs C_y (the system C varies between vertices)")
-        self.multirate = bool(multirate)
+        self.multirate = multirate
         # scaling
         if u_scale is None:
             du = np.ones(nu)
@@ -726,7 +732,12 @@ def input_rate_augmentation(sys: PolytopicSystem, Q1, R, u_max=None, du_max=None
         ``Q1, R, u_max, y_max, C_y`` for :class:`RobustMPC` on ``aug``.
     """
     if not isinstance(sys, PolytopicSystem):
-        raise DimensionError("input_rate_augmentation needs a PolytopicSystem")
+        raise ArgumentError(f"sys must be a PolytopicSystem (input_rate_augmentation), got "
+                            f"{type(sys).__name__}")
+    if sys.dt is None:
+        raise DimensionError("sys must be a discrete-time model (dt is None)")
+    if sys.nu == 0:
+        raise DimensionError("sys has no control input (B2 is None): no input rate to bound")
     nx, nu = sys.nx, sys.nu
     Q1 = as_matrix(Q1, "Q1", (nx, nx))
     R = as_matrix(R, "R", (nu, nu))

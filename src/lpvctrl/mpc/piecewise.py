@@ -73,13 +73,22 @@ Decisions where the thesis is silent (also in docs/piecewise_mpc.md)
 
 from __future__ import annotations
 
+import numbers
 import time
 from dataclasses import dataclass
 
 import cvxpy as cp
 import numpy as np
 
-from .._validation import as_matrix, as_vector
+from .._validation import (
+    MAX_SQUARABLE,
+    as_matrix,
+    as_vector,
+    positive_float,
+    real_number,
+    solver_list,
+    solver_options,
+)
 from ..errors import DimensionError, InfeasibleError, LpvError, NotInSetError, SolverError
 from ..lmi.core import (
     Certificate,
@@ -133,11 +142,17 @@ def psd_factor(M: np.ndarray, name: str, strict: bool) -> np.ndarray:
     DimensionError
         If ``M`` is not symmetric or not (semi)definite.
     """
-    M = np.asarray(M, dtype=float)
+    M = as_matrix(M, name)
+    if M.shape[0] != M.shape[1]:
+        raise DimensionError(f"{name} must be square, got shape {M.shape}")
     scale = max(1.0, float(np.abs(M).max()))
-    if float(np.abs(M - M.T).max()) > 1e-9 * scale:
+    with np.errstate(over="ignore"):  # M − Mᵀ of entries near the float max: inf, refused
+        asym = float(np.abs(M - M.T).max())
+    if not asym <= 1e-9 * scale:
         raise DimensionError(f"{name} must be symmetric")
-    w, V = np.linalg.eigh(0.5 * (M + M.T))
+    w, V = np.linalg.eigh(0.5 * M + 0.5 * M.T)  # (M + Mᵀ)/2 overflows near the float max
+    if not np.all(np.isfinite(w)):
+        raise DimensionError(f"{name} is too large: its eigenvalues overflow the float range")
     tol = 1e-12 * scale
     if strict and w.min() <= tol:
         raise DimensionError(f"{name} must be positive definite (λmin = {w.min():.3g})")
@@ -254,7 +269,12 @@ class PiecewiseMPC:
     Raises
     ------
     DimensionError
-        Wrong-size or indefinite weights, non-positive or wrong-size bounds, missing ``C``.
+        Wrong-size or indefinite weights, non-positive or wrong-size bounds (or bounds whose
+        square overflows), missing ``C``, a ``deadline`` or ``x_tol`` that is not positive.
+    ArgumentError
+        Non-numbers where numbers are expected (``u_max="1"``, ``deadline=True``,
+        ``x_tol=None``), ``margin`` not positive, ``solvers`` not a list of installed solver
+        names, ``solver_opts`` not a dict of option dicts.
     """
 
     def __init__(self, pw_sys: PiecewisePolytopicSystem, Q1, R, u_max, y_max=None, C_y=None,
@@ -262,6 +282,13 @@ class PiecewiseMPC:
                  x_tol: float = 1e-9, margin: float = PW_MARGIN):
         if not isinstance(pw_sys, PiecewisePolytopicSystem):
             raise DimensionError("pw_sys must be a PiecewisePolytopicSystem")
+        # the options of the wrong kind first, before any matrix work
+        solvers = solver_list(solvers, "solvers")
+        solver_opts = solver_options(solver_opts, "solver_opts")
+        if deadline is not None:
+            deadline = real_number(deadline, "deadline")
+        x_tol = real_number(x_tol, "x_tol")
+        margin = positive_float(margin, "margin")
         self.sys = pw_sys
         nx, nu = pw_sys.nx, pw_sys.nu
         self.nx, self.nu = nx, nu
@@ -284,7 +311,7 @@ class PiecewiseMPC:
         if deadline is not None and not (np.isfinite(deadline) and deadline > 0):
             raise DimensionError(f"deadline must be a positive number of seconds, got {deadline}")
         self.deadline = deadline
-        self.solvers = list(solvers) if solvers is not None else ["CLARABEL"]
+        self.solvers = solvers if solvers is not None else ["CLARABEL"]
         # first a moderately accurate solve (fast); on failure the retry ladder
         self._attempt_opts = ([solver_opts] if solver_opts is not None
                               else [_FAST_OPTS, *_RETRY_OPTS])
@@ -302,15 +329,20 @@ class PiecewiseMPC:
     # ------------------------------------------------------------------ construction
     @staticmethod
     def _bound(v, name, size):
-        arr = np.atleast_1d(np.asarray(v, dtype=float)) if np.isscalar(v) or np.ndim(v) == 0 \
-            else as_vector(v, name, size)
-        if arr.size == 1 and np.ndim(v) == 0:
-            val = float(arr[0])
-            if not np.isfinite(val) or val <= 0:
-                raise DimensionError(f"{name} must be positive and finite, got {val}")
+        # a scalar (Python, NumPy or 0-d array) is the Euclidean bound; anything else must be
+        # a vector of per-row bounds. Either way the LMIs hold the square: it must be finite.
+        if isinstance(v, (numbers.Number, np.generic, str, bytes)) or v is None or (
+                isinstance(v, np.ndarray) and v.ndim == 0):
+            val = real_number(v, name)
+            if not (np.isfinite(val) and 0 < val <= MAX_SQUARABLE):
+                raise DimensionError(f"{name} must be positive and finite (at most "
+                                     f"{MAX_SQUARABLE:.3g}: the LMIs hold its square), got {val}")
             return val
-        if np.any(~np.isfinite(arr)) or np.any(arr <= 0):
-            raise DimensionError(f"{name} must be positive and finite, got {arr.tolist()}")
+        arr = as_vector(v, name, size)
+        if np.any(arr <= 0) or np.any(arr > MAX_SQUARABLE):
+            raise DimensionError(f"{name} must be positive and finite (at most "
+                                 f"{MAX_SQUARABLE:.3g}: the LMIs hold its square), got "
+                                 f"{arr.tolist()}"[:300])
         return arr
 
     def _cell_vertices(self, j):
