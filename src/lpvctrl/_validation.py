@@ -11,6 +11,7 @@ counts, time steps) are checked by :func:`positive_float`, :func:`real_number`, 
 
 from __future__ import annotations
 
+import functools
 import numbers
 from collections.abc import Sequence
 
@@ -264,19 +265,26 @@ def count(value, name: str, minimum: int = 0, maximum: int | None = None) -> int
 MAX_SQUARABLE = float(np.sqrt(np.finfo(float).max))
 
 
-def solver_list(value, name: str = "solvers") -> list[str] | None:
-    """A solver path: None (the default path) or a non-empty list of installed cvxpy solver
-    names. A bare string is refused (``list("SCS")`` would be read letter by letter), and so
-    is an unknown name (cvxpy would only fail at the first solve)."""
-    if value is None:
-        return None
-    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) == 0 \
-            or not all(isinstance(v, str) for v in value):
-        raise ArgumentError(f"{name} must be a non-empty list of solver names, got "
-                            f"{value!r}"[:200])
+@functools.cache
+def _installed_solvers() -> tuple[str, ...]:
+    # once per process: the list cannot change, and an on-line solve passes its path each time
     import cvxpy as cp  # here, not at import time: _validation is imported by everything
 
-    installed = cp.installed_solvers()
+    return tuple(cp.installed_solvers())
+
+
+def solver_list(value, name: str = "solvers", allow_empty: bool = False) -> list[str] | None:
+    """A solver path: None (the default path) or a non-empty list of installed cvxpy solver
+    names (empty too with ``allow_empty``: the H∞ ladder then runs its dense IPM alone). A
+    bare string is refused (``list("SCS")`` would be read letter by letter), and so is an
+    unknown name (cvxpy would only fail at the first solve)."""
+    if value is None:
+        return None
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) \
+            or (len(value) == 0 and not allow_empty) or not all(isinstance(v, str) for v in value):
+        what = "a list" if allow_empty else "a non-empty list"
+        raise ArgumentError(f"{name} must be {what} of solver names, got {value!r}"[:200])
+    installed = _installed_solvers()
     unknown = [v for v in value if v not in installed]
     if unknown:
         raise ArgumentError(f"{name}: solver {unknown[0]!r} is not installed; installed: "

@@ -122,6 +122,18 @@ def register_kind(kind: str, cls: type, encode: Callable[[Any], dict],
 
 def register_dataclass(kind: str, cls: type, exclude: tuple[str, ...] = ()) -> None:
     """Register a dataclass: saved field by field (``exclude``d fields are dropped)."""
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+        raise DesignFormatError(f"register_dataclass({kind!r}): cls must be a dataclass, got "
+                                f"{cls!r}"[:200])
+    if isinstance(exclude, (str, bytes)) or not isinstance(exclude, (tuple, list, set,
+                                                                     frozenset)) \
+            or not all(isinstance(n, str) for n in exclude):
+        raise DesignFormatError(f"register_dataclass({kind!r}): exclude must be a tuple of "
+                                f"field names, got {exclude!r}"[:200])
+    unknown = set(exclude) - {f.name for f in dataclasses.fields(cls)}
+    if unknown:
+        raise DesignFormatError(f"register_dataclass({kind!r}): exclude names "
+                                f"{sorted(unknown)}, which are not fields of {cls.__name__}")
 
     def enc(obj):
         return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)
@@ -685,8 +697,16 @@ def save_design(obj, path, meta: dict | None = None, *,
     _register_builtin_kinds()
     enc = _Encoder()
     try:
-        data = enc.top(obj, certified_for)
-        meta_enc = enc(meta or {})
+        try:
+            data = enc.top(obj, certified_for)
+        except DesignFormatError as exc:  # name the argument: obj (or certified_for)
+            if type(exc) is not DesignFormatError or "certified_for" in str(exc):
+                raise
+            raise DesignFormatError(f"obj: {exc}") from None
+        try:
+            meta_enc = enc(meta or {})
+        except DesignFormatError as exc:
+            raise DesignFormatError(f"meta: {exc}") from None
     except RecursionError:
         raise DesignFormatError("the object nests too deeply to be saved (does it contain "
                                 "itself?)") from None
@@ -700,8 +720,8 @@ def save_design(obj, path, meta: dict | None = None, *,
         "npz_sha256": hashlib.sha256(raw).hexdigest(),
     }
     if not isinstance(data, dict):
-        raise DesignFormatError(f"a {type(obj).__name__} cannot be saved on its own: save a "
-                                "registered design object or a dict")
+        raise DesignFormatError(f"obj: a {type(obj).__name__} cannot be saved on its own: save "
+                                "a registered design object or a dict")
     doc["json_sha256"] = _body_hash(doc)
     jraw = json.dumps(doc, indent=1, allow_nan=False).encode()
     for blob, limit, p in ((jraw, MAX_JSON_BYTES, jpath), (raw, MAX_NPZ_BYTES, npath)):
@@ -712,10 +732,10 @@ def save_design(obj, path, meta: dict | None = None, *,
     try:
         _rebuild(_parse_doc(jraw, jpath, None), raw, jpath, npath)
     except DesignVerificationError as exc:
-        raise DesignVerificationError(f"not saved (load_design would refuse it): {exc}",
+        raise DesignVerificationError(f"obj not saved (load_design would refuse it): {exc}",
                                       check=exc.check, margin=exc.margin) from None
     except DesignFormatError as exc:
-        raise DesignFormatError(f"not saved (load_design would refuse it): {exc}") from None
+        raise DesignFormatError(f"obj not saved (load_design would refuse it): {exc}") from None
     check_save_path(jpath)  # before either file is written
     _atomic_write(npath, raw)
     _atomic_write(jpath, jraw)

@@ -48,6 +48,7 @@ def check_dt(dt, name: str = "dt", allow_none: bool = True) -> float | None:
     ArgumentError
         Naming ``name`` and the value given.
     """
+    allow_none = flag(allow_none, "allow_none")
     if dt is None:
         if allow_none:
             return None

@@ -42,12 +42,37 @@ from .._validation import as_matrix, as_real_array, count, real_number
 from ..errors import ArgumentError, DimensionError, InfeasibleError
 from ..lmi import quadratic_stability
 from ..lmi.stability import affine_vertices
-from .vehicle import VehicleParameters, check_speed
+from .vehicle import VehicleParameters, check_points, check_scalar, check_speed, finite_result
 
 
 # --- output map and Jacobians (2.12–2.13) ----------------------------------------------------
 def output_map(x1: np.ndarray, x2: np.ndarray, s_dot: float, c: float) -> np.ndarray:
-    """``z2 = h(x1, x2, t)`` of (2.8a–b), for (..., 2) arrays ``x1 = [s1, y1]``, ``x2 = [θ, v]``."""
+    """``z2 = h(x1, x2, t)`` of (2.8a–b), for (..., 2) arrays ``x1 = [s1, y1]``, ``x2 = [θ, v]``.
+
+    Raises
+    ------
+    DimensionError
+        ``x1``/``x2`` not finite real (..., 2) arrays of broadcasting shapes, ``s_dot``/``c``
+        not finite reals, an overflowing result.
+    """
+    x1, x2 = check_points(x1, "x1", 2), check_points(x2, "x2", 2)
+    _broadcast(("x1", x1.shape[:-1]), ("x2", x2.shape[:-1]))
+    s_dot, c = check_scalar(s_dot, "s_dot"), check_scalar(c, "c")
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _output_map(x1, x2, s_dot, c)
+    return finite_result(out, "z2", "x1, x2, s_dot or c")
+
+
+def _broadcast(*named) -> None:
+    try:
+        np.broadcast_shapes(*(shape for _, shape in named))
+    except ValueError:
+        raise DimensionError(" and ".join(f"{n} {s}" for n, s in named)
+                             + " do not have matching leading dimensions") from None
+
+
+def _output_map(x1, x2, s_dot, c) -> np.ndarray:
+    # the unchecked kernel of output_map (the inverse and the simulation call it)
     s1, y1 = x1[..., 0], x1[..., 1]
     th, v = x2[..., 0], x2[..., 1]
     return np.stack([v * np.cos(th) - s_dot * (1.0 - c * y1), v * np.sin(th) - c * s_dot * s1],
@@ -56,11 +81,15 @@ def output_map(x1: np.ndarray, x2: np.ndarray, s_dot: float, c: float) -> np.nda
 
 def jacobian_x1(s_dot: float, c: float) -> np.ndarray:
     """``Jx1 = ∂h/∂x1`` (2.12c)."""
-    return np.array([[0.0, c * s_dot], [-c * s_dot, 0.0]])
+    s_dot, c = check_scalar(s_dot, "s_dot"), check_scalar(c, "c")
+    with np.errstate(over="ignore"):
+        out = np.array([[0.0, c * s_dot], [-c * s_dot, 0.0]])
+    return finite_result(out, "Jx1", "s_dot or c")
 
 
 def jacobian_x2(x2: np.ndarray) -> np.ndarray:
     """``Jx2 = ∂h/∂x2`` (2.13), shape (..., 2, 2)."""
+    x2 = check_points(x2, "x2", 2)
     th, v = x2[..., 0], x2[..., 1]
     s, c = np.sin(th), np.cos(th)
     return np.stack([np.stack([-v * s, c], -1), np.stack([v * c, s], -1)], -2)
@@ -75,6 +104,15 @@ def jacobian_x2_inv(x2: np.ndarray) -> np.ndarray:
 
 def jacobian_t(x1: np.ndarray, s_dot: float, s_ddot: float, c: float, dc: float) -> np.ndarray:
     """``Jt = ∂h/∂t`` through ``s(t)`` (2.12c), shape (..., 2)."""
+    x1 = check_points(x1, "x1", 2)
+    s_dot, s_ddot = check_scalar(s_dot, "s_dot"), check_scalar(s_ddot, "s_ddot")
+    c, dc = check_scalar(c, "c"), check_scalar(dc, "dc")
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _jacobian_t(x1, s_dot, s_ddot, c, dc)
+    return finite_result(out, "Jt", "x1, s_dot, s_ddot, c or dc")
+
+
+def _jacobian_t(x1, s_dot, s_ddot, c, dc) -> np.ndarray:
     s1, y1 = x1[..., 0], x1[..., 1]
     return np.stack([-s_ddot * (1.0 - c * y1) + dc * s_dot**2 * y1,
                      -(dc * s_dot**2 + c * s_ddot) * s1], -1)
@@ -96,8 +134,11 @@ def internal_dynamics_matrix(params: VehicleParameters, v) -> np.ndarray:
 
 def internal_lyapunov(params: VehicleParameters, z3) -> np.ndarray:
     """``Vzd(β, r) = ½ (A β² + r²)`` (2.18)."""
-    z3 = np.asarray(z3, dtype=float)
-    return 0.5 * (params.A * z3[..., 0] ** 2 + z3[..., 1] ** 2)
+    _check_params(params)
+    z3 = check_points(z3, "z3", 2)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = 0.5 * (params.A * z3[..., 0] ** 2 + z3[..., 1] ** 2)
+    return finite_result(out, "Vzd", "z3")
 
 
 def internal_lyapunov_rate(params: VehicleParameters, z3, v) -> np.ndarray:
@@ -172,9 +213,9 @@ def inverse_control(params: VehicleParameters, x: np.ndarray, z3c: np.ndarray, v
 def _inverse_control(params, x, z3c, vc, fr) -> np.ndarray:
     x1, x2 = x[:, 0:2], x[:, 2:4]
     v = x2[:, 1]
-    z2 = output_map(x1, x2, fr.s_dot, fr.c)
+    z2 = _output_map(x1, x2, fr.s_dot, fr.c)
     Jx1z2 = np.stack([fr.c * fr.s_dot * z2[:, 1], -fr.c * fr.s_dot * z2[:, 0]], -1)
-    Jt = jacobian_t(x1, fr.s_dot, fr.s_ddot, fr.c, fr.dc)
+    Jt = _jacobian_t(x1, fr.s_dot, fr.s_ddot, fr.c, fr.dc)
     rhs = vc - Jx1z2 - Jt
     Ji = jacobian_x2_inv(x2)
     q = np.einsum("nij,nj->ni", Ji, rhs)
@@ -330,9 +371,16 @@ def error_certificate(params: VehicleParameters, v_min: float = 1.0, v_max: floa
     if not (np.isfinite(scale) and scale > 0):
         raise DimensionError(f"scale must be > 0, got {scale}")
     qs = quadratic_stability(mats, continuous=True, normalize=normalize)
-    W = scale * qs.W
-    ls_emb = lambda_star(W, params, vertices=verts, K=Kmat)
-    ls_curve = lambda_star(W, params, v_min, v_max, K=Kmat)
+    with np.errstate(over="ignore"):
+        W = scale * qs.W
+    try:
+        if not np.all(np.isfinite(W)):
+            raise DimensionError("W overflows")
+        ls_emb = lambda_star(W, params, vertices=verts, K=Kmat)
+        ls_curve = lambda_star(W, params, v_min, v_max, K=Kmat)
+    except DimensionError:  # W = scale·W0 or W Ā3 beyond the float range: name the argument
+        raise DimensionError(f"scale = {scale:g} is too large: W = scale·W0 (or W Ā3) "
+                             "overflows the float range") from None
     if not (ls_emb > 0 and ls_curve > 0):
         raise InfeasibleError(f"W failed its re-check: λ* = {min(ls_emb, ls_curve):.3g} ≤ 0",
                               margin=min(ls_emb, ls_curve))

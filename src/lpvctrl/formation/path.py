@@ -32,6 +32,7 @@ from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
 from .._validation import as_real_array, count, real_number
 from ..errors import DimensionError
+from .vehicle import check_points, finite_result
 
 #: Minimum number of reference points (a cubic spline segment needs four).
 MIN_PATH_POINTS = 4
@@ -90,7 +91,15 @@ class ReferencePath:
             raise DimensionError(f"path points {i} and {i + 1} coincide")
         self.points = P
         u = np.concatenate([[0.0], np.cumsum(chord)])
-        self._spline = CubicSpline(u, P, axis=1, bc_type="natural")
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                self._spline = CubicSpline(u, P, axis=1, bc_type="natural")
+        except ValueError:  # its slopes overflow: the chords' squares exceed the float range
+            raise DimensionError("path points: the cubic spline through them overflows the "
+                                 "float range (coordinates too large)") from None
+        if not np.all(np.isfinite(self._spline.c)):
+            raise DimensionError("path points: the cubic spline through them overflows the "
+                                 "float range (coordinates too large)")
         self._d1 = self._spline.derivative(1)
         self._d2 = self._spline.derivative(2)
         self._d3 = self._spline.derivative(3)
@@ -104,7 +113,16 @@ class ReferencePath:
         seg = 0.5 * (b - a) * (speed @ wg)
         s_grid = np.concatenate([[0.0], np.cumsum(seg)])
         self.length = float(s_grid[-1])
-        self._u_of_s = CubicHermiteSpline(s_grid, grid, 1.0 / np.hypot(*self._d1(grid)))
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+            du_ds = 1.0 / np.hypot(*self._d1(grid))
+        if not (np.all(np.isfinite(du_ds)) and np.all(np.isfinite(s_grid))
+                and np.all(np.diff(s_grid) > 0)):
+            # the spline stops (a cusp: speed 0 at a grid point) or its arc length overflows:
+            # s ↦ u cannot be inverted (seen with points 1e-9 apart on a path of 1e154)
+            raise DimensionError("path points: the spline through them has a point of zero "
+                                 "speed or an arc length beyond the float range (points too "
+                                 "close relative to the path's extent?)")
+        self._u_of_s = CubicHermiteSpline(s_grid, grid, du_ds)
         # heading unwrap table
         d = self._d1(grid)
         self._phi_grid = np.unwrap(np.arctan2(d[1], d[0]))
@@ -193,22 +211,50 @@ class ReferencePath:
         return float(np.max(np.abs(self.evaluate(np.linspace(0, self.length, n)).c)))
 
 
+def _angles(phi) -> np.ndarray:
+    a = as_real_array(phi, "phi", "angle or array of angles")
+    if not np.all(np.isfinite(a)):
+        raise DimensionError("phi contains NaN or inf")
+    return a
+
+
 def rotation(phi) -> np.ndarray:
     """Rotation ``R(ϕ)`` from K to K0 (2.5); for an array of angles shape (..., 2, 2)."""
+    phi = _angles(phi)
     c, s = np.cos(phi), np.sin(phi)
     return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
 
 
 def to_frame(q_K0, p, phi) -> np.ndarray:
     """``q_K = R⁻¹(q_K0 − p)`` (2.6) for points (..., 2)."""
-    d = np.asarray(q_K0, dtype=float) - np.asarray(p, dtype=float)
-    c, s = np.cos(phi), np.sin(phi)
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], -1)
+    q, p, phi = _frame_args(q_K0, "q_K0", p, phi)
+    with np.errstate(over="ignore", invalid="ignore"):
+        d = q - p
+        c, s = np.cos(phi), np.sin(phi)
+        out = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], -1)
+    return finite_result(out, "to_frame", "q_K0 or p")
+
+
+def _frame_args(q, qname: str, p, phi):
+    q, p = check_points(q, qname, 2), check_points(p, "p", 2)
+    phi = _angles(phi)
+    try:  # points, origins and angles broadcast over the leading dimensions
+        np.broadcast_shapes(q.shape[:-1], p.shape[:-1], phi.shape)
+    except ValueError:
+        raise DimensionError(f"{qname} {q.shape}, p {p.shape} and phi {phi.shape} do not "
+                             "broadcast") from None
+    return q, p, phi
 
 
 def from_frame(q_K, p, phi) -> np.ndarray:
     """``q_K0 = R q_K + p`` for points (..., 2) (inverse of :func:`to_frame`)."""
-    q = np.asarray(q_K, dtype=float)
+    q, p, phi = _frame_args(q_K, "q_K", p, phi)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _from_frame(q, p, phi)
+    return finite_result(out, "from_frame", "q_K or p")
+
+
+def _from_frame(q, p, phi) -> np.ndarray:
     c, s = np.cos(phi), np.sin(phi)
     return np.stack([c * q[..., 0] - s * q[..., 1], s * q[..., 0] + c * q[..., 1]], -1) + p
 

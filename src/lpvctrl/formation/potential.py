@@ -49,16 +49,49 @@ class Potential(Protocol):
     def gradient(self, Z: np.ndarray) -> np.ndarray: ...
 
 
+def _mu_args(x, M, m):
+    x = as_real_array(x, "x", "array")
+    if not np.all(np.isfinite(x)):
+        raise DimensionError("x contains NaN or inf")
+    M, m = positive_float(M, "M"), positive_float(m, "m")
+    if not np.isfinite(M / m) or not np.isfinite(0.5 * M * (M / m)):
+        raise ArgumentError(f"M = {M:g} and m = {m:g}: M²/m overflows the float range")
+    return x, M, m
+
+
 def mu(x, M: float = 4.0, m: float = 0.1) -> np.ndarray:
-    """Scaling function µ (2.38)."""
-    x = np.asarray(x, dtype=float)
+    """Scaling function µ (2.38).
+
+    Raises
+    ------
+    DimensionError
+        ``x`` not a finite real array, or a value so large that µ(x) overflows.
+    ArgumentError
+        ``M``, ``m`` not positive finite numbers (or ``M²/m`` overflowing).
+    """
+    x, M, m = _mu_args(x, M, m)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _mu(x, M, m)
+    if not np.all(np.isfinite(out)):
+        raise DimensionError("µ(x) is not finite: x too large for double precision (overflow)")
+    return out
+
+
+def _mu(x, M, m) -> np.ndarray:
+    # the unchecked kernel (V(ζ1) evaluates it on its own validated distances)
     xc = M / m
     return np.where(x < 0, 0.0, np.where(x <= xc, 0.5 * m * x**2, M * x - 0.5 * M**2 / m))
 
 
 def mu_prime(x, M: float = 4.0, m: float = 0.1) -> np.ndarray:
-    """Derivative of µ (2.38): ``0``, ``m x``, ``M`` on the three pieces."""
-    x = np.asarray(x, dtype=float)
+    """Derivative of µ (2.38): ``0``, ``m x``, ``M`` on the three pieces (same checks as
+    :func:`mu`; the derivative is bounded by ``M``, so it never overflows)."""
+    x, M, m = _mu_args(x, M, m)
+    with np.errstate(over="ignore"):  # m·x = inf beyond the float range: min(inf, M) = M
+        return _mu_prime(x, M, m)
+
+
+def _mu_prime(x, M, m) -> np.ndarray:
     return np.where(x < 0, 0.0, np.minimum(m * x, M))
 
 
@@ -156,8 +189,8 @@ class FormationPotential:
         e = np.hypot(*(Z - self.targets).T)
         dist = self.pair_distances(Z)
         np.fill_diagonal(dist, np.inf)
-        V = float(self.kV * (np.sum(mu(e, self.M, self.m))
-                             + np.sum(mu(self.d - dist, self.M, self.m))))
+        V = float(self.kV * (np.sum(_mu(e, self.M, self.m))
+                             + np.sum(_mu(self.d - dist, self.M, self.m))))
         if not np.isfinite(V):
             raise DimensionError("V is not finite: positions too large (overflow)")
         return V
@@ -185,7 +218,7 @@ class FormationPotential:
         if np.any(close):
             with np.errstate(divide="ignore", invalid="ignore"):
                 coef = np.where(close & (dist > 0),
-                                mu_prime(self.d - dist, self.M, self.m) / dist, 0.0)
+                                _mu_prime(self.d - dist, self.M, self.m) / dist, 0.0)
             grad[:, 0] -= 2.0 * np.sum(coef * dx, axis=1)
             grad[:, 1] -= 2.0 * np.sum(coef * dy, axis=1)
         grad = self.kV * grad
@@ -196,6 +229,8 @@ class FormationPotential:
 
 def formation_gradient_loop(pot: FormationPotential, Z) -> np.ndarray:
     """Naive per-vehicle, per-pair Python loop for ``∂V/∂ζ1`` (benchmark baseline, reference)."""
+    if not isinstance(pot, FormationPotential):
+        raise ArgumentError(f"pot must be a FormationPotential, got {type(pot).__name__}")
     Z = pot._check(Z)
     N = Z.shape[0]
     G = np.zeros((N, 2))
@@ -203,12 +238,15 @@ def formation_gradient_loop(pot: FormationPotential, Z) -> np.ndarray:
         e = Z[i] - pot.targets[i]
         ne = float(np.hypot(e[0], e[1]))
         if ne > 0:
-            G[i] += float(mu_prime(ne, pot.M, pot.m)) * e / ne
+            G[i] += float(_mu_prime(ne, pot.M, pot.m)) * e / ne
         for j in range(N):
             if j == i:
                 continue
             dv = Z[i] - Z[j]
             nd = float(np.hypot(dv[0], dv[1]))
             if 0 < nd < pot.d:
-                G[i] -= 2.0 * float(mu_prime(pot.d - nd, pot.M, pot.m)) * dv / nd
-    return pot.kV * G
+                G[i] -= 2.0 * float(_mu_prime(pot.d - nd, pot.M, pot.m)) * dv / nd
+    G = pot.kV * G
+    if not np.all(np.isfinite(G)):
+        raise DimensionError("the gradient is not finite: positions too large (overflow)")
+    return G

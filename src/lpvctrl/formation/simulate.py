@@ -37,14 +37,14 @@ from .._validation import (
 from ..errors import ArgumentError, DimensionError, NotConvergedError
 from .inversion import (
     FrameState,
+    _output_map,
     _yaw_gain,
     coupling_matrix,
     error_matrix,
     inverse_control,
-    output_map,
 )
 from .passivity import external_feedback
-from .path import FrameMotion, ReferencePath, from_frame
+from .path import FrameMotion, ReferencePath, _from_frame
 from .potential import FormationPotential, Potential
 from .vehicle import VehicleParameters, check_speed
 
@@ -160,7 +160,7 @@ class ClosedLoop:
         x, z3c = X[:, :6], X[:, 6:]
         x1, x2, z3 = x[:, 0:2], x[:, 2:4], x[:, 4:6]
         v = x2[:, 1]
-        z2 = output_map(x1, x2, fr.s_dot, fr.c)
+        z2 = _output_map(x1, x2, fr.s_dot, fr.c)  # kernel: the data are the loop's own
         vc = -self.grad(x1) - su.k * z2
         u = inverse_control(p, x, z3c, vc, fr)
         e3 = z3 - z3c
@@ -224,9 +224,9 @@ class ClosedLoop:
         X = y.reshape(self.n, NX)
         sg = self.signals_at(t, X)
         fr, u, w = sg["fr"], sg["u"], sg["w"]
-        from .vehicle import path_frame_rhs
+        from .vehicle import _path_frame_rhs
 
-        dx = path_frame_rhs(p, X[:, :6], u, fr.s_dot, fr.c)
+        dx = _path_frame_rhs(p, X[:, :6], u, fr.s_dot, fr.c)
         z3c = X[:, 6:]
         A3 = np.stack([p.A3(vi) for vi in X[:, 3]])
         B3 = np.stack([p.B3(vi) for vi in X[:, 3]])
@@ -280,7 +280,7 @@ class FormationRun:
             Sdot[i] = -su.k * np.sum(z2 * z2) + np.einsum("ni,nij,nj->", e3, Q, e3)
             pt = su.path.evaluate(float(su.motion.s(t)))
             frame_p[i], frame_phi[i] = pt.p, pt.phi
-            out["q_K0"][i] = from_frame(q, pt.p, pt.phi)
+            out["q_K0"][i] = _from_frame(q, pt.p, pt.phi)
             heading[i] = self.x[i, :, 2] + pt.phi
             if N > 1:
                 D = FormationPotential.pair_distances(q)

@@ -26,7 +26,43 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._validation import as_real_array, real_number
-from ..errors import DimensionError
+from ..errors import ArgumentError, DimensionError
+
+
+def check_points(value, name: str, last: int) -> np.ndarray:
+    """``value`` as a finite real array of shape ``(..., last)`` (one point per row)."""
+    a = as_real_array(value, name, f"array of shape (..., {last})")
+    if a.ndim == 0 or a.shape[-1] != last:
+        raise DimensionError(f"{name} must have shape (..., {last}), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise DimensionError(f"{name} contains NaN or inf")
+    return a
+
+
+def check_scalar(value, name: str) -> float:
+    """A finite real scalar of the data (a speed, a curvature): booleans, strings, NaN/inf
+    refused with DimensionError naming it."""
+    try:
+        v = real_number(value, name)
+    except ArgumentError as exc:
+        raise DimensionError(str(exc)) from None
+    if not np.isfinite(v):
+        raise DimensionError(f"{name} must be finite, got {v}")
+    return v
+
+
+def finite_result(out: np.ndarray, what: str, args: str) -> np.ndarray:
+    """``out`` unless it over- or underflowed to inf/NaN (then the arguments are too large)."""
+    if not np.all(np.isfinite(out)):
+        raise DimensionError(f"{what} is not finite: {args} too large for double precision "
+                             "(overflow)")
+    return out
+
+
+def check_vehicle_params(params, name: str = "params") -> VehicleParameters:
+    if not isinstance(params, VehicleParameters):
+        raise ArgumentError(f"{name} must be VehicleParameters, got {type(params).__name__}")
+    return params
 
 
 @dataclass(frozen=True)
@@ -73,10 +109,11 @@ class VehicleParameters:
             coef = dict(a11=-(cf + cr) / m, a12=(cr * lr - cf * lf) / m,
                         a21=(cr * lr - cf * lf) / J, a22=-(cr * lr**2 + cf * lf**2) / J,
                         b1=cf / m, b2=cf * lf / J)
-        except OverflowError:  # lr**2 of a huge float
-            coef = dict(a11=np.inf)
+        except OverflowError:  # lr**2 of a huge float raises (float ** does not give inf)
+            raise DimensionError("physical parameters m, lf, lr, cf, cr, J out of the float "
+                                 "range: the coefficients of (2.2) overflow") from None
         bad = [k for k, v in coef.items() if not np.isfinite(v)]
-        if bad or len(coef) < 6:
+        if bad:
             raise DimensionError("physical parameters out of the float range: the "
                                  f"coefficients {bad} of (2.2) overflow")
         try:
@@ -158,16 +195,43 @@ def rho(v) -> np.ndarray:
     return np.stack([1.0 / v, 1.0 / v**2], axis=-1)
 
 
+def _rows(x: np.ndarray, u: np.ndarray) -> None:
+    try:
+        np.broadcast_shapes(x.shape[:-1], u.shape[:-1])
+    except ValueError:
+        raise DimensionError(f"x {x.shape} and u {u.shape} do not have matching leading "
+                             "(vehicle) dimensions") from None
+
+
 def path_frame_rhs(params: VehicleParameters, x: np.ndarray, u: np.ndarray, s_dot: float,
                    c: float) -> np.ndarray:
     """Open-loop path-frame dynamics (2.8) of one or many vehicles.
 
     Parameters
     ----------
-    x : (..., 6) array ``[s1, y1, θ, v, β, r]``
+    x : (..., 6) array ``[s1, y1, θ, v, β, r]``, every speed ``v > 0``
     u : (..., 2) array ``[δ, α]``
     s_dot : frame speed ``ṡ``; c : path curvature ``c(s)`` at the frame origin.
+
+    Raises
+    ------
+    DimensionError
+        Wrong shapes, non-real or non-finite data, a speed ``v ≤ 0``, an overflowing result.
+    ArgumentError
+        ``params`` not :class:`VehicleParameters`.
     """
+    check_vehicle_params(params)
+    x, u = check_points(x, "x", 6), check_points(u, "u", 2)
+    _rows(x, u)
+    check_speed(x[..., 3], "x[..., 3] (speed v)")
+    s_dot, c = check_scalar(s_dot, "s_dot"), check_scalar(c, "c")
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _path_frame_rhs(params, x, u, s_dot, c)
+    return finite_result(out, "the path-frame right-hand side", "x, u, s_dot or c")
+
+
+def _path_frame_rhs(params, x, u, s_dot, c) -> np.ndarray:
+    # the unchecked kernel (the simulation's reference right-hand side calls it)
     s1, y1, th, v, be, r = np.moveaxis(x, -1, 0)
     de, al = np.moveaxis(u, -1, 0)
     p = params
@@ -182,7 +246,26 @@ def path_frame_rhs(params: VehicleParameters, x: np.ndarray, u: np.ndarray, s_do
 
 
 def inertial_rhs(params: VehicleParameters, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Single-track model (2.1) in the fixed frame K0, state ``[x, y, φ, v, β, r]``."""
+    """Single-track model (2.1) in the fixed frame K0, state ``[x, y, φ, v, β, r]``.
+
+    Raises
+    ------
+    DimensionError
+        Wrong shapes (x (..., 6), u (..., 2)), non-real or non-finite data, a speed
+        ``v ≤ 0``, an overflowing result.
+    ArgumentError
+        ``params`` not :class:`VehicleParameters`.
+    """
+    check_vehicle_params(params)
+    x, u = check_points(x, "x", 6), check_points(u, "u", 2)
+    _rows(x, u)
+    check_speed(x[..., 3], "x[..., 3] (speed v)")
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _inertial_rhs(params, x, u)
+    return finite_result(out, "the inertial right-hand side", "x or u")
+
+
+def _inertial_rhs(params, x, u) -> np.ndarray:
     _, _, ph, v, be, r = np.moveaxis(x, -1, 0)
     de, al = np.moveaxis(u, -1, 0)
     p = params

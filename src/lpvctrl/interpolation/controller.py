@@ -316,13 +316,14 @@ def interpolation_design(sys: PolytopicSystem, gains: Sequence, X, U, W, lam: fl
     if not isinstance(sys, PolytopicSystem):
         raise ArgumentError(f"sys must be a PolytopicSystem, got {type(sys).__name__}")
     ext = extended_system(sys, gains)  # validates shapes and stability
-    gammas = gain_gammas(sys, ext.gains, X)
+    # the sets before the (seconds-long) ℓ2 analyses of the gains
+    Xp, Up = Polytope.coerce(X, sys.nx, "X"), Polytope.coerce(U, sys.nu, "U")
     Wp = Polytope.coerce(W, sys.nw, "W")
+    gammas = gain_gammas(sys, ext.gains, X)
     ns = range(1, ext.m + 1) if nested else [ext.m]
     levels = [_level(sys, ext.gains[:n], X, U, Wp, lam, storage, gammas, eps) for n in ns]
     return InterpolationDesign(sys, ext.gains, gammas, lam, Wp, levels, storage,
-                               lemma44_bound(gammas), Polytope.coerce(X, sys.nx, "X"),
-                               Polytope.coerce(U, sys.nu, "U"))
+                               lemma44_bound(gammas), Xp, Up)
 
 
 class InterpolatingController:

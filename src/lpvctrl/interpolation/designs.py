@@ -31,12 +31,17 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import minimize
 
-from .._validation import as_hrep
-from ..errors import DimensionError, InfeasibleError, SolverError
+from .._validation import as_hrep, as_vector, count, positive_float
+from ..errors import ArgumentError, DimensionError, InfeasibleError, SolverError
 from ..lmi import hinf_state_feedback, l2_gain_analysis
 from ..lmi.hinf import _hinf_core
 from ..systems import PolytopicSystem
-from .extended import certified_l2_gain
+from .extended import certified_l2_gain, check_plant
+
+#: Largest Nelder–Mead budget of :func:`max_area_gain` (each evaluation runs Algorithm 1).
+MAX_FEV = 100_000
+#: Largest number of passes of :func:`invariant_area_2d`.
+MAX_PASSES = 100_000
 
 #: A point counts as contained in a designed set when it is outside by at most this.
 CONTAIN_TOL = 1e-9
@@ -54,7 +59,7 @@ class GainDesign:
 
 def design_ka(sys: PolytopicSystem) -> GainDesign:
     """Ka: the minimum-γ H∞ state feedback."""
-    d = hinf_state_feedback(sys)
+    d = hinf_state_feedback(check_plant(sys))
     return GainDesign(d.K, d.gamma, "minimum-gamma bounded-real LMI")
 
 
@@ -113,12 +118,17 @@ def _outside(poly: np.ndarray, x: np.ndarray) -> float:
 def invariant_polygon_2d(sys: PolytopicSystem, K, X, U, W, eps: float = 1e-9,
                          max_iter: int = 300) -> np.ndarray:
     """Vertices of the polygon of :func:`invariant_area_2d` (empty array if the set is empty)."""
+    check_plant(sys)
     if sys.nx != 2:
-        raise DimensionError("invariant_area_2d is for nx = 2")
+        raise DimensionError("sys: invariant_area_2d is for nx = 2")
+    if sys.nu == 0 or sys.nw == 0:
+        raise DimensionError("sys needs B2 (u) and B1 (w)")
     K = sys.check_gain(K)
-    Hx, hx = as_hrep(X, 2, "X")
-    Hu, hu = as_hrep(U, sys.nu, "U")
+    Hx, hx = _origin_set(X, 2, "X")
+    Hu, hu = _origin_set(U, sys.nu, "U")
     Hw, hw = as_hrep(W, sys.nw, "W")
+    eps = positive_float(eps, "eps")
+    max_iter = count(max_iter, "max_iter", 1, MAX_PASSES)
     # start from a large box and clip by X
     R = 1e3 * max(1.0, float(np.max(np.abs(hx))))
     poly = np.array([[-R, -R], [R, -R], [R, R], [-R, R]], dtype=float)
@@ -150,6 +160,13 @@ def invariant_polygon_2d(sys: PolytopicSystem, K, X, U, W, eps: float = 1e-9,
     return _ccw(poly)
 
 
+def _origin_set(S, n: int, name: str):
+    H, h = as_hrep(S, n, name)
+    if np.any(h <= 0):
+        raise DimensionError(f"{name} must contain the origin in its interior (some b <= 0)")
+    return H, h
+
+
 def _ccw(poly: np.ndarray) -> np.ndarray:
     if len(poly) < 3:
         return np.zeros((0, 2))
@@ -177,11 +194,21 @@ def max_area_gain(sys: PolytopicSystem, X, U, W, gamma_max: float, starts=(),
         A point (e.g. the initial state of the study) the set must contain; gains whose set
         misses it get a positive objective equal to the distance (so the search moves to it).
     """
+    check_plant(sys)
     if sys.nx != 2:
-        raise DimensionError("max_area_gain searches gains of 2-state plants (nx = 2)")
+        raise DimensionError("sys: max_area_gain searches gains of 2-state plants (nx = 2)")
+    if sys.nu == 0 or sys.nw == 0 or sys.nz == 0:
+        raise DimensionError("sys needs B2 (u), B1 (w) and C (z)")
+    # every argument before the search (each evaluation runs Algorithm 1 and an SDP)
+    _origin_set(X, 2, "X"), _origin_set(U, sys.nu, "U"), as_hrep(W, sys.nw, "W")
+    gamma_max = positive_float(gamma_max, "gamma_max")
+    maxfev = count(maxfev, "maxfev", 1, MAX_FEV)
+    if isinstance(starts, (str, bytes)) or not hasattr(starts, "__iter__"):
+        raise ArgumentError(f"starts must be a list of gains, got {type(starts).__name__}")
+    starts = [sys.check_gain(K, name=f"starts[{i}]") for i, K in enumerate(starts)]
     cache: dict = {}
     best = [0.0, None]  # best area with a certified gamma <= gamma_max, and its gain
-    pt = None if must_contain is None else np.asarray(must_contain, float).reshape(-1)
+    pt = None if must_contain is None else as_vector(must_contain, "must_contain", 2)
 
     def gamma_of(K):
         # certificate of γ(K) ≤ gamma_max: the fixed-γ bounded-real LMI (well conditioned
@@ -248,12 +275,33 @@ def max_area_gain(sys: PolytopicSystem, X, U, W, gamma_max: float, starts=(),
 def design_kb(sys: PolytopicSystem, X, U, W, Ka, gamma_max: float = 3.0,
               maxfev: int = 120, must_contain=None) -> GainDesign:
     """Kb: largest maximal d-invariant set among gains with ``γ ≤ gamma_max`` (default 3γ*),
-    optionally required to contain the point ``must_contain`` (the study's x0)."""
-    return max_area_gain(sys, X, U, W, gamma_max, starts=[Ka], maxfev=maxfev,
+    optionally required to contain the point ``must_contain`` (the study's x0).
+
+    Raises
+    ------
+    ArgumentError
+        ``sys`` not a PolytopicSystem, ``gamma_max`` not positive, ``maxfev`` not an integer in
+        ``[1, MAX_FEV]``.
+    DimensionError
+        A plant that is not 2-state, ``Ka`` of the wrong shape, bad ``X``/``U``/``W``.
+    InfeasibleError
+        No gain with ``γ ≤ gamma_max`` and a non-empty set (containing ``must_contain``).
+    """
+    check_plant(sys)
+    return max_area_gain(sys, X, U, W, gamma_max, starts=[_gain(sys, Ka)], maxfev=maxfev,
                          must_contain=must_contain)
 
 
 def design_kc(sys: PolytopicSystem, X, U, W, Ka, gamma_hat: float,
               maxfev: int = 120) -> GainDesign:
-    """Kc: the single gain with ``γ ≤ γ̂`` and the largest maximal d-invariant set."""
-    return max_area_gain(sys, X, U, W, gamma_hat, starts=[Ka], maxfev=maxfev)
+    """Kc: the single gain with ``γ ≤ γ̂`` and the largest maximal d-invariant set (the checks
+    of :func:`design_kb`, with ``gamma_hat`` for ``gamma_max``)."""
+    check_plant(sys)
+    gamma_hat = positive_float(gamma_hat, "gamma_hat")
+    return max_area_gain(sys, X, U, W, gamma_hat, starts=[_gain(sys, Ka)], maxfev=maxfev)
+
+
+def _gain(sys: PolytopicSystem, Ka) -> np.ndarray:
+    if isinstance(Ka, GainDesign):  # the result of design_ka
+        Ka = Ka.K
+    return sys.check_gain(Ka, name="Ka")

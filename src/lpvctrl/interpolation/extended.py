@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from .._validation import as_hrep, positive_float
+from .._validation import as_hrep, as_matrix, as_vector, positive_float
 from ..errors import ArgumentError, DimensionError, InfeasibleError
 from ..lmi import l2_gain_analysis
 from ..systems import PolytopicSystem
@@ -74,10 +74,26 @@ class ExtendedSystem:
         return np.asarray(xhat, dtype=float).reshape(self.m, self.nx)
 
 
+def check_plant(sys, name: str = "sys") -> PolytopicSystem:
+    """``sys`` must be a :class:`~lpvctrl.systems.PolytopicSystem` (ArgumentError otherwise)."""
+    if not isinstance(sys, PolytopicSystem):
+        raise ArgumentError(f"{name} must be a PolytopicSystem, got {type(sys).__name__}")
+    return sys
+
+
+def check_extended(ext, name: str = "ext") -> ExtendedSystem:
+    """``ext`` must be an :class:`ExtendedSystem` (ArgumentError otherwise)."""
+    if not isinstance(ext, ExtendedSystem):
+        raise ArgumentError(f"{name} must be an ExtendedSystem (from extended_system), got "
+                            f"{type(ext).__name__}")
+    return ext
+
+
 def check_gains(sys: PolytopicSystem, gains: Sequence) -> tuple:
     """Validate ``K1..Km``: shapes ``(nu, nx)`` and stabilizing at every vertex (Lemma 4.3)."""
+    check_plant(sys)
     if sys.nu == 0:
-        raise DimensionError("the plant has no control input u (B2 is None)")
+        raise DimensionError("sys (the plant) has no control input u (B2 is None)")
     if isinstance(gains, np.ndarray) and gains.ndim == 3:
         gains = list(gains)
     if gains is None or isinstance(gains, (str, bytes)) or not isinstance(gains, Sequence) \
@@ -107,9 +123,13 @@ def extended_system(sys: PolytopicSystem, gains: Sequence) -> ExtendedSystem:
     ------
     DimensionError
         Gain of the wrong shape, an unstable closed loop, or a plant without B1/C.
+    ArgumentError
+        ``sys`` not a PolytopicSystem.
     """
+    check_plant(sys)
     if sys.nw == 0 or sys.nz == 0:
-        raise DimensionError("the extended system needs a plant with disturbance B1 and output C")
+        raise DimensionError("sys: the extended system needs a plant with disturbance B1 and "
+                             "output C")
     Ks = check_gains(sys, gains)
     m, nx, nu = len(Ks), sys.nx, sys.nu
     A, B1, C, D1 = [], [], [], []
@@ -145,15 +165,35 @@ def gain_gammas(sys: PolytopicSystem, gains: Sequence, box=None) -> list[float]:
 
 def lemma44_bound(gammas: Sequence[float]) -> float:
     """Lemma 4.4: ``γ̂ ≤ sqrt(Σ γi² / m)``."""
-    g = np.asarray(gammas, dtype=float)
-    if g.size == 0 or np.any(~np.isfinite(g)) or np.any(g <= 0):
-        raise DimensionError("gammas must be positive and finite")
-    return float(np.sqrt(np.sum(g**2) / g.size))
+    g = as_vector(gammas, "gammas")
+    if g.size == 0 or np.any(g <= 0):
+        raise DimensionError("gammas must be positive and finite (at least one)")
+    # scaled by the largest γ: Σ γi² itself may overflow for γ above 1e154
+    top = float(g.max())
+    return top * float(np.sqrt(np.sum((g / top) ** 2) / g.size))
 
 
 def lemma44_storage(Ps: Sequence[np.ndarray]) -> np.ndarray:
-    """Lemma 4.4 storage ``P̂ = m · blkdiag(P1..Pm)`` (``V̂ = m Σ Vi``)."""
-    return len(Ps) * sla.block_diag(*Ps)
+    """Lemma 4.4 storage ``P̂ = m · blkdiag(P1..Pm)`` (``V̂ = m Σ Vi``).
+
+    Raises
+    ------
+    DimensionError
+        ``Ps`` not a non-empty list of finite square matrices of one size, or an
+        overflowing product.
+    """
+    if isinstance(Ps, np.ndarray) and Ps.ndim == 3:
+        Ps = list(Ps)
+    if isinstance(Ps, (str, bytes)) or not isinstance(Ps, Sequence) or len(Ps) == 0:
+        raise DimensionError(f"Ps must be a non-empty list of storage matrices, got "
+                             f"{type(Ps).__name__}")
+    n = as_matrix(Ps[0], "Ps[0]").shape[0]
+    mats = [as_matrix(P, f"Ps[{i}]", (n, n)) for i, P in enumerate(Ps)]
+    with np.errstate(over="ignore"):
+        out = len(mats) * sla.block_diag(*mats)
+    if not np.all(np.isfinite(out)):
+        raise DimensionError("m · blkdiag(Ps) overflows the float range")
+    return out
 
 
 @dataclass
@@ -229,6 +269,14 @@ def remark41_gain(ext: ExtendedSystem, X=None, U=None, lam: float | None = None,
     With ``X, U, lam`` the (4.17) polytope bounds the fixed-γ fallback of
     :func:`certified_l2_gain` (used only if the minimum-γ SDP fails its verification).
     """
+    check_extended(ext)
+    from .._validation import solver_list
+
+    solvers = solver_list(None if solvers is None else list(solvers)
+                          if isinstance(solvers, tuple) else solvers, "solvers")
+    if (X is None) != (U is None) or (X is not None and lam is None):
+        raise ArgumentError("give X, U and lam together (the (4.17) bounds of the fallback), "
+                            "or none of them")
     box = None if X is None else extended_constraints(ext, X, U, lam)
     d = certified_l2_gain(ext.sigma, None, box, solvers)
     return ExtendedGain(float(d.gamma), d.P, d)
@@ -247,6 +295,7 @@ def extended_constraints(ext: ExtendedSystem, X, U, lam: float) -> tuple[np.ndar
     DimensionError
         Sets of the wrong dimension.
     """
+    check_extended(ext)
     lam = positive_float(lam, "lam")
     if lam < 1.0:
         raise ArgumentError(f"lam must be ≥ 1 (Lemma 4.5), got {lam}")

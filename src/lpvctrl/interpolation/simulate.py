@@ -16,10 +16,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_hrep
-from ..errors import DimensionError
+from .._validation import as_hrep, as_matrix, as_vector, check_simplex, count, positive_float
+from ..errors import ArgumentError, DimensionError
 from ..systems import PolytopicSystem
 from .controller import InterpolatingController
+
+#: Largest number of samples of :func:`random_admissible_signals`.
+MAX_SIGNAL_STEPS = 10**7
 
 
 @dataclass
@@ -68,18 +71,31 @@ def simulate(sys: PolytopicSystem, controller, x0, deltas, ws, X, U, W,
         ``w(k)``; values outside W are flagged in ``w_outside`` (indices), never clipped.
     gamma : float, optional
         γ used in the accumulated supply ``Σ zᵀz − γ²wᵀw`` (default: the controller's γ̂m).
+
+    Raises
+    ------
+    ArgumentError
+        ``sys`` not a PolytopicSystem, ``gamma`` not a non-negative number.
+    DimensionError
+        Wrong shapes, non-real or non-finite data, a ``δ(k)`` off the unit simplex, a plant
+        without B1/B2/C, a trajectory that overflows.
     """
-    deltas = np.atleast_2d(np.asarray(deltas, float))
-    ws = np.asarray(ws, float).reshape(len(deltas), -1)
-    if deltas.shape[1] != sys.n_vertices:
-        raise DimensionError(f"deltas must have {sys.n_vertices} columns, got {deltas.shape[1]}")
-    if ws.shape[1] != sys.nw:
-        raise DimensionError(f"ws must have {sys.nw} columns, got {ws.shape[1]}")
+    from .extended import check_plant
+
+    check_plant(sys)
+    if sys.nu == 0 or sys.nw == 0 or sys.nz == 0:
+        raise DimensionError("sys needs B2 (u), B1 (w) and C (z)")
+    deltas = as_matrix(deltas, "deltas", (None, sys.n_vertices))
+    for k, d in enumerate(deltas):
+        check_simplex(d, sys.n_vertices, f"deltas[{k}]")
+    ws = as_matrix(ws, "ws", (len(deltas), sys.nw))
     Hx, hx = as_hrep(X, sys.nx, "X")
     Hu, hu = as_hrep(U, sys.nu, "U")
     Hw, hw = as_hrep(W, sys.nw, "W")
+    if gamma is not None:
+        gamma = positive_float(gamma, "gamma", allow_zero=True)
     N = len(deltas)
-    x = np.asarray(x0, float).copy()
+    x = as_vector(x0, "x0", sys.nx)
     ic = controller if isinstance(controller, InterpolatingController) else None
     K = None if ic else sys.check_gain(controller)
     if ic:
@@ -119,6 +135,9 @@ def simulate(sys: PolytopicSystem, controller, x0, deltas, ws, X, U, W,
         U_.append(u)
         Z_.append(z)
         d_prev = d
+    if not (np.all(np.isfinite(X_)) and np.all(np.isfinite(U_)) and np.isfinite(supply)):
+        raise DimensionError("the trajectory overflows the float range (x0 or ws too large, "
+                             "or the closed loop of the gain diverges)")
     return SimulationResult(np.array(X_), np.array(U_), np.array(Z_), ws, deltas,
                             np.array(V_), np.array(D_), np.array(NA, dtype=int), xv, uv, wout,
                             list(ic.drops) if ic else [], supply)
@@ -129,8 +148,28 @@ def random_admissible_signals(rng: np.random.Generator, N: int, L: int, W, nw: i
     """Random ``δ(k)`` in the simplex and ``w(k)`` in the box W (half of them on vertices).
 
     ``W`` must be given as symmetric bounds (a box), the common case of both examples.
+
+    Raises
+    ------
+    ArgumentError
+        ``rng`` not a ``numpy.random.Generator``; ``N``, ``L``, ``nw`` not integers in range;
+        ``vertex_prob`` outside ``[0, 1]``.
+    DimensionError
+        ``W`` not one or ``nw`` positive finite bounds.
     """
-    wb = np.broadcast_to(np.asarray(W, float), (nw,))
+    if not isinstance(rng, np.random.Generator):
+        raise ArgumentError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    N = count(N, "N", 0, MAX_SIGNAL_STEPS)
+    L, nw = count(L, "L", 1, 10**6), count(nw, "nw", 1, 10**6)
+    if N * max(L, nw) > MAX_SIGNAL_STEPS:
+        raise ArgumentError(f"N·max(L, nw) = {N * max(L, nw)} exceeds {MAX_SIGNAL_STEPS} samples")
+    vp = positive_float(vertex_prob, "vertex_prob", allow_zero=True)
+    if vp > 1:
+        raise ArgumentError(f"vertex_prob must be in [0, 1], got {vp}")
+    wv = as_vector(W, "W")
+    if wv.size not in (1, nw) or np.any(wv <= 0):
+        raise DimensionError(f"W must be 1 or nw = {nw} positive bounds, got {wv.tolist()}")
+    wb = np.broadcast_to(wv, (nw,))
     deltas = rng.dirichlet(np.ones(L), size=N)
     pick = rng.random(N) < vertex_prob
     deltas[pick] = np.eye(L)[rng.integers(0, L, pick.sum())]

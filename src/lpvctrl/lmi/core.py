@@ -43,7 +43,8 @@ from dataclasses import dataclass, field
 import cvxpy as cp
 import numpy as np
 
-from ..errors import InfeasibleError, SolverError
+from .._validation import as_real_array, count, real_number, solver_list, solver_options
+from ..errors import ArgumentError, DimensionError, InfeasibleError, SolverError
 
 #: Margin imposed inside the SDP (``M ⪰ LMI_MARGIN·I`` on the scaled problem).
 LMI_MARGIN = 1e-9
@@ -57,6 +58,19 @@ SYM_TOL = 1e-9
 
 _OK_STATUSES = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 _INFEASIBLE_STATUSES = (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE)
+
+
+def _check_blocks(blocks) -> int:
+    """The number of block rows of a lower-triangular block list (every row i has ≥ i+1
+    entries); DimensionError naming ``blocks`` otherwise."""
+    if isinstance(blocks, (str, bytes)) or not isinstance(blocks, Sequence) or not blocks:
+        raise DimensionError(f"blocks must be a non-empty list of block rows, got "
+                             f"{type(blocks).__name__}")
+    for i, row in enumerate(blocks):
+        if isinstance(row, (str, bytes)) or not isinstance(row, Sequence) or len(row) < i + 1:
+            raise DimensionError(f"blocks[{i}] must be a list of at least {i + 1} blocks (the "
+                                 "lower triangle)")
+    return len(blocks)
 
 
 def _full_rows(blocks: Sequence[Sequence], convert) -> list[list]:
@@ -94,7 +108,17 @@ def sym_block(blocks: Sequence[Sequence]) -> cp.Expression:
     cvxpy.Expression
         ``[[B00, B10ᵀ, …], [B10, B11, …], …]``, symmetric by construction.
     """
-    return cp.bmat(_full_rows(blocks, lambda b: b))
+    _check_blocks(blocks)
+
+    def convert(b):  # numeric blocks as 2-D arrays (a list has no .T), expressions as given
+        if isinstance(b, cp.Expression):
+            return b
+        return np.atleast_2d(as_real_array(b, "blocks", "matrix"))
+
+    try:
+        return cp.bmat(_full_rows(blocks, convert))
+    except (TypeError, ValueError, AttributeError) as exc:  # a block of the wrong kind/shape
+        raise DimensionError(f"blocks do not form a block matrix: {exc}"[:300]) from None
 
 
 def _symmetrize_diag(b):
@@ -111,9 +135,23 @@ def sym_block_np(blocks: Sequence[Sequence]) -> np.ndarray:
 
     Raises
     ------
-    ValueError
-        A block's shape does not match its row and column.
+    DimensionError
+        (a ``ValueError``) ``blocks`` not a lower-triangular list of lists, a block that is
+        not a real finite array, or a block whose shape does not match its row and column.
     """
+    n = _check_blocks(blocks)
+    for i in range(n):
+        for j in range(i + 1):
+            a = as_real_array(blocks[i][j], f"blocks[{i}][{j}]", "matrix")
+            if a.ndim > 2 or not np.all(np.isfinite(a)):
+                raise DimensionError(f"blocks[{i}][{j}] must be a finite matrix")
+    return _sym_block_np(blocks)
+
+
+def _sym_block_np(blocks: Sequence[Sequence]) -> np.ndarray:
+    """:func:`sym_block_np` without the argument checks: the kernel the certificates call on
+    their own arrays at every on-line step (a NaN there must reach :func:`certify`, which
+    fails it, rather than raise)."""
     n = len(blocks)
     B = [[np.atleast_2d(np.asarray(blocks[i][j], dtype=float)) for j in range(i + 1)]
          for i in range(n)]
@@ -125,9 +163,10 @@ def sym_block_np(blocks: Sequence[Sequence]) -> np.ndarray:
         for j in range(i + 1):
             b, oj, cj = B[i][j], offs[j], sizes[j]
             if b.shape != (ri, cj):
-                raise ValueError(f"block ({i}, {j}) has shape {b.shape}, expected {(ri, cj)}")
+                raise DimensionError(f"blocks[{i}][{j}] has shape {b.shape}, expected "
+                                     f"{(ri, cj)}")
             if i == j:
-                M[oi:oi + ri, oi:oi + ri] = 0.5 * (b + b.T)
+                M[oi:oi + ri, oi:oi + ri] = 0.5 * b + 0.5 * b.T  # exact as (b + bᵀ)/2, no overflow
             else:
                 M[oi:oi + ri, oj:oj + cj] = b
                 M[oj:oj + cj, oi:oi + ri] = b.T
@@ -142,14 +181,18 @@ def lmi_margin(M: np.ndarray) -> float:
     makes it singular: the margin is ``min(0, margin of the rest)``; with a nonzero entry in that
     row it is indefinite and a negative value is returned. The sign is exact in every case.
     """
-    M = np.asarray(M, dtype=float)
+    M = _square(M, "M")
     if not np.all(np.isfinite(M)):
         return -np.inf
+    if M.shape[0] == 0:
+        raise DimensionError("M is empty: an LMI needs at least one row")
     scale = max(1.0, float(np.abs(M).max()))
-    asym = float(np.abs(M - M.T).max()) / scale
-    if asym > SYM_TOL:
-        raise ValueError(f"LMI matrix is not symmetric (relative asymmetry {asym:.3g})")
-    M = 0.5 * (M + M.T)
+    with np.errstate(over="ignore"):  # m_ij − m_ji of entries near the float max: inf
+        asym = float(np.abs(M - M.T).max()) / scale
+    if not asym <= SYM_TOL:
+        raise DimensionError(f"M, an LMI matrix, is not symmetric (relative asymmetry "
+                             f"{asym:.3g})")
+    M = 0.5 * M + 0.5 * M.T  # (M + Mᵀ)/2 overflows near the float max
     d = np.diag(M).copy()
     if np.any(d < 0):
         return -1.0
@@ -161,11 +204,27 @@ def lmi_margin(M: np.ndarray) -> float:
         keep = ~zero
         return min(0.0, lmi_margin(M[np.ix_(keep, keep)])) if keep.any() else 0.0
     s = 1.0 / np.sqrt(d)
-    return float(np.linalg.eigvalsh(M * s[:, None] * s[None, :])[0])
+    with np.errstate(over="ignore"):
+        H = M * s[:, None] * s[None, :]
+    if not np.all(np.isfinite(H)):
+        # a scaled off-diagonal entry beyond the float range: |m_ij| > sqrt(m_ii m_jj) by far,
+        # so a 2×2 principal minor is negative — indefinite, with no representable margin
+        return -np.inf
+    return float(np.linalg.eigvalsh(H)[0])
+
+
+def _square(M, name: str) -> np.ndarray:
+    """``M`` as a square float matrix (NaN/inf kept: the callers fail them themselves)."""
+    if not (type(M) is np.ndarray and M.dtype == np.float64):  # the fast path of the kernels
+        M = as_real_array(M, name, "matrix")
+    if M.ndim != 2 or M.shape[0] != M.shape[1]:
+        raise DimensionError(f"{name} must be a square matrix, got shape {M.shape}")
+    return M
 
 
 def cert_margin(n: int) -> float:
     """The proven margin ``τ(n) = CERT_FLOOR + 16 n (n+1) u`` for an ``n × n`` LMI."""
+    n = count(n, "n", 1, 10**7)
     return CERT_FLOOR + 16.0 * n * (n + 1) * _UNIT_ROUNDOFF
 
 
@@ -176,7 +235,8 @@ def proven_pd(M: np.ndarray) -> bool:
     Jacobi-scaled ``M`` (see the module docstring for why its success is a proof). Non-finite,
     asymmetric beyond :data:`SYM_TOL`, or non-positive diagonal entries fail outright.
     """
-    M = np.asarray(M, dtype=float)
+    if not (type(M) is np.ndarray and M.dtype == np.float64):  # the fast path of the kernels
+        M = as_real_array(M, "M", "matrix")
     if M.ndim != 2 or M.shape[0] != M.shape[1] or M.shape[0] == 0:
         return False
     if not np.all(np.isfinite(M)):
@@ -189,10 +249,14 @@ def proven_pd(M: np.ndarray) -> bool:
     if n == 1:
         return True  # a positive 1×1 matrix: its scaled value is exactly 1 > τ
     scale = max(1.0, float(np.abs(M).max()))
-    if float(np.abs(M - M.T).max()) / scale > SYM_TOL:
-        return False
+    with np.errstate(over="ignore"):
+        if not float(np.abs(M - M.T).max()) / scale <= SYM_TOL:
+            return False
     s = 1.0 / np.sqrt(d)
-    H = 0.5 * (M + M.T) * s[:, None] * s[None, :]
+    with np.errstate(over="ignore"):
+        H = (0.5 * M + 0.5 * M.T) * s[:, None] * s[None, :]
+    if not np.all(np.isfinite(H)):  # an overflowing scaled entry: indefinite (lmi_margin)
+        return False
     H[np.diag_indices(n)] = 1.0 - tau
     try:
         np.linalg.cholesky(H)
@@ -249,7 +313,20 @@ def certify(matrices: dict[str, np.ndarray], strict: Sequence[str] = ()) -> Cert
     """Certificate of a dict of numeric LMI matrices (see :class:`Certificate`).
 
     ``strict`` names matrices that must be among those checked (all are tested strictly).
+
+    Raises
+    ------
+    DimensionError
+        ``matrices`` not a dict of square real matrices (or an asymmetric one), ``strict``
+        not a list of names.
     """
+    if not isinstance(matrices, dict) or not all(isinstance(k, str) for k in matrices):
+        raise DimensionError(f"matrices must be a dict {{name: matrix}}, got "
+                             f"{type(matrices).__name__}")
+    if isinstance(strict, (str, bytes)) or not isinstance(strict, Sequence) or not all(
+            isinstance(k, str) for k in strict):
+        raise DimensionError(f"strict must be a list of matrix names, got {strict!r}"[:200])
+    matrices = {k: _square(M, f"matrices[{k!r}]") for k, M in matrices.items()}
     return Certificate({k: lmi_margin(M) for k, M in matrices.items()},
                        {k: proven_pd(M) for k, M in matrices.items()}, tuple(strict))
 
@@ -265,17 +342,28 @@ def affine_minimum(M0: np.ndarray, M1: np.ndarray) -> float | None:
 
     Raises
     ------
-    ValueError
-        ``E`` is not diagonal with non-negative entries (the LMI is not of this form).
+    DimensionError
+        (a ``ValueError``) ``M0``, ``M1`` not finite square matrices of one shape, or ``E``
+        not diagonal with non-negative entries (the LMI is not of this form).
     """
-    M0 = 0.5 * (M0 + M0.T)
-    E = 0.5 * (M1 + M1.T) - M0
+    M0, M1 = _square(M0, "M0"), _square(M1, "M1")
+    if M0.shape != M1.shape or M0.shape[0] == 0:
+        raise DimensionError(f"M0 and M1 must be non-empty matrices of one shape, got "
+                             f"{M0.shape} and {M1.shape}")
+    if not (np.all(np.isfinite(M0)) and np.all(np.isfinite(M1))):
+        raise DimensionError("M0 and M1 must be finite")
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is refused below
+        M0 = 0.5 * M0 + 0.5 * M0.T
+        E = 0.5 * M1 + 0.5 * M1.T - M0
+    if not np.all(np.isfinite(E)):
+        raise DimensionError("M1 − M0 overflows the float range")
     e = np.diag(E).copy()
     scale = max(1.0, float(np.abs(M1).max()), float(np.abs(M0).max()))
     tol = 1e-12 * scale
     off = E - np.diag(e)
     if np.abs(off).max(initial=0.0) > tol or np.any(e < -tol):
-        raise ValueError("the LMI is not affine in t with a diagonal E ⪰ 0")
+        raise DimensionError("M1 − M0 is not diagonal with entries ≥ 0: the LMI is not "
+                             "affine in t with a diagonal E ⪰ 0")
     idx = e > tol
     if not idx.any():
         return -np.inf if proven_pd(M0) else None
@@ -336,7 +424,21 @@ def exact_bound(build: Callable[[float], dict[str, np.ndarray]], floor: float = 
         ``None`` when no ``t`` certifies the point (its ``t``-free part is not proven
         definite, or no step of :data:`BOUND_STEPS` passes).
     """
+    if not callable(build):
+        raise ArgumentError(f"build must be a callable t -> {{name: matrix}}, got "
+                            f"{type(build).__name__}")
+    floor = real_number(floor, "floor")
+    if not np.isfinite(floor):
+        raise ArgumentError(f"floor must be finite, got {floor}")
     at0, at1 = build(0.0), build(1.0)
+    for t, mats in ((0.0, at0), (1.0, at1)):
+        if not isinstance(mats, dict) or not mats:
+            raise DimensionError(f"build({t}) must return a non-empty dict {{name: matrix}}, "
+                                 f"got {type(mats).__name__}")
+    if set(at0) != set(at1):
+        raise DimensionError("build(0) and build(1) must return the same matrix names")
+    at0 = {k: _square(M, f"build(0)[{k!r}]") for k, M in at0.items()}
+    at1 = {k: _square(M, f"build(1)[{k!r}]") for k, M in at1.items()}
     t_star = floor
     varying = {}   # name -> (M0, diag(E)) of the matrices that depend on t
     for k, M0 in at0.items():
@@ -452,8 +554,17 @@ def solve_verified(problem: cp.Problem, check: Callable[[], Certificate],
     SolverError
         Every solver failed otherwise (exception, NaN, iteration limit).
     """
+    if not isinstance(problem, cp.Problem):
+        raise ArgumentError(f"problem must be a cvxpy Problem, got {type(problem).__name__}")
+    if not callable(check):
+        raise ArgumentError(f"check must be a callable returning a Certificate, got "
+                            f"{type(check).__name__}")
+    if not isinstance(what, str):
+        raise ArgumentError(f"what must be a string, got {type(what).__name__}")
+    solvers = solver_list(solvers, "solvers")
+    solver_opts = solver_options(solver_opts, "solver_opts")
     rep = SolveReport()
-    solvers = list(solvers) if solvers is not None else solver_path()
+    solvers = solvers if solvers is not None else solver_path()
     worst = None
     infeasible_seen = False
     t_all = time.perf_counter()
@@ -491,6 +602,8 @@ def solve_verified(problem: cp.Problem, check: Callable[[], Certificate],
         except (TypeError, ValueError, np.linalg.LinAlgError) as exc:
             rep.attempts.append((s, f"{status}, check failed to evaluate: {exc}"))
             continue
+        if not isinstance(cert, Certificate):
+            raise ArgumentError(f"check must return a Certificate, got {type(cert).__name__}")
         rep.attempts.append((s, f"{status}, worst margin {cert.worst:.3e}"))
         if cert.ok:
             rep.solver, rep.status, rep.certificate = s, status, cert

@@ -43,12 +43,12 @@ from .core import (
     Bound,
     Certificate,
     SolveReport,
+    _sym_block_np,
     certify,
     exact_bound,
     solve_verified,
     solver_path,
     sym_block,
-    sym_block_np,
 )
 
 #: Relative margin of the ellipsoid constraints ``aᵀQa ≤ b²(1 − m)`` inside the SDP, so that
@@ -196,7 +196,7 @@ def _brl_matrices(sys: PolytopicSystem, K, P, g: float) -> dict[str, np.ndarray]
     for i, v in enumerate(sys.vertices()):
         blocks = _brl_blocks(v.A, v.B1, v.B2 if K is not None else None, v.C, v.D1,
                              v.D2 if K is not None else None, Q, Y, g, sys.nw, sys.nz, np)
-        mats[f"BRL[{i}]"] = sym_block_np(blocks)
+        mats[f"BRL[{i}]"] = _sym_block_np(blocks)
     return mats
 
 
@@ -216,7 +216,7 @@ def ellipsoid_certificate(Q, K, X=None, U=None) -> Certificate:
         Hu, hu = U
         for k in range(Hu.shape[0]):
             r = Hu[k:k + 1] @ K @ Q
-            mats[f"U[{k}]"] = sym_block_np([[np.array([[hu[k] ** 2]])], [r.T, Q]])
+            mats[f"U[{k}]"] = _sym_block_np([[np.array([[hu[k] ** 2]])], [r.T, Q]])
     return certify(mats)
 
 
@@ -332,7 +332,7 @@ def _ipm_point(cl, s, synth, Xh, Uh, g_fixed, objective, linear=False):
         return Qv, Yv, (z[-1] if g_fixed is None else g_fixed)
 
     def mats(z):
-        return [sym_block_np(b) for b in
+        return [_sym_block_np(b) for b in
                 _constraint_blocks(cl, s, synth, *unpack(z), Xh, Uh, np, linear).values()]
 
     base = mats(np.zeros(n))
@@ -393,11 +393,11 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
     """
     check_system(sys)
     if not sys.is_discrete:
-        raise DimensionError("H∞ synthesis here is for discrete-time systems (dt is None)")
+        raise DimensionError("sys: H∞ synthesis here is for discrete-time systems (dt is None)")
     if sys.nw == 0:
-        raise DimensionError("the system has no disturbance input w (B1 is None)")
+        raise DimensionError("sys has no disturbance input w (B1 is None)")
     if sys.nz == 0:
-        raise DimensionError("the system has no performance output z (C is None)")
+        raise DimensionError("sys has no performance output z (C is None)")
     if K_fixed is not None:
         K_fixed = sys.check_gain(K_fixed)
     if gamma is not None:
@@ -406,7 +406,7 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
         option(objective, "objective", ("gamma", "logdet", "trace"))
     if scaling is not None and not isinstance(scaling, Scaling):
         raise ArgumentError(f"scaling must be a Scaling or None, got {type(scaling).__name__}")
-    solvers = solver_list(solvers, "solvers")
+    solvers = solver_list(solvers, "solvers", allow_empty=True)  # (): the dense IPM alone
     if objective is None and gamma is not None:
         raise DimensionError("with gamma fixed an objective is needed ('logdet' or 'trace')")
     if objective in ("logdet", "trace") and X is None and U is None and gamma is None:
@@ -644,6 +644,9 @@ def hinf_state_feedback(sys: PolytopicSystem, gamma: float | None = None,
         Require ``{xᵀPx ≤ 1} ⊂ X`` and ``K{xᵀPx ≤ 1} ⊂ U``.
     scaling : Scaling, optional
         Override the automatic signal scaling.
+    solvers : list of str, optional
+        Conic solver path (default :func:`~lpvctrl.lmi.core.solver_path`); ``[]`` runs the
+        dense IPM alone.
 
     Returns
     -------
@@ -664,7 +667,7 @@ def hinf_state_feedback(sys: PolytopicSystem, gamma: float | None = None,
     """
     check_system(sys)
     if sys.nu == 0:
-        raise DimensionError("the system has no control input u (B2 is None)")
+        raise DimensionError("sys has no control input u (B2 is None)")
     return _hinf_core(sys, None, gamma, objective, X, U, scaling, solvers)
 
 

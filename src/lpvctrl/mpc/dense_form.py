@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..lmi.core import sym_block_np
+from ..lmi.core import _sym_block_np
 from ..lmi.ipm import LMIBlocks, pack_blocks
 from . import constraints as cons
 
@@ -165,14 +165,14 @@ class DenseForm:
         mpc = self.mpc
         vals = self.layout.unpack(z)
         Q, Y, g = vals["Q"], vals["Y"], vals["g"]
-        mats = [("initial", sym_block_np(cons.initial_state_blocks(x.reshape(-1, 1), Q)), 1.0)]
+        mats = [("initial", _sym_block_np(cons.initial_state_blocks(x.reshape(-1, 1), Q)), 1.0)]
         fams = [("", Y)] + ([("_prev", vals["Yp"])] if "Yp" in vals else [])
         for tag, Yk in fams:
             mv = self.multiplier_values(vals, tag)
             for name, blocks in mpc._lmi_family(self.d, Q, Yk, g, mv, True, tag).items():
                 w = mpc.prev_margin_factor if name.startswith(PREV_MARGIN_PREFIXES) else 1.0
                 M = (np.array([[float(np.asarray(blocks[0][0]).reshape(()))]])
-                     if len(blocks) == 1 and len(blocks[0]) == 1 else sym_block_np(blocks))
+                     if len(blocks) == 1 and len(blocks[0]) == 1 else _sym_block_np(blocks))
                 mats.append((name, M, w))
         mats.append(("Q", Q, 1.0))
         # λ, t ≥ margin (fixed): one scalar block per entry, margin weight −1 marks "fixed"

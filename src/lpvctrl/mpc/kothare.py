@@ -52,12 +52,12 @@ from ..errors import ArgumentError, DimensionError, InfeasibleError, SolverError
 from ..lmi.core import (
     Certificate,
     SolveReport,
+    _sym_block_np,
     certify,
     exact_bound,
     solve_verified,
     solver_path,
     sym_block,
-    sym_block_np,
 )
 from ..lmi.ipm import solve_lmi
 from ..lmi.ipm import warm_up as warm_up_ipm
@@ -239,7 +239,7 @@ class RobustMPC:
             self.algorithm = "A"
             nominal = sys
             if sys.nu == 0:
-                raise DimensionError("the system has no control input (B2 is None)")
+                raise DimensionError("sys has no control input (B2 is None)")
             default_C = None
             if sys.C is not None:
                 if any(not np.allclose(c, sys.C[0]) for c in sys.C):
@@ -250,7 +250,7 @@ class RobustMPC:
             raise DimensionError(
                 f"sys must be a PolytopicSystem or UncertainSystem, got {type(sys).__name__}")
         if nominal.dt is None:
-            raise DimensionError("RobustMPC needs a discrete-time model (dt is None)")
+            raise DimensionError("sys: RobustMPC needs a discrete-time model (dt is None)")
         self.sys = sys
         self.A = tuple(nominal.A)
         self.B = tuple(nominal.B2)
@@ -459,13 +459,13 @@ class RobustMPC:
 
     def _numeric_lmis(self, x, Q, Y, g, mvals, F_prev=None, mvals_prev=None):
         d = self._original_data()
-        mats = {"initial": sym_block_np(cons.initial_state_blocks(x.reshape(-1, 1), Q))}
+        mats = {"initial": _sym_block_np(cons.initial_state_blocks(x.reshape(-1, 1), Q))}
         fams = [(Y, mvals, "")]
         if F_prev is not None:
             fams.append((F_prev @ Q, mvals_prev, "_prev"))
         for Yk, mv, tag in fams:
             for name, blocks in self._lmi_family(d, Q, Yk, g, mv, True, tag).items():
-                mats[name] = sym_block_np(blocks)
+                mats[name] = _sym_block_np(blocks)
         mats["Q"] = Q
         strict = ["Q"]
         for mv, tag in [(mvals, "")] + ([(mvals_prev, "_prev")] if F_prev is not None else []):

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_vector, count, flag, positive_float
+from .._validation import as_vector, count, flag, positive_float, real_number
 from ..errors import (
     ArgumentError,
     DimensionError,
@@ -309,6 +309,10 @@ class SimResult:
         return np.array([e.wall_time for e in self.events if e.reason != REUSED])
 
 
+#: Longest closed loop of :func:`simulate` (one SDP per sample at most).
+MAX_SIM_STEPS = 10**6
+
+
 def simulate(controller: MultirateMPC, plant_step: Callable[[np.ndarray, np.ndarray], np.ndarray],
              x0, n_steps: int, record: Callable[[np.ndarray], float] | None = None) -> SimResult:
     """Run the closed loop ``u_k = controller.step(x_k)``, ``x_{k+1} = plant_step(x_k, u_k)``.
@@ -316,19 +320,45 @@ def simulate(controller: MultirateMPC, plant_step: Callable[[np.ndarray, np.ndar
     The computation delay is modelled in sample time exactly as in the thesis: the gain computed
     from ``x_k`` is used only from ``k+ℓ`` (see :class:`MultirateMPC`). ``record(x)`` is an
     optional scalar signal logged at each state (e.g. m_PR of the NPP).
+
+    Raises
+    ------
+    ArgumentError
+        ``controller`` not a MultirateMPC, ``plant_step``/``record`` not callable, ``n_steps``
+        not an integer in ``[0, MAX_SIM_STEPS]``.
+    DimensionError
+        ``x0`` (checked by ``reset``), or a ``plant_step``/``record`` value that is not a
+        finite real state of the right length / a finite real number.
     """
-    x = np.asarray(x0, dtype=float)
-    controller.reset(x)
+    if not isinstance(controller, MultirateMPC):
+        raise ArgumentError(f"controller must be a MultirateMPC, got {type(controller).__name__}")
+    if not callable(plant_step):
+        raise ArgumentError(f"plant_step must be a callable (x, u) -> x+, got "
+                            f"{type(plant_step).__name__}")
+    if record is not None and not callable(record):
+        raise ArgumentError(f"record must be a callable x -> float or None, got "
+                            f"{type(record).__name__}")
+    n_steps = count(n_steps, "n_steps", 0, MAX_SIM_STEPS)
+    controller.reset(x0)  # validates x0 (DimensionError naming it)
+    x = as_vector(x0, "x0", controller.base.nx)
     xs, us, Fs, rec = [x], [], [], []
-    for _ in range(int(n_steps)):
+
+    def recorded(x):
+        r = real_number(record(x), "record(x)")
+        if not np.isfinite(r):
+            raise DimensionError(f"record(x) returned {r}, not a finite number")
+        return r
+
+    for k in range(n_steps):
         if record is not None:
-            rec.append(record(x))
+            rec.append(recorded(x))
         u = controller.step(x)
         Fs.append(controller.gain(controller.k - 1))
         us.append(u)
-        x = np.asarray(plant_step(x, u), dtype=float)
+        # the plant is the caller's code: its output is checked like any state
+        x = as_vector(plant_step(x, u), f"plant_step(x_{k}, u_{k})", controller.base.nx)
         xs.append(x)
     if record is not None:
-        rec.append(record(x))
+        rec.append(recorded(x))
     return SimResult(np.array(xs), np.array(us), np.array(Fs), list(controller.events),
                      {"record": np.array(rec)} if record is not None else {})

@@ -92,11 +92,11 @@ from .._validation import (
 from ..errors import DimensionError, InfeasibleError, LpvError, NotInSetError, SolverError
 from ..lmi.core import (
     Certificate,
+    _sym_block_np,
     certify,
     exact_bound,
     solve_verified,
     sym_block,
-    sym_block_np,
 )
 from ..systems import CELL_TOL, PiecewisePolytopicSystem
 
@@ -465,7 +465,7 @@ class PiecewiseMPC:
         G = [np.asarray(gv.value) for gv in self.Gv]
         g = float(self.gv.value) if g is None else float(g)
         nL1 = self._L1.shape[0]
-        out = {"3.31b": sym_block_np([[np.ones((1, 1))], [x.reshape(-1, 1), Q[ell]]])}
+        out = {"3.31b": _sym_block_np([[np.ones((1, 1))], [x.reshape(-1, 1), Q[ell]]])}
         for i in range(pw.n_cells):
             out[f"Q{i}>0"] = Q[i]
 
@@ -491,13 +491,13 @@ class PiecewiseMPC:
                 last = Q[j] - Bp @ Lam @ Bp.T if self._has_unc else Q[j]
                 rows.append([A @ G[j] + B @ Y] + [np.zeros((nx, r[-1].shape[1]))
                                                   for r in rows[1:]] + [last])
-                out[f"3.31c[{i},{j}]v{v}"] = sym_block_np(rows)
+                out[f"3.31c[{i},{j}]v{v}"] = _sym_block_np(rows)
             if np.ndim(self.u_max) == 0:
-                out[f"3.42[{i},{j}]"] = sym_block_np(
+                out[f"3.42[{i},{j}]"] = _sym_block_np(
                     [[M11], [Y, (self.u_max / s) ** 2 * np.eye(nu)]])
             else:
                 X = np.asarray(self._Xv[(i, j)].value)
-                out[f"3.42[{i},{j}]"] = sym_block_np([[X], [Y.T, M11]])
+                out[f"3.42[{i},{j}]"] = _sym_block_np([[X], [Y.T, M11]])
                 out[f"3.42diag[{i},{j}]"] = np.diag((self.u_max / s) ** 2 - np.diag(X))
             if self.y_max is not None:
                 for r, (Cr, yb) in enumerate(self._output_rows()):
@@ -513,7 +513,7 @@ class PiecewiseMPC:
                         else:
                             rows = [[yb ** 2 * M11],
                                     [Cr @ (A @ G[j] + B @ Y), np.eye(ny) / s ** 2]]
-                        out[f"3.43[{i},{j}]r{r}v{v}"] = sym_block_np(rows)
+                        out[f"3.43[{i},{j}]r{r}v{v}"] = _sym_block_np(rows)
         return out
 
     def _strict_names(self) -> tuple[str, ...]:

@@ -220,7 +220,11 @@ def _closed_loop(sys: PolytopicSystem, K) -> tuple[list, list, np.ndarray | None
         Kc = None
     else:
         Kc = sys.check_gain(K)
-        Acl = [a + b2 @ Kc for a, b2 in zip(sys.A, sys.B2, strict=True)]
+        with np.errstate(over="ignore", invalid="ignore"):  # reported below, naming K
+            Acl = [a + b2 @ Kc for a, b2 in zip(sys.A, sys.B2, strict=True)]
+        if not all(np.all(np.isfinite(a)) for a in Acl):
+            raise DimensionError("K is too large: the closed loop A + B2 K overflows the "
+                                 "float range")
     B1 = [None] * sys.n_vertices if sys.B1 is None else [np.asarray(b) for b in sys.B1]
     return Acl, B1, Kc
 
@@ -525,11 +529,18 @@ def _verify(S: Polytope, Acl, B1, Wp, Xp, Up, Kc) -> tuple[float, int]:
         if r.status == "unbounded":
             worst = np.inf
             return
+        if not np.isfinite(r.value - offset):  # finite data, an overflowing support value
+            raise DimensionError("K or the system data are too large: a support value of the "
+                                 "closed-loop image of S overflows the float range")
         bases.add(r.x, S.A, S.b)
         worst = max(worst, r.value - offset)
 
     for i in range(len(Acl)):
-        G = S.A @ Acl[i]
+        with np.errstate(over="ignore", invalid="ignore"):  # reported below, naming K
+            G = S.A @ Acl[i]
+        if not np.all(np.isfinite(G)):
+            raise DimensionError("K or the system data are too large: the rows of S times "
+                                 "A + B2 K overflow the float range")
         s = sigma(S.A @ B1[i]) if B1[i] is not None and Wp is not None else np.zeros(len(S.b))
         for k in range(S.n_constraints):
             check(G[k], S.b[k] - s[k])

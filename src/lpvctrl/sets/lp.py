@@ -24,6 +24,7 @@ import highspy
 import numpy as np
 from scipy.optimize import linprog
 
+from .._validation import as_real_array
 from ..errors import DimensionError, SolverError
 
 #: HiGHS treats bounds of magnitude ≥ this as infinite.
@@ -56,15 +57,22 @@ class LPResult:
 _BANNER_DONE = False
 
 
-def _real(value, name: str, ndim: int) -> np.ndarray:
-    """``value`` as a real float array of ``ndim`` dimensions (1-D: flattened), finite."""
+def _complex(value) -> bool:
     try:
-        arr = np.asarray(value)
-        if arr.dtype.kind == "c":
-            raise DimensionError(f"{name} is complex; expected real numbers")
-        arr = arr.astype(float, copy=False)
-    except (TypeError, ValueError) as exc:
-        raise DimensionError(f"{name} must be a real numeric array ({exc})") from None
+        return bool(np.iscomplexobj(value))
+    except (TypeError, ValueError):  # ragged nesting: as_real_array names the problem
+        return False
+
+
+def _real(value, name: str, ndim: int) -> np.ndarray:
+    """``value`` as a real float array of ``ndim`` dimensions (1-D: flattened), finite.
+
+    The rules of :func:`lpvctrl._validation.as_real_array`: booleans, strings (also ``"1.5"``),
+    complex numbers, ``None`` and ragged nesting are refused, not converted.
+    """
+    if _complex(value):  # the message of this module since before as_real_array
+        raise DimensionError(f"{name} is complex; expected real numbers")
+    arr = as_real_array(value, name, "array")
     arr = np.atleast_2d(arr) if ndim == 2 else arr.reshape(-1)
     if arr.ndim != ndim:
         raise DimensionError(f"{name} must be {ndim}-D, got shape {arr.shape}")
@@ -77,13 +85,9 @@ def _bounds(value, name: str, n: int, default: float) -> np.ndarray:
     """Variable bounds: ``None`` → all ``default``; ±inf allowed, NaN not."""
     if value is None:
         return np.full(n, default)
-    try:
-        arr = np.asarray(value)
-        if arr.dtype.kind == "c":
-            raise DimensionError(f"{name} is complex; expected real numbers")
-        arr = arr.astype(float, copy=False).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise DimensionError(f"{name} must be a real numeric vector ({exc})") from None
+    if _complex(value):
+        raise DimensionError(f"{name} is complex; expected real numbers")
+    arr = as_real_array(value, name, "vector").reshape(-1)
     if arr.shape[0] != n:
         raise DimensionError(f"{name} has length {arr.shape[0]}, expected {n}")
     if np.any(np.isnan(arr)):
@@ -245,6 +249,15 @@ class LinearProgram:
         self.n_solves += 1
         LinearProgram.total_solves += 1
         st = h.getModelStatus()
+        if st == _MS.kUnbounded:
+            # measured: the primal simplex (strategy 4, kept for its warm starts) reports a
+            # bounded LP "unbounded" when its offsets are ≥ ~1e6 (the box |x| ≤ 2^20, max x1).
+            # An unbounded answer is confirmed by the dual simplex from scratch.
+            h.setOptionValue("simplex_strategy", 1)
+            h.clearSolver()
+            h.run()
+            h.setOptionValue("simplex_strategy", 4)
+            st = h.getModelStatus()
         if st == _MS.kOptimal:
             sol = h.getSolution()
             x = np.array(sol.col_value)
@@ -297,7 +310,10 @@ def linprog_max(c, A, b, lb=None, ub=None) -> LPResult:
                None if ub is None or not np.isfinite(ub[i]) else ub[i]) for i in range(n)]
     r = linprog(-c, A_ub=A, b_ub=b, bounds=bounds, method="highs")
     if r.status == 0:
-        return LPResult("optimal", float(-r.fun), np.asarray(r.x))
+        # the value of the returned maximizer (-r.fun is the solver's, scaled: inf for a cost
+        # of 1e20 and a finite x)
+        x = np.asarray(r.x)
+        return LPResult("optimal", float(c @ x), x)
     if r.status == 3:
         return LPResult("unbounded", np.inf, None)
     if r.status == 2:

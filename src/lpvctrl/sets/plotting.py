@@ -11,8 +11,35 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from .._validation import flag
 from ..errors import ArgumentError, DimensionError
 from .polytope import Polytope, _check_tol, _mat
+
+
+def _check_axis(ax):
+    # a matplotlib Axes (duck-typed: anything drawing like one); a string or None is refused
+    # here rather than with an AttributeError halfway through a figure
+    for method in ("plot", "fill", "set_xlabel", "set_ylabel", "grid", "legend"):
+        if not callable(getattr(ax, method, None)):
+            raise ArgumentError(f"ax must be a matplotlib Axes, got {type(ax).__name__}")
+    return ax
+
+
+def _labels(value, name: str):
+    if value is not None and not isinstance(value, str):
+        raise ArgumentError(f"{name} must be a string or None, got {type(value).__name__}")
+    return value
+
+
+def _seq(value, name: str, n: int, default) -> list:
+    if value is None:
+        return list(default)
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise ArgumentError(f"{name} must be a list with one entry per set, got "
+                            f"{type(value).__name__}")
+    if len(value) != n:
+        raise DimensionError(f"{name} has {len(value)} entries for {n} sets")
+    return list(value)
 
 
 def plot_sets(ax, sets: Sequence[Polytope], labels: Sequence[str] | None = None,
@@ -34,6 +61,7 @@ def plot_sets(ax, sets: Sequence[Polytope], labels: Sequence[str] | None = None,
     trajectory : (N, 2) array, optional
         State points drawn as ``*`` markers (Fig. 4.2).
     """
+    _check_axis(ax)
     if isinstance(sets, Polytope) or not isinstance(sets, Sequence):
         raise ArgumentError(f"sets must be a sequence of Polytopes, got {type(sets).__name__}")
     for k, S in enumerate(sets):
@@ -43,12 +71,21 @@ def plot_sets(ax, sets: Sequence[Polytope], labels: Sequence[str] | None = None,
             raise DimensionError(f"sets[{k}] is {S.dim}-D: give matrix=Π (2, {S.dim}) to "
                                  "draw its projection")
     n = len(sets)
-    labels = list(labels) if labels is not None else [None] * n
-    colors = list(colors) if colors is not None else [f"C{i}" for i in range(n)]
-    bold = list(bold) if bold is not None else [False] * n
-    for name, seq in (("labels", labels), ("colors", colors), ("bold", bold)):
-        if len(seq) != n:
-            raise DimensionError(f"{name} has {len(seq)} entries for {n} sets")
+    labels = _seq(labels, "labels", n, [None] * n)
+    colors = _seq(colors, "colors", n, [f"C{i}" for i in range(n)])
+    bold = [flag(b, f"bold[{k}]") for k, b in enumerate(_seq(bold, "bold", n, [False] * n))]
+    for k, lb in enumerate(labels):
+        _labels(lb, f"labels[{k}]")
+    from matplotlib.colors import is_color_like
+
+    for k, c in enumerate(colors):
+        if not is_color_like(c):
+            raise ArgumentError(f"colors[{k}] = {c!r} is not a matplotlib color"[:200])
+    for name, v in (("xlabel", xlabel), ("ylabel", ylabel), ("title", title)):
+        _labels(v, name)
+    legend = flag(legend, "legend")
+    if matrix is not None:
+        matrix = _mat(matrix, "matrix", (2, None))
     _check_tol(alpha, "alpha")
     if alpha > 1:
         raise ArgumentError(f"alpha must be in [0, 1], got {alpha!r}")
@@ -90,8 +127,14 @@ def plot_iterations(ax, result, cmap: str = "viridis", xlabel: str = "$x_1$",
 
     from .invariance import InvariantSetResult
 
+    _check_axis(ax)
     if not isinstance(result, InvariantSetResult):
         raise ArgumentError(f"result must be an InvariantSetResult, got {type(result).__name__}")
+    if not isinstance(cmap, str) or cmap not in matplotlib.colormaps:
+        raise ArgumentError(f"cmap must be the name of a matplotlib colormap, got {cmap!r}"
+                            [:200])
+    for name, v in (("xlabel", xlabel), ("ylabel", ylabel), ("title", title)):
+        _labels(v, name)
     hist = result.set_history
     if not hist:
         raise ArgumentError("result has no set history: call "

@@ -497,7 +497,8 @@ class Polytope:
             raise ArgumentError(f"other must be a Polytope to intersect with, got "
                                 f"{type(other).__name__}")
         if other.dim != self.dim:
-            raise DimensionError(f"intersection of polytopes in R^{self.dim} and R^{other.dim}")
+            raise DimensionError(f"other: no intersection of polytopes in R^{self.dim} and "
+                                 f"R^{other.dim}")
         return Polytope(np.vstack([self._A, other._A]), np.concatenate([self._b, other._b]))
 
     __and__ = intersect
@@ -520,7 +521,7 @@ class Polytope:
         cond = np.linalg.cond(M)
         if not np.isfinite(cond) or cond > 1e12:
             raise DimensionError(
-                f"affine_map needs an invertible map (condition number {cond:.3g}); "
+                f"M: affine_map needs an invertible map (condition number {cond:.3g}); "
                 "use project() for the image under a singular or rectangular map"
             )
         Minv = np.linalg.inv(M)
@@ -577,7 +578,8 @@ class Polytope:
         _check_polytope(other, "other")
         tol = _check_tol(tol, "tol")
         if other.dim != self.dim:
-            raise DimensionError(f"compare polytopes in R^{self.dim} and R^{other.dim}")
+            raise DimensionError(f"other: cannot compare polytopes in R^{self.dim} and "
+                                 f"R^{other.dim}")
         if self.is_empty():
             return True
         lp = self._model()
