@@ -63,7 +63,7 @@ def test_cli_campaign_and_unknown_name(tmp_path):
     assert s["runs"] == 6 and s["bound_violations"]["max"] == 0
     assert (tmp_path / "summary.png").stat().st_size > 5000
     r = CliRunner().invoke(app, ["campaign", "nope", "--out", str(tmp_path / "x")])
-    assert r.exit_code == 2 and "unknown campaign" in " ".join(r.stdout.split())
+    assert r.exit_code == 2 and "unknown campaign" in " ".join(r.stderr.split())
 
 
 def test_bad_campaign_settings(tmp_path):
@@ -208,7 +208,7 @@ def test_scheduler_address_round_trip(port, host):
 def test_cli_bad_arguments_rc2_naming_the_option(tmp_path, args, option):
     r = CliRunner().invoke(app, ["campaign", "l2-unstable", "--workers", "0",
                                  "--out", str(tmp_path / "o"), *args])
-    text = " ".join(r.stdout.split())
+    text = " ".join(r.stderr.split())
     assert r.exit_code == 2 and isinstance(r.exception, SystemExit), text
     assert f"error: {option}" in text and "Traceback" not in text
     assert not (tmp_path / "o").exists()  # refused before anything was written
@@ -218,7 +218,7 @@ def test_cli_out_is_a_file(tmp_path):
     f = tmp_path / "f"
     f.write_text("x")
     r = CliRunner().invoke(app, ["campaign", "l2-unstable", "--workers", "0", "--out", str(f)])
-    text = " ".join(r.stdout.split())
+    text = " ".join(r.stderr.split())
     assert r.exit_code == 2 and "error: --out" in text and "is a file, not a folder" in text
 
 
@@ -428,7 +428,7 @@ def test_cli_against_http_server_rc2_within_timeout(tmp_path):
         # was: no exit after 300 s (the client waited forever for a Dask handshake)
         r, dt = _cli(["l2-unstable", "--runs", "4", "--out", str(tmp_path),
                       "--scheduler", f"tcp://127.0.0.1:{port}", "--connect-timeout", "3"])
-        text = " ".join(r.stdout.split())
+        text = " ".join(r.stderr.split())  # errors go to stderr, one line
         assert r.returncode == 2, (r.stdout, r.stderr)
         assert "cannot reach the Dask scheduler" in text and "no Dask handshake" in text
         assert "Traceback" not in r.stdout + r.stderr
@@ -442,7 +442,7 @@ def test_cli_against_http_bytes_rc2(tmp_path):
     with _FakeServer(HTTP_REPLY, close=True) as srv:
         r, dt = _cli(["l2-unstable", "--runs", "4", "--out", str(tmp_path),
                       "--scheduler", f"127.0.0.1:{srv.port}", "--connect-timeout", "3"])
-    text = " ".join(r.stdout.split())
+    text = " ".join(r.stderr.split())  # errors go to stderr, one line
     assert r.returncode == 2, (r.stdout, r.stderr)
     assert "not the length of a Dask handshake" in text
     assert "MemoryError" not in r.stdout + r.stderr and "Traceback" not in r.stderr

@@ -13,14 +13,14 @@ def test_version():
 
 def test_unknown_case_is_a_clear_error(tmp_path):
     r = runner.invoke(app, ["reproduce", "no-such-case", "--out", str(tmp_path)])
-    assert r.exit_code == 2 and "unknown case 'no-such-case'" in " ".join(r.stdout.split())
+    assert r.exit_code == 2 and "unknown case 'no-such-case'" in " ".join(r.stderr.split())
 
 
 def test_non_writable_output_folder(tmp_path):
     f = tmp_path / "file"
     f.write_text("x")
     r = runner.invoke(app, ["reproduce", "all", "--out", str(f / "sub")])
-    assert r.exit_code == 2 and "not writable" in " ".join(r.stdout.split())
+    assert r.exit_code == 2 and "not writable" in " ".join(r.stderr.split())
 
 
 def test_export_c_from_saved_law(tmp_path):
@@ -39,13 +39,13 @@ def test_export_c_from_saved_law(tmp_path):
 
     p2 = save_design(unstable_system(), tmp_path / "sys")
     r = runner.invoke(app, ["export", "c", str(p2), "--out", str(tmp_path / "c2")])
-    assert r.exit_code == 2 and "no optimization-free" in " ".join(r.stdout.split())
+    assert r.exit_code == 2 and "no optimization-free" in " ".join(r.stderr.split())
     r = runner.invoke(app, ["export", "c", str(tmp_path / "missing.json")])
-    assert r.exit_code == 2 and "does not exist" in " ".join(r.stdout.split())
+    assert r.exit_code == 2 and "does not exist" in " ".join(r.stderr.split())
 
 
 def _error_lines(r):
-    return [line for line in r.stdout.splitlines() if line.startswith("error:")]
+    return [line for line in r.stderr.splitlines() if line.startswith("error:")]
 
 
 def test_export_c_of_a_directory_is_a_one_line_error(tmp_path):

@@ -1,8 +1,17 @@
-"""The ``lpvctrl`` command line."""
+"""The ``lpvctrl`` command line.
+
+Entry point :func:`main` (the ``lpvctrl`` script). Every refused argument — a bad number, an
+unknown name, an unusable path — ends the command *before* any computation with exit code 2
+and one line ``error: ARGUMENT: what is wrong`` on stderr; never a traceback. An
+:class:`~lpvctrl.errors.LpvError` raised by the computation itself (an infeasible design, a
+failed chunk) is one ``error:`` line as well, with exit code 1.
+"""
 
 from __future__ import annotations
 
 import json
+import stat
+import sys
 import time
 from pathlib import Path
 
@@ -16,6 +25,8 @@ from . import __version__, cases
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Constrained and robust control of LPV systems: reproduce, bench, export.")
 console = Console()
+#: Errors go to stderr, one line each (soft_wrap: never wrapped at the terminal width).
+err_console = Console(stderr=True, soft_wrap=True, highlight=False)
 
 
 def _version(value: bool):
@@ -25,22 +36,29 @@ def _version(value: bool):
 
 
 @app.callback()
-def main(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
-                                      help="Print the version and exit.")):
+def _root(version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
+                                       help="Print the version and exit.")):
     """lpvctrl command line."""
 
 
-def _fail(message: str) -> typer.Exit:
-    """Print ``message`` as one ``error:`` line; the exit (code 2) for the caller to raise."""
+def _fail(message: str, arg: str | None = None, code: int = 2) -> typer.Exit:
+    """Print ``error: ARG: message`` as one line on stderr; the exit for the caller to raise.
+
+    ``arg`` (the option or argument as the user typed it: ``--out``, ``CASE``) is prefixed
+    unless the message starts with it already.
+    """
     from rich.markup import escape
 
-    console.print(f"[red]error:[/red] {escape(' '.join(message.split()))}", soft_wrap=True)
-    return typer.Exit(2)
+    msg = " ".join(str(message).split())
+    if arg and not msg.startswith(arg):
+        msg = f"{arg}: {msg}"
+    err_console.print(f"[red]error:[/red] {escape(msg)}")
+    return typer.Exit(code)
 
 
 def _path_option(value: str, option: str) -> Path:
     """A path option as given on the command line: an empty string is refused (``Path("")``
-    would silently mean the current folder)."""
+    would silently mean the current folder), and so is a NUL character."""
     if not value.strip():
         raise _fail(f"{option} is empty: give a path")
     if "\x00" in value:
@@ -51,22 +69,21 @@ def _path_option(value: str, option: str) -> Path:
 def _check_target_file(path: Path, option: str) -> Path:
     """A file the command will write at its end, checked before any work: not a directory,
     FIFO or device (writing a FIFO blocks until someone reads it), in a writable folder."""
-    import stat
-
     try:
         st = path.stat()
     except FileNotFoundError:
         st = None
     except OSError as exc:
-        raise _fail(f"{option} '{path}' cannot be used: {exc.strerror or exc}") from None
+        raise _fail(f"'{path}' cannot be used: {exc.strerror or exc}", option) from None
     if st is not None and not stat.S_ISREG(st.st_mode):
         kind = "a directory" if stat.S_ISDIR(st.st_mode) else "not a regular file"
-        raise _fail(f"{option} '{path}' is {kind}")
-    _check_out(path.parent if str(path.parent) else Path("."))
+        raise _fail(f"'{path}' is {kind}", option)
+    _check_out(path.parent if str(path.parent) else Path("."), option)
     return path
 
 
-def _check_out(out: Path) -> Path:
+def _check_out(out: Path, option: str = "--out") -> Path:
+    """An output folder: created if missing, and writable (probed), else refused."""
     out = Path(out)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -74,9 +91,15 @@ def _check_out(out: Path) -> Path:
         probe.write_text("")
         probe.unlink()
     except OSError as exc:
-        console.print(f"[red]error:[/red] output folder {out} is not writable: {exc}")
-        raise typer.Exit(2) from None
+        raise _fail(f"output folder '{out}' is not writable: {exc.strerror or exc}",
+                    option) from None
     return out
+
+
+def _unknown_case(case: str, with_all: bool) -> typer.Exit:
+    known = ", ".join(cases.available()) or "(none yet)"
+    return _fail(f"unknown case {case!r}; known cases: {known}{', all' if with_all else ''}",
+                 "CASE")
 
 
 @app.command()
@@ -87,9 +110,7 @@ def reproduce(case: str = typer.Argument(..., help="Case id, or 'all'."),
     names = cases.available() if case == "all" else [case]
     for n in names:
         if n not in cases.CASE_MODULES:
-            known = ", ".join(cases.available()) or "(none yet)"
-            console.print(f"[red]error:[/red] unknown case {n!r}; known cases: {known}, all")
-            raise typer.Exit(2)
+            raise _unknown_case(n, with_all=True)
     out = _check_out(_path_option(out, "--out"))
     table = Table(title="lpvctrl reproduce")
     for col in ("case", "within tolerance", "time [s]"):
@@ -157,17 +178,16 @@ def campaign(case: str = typer.Argument(..., help="Campaign name (a case id or b
     """Monte Carlo / sweep campaign on Dask; resumable; Parquet results and summary.json."""
     from . import campaign as camp
 
-    def fail(exc: Exception):
-        console.print(f"[red]error:[/red] {exc}")
-        raise typer.Exit(2) from None
-
     # every argument is checked before a case module computes its design
+    if case not in camp.available_campaigns():
+        raise _fail(f"unknown campaign {case!r}; available: "
+                    f"{', '.join(camp.available_campaigns())}", "CASE")
     out = _path_option(out, "--out")
     try:
         camp.check_settings(n_runs=runs, workers=workers, chunk_size=chunk_size, seed=seed,
                             scheduler=scheduler, timeout=connect_timeout, out_dir=out, cli=True)
-    except camp.CampaignError as exc:
-        fail(exc)
+    except camp.CampaignError as exc:  # the message names the option (cli=True)
+        raise _fail(str(exc)) from None
     out = _check_out(out)
     try:
         spec = camp.make_campaign(case, runs, seed, out_dir=out)
@@ -175,8 +195,8 @@ def campaign(case: str = typer.Argument(..., help="Campaign name (a case id or b
                           timeout=connect_timeout,
                           progress=lambda d, n: console.print(f"chunks {d}/{n}"))
         cols = camp.load_results(out)
-    except camp.CampaignError as exc:  # UnknownCampaignError included
-        fail(exc)
+    except camp.CampaignError as exc:  # an unreachable scheduler, a failed chunk, ...
+        raise _fail(str(exc)) from None
     summary = camp.summarize(cols)
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     fig = camp.plot_results(cols, out / "summary.png")
@@ -194,31 +214,24 @@ def design(case: str = typer.Argument(..., help="Case id."),
     from .io import check_save_path, save_design
 
     if case not in cases.CASE_MODULES:
-        known = ", ".join(cases.available()) or "(none yet)"
-        console.print(f"[red]error:[/red] unknown case {case!r}; known cases: {known}")
-        raise typer.Exit(2)
+        raise _unknown_case(case, with_all=False)
     mod = cases.load(case)
     if not hasattr(mod, "design"):
-        console.print(f"[red]error:[/red] case {case!r} has no savable design")
-        raise typer.Exit(2)
+        with_design = ", ".join(n for n in cases.available() if hasattr(cases.load(n), "design"))
+        raise _fail(f"case {case!r} has no savable design; cases with one: {with_design}",
+                    "CASE")
     # the target is checked before the design is computed (seconds to minutes)
     try:
         jpath, _ = check_save_path(_path_option(save, "--save"), "--save")
     except LpvError as exc:
-        raise _fail(f"--save: {exc}") from None
-    _check_out(jpath.parent)
+        raise _fail(str(exc), "--save") from None
+    _check_out(jpath.parent, "--save")
     obj = mod.design(quick=quick)
     try:
         p = save_design(obj, save, meta={"case": case})
-    except LpvError as exc:  # an unusable path, a design that fails its own check
-        raise _error_exit(exc) from None
+    except LpvError as exc:  # a design that fails its own check (the path was checked)
+        raise _fail(str(exc), code=1) from None
     console.print(f"saved {p} (+ {p.with_suffix('.npz').name})")
-
-
-def _error_exit(exc: Exception) -> typer.Exit:
-    """Print ``exc`` as one line (no wrapping, no markup from the message); the exit (code 2)
-    for the caller to raise."""
-    return _fail(str(exc))
 
 
 export_app = typer.Typer(help="Export on-line control laws as code.", no_args_is_help=True)
@@ -232,17 +245,59 @@ def export_c(design_file: str = typer.Argument(..., help="A design saved by 'lpv
     """Generate C99 code (static storage, no allocation) of an optimization-free law."""
     from .errors import LpvError
     from .export import export_law
+    from .export.c import _check_prefix
     from .io import load_design
 
+    if prefix is not None:
+        try:
+            _check_prefix(prefix)
+        except LpvError as exc:
+            raise _fail(str(exc), "--prefix") from None
+    out_dir = _path_option(out, "--out")
     try:
-        out_dir = _path_option(out, "--out")
         obj = load_design(_path_option(design_file, "DESIGN_FILE"))
+    except LpvError as exc:  # DesignFormatError: missing, a directory, malformed, tampered
+        raise _fail(str(exc), "DESIGN_FILE") from None
+    try:
         files = export_law(obj, _check_out(out_dir), prefix)
-    except LpvError as exc:  # every load/export refusal: DesignFormatError, DimensionError, ...
-        raise _error_exit(exc) from None
+    except LpvError as exc:  # no on-line law in the design, or the folder refused a file
+        msg = str(exc)
+        raise _fail(msg, "--out" if msg.startswith("out_dir") else "DESIGN_FILE") from None
     for f in files:
         console.print(f"wrote {f}")
 
 
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line on ``argv`` (default ``sys.argv[1:]``); return the exit code.
+
+    Usage errors of the parser (an option that is not a number, an unknown option, a missing
+    argument) become one ``error:`` line on stderr with code 2, like the commands' own
+    refusals; an :class:`~lpvctrl.errors.LpvError` that escapes a computation is one line
+    with code 1. Anything else is a bug and keeps its traceback.
+    """
+    from .errors import LpvError
+
+    command = typer.main.get_command(app)
+    args = list(sys.argv[1:] if argv is None else argv)
+    try:
+        rc = command.main(args=args, prog_name="lpvctrl", standalone_mode=False)
+    except typer.TyperException as exc:  # the parser's refusals (its ClickException family)
+        ctx = getattr(exc, "ctx", None)
+        if type(exc).__name__ == "NoArgsIsHelpError":  # `lpvctrl` or `lpvctrl export` alone
+            print(ctx.get_help() if ctx is not None else str(exc))
+            return 2
+        where = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
+        message = exc.format_message() if hasattr(exc, "format_message") else str(exc)
+        _fail(f"{message}{where}")
+        return int(getattr(exc, "exit_code", 2))
+    except typer.Abort:
+        err_console.print("Aborted!")
+        return 130
+    except LpvError as exc:
+        _fail(f"{type(exc).__name__}: {exc}", code=1)
+        return 1
+    return rc if isinstance(rc, int) else 0
+
+
 if __name__ == "__main__":  # pragma: no cover
-    app()
+    sys.exit(main())
