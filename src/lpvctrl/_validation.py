@@ -5,12 +5,13 @@ Accepted: real numbers (Python or NumPy ints/floats, also in object arrays). Ref
 imaginary part with only a ``ComplexWarning``), booleans (a state given as ``True`` is a type
 confusion, not the number 1), strings (``"1.5"`` would otherwise convert silently), ``None``
 and other objects, ragged nesting, and NaN/inf. Scalar arguments that are options (signs,
-counts, time steps) are checked by :func:`positive_float`, :func:`count` and
-:func:`option`, which raise :class:`ArgumentError`.
+counts, time steps) are checked by :func:`positive_float`, :func:`real_number`, :func:`count`,
+:func:`flag` and :func:`option`, which raise :class:`ArgumentError`.
 """
 
 from __future__ import annotations
 
+import functools
 import numbers
 from collections.abc import Sequence
 
@@ -34,6 +35,9 @@ def as_real_array(value, name: str, what: str) -> np.ndarray:
     except (TypeError, ValueError) as exc:  # ragged nesting
         raise DimensionError(f"{name} must be a real numeric {what} ({exc})") from None
     kind = raw.dtype.kind
+    if kind in "iuf" and isinstance(value, (list, tuple)) and _has_bool(value):
+        # NumPy converts [True, 0.5] to [1.0, 0.5] without a trace
+        raise DimensionError(f"{name} must be real numbers, got a boolean")
     if kind == "O":
         for v in raw.flat:
             if isinstance(v, numbers.Complex) and not isinstance(v, numbers.Real):
@@ -54,6 +58,15 @@ def as_real_array(value, name: str, what: str) -> np.ndarray:
         return raw.astype(float)
     except (TypeError, ValueError, OverflowError) as exc:
         raise DimensionError(f"{name} must be a real numeric {what} ({exc})") from None
+
+
+def _has_bool(value) -> bool:
+    """A boolean anywhere in nested lists/tuples (or a boolean array inside them)."""
+    if isinstance(value, (bool, np.bool_)):
+        return True
+    if isinstance(value, (list, tuple)):
+        return any(_has_bool(v) for v in value)
+    return isinstance(value, np.ndarray) and value.dtype.kind == "b"
 
 
 def as_matrix(value, name: str, shape: tuple[int | None, int | None] | None = None) -> np.ndarray:
@@ -168,8 +181,9 @@ def as_hrep(obj, n: int, name: str) -> tuple[np.ndarray, np.ndarray]:
     Accepts an object with ``.A`` and ``.b`` (e.g. :class:`lpvctrl.Polytope`), a tuple
     ``(H, h)``, or a vector/scalar of symmetric bounds ``|x_i| ≤ b_i`` (a box).
     """
-    if hasattr(obj, "A") and hasattr(obj, "b"):
-        H, h = np.asarray(obj.A, dtype=float), np.asarray(obj.b, dtype=float)
+    if hasattr(obj, "A") and hasattr(obj, "b"):  # a Polytope (or anything shaped like one)
+        H = as_matrix(obj.A, f"{name}.A")
+        h = as_vector(obj.b, f"{name}.b", H.shape[0])
     elif isinstance(obj, tuple) and len(obj) == 2:
         H = as_matrix(obj[0], f"{name}.A", (None, n))
         h = as_vector(obj[1], f"{name}.b", H.shape[0])
@@ -212,8 +226,27 @@ def positive_float(value, name: str, *, allow_zero: bool = False,
     return v
 
 
-def count(value, name: str, minimum: int = 0) -> int:
-    """An integer option ``≥ minimum`` (refuses booleans and non-integral floats like 2.5)."""
+def real_number(value, name: str) -> float:
+    """A real scalar as a float, for arguments whose *domain* the caller checks itself.
+
+    Refused with :class:`ArgumentError`: booleans, strings, complex numbers, ``None``, lists
+    and arrays of more than one entry (a 0-d real array is accepted). NaN/inf pass through
+    (an int beyond the float range becomes ±inf), so that the caller's own finite/sign test
+    decides, with its own message.
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ArgumentError(f"{name} must be a real number, got {value!r}"[:200])
+    try:
+        return float(value)
+    except OverflowError:  # an int beyond the float range
+        return float("inf") if value > 0 else float("-inf")
+
+
+def count(value, name: str, minimum: int = 0, maximum: int | None = None) -> int:
+    """An integer option ``≥ minimum`` (and ``≤ maximum`` if given: a sample count that would
+    exhaust memory); refuses booleans and non-integral floats like 2.5."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
         if isinstance(value, (float, np.floating)) and float(value).is_integer():
             value = int(value)  # 3.0 is the integer 3; 2.5 is refused below
@@ -222,7 +255,54 @@ def count(value, name: str, minimum: int = 0) -> int:
     v = int(value)
     if v < minimum:
         raise ArgumentError(f"{name} must be >= {minimum}, got {v}")
+    if maximum is not None and v > maximum:
+        raise ArgumentError(f"{name} must be <= {maximum}, got {v}"[:200])
     return v
+
+
+#: Largest float whose square is finite: a bound that enters an LMI squared (``u_max²``,
+#: ``b²`` of a state bound, ``γ²``) must not exceed it.
+MAX_SQUARABLE = float(np.sqrt(np.finfo(float).max))
+
+
+@functools.cache
+def _installed_solvers() -> tuple[str, ...]:
+    # once per process: the list cannot change, and an on-line solve passes its path each time
+    import cvxpy as cp  # here, not at import time: _validation is imported by everything
+
+    return tuple(cp.installed_solvers())
+
+
+def solver_list(value, name: str = "solvers", allow_empty: bool = False) -> list[str] | None:
+    """A solver path: None (the default path) or a non-empty list of installed cvxpy solver
+    names (empty too with ``allow_empty``: the H∞ ladder then runs its dense IPM alone). A
+    bare string is refused (``list("SCS")`` would be read letter by letter), and so is an
+    unknown name (cvxpy would only fail at the first solve)."""
+    if value is None:
+        return None
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) \
+            or (len(value) == 0 and not allow_empty) or not all(isinstance(v, str) for v in value):
+        what = "a list" if allow_empty else "a non-empty list"
+        raise ArgumentError(f"{name} must be {what} of solver names, got {value!r}"[:200])
+    installed = _installed_solvers()
+    unknown = [v for v in value if v not in installed]
+    if unknown:
+        raise ArgumentError(f"{name}: solver {unknown[0]!r} is not installed; installed: "
+                            f"{', '.join(installed)}"[:300])
+    return list(value)
+
+
+def solver_options(value, name: str = "solver_opts") -> dict | None:
+    """Per-solver options ``{solver name: {option: value}}`` (or None)."""
+    if value is None:
+        return None
+    from collections.abc import Mapping
+
+    if not isinstance(value, Mapping) or not all(
+            isinstance(k, str) and isinstance(v, Mapping) for k, v in value.items()):
+        raise ArgumentError(f"{name} must be a dict {{solver name: {{option: value}}}}, got "
+                            f"{value!r}"[:200])
+    return {k: dict(v) for k, v in value.items()}
 
 
 def flag(value, name: str) -> bool:

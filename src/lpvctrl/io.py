@@ -122,6 +122,18 @@ def register_kind(kind: str, cls: type, encode: Callable[[Any], dict],
 
 def register_dataclass(kind: str, cls: type, exclude: tuple[str, ...] = ()) -> None:
     """Register a dataclass: saved field by field (``exclude``d fields are dropped)."""
+    if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
+        raise DesignFormatError(f"register_dataclass({kind!r}): cls must be a dataclass, got "
+                                f"{cls!r}"[:200])
+    if isinstance(exclude, (str, bytes)) or not isinstance(exclude, (tuple, list, set,
+                                                                     frozenset)) \
+            or not all(isinstance(n, str) for n in exclude):
+        raise DesignFormatError(f"register_dataclass({kind!r}): exclude must be a tuple of "
+                                f"field names, got {exclude!r}"[:200])
+    unknown = set(exclude) - {f.name for f in dataclasses.fields(cls)}
+    if unknown:
+        raise DesignFormatError(f"register_dataclass({kind!r}): exclude names "
+                                f"{sorted(unknown)}, which are not fields of {cls.__name__}")
 
     def enc(obj):
         return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)
@@ -401,6 +413,35 @@ def _paths(p: Path) -> tuple[Path, Path]:
     return p.with_name(p.name + ".json"), p.with_name(p.name + ".npz")
 
 
+def check_save_path(path, name: str = "path") -> tuple[Path, Path]:
+    """The ``(NAME.json, NAME.npz)`` pair :func:`save_design` would write for ``path``, checked
+    before a (possibly long) design computation: a usable name, neither file a directory, and
+    a folder that exists or can be created and is writable.
+
+    Raises
+    ------
+    DesignFormatError
+        Naming ``name`` and the path.
+    """
+    jpath, npath = _paths(_as_path(path, name))
+    for p in (jpath, npath):
+        try:
+            mode = p.stat().st_mode
+        except OSError:  # absent (or unreachable: the folder check below reports it)
+            continue
+        if not stat.S_ISREG(mode):  # a FIFO or device would be replaced, a folder cannot be
+            raise DesignFormatError(f"cannot write design file '{p}': it is "
+                                    f"{_kind_of_mode(mode)}")
+    folder = jpath.parent
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise DesignFormatError(f"cannot create the folder of '{jpath}': {_oserr(exc)}") from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise DesignFormatError(f"the folder of '{jpath}' is not writable")
+    return jpath, npath
+
+
 def _kind_of_mode(mode: int) -> str:
     for test, what in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
                        (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
@@ -656,8 +697,16 @@ def save_design(obj, path, meta: dict | None = None, *,
     _register_builtin_kinds()
     enc = _Encoder()
     try:
-        data = enc.top(obj, certified_for)
-        meta_enc = enc(meta or {})
+        try:
+            data = enc.top(obj, certified_for)
+        except DesignFormatError as exc:  # name the argument: obj (or certified_for)
+            if type(exc) is not DesignFormatError or "certified_for" in str(exc):
+                raise
+            raise DesignFormatError(f"obj: {exc}") from None
+        try:
+            meta_enc = enc(meta or {})
+        except DesignFormatError as exc:
+            raise DesignFormatError(f"meta: {exc}") from None
     except RecursionError:
         raise DesignFormatError("the object nests too deeply to be saved (does it contain "
                                 "itself?)") from None
@@ -671,8 +720,8 @@ def save_design(obj, path, meta: dict | None = None, *,
         "npz_sha256": hashlib.sha256(raw).hexdigest(),
     }
     if not isinstance(data, dict):
-        raise DesignFormatError(f"a {type(obj).__name__} cannot be saved on its own: save a "
-                                "registered design object or a dict")
+        raise DesignFormatError(f"obj: a {type(obj).__name__} cannot be saved on its own: save "
+                                "a registered design object or a dict")
     doc["json_sha256"] = _body_hash(doc)
     jraw = json.dumps(doc, indent=1, allow_nan=False).encode()
     for blob, limit, p in ((jraw, MAX_JSON_BYTES, jpath), (raw, MAX_NPZ_BYTES, npath)):
@@ -683,17 +732,11 @@ def save_design(obj, path, meta: dict | None = None, *,
     try:
         _rebuild(_parse_doc(jraw, jpath, None), raw, jpath, npath)
     except DesignVerificationError as exc:
-        raise DesignVerificationError(f"not saved (load_design would refuse it): {exc}",
+        raise DesignVerificationError(f"obj not saved (load_design would refuse it): {exc}",
                                       check=exc.check, margin=exc.margin) from None
     except DesignFormatError as exc:
-        raise DesignFormatError(f"not saved (load_design would refuse it): {exc}") from None
-    try:
-        jpath.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise DesignFormatError(f"cannot create the folder of '{jpath}': {_oserr(exc)}") from None
-    for p in (npath, jpath):  # checked before either file is written
-        if p.is_dir():
-            raise DesignFormatError(f"cannot write design file '{p}': it is a directory")
+        raise DesignFormatError(f"obj not saved (load_design would refuse it): {exc}") from None
+    check_save_path(jpath)  # before either file is written
     _atomic_write(npath, raw)
     _atomic_write(jpath, jraw)
     return jpath
@@ -780,7 +823,10 @@ def _decode_scaling(d):
     from .lmi.hinf import Scaling
 
     _only_keys(d, set(), {"sw", "su", "sz"}, "scaling")
-    s = Scaling(**d)
+    try:
+        s = Scaling(**d)  # the constructor checks the fields itself
+    except LpvError as exc:
+        raise DesignFormatError(str(exc)) from None
     for k in ("sw", "su", "sz"):
         _real(getattr(s, k), f"scaling.{k}", positive=True)
     return s

@@ -34,17 +34,23 @@ rounding.
 
 from __future__ import annotations
 
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .._validation import as_matrix, as_vector, check_simplex, positive_float
+from .._validation import as_matrix, as_vector, check_simplex, count, positive_float
 from ..errors import ArgumentError, DimensionError, NotInSetError
 from ..interpolation.controller import TYPE1_SET_TOL, InterpolationDesign
 
-_IDENT = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+#: Longest prefix: C99 guarantees 31 significant characters of an external identifier, and
+#: the longest generated name is ``PREFIX_all_finite`` (the prefix is also a file name).
+MAX_PREFIX_LEN = 20
+#: Largest dimension product and period of the generated code (its indices are C ``int``).
+MAX_C_INT = 2**31 - 1
 
 
 #: Default tolerance of the Ŝ membership test of the exported Type1 law (as
@@ -104,20 +110,48 @@ def export_law(law, out_dir, prefix: str | None = None) -> list[Path]:
         law = type1_law(law)
     if isinstance(law, Type1Law):
         S = None if law.S_A is None and law.S_b is None else (law.S_A, law.S_b)
-        return export_type1(law.A, law.B2, law.gains, out_dir, prefix or "lpv_type1",
+        return export_type1(law.A, law.B2, law.gains, out_dir,
+                            "lpv_type1" if prefix is None else prefix,
                             S_hat=S, set_tol=law.set_tol)
     if isinstance(law, GainScheduleLaw):
         return export_gain_schedule(law.nx, law.nu, law.M, law.ell, out_dir,
-                                    prefix or "lpv_gsched")
+                                    "lpv_gsched" if prefix is None else prefix)
     raise DimensionError(
         f"a {type(law).__name__} has no optimization-free on-line law to export "
         "(expected a Type1 interpolating design or a gain-transition schedule)")
 
 
 def _check_prefix(prefix: str) -> str:
-    if not _IDENT.match(prefix):
-        raise DimensionError(f"prefix {prefix!r} is not a valid C identifier")
+    # an empty prefix is refused too (it is not "use the default": that is None); fullmatch,
+    # not match with "$", which would accept a trailing newline into the generated code
+    if not isinstance(prefix, str) or not _IDENT.fullmatch(prefix):
+        raise DimensionError(f"prefix {prefix!r} is not a valid C identifier"[:200])
+    if len(prefix) > MAX_PREFIX_LEN:
+        raise DimensionError(f"prefix {prefix[:30]!r}… is longer than {MAX_PREFIX_LEN} "
+                             "characters (C99 guarantees 31 significant ones)")
     return prefix
+
+
+def _out_folder(out_dir) -> Path:
+    """The output folder, created if missing; refused (naming ``out_dir``) when it cannot be."""
+    if isinstance(out_dir, bytes) or not isinstance(out_dir, (str, os.PathLike)):
+        raise ArgumentError(f"out_dir must be a path, got {type(out_dir).__name__}")
+    out = Path(out_dir)
+    if not str(out_dir).strip():
+        raise ArgumentError("out_dir is empty: give a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except (OSError, ValueError) as exc:  # a file in the way, no permission, a NUL byte
+        raise ArgumentError(f"out_dir '{out}' cannot be used as a folder: "
+                            f"{getattr(exc, 'strerror', None) or exc}") from None
+    return out
+
+
+def _write(path: Path, text: str) -> None:
+    try:
+        path.write_text(text)
+    except OSError as exc:  # e.g. PREFIX.h is a directory, or the folder is read-only
+        raise ArgumentError(f"out_dir: cannot write '{path}': {exc.strerror or exc}") from None
 
 
 def _arr(name: str, a: np.ndarray) -> str:
@@ -136,7 +170,7 @@ def _check_type1_data(A_vertices, B2_vertices, gains):
             raise DimensionError(f"{name} must be a list of matrices, got {type(v).__name__}")
     A_vertices, B2_vertices, gains = list(A_vertices), list(B2_vertices), list(gains)
     if not A_vertices:
-        raise DimensionError("at least one vertex of A is needed")
+        raise DimensionError("A_vertices is empty: at least one vertex of A is needed")
     nx = as_matrix(A_vertices[0], "A[0]").shape[0]
     if nx == 0:
         raise DimensionError("A[0] is empty: the state dimension must be >= 1")
@@ -146,11 +180,11 @@ def _check_type1_data(A_vertices, B2_vertices, gains):
         raise DimensionError(f"{len(B2_vertices)} B2 vertices for {nv} A vertices")
     nu = as_matrix(B2_vertices[0], "B2[0]", (nx, None)).shape[1]
     if nu == 0:
-        raise DimensionError("B2 has no columns: there is no input to compute")
+        raise DimensionError("B2_vertices[0] has no columns: there is no input to compute")
     B2_vertices = [as_matrix(b, f"B2[{i}]", (nx, nu)) for i, b in enumerate(B2_vertices)]
     gains = [as_matrix(k, f"gains[{i}]", (nu, nx)) for i, k in enumerate(gains)]
     if not gains:
-        raise DimensionError("at least one gain is needed")
+        raise DimensionError("gains is empty: at least one gain is needed")
     return A_vertices, B2_vertices, gains, nx, nu
 
 
@@ -246,8 +280,7 @@ def export_type1(A_vertices, B2_vertices, gains, out_dir, prefix: str = "lpv_typ
     tol = positive_float(set_tol, "set_tol")
     ns = 0 if S is None else S[0].shape[0]
     P = prefix.upper()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _out_folder(out_dir)
     h = f"""/* Type1 interpolating controller (4.20), generated by lpvctrl. */
 #ifndef {P}_H
 #define {P}_H
@@ -408,8 +441,8 @@ int {prefix}_step(const double x[{P}_NX], const double delta_prev[{P}_NV], doubl
 }}
 """)
     hp, cp_ = out / f"{prefix}.h", out / f"{prefix}.c"
-    hp.write_text(h)
-    cp_.write_text("".join(c))
+    _write(hp, h)
+    _write(cp_, "".join(c))
     return [hp, cp_]
 
 
@@ -425,14 +458,16 @@ def export_gain_schedule(nx: int, nu: int, M: int, ell: int, out_dir,
     Gains are row-major ``NU × NX``. With ``M == ell`` the new gain applies at once.
     """
     prefix = _check_prefix(prefix)
-    nx, nu, M, ell = int(nx), int(nu), int(M), int(ell)
-    if nx <= 0 or nu <= 0:
-        raise DimensionError(f"nx and nu must be positive, got {nx}, {nu}")
-    if not 0 <= ell <= M or M <= 0:
+    # integers only (int() would turn 2.5 into 2 and "3" into 3), within the C int range
+    nx, nu = count(nx, "nx", 1, MAX_C_INT), count(nu, "nu", 1, MAX_C_INT)
+    M, ell = count(M, "M", 1, MAX_C_INT), count(ell, "ell", 0)
+    if nx * nu > MAX_C_INT:
+        raise ArgumentError(f"nx * nu = {nx * nu} exceeds the C int range of the generated "
+                            "indices")
+    if not 0 <= ell <= M:
         raise DimensionError(f"need 0 <= ell <= M and M > 0, got M={M}, ell={ell}")
     P = prefix.upper()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _out_folder(out_dir)
     span = M - ell
     h = f"""/* Gain transition law (3.20), generated by lpvctrl. */
 #ifndef {P}_H
@@ -482,8 +517,8 @@ void {prefix}_step(const double x[{P}_NX], double u[{P}_NU])
 }}
 """
     hp, cp_ = out / f"{prefix}.h", out / f"{prefix}.c"
-    hp.write_text(h)
-    cp_.write_text(c)
+    _write(hp, h)
+    _write(cp_, c)
     return [hp, cp_]
 
 

@@ -30,10 +30,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
+from .._validation import as_real_array, count, real_number
 from ..errors import DimensionError
+from .vehicle import check_points, finite_result
 
 #: Minimum number of reference points (a cubic spline segment needs four).
 MIN_PATH_POINTS = 4
+#: Largest ``quad_pieces`` (sub-intervals per segment of the arc-length table).
+MAX_QUAD_PIECES = 10_000
+#: Largest number of samples of :meth:`ReferencePath.curvature_bound`.
+MAX_SAMPLES = 10**6
 
 
 @dataclass(frozen=True)
@@ -64,26 +70,36 @@ class ReferencePath:
     """
 
     def __init__(self, points, quad_pieces: int = 200):
-        try:
-            P = np.array(points, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise DimensionError(f"path points must be a numeric (2, n) array ({exc})") from None
+        P = as_real_array(points, "path points", "(2, n) array")
+        quad_pieces = count(quad_pieces, "quad_pieces", 1, MAX_QUAD_PIECES)
         if P.ndim != 2 or 2 not in P.shape:
             raise DimensionError(f"path points must have shape (2, n) or (n, 2), got {P.shape}")
         if P.shape[0] != 2:
             P = P.T
         if P.shape[1] < MIN_PATH_POINTS:
             raise DimensionError(
-                f"a cubic-spline path needs at least {MIN_PATH_POINTS} points, got {P.shape[1]}")
+                f"path points: a cubic-spline path needs at least {MIN_PATH_POINTS} points, "
+                f"got {P.shape[1]}")
         if not np.all(np.isfinite(P)):
             raise DimensionError("path points contain NaN or inf")
-        chord = np.hypot(*np.diff(P, axis=1))
+        with np.errstate(over="ignore", invalid="ignore"):
+            chord = np.hypot(*np.diff(P, axis=1))
+        if not np.isfinite(np.sum(chord)):  # the arc-length parameter would overflow
+            raise DimensionError("path points span more than the float range")
         if np.any(chord <= 1e-9 * max(1.0, float(np.max(np.abs(P))))):
             i = int(np.flatnonzero(chord <= 1e-9 * max(1.0, float(np.max(np.abs(P)))))[0])
             raise DimensionError(f"path points {i} and {i + 1} coincide")
         self.points = P
         u = np.concatenate([[0.0], np.cumsum(chord)])
-        self._spline = CubicSpline(u, P, axis=1, bc_type="natural")
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                self._spline = CubicSpline(u, P, axis=1, bc_type="natural")
+        except ValueError:  # its slopes overflow: the chords' squares exceed the float range
+            raise DimensionError("path points: the cubic spline through them overflows the "
+                                 "float range (coordinates too large)") from None
+        if not np.all(np.isfinite(self._spline.c)):
+            raise DimensionError("path points: the cubic spline through them overflows the "
+                                 "float range (coordinates too large)")
         self._d1 = self._spline.derivative(1)
         self._d2 = self._spline.derivative(2)
         self._d3 = self._spline.derivative(3)
@@ -97,7 +113,16 @@ class ReferencePath:
         seg = 0.5 * (b - a) * (speed @ wg)
         s_grid = np.concatenate([[0.0], np.cumsum(seg)])
         self.length = float(s_grid[-1])
-        self._u_of_s = CubicHermiteSpline(s_grid, grid, 1.0 / np.hypot(*self._d1(grid)))
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+            du_ds = 1.0 / np.hypot(*self._d1(grid))
+        if not (np.all(np.isfinite(du_ds)) and np.all(np.isfinite(s_grid))
+                and np.all(np.diff(s_grid) > 0)):
+            # the spline stops (a cusp: speed 0 at a grid point) or its arc length overflows:
+            # s ↦ u cannot be inverted (seen with points 1e-9 apart on a path of 1e154)
+            raise DimensionError("path points: the spline through them has a point of zero "
+                                 "speed or an arc length beyond the float range (points too "
+                                 "close relative to the path's extent?)")
+        self._u_of_s = CubicHermiteSpline(s_grid, grid, du_ds)
         # heading unwrap table
         d = self._d1(grid)
         self._phi_grid = np.unwrap(np.arctan2(d[1], d[0]))
@@ -131,7 +156,9 @@ class ReferencePath:
 
         Outside ``[0, length]`` the path is the straight continuation of its end tangent.
         """
-        s = np.asarray(s, dtype=float)
+        s = as_real_array(s, "s", "arc length")
+        if not np.all(np.isfinite(s)):
+            raise DimensionError("s contains NaN or inf")
         scalar = s.ndim == 0
         s = np.atleast_1d(s)
         inside = np.clip(s, 0.0, self.length)
@@ -153,7 +180,9 @@ class ReferencePath:
         Same values as :meth:`evaluate` (tested), evaluated with plain-float Horner schemes
         on the stored polynomial pieces instead of four vectorized spline calls.
         """
-        s = float(s)
+        s = real_number(s, "s")
+        if not math.isfinite(s):
+            raise DimensionError(f"s must be finite, got {s}")
         if s < 0.0 or s > self.length:
             return 0.0, 0.0
         i = min(max(bisect.bisect_right(self._hx, s) - 1, 0), len(self._hx) - 2)
@@ -178,25 +207,54 @@ class ReferencePath:
 
     def curvature_bound(self, n: int = 4000) -> float:
         """max |c(s)| over a dense sample of the path."""
+        n = count(n, "n", 2, MAX_SAMPLES)
         return float(np.max(np.abs(self.evaluate(np.linspace(0, self.length, n)).c)))
+
+
+def _angles(phi) -> np.ndarray:
+    a = as_real_array(phi, "phi", "angle or array of angles")
+    if not np.all(np.isfinite(a)):
+        raise DimensionError("phi contains NaN or inf")
+    return a
 
 
 def rotation(phi) -> np.ndarray:
     """Rotation ``R(ϕ)`` from K to K0 (2.5); for an array of angles shape (..., 2, 2)."""
+    phi = _angles(phi)
     c, s = np.cos(phi), np.sin(phi)
     return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
 
 
 def to_frame(q_K0, p, phi) -> np.ndarray:
     """``q_K = R⁻¹(q_K0 − p)`` (2.6) for points (..., 2)."""
-    d = np.asarray(q_K0, dtype=float) - np.asarray(p, dtype=float)
-    c, s = np.cos(phi), np.sin(phi)
-    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], -1)
+    q, p, phi = _frame_args(q_K0, "q_K0", p, phi)
+    with np.errstate(over="ignore", invalid="ignore"):
+        d = q - p
+        c, s = np.cos(phi), np.sin(phi)
+        out = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], -1)
+    return finite_result(out, "to_frame", "q_K0 or p")
+
+
+def _frame_args(q, qname: str, p, phi):
+    q, p = check_points(q, qname, 2), check_points(p, "p", 2)
+    phi = _angles(phi)
+    try:  # points, origins and angles broadcast over the leading dimensions
+        np.broadcast_shapes(q.shape[:-1], p.shape[:-1], phi.shape)
+    except ValueError:
+        raise DimensionError(f"{qname} {q.shape}, p {p.shape} and phi {phi.shape} do not "
+                             "broadcast") from None
+    return q, p, phi
 
 
 def from_frame(q_K, p, phi) -> np.ndarray:
     """``q_K0 = R q_K + p`` for points (..., 2) (inverse of :func:`to_frame`)."""
-    q = np.asarray(q_K, dtype=float)
+    q, p, phi = _frame_args(q_K, "q_K", p, phi)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _from_frame(q, p, phi)
+    return finite_result(out, "from_frame", "q_K or p")
+
+
+def _from_frame(q, p, phi) -> np.ndarray:
     c, s = np.cos(phi), np.sin(phi)
     return np.stack([c * q[..., 0] - s * q[..., 1], s * q[..., 0] + c * q[..., 1]], -1) + p
 
@@ -209,6 +267,8 @@ class FrameMotion:
     s0: float = 5.0
 
     def __post_init__(self):
+        for k in ("vs", "s0"):
+            object.__setattr__(self, k, real_number(getattr(self, k), k))
         if not (np.isfinite(self.vs) and np.isfinite(self.s0)):
             raise DimensionError("vs and s0 must be finite")
 

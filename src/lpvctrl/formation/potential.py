@@ -34,7 +34,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from .._validation import as_matrix, as_real_array, positive_float
+from .._validation import as_matrix, as_real_array, positive_float, real_number
 from ..errors import ArgumentError, DimensionError
 
 
@@ -47,16 +47,49 @@ class Potential(Protocol):
     def gradient(self, Z: np.ndarray) -> np.ndarray: ...
 
 
+def _mu_args(x, M, m):
+    x = as_real_array(x, "x", "array")
+    if not np.all(np.isfinite(x)):
+        raise DimensionError("x contains NaN or inf")
+    M, m = positive_float(M, "M"), positive_float(m, "m")
+    if not np.isfinite(M / m) or not np.isfinite(0.5 * M * (M / m)):
+        raise ArgumentError(f"M = {M:g} and m = {m:g}: M²/m overflows the float range")
+    return x, M, m
+
+
 def mu(x, M: float = 4.0, m: float = 0.1) -> np.ndarray:
-    """Scaling function µ (2.38)."""
-    x = np.asarray(x, dtype=float)
+    """Scaling function µ (2.38).
+
+    Raises
+    ------
+    DimensionError
+        ``x`` not a finite real array, or a value so large that µ(x) overflows.
+    ArgumentError
+        ``M``, ``m`` not positive finite numbers (or ``M²/m`` overflowing).
+    """
+    x, M, m = _mu_args(x, M, m)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _mu(x, M, m)
+    if not np.all(np.isfinite(out)):
+        raise DimensionError("µ(x) is not finite: x too large for double precision (overflow)")
+    return out
+
+
+def _mu(x, M, m) -> np.ndarray:
+    # the unchecked kernel (V(ζ1) evaluates it on its own validated distances)
     xc = M / m
     return np.where(x < 0, 0.0, np.where(x <= xc, 0.5 * m * x**2, M * x - 0.5 * M**2 / m))
 
 
 def mu_prime(x, M: float = 4.0, m: float = 0.1) -> np.ndarray:
-    """Derivative of µ (2.38): ``0``, ``m x``, ``M`` on the three pieces."""
-    x = np.asarray(x, dtype=float)
+    """Derivative of µ (2.38): ``0``, ``m x``, ``M`` on the three pieces (same checks as
+    :func:`mu`; the derivative is bounded by ``M``, so it never overflows)."""
+    x, M, m = _mu_args(x, M, m)
+    with np.errstate(over="ignore"):  # m·x = inf beyond the float range: min(inf, M) = M
+        return _mu_prime(x, M, m)
+
+
+def _mu_prime(x, M, m) -> np.ndarray:
     return np.where(x < 0, 0.0, np.minimum(m * x, M))
 
 
@@ -106,15 +139,24 @@ class FormationPotential:
     m: float = 0.1
 
     def __post_init__(self):
-        T = np.array(self.targets, dtype=float)
+        T = as_real_array(self.targets, "targets", "(N, 2) array")
         if T.ndim != 2 or T.shape[1] != 2 or T.shape[0] < 1:
             raise DimensionError(f"targets must have shape (N, 2), got {T.shape}")
         if not np.all(np.isfinite(T)):
             raise DimensionError("targets contain NaN or inf")
         for name in ("d", "kV", "M", "m"):
-            val = getattr(self, name)
+            val = real_number(getattr(self, name), f"potential parameter {name}")
+            setattr(self, name, val)
             if not (np.isfinite(val) and val > 0):
                 raise DimensionError(f"potential parameter {name} must be positive, got {val}")
+        # µ (2.38) needs M²/m and m·d²: parameters that overflow there would make every V inf
+        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+            scale = np.float64(self.kV) * (0.5 * np.float64(self.M) ** 2 / self.m
+                                           + self.M * np.float64(self.d)
+                                           + 0.5 * self.m * np.float64(self.d) ** 2)
+        if not np.isfinite(scale):
+            raise DimensionError("potential parameters d, kV, M, m overflow the float range in "
+                                 "the scaling function µ (2.38)")
         N = T.shape[0]
         if N > 1:
             D = np.hypot(T[:, None, 0] - T[None, :, 0], T[:, None, 1] - T[None, :, 1])
@@ -145,8 +187,8 @@ class FormationPotential:
         e = np.hypot(*(Z - self.targets).T)
         dist = self.pair_distances(Z)
         np.fill_diagonal(dist, np.inf)
-        V = float(self.kV * (np.sum(mu(e, self.M, self.m))
-                             + np.sum(mu(self.d - dist, self.M, self.m))))
+        V = float(self.kV * (np.sum(_mu(e, self.M, self.m))
+                             + np.sum(_mu(self.d - dist, self.M, self.m))))
         if not np.isfinite(V):
             raise DimensionError("V is not finite: positions too large (overflow)")
         return V
@@ -174,7 +216,7 @@ class FormationPotential:
         if np.any(close):
             with np.errstate(divide="ignore", invalid="ignore"):
                 coef = np.where(close & (dist > 0),
-                                mu_prime(self.d - dist, self.M, self.m) / dist, 0.0)
+                                _mu_prime(self.d - dist, self.M, self.m) / dist, 0.0)
             grad[:, 0] -= 2.0 * np.sum(coef * dx, axis=1)
             grad[:, 1] -= 2.0 * np.sum(coef * dy, axis=1)
         grad = self.kV * grad

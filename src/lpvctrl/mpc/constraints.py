@@ -17,11 +17,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validation import as_matrix, as_vector
+from .._validation import (
+    MAX_SQUARABLE,
+    as_matrix,
+    as_vector,
+    flag,
+    option,
+    solver_list,
+    solver_options,
+)
 from ..errors import DimensionError
 
 #: Relative tolerance for "symmetric" and "positive semidefinite" weight checks.
 WEIGHT_TOL = 1e-10
+#: Largest bound (u_max, y_max, scales) whose square is a finite float.
+MAX_BOUND = MAX_SQUARABLE
 
 
 def psd_sqrt(M: np.ndarray, name: str, definite: bool, factor: bool = False) -> np.ndarray:
@@ -48,9 +58,13 @@ def psd_sqrt(M: np.ndarray, name: str, definite: bool, factor: bool = False) -> 
     """
     M = np.asarray(M, dtype=float)
     scale = max(1.0, float(np.abs(M).max()))
-    if np.abs(M - M.T).max() > WEIGHT_TOL * scale:
+    with np.errstate(over="ignore"):  # M − Mᵀ of entries near the float max: inf, refused
+        asym = float(np.abs(M - M.T).max())
+    if not asym <= WEIGHT_TOL * scale:
         raise DimensionError(f"{name} must be symmetric")
-    w, V = np.linalg.eigh(0.5 * (M + M.T))
+    w, V = np.linalg.eigh(0.5 * M + 0.5 * M.T)  # (M + Mᵀ)/2 overflows near the float max
+    if not np.all(np.isfinite(w)):
+        raise DimensionError(f"{name} is too large: its eigenvalues overflow the float range")
     scale = max(float(np.abs(w).max()), np.finfo(float).tiny)
     if definite and w.min() <= WEIGHT_TOL * scale:
         raise DimensionError(
@@ -74,7 +88,27 @@ def positive_bounds(value, name: str, size: int) -> np.ndarray:
         raise DimensionError(f"{name} has {b.size} entries, expected {size}")
     if np.any(b <= 0):
         raise DimensionError(f"{name} must be positive, got {b.tolist()}")
+    if np.any(b > MAX_BOUND):  # the LMIs hold squared bounds: b² must stay finite
+        raise DimensionError(f"{name} = {b.tolist()} is too large: the LMIs use its square, "
+                             f"which overflows above {MAX_BOUND:.3g}")
     return b
+
+
+def check_solver_settings(backend="ipm", solvers=None, solver_opts=None) -> None:
+    """Validate the solver arguments of the MPC classes (before anything is built).
+
+    ``backend`` is ``"ipm"`` or ``"cvxpy"``; ``solvers`` a non-empty list of installed solver
+    names (a bare string would be read letter by letter); ``solver_opts`` a dict of
+    per-solver option dicts.
+
+    Raises
+    ------
+    ArgumentError
+        Naming the argument.
+    """
+    option(backend, "backend", ("ipm", "cvxpy"))
+    solver_list(solvers, "solvers")
+    solver_options(solver_opts, "solver_opts")
 
 
 @dataclass(frozen=True)
@@ -106,8 +140,9 @@ def make_constraints(nx: int, nu: int, u_max=None, y_max=None, C_y=None,
                      X_diagonal: bool = False, default_C=None) -> Constraints:
     """Validate constraint data (sizes, positivity, norm kinds)."""
     for nm, v in (("u_norm", u_norm), ("y_norm", y_norm)):
-        if v not in ("componentwise", "euclidean"):
+        if not isinstance(v, str) or v not in ("componentwise", "euclidean"):
             raise DimensionError(f"{nm} must be 'componentwise' or 'euclidean', got {v!r}")
+    X_diagonal = flag(X_diagonal, "X_diagonal")
     ub = None
     if u_max is not None:
         ub = positive_bounds(u_max, "u_max", 1 if u_norm == "euclidean" else nu)
@@ -122,7 +157,7 @@ def make_constraints(nx: int, nu: int, u_max=None, y_max=None, C_y=None,
         yb = positive_bounds(y_max, "y_max", 1 if y_norm == "euclidean" else Cy.shape[0])
     elif C_y is not None:
         Cy = as_matrix(C_y, "C_y", (None, nx))
-    return Constraints(ub, u_norm, yb, y_norm, Cy, bool(X_diagonal))
+    return Constraints(ub, u_norm, yb, y_norm, Cy, X_diagonal)
 
 
 # ---------------------------------------------------------------------------------------

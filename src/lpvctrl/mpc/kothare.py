@@ -47,17 +47,23 @@ from dataclasses import dataclass, field
 import cvxpy as cp
 import numpy as np
 
-from .._validation import as_matrix, as_vector
-from ..errors import DimensionError, InfeasibleError, NotInitializedError, SolverError
+from .._validation import as_matrix, as_vector, flag
+from ..errors import (
+    ArgumentError,
+    DimensionError,
+    InfeasibleError,
+    NotInitializedError,
+    SolverError,
+)
 from ..lmi.core import (
     Certificate,
     SolveReport,
+    _sym_block_np,
     certify,
     exact_bound,
     solve_verified,
     solver_path,
     sym_block,
-    sym_block_np,
 )
 from ..lmi.ipm import solve_lmi
 from ..lmi.ipm import warm_up as warm_up_ipm
@@ -212,7 +218,12 @@ class RobustMPC:
     Raises
     ------
     DimensionError
-        Wrong sizes, Q1 not PSD, R not PD, non-positive bounds, unknown norm kinds.
+        Wrong sizes, Q1 not PSD, R not PD, non-positive bounds (or bounds whose square
+        overflows), unknown norm kinds.
+    ArgumentError
+        ``backend`` not ``"ipm"``/``"cvxpy"``, ``solvers`` not a list of installed solver
+        names, ``solver_opts`` not a dict of option dicts, ``multirate``/``X_diagonal`` not
+        booleans.
     """
 
     def __init__(self, sys, Q1, R, u_max=None, y_max=None, C_y=None, *,
@@ -220,14 +231,15 @@ class RobustMPC:
                  X_diagonal: bool = False, multirate: bool = False,
                  x_scale=None, u_scale=None, gamma_scale: float = 1.0, solvers=None,
                  solver_opts=None, backend: str = "ipm"):
+        # the options of the wrong kind first, before anything is stored or built
+        cons.check_solver_settings(backend, solvers, solver_opts)
+        multirate = flag(multirate, "multirate")
         # the settings as given: what a saved design stores (the SDP is rebuilt on load)
         self.settings = dict(Q1=Q1, R=R, u_max=u_max, y_max=y_max, C_y=C_y, u_norm=u_norm,
                              y_norm=y_norm, X_diagonal=X_diagonal, multirate=multirate,
                              x_scale=x_scale, u_scale=u_scale, gamma_scale=gamma_scale,
                              solvers=None if solvers is None else list(solvers),
                              backend=backend)
-        if backend not in ("ipm", "cvxpy"):
-            raise DimensionError(f"backend must be 'ipm' or 'cvxpy', got {backend!r}")
         self.backend = backend
         if isinstance(sys, UncertainSystem):
             self.algorithm = "B"
@@ -239,7 +251,7 @@ class RobustMPC:
             self.algorithm = "A"
             nominal = sys
             if sys.nu == 0:
-                raise DimensionError("the system has no control input (B2 is None)")
+                raise DimensionError("sys has no control input (B2 is None)")
             default_C = None
             if sys.C is not None:
                 if any(not np.allclose(c, sys.C[0]) for c in sys.C):
@@ -250,7 +262,7 @@ class RobustMPC:
             raise DimensionError(
                 f"sys must be a PolytopicSystem or UncertainSystem, got {type(sys).__name__}")
         if nominal.dt is None:
-            raise DimensionError("RobustMPC needs a discrete-time model (dt is None)")
+            raise DimensionError("sys: RobustMPC needs a discrete-time model (dt is None)")
         self.sys = sys
         self.A = tuple(nominal.A)
         self.B = tuple(nominal.B2)
@@ -264,7 +276,7 @@ class RobustMPC:
                                          default_C)
         if self.con.y_max is not None and default_C is None and C_y is None:
             raise DimensionError("y_max needs C_y (the system C varies between vertices)")
-        self.multirate = bool(multirate)
+        self.multirate = multirate
         # scaling
         if u_scale is None:
             du = np.ones(nu)
@@ -459,13 +471,13 @@ class RobustMPC:
 
     def _numeric_lmis(self, x, Q, Y, g, mvals, F_prev=None, mvals_prev=None):
         d = self._original_data()
-        mats = {"initial": sym_block_np(cons.initial_state_blocks(x.reshape(-1, 1), Q))}
+        mats = {"initial": _sym_block_np(cons.initial_state_blocks(x.reshape(-1, 1), Q))}
         fams = [(Y, mvals, "")]
         if F_prev is not None:
             fams.append((F_prev @ Q, mvals_prev, "_prev"))
         for Yk, mv, tag in fams:
             for name, blocks in self._lmi_family(d, Q, Yk, g, mv, True, tag).items():
-                mats[name] = sym_block_np(blocks)
+                mats[name] = _sym_block_np(blocks)
         mats["Q"] = Q
         strict = ["Q"]
         for mv, tag in [(mvals, "")] + ([(mvals_prev, "_prev")] if F_prev is not None else []):
@@ -769,7 +781,12 @@ def input_rate_augmentation(sys: PolytopicSystem, Q1, R, u_max=None, du_max=None
         ``Q1, R, u_max, y_max, C_y`` for :class:`RobustMPC` on ``aug``.
     """
     if not isinstance(sys, PolytopicSystem):
-        raise DimensionError("input_rate_augmentation needs a PolytopicSystem")
+        raise ArgumentError(f"sys must be a PolytopicSystem (input_rate_augmentation), got "
+                            f"{type(sys).__name__}")
+    if sys.dt is None:
+        raise DimensionError("sys must be a discrete-time model (dt is None)")
+    if sys.nu == 0:
+        raise DimensionError("sys has no control input (B2 is None): no input rate to bound")
     nx, nu = sys.nx, sys.nu
     Q1 = as_matrix(Q1, "Q1", (nx, nx))
     R = as_matrix(R, "R", (nu, nu))

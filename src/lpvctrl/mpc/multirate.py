@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_vector, count, flag, positive_float
+from .._validation import as_vector, count, flag, positive_float, real_number
 from ..errors import (
     ArgumentError,
     DimensionError,
@@ -45,6 +45,7 @@ from ..errors import (
     SolverError,
 )
 from ..sim import StepRecord
+from .constraints import check_solver_settings
 from .kothare import MPCSolution, RobustMPC
 
 
@@ -95,7 +96,8 @@ class MultirateMPC:
     ArgumentError
         ``M``/``ell`` not integers (booleans and 2.5 are refused) or out of range, a
         non-boolean ``interpolate``/``previous_gain_lmis``, a deadline that is not a positive
-        number, a ``fault_injector`` that is not callable.
+        number, a ``fault_injector`` that is not callable; a ``backend``, ``solvers`` or
+        ``solver_opts`` of the wrong kind, or ``multirate`` (set here) among ``mpc_kw``.
     NotInitializedError
         :meth:`step` or :meth:`gain` before :meth:`reset`.
     """
@@ -117,6 +119,12 @@ class MultirateMPC:
                                 f"{type(fault_injector).__name__}")
         if previous_gain_lmis is not None:
             previous_gain_lmis = flag(previous_gain_lmis, "previous_gain_lmis")
+        if "multirate" in mpc_kw:
+            raise ArgumentError("multirate is set by MultirateMPC itself (through M, ell and "
+                                "previous_gain_lmis); do not pass it")
+        # the solver arguments are checked here, before the two RobustMPC problems are built
+        check_solver_settings(mpc_kw.get("backend", "ipm"), mpc_kw.get("solvers"),
+                              mpc_kw.get("solver_opts"))
         self.M, self.ell, self.interpolate = M, ell, interpolate
         self.deadline = deadline
         self.fault_injector = fault_injector
@@ -317,6 +325,10 @@ class SimResult:
         return np.array([e.wall_time for e in self.events if e.reason != REUSED])
 
 
+#: Longest closed loop of :func:`simulate` (one SDP per sample at most).
+MAX_SIM_STEPS = 10**6
+
+
 def simulate(controller: MultirateMPC, plant_step: Callable[[np.ndarray, np.ndarray], np.ndarray],
              x0, n_steps: int, record: Callable[[np.ndarray], float] | None = None) -> SimResult:
     """Run the closed loop ``u_k = controller.step(x_k)``, ``x_{k+1} = plant_step(x_k, u_k)``.
@@ -326,13 +338,40 @@ def simulate(controller: MultirateMPC, plant_step: Callable[[np.ndarray, np.ndar
     thesis: the gain computed from ``x_k`` is used only from ``k+ℓ`` (see
     :class:`MultirateMPC`). ``record(x)`` is an optional scalar signal logged at each state
     (e.g. m_PR of the NPP).
+
+    Raises
+    ------
+    ArgumentError
+        ``controller`` not a MultirateMPC, ``plant_step``/``record`` not callable, ``n_steps``
+        not an integer in ``[0, MAX_SIM_STEPS]``.
+    DimensionError
+        ``x0`` (checked by ``reset``), or a ``plant_step``/``record`` value that is not a
+        finite real state of the right length / a finite real number.
     """
     from ..sim import simulate as run
 
+    if not isinstance(controller, MultirateMPC):
+        raise ArgumentError(f"controller must be a MultirateMPC, got {type(controller).__name__}")
     if not callable(plant_step):
-        raise ArgumentError(f"plant_step must be callable, got {type(plant_step).__name__}")
-    tr = run(controller, lambda x, u, k: plant_step(x, u), x0, n_steps)
-    F = np.array([r.info["F"] for r in tr.records]).reshape(tr.n, controller.base.nu,
-                                                             controller.base.nx)
-    extra = {"record": np.array([record(x) for x in tr.x])} if record is not None else {}
+        raise ArgumentError(f"plant_step must be a callable (x, u) -> x+, got "
+                            f"{type(plant_step).__name__}")
+    if record is not None and not callable(record):
+        raise ArgumentError(f"record must be a callable x -> float or None, got "
+                            f"{type(record).__name__}")
+    n_steps = count(n_steps, "n_steps", 0, MAX_SIM_STEPS)
+    nx = controller.base.nx
+
+    def plant(x, u, k):
+        # the plant is the caller's code: its output is checked like any state
+        return as_vector(plant_step(x, u), f"plant_step(x_{k}, u_{k})", nx)
+
+    def recorded(x):
+        r = real_number(record(x), "record(x)")
+        if not np.isfinite(r):
+            raise DimensionError(f"record(x) returned {r}, not a finite number")
+        return r
+
+    tr = run(controller, plant, x0, n_steps)
+    F = np.array([r.info["F"] for r in tr.records]).reshape(tr.n, controller.base.nu, nx)
+    extra = {"record": np.array([recorded(x) for x in tr.x])} if record is not None else {}
     return SimResult(tr.x, tr.u, F, list(controller.events), extra)
