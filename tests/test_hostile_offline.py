@@ -64,7 +64,8 @@ from lpvctrl.lmi import (
 from lpvctrl.mpc import MultirateMPC, PiecewiseMPC, RobustMPC, input_rate_augmentation
 from lpvctrl.systems import Partition, PiecewisePolytopicSystem, UncertainSystem
 
-pytestmark = [pytest.mark.timeout(120)]
+# the closing count test reads the counter this module fills: one xdist worker runs it all
+pytestmark = [pytest.mark.timeout(120), pytest.mark.xdist_group("hostile_offline")]
 
 CASES: collections.Counter = collections.Counter()
 #: Calls that succeeded, per test function (the success branch must be exercised too).
