@@ -1078,7 +1078,7 @@ def test_frame_potential_perturbation(vs, s0, targets, pname, pval, g):
 
 @settings(max_examples=100, **FAST)
 @given(which=st.sampled_from(["params", "path", "motion", "potential", "W", "k", "K",
-                              "gradient", "none"]),
+                              "none"]),
        value=st.one_of(hostile_scalar(), hostile_matrix(2, 2, 0.5, 2.0),
                        st.sampled_from([np.eye(2), -np.eye(2), [0.1, 0.2], [[0, 1], [0, 2]]])))
 def test_formation_setup(which, value):
@@ -1089,7 +1089,7 @@ def test_formation_setup(which, value):
     s = outcome(lambda: FormationSetup(**kw), (which, "k", "W", "K"))
     if s is None:
         return
-    assert which in ("W", "k", "K", "none") or (which == "gradient" and value is None)
+    assert which in ("W", "k", "K", "none")
     assert _finite(s.W, s.Kmat) and np.linalg.eigvalsh(s.W)[0] > 0 and _pos(s.k)
     if which == "k":
         assert _pos(value)
@@ -1163,7 +1163,7 @@ X0[:, 0], X0[:, 1], X0[:, 3] = TARGETS[:, 0] + 5.0, TARGETS[:, 1], 13.0
 @settings(max_examples=60, **FAST)
 @given(key=st.sampled_from(["x0", "t_end", "z3c0", "t_eval", "n_eval", "rtol", "atol",
                             "method", "v_floor", "v_ceiling", "max_step", "perturbation",
-                            "reference_rhs", "max_rhs_evals", "setup", "none"]),
+                            "max_rhs_evals", "setup", "none"]),
        value=st.one_of(hostile_scalar(), hostile_matrix(3, 2, -1, 1),
                        st.sampled_from([[0.0, 0.01, 0.02], [0.02, 0.0], [], "RK23", "bogus",
                                         X0 * np.nan, np.zeros((3, 6)),

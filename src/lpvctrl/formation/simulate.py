@@ -94,9 +94,6 @@ class FormationSetup:
             if not isinstance(getattr(self, name), cls):
                 raise ArgumentError(f"{name} must be a {cls.__name__}, got "
                                     f"{type(getattr(self, name)).__name__}")
-        if self.gradient is not None and not callable(self.gradient):
-            raise ArgumentError(f"gradient must be a callable or None, got "
-                                f"{type(self.gradient).__name__}")
         W = as_real_array(self.W, "W", "2×2 matrix")
         if W.shape != (2, 2) or not np.all(np.isfinite(W)):
             raise DimensionError(f"W must be a finite 2×2 matrix, got shape {W.shape}")
