@@ -266,7 +266,8 @@ def error_matrix(params: VehicleParameters, v, K=None) -> np.ndarray:
     v = check_speed(v)
     A0, A1, A2_ = params.affine("A3")
     Kmat = np.zeros((2, 2)) if K is None else _yaw_gain(K)
-    r1, r2 = (1.0 / v)[..., None, None], (1.0 / v**2)[..., None, None]
+    with np.errstate(over="ignore"):  # v² = inf for v > 1.3e154: ρ2 = 1/v² = 0, correctly
+        r1, r2 = (1.0 / v)[..., None, None], (1.0 / v**2)[..., None, None]
     return A0 + Kmat + r1 * A1 + r2 * A2_
 
 

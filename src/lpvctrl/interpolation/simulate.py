@@ -16,7 +16,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_hrep, as_matrix, as_vector, check_simplex, count, positive_float
+from .._validation import (
+    MAX_SQUARABLE,
+    as_hrep,
+    as_matrix,
+    as_vector,
+    check_simplex,
+    count,
+    positive_float,
+)
 from ..errors import ArgumentError, DimensionError
 from ..systems import PolytopicSystem
 from .controller import InterpolatingController
@@ -94,6 +102,8 @@ def simulate(sys: PolytopicSystem, controller, x0, deltas, ws, X, U, W,
     Hw, hw = as_hrep(W, sys.nw, "W")
     if gamma is not None:
         gamma = positive_float(gamma, "gamma", allow_zero=True)
+        if gamma > MAX_SQUARABLE:  # the supply holds γ² (a Python float ** would raise)
+            raise ArgumentError(f"gamma must be at most {MAX_SQUARABLE:.3g}, got {gamma:g}")
     N = len(deltas)
     x = as_vector(x0, "x0", sys.nx)
     ic = controller if isinstance(controller, InterpolatingController) else None
@@ -107,35 +117,39 @@ def simulate(sys: PolytopicSystem, controller, x0, deltas, ws, X, U, W,
     xv, uv, wout = _viol(Hx, hx, x), -np.inf, []
     d_prev = None
     supply = 0.0
-    for k in range(N):
-        d, w = deltas[k], ws[k]
-        if _viol(Hw, hw, w) > 1e-12:
-            wout.append(k)
-        if ic:
-            u = ic.step(x, d_prev)
-            lev = ic.active
-            xh = ic.xhat
-            Vk = float(xh @ lev.P @ xh)
-        else:
-            u = K @ x
-        v = sys.evaluate(d)
-        z = v.C @ x + (v.D1 @ w if v.D1 is not None else 0) + (v.D2 @ u if v.D2 is not None else 0)
-        if ic:
-            s = lev.ext.sigma.evaluate(d)
-            xp = s.A @ xh + s.B1 @ w
-            Vp = float(xp @ lev.P @ xp)
-            D_.append(float(z @ z) - lev.gamma**2 * float(w @ w) + Vp - Vk)
-            V_.append(Vk)
-            NA.append(ic.n_active)
-        uv = max(uv, _viol(Hu, hu, u))
-        supply += float(z @ z) - g_supply**2 * float(w @ w)
-        x = v.A @ x + v.B1 @ w + v.B2 @ u
-        xv = max(xv, _viol(Hx, hx, x))
-        X_.append(x.copy())
-        U_.append(u)
-        Z_.append(z)
-        d_prev = d
-    if not (np.all(np.isfinite(X_)) and np.all(np.isfinite(U_)) and np.isfinite(supply)):
+    # a diverging loop (an unstable gain, a huge x0) overflows: refused after the loop
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(N):
+            d, w = deltas[k], ws[k]
+            if _viol(Hw, hw, w) > 1e-12:
+                wout.append(k)
+            if ic:
+                u = ic.step(x, d_prev)
+                lev = ic.active
+                xh = ic.xhat
+                Vk = float(xh @ lev.P @ xh)
+            else:
+                u = K @ x
+            v = sys.evaluate(d)
+            z = (v.C @ x + (v.D1 @ w if v.D1 is not None else 0)
+                 + (v.D2 @ u if v.D2 is not None else 0))
+            if ic:
+                s = lev.ext.sigma.evaluate(d)
+                xp = s.A @ xh + s.B1 @ w
+                Vp = float(xp @ lev.P @ xp)
+                D_.append(float(z @ z) - lev.gamma**2 * float(w @ w) + Vp - Vk)
+                V_.append(Vk)
+                NA.append(ic.n_active)
+            uv = max(uv, _viol(Hu, hu, u))
+            supply += float(z @ z) - g_supply**2 * float(w @ w)
+            x = v.A @ x + v.B1 @ w + v.B2 @ u
+            xv = max(xv, _viol(Hx, hx, x))
+            X_.append(x.copy())
+            U_.append(u)
+            Z_.append(z)
+            d_prev = d
+    if not (all(np.all(np.isfinite(a)) for a in (X_, U_, Z_, V_, D_)) and np.isfinite(supply)
+            and np.isfinite(xv) and np.isfinite(uv if N else 0.0)):
         raise DimensionError("the trajectory overflows the float range (x0 or ws too large, "
                              "or the closed loop of the gain diverges)")
     return SimulationResult(np.array(X_), np.array(U_), np.array(Z_), ws, deltas,

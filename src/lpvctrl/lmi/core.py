@@ -561,7 +561,8 @@ def solve_verified(problem: cp.Problem, check: Callable[[], Certificate],
                             f"{type(check).__name__}")
     if not isinstance(what, str):
         raise ArgumentError(f"what must be a string, got {type(what).__name__}")
-    solvers = solver_list(solvers, "solvers")
+    # an empty path is allowed: no attempt, a SolverError (the H∞ ladder's IPM-only rungs)
+    solvers = solver_list(solvers, "solvers", allow_empty=True)
     solver_opts = solver_options(solver_opts, "solver_opts")
     rep = SolveReport()
     solvers = solvers if solvers is not None else solver_path()

@@ -57,6 +57,21 @@ class LPResult:
 _BANNER_DONE = False
 
 
+def _dot(c: np.ndarray, x: np.ndarray) -> float:
+    """``cᵀx``, ±inf when it exceeds the float range but never NaN.
+
+    Formed as ``max|c| · ((c / max|c|)ᵀ x)``: the products of a cost of 1e308 at ``|x| > 1``
+    would overflow with opposite signs (inf − inf = NaN); scaled, only the final product can
+    overflow, to an infinity of the right sign (the callers check it: verify_d_invariant
+    refuses it naming K)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        v = float(c @ x)
+        if np.isfinite(v):  # the ordinary case, bit for bit the plain product
+            return v
+        cmax = float(np.max(np.abs(c)))
+        return float(cmax * float((c / cmax) @ x))
+
+
 def _complex(value) -> bool:
     try:
         return bool(np.iscomplexobj(value))
@@ -261,7 +276,7 @@ class LinearProgram:
         if st == _MS.kOptimal:
             sol = h.getSolution()
             x = np.array(sol.col_value)
-            return LPResult("optimal", float(c @ x), x)
+            return LPResult("optimal", _dot(c, x), x)
         if st == _MS.kUnbounded:
             return LPResult("unbounded", np.inf, None)
         if st == _MS.kInfeasible:
@@ -272,7 +287,7 @@ class LinearProgram:
         st = h.getModelStatus()
         if st == _MS.kOptimal:
             x = np.array(h.getSolution().col_value)
-            return LPResult("optimal", float(c @ x), x)
+            return LPResult("optimal", _dot(c, x), x)
         if st == _MS.kUnbounded:
             return LPResult("unbounded", np.inf, None)
         if st in (_MS.kInfeasible, _MS.kUnboundedOrInfeasible):
@@ -313,7 +328,7 @@ def linprog_max(c, A, b, lb=None, ub=None) -> LPResult:
         # the value of the returned maximizer (-r.fun is the solver's, scaled: inf for a cost
         # of 1e20 and a finite x)
         x = np.asarray(r.x)
-        return LPResult("optimal", float(c @ x), x)
+        return LPResult("optimal", _dot(c, x), x)
     if r.status == 3:
         return LPResult("unbounded", np.inf, None)
     if r.status == 2:
