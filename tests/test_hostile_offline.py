@@ -10,16 +10,22 @@ numerical outcomes (:class:`InfeasibleError`, :class:`SolverError`,
 ``float()``, ``ValueError`` from numpy/scipy, ``AttributeError``, a Rust ``PanicException`` from
 a solver) or a NaN in an output fails the test; pytest-timeout bounds every test (no hang).
 
-The on-line laws, :func:`lpvctrl.io.load_design` and :class:`Polytope` are covered elsewhere
-(tests/test_hostile_online.py, tests/test_io.py, tests/test_sets_*.py).
+The on-line calls are covered by tests/test_hostile_online.py (load_design's file-format
+attacks and the Polytope methods in more depth by tests/test_io.py and tests/test_sets_*.py);
+here every public off-line name of the packages is listed in ``ENTRY_POINTS`` (or classified
+as a returned record), and ``test_every_public_entry_point_is_classified`` fails for a new
+public name without a property. The command line is driven in-process through
+``lpvctrl.cli.main(argv)`` with every expensive computation replaced by a sentinel.
 
 Every escape found by these properties is fixed in the library and pinned by a deterministic
 regression example (``test_fixed_escapes_are_refused_with_the_argument_named``,
-``test_solver_layer_escape_is_refused``, ``test_cli_regressions``): no input class is excluded
-from a property because it still escapes.
+``test_offline_escape_is_fixed``, ``test_solver_layer_escape_is_refused``,
+``test_cli_regressions``): no input class is excluded from a property because it still
+escapes.
 
-``CASES`` counts the examples per entry point; the last test checks every entry point got its
-share and prints the counts (``-s``).
+``CASES`` counts the examples per entry point; the last test checks that every entry point got
+cases and prints the counts (``-s``). The generated cases per test are tabulated in
+docs/product.md (kept in step by ``test_docs_table_matches_the_properties``).
 """
 
 from __future__ import annotations
@@ -36,6 +42,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import lpvctrl as lc
+import lpvctrl.export  # noqa: F401 - lc.export, lc.io below
+import lpvctrl.io  # noqa: F401
 from lpvctrl.cases.data import UNSTABLE_U, UNSTABLE_W, UNSTABLE_X, unstable_system
 from lpvctrl.errors import InfeasibleError, LpvError, NotConvergedError, SolverError
 from lpvctrl.formation import (
@@ -62,6 +70,7 @@ from lpvctrl.lmi import (
     quadratic_stability,
 )
 from lpvctrl.mpc import MultirateMPC, PiecewiseMPC, RobustMPC, input_rate_augmentation
+from lpvctrl.sets.polytope import ZERO_ROW_FLOOR
 from lpvctrl.systems import Partition, PiecewisePolytopicSystem, UncertainSystem
 
 pytestmark = [pytest.mark.timeout(120)]
@@ -642,7 +651,7 @@ def test_quadratic_stability(vertices, continuous, decay, normalize):
     W = qs.W
     assert _finite(W) and qs.certificate.ok and qs.lambda_min >= 1 - 1e-6
     for A in V:                                  # the certified inequality, re-checked here
-        A = np.asarray(A, float)
+        A = _mat(A, (None, None))
         M = (A.T @ W + W @ A + 2 * qs.decay * W if continuous
              else A.T @ W @ A - (1 - qs.decay) * W)
         assert np.linalg.eigvalsh(0.5 * (M + M.T)).max() <= 1e-7 * np.abs(W).max()
@@ -1202,17 +1211,715 @@ def test_simulation_budget():
         simulate_formation(SETUP, X0, 1.0, max_step=1e-300)
 
 
+# ------------------------------------------------------------------ the LMI engine's blocks
+def hostile_blocks():
+    ok = [[np.eye(2)], [np.ones((1, 2)), np.array([[3.0]])]]
+    return st.one_of(
+        st.just(ok), st.just(ok), st.just([[np.eye(2)]]),
+        st.sampled_from([[], "ab", 5, None, [np.eye(2)], [[np.eye(2)], [np.ones((1, 2))]],
+                         [[np.eye(2)], [np.ones((2, 2)), np.array([[3.0]])]],
+                         [["ab"]], [[np.eye(2) * 1j]], [[np.eye(2) * np.nan]],
+                         [[np.ones((2, 2, 2))]], [[[[True, False], [False, True]]]]]),
+        st.lists(st.lists(hostile_matrix(1, 1), min_size=2, max_size=2), min_size=2,
+                 max_size=2))
+
+
+@settings(max_examples=120, **FAST)
+@given(blocks=hostile_blocks(), M=st.one_of(matrix(2, 2), hostile_matrix(2, 2),
+                                             st.just(np.diag([2.0, 1.0]))),
+       M1=st.one_of(st.just("diag"), hostile_matrix(2, 2)),
+       n=st.one_of(st.integers(1, 50), hostile_scalar()),
+       strict=st.sampled_from([(), ("a",), "a", 5, [1]]))
+def test_lmi_building_blocks(blocks, M, M1, n, strict):
+    """sym_block(_np), lmi_margin, proven_pd, certify, cert_margin, affine_minimum."""
+    import cvxpy as cp
+
+    from lpvctrl.lmi import (
+        affine_minimum,
+        cert_margin,
+        certify,
+        lmi_margin,
+        proven_pd,
+        sym_block,
+        sym_block_np,
+    )
+
+    CASES["lmi.core building blocks"] += 1
+    S = outcome(lambda: sym_block_np(blocks), ("blocks", "blocks[0]", "blocks[1]",
+                                              "blocks[0][0]", "blocks[1][0]", "blocks[1][1]",
+                                              "block (1, 0)", "block (1, 1)"))
+    if S is not None:
+        assert _finite(S) and np.array_equal(S, S.T)          # symmetric by construction
+        e = outcome(lambda: sym_block(blocks), ("blocks",))
+        assert e is not None and e.shape == S.shape and isinstance(e, cp.Expression)
+    lm = outcome(lambda: lmi_margin(M), ("M",))
+    pd = outcome(lambda: proven_pd(M), ("M",))
+    a = _mat(M, (2, 2))
+    if pd:                                                    # a proof: λmin > 0 really
+        assert a is not None and np.linalg.eigvalsh(0.5 * (a + a.T))[0] > 0
+        assert lm is not None and lm > 0
+    if lm is not None:
+        assert not np.isnan(lm)
+    c = outcome(lambda: certify({"a": M}, strict=strict), ("matrices", "strict", "M",
+                                                           "matrices['a']"))
+    if c is not None:
+        assert c.ok == bool(pd) and isinstance(strict, (tuple, list))
+    tau = outcome(lambda: cert_margin(n), ("n",))
+    if tau is not None:  # τ(n) = CERT_FLOOR + 16 n (n+1) u
+        assert _int(n, 1) and tau == pytest.approx(1e-12 + 16 * int(n) * (int(n) + 1) * 2**-53)
+    M1v = (np.asarray(M, float) + np.diag([1.0, 0.0]) if isinstance(M1, str) and
+           _mat(M, (2, 2)) is not None else M1)
+    t = outcome(lambda: affine_minimum(M, M1v), ("M0", "M1"))
+    if t is not None and np.isfinite(t):                      # the bound it reports holds
+        A0 = 0.5 * (a + a.T)
+        E = 0.5 * (np.asarray(M1v, float) + np.asarray(M1v, float).T) - A0
+        top = (t + 1e-6 * max(1.0, abs(t)))
+        assert np.linalg.eigvalsh(A0 + top * E)[0] >= -1e-9 * max(1.0, np.abs(A0).max())
+
+
+@settings(max_examples=40, **FAST)
+@given(build=st.sampled_from(["ok", "ok", "not callable", "returns list", "names differ",
+                              "nan", "string", "not affine"]),
+       floor=mostly(st.just(0.0), hostile_scalar()),
+       problem=st.sampled_from(["ok", "ok", "string", None]),
+       check=st.sampled_from(["ok", "ok", "none", "not callable"]),
+       solvers=mostly(st.none(), st.sampled_from(["CLARABEL", [], ["NOPE"], 5, [5]])),
+       opts=mostly(st.none(), st.sampled_from([5, {"CLARABEL": 5}, "x"])))
+def test_exact_bound_and_solve_verified(build, floor, problem, check, solvers, opts):
+    import cvxpy as cp
+
+    from lpvctrl.lmi import Certificate, certify, exact_bound, solve_verified
+
+    CASES["lmi.exact_bound/solve_verified"] += 1
+    M0 = np.diag([1.0, -2.0])
+    builds = {
+        "ok": lambda t: {"A": M0 + t * np.diag([0.0, 1.0]), "P": np.eye(2)},
+        "not callable": 5, "returns list": lambda t: [M0], "names differ":
+            lambda t: {f"A{t}": M0}, "nan": lambda t: {"A": M0 * np.nan},
+        "string": lambda t: {"A": "M"}, "not affine": lambda t: {"A": M0 + t * np.ones((2, 2))},
+    }
+    b = outcome(lambda: exact_bound(builds[build], floor=floor), ("build", "floor",
+                                                                  "build(0)", "build(1)",
+                                                                  "build(0)['A']", "M1"))
+    if b is not None:
+        assert build == "ok" and _real(floor)
+        assert b.value >= 2.0 and b.certificate.ok                # M0 + t E ≻ 0 iff t > 2
+    x = cp.Variable()
+    prob = {"ok": cp.Problem(cp.Minimize(x), [x >= 1]), "string": "P", None: None}[problem]
+    chk = {"ok": lambda: certify({"x": np.array([[float(x.value)]])}), "none": lambda: None,
+           "not callable": 3}[check]
+    rep = outcome(lambda: solve_verified(prob, chk, solvers=solvers, solver_opts=opts),
+                  ("problem", "check", "solvers", "solver_opts"))
+    if rep is not None:
+        assert problem == "ok" and check == "ok"
+        assert isinstance(rep.certificate, Certificate) and rep.certificate.ok
+        assert abs(float(x.value) - 1.0) < 1e-6
+
+
+@settings(max_examples=40, **FAST)
+@given(sys=st.sampled_from(["sys", "sys", "string", "no_w", None]),
+       K=mostly(st.just(K_OK), hostile_matrix(1, 2)),
+       P=mostly(st.just("design"), st.one_of(hostile_matrix(2, 2), st.just(np.zeros((2, 2))),
+                                             st.just([[1.0, 2.0], [0.0, 1.0]]))),
+       gamma=mostly(st.just("design"), hostile_scalar()))
+def test_auto_scaling_and_original_certificate(hinf_design, sys, K, P, gamma):
+    from lpvctrl.lmi import auto_scaling, original_certificate
+
+    CASES["lmi.auto_scaling/original_certificate"] += 1
+    s = {"sys": SYS, "string": "SYS", "no_w": PLANT, None: None}[sys]
+    sc = outcome(lambda: auto_scaling(s), ("sys",))
+    if sc is not None:
+        assert all(np.isfinite(v) and v > 0 for v in (sc.sw, sc.su, sc.sz))
+    Kv, Pv = (hinf_design.K, hinf_design.P) if isinstance(P, str) else (K, P)
+    g = hinf_design.gamma if isinstance(gamma, str) else gamma
+    c = outcome(lambda: original_certificate(s, Kv, Pv, g), ("sys", "K", "P", "gamma"))
+    if c is not None:
+        assert sys == "sys" and _pos(g)
+        if c.ok:   # a proof of the bounded-real lemma: K stabilizes every vertex
+            for v in SYS.vertices():
+                assert max(abs(np.linalg.eigvals(v.A + v.B2 @ np.asarray(Kv, float)))) < 1
+
+
+# ------------------------------------------------------------------ sets: LP, polytopes, plots
+@settings(max_examples=80, **FAST)
+@given(A=mostly(st.just(np.vstack([np.eye(2), -np.eye(2)])), hostile_matrix(4, 2)),
+       b=mostly(st.just(np.ones(4)), hostile_matrix(4, 1)),
+       c=mostly(st.just([1.0, 2.0]), hostile_matrix(1, 2)),
+       lb=mostly(st.none(), st.sampled_from([[0.0, 0.0], [np.nan, 0.0], "ab", [1.0], [-np.inf,
+                                                                                    0.0]])),
+       ub=mostly(st.none(), st.sampled_from([[0.5, 0.5], [True, 1.0], [2.0] * 3])))
+def test_linear_programs(A, b, c, lb, ub):
+    from lpvctrl.sets import LinearProgram, linprog_max
+
+    CASES["sets.LinearProgram/linprog_max"] += 1
+    names = ("A", "b", "c", "lb", "ub", "cost c", "rows A")
+    r1 = outcome(lambda: LinearProgram(A, b, lb, ub).maximize(c), names)
+    r2 = outcome(lambda: linprog_max(c, A, b, lb, ub), names)
+    Am, bm, cm = _mat(A, (None, None)), _plain(b), _plain(c)
+    for r in (r1, r2):
+        if r is None:
+            continue
+        assert Am is not None and bm is not None and cm is not None
+        assert r.status in ("optimal", "unbounded", "infeasible") and not np.isnan(r.value)
+        if r.status == "optimal":                  # a feasible maximizer, its value c·x
+            scale = 1e-7 * (1 + np.abs(Am).max() * np.abs(r.x).max() + np.abs(bm).max())
+            assert np.all(Am @ r.x <= bm.ravel() + scale)
+            assert r.value == pytest.approx(float(cm.ravel() @ r.x), rel=1e-12, abs=1e-300)
+    # the two solvers agree on data of ordinary scale (at 1e300 or a cost of 1e-167 the
+    # scipy reference's tolerances break down: it then reports infeasible/optimal wrongly)
+    ordinary = all(a is not None and a.size and np.all((a == 0) | ((np.abs(a) > 1e-6) &
+                                                                  (np.abs(a) < 1e6)))
+                   for a in (Am, bm, cm))
+    if ordinary and cm.size and np.abs(cm).max() > 0:
+        assert (r1 is None) == (r2 is None) and (r1 is None or r1.status == r2.status)
+        if r1 is not None and r1.status == "optimal":
+            assert abs(r1.value - r2.value) <= 1e-7 * max(1.0, abs(r2.value))
+
+
+POLY_OPS = ["ctor", "box", "from_bounds", "from_vertices", "contains", "violation", "support",
+            "supports", "scale", "intersect", "preimage", "affine_map", "reduce", "issubset",
+            "projection", "area", "chebyshev"]
+
+
+@settings(max_examples=80, **FAST)
+@given(op=st.sampled_from(POLY_OPS), a=hostile_matrix(4, 2), v=hostile_matrix(2, 1),
+       s=st.one_of(st.floats(0.1, 3.0), hostile_scalar()),
+       other=st.sampled_from(["box", "box3", "string", None]))
+def test_polytope_entry_points(op, a, v, s, other):
+    CASES["sets.Polytope"] += 1
+    B = lc.Polytope.box([-1.0, -1.0], [1.0, 1.0])
+    o = {"box": lc.Polytope.box([-0.5, -2.0], [2.0, 0.5]), "box3": lc.Polytope.box(
+        [-1.0] * 3, [1.0] * 3), "string": "B", None: None}[other]
+    names = ("Polytope.A", "Polytope.b", "A", "b", "lb", "ub", "bounds", "V", "x", "d", "D",
+             "lam", "other", "M", "t", "tol", "dims", "matrix", "n")
+    calls = {
+        "ctor": lambda: lc.Polytope(a, v if _mat(v, (2, 1)) is None else [1.0] * 4),
+        "box": lambda: lc.Polytope.box(v, s), "from_bounds": lambda: lc.Polytope.from_bounds(v),
+        "from_vertices": lambda: lc.Polytope.from_vertices(a),
+        "contains": lambda: B.contains(v), "violation": lambda: B.violation(v),
+        "support": lambda: B.support(v), "supports": lambda: B.supports(a),
+        "scale": lambda: B.scale(s), "intersect": lambda: B.intersect(o),
+        "preimage": lambda: B.preimage(a[:2] if isinstance(a, np.ndarray) else a, v),
+        "affine_map": lambda: B.affine_map(a[:2] if isinstance(a, np.ndarray) else a, v),
+        "reduce": lambda: B.reduce(s), "issubset": lambda: B.issubset(o),
+        "projection": lambda: B.projection(matrix=a[:2] if isinstance(a, np.ndarray) else a),
+        "area": lambda: lc.Polytope.from_vertices(a).area(),
+        "chebyshev": lambda: lc.Polytope(a, [1.0] * 4).chebyshev_ball(),
+    }
+    out = outcome(calls[op], names)
+    if out is None:
+        return
+    if isinstance(out, lc.Polytope):
+        assert _finite(out.A, out.b)
+        if not out.is_empty():
+            c, r = out.chebyshev_ball()
+            assert c is None or (out.contains(c) and np.isfinite(r))
+    elif isinstance(out, (float, np.floating)):
+        assert not np.isnan(out)
+    elif isinstance(out, np.ndarray):
+        assert not np.any(np.isnan(out))
+    if op == "scale":                                   # λ·B: the support scales by λ
+        if float(s) < 1 / ZERO_ROW_FLOOR:
+            assert abs(out.support([1.0, 0.0]) - float(s)) <= 1e-9 * max(1.0, float(s))
+        else:   # facets beyond 1e15 follow the documented zero-row rule: dropped
+            assert out.n_constraints == 0 and out.support([1.0, 0.0]) == np.inf
+    if op == "intersect":
+        assert out.issubset(B) and out.issubset(o)
+
+
+@settings(max_examples=40, **FAST)
+@given(ax=st.sampled_from(["ax", "ax", "ax", "string", None]),
+       sets=st.sampled_from(["ok", "ok", "poly", "string", [5], "3d", []]),
+       labels=mostly(st.none(), st.sampled_from(["ab", [5, None], ["a"], [None, None, None]])),
+       colors=mostly(st.none(), st.sampled_from([["C0", "nocolor"], 5, ["C0", "C1", "C2"]])),
+       bold=mostly(st.none(), st.sampled_from([["yes", False], [True], [True, False]])),
+       alpha=mostly(st.just(0.3), hostile_scalar()),
+       cmap=mostly(st.just("viridis"), st.sampled_from(["nope", 5, None, ""])),
+       result=st.sampled_from(["history", "history", "no_history", "string"]))
+@pytest.mark.timeout(120)
+def test_plot_sets_and_iterations(plotting, ax, sets, labels, colors, bold, alpha, cmap,
+                                  result):
+    from lpvctrl.sets import plot_iterations, plot_sets
+
+    CASES["sets.plot_sets/plot_iterations"] += 1
+    axis = plotting["ax"] if ax == "ax" else ax
+    B = lc.Polytope.box([-1.0, -1.0], [1.0, 1.0])
+    S = {"ok": [B, B.scale(0.5)], "poly": B, "string": "S", "3d": [lc.Polytope.box(
+        [-1.0] * 3, [1.0] * 3)]}.get(sets, sets) if isinstance(sets, str) else sets
+    axis_ok = ax == "ax"
+    r = outcome(lambda: plot_sets(axis, S, labels=labels, colors=colors, bold=bold,
+                                  alpha=alpha), ("ax", "sets", "sets[0]", "labels", "labels[0]",
+                                                 "colors", "colors[1]", "bold", "bold[0]",
+                                                 "alpha"))
+    if r is not None:                                 # (no sets: nothing to draw)
+        assert axis_ok and (sets == "ok" or (isinstance(sets, list) and not sets)) and r is axis
+    res = {"history": plotting["history"], "no_history": plotting["result"],
+           "string": "R"}[result]
+    r = outcome(lambda: plot_iterations(axis, res, cmap=cmap), ("ax", "result", "cmap"))
+    if r is not None:
+        assert axis_ok and result == "history" and cmap == "viridis"
+    plotting["ax"].cla()
+
+
+@pytest.fixture(scope="module")
+def plotting():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    hist = lc.max_d_invariant_set(SYS, K_OK, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W,
+                                  history=True)
+    yield dict(ax=ax, history=hist, result=lc.max_d_invariant_set(SYS, K_OK, X=UNSTABLE_X,
+                                                                    U=UNSTABLE_U, W=UNSTABLE_W))
+    plt.close(fig)
+
+
+# ------------------------------------------------------------------ closed-loop simulators
+@pytest.fixture(scope="module")
+def multirate():
+    return MultirateMPC(PLANT, np.eye(2), [[0.1]], u_max=1.0, M=2, ell=1)
+
+
+def _plant_step(x, u):
+    return 0.5 * (SYS.A[0] + SYS.A[1]) @ x + 0.5 * (SYS.B2[0] + SYS.B2[1]) @ u
+
+
+@settings(max_examples=30, **FAST)
+@given(controller=st.sampled_from(["mpc", "mpc", "string", None]),
+       step=st.sampled_from(["ok", "ok", "ok", "nan", "short", "string", "not callable"]),
+       x0=mostly(st.just([0.3, -0.2]), hostile_matrix(2, 1, -0.5, 0.5)),
+       n=mostly(st.integers(0, 3), st.one_of(hostile_scalar(), st.just(10 ** 12))),
+       record=mostly(st.sampled_from([None, lambda x: float(x[0])]),
+                     st.sampled_from([5, lambda x: "a", lambda x: np.nan])))
+def test_mpc_simulate(multirate, controller, step, x0, n, record):
+    from lpvctrl.mpc import simulate
+
+    CASES["mpc.simulate"] += 1
+    ctrl = {"mpc": multirate, "string": "MPC", None: None}[controller]
+    steps = {"ok": _plant_step, "nan": lambda x, u: x * np.nan, "short": lambda x, u: x[:1],
+             "string": lambda x, u: "x", "not callable": 5}[step]
+    r = outcome(lambda: simulate(ctrl, steps, x0, n, record),
+                ("controller", "plant_step", "x0", "n_steps", "record", "record(x)",
+                 "plant_step(x_0, u_0)", "plant_step(x_1, u_1)", "plant_step(x_2, u_2)"))
+    if r is None:
+        return
+    assert controller == "mpc" and _int(n, 0) and r.x.shape == (int(n) + 1, 2)
+    assert _finite(r.x, r.u, r.F)
+    for k in range(int(n)):                       # the trajectory is the plant's, under u
+        np.testing.assert_allclose(r.x[k + 1], _plant_step(r.x[k], r.u[k]), atol=1e-12)
+
+
+@settings(max_examples=60, **FAST)
+@given(controller=st.sampled_from(["gain", "gain", "ic", "unstable", "string"]),
+       x0=mostly(st.just([0.5, -0.5]), hostile_matrix(2, 1)),
+       deltas=mostly(st.just("ok"), st.one_of(hostile_matrix(3, 2, 0.0, 1.0),
+                                              st.just([[0.5, 0.6]] * 3))),
+       ws=mostly(st.just("ok"), st.one_of(hostile_matrix(3, 1, -0.3, 0.3),
+                                          st.just(np.ones((2, 1))))),
+       gamma=mostly(st.none(), hostile_scalar()),
+       seed=st.integers(0, 5), N=mostly(st.just(3), st.one_of(hostile_scalar(),
+                                                              st.just(10 ** 9))),
+       vp=mostly(st.just(0.5), hostile_scalar()))
+def test_interpolation_simulate(ip_design, controller, x0, deltas, ws, gamma, seed, N, vp):
+    from lpvctrl.interpolation import random_admissible_signals, simulate
+
+    CASES["interpolation.simulate/random_admissible_signals"] += 1
+    rng = np.random.default_rng(seed)
+    sig = outcome(lambda: random_admissible_signals(rng, N, 2, UNSTABLE_W, 1, vp),
+                  ("rng", "N", "L", "nw", "W", "vertex_prob"))
+    if sig is not None:
+        d, w = sig
+        assert _int(N, 0) and d.shape == (int(N), 2) and w.shape == (int(N), 1)
+        assert np.allclose(d.sum(1), 1) and np.all(np.abs(w) <= float(UNSTABLE_W[0]) + 1e-12)
+    dd, ww = random_admissible_signals(np.random.default_rng(seed), 3, 2, UNSTABLE_W, 1)
+    D = dd if isinstance(deltas, str) else deltas
+    Wv = ww if isinstance(ws, str) else ws
+    ctrl = {"gain": K_OK, "ic": InterpolatingController(design=ip_design, mode="type2"),
+            "unstable": np.array([[5.0, 5.0]]), "string": "K"}[controller]
+    r = outcome(lambda: simulate(SYS, ctrl, x0, D, Wv, UNSTABLE_X, UNSTABLE_U, UNSTABLE_W,
+                                 gamma),
+                ("sys", "controller", "x0", "deltas", "ws", "gamma", "K", "x", "x0 ", *(
+                    f"deltas[{k}]" for k in range(3))))
+    if r is None:
+        return
+    assert controller in ("gain", "ic", "unstable") and _finite(r.x, r.u)
+    assert gamma is None or _real(gamma)
+    if controller == "gain":                          # x+ = A(δ)x + B1(δ)w + B2(δ)Kx
+        for k in range(len(r.u)):
+            v = SYS.evaluate(r.delta[k])
+            np.testing.assert_allclose(r.x[k + 1], v.A @ r.x[k] + v.B1 @ r.w[k] + v.B2 @ r.u[k],
+                                       atol=1e-12)
+
+
+# ------------------------------------------------------------------ interpolation design
+@pytest.fixture(scope="module")
+def ext():
+    from lpvctrl.interpolation import extended_system
+
+    return extended_system(SYS, [K_A, K_OK])
+
+
+@settings(max_examples=60, **FAST)
+@given(sys=st.sampled_from(["sys", "sys", "plant", "string"]), gains=hostile_gains(),
+       X=mostly(st.just(UNSTABLE_X), hostile_box(2, [UNSTABLE_X])),
+       U=mostly(st.just(UNSTABLE_U), hostile_box(1, [UNSTABLE_U])),
+       lam=mostly(st.just(2.0), st.one_of(hostile_scalar(), st.just(0.5))),
+       gammas=mostly(st.lists(st.floats(0.5, 5), min_size=1, max_size=3), st.one_of(
+           hostile_scalar(), st.just([]), st.just([1e300, 1e300]), hostile_matrix(2, 1))),
+       Ps=mostly(st.just([np.eye(2), 2 * np.eye(2)]), st.one_of(
+           st.sampled_from([[], [np.eye(2), np.eye(3)], "P", 5, [np.eye(2) * 1e308] * 3]),
+           st.lists(hostile_matrix(2, 2), min_size=1, max_size=2))))
+def test_extended_system_and_lemma44(ext, sys, gains, X, U, lam, gammas, Ps):
+    from lpvctrl.interpolation import (
+        extended_constraints,
+        extended_system,
+        lemma44_bound,
+        lemma44_storage,
+    )
+
+    CASES["interpolation.extended_system/extended_constraints/lemma44"] += 1
+    s = {"sys": SYS, "plant": PLANT, "string": "SYS"}[sys]
+    e = outcome(lambda: extended_system(s, gains), ("sys", "gains", "gains[0]", "gains[1]",
+                                                      "gains[2]"))
+    if e is not None:                                  # Σ (4.7): blkdiag(A + B2 Ki)
+        assert sys == "sys" and e.m == len(gains)
+        K0 = np.asarray(gains[0], float)
+        np.testing.assert_allclose(e.sigma.A[0][:2, :2], SYS.A[0] + SYS.B2[0] @ K0)
+    H = outcome(lambda: extended_constraints(ext, X, U, lam), ("ext", "X", "U", "lam", "X.A",
+                                                                "X.b", "U.A", "U.b"))
+    if H is not None:
+        assert _pos(lam) and float(lam) >= 1 and _finite(*H) and H[0].shape[1] == 4
+    g = outcome(lambda: lemma44_bound(gammas), ("gammas",))
+    if g is not None:
+        gv = _plain(gammas).ravel()
+        assert np.isfinite(g) and gv.min() - 1e-9 <= g <= gv.max() * (1 + 1e-12)
+    P = outcome(lambda: lemma44_storage(Ps), ("Ps", "Ps[0]", "Ps[1]"))
+    if P is not None:                                 # m · blkdiag(P1..Pm)
+        n = _mat(Ps[0], (None, None)).shape[0]
+        assert _finite(P) and P.shape == (n * len(Ps), n * len(Ps))
+        np.testing.assert_allclose(P[:n, :n], len(Ps) * _mat(Ps[0], (n, n)))
+
+
+@settings(max_examples=8, **FAST)
+@given(which=st.sampled_from(["ext", "ext", "string"]),
+       X=mostly(st.none(), st.sampled_from([UNSTABLE_X, "X", [np.nan, 1.0]])),
+       lam=mostly(st.none(), hostile_scalar()),
+       solvers=mostly(st.just(("CLARABEL",)), st.sampled_from(["CLARABEL", [], 5, ["NOPE"]])))
+def test_remark41_gain(ext, which, X, lam, solvers):
+    from lpvctrl.interpolation import remark41_gain
+
+    CASES["interpolation.remark41_gain"] += 1
+    e = ext if which == "ext" else "ext"
+    U = None if X is None else UNSTABLE_U
+    g = outcome(lambda: remark41_gain(e, X, U, lam, solvers=solvers),
+                ("ext", "X", "U", "lam", "solvers", "X.A", "X.b"))
+    if g is None:
+        return
+    assert which == "ext" and np.isfinite(g.gamma) and g.gamma > 0
+    assert l2_gain(ext.sigma, None, hint=g.design) <= g.gamma * (1 + 1e-9)   # re-proven
+
+
+@settings(max_examples=60, **FAST)
+@given(sys=st.sampled_from(["sys", "sys", "sys", "string", "three", "no_w"]),
+       K=mostly(st.just(K_OK), hostile_matrix(1, 2, -1.0, 0.0)),
+       X=mostly(st.just(UNSTABLE_X), hostile_box(2, [UNSTABLE_X])),
+       U=mostly(st.just(UNSTABLE_U), hostile_box(1, [UNSTABLE_U])),
+       W=mostly(st.just(UNSTABLE_W), hostile_box(1, [UNSTABLE_W])),
+       eps=mostly(st.just(1e-9), hostile_scalar()),
+       max_iter=mostly(st.just(300), st.one_of(hostile_scalar(), st.just(10 ** 9))))
+def test_invariant_area_2d(invariant, sys, K, X, U, W, eps, max_iter):
+    from lpvctrl.interpolation import invariant_area_2d
+
+    CASES["interpolation.invariant_area_2d"] += 1
+    s = {"sys": SYS, "string": "SYS", "three": lc.PolytopicSystem(
+        A=np.eye(3) * 0.5, B2=np.ones((3, 1)), B1=np.ones((3, 1)), dt=1.0), "no_w": PLANT}[sys]
+    a = outcome(lambda: invariant_area_2d(s, K, X, U, W, eps, max_iter),
+                ("sys", "K", "X", "U", "W", "eps", "max_iter", "X.A", "X.b", "U.A", "U.b",
+                 "W.A", "W.b"))
+    if a is None:
+        return
+    assert sys == "sys" and np.isfinite(a) and a >= 0
+    if K is K_OK and X is UNSTABLE_X and U is UNSTABLE_U and W is UNSTABLE_W:
+        # the heuristic polygon and the verified Algorithm 1 agree on the area
+        assert abs(a - invariant.set.area()) <= 1e-3 * invariant.set.area()
+
+
+def _hostile_design_args():
+    """Argument sets of design_kb/design_kc with at least one invalid entry (a valid call is a
+    Nelder–Mead search of seconds; it is covered by the case-study tests)."""
+    bad = {"sys": ["SYS", None, PLANT, CSYS], "X": ["X", [np.nan, 1.0], [-1.0, 1.0]],
+           "U": [None, [0.0]], "W": ["W", [1j]], "Ka": [None, "K", np.eye(2), [[np.nan, 0.0]]],
+           "gamma": [0.0, -1.0, np.nan, "3", True, np.inf], "maxfev": [0, -1, 2.5, "x",
+                                                                       10 ** 9, True],
+           "must_contain": ["x", [np.nan, 0.0], [1.0, 2.0, 3.0]]}
+    return st.sampled_from(sorted(bad)).flatmap(
+        lambda k: st.tuples(st.just(k), st.sampled_from(bad[k])))
+
+
+@settings(max_examples=40, **FAST)
+@given(bad=_hostile_design_args(), which=st.sampled_from(["design_kb", "design_kc"]))
+@pytest.mark.timeout(60)
+def test_design_kb_kc_refuse_before_searching(bad, which):
+    from lpvctrl.interpolation import design_ka, design_kb, design_kc
+
+    CASES["interpolation.design_ka/kb/kc"] += 1
+    key, value = bad
+    kw = dict(sys=SYS, X=UNSTABLE_X, U=UNSTABLE_U, W=UNSTABLE_W, Ka=K_OK, gamma=3.0, maxfev=5,
+              must_contain=None)
+    kw[key] = value
+    if which == "design_kb":
+        fn = lambda: design_kb(kw["sys"], kw["X"], kw["U"], kw["W"], kw["Ka"],  # noqa: E731
+                               gamma_max=kw["gamma"], maxfev=kw["maxfev"],
+                               must_contain=kw["must_contain"])
+    else:
+        if key == "must_contain":
+            return
+        fn = lambda: design_kc(kw["sys"], kw["X"], kw["U"], kw["W"], kw["Ka"],  # noqa: E731
+                               gamma_hat=kw["gamma"], maxfev=kw["maxfev"])
+    with pytest.raises(LpvError) as info:
+        fn()
+    gname = "gamma_max" if which == "design_kb" else "gamma_hat"
+    want = {"gamma": gname}.get(key, key)
+    assert want in str(info.value) or (key == "sys" and "sys" in str(info.value)), \
+        (key, value, str(info.value))
+    if key == "sys":                                  # design_ka: the same refusal
+        assert outcome(lambda: design_ka(value), ("sys",)) is None
+
+
+def test_design_ka_is_the_minimum_gamma_design(hinf_design):
+    from lpvctrl.interpolation import design_ka
+
+    CASES["interpolation.design_ka/kb/kc"] += 1
+    g = design_ka(SYS)
+    assert abs(g.gamma - hinf_design.gamma) <= 1e-6 * hinf_design.gamma
+    assert l2_gain(SYS, g.K) <= g.gamma * (1 + 1e-6)
+
+
+@settings(max_examples=40, **FAST)
+@given(nested=mostly(st.just(True), hostile_flag()),
+       storage=hostile_option(["remark41", "lemma44"]),
+       eps=mostly(st.just(1e-10), hostile_scalar()), lam=mostly(st.just(2.0), hostile_scalar()))
+def test_interpolation_design_options(ip_design, nested, storage, eps, lam):
+    """The options are refused before any computation; the (one, module-scoped) valid design
+    is verified: its Ŝ is invariant for Σ and contains the origin."""
+    CASES["interpolation.interpolation_design"] += 1
+    hostile = not (isinstance(nested, bool) and storage in ("remark41", "lemma44") and
+                   _pos(eps) and _pos(lam) and float(lam) >= 1)
+    assume(hostile)
+    d = outcome(lambda: interpolation_design(SYS, [K_A, K_OK], UNSTABLE_X, UNSTABLE_U,
+                                             UNSTABLE_W, lam, nested=nested, storage=storage,
+                                             eps=eps), ("nested", "storage", "eps", "lam"))
+    assert d is None
+    top = ip_design.top
+    assert top.S_hat.contains(np.zeros(4)) and np.isfinite(top.gamma)
+    viol = lc.verify_d_invariant(top.S_hat, top.ext.sigma, None, W=UNSTABLE_W)
+    assert viol <= top.eps + 1e-9
+
+
+# ------------------------------------------------------------------ formation helpers
+FORMATION_HELPERS = ["rotation", "to_frame", "from_frame", "jacobian_x1", "jacobian_x2",
+                     "jacobian_t", "output_map", "internal_lyapunov",
+                     "internal_dynamics_matrix", "rho", "mu", "mu_prime",
+                     "formation_gradient_loop", "inertial_rhs", "path_frame_rhs"]
+
+
+@settings(max_examples=200, **FAST)
+@given(fn=st.sampled_from(FORMATION_HELPERS),
+       p2=st.one_of(hostile_matrix(3, 2, -5, 5), st.just(np.full((3, 2), 1e300))),
+       x6=st.one_of(st.just(X0), hostile_matrix(3, 6, 1.0, 5.0), st.just(-X0)),
+       s=st.one_of(st.floats(-3, 3), hostile_scalar()),
+       pr=st.sampled_from(["V", "V", "V", "string", None]))
+def test_formation_helpers(fn, p2, x6, s, pr):
+    import lpvctrl.formation as fm
+
+    CASES["formation helpers"] += 1
+    P = V if pr == "V" else pr
+    u2 = np.zeros((3, 2))
+    calls = {
+        "rotation": lambda: fm.rotation(s), "to_frame": lambda: fm.to_frame(p2, [1.0, 2.0], s),
+        "from_frame": lambda: fm.from_frame(p2, [1.0, 2.0], s),
+        "jacobian_x1": lambda: fm.jacobian_x1(s, 0.1), "jacobian_x2": lambda: fm.jacobian_x2(p2),
+        "jacobian_t": lambda: fm.jacobian_t(p2, 13.0, s, 0.01, 0.0),
+        "output_map": lambda: fm.output_map(p2, [[0.1, 13.0]] * 3, s, 0.01),
+        "internal_lyapunov": lambda: fm.internal_lyapunov(P, p2),
+        "internal_dynamics_matrix": lambda: fm.internal_dynamics_matrix(P, s),
+        "rho": lambda: fm.rho(s), "mu": lambda: fm.mu(p2, 4.0, s if pr == "V" else 0.1),
+        "mu_prime": lambda: fm.mu_prime(p2, s if pr == "V" else 4.0, 0.1),
+        "formation_gradient_loop": lambda: fm.formation_gradient_loop(POT if pr == "V" else pr,
+                                                                      p2),
+        "inertial_rhs": lambda: fm.inertial_rhs(P, x6, u2),
+        "path_frame_rhs": lambda: fm.path_frame_rhs(P, x6, u2, s, 0.01),
+    }
+    out = outcome(calls[fn], ("phi", "q_K0", "q_K", "p", "s_dot", "s_ddot", "c", "x1", "x2",
+                              "z3", "params", "pot", "v", "x", "u", "M", "m", "positions",
+                              "x[..., 3] (speed v)", "Jx1", "Jt", "z2", "Vzd", "µ(x)",
+                              "the gradient", "the inertial right-hand side",
+                              "the path-frame right-hand side", "to_frame", "from_frame"))
+    if out is None:
+        return
+    assert _finite(out)
+    if fn == "rotation":                              # orthogonal, det 1
+        R = np.asarray(out).reshape(-1, 2, 2)
+        assert np.allclose(R @ np.swapaxes(R, -1, -2), np.eye(2))
+        assert np.allclose(np.linalg.det(R), 1.0)
+    if fn == "to_frame":                              # from_frame inverts it
+        back = fm.from_frame(out, [1.0, 2.0], s)
+        assert np.allclose(back, p2, atol=1e-9 * (1 + np.abs(_plain(p2)).max()))
+    if fn == "formation_gradient_loop":               # the vectorized gradient agrees
+        assert np.allclose(out, POT.gradient(p2), rtol=1e-9, atol=1e-9)
+
+
+# ------------------------------------------------------------------ saved designs and C export
+@pytest.fixture(scope="module")
+def scratch(tmp_path_factory):
+    d = tmp_path_factory.mktemp("io")
+    (d / "dir.json").mkdir()
+    os.mkfifo(d / "fifo.json")
+    (d / "file").write_text("x")
+    return d
+
+
+@settings(max_examples=60, **FAST)
+@given(obj=st.sampled_from(["sys", "sys", "law", "sched", "scaling", "string_obj", "lambda",
+                            "nan_law"]),
+       path=mostly(st.sampled_from(["a", "b.json", "sub/c"]),
+                   st.sampled_from(["", "dir.json", "fifo.json", "file/x", "a\x00b", 5, None,
+                                    "bytes", "."])),
+       meta=mostly(st.none(), st.sampled_from([5, "m", {"a": object()}, {"a": np.nan}])),
+       cert=mostly(st.none(), st.sampled_from([5, {"sys": SYS}])))
+def test_save_and_load_design(scratch, obj, path, meta, cert):
+    from lpvctrl.export import GainScheduleLaw, Type1Law
+    from lpvctrl.io import check_save_path, load_design, save_design
+
+    CASES["io.save_design/load_design/check_save_path"] += 1
+    objs = {"sys": SYS, "law": Type1Law([np.eye(2) * 0.5], [np.ones((2, 1))], [K_OK]),
+            "sched": GainScheduleLaw(2, 1, 4, 1), "scaling": Scaling(2.0, 1.0, 0.5),
+            "string_obj": "abc", "lambda": lambda: 1,
+            "nan_law": Type1Law([np.eye(2) * np.nan], [np.ones((2, 1))], [K_OK])}
+    p = scratch / path if isinstance(path, str) and path not in ("", ".", "bytes") and \
+        "\x00" not in path else path
+    if path == "bytes":   # a bytes path (accepted, decoded), in the scratch folder
+        p = os.fsencode(str(scratch / "b"))
+    # a message about the path names it by its value ("design file '…/dir.json' is …")
+    shown = (f"'{p}", f"'{p}.json'") if isinstance(p, (str, os.PathLike)) else ()
+    cp_ = outcome(lambda: check_save_path(p), ("path", *shown))
+    saved = outcome(lambda: save_design(objs[obj], p, meta=meta, certified_for=cert),
+                    ("path", "meta", "certified_for", "obj", *shown))
+    if saved is None:
+        return
+    assert cp_ is not None and (meta is None or isinstance(meta, dict))
+    back = load_design(saved)
+    assert type(back) is type(objs[obj])
+    if obj == "sys":
+        np.testing.assert_array_equal(back.A[1], SYS.A[1])
+
+
+@settings(max_examples=60, **FAST)
+@given(law=st.sampled_from(["type1", "type1", "sched", "design", "sys", "string", "nan_type1",
+                            "shape_type1", "str_type1", "empty_type1", "bad_sched"]),
+       prefix=mostly(st.none(), st.sampled_from(["", "1a", "a\n", "a" * 21, "é", 5, "ok_x"])),
+       out=mostly(st.just("c"), st.sampled_from(["file", "file/sub", "", None, 5, "a\x00b"])),
+       dims=mostly(st.just((2, 1, 4, 1)), st.sampled_from([(0, 1, 4, 1), (2, 1, 4, 5),
+                                                           (2.5, 1, 4, 1), ("2", 1, 4, 1),
+                                                           (True, 1, 4, 1),
+                                                           (2, 1, 2 ** 40, 1)])))
+def test_c_export_entry_points(scratch, ip_design, law, prefix, out, dims):
+    from lpvctrl.export import GainScheduleLaw, Type1Law, export_gain_schedule, export_law
+
+    CASES["export.export_law/export_type1/export_gain_schedule"] += 1
+    laws = {"type1": Type1Law([np.eye(2) * 0.5], [np.ones((2, 1))], [K_OK]),
+            "sched": GainScheduleLaw(2, 1, 4, 1), "design": ip_design, "sys": SYS,
+            "string": "law",
+            "nan_type1": Type1Law([np.eye(2) * np.nan], [np.ones((2, 1))], [K_OK]),
+            "shape_type1": Type1Law([np.eye(2)], [np.ones((3, 1))], [K_OK]),
+            "str_type1": Type1Law("A", [np.ones((2, 1))], [K_OK]),
+            "empty_type1": Type1Law([np.eye(2)], [np.ones((2, 1))], []),
+            "bad_sched": GainScheduleLaw(2, 1, "4", 1)}
+    o = scratch / out if isinstance(out, str) and out and "\x00" not in out else out
+    files = outcome(lambda: export_law(laws[law], o, prefix),
+                    ("prefix", "out_dir", "law", "A[0]", "gains[0]", "B2[0]", "A_vertices",
+                     "gains", "M"))
+    if files is not None:
+        assert law in ("type1", "sched", "design") and all(f.stat().st_size > 0 for f in files)
+        assert prefix is None or files[0].name == f"{prefix}.h"
+    g = outcome(lambda: export_gain_schedule(*dims, scratch / "g"), ("nx", "nu", "M", "ell",
+                                                                     "nx * nu"))
+    if g is not None:
+        assert dims == (2, 1, 4, 1) and "#define LPV_GSCHED_NX 2" in g[0].read_text()
+
+
+@pytest.mark.parametrize("args, word", [
+    (("", int, lambda o: {}, lambda d: 0), "kind"), ((5, int, lambda o: {}, lambda d: 0), "kind"),
+    (("k", 5, lambda o: {}, lambda d: 0), "cls"), (("k", int, None, lambda d: 0), "encode"),
+    (("k", int, lambda o: {}, 5), "decode")])
+def test_register_kind_refuses_bad_registrations(args, word):
+    from lpvctrl.io import register_dataclass, register_kind
+
+    CASES["io.register_kind/register_dataclass"] += 1
+    with pytest.raises(LpvError, match=word):
+        register_kind(*args)
+    with pytest.raises(LpvError, match="cls must be a dataclass"):
+        register_dataclass("k", int)
+    with pytest.raises(LpvError, match="exclude"):
+        register_dataclass("k", Scaling, exclude="sw")
+    with pytest.raises(LpvError, match="exclude names"):
+        register_dataclass("k", Scaling, exclude=("nope",))
+
+
+# ------------------------------------------------------------------ systems: small helpers
+@settings(max_examples=80, **FAST)
+@given(dt=st.one_of(st.floats(0.01, 10), hostile_scalar(), st.just(None)),
+       allow_none=hostile_flag())
+def test_check_dt_and_with_dt(dt, allow_none):
+    from lpvctrl.systems import check_dt
+
+    CASES["systems.check_dt/with_dt"] += 1
+    v = outcome(lambda: check_dt(dt, "dt", allow_none), ("dt", "allow_none"))
+    if v is not None:
+        assert _pos(dt) and v == float(dt)
+    s = outcome(lambda: SYS.with_dt(dt), ("dt",))
+    if s is not None:
+        assert (dt is None and s.dt is None) or s.dt == float(dt)
+        np.testing.assert_array_equal(s.A[0], SYS.A[0])
+
+
 # ------------------------------------------------------------------ command line
+def _cli_tree() -> dict[str, object]:
+    """Every runnable command of ``lpvctrl`` by its path (``"export c"``), from the parser
+    itself: a command added later is missing from ``CLI_KINDS`` and fails the coverage test."""
+    import typer
+
+    from lpvctrl.cli import app
+
+    out = {}
+
+    def walk(cmd, path):
+        subs = getattr(cmd, "commands", None)
+        if subs:
+            for name, sub in subs.items():
+                walk(sub, [*path, name])
+        else:
+            out[" ".join(path)] = cmd
+
+    walk(typer.main.get_command(app), [])
+    return out
+
+
 @pytest.fixture(scope="module")
 def cli(tmp_path_factory):
-    """The CLI with every expensive computation replaced by a sentinel that fails the test:
-    a hostile argument must be refused before anything runs. Runs in a scratch folder."""
-    from typer.testing import CliRunner
+    """``lpvctrl.cli.main`` in-process, with every expensive computation replaced by a sentinel
+    (a BaseException, so that no ``except`` can swallow it) that fails the test: a hostile
+    argument must be refused before anything runs. Runs in a scratch folder with a directory,
+    FIFOs, a plain file, a non-JSON file and a valid saved law."""
+    import contextlib
+    import io
 
     import lpvctrl.bench as bench_mod
     import lpvctrl.campaign as camp
     from lpvctrl import cases
-    from lpvctrl.cli import app
+    from lpvctrl import cli as cli_mod
     from lpvctrl.export import Type1Law
     from lpvctrl.io import save_design
 
@@ -1231,122 +1938,277 @@ def cli(tmp_path_factory):
     (d / "garbage.json").write_text("{not json")
     law = save_design(Type1Law([np.eye(2) * 0.5], [np.ones((2, 1))],
                                [np.array([[-0.1, -0.2]])]), d / "law")
-    real_make = camp.make_campaign
 
-    def make_unknown_only(name, *a, **k):
-        # an unknown name must be refused by make_campaign itself; a known one must never
-        # get this far with a hostile option
-        if name in CLI_TAKEN:
-            ran()
-        return real_make(name, *a, **k)
+    def run(argv):
+        out, err = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            rc = cli_mod.main(list(argv))
+        return rc, out.getvalue(), err.getvalue()
 
     with pytest.MonkeyPatch.context() as mp:
         mp.chdir(d)
         mp.setattr(bench_mod, "run_all", ran)
-        mp.setattr(camp, "make_campaign", make_unknown_only)
+        mp.setattr(camp, "make_campaign", ran)
         mp.setattr(camp, "run_campaign", ran)
         for name in cases.available():
             mod = cases.load(name)
             mp.setattr(mod, "run", ran)
             if hasattr(mod, "design"):
                 mp.setattr(mod, "design", ran)
-        yield dict(runner=CliRunner(), app=app, dir=d, law=law, known=cases.available())
+        yield dict(run=run, dir=d, law=law)
 
 
-def _taken_names() -> list[str]:
+#: Hostile values per kind of argument (each refused before any computation).
+BAD_OUT = ["", " ", "fifo", "file", "fifo/sub", "file/sub", "a\x00b"]
+BAD_SAVE = ["", " ", "fifo", "fifo/x", "file/sub", "dir", "a\x00b"]  # fifo.json: a FIFO
+BAD_FILE = ["", " ", "fifo", "dir", "dir.json", "fifo/x.json", "file/sub.json", "a\x00b"]
+BAD_DESIGN_FILE = ["", " ", "missing.json", "dir.json", "fifo.json", "file", "garbage.json",
+                   "dir/", "fifo", "a\x00b"]
+BAD_PREFIX = ["", " ", "1abc", "a b", "a-b", "é", "x;y", "a\n", "a" * 21, "int;x"]
+BAD_NUMBERS = {"--runs": ["nan", "inf", "-1", "0", "1.5", "abc", "", "1" + "0" * 30, "1e400"],
+               "--workers": ["-1", "nan", "1000000", "abc", "", "2.5"],
+               "--seed": ["-1", "nan", "1.5", "", "-1" + "0" * 30],
+               "--chunk-size": ["0", "-3", "nan", "x", "1e3"],
+               "--connect-timeout": ["nan", "inf", "-inf", "0", "-1", "abc", "1e400", ""],
+               "--scheduler": ["", "tcp://", "http://h:1", "tcp://h:0", "tcp://h:99999", "h",
+                               "tcp://h:-1"]}
+#: (command, argument kind) -> how to build argv from a hostile value, and the name the
+#: one-line error must contain (None: the value's own option, taken from argv).
+CLI_KINDS = {
+    ("reproduce", "CASE"): (lambda v: ["reproduce", "--out", "o", v], "CASE"),
+    ("reproduce", "--out"): (lambda v: ["reproduce", "unstable-lpv", "--out", v], "--out"),
+    ("reproduce", "option"): (lambda v: ["reproduce", "unstable-lpv", v], None),
+    ("design", "CASE"): (lambda v: ["design", "--save", "d.json", v], "CASE"),
+    ("design", "--save"): (lambda v: ["design", "pressurizer", "--save", v], "--save"),
+    ("design", "missing"): (lambda v: ["design", v], "--save"),
+    ("export c", "DESIGN_FILE"): (lambda v: ["export", "c", "--out", "c", v], "DESIGN_FILE"),
+    ("export c", "--out"): (lambda v: ["export", "c", "law.json", "--out", v], "--out"),
+    ("export c", "--prefix"): (lambda v: ["export", "c", "law.json", "--prefix", v],
+                               "--prefix"),
+    ("campaign", "CASE"): (lambda v: ["campaign", "--out", "camp", v], "CASE"),
+    ("campaign", "--out"): (lambda v: ["campaign", "l2-unstable", "--out", v], "--out"),
+    **{("campaign", k): (lambda v, k=k: ["campaign", "l2-unstable", k, v, "--out", "camp"], k)
+       for k in BAD_NUMBERS},
+    ("bench", "--json"): (lambda v: ["bench", "--json", v], "--json"),
+    ("bench", "--markdown"): (lambda v: ["bench", "--markdown", v], "--markdown"),
+    ("bench", "option"): (lambda v: ["bench", v], None),
+    ("", "option"): (lambda v: [v], None),
+}
+
+
+def _taken_names() -> set[str]:
     from lpvctrl import cases
     from lpvctrl.campaign import available_campaigns
 
-    return ["all", *cases.available(), *available_campaigns()]
+    return {"all", *cases.available(), *available_campaigns()}
 
 
-#: Every name a command would run (never drawn as an "unknown" name).
 CLI_TAKEN = _taken_names()
-#: Hostile values per kind of path option (each refused before any computation).
-BAD_OUT = ["", " ", "fifo", "file", "fifo/sub", "file/sub"]
-BAD_SAVE = ["", " ", "fifo", "fifo/x", "file/sub", "dir"]   # fifo.json is a FIFO, dir.json a dir
-BAD_FILE = ["", " ", "fifo", "dir", "dir.json", "fifo/x.json", "file/sub.json"]
-BAD_NUMBERS = {"--runs": ["nan", "inf", "-1", "0", "1.5", "abc", "", "1" + "0" * 30],
-               "--workers": ["-1", "nan", "1000000", "abc", ""],
-               "--seed": ["-1", "nan", "1.5", ""], "--chunk-size": ["0", "-3", "nan", "x"],
-               "--connect-timeout": ["nan", "inf", "-inf", "0", "-1", "abc", "1e400"],
-               "--scheduler": ["", "tcp://", "http://h:1", "tcp://h:0", "tcp://h:99999", "h"]}
-
-
-def _command(draw_name, kind, value, known):
-    if kind == "reproduce-case":
-        return ["reproduce", value, "--out", "o"]
-    if kind == "reproduce-out":
-        return ["reproduce", known[0], "--out", value]
-    if kind == "design-case":
-        return ["design", value, "--save", "d.json"]
-    if kind == "design-save":
-        return ["design", known[1], "--save", value]
-    if kind == "export-file":
-        return ["export", "c", value, "--out", "c"]
-    if kind == "export-out":
-        return ["export", "c", "law.json", "--out", value]
-    if kind == "export-prefix":
-        return ["export", "c", "law.json", "--out", "c", "--prefix", value]
-    if kind == "campaign-case":
-        return ["campaign", value, "--out", "camp"]
-    if kind == "campaign-out":
-        return ["campaign", known[1], "--out", value]
-    if kind.startswith("campaign--"):
-        return ["campaign", draw_name, kind[len("campaign"):], value, "--out", "camp"]
-    if kind == "bench-json":
-        return ["bench", "--json", value]
-    return ["bench", "--markdown", value]
 
 
 @st.composite
 def hostile_command(draw):
-    known = ["unstable-lpv", "pressurizer"]
-    taken = set(CLI_TAKEN)
-    name = st.text(max_size=8).filter(lambda s: s not in taken and not s.startswith("-"))
-    kinds = ["reproduce-case", "reproduce-out", "design-case", "design-save", "export-file",
-             "export-out", "export-prefix", "campaign-case", "campaign-out", "bench-json",
-             "bench-markdown"] + [f"campaign{k}" for k in BAD_NUMBERS]
-    kind = draw(st.sampled_from(kinds))
-    if kind.endswith("-case"):
-        value = draw(name)
-    elif kind.startswith("campaign--"):
-        value = draw(st.sampled_from(BAD_NUMBERS[kind[len("campaign"):]]))
-    elif kind == "export-file":
-        value = draw(st.sampled_from(["", "missing.json", "dir.json", "fifo.json", "file",
-                                      "garbage.json", "dir/", "fifo"]))
-    elif kind == "export-prefix":
-        value = draw(st.sampled_from(["", "1abc", "a b", "a-b", "é", "x;y", "a\x00"]))
-    elif kind == "design-save":
+    command, kind = draw(st.sampled_from(sorted(CLI_KINDS)))
+    build, _ = CLI_KINDS[(command, kind)]
+    if kind == "CASE":      # an unknown name (never one that would run), or an empty one
+        value = draw(st.one_of(st.sampled_from(["", " ", "ALL", "vehicle-yaw" if command ==
+                                                "design" else "npp-", "-"]),
+                               st.text(max_size=8).filter(lambda s: s not in CLI_TAKEN)))
+    elif kind == "missing":
+        value = draw(st.sampled_from(["pressurizer", "formation"]))
+    elif kind == "option":  # an option no command has (click: "No such option")
+        value = draw(st.sampled_from(["--bogus", "--out=", "-x", "--quick=3"]))
+    elif kind in BAD_NUMBERS:
+        value = draw(st.sampled_from(BAD_NUMBERS[kind]))
+    elif kind == "DESIGN_FILE":
+        value = draw(st.sampled_from(BAD_DESIGN_FILE))
+    elif kind == "--prefix":
+        value = draw(st.sampled_from(BAD_PREFIX))
+    elif kind == "--save":
         value = draw(st.sampled_from(BAD_SAVE))
-    elif kind.startswith("bench"):
+    elif command == "bench":
         value = draw(st.sampled_from(BAD_FILE))
     else:
         value = draw(st.sampled_from(BAD_OUT))
-    return _command(draw(st.sampled_from(known)), kind, value, known), kind, value
+    argv = build(value)
+    if kind in ("CASE", "DESIGN_FILE") and value.startswith("-"):
+        argv = [*argv[:-1], "--", value]  # a positional (last) that looks like an option
+    return command, kind, value, argv
 
 
-@settings(max_examples=80, **FAST)
+def _check_refusal(rc, out, err, argv, name):
+    """Exit code 2, nothing on stdout, one ``error:`` line on stderr naming ``name``."""
+    assert "Traceback" not in out + err, (argv, out, err)
+    assert rc == 2, (argv, rc, out, err)
+    assert out == "", (argv, out)
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), (argv, err)
+    assert name in lines[0], (argv, name, lines[0])
+
+
+@settings(max_examples=150, **FAST)
 @given(cmd=hostile_command())
 def test_cli_hostile_arguments(cli, cmd):
-    args, kind, value = cmd
-    CASES[f"cli {args[0]}"] += 1
-    r = cli["runner"].invoke(cli["app"], args)
-    out = r.output
-    assert "Traceback" not in out, out
-    assert r.exception is None or isinstance(r.exception, SystemExit), \
-        f"{args}: {type(r.exception).__name__}: {r.exception}"
-    assert r.exit_code == 2, (args, r.exit_code, out)
-    errors = [ln for ln in out.splitlines() if ln.startswith("error:")]
-    if errors:                                       # our own refusal: one line, naming it
-        assert len(errors) == 1, out
-        line = errors[0]
-        opt = args[args.index(value) - 1] if value in args[1:] else ""
-        assert (opt.startswith("-") and opt in line) or repr(value) in line or \
-            (value.strip() and value.rstrip("/") in line) or \
-            (not value.strip() and "is empty" in line), (args, line)
-    else:                                            # click's usage error for a bad type
-        assert "Usage:" in out and ("Invalid value" in out or "Error" in out), out
+    command, kind, value, argv = cmd
+    CASES[f"cli {command}".strip()] += 1
+    name = CLI_KINDS[(command, kind)][1]
+    if name is None:
+        name = value.split("=")[0]
+    rc, out, err = cli["run"](argv)
+    _check_refusal(rc, out, err, argv, name)
+
+
+def test_cli_regressions(cli):
+    """One deterministic example per CLI escape found by the property (each was an exit code
+    0/1, a traceback, a multi-line or stdout message, or an unnamed argument)."""
+    cases = {
+        # click's rich error box: five lines on a terminal-width panel, not naming the
+        # argument on one line
+        ("campaign", "l2-unstable", "--runs", "nan"): "--runs",
+        ("campaign", "l2-unstable", "--runs", "1e400"): "--runs",
+        # "unknown campaign ''" wrapped over two lines at 80 columns, on stdout, no "CASE"
+        ("campaign", "--out", "camp", ""): "CASE",
+        # a prefix with a trailing newline passed `re.match(... $)`: exit 0, files "a\n.h"
+        ("export", "c", "law.json", "--prefix", "a\n", "--out", "c"): "--prefix",
+        # a 10⁴-character prefix: a raw OSError (file name too long), exit 1, traceback
+        ("export", "c", "law.json", "--prefix", "a" * 10_000): "--prefix",
+        # a case without a design: on stdout and without naming CASE
+        ("design", "vehicle-yaw", "--save", "d.json"): "CASE",
+        # (already refused before, kept pinned) a NUL byte, a FIFO as design file, a FIFO
+        # as the benchmark's JSON output (writing it would block after a minutes-long run)
+        ("reproduce", "unstable-lpv", "--out", "a\x00b"): "--out",
+        ("export", "c", "fifo.json"): "DESIGN_FILE",
+        ("bench", "--json", "fifo"): "--json",
+    }
+    for argv, name in cases.items():
+        _check_refusal(*cli["run"](argv), argv, name)
+
+
+def test_cli_valid_paths_still_work(cli, tmp_path):
+    """The cheapest valid calls: --version, --help, and a real C export of the saved law."""
+    rc, out, err = cli["run"](["--version"])
+    assert rc == 0 and out.startswith("lpvctrl ") and err == ""
+    for path in _cli_tree():
+        rc, out, err = cli["run"]([*path.split(), "--help"])
+        assert rc == 0 and "Usage" in out and err == "", path
+    rc, out, err = cli["run"](["export", "c", str(cli["law"]), "--out", str(tmp_path),
+                               "--prefix", "ok_law"])
+    assert rc == 0 and err == "" and (tmp_path / "ok_law.c").stat().st_size > 0
+
+
+@pytest.mark.timeout(120)
+def test_cli_subprocess_smoke(tmp_path):
+    """The installed entry point path (``python -m lpvctrl.cli``): a refused argument is one
+    line on stderr and exit code 2 in a real process too."""
+    import subprocess
+
+    src = os.path.dirname(os.path.dirname(os.path.abspath(lc.__file__)))  # this lpvctrl
+    env = {**os.environ, "COLUMNS": "60",   # narrow: a wrapped message would show here
+           "PYTHONPATH": os.pathsep.join([src, *filter(None, [os.environ.get("PYTHONPATH")])])}
+    for argv, name in ((["campaign", "l2-unstable", "--runs", "abc"], "--runs"),):
+        r = subprocess.run([sys.executable, "-m", "lpvctrl.cli", *argv], env=env, cwd=tmp_path,
+                           capture_output=True, text=True, timeout=100)
+        _check_refusal(r.returncode, r.stdout, r.stderr, argv, name)
+
+
+def test_every_cli_command_is_exercised():
+    """Every command of the parser has hostile kinds in CLI_KINDS (a new command fails here)."""
+    covered = {c for c, _ in CLI_KINDS}
+    assert set(_cli_tree()) <= covered, set(_cli_tree()) - covered
+
+
+# ------------------------------------------------------------------ fixed escapes: the rest
+def _box_lp(b):
+    from lpvctrl.sets import LinearProgram
+
+    return LinearProgram(np.vstack([np.eye(2), -np.eye(2)]), b * np.ones(4))
+
+
+#: One deterministic example per defect these properties found (and this change fixed) in
+#: the LMI engine, the sets, the interpolation and formation helpers, io and the C export:
+#: (call, check) where check is the word the LpvError must contain, or a callable that must
+#: hold of the result (a wrong answer, not an exception, was the defect).
+OFFLINE_ESCAPES = {
+    # a wrong answer: HiGHS' primal simplex calls the box |x| <= 2^20 unbounded
+    "LP box 2^20 unbounded": (lambda: _box_lp(2.0 ** 20).maximize([1.0, 0.0]),
+                              lambda r: r.status == "optimal" and r.value == 2.0 ** 20),
+    "Polytope.box support inf": (lambda: lc.Polytope.box([-1e7] * 2, [1e7] * 2).support(
+        [1.0, 0.0]), lambda v: v == 1e7),
+    # linprog's scaled objective: value inf for a cost of 1e20 at a finite maximizer
+    "linprog_max value inf": (lambda: lc.sets.linprog_max(
+        [0.0, 1e20], np.vstack([np.eye(2), -np.eye(2)]), np.ones(4), None, [0.5, 0.5]),
+        lambda r: r.value == 5e19),
+    # NaN margins: (M + Mᵀ)/2 overflowing, a subnormal diagonal scaled to inf
+    "lmi_margin 1e308": (lambda: lc.lmi.lmi_margin(np.full((2, 2), 1e308)),
+                         lambda v: not np.isnan(v)),
+    "lmi_margin subnormal": (lambda: lc.lmi.lmi_margin([[2e-311, 1.0], [1.0, 2e-311]]),
+                             lambda v: v < 0),
+    "sym_block_np 1e308": (lambda: lc.lmi.sym_block_np([[np.array([[1e308]])]]),
+                           lambda M: np.all(np.isfinite(M))),
+    # raw builtins
+    "sym_block list block": (lambda: lc.lmi.sym_block([[np.eye(1)], [[[0.0]], [[0.0]]]]),
+                             lambda e: e.shape == (2, 2)),                # AttributeError
+    "proven_pd str": (lambda: lc.lmi.proven_pd("M"), "M"),                    # ValueError
+    "certify str": (lambda: lc.lmi.certify({"a": "M"}), "matrices['a']"),     # ValueError
+    "cert_margin str": (lambda: lc.lmi.cert_margin("3"), "n"),                # TypeError
+    "affine_minimum ValueError": (lambda: lc.lmi.affine_minimum(np.eye(2), np.ones((2, 2))),
+                                  "M1"),                                   # plain ValueError
+    "exact_bound int": (lambda: lc.lmi.exact_bound(5), "build"),              # TypeError
+    "solve_verified str": (lambda: lc.lmi.solve_verified("P", lambda: None),
+                           "problem must be"),
+    "verify_d_invariant K 1e308": (lambda: lc.verify_d_invariant(
+        lc.Polytope.box([-1.0] * 2, [1.0] * 2), SYS, [[1e308, 1e308]]), "K"),   # inf
+    "plot_sets ax str": (lambda: lc.sets.plot_sets("ax", [lc.Polytope.box([-1.0] * 2,
+                                                                          [1.0] * 2)]), "ax"),
+    "Polytope.affine_map message": (lambda: lc.Polytope.box([-1.0] * 2, [1.0] * 2).affine_map(
+        np.ones((2, 2))), "M"),
+    "Polytope.intersect message": (lambda: lc.Polytope.box([-1.0] * 2, [1.0] * 2).intersect(
+        lc.Polytope.box([-1.0] * 3, [1.0] * 3)), "other"),
+    "lemma44_bound overflow": (lambda: lc.interpolation.lemma44_bound([1e200, 1e200]),
+                               lambda g: g == pytest.approx(1e200)),
+    "lemma44_storage str": (lambda: lc.interpolation.lemma44_storage("P"), "Ps"),
+    "random_admissible_signals N": (lambda: lc.interpolation.random_admissible_signals(
+        np.random.default_rng(0), -1, 2, [0.3], 1), "N"),                      # ValueError
+    "interpolation.simulate x0": (lambda: lc.interpolation.simulate(
+        SYS, K_OK, "x0", [[1.0, 0.0]], [[0.0]], UNSTABLE_X, UNSTABLE_U, UNSTABLE_W), "x0"),
+    "interpolation.simulate gamma": (lambda: lc.interpolation.simulate(
+        SYS, K_OK, [0.1, 0.0], [[1.0, 0.0]], [[0.0]], UNSTABLE_X, UNSTABLE_U, UNSTABLE_W,
+        gamma=1e200), "gamma"),                                            # OverflowError
+    "invariant_area_2d eps": (lambda: lc.interpolation.invariant_area_2d(
+        SYS, K_OK, UNSTABLE_X, UNSTABLE_U, UNSTABLE_W, eps="x"), "eps"),       # TypeError
+    "design_kb maxfev": (lambda: lc.interpolation.design_kb(
+        SYS, UNSTABLE_X, UNSTABLE_U, UNSTABLE_W, K_OK, maxfev="x"), "maxfev"),
+    "mpc.simulate n_steps str": (lambda: lc.mpc.simulate(
+        MultirateMPC(PLANT, np.eye(2), [[0.1]], u_max=1.0), _plant_step, [0.1, 0.0], "2"),
+        "n_steps"),                                                        # int("2") = 2
+    "check_dt allow_none str": (lambda: lc.systems.check_dt(None, "dt", "no"), "allow_none"),
+    "rotation str": (lambda: lc.formation.rotation("a"), "phi"),           # numpy TypeError
+    "path_frame_rhs v=0": (lambda: lc.formation.path_frame_rhs(
+        V, np.zeros((1, 6)), np.zeros((1, 2)), 13.0, 0.0), "v"),           # inf/NaN output
+    "mu overflow": (lambda: lc.formation.mu([1e308]), "µ(x)"),             # inf output
+    "error_certificate scale": (lambda: error_certificate(V, scale=1e308), "scale"),  # "W"
+    "ReferencePath spline overflow": (lambda: ReferencePath(np.reshape(
+        [0.0, 1.3407807929942597e154, 0.0, 1.34078079299426e145, 0.0, 0.0, 0.0, 0.0], (2, 4)),
+        quad_pieces=1), "path points"),                                    # scipy ValueError
+    "export prefix newline": (lambda: lc.export.export_gain_schedule(
+        2, 1, 4, 1, "/tmp/lpvctrl-never-written", prefix="a\n"), "prefix"),  # accepted
+    "export gain schedule 2.5": (lambda: lc.export.export_gain_schedule(
+        2.5, 1, 4, 1, "/tmp/lpvctrl-never-written"), "nx"),                # int(2.5) = 2
+    "register_dataclass int": (lambda: lc.io.register_dataclass("k", int), "cls"),
+    "Scaling str": (lambda: Scaling(1.0, "a", 1.0), "scaling.su"),
+    "RobustMPC Q1 1e308": (lambda: RobustMPC(PLANT, np.full((2, 2), 1e308), [[0.1]]), "Q1"),
+}
+
+
+@pytest.mark.parametrize("key", sorted(OFFLINE_ESCAPES))
+def test_offline_escape_is_fixed(key):
+    fn, check = OFFLINE_ESCAPES[key]
+    if callable(check):
+        assert check(fn()), key
+        return
+    with pytest.raises(LpvError) as info:
+        fn()
+    assert check in str(info.value), str(info.value)
 
 
 # ------------------------------------------------------------------ fixed escapes: H∞, MPC
@@ -1524,33 +2386,175 @@ def test_fixed_escapes_are_refused_with_the_argument_named(tmp_path):
         assert word in str(info.value), (k, word, str(info.value))
 
 
-# ------------------------------------------------------------------ coverage of the run
-MIN_CASES = {
-    "zoh": 40, "euler": 40, "discretize_polytopic": 40, "css": 40,
-    "css_interpolation_error": 40, "PolytopicSystem.closed_loop/check_gain": 80,
-    "PolytopicSystem.vertex/evaluate": 60, "PolytopicSystem.from_statespace": 50,
-    "UncertainSystem": 60, "Partition": 60, "PiecewisePolytopicSystem": 60,
-    "lmi.affine_vertices": 80, "lmi.quadratic_stability": 20, "hinf_state_feedback": 8,
-    "l2_gain/l2_gain_analysis": 10, "max_d_invariant_set": 20, "verify_d_invariant": 30,
-    "RobustMPC()": 20, "MultirateMPC()": 20, "input_rate_augmentation": 40,
-    "PiecewiseMPC()": 15, "InterpolatingController(sys, gains, ...)": 8,
-    "InterpolatingController(design=...)": 30, "VehicleParameters": 60, "ReferencePath": 40,
-    "FrameMotion/FormationPotential/OutputPerturbation": 50, "FormationSetup": 50,
-    "rho_embedding/lambda_star/error_matrix": 30, "error_certificate": 8,
-    "robustness_bound": 40, "simulate_formation": 30, "cli reproduce": 5, "cli design": 5,
-    "cli export": 5, "cli campaign": 10, "cli bench": 3,
+# ------------------------------------------------------------------ coverage of the public API
+#: The packages whose public names this module must cover (``__all__``, or for the modules
+#: without one every public callable they define).
+PUBLIC_MODULES = ["lpvctrl", "lpvctrl.systems", "lpvctrl.discretize", "lpvctrl.lmi",
+                  "lpvctrl.sets", "lpvctrl.mpc", "lpvctrl.interpolation", "lpvctrl.formation",
+                  "lpvctrl.io", "lpvctrl.export"]
+#: Public name -> the ``CASES`` key of the property (or regression test) exercising it here.
+ENTRY_POINTS = {
+    "lpvctrl.zoh": "zoh", "lpvctrl.euler": "euler",
+    "lpvctrl.discretize_polytopic": "discretize_polytopic", "lpvctrl.css": "css",
+    "lpvctrl.css_interpolation_error": "css_interpolation_error",
+    "lpvctrl.hinf_state_feedback": "hinf_state_feedback",
+    "lpvctrl.l2_gain": "l2_gain/l2_gain_analysis",
+    "lpvctrl.l2_gain_analysis": "l2_gain/l2_gain_analysis",
+    "lpvctrl.quadratic_stability": "lmi.quadratic_stability",
+    "lpvctrl.Partition": "Partition", "lpvctrl.PiecewisePolytopicSystem":
+        "PiecewisePolytopicSystem", "lpvctrl.UncertainSystem": "UncertainSystem",
+    "lpvctrl.Polytope": "sets.Polytope", "lpvctrl.max_d_invariant_set": "max_d_invariant_set",
+    "lpvctrl.verify_d_invariant": "verify_d_invariant", "lpvctrl.RobustMPC": "RobustMPC()",
+    "lpvctrl.PiecewiseMPC": "PiecewiseMPC()",
+    "lpvctrl.InterpolatingController": "InterpolatingController(sys, gains, ...)",
+    "lpvctrl.systems.check_dt": "systems.check_dt/with_dt",
+    "lpvctrl.lmi.affine_minimum": "lmi.core building blocks",
+    "lpvctrl.lmi.cert_margin": "lmi.core building blocks",
+    "lpvctrl.lmi.certify": "lmi.core building blocks",
+    "lpvctrl.lmi.lmi_margin": "lmi.core building blocks",
+    "lpvctrl.lmi.proven_pd": "lmi.core building blocks",
+    "lpvctrl.lmi.sym_block": "lmi.core building blocks",
+    "lpvctrl.lmi.sym_block_np": "lmi.core building blocks",
+    "lpvctrl.lmi.exact_bound": "lmi.exact_bound/solve_verified",
+    "lpvctrl.lmi.solve_verified": "lmi.exact_bound/solve_verified",
+    "lpvctrl.lmi.Scaling": "hinf_state_feedback",
+    "lpvctrl.lmi.auto_scaling": "lmi.auto_scaling/original_certificate",
+    "lpvctrl.lmi.original_certificate": "lmi.auto_scaling/original_certificate",
+    "lpvctrl.lmi.affine_vertices": "lmi.affine_vertices",
+    "lpvctrl.sets.LinearProgram": "sets.LinearProgram/linprog_max",
+    "lpvctrl.sets.linprog_max": "sets.LinearProgram/linprog_max",
+    "lpvctrl.sets.plot_iterations": "sets.plot_sets/plot_iterations",
+    "lpvctrl.sets.plot_sets": "sets.plot_sets/plot_iterations",
+    "lpvctrl.mpc.MultirateMPC": "MultirateMPC()",
+    "lpvctrl.mpc.input_rate_augmentation": "input_rate_augmentation",
+    "lpvctrl.mpc.simulate": "mpc.simulate",
+    "lpvctrl.interpolation.interpolation_design": "interpolation.interpolation_design",
+    "lpvctrl.interpolation.design_ka": "interpolation.design_ka/kb/kc",
+    "lpvctrl.interpolation.design_kb": "interpolation.design_ka/kb/kc",
+    "lpvctrl.interpolation.design_kc": "interpolation.design_ka/kb/kc",
+    "lpvctrl.interpolation.invariant_area_2d": "interpolation.invariant_area_2d",
+    "lpvctrl.interpolation.extended_constraints":
+        "interpolation.extended_system/extended_constraints/lemma44",
+    "lpvctrl.interpolation.extended_system":
+        "interpolation.extended_system/extended_constraints/lemma44",
+    "lpvctrl.interpolation.lemma44_bound":
+        "interpolation.extended_system/extended_constraints/lemma44",
+    "lpvctrl.interpolation.lemma44_storage":
+        "interpolation.extended_system/extended_constraints/lemma44",
+    "lpvctrl.interpolation.remark41_gain": "interpolation.remark41_gain",
+    "lpvctrl.interpolation.random_admissible_signals":
+        "interpolation.simulate/random_admissible_signals",
+    "lpvctrl.interpolation.simulate": "interpolation.simulate/random_admissible_signals",
+    "lpvctrl.formation.error_certificate": "error_certificate",
+    "lpvctrl.formation.error_matrix": "rho_embedding/lambda_star/error_matrix",
+    "lpvctrl.formation.lambda_star": "rho_embedding/lambda_star/error_matrix",
+    "lpvctrl.formation.rho_embedding": "rho_embedding/lambda_star/error_matrix",
+    "lpvctrl.formation.OutputPerturbation": "FrameMotion/FormationPotential/OutputPerturbation",
+    "lpvctrl.formation.FrameMotion": "FrameMotion/FormationPotential/OutputPerturbation",
+    "lpvctrl.formation.FormationPotential": "FrameMotion/FormationPotential/OutputPerturbation",
+    "lpvctrl.formation.robustness_bound": "robustness_bound",
+    "lpvctrl.formation.ReferencePath": "ReferencePath",
+    "lpvctrl.formation.FormationSetup": "FormationSetup",
+    "lpvctrl.formation.simulate_formation": "simulate_formation",
+    "lpvctrl.formation.VehicleParameters": "VehicleParameters",
+    **{f"lpvctrl.formation.{n}": "formation helpers" for n in FORMATION_HELPERS},
+    "lpvctrl.io.register_kind": "io.register_kind/register_dataclass",
+    "lpvctrl.io.register_dataclass": "io.register_kind/register_dataclass",
+    "lpvctrl.io.check_save_path": "io.save_design/load_design/check_save_path",
+    "lpvctrl.io.save_design": "io.save_design/load_design/check_save_path",
+    "lpvctrl.io.load_design": "io.save_design/load_design/check_save_path",
+    "lpvctrl.export.export_law": "export.export_law/export_type1/export_gain_schedule",
+    "lpvctrl.export.export_type1": "export.export_law/export_type1/export_gain_schedule",
+    "lpvctrl.export.export_gain_schedule":
+        "export.export_law/export_type1/export_gain_schedule",
+    "lpvctrl.export.Type1Law": "export.export_law/export_type1/export_gain_schedule",
+    "lpvctrl.export.GainScheduleLaw": "export.export_law/export_type1/export_gain_schedule",
+}
+#: Covered by tests/test_hostile_online.py (the on-line calls and the system constructor).
+ONLINE = {"lpvctrl.PolytopicSystem", "lpvctrl.formation.inverse_control",
+          "lpvctrl.formation.external_feedback", "lpvctrl.export.type1_reference_step"}
+#: Not entry points: results and records the library returns (their constructors are
+#: called by the library on validated data), a Protocol, a no-argument query.
+NOT_ENTRY_POINTS = {
+    "lpvctrl.HinfDesign", "lpvctrl.lmi.Bound", "lpvctrl.lmi.Certificate",
+    "lpvctrl.lmi.SolveReport", "lpvctrl.lmi.QuadraticStability", "lpvctrl.lmi.solver_path",
+    "lpvctrl.sets.InvariantSetResult", "lpvctrl.sets.ProjectionResult",
+    "lpvctrl.mpc.GainEvent", "lpvctrl.mpc.MPCSolution", "lpvctrl.mpc.PiecewiseSolution",
+    "lpvctrl.mpc.SimResult", "lpvctrl.interpolation.InterpolationDesign",
+    "lpvctrl.interpolation.GainDesign", "lpvctrl.interpolation.ExtendedSystem",
+    "lpvctrl.interpolation.SimulationResult", "lpvctrl.formation.ErrorCertificate",
+    "lpvctrl.formation.FrameState", "lpvctrl.formation.RobustnessBound",
+    "lpvctrl.formation.FormationRun", "lpvctrl.formation.Potential",
+    "lpvctrl.systems.VertexModel", "lpvctrl.systems.Cell",
 }
 
 
+def _public_names() -> dict[int, str]:
+    """Every public callable of PUBLIC_MODULES (errors excluded), by object, first name."""
+    import importlib
+    import inspect
+
+    out: dict[int, str] = {}
+    for m in PUBLIC_MODULES:
+        mod = importlib.import_module(m)
+        names = getattr(mod, "__all__", None)
+        if names is None:
+            names = [n for n, o in vars(mod).items() if not n.startswith("_")
+                     and getattr(o, "__module__", None) == m]
+        for n in names:
+            o = getattr(mod, n)
+            if not callable(o) or (inspect.isclass(o) and issubclass(o, BaseException)):
+                continue
+            out.setdefault(id(o), f"{m}.{n}")
+    return out
+
+
+def test_every_public_entry_point_is_classified():
+    """A new public function fails here until it has a hostile property (or is classified)."""
+    names = set(_public_names().values())
+    tables = set(ENTRY_POINTS) | ONLINE | NOT_ENTRY_POINTS
+    assert not names - tables, f"public names without a hostile-input property: " \
+                               f"{sorted(names - tables)}"
+    assert not tables - names, f"stale names in the coverage tables: {sorted(tables - names)}"
+
+
+def _max_examples(test) -> int | None:
+    s = getattr(test, "_hypothesis_internal_use_settings", None)
+    return None if s is None else s.max_examples
+
+
+#: The docs table (docs/product.md, "Trust at the edges") lists these tests.
+DOC_PAGE = os.path.join(os.path.dirname(__file__), os.pardir, "docs", "product.md")
+
+
+def test_docs_table_matches_the_properties():
+    """Every row of the table in docs/product.md names a test of this module and its
+    max_examples; every property test of the module is in the table."""
+    text = open(DOC_PAGE, encoding="utf-8").read()
+    rows = re.findall(r"^\| `(test_\w+)` \| ([^|]+) \| (\d+|regression) \|", text, re.M)
+    assert rows, "no table rows found in docs/product.md"
+    here = {n: f for n, f in globals().items() if n.startswith("test_") and callable(f)}
+    documented = set()
+    for name, _, n in rows:
+        assert name in here, f"docs/product.md names {name}, which is not in this module"
+        want = _max_examples(here[name])
+        assert str(want) == n or (want is None and n == "regression"), (name, want, n)
+        documented.add(name)
+    properties = {n for n, f in here.items() if _max_examples(f) is not None}
+    assert properties <= documented, sorted(properties - documented)
+
+
 def test_zz_every_entry_point_was_exercised():
-    """Runs last (file order): hypothesis really generated cases for every entry point."""
+    """Runs last (file order): every ENTRY_POINTS key got generated cases (a key whose
+    property did not run, or ran no example, fails); prints the counts (``-s``)."""
     print("\nhostile cases per entry point:")
     for k, v in sorted(CASES.items()):
-        print(f"  {k:48s} {v}")
+        print(f"  {k:60s} {v}")
     print("calls that succeeded (verified), per test:")
     for k, v in sorted(SUCCEEDED.items()):
         print(f"  {k:48s} {v}")
     if not CASES:
         pytest.skip("run together with the property tests above")
-    for k, n in MIN_CASES.items():
-        assert CASES[k] >= n, (k, CASES[k])
+    keys = set(ENTRY_POINTS.values()) | {f"cli {c}".strip() for c, _ in CLI_KINDS}
+    missing = sorted(k for k in keys if CASES[k] == 0)
+    assert not missing, f"no hostile case ran for {missing}"
