@@ -16,7 +16,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_hrep, as_matrix, as_vector, check_simplex, count, positive_float
+from .._validation import (
+    MAX_SQUARABLE,
+    as_hrep,
+    as_matrix,
+    as_vector,
+    check_simplex,
+    count,
+    positive_float,
+)
 from ..errors import ArgumentError, DimensionError
 from ..sim import StateFeedback
 from ..sim import simulate as run
@@ -104,6 +112,8 @@ def simulate(sys: PolytopicSystem, controller, x0, deltas, ws, X, U, W,
     Hw, hw = as_hrep(W, sys.nw, "W")
     if gamma is not None:
         gamma = positive_float(gamma, "gamma", allow_zero=True)
+        if gamma > MAX_SQUARABLE:  # the supply holds γ² (a Python float ** would raise)
+            raise ArgumentError(f"gamma must be at most {MAX_SQUARABLE:.3g}, got {gamma:g}")
     x0 = as_vector(x0, "x0", sys.nx)
     ic = controller if isinstance(controller, InterpolatingController) else None
     law = ic if ic else StateFeedback(sys.check_gain(controller))
