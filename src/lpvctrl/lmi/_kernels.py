@@ -246,6 +246,51 @@ def _direction(T, rps, G, Lh, rd):
 
 
 @njit(cache=True, nogil=True)
+def _loc_mv(Gl, lo, offs, sizes, vidx, voff, V, P):
+    """``Σ_k G_k V_k`` (a P-vector) from the per-block rows ``G_k`` (p_k × n_k², at ``lo[k]``)
+    of the variables of block ``k`` only."""
+    out = np.zeros(P)
+    for k in range(sizes.size):
+        nn = sizes[k] * sizes[k]
+        o, g0 = offs[k], lo[k]
+        for q in range(voff[k + 1] - voff[k]):
+            t = 0.0
+            r = g0 + q * nn
+            for e in range(nn):
+                t += Gl[r + e] * V[o + e]
+            out[vidx[voff[k] + q]] += t
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _loc_vm(Gl, lo, offs, sizes, vidx, voff, dz, N):
+    """``Σ_p dz_p G_p`` (an N-vector), the transpose of :func:`_loc_mv`."""
+    out = np.zeros(N)
+    for k in range(sizes.size):
+        nn = sizes[k] * sizes[k]
+        o, g0 = offs[k], lo[k]
+        for q in range(voff[k + 1] - voff[k]):
+            d = dz[vidx[voff[k] + q]]
+            r = g0 + q * nn
+            for e in range(nn):
+                out[o + e] += d * Gl[r + e]
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _direction_sparse(T, rps, Gl, lo, offs, sizes, vidx, voff, Lh, rd):
+    """:func:`_direction` with the block-local rows of ``G``."""
+    P, N = rd.size, T.size
+    V = T + rps
+    dz = cholesky_solve(Lh, _loc_mv(Gl, lo, offs, sizes, vidx, voff, V, P) - rd)
+    dZ = V - _loc_vm(Gl, lo, offs, sizes, vidx, voff, dz, N)
+    dz2 = cholesky_solve(Lh, -(rd - _loc_mv(Gl, lo, offs, sizes, vidx, voff, dZ, P)))
+    dz += dz2
+    dZ -= _loc_vm(Gl, lo, offs, sizes, vidx, voff, dz2, N)
+    return dz, T - dZ, dZ
+
+
+@njit(cache=True, nogil=True)
 def _steps(lam, loff, dS, dZ, offs, sizes, unit):
     """Primal and dual step lengths ``≤ unit``: the smallest :func:`block_max_step` of all
     blocks for ``ΔS̃`` and for ``ΔZ̃``."""
@@ -259,12 +304,16 @@ def _steps(lam, loff, dS, dZ, offs, sizes, unit):
 
 @njit(cache=True, nogil=True)
 def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_feas,
-                max_iter, hist):
+                max_iter, hist, vidx, voff, sparse):
     """Mehrotra predictor–corrector iterations from ``(z, S, Z)`` (equilibrated data).
 
     ``z``, ``S``, ``Z`` are updated in place. ``hist`` (max_iter, 8) receives per iteration
-    ``(pobj, dobj, gap, pres, dres, α_p, α_d, σ)``. Returns ``(status, iterations, best_z,
-    best_res, has_best)``: ``best`` is the last iterate within 1000× the tolerances.
+    ``(pobj, dobj, gap, pres, dres, α_p, α_d, σ)``. ``vidx[voff[k]:voff[k+1]]`` lists the
+    variables that appear in block ``k`` (all of them, in order, for dense data); with
+    ``sparse`` the Schur complement is accumulated block by block over those variables only
+    (``H[v_k, v_k] += G_k G_kᵀ``), otherwise ``H = GGᵀ`` at once. Returns ``(status,
+    iterations, best_z, best_res, has_best)``: ``best`` is the last iterate within 1000× the
+    tolerances.
     """
     P = c.size
     J = sizes.size
@@ -274,14 +323,29 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         n_total += sizes[k]
     F0n = 1.0 + np.abs(F0).max()
     cn = 1.0 + np.abs(c).max()
-    # Fcat: block k as (n, P·n), row l = [F_1[l, :], …, F_P[l, :]]
-    Fcat = np.empty(P * N)
+    # Fcat: block k as (n, p_k·n), row l = [F_v1[l, :], …, F_vpk[l, :]] over its variables
+    Fcat = np.empty(_fcat_size(sizes, voff))
+    fo = np.empty(J + 1, dtype=np.int64)
+    fo[0] = 0
     for k in range(J):
         n, o = sizes[k], offs[k]
+        pk = voff[k + 1] - voff[k]
+        fo[k + 1] = fo[k] + pk * n * n
         for l in range(n):
-            for p in range(P):
+            for q in range(pk):
+                p = vidx[voff[k] + q]
                 for j in range(n):
-                    Fcat[P * o + l * P * n + p * n + j] = Fp[p, o + l * n + j]
+                    Fcat[fo[k] + l * pk * n + q * n + j] = Fp[p, o + l * n + j]
+    # the same data as rows p_k × n² per block (the residuals of the sparse path)
+    Floc = np.empty(fo[J])
+    if sparse:
+        for k in range(J):
+            nn, o = sizes[k] * sizes[k], offs[k]
+            for q in range(voff[k + 1] - voff[k]):
+                p = vidx[voff[k] + q]
+                for e in range(nn):
+                    Floc[fo[k] + q * nn + e] = Fp[p, o + e]
+    Gl = np.empty(fo[J])
     R = np.empty(N)
     Ri = np.empty(N)
     lam = np.empty(n_total)
@@ -289,7 +353,9 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
     loff[0] = 0
     for k in range(J):
         loff[k + 1] = loff[k] + sizes[k]
-    G = np.empty((P, N))
+    # dense path: H = GGᵀ over the full rows (absent variables stay 0 in a block);
+    # sparse path: only the block-local rows Gl
+    G = np.zeros((P if not sparse else 0, N))
     Lamf = np.zeros(N)          # Λ as a flat block-diagonal vector
     best_z = z.copy()
     best_res = np.zeros(5)
@@ -313,8 +379,12 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         if not ok:
             status = NUMERICAL
             break
-        rp = S - F0 - z @ Fp
-        rd = c - Fp @ Z
+        if sparse:
+            rp = S - F0 - _loc_vm(Floc, fo, offs, sizes, vidx, voff, z, N)
+            rd = c - _loc_mv(Floc, fo, offs, sizes, vidx, voff, Z, P)
+        else:
+            rp = S - F0 - z @ Fp
+            rd = c - Fp @ Z
         gap = 0.0
         for i in range(n_total):
             gap += lam[i] * lam[i]
@@ -338,19 +408,34 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         mu = gap / n_total
         # G_p = R⁻¹F_pR⁻ᵀ and R⁻¹ rp R⁻ᵀ, block by block
         rps = np.empty(N)
+        if sparse:
+            H = np.zeros((P, P))
         for k in range(J):
             n, o = sizes[k], offs[k]
+            pk = voff[k + 1] - voff[k]
             Rik = _blk(Ri, offs, sizes, k)
-            A = Rik @ Fcat[P * o:P * o + P * n * n].reshape(n, P * n)
-            B = A.reshape(n * P, n) @ Rik.T          # row i·P + p is row i of G_p
-            for i in range(n):
-                for p in range(P):
-                    G[p, o + i * n:o + (i + 1) * n] = B[i * P + p]
+            A = Rik @ Fcat[fo[k]:fo[k + 1]].reshape(n, pk * n)
+            B = A.reshape(n * pk, n) @ Rik.T          # row i·p_k + q is row i of G_vq
+            if not sparse:
+                for i in range(n):
+                    for q in range(pk):
+                        G[vidx[voff[k] + q], o + i * n:o + (i + 1) * n] = B[i * pk + q]
+            elif pk > 0:
+                Gk = Gl[fo[k]:fo[k + 1]].reshape(pk, n * n)
+                for i in range(n):
+                    for q in range(pk):
+                        Gk[q, i * n:(i + 1) * n] = B[i * pk + q]
+                Hk = Gk @ Gk.T
+                for a in range(pk):
+                    va = vidx[voff[k] + a]
+                    for b in range(pk):
+                        H[va, vidx[voff[k] + b]] += Hk[a, b]
             rps[o:o + n * n] = (Rik @ _blk(rp, offs, sizes, k) @ Rik.T).ravel()
             Lamf[o:o + n * n] = 0.0
             for i in range(n):
                 Lamf[o + i * n + i] = lam[loff[k] + i]
-        H = G @ G.T
+        if not sparse:
+            H = G @ G.T
         tr = 0.0
         for p in range(P):
             tr += H[p, p]
@@ -361,7 +446,11 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
             status = NUMERICAL
             break
         # predictor (affine scaling): T = −Λ
-        _, dSa, dZa = _direction(-Lamf, rps, G, Lh, rd)
+        if sparse:
+            _, dSa, dZa = _direction_sparse(-Lamf, rps, Gl, fo, offs, sizes, vidx, voff, Lh,
+                                            rd)
+        else:
+            _, dSa, dZa = _direction(-Lamf, rps, G, Lh, rd)
         ap, ad = _steps(lam, loff, dSa, dZa, offs, sizes, 1.0)
         gap_aff = (Lamf + ap * dSa) @ (Lamf + ad * dZa)
         expon = max(1.0, 3.0 * min(ap, ad) ** 2)
@@ -377,7 +466,10 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
                     if i == j:
                         Dij += sigma * mu - lam[lo + i] * lam[lo + i]
                     T[o + i * n + j] = 2.0 * Dij / (lam[lo + i] + lam[lo + j])
-        dz, dS, dZ = _direction(T, rps, G, Lh, rd)
+        if sparse:
+            dz, dS, dZ = _direction_sparse(T, rps, Gl, fo, offs, sizes, vidx, voff, Lh, rd)
+        else:
+            dz, dS, dZ = _direction(T, rps, G, Lh, rd)
         # a unit test step of 1/0.99: when it is inside the cone both steps are 1 below
         ap, ad = _steps(lam, loff, dS, dZ, offs, sizes, 1.0 / 0.99)
         frac = 0.9 + 0.09 * min(ap, ad, 1.0)
@@ -406,6 +498,14 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
 
 
 @njit(cache=True, nogil=True)
+def _fcat_size(sizes, voff):
+    t = 0
+    for k in range(sizes.size):
+        t += (voff[k + 1] - voff[k]) * sizes[k] * sizes[k]
+    return t
+
+
+@njit(cache=True, nogil=True)
 def shift_to_interior(S, sizes, offs, shift):
     """Add ``(max(0, −λmin) + shift)·I`` to each block of ``S`` (in place)."""
     for k in range(sizes.size):
@@ -424,8 +524,12 @@ def warm_up() -> None:
     Fp = np.array([[1.0, 0.0, 0.0, 0.5, -1.0]])
     S = F0.copy()
     shift_to_interior(S, sizes, offs, 0.1)
-    ipm_iterate(np.array([1.0]), F0, Fp, sizes, offs, np.zeros(1), S,
-                np.array([1.0, 0.0, 0.0, 1.0, 1.0]), 1e-9, 1e-8, 1e-9, 2, np.zeros((2, 8)))
+    vidx = np.zeros(2, dtype=np.int64)
+    voff = np.array([0, 1, 2], dtype=np.int64)
+    for sparse in (False, True):
+        ipm_iterate(np.array([1.0]), F0, Fp, sizes, offs, np.zeros(1), S.copy(),
+                    np.array([1.0, 0.0, 0.0, 1.0, 1.0]), 1e-9, 1e-8, 1e-9, 2, np.zeros((2, 8)),
+                    vidx, voff, sparse)
 
 
 __all__ = ["block_max_step", "cholesky_solve", "ipm_iterate", "lambda_min", "nt_block",

@@ -97,9 +97,13 @@ from ..lmi.core import (
     sym_block,
     sym_block_np,
 )
+from ..lmi.ipm import USABLE as IPM_USABLE
+from ..lmi.ipm import solve_lmi
+from ..lmi.ipm import warm_up as warm_up_ipm
 from ..sim import StepRecord
 from ..systems import CELL_TOL, PiecewisePolytopicSystem
 from . import constraints as cons
+from .piecewise_dense import PiecewiseDense
 
 #: Margin imposed inside the normalized SDP (``M ⪰ margin·I``); the normalized problem is
 #: O(1)-scaled, so this absolute margin absorbs the solver's inaccuracy before the certificate.
@@ -116,6 +120,10 @@ _RETRY_OPTS = (
     {"CLARABEL": dict(tol_gap_abs=1e-7, tol_gap_rel=1e-7, tol_feas=1e-9, max_iter=300,
                       static_regularization_constant=1e-7)},
 )
+
+#: Tolerances of the dense IPM fast path (equilibrated problem; the certificate decides
+#: feasibility, these how close γ is to its minimum).
+IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-8, tol_feas=1e-8, max_iter=60)
 
 __all__ = [
     "FaultEvent",
@@ -261,7 +269,8 @@ class PiecewiseMPC:
 
     def __init__(self, pw_sys: PiecewisePolytopicSystem, Q1, R, u_max, y_max=None, C_y=None,
                  solvers=None, deadline: float | None = None, solver_opts: dict | None = None,
-                 x_tol: float = 1e-9, margin: float = PW_MARGIN):
+                 x_tol: float = 1e-9, margin: float = PW_MARGIN, backend: str = "ipm",
+                 warm_start: bool = False):
         if not isinstance(pw_sys, PiecewisePolytopicSystem):
             raise DimensionError("pw_sys must be a PiecewisePolytopicSystem")
         self.sys = pw_sys
@@ -298,7 +307,23 @@ class PiecewiseMPC:
         if not self.S:
             raise DimensionError("the transition set S is empty")
         self._vertices = [self._cell_vertices(j) for j in range(pw_sys.n_cells)]
+        if backend not in ("ipm", "cvxpy"):
+            raise DimensionError(f"backend must be 'ipm' or 'cvxpy', got {backend!r}")
+        self.backend = backend
+        self.warm_start = bool(warm_start)
         self._build()
+        self._dense = None
+        if backend == "ipm":
+            self._dense = PiecewiseDense(self)
+            # compile (or load) the IPM kernels now, not inside the first timed solve
+            warm_up_ipm()
+        self._ipm_time = 0.0
+        self._last_z = None
+        #: Solves answered by the dense IPM / by the cvxpy fallback after an IPM attempt
+        #: (since construction), and why each fallback happened.
+        self.n_ipm = 0
+        self.n_fallbacks = 0
+        self.ipm_log: list[str] = []
         self.reset()
 
     # ------------------------------------------------------------------ construction
@@ -434,23 +459,31 @@ class PiecewiseMPC:
         return out
 
     # ------------------------------------------------------------------ numerics
+    def _cvxpy_values(self) -> dict:
+        """The cvxpy variables' current values, in the argument form of :meth:`_lmi_family`."""
+        return dict(Q=[np.asarray(q.value) for q in self.Qv],
+                    G=[np.asarray(gv.value) for gv in self.Gv],
+                    Y={p: np.asarray(y.value) for p, y in self.Yv.items()},
+                    lam={p: np.asarray(v.value) for p, v in self.lv.items()},
+                    X={p: np.asarray(v.value) for p, v in self._Xv.items()},
+                    t={k: np.asarray(v.value) for k, v in self._Tv.items()},
+                    g=float(self.gv.value))
+
     def _numeric_lmis(self, x: np.ndarray, ell: int, s: float = 1.0,
-                      g: float | None = None) -> dict[str, np.ndarray]:
+                      g: float | None = None, vals: dict | None = None) -> dict[str, np.ndarray]:
         """Every LMI of the problem rebuilt in numpy from the variable values.
 
         ``x`` is the normalized state x̂ and ``s`` the scale of :meth:`solve` (``x = s·x̂``);
         the matrices are those of the normalized problem, congruent to the original ones up to
         a positive factor, so their Jacobi-scaled margins are the same. ``g`` replaces the
         solver's γ̂ (the LMIs are affine in it: the ``γ I`` blocks of (3.31c)). The blocks come
-        from :meth:`_lmi_family`, the code that built the cvxpy problem.
+        from :meth:`_lmi_family`, the code that built the cvxpy problem. ``vals`` (the form
+        of :meth:`_cvxpy_values`) replaces the cvxpy variables' values (the dense IPM's point).
         """
-        Q = [np.asarray(q.value) for q in self.Qv]
-        G = [np.asarray(gv.value) for gv in self.Gv]
-        Y = {p: np.asarray(y.value) for p, y in self.Yv.items()}
-        lam = {p: np.asarray(v.value) for p, v in self.lv.items()}
-        X = {p: np.asarray(v.value) for p, v in self._Xv.items()}
-        t = {k: np.asarray(v.value) for k, v in self._Tv.items()}
-        g = float(self.gv.value) if g is None else float(g)
+        if vals is None:
+            vals = self._cvxpy_values()
+        Q, G, Y, lam, X, t = (vals[k] for k in ("Q", "G", "Y", "lam", "X", "t"))
+        g = float(vals["g"]) if g is None else float(g)
         # exactly the parameter values solve() sets for this scale
         u2 = (np.asarray(self.u_max) / s) ** 2
         family = self._lmi_family(np.asarray(x, dtype=float).reshape(-1, 1), Q[ell], Q, G, Y,
@@ -468,24 +501,29 @@ class PiecewiseMPC:
     def _strict_names(self) -> tuple[str, ...]:
         return tuple(n for n in self.lmi_names if n.endswith(">0"))
 
-    def certify_current(self, x_hat, ell: int, s: float = 1.0) -> Certificate:
+    def certify_current(self, x_hat, ell: int, s: float = 1.0,
+                        vals: dict | None = None) -> Certificate:
         """Certificate of the variables' current values at x̂, cell ``ell`` and scale ``s``.
 
         The cost bound is exact: with ``Q, G, Y, Λ, X, T̃`` fixed every LMI is affine in γ̂, so
         the certified γ̂ is the smallest value those variables provably satisfy
-        (:func:`lpvctrl.lmi.core.exact_bound`), stored in ``self._cert_gamma``.
+        (:func:`lpvctrl.lmi.core.exact_bound`), stored in ``self._cert_gamma``. ``vals``
+        certifies another point than the cvxpy variables' (the dense IPM's), by the same code.
         """
         x_hat = np.asarray(x_hat, dtype=float)
+        if vals is None:
+            vals = self._cvxpy_values()
         self._cert_gamma = None
         try:
-            bound = exact_bound(lambda t: self._numeric_lmis(x_hat, ell, s, g=t), floor=0.0,
-                                strict=self._strict_names())
+            bound = exact_bound(lambda t: self._numeric_lmis(x_hat, ell, s, g=t, vals=vals),
+                                floor=0.0, strict=self._strict_names())
         except np.linalg.LinAlgError:
             bound = None
         if bound is not None:
             self._cert_gamma = bound.value
             return bound.certificate
-        return certify(self._numeric_lmis(x_hat, ell, s), strict=self._strict_names())
+        return certify(self._numeric_lmis(x_hat, ell, s, vals=vals),
+                       strict=self._strict_names())
 
     def solve(self, x, ell: int) -> PiecewiseSolution:
         """Solve (3.31) with (3.42)/(3.43) at state ``x`` with ρ(k−1) in cell ``ell``.
@@ -515,11 +553,17 @@ class PiecewiseMPC:
             x_hat = x / s
         else:
             s, x_hat = 1.0, np.eye(self.nx)[0]
+        u2 = (np.asarray(self.u_max) / s) ** 2
+        if self._dense is not None:
+            sol = self._solve_ipm(x, x_hat, ell, s, u2)
+            if sol is not None:
+                return sol
+            self.n_fallbacks += 1
         self.x_par.value = x_hat
         sel = np.zeros(K)
         sel[int(ell)] = 1.0
         self.sel_par.value = sel
-        self.u2_par.value = (np.asarray(self.u_max) / s) ** 2
+        self.u2_par.value = u2
         self.is2_par.value = 1.0 / s ** 2
         rep = None
         for k, opts in enumerate(self._attempt_opts):
@@ -532,15 +576,66 @@ class PiecewiseMPC:
             except (InfeasibleError, SolverError):
                 if k == len(self._attempt_opts) - 1:
                     raise
+        return self._solution(self._cvxpy_values(), x, ell, s, rep.status, rep.solver,
+                              rep.solve_time + self._ipm_time,
+                              rep.wall_time + self._ipm_time, rep.certificate)
+
+    def _solution(self, vals, x, ell, s, status, solver, solve_time, wall_time,
+                  certificate) -> PiecewiseSolution:
+        """The certified point ``vals`` (normalized variables) in original coordinates."""
         s2 = s ** 2
-        G = tuple(s2 * np.array(gv.value) for gv in self.Gv)
-        F = {p: np.linalg.solve(np.asarray(self.Gv[p[1]].value).T,
-                                np.asarray(self.Yv[p].value).T).T for p in self.S}
+        G = tuple(s2 * np.array(gv) for gv in vals["G"])
+        F = {p: np.linalg.solve(np.asarray(vals["G"][p[1]]).T,
+                                np.asarray(vals["Y"][p]).T).T for p in self.S}
         return PiecewiseSolution(
-            F=F, Q=tuple(s2 * np.array(q.value) for q in self.Qv), G=G,
-            gamma=s2 * float(self._cert_gamma), ell=int(ell), x=x.copy(), status=rep.status,
-            solver=rep.solver, solve_time=rep.solve_time, wall_time=rep.wall_time,
-            certificate=rep.certificate, gamma_solver=s2 * float(self.gv.value))
+            F=F, Q=tuple(s2 * np.array(q) for q in vals["Q"]), G=G,
+            gamma=s2 * float(self._cert_gamma), ell=int(ell), x=x.copy(), status=status,
+            solver=solver, solve_time=solve_time, wall_time=wall_time,
+            certificate=certificate, gamma_solver=s2 * float(vals["g"]))
+
+    @staticmethod
+    def _ipm_solve(c, blocks, z0):
+        """One dense IPM solve (a seam: the tests replace it to exercise the fallback)."""
+        return solve_lmi(c, blocks, z0=z0, **IPM_OPTS)
+
+    def _solve_ipm(self, x, x_hat, ell, s, u2) -> PiecewiseSolution | None:
+        """The fast path: the dense IPM on the cached data, then the same certificate.
+
+        Returns ``None`` (and records why in :attr:`ipm_log`) when the IPM did not reach a
+        finite point or its point failed the certificate; :meth:`solve` then runs the cvxpy
+        path. ``self._ipm_time`` holds the time spent here (it counts as solver time of a
+        fallback too).
+        """
+        t0 = time.perf_counter()
+        self._ipm_time = 0.0
+        dense = self._dense
+        blocks = dense.blocks(x_hat, ell, u2, 1.0 / s ** 2)
+        z0 = None
+        if self.warm_start and self._last_z is not None:
+            z0 = self._last_z
+        res = self._ipm_solve(dense.c, blocks, z0)
+        why = None
+        if not np.all(np.isfinite(res.z)) or res.status not in IPM_USABLE:
+            why = f"{res.status} after {res.iterations} iterations"
+        else:
+            vals = dense.values(res.z)
+            try:
+                cert = self.certify_current(x_hat, ell, s, vals=vals)
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                cert, why = None, f"{res.status}, certificate failed to evaluate: {exc}"
+            if cert is not None and not cert.ok:
+                why = (f"{res.status} in {res.iterations} iterations, worst margin "
+                       f"{cert.worst:.3e}")
+            elif cert is not None and self._cert_gamma is None:  # pragma: no cover - defensive
+                why = "no exact bound"
+        self._ipm_time = time.perf_counter() - t0
+        if why is not None:
+            self.ipm_log.append(why)
+            return None
+        self._last_z = np.array(res.z)
+        self.n_ipm += 1
+        return self._solution(vals, x, ell, s, res.status, "IPM", res.solve_time,
+                              self._ipm_time, cert)
 
     # ------------------------------------------------------------------ argument checks
     def _check_x(self, x) -> np.ndarray:
