@@ -1,0 +1,156 @@
+"""PiecewiseMPC backend="ipm": the dense IPM on the data of ``_lmi_family`` vs Clarabel.
+
+Both backends solve the same SDP (3.31) with (3.42)/(3.43) and send their point through the
+same certificate (exact γ); the γ they return must agree, the IPM's must be certified, and a
+bad IPM point must fall back to the certified cvxpy path (counted).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lpvctrl.errors import DimensionError
+from lpvctrl.lmi.ipm import IPMResult
+from lpvctrl.mpc.piecewise import PiecewiseMPC
+from lpvctrl.systems import Partition, PiecewisePolytopicSystem
+
+U_MAX = 1.0
+#: Largest relative γ difference IPM vs Clarabel accepted (measured max in the docs).
+GAMMA_RTOL = 1e-4
+
+
+def corner(rho):
+    """The 2-state model of tests/test_mpc_piecewise.py (open-loop unstable for ρ > 0)."""
+    A = np.array([[1.0 + 0.02 * rho, 0.1], [0.0, 0.9 - 0.1 * rho]])
+    B = np.array([[0.05], [0.2 + 0.05 * rho]])
+    return A, B
+
+
+def make_sys():
+    part = Partition.grid_1d([0.0, 1.0, 2.0])
+    return PiecewisePolytopicSystem.from_function(
+        part, corner, C=np.array([[1.0, 0.0]]), dt=1.0,
+        Bp=np.array([[0.05, 0.0], [0.0, 0.05]]), Cq=np.array([[1.0, 0.0], [0.0, 0.0]]),
+        Dqu=np.array([[0.0], [0.5]]), blocks=(1, 1))
+
+
+def _pair(**kw):
+    args = (make_sys(), np.diag([1.0, 0.1]), np.array([[0.1]]), U_MAX)
+    return PiecewiseMPC(*args, backend="ipm", **kw), PiecewiseMPC(*args, backend="cvxpy", **kw)
+
+
+@pytest.fixture(scope="module")
+def pair():
+    return _pair()
+
+
+@pytest.fixture(scope="module")
+def pair_y():
+    return _pair(y_max=1.2)
+
+
+def _agree(ipm, ref, x, ell):
+    a, b = ipm.solve(x, ell), ref.solve(x, ell)
+    assert a.certificate.ok and b.certificate.ok
+    return a, b, abs(a.gamma - b.gamma) / abs(b.gamma)
+
+
+def test_ipm_matches_clarabel_on_random_states(pair):
+    ipm, ref = pair
+    rng = np.random.default_rng(7)
+    n_ipm0 = ipm.n_ipm
+    worst = 0.0
+    for _ in range(100):
+        # states over three decades of size inside the feasible region (the normalization x̂ = x/s is exercised)
+        x = rng.uniform(-1.0, 1.0, 2) * 10.0 ** rng.uniform(-3.0, 0.0)
+        ell = int(rng.integers(2))
+        a, _, rel = _agree(ipm, ref, x, ell)
+        worst = max(worst, rel)
+        assert a.solver in ("IPM", "CLARABEL")
+    assert worst <= GAMMA_RTOL, worst
+    # the fast path answered (almost) every solve; the rest fell back, certified
+    assert ipm.n_ipm - n_ipm0 >= 95
+
+
+def test_ipm_output_constraint_and_componentwise_bound(pair_y):
+    ipm, ref = pair_y
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        x = rng.uniform(-0.8, 0.8, 2)
+        a, _, rel = _agree(ipm, ref, x, int(rng.integers(2)))
+        assert a.solver == "IPM"
+        assert rel <= GAMMA_RTOL
+    vec = PiecewiseMPC(make_sys(), np.eye(2), np.array([[0.1]]), np.array([U_MAX]),
+                       backend="ipm")
+    ref_vec = PiecewiseMPC(make_sys(), np.eye(2), np.array([[0.1]]), np.array([U_MAX]),
+                           backend="cvxpy")
+    a, _, rel = _agree(vec, ref_vec, np.array([0.5, -0.2]), 0)
+    assert a.solver == "IPM" and rel <= GAMMA_RTOL
+
+
+def test_ipm_data_is_the_lmi_family(pair):
+    """F0 + Σ z_p F_p equals the family evaluated at a random z (affine data, one source)."""
+    ipm, _ = pair
+    dense = ipm._dense
+    rng = np.random.default_rng(1)
+    z = rng.normal(size=dense.P)
+    x_hat, ell, s = np.array([0.6, -0.8]), 1, 2.0
+    blocks = dense.blocks(x_hat, ell, (U_MAX / s) ** 2, 1.0 / s ** 2)
+    vals = dense.values(z)
+    mats = ipm._numeric_lmis(x_hat, ell, s, vals=vals)
+    sizes = blocks.sizes
+    offs = blocks.offsets
+    flat = blocks.F0 + z @ blocks.Fp
+    margin = np.concatenate([np.full(int(n) ** 2, ipm.margin) * np.eye(int(n)).ravel()
+                             for n in sizes])
+    flat = flat + margin
+    by_name = {}
+    for k, name in enumerate(dense.names):
+        n = int(sizes[k])
+        by_name[name] = flat[offs[k]:offs[k] + n * n].reshape(n, n)
+    for name, M in mats.items():
+        if name in by_name:
+            np.testing.assert_allclose(by_name[name], M, atol=1e-12, err_msg=name)
+    assert set(mats) <= set(by_name)
+
+
+def test_fallback_on_garbage_ipm_point(monkeypatch):
+    ipm, ref = _pair()
+    bad = lambda c, blocks, z0: IPMResult(z=np.full(c.size, 3.0), status="optimal",  # noqa: E731
+                                          iterations=1)
+    monkeypatch.setattr(ipm, "_ipm_solve", bad)
+    x = np.array([0.7, -0.2])
+    sol = ipm.solve(x, 0)
+    assert sol.certificate.ok and sol.solver == "CLARABEL"
+    assert ipm.n_fallbacks == 1 and ipm.n_ipm == 0
+    assert "worst margin" in ipm.ipm_log[-1]
+    assert abs(sol.gamma - ref.solve(x, 0).gamma) <= 1e-6 * sol.gamma
+    # a non-finite iterate falls back too, and through step() the record says "fresh"
+    nan = lambda c, blocks, z0: IPMResult(z=np.full(c.size, np.nan), status="numerical",  # noqa: E731
+                                          iterations=3)
+    monkeypatch.setattr(ipm, "_ipm_solve", nan)
+    ipm.step(x, 0.5)
+    assert ipm.n_fallbacks == 2 and ipm.last.mode == "fresh"
+    assert "numerical" in ipm.ipm_log[-1]
+
+
+def test_backend_validated():
+    with pytest.raises(DimensionError, match="backend must be 'ipm' or 'cvxpy'"):
+        PiecewiseMPC(make_sys(), np.eye(2), np.array([[0.1]]), U_MAX, backend="mosek")
+
+
+def test_vehicle_ipm_matches_clarabel():
+    from lpvctrl.cases import vehicle_yaw as vy
+
+    ipm, ref = vy.make_controller(backend="ipm"), vy.make_controller(backend="cvxpy")
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(20):
+        # heading errors up to π (a reference step), small β and r
+        x = np.array([rng.uniform(-np.pi, np.pi), rng.uniform(-0.05, 0.05),
+                      rng.uniform(-0.3, 0.3)])
+        _, _, rel = _agree(ipm, ref, x, int(rng.integers(5)))
+        worst = max(worst, rel)
+    assert worst <= GAMMA_RTOL, worst
+    assert ipm.n_ipm >= 18
