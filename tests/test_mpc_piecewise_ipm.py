@@ -62,7 +62,8 @@ def test_ipm_matches_clarabel_on_random_states(pair):
     n_ipm0 = ipm.n_ipm
     worst = 0.0
     for _ in range(100):
-        # states over three decades of size inside the feasible region (the normalization x̂ = x/s is exercised)
+        # states over three decades of size inside the feasible region (the normalization
+        # x̂ = x/s is exercised)
         x = rng.uniform(-1.0, 1.0, 2) * 10.0 ** rng.uniform(-3.0, 0.0)
         ell = int(rng.integers(2))
         a, _, rel = _agree(ipm, ref, x, ell)

@@ -7,7 +7,8 @@
   Clarabel is reported beside them.
 * ``multirate_amortized_npp`` — compute per sample of the (3.20) policy with M = 20, ℓ = 2
   vs the every-step policy (3.10), closed loop on the LPV model (target ≤ 1/10).
-* ``piecewise_mpc_vehicle_step`` — one on-line step of :class:`~lpvctrl.mpc.PiecewiseMPC` on
+* ``piecewise_mpc_vehicle_step`` — one on-line step of :class:`~lpvctrl.mpc.PiecewiseMPC` (both
+  backends: dense IPM and cvxpy/Clarabel) on
   the vehicle case (13 pairs, 26 vertex LMIs of (3.31c), 13 of (3.42)) with the SDP built once
   (cvxpy Parameters, no re-canonicalization), against the baseline of rebuilding the problem
   for every step (new controller object + canonicalization + solve). The solver's own time is
@@ -131,29 +132,42 @@ _V = (8.0, 9.0, 12.0, 15.0)
 
 @register("piecewise_mpc_vehicle_step")
 def bench_piecewise_vehicle(quick: bool = False) -> dict:
-    """Built-once step time vs rebuilt-each-step, vehicle case (K = 5, |S| = 13)."""
+    """Step time of both backends (dense IPM, cvxpy/Clarabel) vs rebuilt-each-step, vehicle
+    case (K = 5, |S| = 13)."""
     from ..cases.vehicle_yaw import make_controller
 
     reps = 1 if quick else 3
-    mpc = make_controller()
-    mpc.step(_STATES[0], _V[0])  # compile once (first solve canonicalizes)
-    ours, solver = [], []
-    for _ in range(reps):
-        mpc.reset()  # the velocity sequence restarts: 15 → 8 m/s is not a transition of S
-        for x, v in zip(_STATES, _V, strict=True):
-            t0 = time.perf_counter()
-            mpc.step(x, v)
-            ours.append(time.perf_counter() - t0)
-            solver.append(mpc.history[-1]["solve_time"])
+    times, solver, fallbacks = {}, {}, {}
+    for backend in ("ipm", "cvxpy"):
+        mpc = make_controller(backend=backend)
+        mpc.step(_STATES[0], _V[0])  # compile once (first solve canonicalizes)
+        times[backend], solver[backend] = [], []
+        for _ in range(reps):
+            mpc.reset()  # the velocity sequence restarts: 15 → 8 m/s is not a transition of S
+            for x, v in zip(_STATES, _V, strict=True):
+                t0 = time.perf_counter()
+                mpc.step(x, v)
+                times[backend].append(time.perf_counter() - t0)
+                solver[backend].append(mpc.history[-1]["solve_time"])
+        fallbacks[backend] = mpc.n_fallbacks
     base = []
     for x, v in list(zip(_STATES, _V, strict=True))[: (2 if quick else 4)]:
         t0 = time.perf_counter()
-        ctrl = make_controller()
+        ctrl = make_controller(backend="cvxpy")
         ctrl.step(x, v)
         base.append(time.perf_counter() - t0)
-    med, bmed = statistics.median(ours), statistics.median(base)
-    smed = float(np.nanmedian(solver))
-    return dict(name="piecewise_mpc_vehicle_step", median_s=med, baseline_median_s=bmed,
-                ratio=bmed / med, solver_median_s=smed, wall_over_solver=med / smed,
-                target="reported (no thesis time); baseline = rebuild each step",
-                note="(3.31)+(3.42), K=5, |S|=13, Clarabel; wall includes the certificate")
+    med = {b: statistics.median(t) for b, t in times.items()}
+    bmed = statistics.median(base)
+    ours = med["ipm"]
+    smed = float(np.nanmedian(solver["ipm"]))
+    return dict(name="piecewise_mpc_vehicle_step", median_s=ours, baseline_median_s=bmed,
+                ratio=bmed / ours, solver_median_s=smed, wall_over_solver=ours / smed,
+                ipm_median_s=med["ipm"], cvxpy_median_s=med["cvxpy"],
+                cvxpy_over_ipm=med["cvxpy"] / med["ipm"],
+                ipm_p99_s=float(np.percentile(times["ipm"], 99)),
+                cvxpy_p99_s=float(np.percentile(times["cvxpy"], 99)),
+                ipm_fallbacks=fallbacks["ipm"],
+                target="reported (no thesis time); baseline = rebuild each step (cvxpy)",
+                note=("(3.31)+(3.42), K=5, |S|=13; median_s = backend 'ipm' (dense IPM, cvxpy/"
+                      "Clarabel fallback), cvxpy_median_s = backend 'cvxpy'; wall includes the "
+                      "certificate"))

@@ -1,4 +1,4 @@
-"""The piecewise MPC SDP (3.31) with (3.42)/(3.43) as dense LMI data for :func:`~lpvctrl.lmi.ipm.solve_lmi`.
+"""The piecewise MPC SDP (3.31), (3.42)/(3.43) as dense LMI data for :mod:`lpvctrl.lmi.ipm`.
 
 Every constraint of :meth:`lpvctrl.mpc.piecewise.PiecewiseMPC._lmi_family` is affine in the
 decision vector ``z = (Q_i, G_j, Y_ij, λ_ij, X_ij, t̃_ijr, γ̂)``. Its data
