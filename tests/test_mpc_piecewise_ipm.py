@@ -155,3 +155,24 @@ def test_vehicle_ipm_matches_clarabel():
         worst = max(worst, rel)
     assert worst <= GAMMA_RTOL, worst
     assert ipm.n_ipm >= 18
+
+
+def test_ipm_bound_non_increasing_on_lpv_model(pair):
+    """Theorem 3.6 along a closed loop on the LPV model, every sample answered by the IPM."""
+    ipm, _ = pair
+    rng = np.random.default_rng(5)
+    pw, unc = ipm.sys, ipm.sys.uncertainty
+    x = np.array([1.0, -0.5])
+    ipm.reset()
+    n0 = ipm.n_ipm
+    gam = []
+    for rho in 1.0 + 0.9 * np.sin(0.7 * np.arange(14)):  # crosses the boundary ρ = 1
+        u = ipm.step(x, rho)
+        assert np.linalg.norm(u) <= U_MAX * (1 + 1e-7)
+        A, B = pw.evaluate([rho], ipm.cell_prev)
+        D = np.diag(rng.uniform(-1, 1, unc.n_p))
+        x = A @ x + B @ u + unc.Bp @ D @ (unc.Cq @ x + unc.Dqu @ u)
+        gam.append(ipm.history[-1]["gamma"])
+    gam = np.array(gam)
+    assert ipm.n_ipm - n0 == 14
+    assert np.all(np.diff(gam) <= 1e-6 * gam[:-1] + 1e-12)

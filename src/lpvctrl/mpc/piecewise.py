@@ -53,6 +53,9 @@ Decisions where the thesis is silent (also in docs/piecewise_mpc.md)
   ``F = Y G⁻¹`` are unchanged; the Jacobi-scaled certificate margins are identical. Without it
   the problem is badly scaled both at tiny and at large states. A state with
   ``‖x‖ ≤ x_tol`` keeps the last certified solution (``u = F x ≈ 0``).
+* **Backends**: ``backend="ipm"`` solves with the dense IPM on the LMI data of the same
+  family (evaluated at unit vectors once) and falls back to the cvxpy path below whenever its
+  point is not certified; ``backend="cvxpy"`` (default) runs the cvxpy path only.
 * **Solver ladder**: Clarabel at 1e-8, then without chordal decomposition, then with a looser
   gap and more regularization (each attempt certified); all failing = a fault.
 * **Certificate**: every LMI ((3.31b), each (3.31c) vertex LMI, (3.42), (3.43)) is re-evaluated
@@ -177,6 +180,7 @@ class PiecewiseSolution:
     x : array
         The state the problem was solved at.
     status, solver : str
+        ``solver`` is ``"IPM"`` (dense fast path) or the cvxpy solver's name.
     solve_time, wall_time : float
         The solver's own time and the wall time of the verified solve, s.
     certificate : Certificate
@@ -260,6 +264,16 @@ class PiecewiseMPC:
     solver_opts : dict, optional
         Per-solver option overrides, ``{"CLARABEL": {...}}`` (see
         :func:`lpvctrl.lmi.core.solve_verified`).
+    backend : {"cvxpy", "ipm"}
+        ``"ipm"``: every solve first runs the dense IPM of :mod:`lpvctrl.lmi.ipm` on LMI data
+        cached at construction (:class:`~lpvctrl.mpc.piecewise_dense.PiecewiseDense`, from
+        :meth:`_lmi_family`); its point goes through the same certificate, and a point that
+        fails it (or an IPM that does not converge) falls back to the cvxpy/Clarabel path
+        (counted in :attr:`n_fallbacks`, reasons in :attr:`ipm_log`). ``"cvxpy"``: the
+        cvxpy/Clarabel path only.
+    warm_start : bool
+        With ``backend="ipm"``, start the IPM from the previous solution (default off: it did
+        not help on the vehicle case, docs/piecewise_mpc.md).
 
     Raises
     ------
@@ -269,7 +283,7 @@ class PiecewiseMPC:
 
     def __init__(self, pw_sys: PiecewisePolytopicSystem, Q1, R, u_max, y_max=None, C_y=None,
                  solvers=None, deadline: float | None = None, solver_opts: dict | None = None,
-                 x_tol: float = 1e-9, margin: float = PW_MARGIN, backend: str = "ipm",
+                 x_tol: float = 1e-9, margin: float = PW_MARGIN, backend: str = "cvxpy",
                  warm_start: bool = False):
         if not isinstance(pw_sys, PiecewisePolytopicSystem):
             raise DimensionError("pw_sys must be a PiecewisePolytopicSystem")
