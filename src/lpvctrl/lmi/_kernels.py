@@ -50,6 +50,19 @@ def _cholesky_into(A, L):
 
 
 @njit(cache=True, nogil=True)
+def _lapack_cholesky(A):
+    """``(L, ok)``: LAPACK's lower factor of ``A``; ``ok`` False when ``A`` is not ≻ 0."""
+    for i in range(A.shape[0]):
+        if not A[i, i] > 0.0:      # also catches NaN
+            return np.empty_like(A), False
+    try:
+        L = np.linalg.cholesky(A)
+    except Exception:  # noqa: BLE001 - numba raises LinAlgError for a non-definite matrix
+        return np.empty_like(A), False
+    return L, True
+
+
+@njit(cache=True, nogil=True)
 def _lower_inverse_into(L, Li):
     """Inverse of the lower-triangular ``L`` (forward substitution), written into ``Li``."""
     n = L.shape[0]
@@ -441,8 +454,14 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
             tr += H[p, p]
         for p in range(P):
             H[p, p] += 1e-14 * tr / P
-        Lh = np.empty((P, P))
-        if not _cholesky_into(H, Lh):
+        if sparse:
+            # the large Schur complement of the piecewise problems: LAPACK's factorization
+            # (the scalar loop costs P³/3 flops at interpreter-free but unblocked speed)
+            Lh, okh = _lapack_cholesky(H)
+        else:
+            Lh = np.empty((P, P))
+            okh = _cholesky_into(H, Lh)
+        if not okh:
             status = NUMERICAL
             break
         # predictor (affine scaling): T = −Λ
