@@ -4,7 +4,14 @@ import matplotlib
 import numpy as np
 import pytest
 
+from hypothesis import settings
+
 matplotlib.use("Agg")
+# CI runs the same generated cases every time (a failure found while developing is kept as a
+# regression case with its reproduction blob); local runs keep exploring new ones
+settings.register_profile("ci", derandomize=True)
+if os.environ.get("CI"):
+    settings.load_profile("ci")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 

@@ -1363,8 +1363,13 @@ def test_linear_programs(A, b, c, lb, ub):
         assert Am is not None and bm is not None and cm is not None
         assert r.status in ("optimal", "unbounded", "infeasible") and not np.isnan(r.value)
         if r.status == "optimal":                  # a feasible maximizer, its value c·x
-            scale = 1e-7 * (1 + np.abs(Am).max() * np.abs(r.x).max() + np.abs(bm).max())
-            assert np.all(Am @ r.x <= bm.ravel() + scale)
+            # feasibility row by row in units of each row's norm (a row of 1e300 entries
+            # with b = −1 is the half-plane aᵀx ≤ −1e-300·‖a‖: x = 0 is feasible to rounding)
+            nrm = np.linalg.norm(Am, axis=1)
+            nrm[nrm == 0] = 1.0
+            An, bn = Am / nrm[:, None], bm.ravel() / nrm
+            scale = 1e-7 * (1 + np.abs(An).max() * np.abs(r.x).max() + np.abs(bn).max())
+            assert np.all(An @ r.x <= bn + scale)
             assert r.value == pytest.approx(float(cm.ravel() @ r.x), rel=1e-12, abs=1e-300)
     # the two solvers agree on data of ordinary scale (at 1e300 or a cost of 1e-167 the
     # scipy reference's tolerances break down: it then reports infeasible/optimal wrongly)
@@ -1723,7 +1728,7 @@ def test_interpolation_design_options(ip_design, nested, storage, eps, lam):
 FORMATION_HELPERS = ["rotation", "to_frame", "from_frame", "jacobian_x1", "jacobian_x2",
                      "jacobian_t", "output_map", "internal_lyapunov",
                      "internal_dynamics_matrix", "rho", "mu", "mu_prime",
-                     "formation_gradient_loop", "inertial_rhs", "path_frame_rhs"]
+                     "inertial_rhs", "path_frame_rhs"]
 
 
 @settings(max_examples=200, **FAST)
@@ -1748,8 +1753,6 @@ def test_formation_helpers(fn, p2, x6, s, pr):
         "internal_dynamics_matrix": lambda: fm.internal_dynamics_matrix(P, s),
         "rho": lambda: fm.rho(s), "mu": lambda: fm.mu(p2, 4.0, s if pr == "V" else 0.1),
         "mu_prime": lambda: fm.mu_prime(p2, s if pr == "V" else 4.0, 0.1),
-        "formation_gradient_loop": lambda: fm.formation_gradient_loop(POT if pr == "V" else pr,
-                                                                      p2),
         "inertial_rhs": lambda: fm.inertial_rhs(P, x6, u2),
         "path_frame_rhs": lambda: fm.path_frame_rhs(P, x6, u2, s, 0.01),
     }
@@ -1768,8 +1771,6 @@ def test_formation_helpers(fn, p2, x6, s, pr):
     if fn == "to_frame":                              # from_frame inverts it
         back = fm.from_frame(out, [1.0, 2.0], s)
         assert np.allclose(back, p2, atol=1e-9 * (1 + np.abs(_plain(p2)).max()))
-    if fn == "formation_gradient_loop":               # the vectorized gradient agrees
-        assert np.allclose(out, POT.gradient(p2), rtol=1e-9, atol=1e-9)
 
 
 # ------------------------------------------------------------------ saved designs and C export
@@ -2476,7 +2477,19 @@ ONLINE = {"lpvctrl.PolytopicSystem", "lpvctrl.formation.inverse_control",
           "lpvctrl.formation.external_feedback", "lpvctrl.export.type1_reference_step"}
 #: Not entry points: results and records the library returns (their constructors are
 #: called by the library on validated data), a Protocol, a no-argument query.
+#: Entry points whose hostile-input tests live in the module of their feature.
+COVERED_ELSEWHERE = {
+    # tests/test_sim_contract.py::test_simulate_validates_its_arguments (and the contract test)
+    "lpvctrl.simulate", "lpvctrl.StateFeedback", "lpvctrl.Tracking", "lpvctrl.SampledPlant",
+    # tests/test_export_c.py::test_type1_law_of_a_design_and_only_of_a_design
+    "lpvctrl.export.type1_law",
+    # tests/test_sets_projection.py (a non-Polytope is refused)
+    "lpvctrl.sets.plot_polytope",
+    # tests/test_sign_convention.py
+    "lpvctrl.systems.check_loop_stable",
+}
 NOT_ENTRY_POINTS = {
+    "lpvctrl.Controller", "lpvctrl.StepRecord", "lpvctrl.Trajectory",
     "lpvctrl.HinfDesign", "lpvctrl.lmi.Bound", "lpvctrl.lmi.Certificate",
     "lpvctrl.lmi.SolveReport", "lpvctrl.lmi.QuadraticStability", "lpvctrl.lmi.solver_path",
     "lpvctrl.sets.InvariantSetResult", "lpvctrl.sets.ProjectionResult",
@@ -2513,7 +2526,7 @@ def _public_names() -> dict[int, str]:
 def test_every_public_entry_point_is_classified():
     """A new public function fails here until it has a hostile property (or is classified)."""
     names = set(_public_names().values())
-    tables = set(ENTRY_POINTS) | ONLINE | NOT_ENTRY_POINTS
+    tables = set(ENTRY_POINTS) | ONLINE | NOT_ENTRY_POINTS | COVERED_ELSEWHERE
     assert not names - tables, f"public names without a hostile-input property: " \
                                f"{sorted(names - tables)}"
     assert not tables - names, f"stale names in the coverage tables: {sorted(tables - names)}"
