@@ -3,7 +3,6 @@ import os
 import matplotlib
 import numpy as np
 import pytest
-
 from hypothesis import settings
 
 matplotlib.use("Agg")
