@@ -1,13 +1,15 @@
 """Benchmarks of the robust MPC, each against a baseline measured in the same run.
 
-* ``kothare_step_npp`` — one (3.10) step on the NPP embedding (4 states, 5 vertices, both
-  constraint families): our wall time per solve (data update, dense IPM, certificate) vs the
-  solver's own reported time (target ≤ 1.3×) and vs a fresh :class:`~lpvctrl.mpc.RobustMPC`
-  on the cvxpy backend for every step (problem validated, SDP and cvxpy problem built and
-  canonicalized, solved by Clarabel; target ≥ 5× faster); the cached cvxpy problem solved by
-  Clarabel is reported beside them.
+* ``kothare_step_npp`` — the whole (3.10) step on the NPP embedding (4 states, 5 vertices,
+  both constraint families: data update, dense IPM, certificate), median and p99 over the
+  200 states of 4 receding-horizon loops on the LPV model, vs a fresh
+  :class:`~lpvctrl.mpc.RobustMPC` on the cvxpy backend for every step (problem validated, SDP
+  and cvxpy problem built and canonicalized, solved by Clarabel) on a subset of the same
+  states (target ≤ 5 ms median, p99 ≤ 10 ms, ≥ 25×); the cached cvxpy problem solved by
+  Clarabel and the solver's own reported time are reported beside them.
 * ``multirate_amortized_npp`` — compute per sample of the (3.20) policy with M = 20, ℓ = 2
-  vs the every-step policy (3.10), closed loop on the LPV model (target ≤ 1/10).
+  vs the every-step policy (3.10), 200 samples of a closed loop on the LPV model (target
+  ≥ 25×), and the (3.19)/(3.10) solve-time ratio (target ≤ 1.5, the thesis's 1.2 s / 0.8 s).
 * ``piecewise_mpc_vehicle_step`` — the whole on-line step of :class:`~lpvctrl.mpc.PiecewiseMPC`
   with ``backend="ipm"`` (dense IPM, certificate on the original data, counted cvxpy/Clarabel
   fallback) on the vehicle case (13 pairs, 26 vertex LMIs of (3.31c), 13 of (3.42)), median
@@ -39,58 +41,75 @@ def _npp():
     return npp, npp_polytope()
 
 
-def _states(sys, npp, n):
-    """States along a closed loop of the LPV model (vertex 0), the NPP transient."""
-    from ..mpc import RobustMPC
+#: Closed loops of the Kothare benchmark: factors on the NPP initial state x(0) of (3.53)
+#: (the transient and mirror images of it; all inside the region the (3.10) SDP is feasible).
+_KOTHARE_RUNS = (1.0, 0.6, -0.8, 0.3)
 
-    mpc = RobustMPC(sys, npp.Q1, npp.R, **npp.MPC_KW)
-    x = npp.X0.copy()
+
+def _kothare_closed_loops(mpc, sys, x0, n_steps):
+    """(3.10) receding-horizon loops on the LPV model with a random vertex combination per
+    step: per solved state ``(x, wall time of the whole step, solver time, iterations)``."""
+    rng = np.random.default_rng(0)
     out = []
-    F = mpc.solve(x).F
-    for k in range(n * 10):
-        if k % 10 == 0:
-            out.append(x.copy())
-        x = sys.A[0] @ x + sys.B2[0] @ (F @ x)
-    return mpc, out
+    for f in _KOTHARE_RUNS:
+        x = f * np.asarray(x0, dtype=float)
+        for _ in range(n_steps):
+            t0 = time.perf_counter()
+            sol = mpc.solve(x)
+            wall = time.perf_counter() - t0
+            out.append((x.copy(), wall, sol.report.solve_time, sol.report.iterations or 0))
+            lam = rng.dirichlet(np.ones(sys.n_vertices))
+            A = np.tensordot(lam, sys.A, axes=1)
+            B = np.tensordot(lam, sys.B2, axes=1)
+            x = A @ x + B @ (sol.F @ x)
+    return out
 
 
 @register("kothare_step_npp")
 def bench_kothare_step(quick: bool = False) -> dict:
+    from ..mpc import RobustMPC
+
     npp, sys = _npp()
-    n = 4 if quick else 12
-    mpc, states = _states(sys, npp, n)
+    n_steps = 10 if quick else 50          # 4 loops: ≥ 200 states in the full run
+    mpc = RobustMPC(sys, npp.Q1, npp.R, **npp.MPC_KW)
+    mpc.solve(npp.X0)                      # the first solve builds the dense data
+    pts = _kothare_closed_loops(mpc, sys, npp.X0, n_steps)
+    walls = np.array([p[1] for p in pts])
+    solver = np.array([p[2] for p in pts])
+    iters = [p[3] for p in pts]
     cached = cvxpy_robust_mpc(mpc)   # the same SDP as a cached cvxpy problem (Clarabel)
-    walls, solver, iters, clar = [], [], [], []
-    for x in states:
+    cached.solve(pts[0][0])          # its first solve canonicalizes
+    n_sub = 3 if quick else 20
+    sub = np.linspace(0, len(pts) - 1, n_sub).astype(int)
+    clar = []
+    for i in sub:
         t0 = time.perf_counter()
-        sol = mpc.solve(x)
-        walls.append(time.perf_counter() - t0)
-        solver.append(sol.report.solve_time)
-        iters.append(sol.report.iterations or 0)
-        t0 = time.perf_counter()
-        cached.solve(x)
+        cached.solve(pts[i][0])
         clar.append(time.perf_counter() - t0)
     rebuild = []
-    for x in states[: max(2, n // 3)]:
+    for i in sub[:: max(1, n_sub // 6)]:
         t0 = time.perf_counter()
-        cvxpy_robust_mpc(mpc).solve(x)   # a fresh RobustMPC, backend="cvxpy", every step
+        cvxpy_robust_mpc(mpc).solve(pts[i][0])   # a fresh RobustMPC, backend="cvxpy"
         rebuild.append(time.perf_counter() - t0)
-    ours = statistics.median(walls)
-    ratio_solver = statistics.median(w / s for w, s in zip(walls, solver, strict=True) if s > 0)
+    ours = float(np.median(walls))
+    p99 = float(np.percentile(walls, 99))
+    ratio_solver = float(np.median(walls[solver > 0] / solver[solver > 0]))
     base = statistics.median(rebuild)
     return dict(
         name="kothare_step_npp", median_s=ours, baseline_median_s=base, ratio=base / ours,
-        solver_reported_median_s=statistics.median(solver),
+        p99_s=p99, n_states=len(pts), solver_reported_median_s=float(np.median(solver)),
         wall_over_solver_time=ratio_solver,
         cached_cvxpy_clarabel_median_s=statistics.median(clar),
         ipm_iterations_median=statistics.median(iters),
-        target="wall ≤ 1.3× solver time; ≥ 5× faster than rebuild",
-        met=bool(ratio_solver <= 1.3 and base / ours >= 5),
-        note=(f"(3.10)+(3.13)+(3.15), 5 vertices; dense IPM on cached LMI data, "
-              f"{statistics.median(iters):.0f} iterations; wall/solver = {ratio_solver:.2f}; "
-              f"cached cvxpy+Clarabel {statistics.median(clar) * 1e3:.1f} ms; baseline: cvxpy "
-              "problem rebuilt and solved (Clarabel) per step; thesis (3.10): 0.7–1.02 s, mean "
-              "0.8 s (P4 2.4 GHz, LMI Control Toolbox)"),
+        target="≤ 5 ms median, p99 ≤ 10 ms, ≥ 25× faster than rebuild",
+        met=bool(ours <= 0.005 and p99 <= 0.010 and base / ours >= 25),
+        note=(f"(3.10)+(3.13)+(3.15), 5 vertices; whole step (data update, dense IPM, "
+              f"certificate) over {len(pts)} states of {len(_KOTHARE_RUNS)} closed loops on "
+              f"the LPV model; p99 {p99 * 1e3:.1f} ms; {statistics.median(iters):.0f} IPM "
+              f"iterations (median); wall/solver = {ratio_solver:.2f}; cached cvxpy+Clarabel "
+              f"{statistics.median(clar) * 1e3:.1f} ms on {n_sub} of the states; baseline: "
+              f"cvxpy problem rebuilt and solved (Clarabel) per step on {len(rebuild)} states; "
+              "thesis (3.10): 0.7–1.02 s, mean 0.8 s (P4 2.4 GHz, LMI Control Toolbox)"),
     )
 
 
@@ -99,7 +118,7 @@ def bench_multirate(quick: bool = False) -> dict:
     from ..mpc.multirate import REUSED, MultirateMPC
 
     npp, sys = _npp()
-    n_steps = 40 if quick else 100
+    n_steps = 40 if quick else 200
 
     def closed_loop(**policy):
         ctl = MultirateMPC(sys, npp.Q1, npp.R, **policy, **npp.MPC_KW)
@@ -119,11 +138,13 @@ def bench_multirate(quick: bool = False) -> dict:
     multi, t319 = closed_loop(M=20, ell=2, interpolate=True)
     return dict(
         name="multirate_amortized_npp", median_s=multi, baseline_median_s=every,
-        ratio=every / multi, target="amortized per sample ≤ 1/10 of every-step",
-        met=bool(multi <= every / 10),
+        ratio=every / multi,
+        target="amortized per sample ≥ 25× below every-step; (3.19)/(3.10) ≤ 1.5",
+        met=bool(multi <= every / 25 and t319 / t310 <= 1.5),
         solve_time_310_mean_s=t310, solve_time_319_mean_s=t319,
         note=(f"(3.20) M=20, ℓ=2 vs (3.10) every step, {n_steps} samples on the LPV model; "
-              f"(3.19)/(3.10) solve-time ratio {t319 / t310:.2f} (thesis 1.2 s / 0.8 s = 1.5)"),
+              f"(3.19)/(3.10) solve-time ratio {t319 / t310:.2f} (target ≤ 1.5: thesis "
+              "1.2 s / 0.8 s)"),
     )
 
 
