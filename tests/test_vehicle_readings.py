@@ -63,10 +63,32 @@ def test_certificate_is_rejected_for_the_feasible_scale(data_half):
     assert chk["residual_l1_worst"] > 10.0 / PROOF_BOUND
 
 
-def test_perturbed_certificate_is_rejected():
+def test_certificate_is_rejected_for_the_case_default_reading():
+    # the case runs the folded ±10 % reading; the certificate of the literal reading must not
+    # be a proof there (else the stored Z would not distinguish the two readings)
+    data = lmi_data(vy.css_model(), vy.X0 / np.linalg.norm(vy.X0), 0, vy.Q1, vy.R)
+    chk = check_farkas(data, _fix(_stored_L(), data))
+    assert chk["proof"] is False
+
+
+@pytest.fixture(scope="module")
+def printed_data():
     from lpvctrl.cases.vehicle_readings import _printed_data
 
-    data = _printed_data()
+    return _printed_data()
+
+
+def test_certificate_speaks_about_the_literal_reading(printed_data):
+    data = printed_data
+    ref = lmi_data(vy.css_model("printed"), vy.X0 / np.linalg.norm(vy.X0), 0, vy.Q1, vy.R)
+    assert data.names == ref.names
+    for a, b in zip(data.Fk, ref.Fk, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert vy.UNC_READINGS["printed"][0] == 1.0
+
+
+def test_perturbed_certificate_is_rejected(printed_data):
+    data = printed_data
     L = _fix(_stored_L(), data)
     b = next(i for i, n in enumerate(data.names) if n.startswith("3.31c") and L[i].size)
     L[b] = 1.5 * L[b]

@@ -9,7 +9,7 @@ import pytest
 from scipy.signal import cont2discrete
 
 from lpvctrl.cases import vehicle_yaw as vy
-from lpvctrl.errors import NotInSetError, SolverError
+from lpvctrl.errors import ArgumentError, NotInSetError, SolverError
 
 
 def test_coefficients_match_thesis_244():
@@ -35,6 +35,76 @@ def test_css_model_corners_and_adjacency():
     unc = pw.uncertainty
     assert unc.blocks == (1, 1, 1)
     np.testing.assert_allclose(unc.Cq, vy.UNC_SCALE * vy.CQ)
+
+
+def test_default_model_is_the_folded_10_percent_reading():
+    # reading (a): the printed (3.61) per unit of the relative deviations |δ·| ≤ 0.1,
+    # normalised to ‖∆i‖ ≤ 1 of (3.21a): Bp as printed, 0.1·(Cq, Dqu), no other scale
+    from lpvctrl.cases.vehicle_readings import reading_model
+
+    assert vy.READING == "folded-10%" and vy.UNC_SCALE == vy.PARAM_RANGE == 0.1
+    unc = vy.css_model().uncertainty
+    np.testing.assert_array_equal(unc.Bp, vy.BP)
+    np.testing.assert_allclose(unc.Cq, 0.1 * np.diag([0.0, 0.5, 0.1]), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(unc.Dqu, 0.1 * np.array([[0.3], [0.0], [0.0]]), rtol=0,
+                               atol=1e-15)
+    ref = reading_model("folded-10%").uncertainty      # the readings table's row (a)
+    for a in ("Bp", "Cq", "Dqu"):
+        np.testing.assert_array_equal(getattr(unc, a), getattr(ref, a))
+    assert unc.blocks == ref.blocks == (1, 1, 1)
+    assert vy.make_controller().sys.uncertainty.Cq[1, 1] == pytest.approx(0.05)
+
+
+def test_previous_and_literal_readings_are_selectable():
+    np.testing.assert_allclose(vy.css_model("sigma-0.5").uncertainty.Cq, 0.5 * vy.CQ)
+    np.testing.assert_allclose(vy.css_model("printed").uncertainty.Dqu, vy.DQU)
+    np.testing.assert_allclose(vy.css_model(0.25).uncertainty.Cq, 0.25 * vy.CQ)
+    assert vy.css_model(None).uncertainty is None
+
+
+@pytest.mark.parametrize("bad, msg", [("nope", "reading 'nope' is unknown"),
+                                      (float("nan"), "must be finite and > 0"),
+                                      (-0.1, "must be finite and > 0"),
+                                      (0.0, "must be finite and > 0"),
+                                      (True, "reading must be a name"),
+                                      ([0.1], "reading must be a name")])
+def test_bad_reading_is_rejected(bad, msg):
+    with pytest.raises(ArgumentError, match=msg):
+        vy.css_model(bad)
+
+
+def test_run_rejects_the_literal_and_unknown_readings(tmp_path):
+    with pytest.raises(ArgumentError, match="'printed' makes \\(3.31c\\) infeasible"):
+        vy.run(tmp_path, quick=True, reading="printed")
+    with pytest.raises(ArgumentError, match="reading must be one of"):
+        vy.run(tmp_path, quick=True, reading=0.1)
+    assert not (tmp_path / "summary.json").exists()
+
+
+def test_folded_reading_is_certified_feasible_at_x0_and_the_first_step():
+    # (3.31) with (3.42), |δ| ≤ 0.6981, on the default model: a certified solve at the
+    # thesis's x0 and at the error right after the 180° step, in the cell of v(0) = 8 m/s
+    mpc = vy.make_controller()
+    ell = int(mpc.sys.partition.locate([float(vy.velocity(0.0))]))
+    for x in (vy.X0, vy.X0 - np.array([np.pi, 0.0, 0.0])):
+        sol = mpc.solve(np.array(x, dtype=float), ell)
+        assert sol.certificate.ok
+        assert np.isfinite(sol.gamma) and sol.gamma > 0
+        # the input (3.29) of every gain of the cell ℓ honours the bound (3.42)
+        us = [F @ np.asarray(x) for (i, _), F in sol.F.items() if i == ell]
+        assert us and max(float(np.abs(u).max()) for u in us) <= vy.DELTA_MAX * (1 + 1e-9)
+
+
+def test_coverage_of_the_readings():
+    # the finding documented in docs/vehicle_yaw.md: on the three entries (3.61) makes
+    # uncertain, the literal matrices cover the true ±10 %/CSS deviation, the folded ones
+    # cover about a tenth of it; no reading covers the r row's ∂r⁺/∂β, ∂r⁺/∂δ entries
+    lit, fold = vy.uncertainty_coverage("printed"), vy.uncertainty_coverage()
+    assert lit["modelled_ratio_min"] >= 1.0 > 0.5 > fold["modelled_ratio_min"] > 0.05
+    assert not lit["covered"] and not fold["covered"]
+    np.testing.assert_allclose(fold["model_bound"], 0.1 * lit["model_bound"], atol=1e-15)
+    with pytest.raises(ArgumentError, match="reading 'x' is unknown"):
+        vy.uncertainty_coverage("x")
 
 
 def test_profiles_respect_the_adjacency_argument():
@@ -101,6 +171,9 @@ def test_quick_reproduction(quick_run):
     assert m["gamma_rel_increase_model"]["n_increase_above_1e6_rel"] == 0
     assert m["lmi_counts"]["3.31b+3.31c"] == 27
     assert m["uncertainty_scale_search"]["printed_feasible"] is False
+    assert m["uncertainty_reading"] == "folded-10%" and m["uncertainty_scale"] == 0.1
+    assert set(m["uncertainty_coverage_by_reading"]) == set(vy.UNC_READINGS)
+    assert any("'folded-10%'" in a for a in summary["assumptions"])
     # (3.61) as printed: the stored Farkas certificate re-checked on today's LMI data
     cert = m["printed_3_61"]["certificate"]["check"]
     assert cert["proof"] is True and cert["B_proof"] >= 1e5

@@ -283,7 +283,7 @@ def _printed_data() -> LmiData:
     from . import vehicle_yaw as vy
 
     x_hat = vy.X0 / np.linalg.norm(vy.X0)   # any state: the certificate uses (3.31c) only
-    return lmi_data(vy.css_model(1.0), x_hat, 0, vy.Q1, vy.R)
+    return lmi_data(vy.css_model("printed"), x_hat, 0, vy.Q1, vy.R)
 
 
 def write_printed_certificate(path=None) -> dict:
@@ -345,7 +345,8 @@ READINGS = {
     "printed/CSS": ("as printed, |Delta_i| <= 1, CSS (ZOH corner models, (3.24)-(3.27))", {}),
     "printed/Euler": ("as printed, Euler corner models", {"method": "euler"}),
     "folded-10%": ("the +-10 % ranges folded in: Delta_i = delta_i/0.1 read as delta_i, i.e. "
-                   "0.1 (Cq, Dqu) with |Delta_i| <= 1", {"scale": 0.1}),
+                   "0.1 (Cq, Dqu) with |Delta_i| <= 1 (the case's reading, "
+                   "vehicle_yaw.READING)", {"scale": 0.1}),
     "Dqu-negative": ("Dqu = -[0.3, 0, 0]' (sign)", {"Dqu": -np.array([[0.3], [0.0], [0.0]])}),
     "Dqu-on-beta": ("Dqu = [0, 0.3, 0]' (placement)", {"Dqu": np.array([[0.0], [0.3], [0.0]])}),
     "Dqu-on-r": ("Dqu = [0, 0, 0.3]' (placement)", {"Dqu": np.array([[0.0], [0.0], [0.3]])}),
@@ -364,7 +365,7 @@ def reading_model(name: str) -> PiecewisePolytopicSystem:
 
     Raises
     ------
-    DimensionError
+    ArgumentError
         An unknown reading name.
     """
     from ..discretize import css

@@ -13,13 +13,17 @@ docs/vehicle_yaw.md):
   ``y_ref`` because the first column of ``Ac`` is zero).
 * **Weights**: ``Q1 = diag(1, 0, 0)`` (heading error only; ``Q1 ⪰ 0``), ``R = 1``.
 * **∆ structure**: three scalar blocks (``ni = 1``), matching the diagonal ``Bp, Cq``.
-* **Uncertainty scale**: with (3.61) exactly as printed, (3.31c) is infeasible at every state
-  for our CSS model (the ``Dqu`` input channel together with the β channel; the run records the
-  solver status and bisects the largest feasible scale ``σ*`` of ``(Cq, Dqu)``; a stored
-  Farkas certificate re-checked at every run proves it, and the readings of (3.61) tried
-  are in ``metrics["printed_3_61"]``, see :mod:`lpvctrl.cases.vehicle_readings`). We use
-  ``σ = UNC_SCALE = 0.5``, i.e. ``Cq = 0.5·diag(0, 0.5, 0.1)``, ``Dqu = 0.5·[0.3, 0, 0]ᵀ``,
-  and report how much of the true ±10 % / discretization deviation it covers.
+* **Uncertainty reading** (:data:`READING`): (3.61) as printed with the ±10 % parameter range
+  folded in — ``Cq = 0.1·diag(0, 0.5, 0.1)``, ``Dqu = 0.1·[0.3, 0, 0]ᵀ`` with ``‖∆i‖ ≤ 1`` of
+  (3.21a), i.e. the printed ``Bp, Cq, Dqu`` read per unit of the relative deviations
+  ``δcf, δcr, δJ`` with ``|δ·| ≤ 0.1`` (the text after (3.57)), three scalar blocks for the
+  three uncertain parameters. Read literally (``‖∆i‖ ≤ 1`` on the printed matrices), (3.31c)
+  is infeasible at every state for our CSS model: a stored Farkas certificate re-checked at
+  every run proves it (bounded variables), the run bisects the largest feasible scale ``σ*``
+  of ``(Cq, Dqu)``, and the other readings tried are in ``metrics["printed_3_61"]`` (see
+  :mod:`lpvctrl.cases.vehicle_readings`). The previous choice, ``σ = 0.5`` times the printed
+  ``(Cq, Dqu)``, stays selectable as the reading ``"sigma-0.5"`` (:data:`UNC_READINGS`).
+  The run reports how much of the true ±10 % / discretization deviation each model covers.
 * **Profiles** (Fig. 3.7 is not in the text): ``v(t) = 13.75 − 5.75 cos(2πt/T)`` (8 → 19.5 →
   8 m/s, ``|∆v| ≤ 0.12`` m/s per sample, far below the 3 m/s of the adjacency argument);
   heading reference 0 → 180° (t = 1 s) → 90° (t = 11 s) → 180° (t = 21 s), ``T = 30`` s;
@@ -38,6 +42,7 @@ docs/vehicle_yaw.md):
 
 from __future__ import annotations
 
+import functools
 import itertools
 import time
 from pathlib import Path
@@ -45,7 +50,7 @@ from pathlib import Path
 import numpy as np
 
 from ..discretize import css, zoh
-from ..errors import InfeasibleError, SolverError
+from ..errors import ArgumentError, InfeasibleError, SolverError
 from ..mpc import RobustMPC
 from ..mpc.piecewise import PiecewiseMPC, count_lmis
 from ..sim import Tracking
@@ -68,8 +73,22 @@ BP = np.diag([0.2, 0.2, 1.0])
 CQ = np.diag([0.0, 0.5, 0.1])
 DQU = np.array([[0.3], [0.0], [0.0]])
 BLOCKS = (1, 1, 1)
-#: Scale of (Cq, Dqu) we use (see module docstring).
-UNC_SCALE = 0.5
+#: Range of the relative parameter deviations (text after (3.57)): |δcf|, |δcr|, |δJ| ≤ 0.1.
+PARAM_RANGE = 0.1
+#: The readings of (3.61) the case can run: name → (scale σ of the printed (Cq, Dqu) under
+#: ‖∆i‖ ≤ 1 of (3.21a), description). ``"printed"`` is the literal reading, infeasible in
+#: (3.31c) (the Farkas certificate of :mod:`lpvctrl.cases.vehicle_readings`).
+UNC_READINGS = {
+    "folded-10%": (PARAM_RANGE, "(3.61) as printed per unit of the relative deviations "
+                                "|delta| <= 0.1, normalised: 0.1 (Cq, Dqu), ||Delta_i|| <= 1"),
+    "sigma-0.5": (0.5, "previous choice: 0.5 (Cq, Dqu), ||Delta_i|| <= 1 (an ad-hoc scale "
+                       "below the feasibility boundary of the literal reading)"),
+    "printed": (1.0, "literal: (Cq, Dqu) as printed with ||Delta_i|| <= 1 (infeasible)"),
+}
+#: The case's reading of (3.61) (module docstring, docs/vehicle_yaw.md).
+READING = "folded-10%"
+#: Scale of (Cq, Dqu) of :data:`READING`.
+UNC_SCALE = UNC_READINGS[READING][0]
 X0 = np.array([0.0, 0.01, 0.1])
 Q1 = np.diag([1.0, 0.0, 0.0])
 R = np.array([[1.0]])
@@ -103,15 +122,65 @@ def adjacency(n_cells: int) -> list[tuple[int, int]]:
     return [(i, j) for i in range(n_cells) for j in range(n_cells) if abs(i - j) <= 1]
 
 
-def css_model(unc_scale: float | None = UNC_SCALE) -> PiecewisePolytopicSystem:
-    """CSS piecewise-polytopic model on (3.59) with the uncertainty (3.61) scaled by σ.
+def unc_scale_of(reading: str | float) -> float:
+    """The scale σ of the printed ``(Cq, Dqu)`` of a reading of (3.61).
 
-    ``unc_scale=None`` gives the nominal model without uncertainty.
+    Parameters
+    ----------
+    reading : str or float
+        A name of :data:`UNC_READINGS`, or σ itself (finite, ``> 0``).
+
+    Returns
+    -------
+    float
+        σ.
+
+    Raises
+    ------
+    ArgumentError
+        An unknown reading name, or σ not a finite positive real number.
+    """
+    if isinstance(reading, str):
+        if reading not in UNC_READINGS:
+            raise ArgumentError(f"reading {reading!r} is unknown; known: "
+                                f"{', '.join(UNC_READINGS)}")
+        return UNC_READINGS[reading][0]
+    if isinstance(reading, (bool, np.bool_)) or not isinstance(reading, (int, float,
+                                                                          np.integer,
+                                                                          np.floating)):
+        raise ArgumentError(f"reading must be a name of UNC_READINGS or a scale, got "
+                            f"{type(reading).__name__}")
+    sig = float(reading)
+    if not np.isfinite(sig) or sig <= 0.0:
+        raise ArgumentError(f"reading (the scale of (Cq, Dqu)) must be finite and > 0, got "
+                            f"{sig!r}")
+    return sig
+
+
+def css_model(reading: str | float | None = READING) -> PiecewisePolytopicSystem:
+    """CSS piecewise-polytopic model on (3.59) with the uncertainty (3.61) of a reading.
+
+    Parameters
+    ----------
+    reading : str, float or None
+        A name of :data:`UNC_READINGS` (default :data:`READING`, the folded ±10 %), a scale σ
+        of the printed ``(Cq, Dqu)``, or ``None`` for the nominal model without uncertainty.
+
+    Returns
+    -------
+    PiecewisePolytopicSystem
+        The model; ``Bp`` as printed, ``Cq = σ·CQ``, ``Dqu = σ·DQU``, three scalar blocks.
+
+    Raises
+    ------
+    ArgumentError
+        ``reading`` unknown or not a finite positive scale (:func:`unc_scale_of`).
     """
     part = Partition.grid_1d(V_BREAKS)
     kw = dict(C=np.array([[1.0, 0.0, 0.0]]), transitions=adjacency(part.n_cells))
-    if unc_scale is not None:
-        kw.update(Bp=BP, Cq=unc_scale * CQ, Dqu=unc_scale * DQU, blocks=BLOCKS)
+    if reading is not None:
+        sig = unc_scale_of(reading)
+        kw.update(Bp=BP, Cq=sig * CQ, Dqu=sig * DQU, blocks=BLOCKS)
     return css(lambda v: continuous_model(v), part, TS, **kw)
 
 
@@ -121,11 +190,11 @@ def css_model(unc_scale: float | None = UNC_SCALE) -> PiecewisePolytopicSystem:
 BACKEND = "cvxpy"
 
 
-def make_controller(unc_scale: float = UNC_SCALE, **kw) -> PiecewiseMPC:
+def make_controller(reading: str | float = READING, **kw) -> PiecewiseMPC:
     """The case's :class:`PiecewiseMPC` (Q1, R, |δ| ≤ 0.6981; ``backend`` defaults to
-    :data:`BACKEND`)."""
+    :data:`BACKEND`) on :func:`css_model` of ``reading`` (default :data:`READING`)."""
     kw.setdefault("backend", BACKEND)
-    return PiecewiseMPC(css_model(unc_scale), Q1, R, DELTA_MAX, **kw)
+    return PiecewiseMPC(css_model(reading), Q1, R, DELTA_MAX, **kw)
 
 
 def step_timing(step_times, fresh, n_fallbacks: int, n_ipm: int, ts: float = TS) -> dict:
@@ -346,9 +415,11 @@ _ONE_ATTEMPT = {"CLARABEL": dict(tol_gap_abs=1e-8, tol_gap_rel=1e-8, tol_feas=1e
 def uncertainty_scale_boundary(iters: int) -> dict:
     """Largest σ for which (3.31) with σ·(Cq, Dqu) is certified-feasible at x = [1, 0, 0].
 
-    Bisection on σ ∈ [UNC_SCALE, 1]; the optimal γ of every feasible σ is recorded (it grows
-    without bound as σ approaches the boundary σ*, the sign of a feasible set that shrinks to
-    nothing rather than of a numerical failure).
+    Bisection on σ ∈ [0.5, 1] (0.5: the ``"sigma-0.5"`` reading, feasible; kept as the lower
+    end whatever the case's reading, so the bracket of σ* is comparable between runs); the
+    optimal γ of every feasible σ is recorded (it grows without bound as σ approaches the
+    boundary σ*, the sign of a feasible set that shrinks to nothing rather than of a
+    numerical failure).
     """
     x = np.array([1.0, 0.0, 0.0])
 
@@ -360,7 +431,7 @@ def uncertainty_scale_boundary(iters: int) -> dict:
             return False, _trail(exc), None
 
     ok1, st1, g1 = feasible(1.0)
-    lo, hi, trail = UNC_SCALE, 1.0, []
+    lo, hi, trail = UNC_READINGS["sigma-0.5"][0], 1.0, []
     if not ok1:
         for _ in range(iters):
             mid = 0.5 * (lo + hi)
@@ -371,22 +442,50 @@ def uncertainty_scale_boundary(iters: int) -> dict:
                 sigma_star_lower=lo, sigma_star_upper=hi if not ok1 else 1.0, bisection=trail)
 
 
-def uncertainty_coverage(unc_scale: float = UNC_SCALE) -> dict:
+def uncertainty_coverage(reading: str | float = READING) -> dict:
     """Largest true deviation of ``[A B]`` entries (±10 % parameters + CSS error) vs the model.
 
     The model's bound on an entry ``(r, c)`` of ``Bp ∆ [Cq Dqu]`` is ``Σ_s |Bp[r,s]|·|[Cq
-    Dqu][s,c]|``.
+    Dqu][s,c]|``. ``covered``: every entry is covered; ``modelled_ratio_min``: the smallest
+    ratio bound / true deviation over the entries the model makes uncertain (bound > 0), the
+    measure of (3.61)'s "covers as precisely as possible" on the channels it models.
+
+    Parameters
+    ----------
+    reading : str or float
+        A name of :data:`UNC_READINGS` or the scale σ of the printed ``(Cq, Dqu)``.
+
+    Returns
+    -------
+    dict
+        ``true_worst``, ``model_bound`` (3×4), ``covered``, ``modelled_ratio_min``, ``sigma``.
+
+    Raises
+    ------
+    ArgumentError
+        ``reading`` unknown or not a finite positive scale.
     """
+    sig = unc_scale_of(reading)
+    worst = _true_worst_deviation().copy()
+    model = np.abs(BP) @ np.abs(np.hstack([sig * CQ, sig * DQU]))
+    on = model > 0
+    return dict(true_worst=worst, model_bound=model, sigma=sig,
+                covered=bool(np.all(worst <= model + 1e-12)),
+                modelled_ratio_min=float(np.min(model[on] / np.maximum(worst[on], 1e-300))))
+
+
+@functools.lru_cache(maxsize=1)
+def _true_worst_deviation() -> np.ndarray:
+    """Entry-wise largest ``|[A B]_true − [A B]_CSS|`` over v and the ±10 % corners (cached:
+    891 matrix exponentials, the same for every reading)."""
     pw = css_model(None)
     worst = np.zeros((3, 4))
     for v in np.linspace(V_BREAKS[0], V_BREAKS[-1], 33):
         An, Bn = pw.evaluate([v])
-        for d in itertools.product((-0.1, 0.0, 0.1), repeat=3):
+        for d in itertools.product((-PARAM_RANGE, 0.0, PARAM_RANGE), repeat=3):
             Ad, Bd = zoh(*continuous_model(v, *d), TS)
             worst = np.maximum(worst, np.abs(np.hstack([Ad - An, Bd - Bn])))
-    model = np.abs(BP) @ np.abs(np.hstack([unc_scale * CQ, unc_scale * DQU]))
-    return dict(true_worst=worst, model_bound=model,
-                covered=bool(np.all(worst <= model + 1e-12)))
+    return worst
 
 
 def printed_3_61_entry(quick: bool = False) -> dict:
@@ -459,13 +558,42 @@ def gamma_increases(gamma: np.ndarray, fresh: np.ndarray, k_ranges) -> dict:
                 n_increase_above_1e6_rel=int(np.sum(incs > 1e-6)))
 
 
-def run(out_dir: Path, quick: bool = False) -> CaseResult:
-    """Reproduce 3.5.2: tracking run, theory checks, single-polytope comparison, summary.json."""
+def run(out_dir: Path, quick: bool = False, reading: str = READING) -> CaseResult:
+    """Reproduce 3.5.2: tracking run, theory checks, single-polytope comparison, summary.json.
+
+    Parameters
+    ----------
+    out_dir : Path
+        Directory of ``summary.json`` and the figures (created).
+    quick : bool
+        One 180° step over 4.5 s, no σ* bisection, no readings table, no 512-vertex box.
+    reading : str
+        The reading of (3.61) the controller uses, a name of :data:`UNC_READINGS` other than
+        ``"printed"`` (default :data:`READING`; ``"sigma-0.5"`` reproduces the previous
+        results).
+
+    Returns
+    -------
+    CaseResult
+        Comparisons, metrics, assumptions, figures, timings (also written to ``out_dir``).
+
+    Raises
+    ------
+    ArgumentError
+        ``reading`` unknown, or ``"printed"`` (proved infeasible: nothing to run).
+    """
+    if not isinstance(reading, str) or reading not in UNC_READINGS:
+        raise ArgumentError(f"reading must be one of {', '.join(UNC_READINGS)}, got "
+                            f"{reading!r}")
+    if reading == "printed":
+        raise ArgumentError("reading 'printed' makes (3.31c) infeasible at every state (the "
+                            "Farkas certificate of metrics.printed_3_61): nothing to run")
+    sig_run, reading_text = UNC_READINGS[reading]
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     timings = {}
     t0 = time.perf_counter()
-    mpc = make_controller()
+    mpc = make_controller(reading)
     timings["build_s"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     sim = simulate(mpc, quick)
@@ -484,7 +612,10 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
     model_incr = gamma_increases(mod["gamma"], mod["fresh"], [(0, len(mod["gamma"]))])
     counts = count_lmis(mpc.sys)
     # uncertainty model evidence
-    cov = uncertainty_coverage()
+    cov = uncertainty_coverage(reading)
+    cov_all = {n: {k: uncertainty_coverage(n)[k] for k in ("sigma", "covered",
+                                                           "modelled_ratio_min")}
+               for n in UNC_READINGS}
     t0 = time.perf_counter()
     sig = uncertainty_scale_boundary(iters=0 if quick else 5)
     timings["uncertainty_scale_s"] = time.perf_counter() - t0
@@ -521,9 +652,10 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
         lmi_counts=counts, cells_visited=sorted({int(c) for c in sim["cell"]}),
         velocity_range=[float(sim["v"].min()), float(sim["v"].max())],
         max_dv_per_step=float(np.abs(np.diff(sim["v"])).max()),
-        uncertainty_scale=UNC_SCALE, uncertainty_scale_search=sig,
-        printed_3_61=printed_3_61,
-        uncertainty_coverage=cov, single_polytope=single,
+        uncertainty_reading=reading, uncertainty_scale=sig_run,
+        uncertainty_scale_search=sig, printed_3_61=printed_3_61,
+        uncertainty_coverage=cov, uncertainty_coverage_by_reading=cov_all,
+        single_polytope=single,
         n_solved_steps=int(sim["fresh"].sum()), n_steps=len(sim["fresh"]),
         step_wall_median_solved_s=float(np.median(sim["wall"][sim["fresh"]])),
         step_wall_max_s=float(np.max(sim["wall"])),
@@ -552,12 +684,15 @@ def run(out_dir: Path, quick: bool = False) -> CaseResult:
         "Tracking by regulating e = x - [y_ref, 0, 0]^T (first column of Ac is zero).",
         "Q1 = diag(1, 0, 0), R = 1.",
         "Delta = three scalar blocks (n_i = 1).",
-        f"(3.61) as printed makes (3.31c) infeasible for our CSS model (status: "
-        f"{sig['printed_status'][:120]}); we use sigma = {UNC_SCALE} times (Cq, Dqu) "
-        f"(largest feasible sigma in [{sig['sigma_star_lower']:.3g}, "
-        f"{sig['sigma_star_upper']:.3g}]).",
+        f"Reading of (3.61): {reading!r}, {reading_text}; sigma = {sig_run:g} times the "
+        f"printed (Cq, Dqu). Read literally (||Delta_i|| <= 1 on the printed matrices) (3.61) "
+        f"makes (3.31c) infeasible for our CSS model (status: "
+        f"{sig['printed_status'][:120]}; largest feasible sigma in "
+        f"[{sig['sigma_star_lower']:.3g}, {sig['sigma_star_upper']:.3g}]).",
         "The uncertainty model does not cover the true +-10 % deviations entry-wise "
-        f"(covered = {cov['covered']}); the robustness on the plant is shown by simulation.",
+        f"(covered = {cov['covered']}; on the entries it models, at least "
+        f"{cov['modelled_ratio_min']:.2f} of the true deviation); the robustness on the "
+        "plant is shown by simulation.",
         "v(t) = 13.75 - 5.75 cos(2 pi t / 30) m/s; heading reference 0 -> 180 deg (1 s) -> "
         "90 deg (11 s) -> 180 deg (21 s), 30 s (quick: one 180 deg step, 4.5 s).",
         "dcf = 0.1 sin(2 pi t/7.3), dcr = 0.1 sin(2 pi t/5.1 + 1), dJ = 0.1 cos(2 pi t/9.7).",
