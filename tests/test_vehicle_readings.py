@@ -64,7 +64,7 @@ def test_certificate_is_rejected_for_the_feasible_scale(data_half):
 
 
 def test_certificate_is_rejected_for_the_case_default_reading():
-    # the case runs the folded ±10 % reading; the certificate of the literal reading must not
+    # the case runs the covering reading (σ ≈ 0.754); the literal reading's certificate must not
     # be a proof there (else the stored Z would not distinguish the two readings)
     data = lmi_data(vy.css_model(), vy.X0 / np.linalg.norm(vy.X0), 0, vy.Q1, vy.R)
     chk = check_farkas(data, _fix(_stored_L(), data))

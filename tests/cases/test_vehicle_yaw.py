@@ -34,25 +34,38 @@ def test_css_model_corners_and_adjacency():
     np.testing.assert_allclose(pw.A_corner[0][:, 0], [1.0, 0.0, 0.0], atol=1e-14)
     unc = pw.uncertainty
     assert unc.blocks == (1, 1, 1)
-    np.testing.assert_allclose(unc.Cq, vy.UNC_SCALE * vy.CQ)
+    np.testing.assert_allclose(unc.Cq, vy.unc_scale_of(vy.READING) * vy.CQ)
 
 
-def test_default_model_is_the_folded_10_percent_reading():
-    # reading (a): the printed (3.61) per unit of the relative deviations |δ·| ≤ 0.1,
-    # normalised to ‖∆i‖ ≤ 1 of (3.21a): Bp as printed, 0.1·(Cq, Dqu), no other scale
-    from lpvctrl.cases.vehicle_readings import reading_model
-
-    assert vy.READING == "folded-10%" and vy.UNC_SCALE == vy.PARAM_RANGE == 0.1
+def test_default_model_is_the_covering_reading():
+    # (3.61)'s rule on our CSS model: Bp as printed, σ·(Cq, Dqu) with the smallest σ whose
+    # model bounds the true ±10 %/CSS deviation on every entry it models
+    assert vy.READING == "cover"
+    sig = vy.unc_scale_of("cover")
+    assert sig == vy.covering_scale()
+    assert 0.5 < sig < 0.797         # above the old ad-hoc 0.5, below σ* of the literal data
+    cov = vy.uncertainty_coverage("cover")
+    assert 1.0 <= cov["modelled_ratio_min"] <= 1.0 + 2e-3     # covers, and only just
+    below = vy.uncertainty_coverage(sig * (1 - 2e-3))
+    assert below["modelled_ratio_min"] < 1.0                 # a smaller σ no longer covers
     unc = vy.css_model().uncertainty
     np.testing.assert_array_equal(unc.Bp, vy.BP)
-    np.testing.assert_allclose(unc.Cq, 0.1 * np.diag([0.0, 0.5, 0.1]), rtol=0, atol=1e-15)
-    np.testing.assert_allclose(unc.Dqu, 0.1 * np.array([[0.3], [0.0], [0.0]]), rtol=0,
+    np.testing.assert_allclose(unc.Cq, sig * np.diag([0.0, 0.5, 0.1]), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(unc.Dqu, sig * np.array([[0.3], [0.0], [0.0]]), rtol=0,
                                atol=1e-15)
+    assert unc.blocks == (1, 1, 1)
+    assert vy.make_controller().sys.uncertainty.Cq[1, 1] == pytest.approx(0.5 * sig)
+
+
+def test_folded_reading_is_the_readings_table_row():
+    from lpvctrl.cases.vehicle_readings import reading_model
+
+    assert vy.unc_scale_of("folded-10%") == vy.PARAM_RANGE == 0.1
+    unc = vy.css_model("folded-10%").uncertainty
     ref = reading_model("folded-10%").uncertainty      # the readings table's row (a)
     for a in ("Bp", "Cq", "Dqu"):
         np.testing.assert_array_equal(getattr(unc, a), getattr(ref, a))
     assert unc.blocks == ref.blocks == (1, 1, 1)
-    assert vy.make_controller().sys.uncertainty.Cq[1, 1] == pytest.approx(0.05)
 
 
 def test_previous_and_literal_readings_are_selectable():
@@ -81,7 +94,7 @@ def test_run_rejects_the_literal_and_unknown_readings(tmp_path):
     assert not (tmp_path / "summary.json").exists()
 
 
-def test_folded_reading_is_certified_feasible_at_x0_and_the_first_step():
+def test_default_reading_is_certified_feasible_at_x0_and_the_first_step():
     # (3.31) with (3.42), |δ| ≤ 0.6981, on the default model: a certified solve at the
     # thesis's x0 and at the error right after the 180° step, in the cell of v(0) = 8 m/s
     mpc = vy.make_controller()
@@ -99,7 +112,7 @@ def test_coverage_of_the_readings():
     # the finding documented in docs/vehicle_yaw.md: on the three entries (3.61) makes
     # uncertain, the literal matrices cover the true ±10 %/CSS deviation, the folded ones
     # cover about a tenth of it; no reading covers the r row's ∂r⁺/∂β, ∂r⁺/∂δ entries
-    lit, fold = vy.uncertainty_coverage("printed"), vy.uncertainty_coverage()
+    lit, fold = vy.uncertainty_coverage("printed"), vy.uncertainty_coverage("folded-10%")
     assert lit["modelled_ratio_min"] >= 1.0 > 0.5 > fold["modelled_ratio_min"] > 0.05
     assert not lit["covered"] and not fold["covered"]
     np.testing.assert_allclose(fold["model_bound"], 0.1 * lit["model_bound"], atol=1e-15)
@@ -164,16 +177,16 @@ def test_quick_reproduction(quick_run):
     # every reference step settles, with a reported time
     assert m["all_steps_settled"]
     for s in m["settling"]:
-        assert s["settling_time_s"] is not None and 0 < s["settling_time_s"] < 3.4
+        assert s["settling_time_s"] is not None and 0 < s["settling_time_s"] < 5.0
     assert m["final_heading_error_rad"] < 0.02 * np.pi
     # Theorem 3.6 on the LPV model: the bound γ_k never increases
     assert m["gamma_rel_increase_model"]["pairs"] >= 5
     assert m["gamma_rel_increase_model"]["n_increase_above_1e6_rel"] == 0
     assert m["lmi_counts"]["3.31b+3.31c"] == 27
     assert m["uncertainty_scale_search"]["printed_feasible"] is False
-    assert m["uncertainty_reading"] == "folded-10%" and m["uncertainty_scale"] == 0.1
+    assert m["uncertainty_reading"] == "cover" and m["uncertainty_scale"] == vy.covering_scale()
     assert set(m["uncertainty_coverage_by_reading"]) == set(vy.UNC_READINGS)
-    assert any("'folded-10%'" in a for a in summary["assumptions"])
+    assert any("'cover'" in a for a in summary["assumptions"])
     # (3.61) as printed: the stored Farkas certificate re-checked on today's LMI data
     cert = m["printed_3_61"]["certificate"]["check"]
     assert cert["proof"] is True and cert["B_proof"] >= 1e5

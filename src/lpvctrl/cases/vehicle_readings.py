@@ -345,8 +345,8 @@ READINGS = {
     "printed/CSS": ("as printed, |Delta_i| <= 1, CSS (ZOH corner models, (3.24)-(3.27))", {}),
     "printed/Euler": ("as printed, Euler corner models", {"method": "euler"}),
     "folded-10%": ("the +-10 % ranges folded in: Delta_i = delta_i/0.1 read as delta_i, i.e. "
-                   "0.1 (Cq, Dqu) with |Delta_i| <= 1 (the case's reading, "
-                   "vehicle_yaw.READING)", {"scale": 0.1}),
+                   "0.1 (Cq, Dqu) with |Delta_i| <= 1 (selectable in the case: "
+                   "vehicle_yaw.UNC_READINGS)", {"scale": 0.1}),
     "Dqu-negative": ("Dqu = -[0.3, 0, 0]' (sign)", {"Dqu": -np.array([[0.3], [0.0], [0.0]])}),
     "Dqu-on-beta": ("Dqu = [0, 0.3, 0]' (placement)", {"Dqu": np.array([[0.0], [0.3], [0.0]])}),
     "Dqu-on-r": ("Dqu = [0, 0, 0.3]' (placement)", {"Dqu": np.array([[0.0], [0.0], [0.3]])}),

@@ -13,22 +13,24 @@ docs/vehicle_yaw.md):
   ``y_ref`` because the first column of ``Ac`` is zero).
 * **Weights**: ``Q1 = diag(1, 0, 0)`` (heading error only; ``Q1 ⪰ 0``), ``R = 1``.
 * **∆ structure**: three scalar blocks (``ni = 1``), matching the diagonal ``Bp, Cq``.
-* **Uncertainty reading** (:data:`READING`): (3.61) as printed with the ±10 % parameter range
-  folded in — ``Cq = 0.1·diag(0, 0.5, 0.1)``, ``Dqu = 0.1·[0.3, 0, 0]ᵀ`` with ``‖∆i‖ ≤ 1`` of
-  (3.21a), i.e. the printed ``Bp, Cq, Dqu`` read per unit of the relative deviations
-  ``δcf, δcr, δJ`` with ``|δ·| ≤ 0.1`` (the text after (3.57)), three scalar blocks for the
-  three uncertain parameters. Read literally (``‖∆i‖ ≤ 1`` on the printed matrices), (3.31c)
-  is infeasible at every state for our CSS model: a stored Farkas certificate re-checked at
-  every run proves it (bounded variables), the run bisects the largest feasible scale ``σ*``
-  of ``(Cq, Dqu)``, and the other readings tried are in ``metrics["printed_3_61"]`` (see
-  :mod:`lpvctrl.cases.vehicle_readings`). The previous choice, ``σ = 0.5`` times the printed
-  ``(Cq, Dqu)``, stays selectable as the reading ``"sigma-0.5"`` (:data:`UNC_READINGS`).
-  The run reports how much of the true ±10 % / discretization deviation each model covers.
+* **Uncertainty reading** (:data:`READING` = ``"cover"``): the structure of (3.61) as printed
+  (``Bp = diag(0.2, 0.2, 1)``, ``Cq = diag(0, 0.5, 0.1)``, ``Dqu = [0.3, 0, 0]ᵀ``, three scalar
+  blocks, ``‖∆i‖ ≤ 1`` of (3.21a)) with ``(Cq, Dqu)`` scaled by σ = :func:`covering_scale`
+  ≈ 0.754 — (3.61)'s own defining rule ("covers as precisely as possible the difference
+  between the real plant and the discretized, nominal model") applied to our CSS model: the
+  smallest σ whose model still bounds the true ±10 % / discretization deviation on every entry
+  (3.61) makes uncertain. Read literally (σ = 1) the printed matrices over-cover our model's
+  deviation (ratio ≥ 1.33) and (3.31c) is infeasible at every state: a stored Farkas
+  certificate re-checked at every run proves it (bounded variables), the run bisects the
+  largest feasible scale ``σ*`` of ``(Cq, Dqu)``, and the other readings tried are in
+  ``metrics["printed_3_61"]`` (see :mod:`lpvctrl.cases.vehicle_readings`). The folded ±10 %
+  reading (σ = 0.1) and the previous choice σ = 0.5 stay selectable (:data:`UNC_READINGS`).
+  The run reports how much of the true deviation each model covers.
 * **Profiles** (Fig. 3.7 is not in the text): ``v(t) = 13.75 − 5.75 cos(2πt/T)`` (8 → 19.5 →
   8 m/s, ``|∆v| ≤ 0.12`` m/s per sample, far below the 3 m/s of the adjacency argument);
   heading reference 0 → 180° (t = 1 s) → 90° (t = 11 s) → 180° (t = 21 s), ``T = 30`` s;
   deviations ``δcf = 0.1 sin(2πt/7.3)``, ``δcr = 0.1 sin(2πt/5.1 + 1)``,
-  ``δJ = 0.1 cos(2πt/9.7)``. Quick mode: one 180° step, 4.5 s.
+  ``δJ = 0.1 cos(2πt/9.7)``. Quick mode: one 180° step, 6.5 s.
 * **Plant**: the continuous model with the deviating parameters, integrated exactly (ZOH) over
   10 sub-intervals per sample with ``v`` and the deviations taken at each sub-interval midpoint;
   the controller measures ``v(kTs)``.
@@ -77,8 +79,12 @@ BLOCKS = (1, 1, 1)
 PARAM_RANGE = 0.1
 #: The readings of (3.61) the case can run: name → (scale σ of the printed (Cq, Dqu) under
 #: ‖∆i‖ ≤ 1 of (3.21a), description). ``"printed"`` is the literal reading, infeasible in
-#: (3.31c) (the Farkas certificate of :mod:`lpvctrl.cases.vehicle_readings`).
+#: (3.31c) (the Farkas certificate of :mod:`lpvctrl.cases.vehicle_readings`). The scale of
+#: ``"cover"`` is computed (``None`` here): :func:`covering_scale`.
 UNC_READINGS = {
+    "cover": (None, "(3.61)'s own rule on our CSS model: the smallest scale of the printed "
+                    "(Cq, Dqu) whose Bp Delta [Cq Dqu] still covers the true +-10 % / "
+                    "discretization deviation on every entry it models, ||Delta_i|| <= 1"),
     "folded-10%": (PARAM_RANGE, "(3.61) as printed per unit of the relative deviations "
                                 "|delta| <= 0.1, normalised: 0.1 (Cq, Dqu), ||Delta_i|| <= 1"),
     "sigma-0.5": (0.5, "previous choice: 0.5 (Cq, Dqu), ||Delta_i|| <= 1 (an ad-hoc scale "
@@ -86,9 +92,7 @@ UNC_READINGS = {
     "printed": (1.0, "literal: (Cq, Dqu) as printed with ||Delta_i|| <= 1 (infeasible)"),
 }
 #: The case's reading of (3.61) (module docstring, docs/vehicle_yaw.md).
-READING = "folded-10%"
-#: Scale of (Cq, Dqu) of :data:`READING`.
-UNC_SCALE = UNC_READINGS[READING][0]
+READING = "cover"
 X0 = np.array([0.0, 0.01, 0.1])
 Q1 = np.diag([1.0, 0.0, 0.0])
 R = np.array([[1.0]])
@@ -144,7 +148,8 @@ def unc_scale_of(reading: str | float) -> float:
         if reading not in UNC_READINGS:
             raise ArgumentError(f"reading {reading!r} is unknown; known: "
                                 f"{', '.join(UNC_READINGS)}")
-        return UNC_READINGS[reading][0]
+        sig = UNC_READINGS[reading][0]
+        return covering_scale() if sig is None else sig
     if isinstance(reading, (bool, np.bool_)) or not isinstance(reading, (int, float,
                                                                           np.integer,
                                                                           np.floating)):
@@ -231,7 +236,7 @@ def step_timing(step_times, fresh, n_fallbacks: int, n_ipm: int, ts: float = TS)
 def scenario(quick: bool = False) -> dict:
     """Duration, reference step times and values of the documented scenario."""
     if quick:
-        return dict(T=4.5, period=30.0, steps=[(1.0, np.pi)])
+        return dict(T=6.5, period=30.0, steps=[(1.0, np.pi)])
     return dict(T=30.0, period=30.0, steps=[(1.0, np.pi), (11.0, np.pi / 2), (21.0, np.pi)])
 
 
@@ -488,6 +493,29 @@ def _true_worst_deviation() -> np.ndarray:
     return worst
 
 
+@functools.lru_cache(maxsize=1)
+def covering_scale() -> float:
+    """σ of the reading ``"cover"``: the smallest scale of the printed ``(Cq, Dqu)`` whose
+    uncertainty model covers the true deviation on every entry it models.
+
+    (3.61) is "set so that the uncertainty model covers as precisely as possible the
+    difference between the real plant and the discretized, nominal model". On our CSS model
+    the printed matrices over-cover that difference (:func:`uncertainty_coverage`'s
+    ``modelled_ratio_min`` ≈ 1.33 at σ = 1) and are infeasible in (3.31c); the bound scales
+    linearly in σ, so the precise cover is ``1 / modelled_ratio_min(1)``, rounded up in the
+    third significant digit so that the cover holds after rounding.
+
+    Returns
+    -------
+    float
+        σ (≈ 0.754 for the case's model).
+    """
+    ratio = uncertainty_coverage(1.0)["modelled_ratio_min"]
+    sig = 1.0 / ratio
+    e = np.floor(np.log10(sig)) - 2
+    return float(np.ceil(sig / 10 ** e) * 10 ** e)
+
+
 def printed_3_61_entry(quick: bool = False) -> dict:
     """The ``printed_3_61`` summary entry: the stored Farkas certificate that (3.31c) with
     (3.61) as printed is infeasible, re-checked on LMI data rebuilt now
@@ -566,7 +594,7 @@ def run(out_dir: Path, quick: bool = False, reading: str = READING) -> CaseResul
     out_dir : Path
         Directory of ``summary.json`` and the figures (created).
     quick : bool
-        One 180° step over 4.5 s, no σ* bisection, no readings table, no 512-vertex box.
+        One 180° step over 6.5 s, no σ* bisection, no readings table, no 512-vertex box.
     reading : str
         The reading of (3.61) the controller uses, a name of :data:`UNC_READINGS` other than
         ``"printed"`` (default :data:`READING`; ``"sigma-0.5"`` reproduces the previous
@@ -588,7 +616,7 @@ def run(out_dir: Path, quick: bool = False, reading: str = READING) -> CaseResul
     if reading == "printed":
         raise ArgumentError("reading 'printed' makes (3.31c) infeasible at every state (the "
                             "Farkas certificate of metrics.printed_3_61): nothing to run")
-    sig_run, reading_text = UNC_READINGS[reading]
+    sig_run, reading_text = unc_scale_of(reading), UNC_READINGS[reading][1]
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     timings = {}
@@ -694,7 +722,7 @@ def run(out_dir: Path, quick: bool = False, reading: str = READING) -> CaseResul
         f"{cov['modelled_ratio_min']:.2f} of the true deviation); the robustness on the "
         "plant is shown by simulation.",
         "v(t) = 13.75 - 5.75 cos(2 pi t / 30) m/s; heading reference 0 -> 180 deg (1 s) -> "
-        "90 deg (11 s) -> 180 deg (21 s), 30 s (quick: one 180 deg step, 4.5 s).",
+        "90 deg (11 s) -> 180 deg (21 s), 30 s (quick: one 180 deg step, 6.5 s).",
         "dcf = 0.1 sin(2 pi t/7.3), dcr = 0.1 sin(2 pi t/5.1 + 1), dJ = 0.1 cos(2 pi t/9.7).",
         "Plant: exact ZOH on 10 sub-intervals per sample with v and deviations at the "
         "sub-interval midpoints; the controller measures v(k Ts).",
