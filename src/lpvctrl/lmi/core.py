@@ -53,6 +53,7 @@ CERT_FLOOR = 1e-12
 #: Relative steps above the exact minimum tried by :func:`exact_bound` (geometric ladder).
 BOUND_STEPS = tuple(10.0 ** -k for k in range(12, 3, -1))
 _UNIT_ROUNDOFF = np.finfo(float).eps / 2
+_STEPS = np.array(BOUND_STEPS)
 #: Relative asymmetry tolerated in a numeric LMI before it is symmetrized for the check.
 SYM_TOL = 1e-9
 
@@ -151,26 +152,97 @@ def sym_block_np(blocks: Sequence[Sequence]) -> np.ndarray:
 def _sym_block_np(blocks: Sequence[Sequence]) -> np.ndarray:
     """:func:`sym_block_np` without the argument checks: the kernel the certificates call on
     their own arrays at every on-line step (a NaN there must reach :func:`certify`, which
-    fails it, rather than raise)."""
+    fails it, rather than raise).
+
+    One slice assignment per given block into a zero matrix ``A`` (the diagonal blocks as
+    ``0.5 b``), then ``A + Aᵀ``: an off-diagonal entry is ``b + 0`` (exact), a diagonal-block
+    entry ``0.5 b_ij + 0.5 b_ji`` (exact as ``(b + bᵀ)/2``, no overflow) — the same numbers as
+    assigning every block and its transpose, with half the Python-level operations.
+    """
     n = len(blocks)
-    B = [[np.atleast_2d(np.asarray(blocks[i][j], dtype=float)) for j in range(i + 1)]
-         for i in range(n)]
+    B = []
+    for i in range(n):
+        row = blocks[i]
+        Bi = []
+        for j in range(i + 1):
+            b = row[j]
+            if type(b) is not np.ndarray or b.ndim != 2:  # the assignment converts the dtype
+                b = np.atleast_2d(np.asarray(b, dtype=float))
+            Bi.append(b)
+        B.append(Bi)
     sizes = [B[i][i].shape[0] for i in range(n)]
-    offs = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
-    M = np.empty((offs[-1], offs[-1]))
+    offs = [0] * (n + 1)
+    for i in range(n):
+        offs[i + 1] = offs[i] + sizes[i]
+    A = np.zeros((offs[n], offs[n]))
     for i in range(n):
         oi, ri = offs[i], sizes[i]
+        Bi = B[i]
         for j in range(i + 1):
-            b, oj, cj = B[i][j], offs[j], sizes[j]
+            b, oj, cj = Bi[j], offs[j], sizes[j]
             if b.shape != (ri, cj):
                 raise DimensionError(f"blocks[{i}][{j}] has shape {b.shape}, expected "
                                      f"{(ri, cj)}")
             if i == j:
-                M[oi:oi + ri, oi:oi + ri] = 0.5 * b + 0.5 * b.T  # exact as (b + bᵀ)/2, no overflow
+                A[oi:oi + ri, oi:oi + ri] = 0.5 * b
             else:
-                M[oi:oi + ri, oj:oj + cj] = b
-                M[oj:oj + cj, oi:oi + ri] = b.T
-    return M
+                A[oi:oi + ri, oj:oj + cj] = b
+    return A + A.T
+
+
+def _sym_block_np_many(block_lists: Sequence[Sequence[Sequence]]) -> list[np.ndarray]:
+    """:func:`_sym_block_np` of many block lists, the same numbers, assembled per structure.
+
+    The LMIs of an on-line certificate come in families of one block structure (one per
+    vertex and pair of cells); the Python cost is per block, so the lists with the same block
+    shapes are assembled together: one stacked assignment per block position into a
+    ``(K, n, n)`` array, then ``A + Aᵀ`` once (the entries of :func:`_sym_block_np` exactly).
+    Each returned matrix is a contiguous view of its family's array.
+    """
+    out: list[np.ndarray | None] = [None] * len(block_lists)
+    groups: dict[tuple, list[int]] = {}
+    conv = []
+    for k, blocks in enumerate(block_lists):
+        rows = []
+        sig = []
+        for i in range(len(blocks)):
+            row = blocks[i]
+            r = []
+            for j in range(i + 1):
+                b = row[j]
+                if type(b) is not np.ndarray or b.ndim != 2:
+                    b = np.atleast_2d(np.asarray(b, dtype=float))
+                r.append(b)
+                sig.append(b.shape)
+            rows.append(r)
+        conv.append(rows)
+        groups.setdefault((len(blocks), *sig), []).append(k)
+    for members in groups.values():
+        if len(members) == 1:
+            out[members[0]] = _sym_block_np(conv[members[0]])
+            continue
+        first = conv[members[0]]
+        n = len(first)
+        sizes = [first[i][i].shape[0] for i in range(n)]
+        offs = [0] * (n + 1)
+        for i in range(n):
+            offs[i + 1] = offs[i] + sizes[i]
+        for i in range(n):   # the shapes are the group's: checking the first checks all
+            for j in range(i + 1):
+                if first[i][j].shape != (sizes[i], sizes[j]):
+                    raise DimensionError(f"blocks[{i}][{j}] has shape {first[i][j].shape}, "
+                                         f"expected {(sizes[i], sizes[j])}")
+        A = np.zeros((len(members), offs[n], offs[n]))
+        for i in range(n):
+            oi, ri = offs[i], sizes[i]
+            for j in range(i + 1):
+                oj, cj = offs[j], sizes[j]
+                S = np.array([conv[k][i][j] for k in members])   # np.stack, at C speed
+                A[:, oi:oi + ri, oj:oj + cj] = 0.5 * S if i == j else S
+        A = A + A.transpose(0, 2, 1)
+        for m, k in enumerate(members):
+            out[k] = A[m]
+    return out
 
 
 def lmi_margin(M: np.ndarray) -> float:
@@ -265,6 +337,126 @@ def proven_pd(M: np.ndarray) -> bool:
     return True
 
 
+_CK = None
+
+
+def _ck():
+    """The compiled certificate kernels (numba is imported on first use, so importing this
+    module stays as light as before)."""
+    global _CK
+    if _CK is None:
+        from . import _cert_kernels
+        _CK = _cert_kernels
+    return _CK
+
+
+def _pack(mats: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Square float matrices as one flat row-major vector with offsets and sizes."""
+    sizes = np.array([M.shape[0] for M in mats], dtype=np.int64)
+    offs = np.zeros(sizes.size, dtype=np.int64)
+    if sizes.size > 1:
+        np.cumsum(sizes[:-1] ** 2, out=offs[1:])
+    data = np.concatenate([M.reshape(-1) for M in mats]) if mats else np.zeros(0)
+    return data, offs, sizes
+
+
+def _batch(mats: list[np.ndarray], want_margin: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Proof and margin of square float matrices in one compiled call."""
+    return _batch_packed(*_pack(mats), want_margin)
+
+
+def _batch_packed(data: np.ndarray, offs: np.ndarray, sizes: np.ndarray,
+                  want_margin: bool) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_batch` of packed matrices.
+
+    The blocks the kernel leaves to the reference (diagonal ≤ 0, asymmetric, overflowing,
+    empty, larger than ``MAX_BLOCK``) get :func:`lmi_margin` / :func:`proven_pd` themselves,
+    in order, so every rule and every error of the reference applies unchanged.
+    """
+    ck = _ck()
+    proven, margin, status = ck.certify_blocks(data, offs, sizes, CERT_FLOOR, _UNIT_ROUNDOFF,
+                                               SYM_TOL, want_margin)
+    for k in np.flatnonzero(status == ck.MARGIN_REFERENCE):
+        n, o = int(sizes[k]), int(offs[k])
+        M = data[o:o + n * n].reshape(n, n)
+        if n > ck.MAX_BLOCK:
+            proven[k] = proven_pd(M)
+        if want_margin:
+            margin[k] = lmi_margin(M)
+    return proven, margin
+
+
+def _as_square_list(matrices, name: str) -> list[np.ndarray]:
+    """``matrices`` as a list of square float matrices (NaN/inf kept)."""
+    if isinstance(matrices, (str, bytes, np.ndarray)) or not isinstance(matrices, Sequence):
+        raise ArgumentError(f"{name} must be a list of matrices, got "
+                            f"{type(matrices).__name__}")
+    return [_square(M, f"{name}[{k}]") for k, M in enumerate(matrices)]
+
+
+def proven_pd_batch(matrices: Sequence[np.ndarray]) -> np.ndarray:
+    """:func:`proven_pd` of many matrices in one compiled call.
+
+    The same test, refusal by refusal (non-finite, asymmetric beyond :data:`SYM_TOL`, a
+    diagonal entry ≤ 0, an overflowing scaled entry) and the same arithmetic up to the
+    Cholesky factorization itself, whose inner products are ordered differently from LAPACK's;
+    its backward-error bound, hence the proof, holds for any order (see
+    :mod:`lpvctrl.lmi._cert_kernels`).
+
+    Parameters
+    ----------
+    matrices : list of (n_k, n_k) array_like
+        The matrices (sizes may differ).
+
+    Returns
+    -------
+    (K,) bool ndarray
+        ``proven[k]`` true only when ``matrices[k]`` is proven positive definite.
+
+    Raises
+    ------
+    ArgumentError
+        ``matrices`` not a list.
+    DimensionError
+        A matrix that is not a square real array.
+    """
+    mats = _as_square_list(matrices, "matrices")
+    if not mats:
+        return np.zeros(0, dtype=bool)
+    return _batch(mats, False)[0]
+
+
+def lmi_margin_batch(matrices: Sequence[np.ndarray]) -> np.ndarray:
+    """:func:`lmi_margin` of many matrices in one compiled call.
+
+    The margin is the Jacobi-scaled λmin itself (a Householder reduction and bisection on
+    Sturm counts, to the round-off of the scaled matrix's norm, like ``eigvalsh``), not a
+    bound; matrices with a diagonal entry ≤ 0, an asymmetry or an overflow get
+    :func:`lmi_margin` itself.
+
+    Parameters
+    ----------
+    matrices : list of (n_k, n_k) array_like
+        The matrices (sizes may differ).
+
+    Returns
+    -------
+    (K,) ndarray
+        The margins (``-inf`` for a non-finite matrix).
+
+    Raises
+    ------
+    ArgumentError
+        ``matrices`` not a list, or a matrix asymmetric beyond :data:`SYM_TOL`.
+    DimensionError
+        A matrix that is not a square real array, or an empty one.
+    """
+    mats = _as_square_list(matrices, "matrices")
+    if not mats:
+        return np.zeros(0)
+    return _batch(mats, True)[1]
+
+
 @dataclass
 class Certificate:
     """Proven positive definiteness of named LMIs at a numeric solution.
@@ -309,6 +501,13 @@ class Certificate:
         return f"Certificate(ok={self.ok}, worst={self.worst:.3e} at {self.worst_name!r})"
 
 
+def _check_strict(strict) -> None:
+    """ArgumentError unless ``strict`` is a list of matrix names."""
+    if isinstance(strict, (str, bytes)) or not isinstance(strict, Sequence) or not all(
+            isinstance(k, str) for k in strict):
+        raise ArgumentError(f"strict must be a list of matrix names, got {strict!r}"[:200])
+
+
 def certify(matrices: dict[str, np.ndarray], strict: Sequence[str] = ()) -> Certificate:
     """Certificate of a dict of numeric LMI matrices (see :class:`Certificate`).
 
@@ -325,12 +524,15 @@ def certify(matrices: dict[str, np.ndarray], strict: Sequence[str] = ()) -> Cert
     if not isinstance(matrices, dict) or not all(isinstance(k, str) for k in matrices):
         raise ArgumentError(f"matrices must be a dict {{name: matrix}}, got "
                             f"{type(matrices).__name__}")
-    if isinstance(strict, (str, bytes)) or not isinstance(strict, Sequence) or not all(
-            isinstance(k, str) for k in strict):
-        raise ArgumentError(f"strict must be a list of matrix names, got {strict!r}"[:200])
-    matrices = {k: _square(M, f"matrices[{k!r}]") for k, M in matrices.items()}
-    return Certificate({k: lmi_margin(M) for k, M in matrices.items()},
-                       {k: proven_pd(M) for k, M in matrices.items()}, tuple(strict))
+    _check_strict(strict)
+    names = list(matrices)
+    mats = [_square(M, f"matrices[{k!r}]") for k, M in matrices.items()]
+    if not mats:
+        return Certificate({}, {}, tuple(strict))
+    # one compiled call for every proof and margin (the numpy functions are the reference)
+    proven, margin = _batch(mats, True)
+    return Certificate(dict(zip(names, margin.tolist(), strict=True)),
+                       dict(zip(names, proven.tolist(), strict=True)), tuple(strict))
 
 
 def affine_minimum(M0: np.ndarray, M1: np.ndarray) -> float | None:
@@ -388,6 +590,97 @@ def affine_minimum(M0: np.ndarray, M1: np.ndarray) -> float | None:
     return float(np.linalg.eigvalsh(S)[-1])
 
 
+def _diag_coefficients(es, sizes: Sequence[int], name: str) -> list[np.ndarray]:
+    """Each ``es[k]`` as a finite non-negative vector of length ``sizes[k]``."""
+    out = []
+    for k, (e, n) in enumerate(zip(es, sizes, strict=True)):
+        if not (type(e) is np.ndarray and e.dtype == np.float64):   # the callers' own arrays
+            e = as_real_array(e, f"{name}[{k}]", "vector")
+        if e.shape != (n,):
+            raise DimensionError(f"{name}[{k}] must be a vector of length {n} (the diagonal "
+                                 f"of the coefficient), got shape {e.shape}")
+        out.append(e)
+    flat = np.concatenate(out) if out else np.zeros(0)
+    if not (np.isfinite(flat).all() and (flat >= 0).all()):   # one test for all, then name it
+        for k, e in enumerate(out):
+            if not np.isfinite(e).all():
+                raise DimensionError(f"{name}[{k}] must be finite")
+            if (e < 0).any():
+                raise ArgumentError(f"{name}[{k}] must be ≥ 0 (the coefficient E = diag(e) of "
+                                    "t must be positive semidefinite)")
+    return out
+
+
+def _affine_packed(data, offs, sizes, es: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The compiled :func:`affine_minimum` of packed ``M0`` with diagonal coefficients ``es``;
+    ``(t, status)`` with the status codes of :mod:`lpvctrl.lmi._cert_kernels`."""
+    ck = _ck()
+    eoffs = np.zeros(sizes.size, dtype=np.int64)
+    if sizes.size > 1:
+        np.cumsum(sizes[:-1], out=eoffs[1:])
+    ediag = np.concatenate(es) if es else np.zeros(0)
+    t, status = ck.affine_minima(data, offs, sizes, ediag, eoffs, CERT_FLOOR, _UNIT_ROUNDOFF,
+                                 SYM_TOL, 1e-12)
+    for k in np.flatnonzero(sizes > ck.MAX_BLOCK):   # the kernel's proof stops there
+        n, o = int(sizes[k]), int(offs[k])
+        M0 = data[o:o + n * n].reshape(n, n)
+        if not np.all(np.isfinite(M0)):
+            status[k] = ck.AFFINE_NONFINITE
+            continue
+        try:
+            tk = affine_minimum(M0, M0 + np.diag(es[k]))
+        except np.linalg.LinAlgError:
+            tk, status[k] = np.nan, ck.AFFINE_NO_FACTOR
+        else:
+            status[k] = ck.AFFINE_UNPROVEN if tk is None else ck.AFFINE_OK
+        t[k] = np.nan if tk is None else tk
+    return t, status
+
+
+def affine_minimum_batch(M0s: Sequence[np.ndarray], es: Sequence) -> list[float | None]:
+    """:func:`affine_minimum` of many LMIs ``M0 + t·diag(e)`` in one compiled call.
+
+    The same decisions (``-inf`` for a proven ``t``-free matrix, ``None`` when the ``t``-free
+    part is not proven definite); the Schur complement uses the Cholesky factor of the
+    Jacobi-scaled ``t``-free part (better conditioned than the reference's unscaled one, equal
+    up to round-off). ``None`` also when that proven part has no floating-point factor (the
+    reference raises ``numpy.linalg.LinAlgError`` there).
+
+    Parameters
+    ----------
+    M0s : list of (n_k, n_k) array_like
+        The LMIs at ``t = 0``.
+    es : list of (n_k,) array_like
+        The diagonals of their coefficients ``E_k = diag(e_k) ⪰ 0``.
+
+    Returns
+    -------
+    list of float or None
+        The smallest ``t`` of each LMI (not itself certified: :func:`exact_bound` certifies).
+
+    Raises
+    ------
+    ArgumentError
+        ``M0s``/``es`` not lists of one length, an entry of ``es`` with a negative entry.
+    DimensionError
+        A matrix not square or empty, an ``e`` of the wrong length, a non-finite entry.
+    """
+    mats = _as_square_list(M0s, "M0s")
+    if isinstance(es, (str, bytes, np.ndarray)) or not isinstance(es, Sequence) or len(
+            es) != len(mats):
+        raise ArgumentError(f"es must be a list of {len(mats)} vectors (one per matrix of M0s)")
+    for k, M in enumerate(mats):
+        if M.shape[0] == 0:
+            raise DimensionError(f"M0s[{k}] is empty: an LMI needs at least one row")
+        if not np.all(np.isfinite(M)):
+            raise DimensionError(f"M0s[{k}] must be finite")
+    if not mats:
+        return []
+    data, offs, sizes = _pack(mats)
+    t, status = _affine_packed(data, offs, sizes, _diag_coefficients(es, sizes.tolist(), "es"))
+    return [float(tk) if st == 0 else None for tk, st in zip(t, status, strict=True)]
+
+
 @dataclass
 class Bound:
     """An exact a-posteriori bound (see :func:`exact_bound`).
@@ -408,7 +701,8 @@ class Bound:
 
 
 def exact_bound(build: Callable[[float], dict[str, np.ndarray]], floor: float = 0.0,
-                strict: Sequence[str] = ()) -> Bound | None:
+                strict: Sequence[str] = (),
+                coefficient: dict[str, np.ndarray] | None = None) -> Bound | None:
     """The smallest certified value of a scalar that enters the LMIs affinely.
 
     Parameters
@@ -421,12 +715,30 @@ def exact_bound(build: Callable[[float], dict[str, np.ndarray]], floor: float = 
         Lower limit of ``t`` (e.g. 0 for ``γ²``).
     strict : list of str
         Names that must be among the matrices (passed to :func:`certify`).
+    coefficient : dict, optional
+        ``{name: e}``: the diagonal ``e ≥ 0`` of the coefficient ``E = diag(e)`` of ``t`` in
+        each matrix that depends on ``t`` (the other matrices are ``t``-free). Given, ``build``
+        is called once, at ``t = 0``, and the LMI at ``t`` is ``build(0)[name] + t·diag(e)``
+        — the caller guarantees that this is its LMI (e.g. ``e`` taken from the builder at
+        the zero point of the other decision variables: an LMI is affine in its variables
+        jointly, so the coefficient of ``t`` is the same at every point). The exact minimum,
+        the ladder and the proofs are those of the two-build path, run in compiled batches.
 
     Returns
     -------
     Bound or None
         ``None`` when no ``t`` certifies the point (its ``t``-free part is not proven
         definite, or no step of :data:`BOUND_STEPS` passes).
+
+    Raises
+    ------
+    ArgumentError
+        ``build`` not callable or not returning a non-empty dict of one set of names,
+        ``floor`` not finite, ``strict`` not a list of names, ``coefficient`` not a dict of
+        names of ``build(0)`` with non-negative vectors, a coefficient of ``t`` that is not
+        diagonal ⪰ 0.
+    DimensionError
+        A matrix that is not square, real and finite; a coefficient of the wrong length.
     """
     if not callable(build):
         raise ArgumentError(f"build must be a callable t -> {{name: matrix}}, got "
@@ -434,6 +746,8 @@ def exact_bound(build: Callable[[float], dict[str, np.ndarray]], floor: float = 
     floor = real_number(floor, "floor")
     if not np.isfinite(floor):
         raise ArgumentError(f"floor must be finite, got {floor}")
+    if coefficient is not None:
+        return _exact_bound_diagonal(build, floor, strict, coefficient)
     at0, at1 = build(0.0), build(1.0)
     for t, mats in ((0.0, at0), (1.0, at1)):
         if not isinstance(mats, dict) or not mats:
@@ -476,6 +790,72 @@ def exact_bound(build: Callable[[float], dict[str, np.ndarray]], floor: float = 
         cert = certify(build(t), strict=strict)
         if cert.ok:
             return Bound(float(t), float(t_star), cert)
+    return None
+
+
+def _exact_bound_diagonal(build, floor: float, strict, coefficient) -> Bound | None:
+    """:func:`exact_bound` with the coefficient of ``t`` given: one build, compiled batches.
+
+    The same steps as the two-build path: ``t* = max(floor, max_k t*_k)`` from the exact
+    minima of :func:`affine_minimum_batch` (``None`` if a ``t``-free part is not proven), then
+    the first ``t`` of the ladder at which every matrix is proven, certified with its margins.
+    """
+    _check_strict(strict)
+    at0 = build(0.0)
+    if not isinstance(at0, dict) or not at0 or not all(isinstance(k, str) for k in at0):
+        raise ArgumentError(f"build(0.0) must return a non-empty dict {{name: matrix}}, got "
+                            f"{type(at0).__name__}")
+    if not isinstance(coefficient, dict) or not set(coefficient) <= set(at0):
+        extra = sorted(set(coefficient) - set(at0)) if isinstance(coefficient, dict) else None
+        raise ArgumentError(f"coefficient must be a dict {{name: diagonal}} over the names of "
+                            f"build(0), got {type(coefficient).__name__}"
+                            + (f" with unknown names {extra}"[:200] if extra else ""))
+    names = list(at0)
+    mats = [_square(M, f"build(0)[{k!r}]") for k, M in at0.items()]
+    data, offs, sizes = _pack(mats)
+    if not sizes.all():
+        raise DimensionError(f"build(0)[{names[int(np.argmin(sizes))]!r}] is empty: an LMI "
+                             "needs at least one row")
+    where = {k: i for i, k in enumerate(names)}
+    varying = [where[k] for k in coefficient]
+    given = _diag_coefficients([coefficient[k] for k in coefficient],
+                               [int(sizes[i]) for i in varying], "coefficient")
+    es = [np.zeros(int(n)) for n in sizes]
+    for i, e in zip(varying, given, strict=True):
+        es[i] = e
+    ck = _ck()
+    t, status = _affine_packed(data, offs, sizes, es)
+    bad = np.flatnonzero(status == ck.AFFINE_NONFINITE)
+    if bad.size:
+        raise DimensionError(f"build(0)[{names[bad[0]]!r}] must be finite")
+    if np.any(status != ck.AFFINE_OK):
+        return None
+    t_star = max(floor, float(t.max()))
+    # E as a flat vector: e on the diagonal positions of each block, exact zeros elsewhere, so
+    # data + t·E is entry by entry the reference's M0 + t·diag(e); the t-free blocks are
+    # proven already (t* = −inf), each step proves the others (as the two-build path)
+    E = np.zeros(data.size)
+    for i, e in zip(varying, given, strict=True):
+        o, n = int(offs[i]), int(sizes[i])
+        E[o:o + n * n:n + 1] = e
+    v_offs, v_sizes = offs[varying], sizes[varying]
+    base = max(abs(t_star), np.finfo(float).tiny)
+    first = ck.first_proven_step(data, E, v_offs, v_sizes, t_star, base, _STEPS, CERT_FLOOR,
+                                 _UNIT_ROUNDOFF, SYM_TOL)
+    for si, step in enumerate(BOUND_STEPS):
+        if 0 <= first and si < first:   # refused by the compiled ladder (the same proofs)
+            continue
+        if first == -1:
+            break
+        tv = t_star + step * base
+        data_t = data + tv * E
+        if first == -2 and not _batch_packed(data_t, v_offs, v_sizes, False)[0].all():
+            continue
+        proven, margin = _batch_packed(data_t, offs, sizes, True)
+        if proven.all():   # the same proofs again: always, the margins come with them
+            cert = Certificate(dict(zip(names, margin.tolist(), strict=True)),
+                               dict(zip(names, proven.tolist(), strict=True)), tuple(strict))
+            return Bound(float(tv), float(t_star), cert)
     return None
 
 

@@ -106,7 +106,7 @@ from ..errors import (
 )
 from ..lmi.core import (
     Certificate,
-    _sym_block_np,
+    _sym_block_np_many,
     certify,
     exact_bound,
     solve_verified,
@@ -562,14 +562,50 @@ class PiecewiseMPC:
         family = self._lmi_family(np.asarray(x, dtype=float).reshape(-1, 1), Q[ell], Q, G, Y,
                                   g, lam, X, t, u2, 1.0 / s ** 2)
         out = {}
+        lmis = [name for name, (kind, _) in family.items() if kind == "lmi"]
+        # the block lists assembled together, family by family of one block structure
+        assembled = dict(zip(lmis, _sym_block_np_many([family[n][1] for n in lmis]),
+                             strict=True))
         for name, (kind, val) in family.items():
             if kind == "lmi":
-                out[name] = _sym_block_np(val)
+                out[name] = assembled[name]
             elif kind == "pd":
                 out[name] = np.asarray(val, dtype=float)
             else:
                 out[name] = np.diag(val)
         return out
+
+    def _gamma_coefficient(self, x_hat, ell: int, s: float, vals: dict) -> dict | None:
+        """The diagonal coefficient ``e`` of γ̂ in every LMI that depends on it (cached).
+
+        Every LMI of (3.31) is affine in the decision variables jointly, so
+        ``M(γ̂) = M(0) + γ̂ E`` with the same ``E`` at every point: it is read once from the
+        builders at the zero point of ``Q, G, Y, Λ, X, T̃`` (``E = M(1) − M(0)`` there; the
+        constant terms, x̂ and the bounds cancel exactly) and must be exactly diagonal — the
+        ``γ I`` blocks of (3.31c). ``None`` (the two-build path of
+        :func:`~lpvctrl.lmi.core.exact_bound`) if it is not.
+        """
+        cache = self.__dict__.setdefault("_gamma_coef", {})
+        if "e" not in cache:
+            zero = dict(Q=[np.zeros_like(q) for q in vals["Q"]],
+                        G=[np.zeros_like(gv) for gv in vals["G"]],
+                        Y={p: np.zeros_like(y) for p, y in vals["Y"].items()},
+                        lam={p: np.zeros_like(v) for p, v in vals["lam"].items()},
+                        X={p: np.zeros_like(v) for p, v in vals["X"].items()},
+                        t={k: np.zeros_like(v) for k, v in vals["t"].items()}, g=0.0)
+            at0 = self._numeric_lmis(x_hat, ell, s, g=0.0, vals=zero)
+            at1 = self._numeric_lmis(x_hat, ell, s, g=1.0, vals=zero)
+            coef = {}
+            for name, M0 in at0.items():
+                E = at1[name] - M0
+                e = np.diag(E).copy()
+                if np.any(E - np.diag(e)) or np.any(e < 0):
+                    coef = None
+                    break
+                if np.any(e):
+                    coef[name] = e
+            cache["e"] = coef
+        return cache["e"]
 
     def _strict_names(self) -> tuple[str, ...]:
         return tuple(n for n in self.lmi_names if n.endswith(">0"))
@@ -603,9 +639,11 @@ class PiecewiseMPC:
         if vals is None:
             vals = self._cvxpy_values()
         self._cert_gamma = None
+        coef = self._gamma_coefficient(x_hat, ell, s, vals)
         try:
+            # one build: the LMIs at γ̂ are build(0) + γ̂·diag(e) with e of _gamma_coefficient
             bound = exact_bound(lambda t: self._numeric_lmis(x_hat, ell, s, g=t, vals=vals),
-                                floor=0.0, strict=self._strict_names())
+                                floor=0.0, strict=self._strict_names(), coefficient=coef)
         except np.linalg.LinAlgError:
             bound = None
         if bound is not None:

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ...lmi.core import Certificate, _sym_block_np, certify, exact_bound
+from ...lmi.core import Certificate, _sym_block_np_many, certify, exact_bound
 from .. import constraints as cons
 from ..problem import KothareProblem
 
@@ -383,15 +383,19 @@ class KothareSDP:
             The names that must be among the checked matrices (Q, Λ, T).
         """
         d = self.original
-        mats = {}
+        names, lists = [], []
         if self.initial:
-            mats["initial"] = _sym_block_np(cons.initial_state_blocks(x.reshape(-1, 1), Q))
+            names.append("initial")
+            lists.append(cons.initial_state_blocks(x.reshape(-1, 1), Q))
         fams = [(Y, mv, "")]
         if F_prev is not None:
             fams.append((F_prev @ Q, mv_prev, "_prev"))
         for Yk, m, tag in fams:
             for lmi, blocks in self.family(d, Q, Yk, g, m, True, tag):
-                mats[lmi.name] = _sym_block_np(blocks)
+                names.append(lmi.name)
+                lists.append(blocks)
+        # assembled together, family by family of one block structure (the same numbers)
+        mats = dict(zip(names, _sym_block_np_many(lists), strict=True))
         mats["Q"] = Q
         strict = ["Q"]
         for m, tag in [(mv, "")] + ([(mv_prev, "_prev")] if F_prev is not None else []):
@@ -403,6 +407,39 @@ class KothareSDP:
                     mats[f"t{tag}[{l},{i}]"] = np.diag(t)
                     strict.append(f"t{tag}[{l},{i}]")
         return mats, strict
+
+    def _gamma_coefficient(self, x, Q, Y, mv: Multipliers, Fp, mvp) -> dict | None:
+        """The diagonal coefficient ``e`` of γ in every LMI that depends on it (cached per
+        family set).
+
+        The LMIs of (3.10)/(3.11)/(3.19) are affine in ``Q, Y, γ`` and the multipliers jointly,
+        so ``M(γ) = M(0) + γ E`` with the same ``E`` at every point: it is read once from the
+        builders at the zero point of the other variables (``E = M(1) − M(0)``; the constants
+        cancel exactly) and must be exactly diagonal — the ``γ I`` blocks of (3.10d)/(3.11d).
+        ``None`` (the two-build path of :func:`~lpvctrl.lmi.core.exact_bound`) if it is not.
+        """
+        cache = self.__dict__.setdefault("_gamma_coef", {})
+        key = Fp is None
+        if key not in cache:
+            def zero(m):
+                return None if m is None else Multipliers(
+                    None if m.X is None else np.zeros_like(m.X),
+                    [np.zeros_like(v) for v in m.lam], [[np.zeros_like(v) for v in row]
+                                                        for row in m.t])
+            Qz, Yz = np.zeros_like(Q), np.zeros_like(Y)
+            at0 = self.numeric_lmis(x, Qz, Yz, 0.0, zero(mv), Fp, zero(mvp))[0]
+            at1 = self.numeric_lmis(x, Qz, Yz, 1.0, zero(mv), Fp, zero(mvp))[0]
+            coef = {}
+            for name, M0 in at0.items():
+                E = np.asarray(at1[name], dtype=float) - np.asarray(M0, dtype=float)
+                e = np.diag(E).copy()
+                if np.any(E - np.diag(e)) or np.any(e < 0):
+                    coef = None
+                    break
+                if np.any(e):
+                    coef[name] = e
+            cache[key] = coef
+        return cache[key]
 
     def certify(self, x, Qs, Ys, g, mv: Multipliers, mvp: Multipliers | None,
                 Fp) -> tuple[Certificate, float | None]:
@@ -421,9 +458,11 @@ class KothareSDP:
             The certified bound, ``None`` when no γ certifies the point.
         """
         Q, Y = self.to_original_QY(Qs, Ys)
+        coef = self._gamma_coefficient(x, Q, Y, mv, Fp, mvp)
         try:
+            # one build: the LMIs at γ are build(0) + γ·diag(e) with e of _gamma_coefficient
             bound = exact_bound(lambda t: self.numeric_lmis(x, Q, Y, t, mv, Fp, mvp)[0],
-                                floor=0.0)
+                                floor=0.0, coefficient=coef)
         except np.linalg.LinAlgError:
             bound = None
         if bound is not None:
