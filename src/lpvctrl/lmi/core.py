@@ -611,14 +611,17 @@ def _diag_coefficients(es, sizes: Sequence[int], name: str) -> list[np.ndarray]:
     return out
 
 
-def _affine_packed(data, offs, sizes, es: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """The compiled :func:`affine_minimum` of packed ``M0`` with diagonal coefficients ``es``;
-    ``(t, status)`` with the status codes of :mod:`lpvctrl.lmi._cert_kernels`."""
+def _affine_packed(data, offs, sizes, es: list[np.ndarray] | None,
+                   ediag: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The compiled :func:`affine_minimum` of packed ``M0`` with diagonal coefficients ``es``
+    (or their concatenation ``ediag``); ``(t, status)`` with the status codes of
+    :mod:`lpvctrl.lmi._cert_kernels`."""
     ck = _ck()
     eoffs = np.zeros(sizes.size, dtype=np.int64)
     if sizes.size > 1:
         np.cumsum(sizes[:-1], out=eoffs[1:])
-    ediag = np.concatenate(es) if es else np.zeros(0)
+    if ediag is None:
+        ediag = np.concatenate(es) if es else np.zeros(0)
     t, status = ck.affine_minima(data, offs, sizes, ediag, eoffs, CERT_FLOOR, _UNIT_ROUNDOFF,
                                  SYM_TOL, 1e-12)
     for k in np.flatnonzero(sizes > ck.MAX_BLOCK):   # the kernel's proof stops there
@@ -627,8 +630,9 @@ def _affine_packed(data, offs, sizes, es: list[np.ndarray]) -> tuple[np.ndarray,
         if not np.all(np.isfinite(M0)):
             status[k] = ck.AFFINE_NONFINITE
             continue
+        ek = ediag[eoffs[k]:eoffs[k] + n]
         try:
-            tk = affine_minimum(M0, M0 + np.diag(es[k]))
+            tk = affine_minimum(M0, M0 + np.diag(ek))
         except np.linalg.LinAlgError:
             tk, status[k] = np.nan, ck.AFFINE_NO_FACTOR
         else:
@@ -820,11 +824,14 @@ def _exact_bound_diagonal(build, floor: float, strict, coefficient) -> Bound | N
     varying = [where[k] for k in coefficient]
     given = _diag_coefficients([coefficient[k] for k in coefficient],
                                [int(sizes[i]) for i in varying], "coefficient")
-    es = [np.zeros(int(n)) for n in sizes]
+    # the diagonals of every block, concatenated (zeros for the t-free ones)
+    starts = np.zeros(sizes.size + 1, dtype=np.int64)
+    np.cumsum(sizes, out=starts[1:])
+    ediag = np.zeros(int(starts[-1]))
     for i, e in zip(varying, given, strict=True):
-        es[i] = e
+        ediag[starts[i]:starts[i + 1]] = e
     ck = _ck()
-    t, status = _affine_packed(data, offs, sizes, es)
+    t, status = _affine_packed(data, offs, sizes, None, ediag)
     bad = np.flatnonzero(status == ck.AFFINE_NONFINITE)
     if bad.size:
         raise DimensionError(f"build(0)[{names[bad[0]]!r}] must be finite")
