@@ -196,8 +196,10 @@ def test_affine_minimum_batch_arguments():
         affine_minimum_batch([np.eye(2)], [np.array([1.0, -1.0])])
     with pytest.raises(DimensionError, match=r"es\[0\] must be a vector of length 2"):
         affine_minimum_batch([np.eye(2)], [np.ones(3)])
-    with pytest.raises(ArgumentError, match="es must be a list of 1"):
+    with pytest.raises(DimensionError, match="es must hold 1 vectors"):
         affine_minimum_batch([np.eye(2)], [])
+    with pytest.raises(ArgumentError, match="es must be a list of vectors"):
+        affine_minimum_batch([np.eye(2)], np.ones((1, 2)))
     with pytest.raises(DimensionError, match=r"M0s\[0\] is empty"):
         affine_minimum_batch([np.zeros((0, 0))], [np.zeros(0)])
     with pytest.raises(ArgumentError, match="matrices must be a list"):

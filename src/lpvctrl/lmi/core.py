@@ -665,14 +665,17 @@ def affine_minimum_batch(M0s: Sequence[np.ndarray], es: Sequence) -> list[float 
     Raises
     ------
     ArgumentError
-        ``M0s``/``es`` not lists of one length, an entry of ``es`` with a negative entry.
+        ``M0s``/``es`` not lists, an entry of ``es`` with a negative entry.
     DimensionError
-        A matrix not square or empty, an ``e`` of the wrong length, a non-finite entry.
+        ``es`` and ``M0s`` of different lengths, a matrix not square or empty, an ``e`` of the
+        wrong length, a non-finite entry.
     """
     mats = _as_square_list(M0s, "M0s")
-    if isinstance(es, (str, bytes, np.ndarray)) or not isinstance(es, Sequence) or len(
-            es) != len(mats):
-        raise ArgumentError(f"es must be a list of {len(mats)} vectors (one per matrix of M0s)")
+    if isinstance(es, (str, bytes, np.ndarray)) or not isinstance(es, Sequence):
+        raise ArgumentError(f"es must be a list of vectors, got {type(es).__name__}")
+    if len(es) != len(mats):
+        raise DimensionError(f"es must hold {len(mats)} vectors (one per matrix of M0s), got "
+                             f"{len(es)}")
     for k, M in enumerate(mats):
         if M.shape[0] == 0:
             raise DimensionError(f"M0s[{k}] is empty: an LMI needs at least one row")
