@@ -586,7 +586,8 @@ class PiecewiseMPC:
         :func:`~lpvctrl.lmi.core.exact_bound`) if it is not.
         """
         cache = self.__dict__.setdefault("_gamma_coef", {})
-        if "e" not in cache:
+        key = self.lmi_names   # the structure of the LMIs (rebuilt with the problem)
+        if key not in cache:
             zero = dict(Q=[np.zeros_like(q) for q in vals["Q"]],
                         G=[np.zeros_like(gv) for gv in vals["G"]],
                         Y={p: np.zeros_like(y) for p, y in vals["Y"].items()},
@@ -604,8 +605,8 @@ class PiecewiseMPC:
                     break
                 if np.any(e):
                     coef[name] = e
-            cache["e"] = coef
-        return cache["e"]
+            cache[key] = coef
+        return cache[key]
 
     def _strict_names(self) -> tuple[str, ...]:
         return tuple(n for n in self.lmi_names if n.endswith(">0"))
