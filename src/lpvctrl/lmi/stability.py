@@ -62,8 +62,26 @@ def affine_vertices(A0, terms: Sequence, bounds: Sequence[tuple[float, float]] |
         Box of ρ: all ``2^p`` corners are returned.
     points : (n_points, p) array, optional
         Vertices of a general polytope of ρ instead of a box.
+
+    Returns
+    -------
+    list of arrays
+        ``A(ρ)`` at every corner of the box or at every point, in that order.
+
+    Raises
+    ------
+    DimensionError
+        ``A0`` not a square real finite matrix, a term of another shape, bounds or points of
+        the wrong size, or vertices that overflow.
+    ArgumentError
+        Both or neither of ``bounds`` and ``points`` given, or a list argument of the wrong
+        kind.
     """
     A0 = as_matrix(A0, "A0")
+    if A0.shape[0] != A0.shape[1]:
+        # A(ρ) is a system matrix: its vertices feed the stability LMIs of this module
+        raise DimensionError(f"A0 must be square (the system matrix A(ρ)), got shape "
+                             f"{A0.shape}")
     terms = _matrix_list(terms, "terms")
     terms = [as_matrix(t, f"terms[{k}]", A0.shape) for k, t in enumerate(terms)]
     if (bounds is None) == (points is None):
