@@ -350,6 +350,15 @@ def _ck():
     return _CK
 
 
+def warm_up_certificate() -> None:
+    """Load the compiled certificate kernels (numba's on-disk cache, or compile them) now.
+
+    The first certificate of a process otherwise carries that cost (about a second: numba's
+    import and the cache load) into a timed on-line step; the MPC constructors call this.
+    """
+    _ck().warm_up()
+
+
 def _pack(mats: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Square float matrices as one flat row-major vector with offsets and sizes."""
     sizes = np.array([M.shape[0] for M in mats], dtype=np.int64)

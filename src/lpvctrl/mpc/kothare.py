@@ -68,7 +68,7 @@ from ..errors import (
     NotInitializedError,
     SolverError,
 )
-from ..lmi.core import Certificate, SolveReport, solve_verified, solver_path
+from ..lmi.core import Certificate, SolveReport, solve_verified, solver_path, warm_up_certificate
 from ..lmi.ipm import solve_lmi
 from ..lmi.ipm import warm_up as warm_up_ipm
 from ..sim import StepRecord
@@ -323,6 +323,8 @@ class RobustMPC:
         if self._dense is not None:
             # compile (or load) the IPM kernels now, not inside the first timed solve
             warm_up_ipm()
+        # the certificate runs after every solve, on either backend
+        warm_up_certificate()
         self._last_gamma = None
 
     # -- the problem's description ------------------------------------------------------

@@ -111,6 +111,7 @@ from ..lmi.core import (
     exact_bound,
     solve_verified,
     sym_block,
+    warm_up_certificate,
 )
 from ..lmi.ipm import USABLE as IPM_USABLE
 from ..lmi.ipm import solve_lmi
@@ -385,6 +386,8 @@ class PiecewiseMPC:
             self._dense = PiecewiseDense(self)
             # compile (or load) the IPM kernels now, not inside the first timed solve
             warm_up_ipm()
+        # the certificate runs after every solve, on either backend
+        warm_up_certificate()
         self._ipm_time = 0.0
         self._last_z = None
         #: Solves answered by the dense IPM / by the cvxpy fallback after an IPM attempt
