@@ -7,7 +7,7 @@ import pytest
 
 from lpvctrl.errors import ArgumentError, DimensionError, InfeasibleError, NotInSetError
 from lpvctrl.lmi import certify
-from lpvctrl.mpc.piecewise import SCALE_FLOOR, FaultEvent, PiecewiseMPC, count_lmis
+from lpvctrl.mpc.piecewise import BOUND_SCALE_FLOOR, FaultEvent, PiecewiseMPC, count_lmis
 from lpvctrl.systems import Partition, PiecewisePolytopicSystem
 
 U_MAX = 1.0
@@ -292,8 +292,8 @@ def test_gamma_is_the_exact_certified_bound(mpc):
     sol = mpc.solve(x, 1)
     assert sol.certificate.ok
     assert sol.gamma <= sol.gamma_solver * (1 + 1e-6)
-    nrm = float(np.linalg.norm(x))
-    s = max(nrm, SCALE_FLOOR * float(np.min(mpc.u_max)))
+    s = float(np.linalg.norm(x))
+    sb = max(s, BOUND_SCALE_FLOOR * float(np.min(mpc.u_max)))
     g_hat = sol.gamma / s ** 2
-    assert certify(mpc._numeric_lmis(x / s, 1, s, g=g_hat)).ok
-    assert not certify(mpc._numeric_lmis(x / s, 1, s, g=0.999 * g_hat)).ok
+    assert certify(mpc._numeric_lmis(x / s, 1, s, g=g_hat, sb=sb)).ok
+    assert not certify(mpc._numeric_lmis(x / s, 1, s, g=0.999 * g_hat, sb=sb)).ok

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from lpvctrl.errors import ArgumentError, InfeasibleError
 from lpvctrl.lmi.ipm import IPMResult
-from lpvctrl.mpc.piecewise import IPM_MIN_STATE, PiecewiseMPC
+from lpvctrl.mpc.piecewise import BOUND_SCALE_FLOOR, PiecewiseMPC
 from lpvctrl.systems import Partition, PiecewisePolytopicSystem
 
 U_MAX = 1.0
@@ -69,7 +69,6 @@ def test_ipm_matches_clarabel_on_random_states(pair):
     rng = np.random.default_rng(7)
     n_ipm0 = ipm.n_ipm
     worst = 0.0
-    n_floor = 0
     for _ in range(100):
         # states over three decades of size inside the feasible region (the normalization
         # x̂ = x/s is exercised)
@@ -77,26 +76,38 @@ def test_ipm_matches_clarabel_on_random_states(pair):
         ell = int(rng.integers(2))
         a, _, rel = _agree(ipm, ref, x, ell)
         worst = max(worst, rel)
-        below = np.linalg.norm(x) < IPM_MIN_STATE * U_MAX
-        n_floor += below
-        assert a.solver == "CLARABEL" if below else a.solver in ("IPM", "CLARABEL")
+        assert a.solver in ("IPM", "CLARABEL")
     assert worst <= GAMMA_RTOL, worst
-    # the fast path answered (almost) every solve above the normalization floor; the rest
-    # fell back, certified
-    assert ipm.n_ipm - n_ipm0 >= 95 - n_floor
+    # the fast path answered (almost) every solve, small states included; the rest fell
+    # back, certified
+    assert ipm.n_ipm - n_ipm0 >= 95
 
 
-def test_small_states_go_to_clarabel():
-    """‖x‖ < IPM_MIN_STATE·u_max: the IPM's certified γ is suboptimal there (3e-3 relative on
-    the vehicle at ‖x‖ = 1e-4), so the cvxpy path answers, counted and logged."""
+def test_small_states_are_solved_at_the_bound_floor():
+    """‖x‖ < BOUND_SCALE_FLOOR·u_max: the IPM answers with the bounds of that scale (tighter
+    and inactive there), certified on the true problem; its γ is the optimum of the problem
+    at the floor's bounds (Clarabel there) and within GAMMA_RTOL of Clarabel on the true
+    bounds too, down to ‖x‖ = 1e-9."""
     ipm, ref = _pair()
-    x = np.array([3e-4, -2e-4])
-    a, _, rel = _agree(ipm, ref, x, 1)
-    assert a.solver == "CLARABEL" and rel <= GAMMA_RTOL
-    assert ipm.n_fallbacks == 1 and ipm.n_ipm == 0
-    assert "IPM_MIN_STATE" in ipm.ipm_log[-1]
-    b, _, _ = _agree(ipm, ref, 100 * x, 1)   # above the threshold: the IPM again
-    assert b.solver == "IPM" and ipm.n_ipm == 1
+    for x in (np.array([3e-4, -2e-4]), np.array([-2e-6, 1e-6]), np.array([4e-10, 7e-10])):
+        assert np.linalg.norm(x) < BOUND_SCALE_FLOOR * U_MAX
+        sol = ipm.solve(x, 1)
+        assert sol.solver == "IPM" and sol.certificate.ok
+        s = float(np.linalg.norm(x))
+        sb = BOUND_SCALE_FLOOR * U_MAX
+        # the proof holds for the true bounds too: the LMIs at (u_max/s)² ⪰ those at (u_max/sb)²
+        g_hat = sol.gamma / s ** 2
+        vals = ipm._dense.values(ipm._last_z)
+        assert ipm.certify_current(x / s, 1, s, vals=vals).ok
+        assert ipm.certify_current(x / s, 1, s, vals=vals, sb=sb).ok
+        assert ipm._cert_gamma <= g_hat * (1 + 1e-12)
+        # Clarabel on the floor's bounds (the same normalized problem): the optimum
+        ref.x_par.value, ref.sel_par.value = x / s, np.eye(ref.sys.n_cells)[1]
+        ref.u2_par.value, ref.is2_par.value = (U_MAX / sb) ** 2, 1.0 / sb ** 2
+        ref.problem.solve(solver="CLARABEL")
+        g_ref = s ** 2 * float(ref.gv.value)
+        assert abs(sol.gamma - g_ref) <= GAMMA_RTOL * g_ref, (x, sol.gamma, g_ref)
+    assert ipm.n_fallbacks == 0 and ipm.n_ipm == 3
 
 
 def test_ipm_output_constraint_and_componentwise_bound(pair_y):

@@ -47,16 +47,21 @@ Decisions where the thesis is silent (also in docs/piecewise_mpc.md)
 * **Build once**: one cvxpy problem; ``x``, the one-hot selector of ``Q_ℓ`` in (3.31b) and the
   normalized bounds are Parameters (DPP), so a new sample re-solves without
   re-canonicalization.
-* **Normalization**: the SDP is solved at ``x̂ = x/s``, ``s = max(‖x‖₂, SCALE_FLOOR·u_max)``.
+* **Normalization**: the SDP is solved at ``x̂ = x/s``, ``s = ‖x‖₂``.
   With ``(Q, G, Y, Λ, T̃, γ) = s²·(Q̂, Ĝ, Ŷ, Λ̂, T̂, γ̂)`` every LMI is congruent to the original
   one up to a positive factor, the bounds become ``u_max/s`` and ``y_max/s``, and the gains
   ``F = Y G⁻¹`` are unchanged; the Jacobi-scaled certificate margins are identical. Without it
-  the problem is badly scaled both at tiny and at large states. A state with
-  ``‖x‖ ≤ x_tol`` keeps the last certified solution (``u = F x ≈ 0``).
+  the problem is badly scaled both at tiny and at large states. For small states the bounds
+  are evaluated at ``s_b = max(s, BOUND_SCALE_FLOOR·min(u_max))`` instead of ``s``: the bounds
+  ``u_max/s_b ≤ u_max/s`` (and ``y_max/s_b``) are *tighter*, and they enter the LMIs only as
+  ``+(u_max/s)²·I``, ``+(1/s²)·I`` on diagonal blocks, so a point that is certified with them
+  satisfies the true LMIs too; it is optimal whenever they are inactive, which is what makes
+  a state small (measured on the vehicle case: within 4e-5 of Clarabel's optimum of the same
+  problem, where Clarabel on the true bounds ``(u_max/s)² ≥ 10⁴`` returned γ up to 135× too
+  large). A state with ``‖x‖ ≤ x_tol`` keeps the last certified solution (``u = F x ≈ 0``).
 * **Backends**: ``backend="ipm"`` solves with the dense IPM on the LMI data of the same
   family (evaluated at unit vectors once) and falls back to the cvxpy path below whenever its
-  point is not certified, and for small states (``‖x‖ < IPM_MIN_STATE·min(u_max)``, where
-  the IPM's certified γ is measurably suboptimal); both count in ``n_fallbacks``.
+  point is not certified (counted in ``n_fallbacks``).
   ``backend="cvxpy"`` (default) runs the cvxpy path only.
 * **Solver ladder**: Clarabel at 1e-8, then without chordal decomposition, then with a looser
   gap and more regularization (each attempt certified); all failing = a fault.
@@ -124,8 +129,11 @@ from .piecewise_dense import PiecewiseDense
 #: Margin imposed inside the normalized SDP (``M ⪰ margin·I``); the normalized problem is
 #: O(1)-scaled, so this absolute margin absorbs the solver's inaccuracy before the certificate.
 PW_MARGIN = 1e-6
-#: Normalization floor: ``s ≥ SCALE_FLOOR·min(u_max)`` keeps ``(u_max/s)² ≤ 1e6``.
-SCALE_FLOOR = 1e-3
+#: The normalized bounds are evaluated at ``s_b = max(‖x‖, BOUND_SCALE_FLOOR·min(u_max))``:
+#: ``(u_max/s_b)² ≤ 1e4`` keeps the (3.42)/(3.43) data O(1) for every state (module docstring).
+BOUND_SCALE_FLOOR = 1e-2
+#: Smallest state scale ``s`` (``s² ≥ 1e-300`` stays a normal float: γ = s²·γ̂ is exact).
+STATE_SCALE_MIN = 1e-150
 #: First-attempt solver options (moderate accuracy; the certificate decides).
 _FAST_OPTS = {"CLARABEL": dict(tol_gap_abs=1e-8, tol_gap_rel=1e-8, tol_feas=1e-8, max_iter=200)}
 #: Retry ladder after a failed/uncertified first attempt (measured on the vehicle case: a
@@ -137,10 +145,6 @@ _RETRY_OPTS = (
                       static_regularization_constant=1e-7)},
 )
 
-#: ``backend="ipm"`` answers only states with ``‖x‖ ≥ IPM_MIN_STATE·min(u_max)``; smaller ones
-#: go to the cvxpy path (counted as fallbacks): there the IPM's certified γ is suboptimal
-#: (measured 1e-4 … 8e-2 relative on the vehicle case; ≤ 5e-6 above this threshold).
-IPM_MIN_STATE = 1e-2
 #: Tolerances of the dense IPM fast path (equilibrated problem; the certificate decides
 #: feasibility, these how close γ is to its minimum).
 IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-8, tol_feas=1e-8, max_iter=60)
@@ -546,7 +550,8 @@ class PiecewiseMPC:
                     g=float(self.gv.value))
 
     def _numeric_lmis(self, x: np.ndarray, ell: int, s: float = 1.0,
-                      g: float | None = None, vals: dict | None = None) -> dict[str, np.ndarray]:
+                      g: float | None = None, vals: dict | None = None,
+                      sb: float | None = None) -> dict[str, np.ndarray]:
         """Every LMI of the problem rebuilt in numpy from the variable values.
 
         ``x`` is the normalized state x̂ and ``s`` the scale of :meth:`solve` (``x = s·x̂``);
@@ -555,15 +560,18 @@ class PiecewiseMPC:
         solver's γ̂ (the LMIs are affine in it: the ``γ I`` blocks of (3.31c)). The blocks come
         from :meth:`_lmi_family`, the code that built the cvxpy problem. ``vals`` (the form
         of :meth:`_cvxpy_values`) replaces the cvxpy variables' values (the dense IPM's point).
+        ``sb`` is the scale the bounds are evaluated at (default ``s``; :meth:`solve` passes
+        ``max(s, BOUND_SCALE_FLOOR·min(u_max))``: tighter bounds, see the module docstring).
         """
         if vals is None:
             vals = self._cvxpy_values()
         Q, G, Y, lam, X, t = (vals[k] for k in ("Q", "G", "Y", "lam", "X", "t"))
         g = float(vals["g"]) if g is None else float(g)
+        sb = s if sb is None else sb
         # exactly the parameter values solve() sets for this scale
-        u2 = (np.asarray(self.u_max) / s) ** 2
+        u2 = (np.asarray(self.u_max) / sb) ** 2
         family = self._lmi_family(np.asarray(x, dtype=float).reshape(-1, 1), Q[ell], Q, G, Y,
-                                  g, lam, X, t, u2, 1.0 / s ** 2)
+                                  g, lam, X, t, u2, 1.0 / sb ** 2)
         out = {}
         lmis = [name for name, (kind, _) in family.items() if kind == "lmi"]
         # the block lists assembled together, family by family of one block structure
@@ -615,7 +623,7 @@ class PiecewiseMPC:
         return tuple(n for n in self.lmi_names if n.endswith(">0"))
 
     def certify_current(self, x_hat, ell: int, s: float = 1.0,
-                        vals: dict | None = None) -> Certificate:
+                        vals: dict | None = None, sb: float | None = None) -> Certificate:
         """Certificate of the variables' current values at x̂, cell ``ell`` and scale ``s``.
 
         The cost bound is exact: with ``Q, G, Y, Λ, X, T̃`` fixed every LMI is affine in γ̂, so
@@ -633,6 +641,10 @@ class PiecewiseMPC:
             The scale ``s = ‖x‖₂`` of the normalization.
         vals : dict, optional
             Variable values to certify (default: the cvxpy variables').
+        sb : float, optional
+            The scale the bounds are evaluated at, ``≥ s`` (default ``s``). A larger ``sb``
+            certifies tighter bounds ``u_max/sb``, ``y_max/sb``; they enter the LMIs as
+            ``+(u_max/sb)²·I`` and ``+(1/sb²)·I`` only, so the proof holds for ``s`` too.
 
         Returns
         -------
@@ -646,14 +658,15 @@ class PiecewiseMPC:
         coef = self._gamma_coefficient(x_hat, ell, s, vals)
         try:
             # one build: the LMIs at γ̂ are build(0) + γ̂·diag(e) with e of _gamma_coefficient
-            bound = exact_bound(lambda t: self._numeric_lmis(x_hat, ell, s, g=t, vals=vals),
+            bound = exact_bound(lambda t: self._numeric_lmis(x_hat, ell, s, g=t, vals=vals,
+                                                             sb=sb),
                                 floor=0.0, strict=self._strict_names(), coefficient=coef)
         except np.linalg.LinAlgError:
             bound = None
         if bound is not None:
             self._cert_gamma = bound.value
             return bound.certificate
-        return certify(self._numeric_lmis(x_hat, ell, s, vals=vals),
+        return certify(self._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb),
                        strict=self._strict_names())
 
     def solve(self, x, ell: int) -> PiecewiseSolution:
@@ -663,7 +676,9 @@ class PiecewiseMPC:
         ``(Q, G, Y, Λ, T̃, γ) = s²·(Q̂, Ĝ, Ŷ, Λ̂, T̂, γ̂)`` maps (3.31b), (3.31c) onto themselves
         (at x̂) and turns the bounds into ``u_max/s`` and ``y_max/s``. The gains
         ``F = Ŷ Ĝ⁻¹`` are unchanged; the problem stays well scaled for tiny and for large
-        states. At ``x = 0`` the problem is solved at ``x̂ = e₁`` (any such solution is
+        states. Below ``BOUND_SCALE_FLOOR·min(u_max)`` the bounds are those of that scale
+        (tighter, inactive there; certified on the true problem by monotonicity, module
+        docstring). At ``x = 0`` the problem is solved at ``x̂ = e₁`` (any such solution is
         feasible at 0).
 
         Parameters
@@ -695,24 +710,19 @@ class PiecewiseMPC:
         K = self.sys.n_cells
         nrm = float(np.linalg.norm(x))
         if nrm > 0:
-            s = max(nrm, SCALE_FLOOR * float(np.min(self.u_max)))
+            s = max(nrm, STATE_SCALE_MIN)
             x_hat = x / s
         else:
             s, x_hat = 1.0, np.eye(self.nx)[0]
-        u2 = (np.asarray(self.u_max) / s) ** 2
+        # small states: the bounds of the scale sb (tighter, inactive there). At the true
+        # (u_max/s)² (up to 1e300) the equilibrated (3.42) blocks lose the digits of
+        # G + Gᵀ − Q: the IPM's certified γ was 1e-4…8e-2 above the optimum and Clarabel's up
+        # to 135× (vehicle case, ‖x‖ ≤ 1e-4·u_max)
+        sb = max(s, BOUND_SCALE_FLOOR * float(np.min(self.u_max)))
+        u2 = (np.asarray(self.u_max) / sb) ** 2
         if self._dense is not None:
             self._ipm_time = 0.0
-            small = IPM_MIN_STATE * float(np.min(self.u_max))
-            if nrm < small:
-                # small states: (u_max/s)² is large (up to 1e6) and the equilibrated (3.42)
-                # blocks lose the digits of G + Gᵀ − Q; the IPM's certified γ is then
-                # measurably above the optimum (1e-4 relative at ‖x‖ ≈ 1e-3·u_max, 3e-3 at
-                # 1e-4·u_max, 8e-2 along the vehicle loops, docs/benchmarks.md): Clarabel answers
-                sol = None
-                self.ipm_log.append(f"‖x‖ = {nrm:.3g} < {small:.3g} (IPM_MIN_STATE·u_max): "
-                                    "cvxpy path")
-            else:
-                sol = self._solve_ipm(x, x_hat, ell, s, u2)
+            sol = self._solve_ipm(x, x_hat, ell, s, u2, sb)
             if sol is not None:
                 return sol
             self.n_fallbacks += 1
@@ -721,12 +731,12 @@ class PiecewiseMPC:
         sel[int(ell)] = 1.0
         self.sel_par.value = sel
         self.u2_par.value = u2
-        self.is2_par.value = 1.0 / s ** 2
+        self.is2_par.value = 1.0 / sb ** 2
         rep = None
         for k, opts in enumerate(self._attempt_opts):
             try:
                 rep = solve_verified(self.problem,
-                                     lambda: self.certify_current(x_hat, int(ell), s),
+                                     lambda: self.certify_current(x_hat, int(ell), s, sb=sb),
                                      solvers=self.solvers, what="piecewise MPC (3.31)",
                                      solver_opts=opts)
                 break
@@ -755,7 +765,7 @@ class PiecewiseMPC:
         """One dense IPM solve (a seam: the tests replace it to exercise the fallback)."""
         return solve_lmi(c, blocks, z0=z0, **IPM_OPTS)
 
-    def _solve_ipm(self, x, x_hat, ell, s, u2) -> PiecewiseSolution | None:
+    def _solve_ipm(self, x, x_hat, ell, s, u2, sb) -> PiecewiseSolution | None:
         """The fast path: the dense IPM on the cached data, then the same certificate.
 
         Returns ``None`` (and records why in :attr:`ipm_log`) when the IPM did not reach a
@@ -766,7 +776,7 @@ class PiecewiseMPC:
         t0 = time.perf_counter()
         self._ipm_time = 0.0
         dense = self._dense
-        blocks = dense.blocks(x_hat, ell, u2, 1.0 / s ** 2)
+        blocks = dense.blocks(x_hat, ell, u2, 1.0 / sb ** 2)
         z0 = None
         if self.warm_start and self._last_z is not None:
             z0 = self._last_z
@@ -777,7 +787,7 @@ class PiecewiseMPC:
         else:
             vals = dense.values(res.z)
             try:
-                cert = self.certify_current(x_hat, ell, s, vals=vals)
+                cert = self.certify_current(x_hat, ell, s, vals=vals, sb=sb)
             except (ValueError, np.linalg.LinAlgError) as exc:
                 cert, why = None, f"{res.status}, certificate failed to evaluate: {exc}"
             if cert is not None and not cert.ok:
