@@ -329,7 +329,7 @@ def _steps(lam, loff, dS, dZ, offs, sizes, unit):
 
 @njit(cache=True, nogil=True)
 def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_feas,
-                max_iter, hist, vidx, voff, sparse):
+                max_iter, hist, vidx, voff, sparse, tol_dres=-1.0, loose=1e3):
     """Mehrotra predictor–corrector iterations from ``(z, S, Z)`` (equilibrated data).
 
     ``z``, ``S``, ``Z`` are updated in place. ``hist`` (max_iter, 8) receives per iteration
@@ -337,8 +337,8 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
     variables that appear in block ``k`` (all of them, in order, for dense data); with
     ``sparse`` the Schur complement is accumulated block by block over those variables only
     (``H[v_k, v_k] += G_k G_kᵀ``), otherwise ``H = GGᵀ`` at once. Returns ``(status,
-    iterations, best_z, best_res, has_best)``: ``best`` is the last iterate within 1000× the
-    tolerances.
+    iterations, best_z, best_res, has_best)``: ``best`` is the last iterate within ``loose``×
+    the tolerances. ``tol_dres`` is the dual-residual tolerance (``tol_feas`` when negative).
     """
     P = c.size
     J = sizes.size
@@ -423,10 +423,11 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
             status = DIVERGED_CODE
             break
         gtol = max(tol_gap_abs, tol_gap_rel * max(1.0, abs(pobj)))
-        if pres <= tol_feas and dres <= tol_feas and gap <= gtol:
+        dtol = tol_feas if tol_dres < 0.0 else tol_dres
+        if pres <= tol_feas and dres <= dtol and gap <= gtol:
             status = OPTIMAL
             break
-        if pres <= 1e3 * tol_feas and dres <= 1e3 * tol_feas and gap <= 1e3 * gtol:
+        if pres <= loose * tol_feas and dres <= loose * dtol and gap <= loose * gtol:
             best_z[:] = z
             best_res[:] = res
             has_best = True
@@ -461,13 +462,19 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
                 Lamf[o + i * n + i] = lam[loff[k] + i]
         if not sparse:
             H = G @ G.T
-        tr = 0.0
-        for p in range(P):
-            tr += H[p, p]
-        for p in range(P):
-            H[p, p] += 1e-14 * tr / P
+        # regularize only when the factorization fails: near the solution cond(H) exceeds
+        # 1e14, a standing δ = 1e-14·tr(H)/P then dominates its smallest eigenvalues, one
+        # refinement step no longer removes δΔz from the dual equation, and the dual residual
+        # grew 1e-13 → 6e-7 over the last iterations (docs/benchmarks.md)
         Lh = np.empty((P, P))
         okh = _cholesky_into(H, Lh)
+        if not okh:
+            tr = 0.0
+            for p in range(P):
+                tr += H[p, p]
+            for p in range(P):
+                H[p, p] += 1e-14 * tr / P
+            okh = _cholesky_into(H, Lh)
         if not okh:
             status = NUMERICAL
             break
@@ -509,16 +516,20 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         z += ap * dz
         # add the corrections to S and Z instead of rebuilding them from Λ: R is
         # ill-conditioned near the solution and R Λ Rᵀ would carry its rounding into the
-        # residuals
+        # residuals. The primal correction is the unscaled ΔS = Σ Δz_p F_p − rp (the primal
+        # Newton equation, exact): R ΔS̃ Rᵀ carried cond(R)²·eps into rp, 1e-13 → 7e-7 in one
+        # late iteration of the piecewise MPC, and that iterate failed tol_feas
+        if sparse:
+            dSo = _loc_vm(Floc, fo, offs, sizes, vidx, voff, dz, N) - rp
+        else:
+            dSo = dz @ Fp - rp
         for k in range(J):
             n, o = sizes[k], offs[k]
-            Rk = _blk(R, offs, sizes, k)
             Rik = _blk(Ri, offs, sizes, k)
-            Sk = _blk(S, offs, sizes, k) + ap * (Rk @ _blk(dS, offs, sizes, k) @ Rk.T)
             Zk = _blk(Z, offs, sizes, k) + ad * (Rik.T @ _blk(dZ, offs, sizes, k) @ Rik)
             for i in range(n):
                 for j in range(n):
-                    S[o + i * n + j] = 0.5 * (Sk[i, j] + Sk[j, i])
+                    S[o + i * n + j] += ap * 0.5 * (dSo[o + i * n + j] + dSo[o + j * n + i])
                     Z[o + i * n + j] = 0.5 * (Zk[i, j] + Zk[j, i])
     return status, n_iter, best_z, best_res, has_best
 

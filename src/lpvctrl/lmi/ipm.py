@@ -36,6 +36,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .._validation import as_vector, count, positive_float
+from ..errors import ArgumentError, DimensionError
 from . import _kernels as kern
 
 #: Statuses whose point is worth certifying.
@@ -91,6 +93,9 @@ class IPMResult:
         Relative primal and dual residuals (equilibrated problem).
     solve_time : float
         Wall time, seconds.
+    Z : (N,) array or None
+        Last dual iterate in the flat storage of :class:`LMIBlocks` (original data scale:
+        ``⟨F_jp, Z_j⟩ ≈ c_p``), the ``Z0`` of a warm start; None when not finite.
     history : list of tuples
         Per iteration ``(pobj, dobj, gap, pres, dres, α_p, α_d, σ)`` (equilibrated scale; the
         step lengths and σ are missing on the last row): the diagnostics of a slow solve.
@@ -106,6 +111,7 @@ class IPMResult:
     dres: float = np.nan
     solve_time: float = 0.0
     history: list = field(default_factory=list, repr=False)
+    Z: np.ndarray | None = field(default=None, repr=False)
 
 
 def pack_blocks(F0_list, Fp_list) -> LMIBlocks:
@@ -193,9 +199,36 @@ _STATUS = {kern.OPTIMAL: "optimal", kern.MAX_ITER: "max_iter", kern.STALLED: "st
            kern.NUMERICAL: "numerical", kern.DIVERGED_CODE: "diverged"}
 
 
+def _block_factors(blocks: LMIBlocks) -> np.ndarray:
+    """The per-entry block factors of :func:`_equilibrate` (to map a dual to and from them)."""
+    offs = blocks.offsets[:-1]
+    s = np.maximum(np.maximum.reduceat(np.abs(blocks.F0), offs),
+                   np.maximum.reduceat(np.abs(blocks.Fp), offs, axis=1).max(axis=0))
+    return np.repeat(1.0 / np.where(s > 0, s, 1.0), blocks.sizes ** 2)
+
+
+def _scaled_start(c, F0, Fp, sizes, offs):
+    """SDPT3's data-scaled start per block: ``Z_j = ξ_j I``, ``S_j = η_j I`` with
+    ``ξ_j = max(10, √n_j, max_p n_j(1+|c_p|)/(1+‖F_jp‖))`` and
+    ``η_j = max(10, √n_j, ‖F_j0‖, max_p ‖F_jp‖)`` (Frobenius norms, equilibrated data)."""
+    nf = np.sqrt(np.add.reduceat(Fp * Fp, offs[:-1], axis=1))          # (P, J)
+    n0 = np.sqrt(np.add.reduceat(F0 * F0, offs[:-1]))                  # (J,)
+    n = sizes.astype(float)
+    xi = np.maximum(np.maximum(10.0, np.sqrt(n)),
+                    n * ((1.0 + np.abs(c))[:, None] / (1.0 + nf)).max(axis=0))
+    eta = np.maximum(np.maximum(10.0, np.sqrt(n)), np.maximum(n0, nf.max(axis=0)))
+    return xi, eta
+
+
+#: Start points of :func:`solve_lmi`.
+STARTS = ("unit", "scaled")
+
+
 def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
               tol_gap_rel: float = 1e-8, tol_feas: float = 1e-9,
-              max_iter: int = 60, z0=None, shift: float = 0.03) -> IPMResult:
+              max_iter: int = 60, z0=None, shift: float = 0.03, Z0=None,
+              dual_shift: float = 0.03, tol_dres: float | None = None,
+              loose: float = 1e3, start: str = "unit") -> IPMResult:
     """Minimize ``cᵀz`` subject to ``F_j(z) ⪰ 0`` for every block ``j``.
 
     Parameters
@@ -204,41 +237,84 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
     blocks : LMIBlocks
         From :func:`pack_blocks`.
     tol_gap_abs, tol_gap_rel, tol_feas : float
-        ``optimal`` when the relative residuals are ≤ ``tol_feas`` and the gap is
-        ≤ ``tol_gap_abs`` or ≤ ``tol_gap_rel · max(1, |cᵀz|)`` (equilibrated scale).
+        ``optimal`` when the relative primal residual is ≤ ``tol_feas``, the relative dual
+        residual ≤ ``tol_dres`` and the gap ``Σ⟨S_j, Z_j⟩`` is ≤ ``tol_gap_abs`` or
+        ≤ ``tol_gap_rel · max(1, |cᵀz|)`` (equilibrated scale).
     max_iter : int
     z0 : (P,) array, optional
-        Initial primal point (default 0). In a receding-horizon loop the previous solution's
-        objective variable is a good one (γ changes slowly); the slack starts at ``F(z0)``
-        shifted to ``λmin ≥ shift`` (in equilibrated units), the dual at ``ξI``.
+        Initial primal point (default 0): in a receding-horizon loop the previous solution.
+        The slack starts at ``F(z0)`` shifted to ``λmin ≥ shift`` (equilibrated units).
     shift : float
+    Z0 : (N,) array, optional
+        Initial dual (the previous :attr:`IPMResult.Z`), shifted to ``λmin ≥ dual_shift``
+        block by block (equilibrated units); default the start point of ``start``.
+    dual_shift : float
+    tol_dres : float, optional
+        Dual-residual tolerance (default ``tol_feas``).
+    loose : float
+        ``optimal_inaccurate``: the last iterate within ``loose``× every tolerance.
+    start : {"unit", "scaled"}
+        ``S = Z = ξI`` with ``ξ = max(10, √n_max)`` (``"unit"``), or SDPT3's data-scaled
+        ``ξ_j``, ``η_j`` per block (``"scaled"``); the part not given by ``z0``/``Z0``.
 
     Returns
     -------
     IPMResult
+
+    Raises
+    ------
+    DimensionError
+        ``c``, ``z0`` or ``Z0`` of the wrong length or not finite.
+    ArgumentError
+        A tolerance, shift or ``loose`` that is not a positive number, ``max_iter < 1``, an
+        unknown ``start``.
     """
     t0 = time.perf_counter()
-    c = np.asarray(c, dtype=float)
-    if c.shape != (blocks.n_variables,):
-        raise ValueError(f"c has shape {c.shape}, the blocks have {blocks.n_variables} variables")
+    P, N = blocks.n_variables, blocks.F0.size
+    try:
+        c = as_vector(c, "c", P)
+    except DimensionError as exc:
+        raise DimensionError(f"{exc} (the blocks have {P} variables)") from None
+    tol_gap_abs = positive_float(tol_gap_abs, "tol_gap_abs")
+    tol_gap_rel = positive_float(tol_gap_rel, "tol_gap_rel")
+    tol_feas = positive_float(tol_feas, "tol_feas")
+    tol_dres = tol_feas if tol_dres is None else positive_float(tol_dres, "tol_dres")
+    loose = positive_float(loose, "loose")
+    shift = positive_float(shift, "shift")
+    dual_shift = positive_float(dual_shift, "dual_shift")
+    max_iter = count(max_iter, "max_iter", 1)
+    if start not in STARTS:
+        raise ArgumentError(f"start must be one of {STARTS}, got {start!r}")
+    z0 = None if z0 is None else as_vector(z0, "z0", P)
+    Z0 = None if Z0 is None else as_vector(Z0, "Z0", N)
     c, F0, Fp, dz_scale, c_scale = _equilibrate(c, blocks)
     sizes = blocks.sizes
     offs = blocks.offsets
-    # SDPT3-style start: z = 0, S = Z = ξI (or S from z0)
-    xi = max(10.0, float(np.sqrt(sizes.max())))
     eye = np.concatenate([np.eye(n).reshape(-1) for n in sizes])
+    if start == "scaled":
+        xi, eta = _scaled_start(c, F0, Fp, sizes, offs)
+        S = np.repeat(eta, sizes ** 2) * eye
+        Z = np.repeat(xi, sizes ** 2) * eye
+    else:
+        # SDPT3-style start: z = 0, S = Z = ξI
+        xi = max(10.0, float(np.sqrt(sizes.max())))
+        S = xi * eye
+        Z = xi * eye
     z = np.zeros(c.size)
-    S = xi * eye
-    Z = xi * eye
     if z0 is not None:
-        z = np.asarray(z0, dtype=float) / dz_scale
+        z = z0 / dz_scale
         S = F0 + z @ Fp
         kern.shift_to_interior(S, sizes, offs, shift)
+    bf = None
+    if Z0 is not None:
+        bf = _block_factors(blocks)
+        Z = Z0 * (c_scale / bf)      # the equilibrated dual of the same point
+        kern.shift_to_interior(Z, sizes, offs, dual_shift)
     hist = np.full((max_iter, 8), np.nan)
     vidx, voff, sparse = _sparsity(blocks)
     code, n_iter, best_z, best_res, has_best = kern.ipm_iterate(
         c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_feas, max_iter, hist,
-        vidx, voff, sparse)
+        vidx, voff, sparse, tol_dres, loose)
     status = _STATUS[code]
     # an iteration whose scaling failed wrote no row
     history = [tuple(r[:5]) if np.isnan(r[5]) else tuple(r) for r in hist[:n_iter]
@@ -248,6 +324,8 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         z, res, status = best_z, best_res, "optimal_inaccurate"
     out = IPMResult(z * dz_scale, status, n_iter, solve_time=time.perf_counter() - t0,
                     history=history)
+    if np.all(np.isfinite(Z)):
+        out.Z = Z * ((bf if bf is not None else _block_factors(blocks)) / c_scale)
     if res is not None and np.all(np.isfinite(res[:3])):
         out.pobj, out.dobj, out.gap, out.pres, out.dres = (float(v) for v in res)
         out.pobj, out.dobj, out.gap = (v / c_scale for v in (out.pobj, out.dobj, out.gap))
