@@ -337,3 +337,90 @@ def test_ipm_backend_on_random_problems():
             assert a.certificate.ok
             assert a.gamma == pytest.approx(b.gamma, rel=1e-5)
     assert compared >= 10 and answered >= compared - 2
+
+
+# -- the IPM's stopping rule, start point and warm start (issue "Real-time LMI MPC") -------
+@pytest.fixture(scope="module")
+def npp_dense():
+    """The NPP (3.10) controller of the benchmarks and its dense IPM data at X0."""
+    from lpvctrl.cases import npp
+    from lpvctrl.cases.npp_model import npp_polytope
+
+    mpc = RobustMPC(npp_polytope(), npp.Q1, npp.R, **npp.MPC_KW)
+    xs = npp.X0 / mpc.problem.Dx
+    return mpc, npp, mpc._dense.blocks(xs, mpc.margin_fast * mpc.margin)
+
+
+def test_ipm_dual_residual_does_not_grow_late(npp_dense):
+    """The standing 1e-14·tr(H)/P regularization of the Schur complement grew the dual
+    residual 1e-13 → 6e-7 over the last iterations (cond(H) > 1e14), so tol_feas = 1e-8 was
+    never met and every NPP solve ended "optimal_inaccurate" after 27–28 iterations; the
+    primal update through R ΔS̃ Rᵀ did the same to the primal residual (piecewise MPC)."""
+    from lpvctrl.lmi.ipm import solve_lmi
+    from lpvctrl.mpc.kothare import IPM_OPTS
+
+    mpc, _, blocks = npp_dense
+    res = solve_lmi(mpc._dense.c, blocks, **IPM_OPTS)
+    assert res.status == "optimal"
+    hist = np.array([h[:5] for h in res.history])
+    feasible = np.flatnonzero(hist[:, 3] < 1e-8)[0]
+    assert np.max(hist[feasible:, 4]) < 1e-9        # dual residual, after the start-up
+    assert np.max(hist[feasible:, 3]) < 1e-8        # primal residual stays down
+    # the returned dual is the original-scale dual of the data: ⟨F_p, Z⟩ = c_p
+    np.testing.assert_allclose(blocks.Fp @ res.Z, mpc._dense.c, atol=1e-6)
+
+
+def test_ipm_stopping_rule_and_starts_reach_the_same_gamma(npp_dense):
+    """The relative-gap stop (1e-6) and the data-scaled start end at the optimum of the strict
+    rule to the γ accuracy they promise, in fewer iterations."""
+    from lpvctrl.lmi.ipm import solve_lmi
+
+    mpc, _, blocks = npp_dense
+    c = mpc._dense.c
+    strict = solve_lmi(c, blocks, tol_gap_abs=1e-12, tol_gap_rel=1e-10, tol_feas=1e-9)
+    assert strict.status == "optimal"
+    for kw in (dict(tol_gap_rel=1e-6), dict(tol_gap_rel=1e-6, start="scaled")):
+        res = solve_lmi(c, blocks, tol_gap_abs=1e-9, tol_feas=1e-8, **kw)
+        assert res.status == "optimal" and res.iterations < strict.iterations
+        assert 0 <= res.pobj - strict.pobj <= 1e-5 * strict.pobj
+
+
+@pytest.mark.parametrize("mode", ["gamma", "primal", "primal-dual", None])
+def test_ipm_warm_starts_are_certified_and_agree(npp_dense, monkeypatch, mode):
+    """Each warm start along a closed loop of the NPP: every step answered by the IPM,
+    certified, and its γ that of the cold-started Clarabel path."""
+    import lpvctrl.mpc.kothare as kothare
+
+    mpc, npp, _ = npp_dense
+    monkeypatch.setattr(kothare, "IPM_WARM_START", mode)
+    fast = RobustMPC(mpc.sys, npp.Q1, npp.R, **npp.MPC_KW)
+    ref = RobustMPC(mpc.sys, npp.Q1, npp.R, backend="cvxpy", **npp.MPC_KW)
+    x = npp.X0.copy()
+    for _ in range(3):
+        a = fast.solve(x)
+        assert a.solver == "IPM" and a.certificate.ok
+        assert a.gamma <= ref.solve(x).gamma * (1 + 1e-5)
+        for _ in range(5):
+            x = mpc.sys.A[0] @ x + mpc.sys.B2[0] @ (a.F @ x)
+    assert (fast._last_ipm is not None) and fast._last_ipm[1].shape == (fast._dense._eye.size,)
+
+
+@pytest.mark.parametrize("kw, exc, match", [
+    (dict(z0=np.zeros(3)), "DimensionError", "z0 has length 3"),
+    (dict(z0=np.full(1, np.nan)), "DimensionError", "z0 contains NaN"),
+    (dict(Z0=np.ones(2)), "DimensionError", "Z0 has length 2"),
+    (dict(start="cold"), "ArgumentError", "start must be one of"),
+    (dict(shift=0.0), "ArgumentError", "shift must be > 0"),
+    (dict(dual_shift=-1.0), "ArgumentError", "dual_shift must be > 0"),
+    (dict(tol_dres=np.nan), "ArgumentError", "tol_dres must be > 0"),
+    (dict(max_iter=0), "ArgumentError", "max_iter"),
+])
+def test_solve_lmi_validates_its_start_and_stop_arguments(kw, exc, match):
+    from lpvctrl import errors
+    from lpvctrl.lmi.ipm import pack_blocks, solve_lmi
+
+    blocks = pack_blocks([np.eye(2)], [np.eye(2)[None]])
+    with pytest.raises(getattr(errors, exc), match=match):
+        solve_lmi(np.ones(1), blocks, **kw)
+    with pytest.raises(errors.DimensionError, match="c contains NaN"):
+        solve_lmi(np.full(1, np.nan), blocks)

@@ -222,3 +222,36 @@ def test_online_calls_validated(plant):
         ctl.gain(ctl.k + 10)
     with pytest.raises(lc.ArgumentError, match="k must be an integer"):
         ctl.gain(True)
+
+
+@pytest.mark.parametrize("mode", ["primal", "primal-dual"])
+def test_warm_started_319_updates_are_certified(plant, rng, monkeypatch, mode):
+    """(3.19) warm-started from the previous (3.19) IPM point (z, and Z): every update is the
+    IPM's, certified, and its γ is that of the cold-started solve at the same x and F̄."""
+    import lpvctrl.mpc.kothare as kothare
+
+    monkeypatch.setattr(kothare, "IPM_WARM_START", mode)
+    ctl = MultirateMPC(plant, Q1, R, M=3, ell=1, **KW)
+    cold = RobustMPC(plant, Q1, R, multirate=True, **KW)
+    step = _lpv_step(plant, rng)
+    x = X0.copy()
+    ctl.reset(x)
+    seen = []
+    orig = kothare.RobustMPC.solve
+
+    def spy(self, x, F_prev=None, **kw):
+        sol = orig(self, x, F_prev, **kw)
+        if self.multirate:
+            seen.append((np.array(x), np.array(F_prev), sol))
+        return sol
+
+    monkeypatch.setattr(kothare.RobustMPC, "solve", spy)
+    for _ in range(10):
+        x = step(x, ctl.step(x))
+    monkeypatch.setattr(kothare.RobustMPC, "solve", orig)
+    monkeypatch.setattr(kothare, "IPM_WARM_START", None)
+    assert len(seen) >= 3
+    assert ctl.update_mpc._last_ipm is not None
+    for xk, Fk, sol in seen:
+        assert sol.solver == "IPM" and sol.certificate.ok
+        assert sol.gamma == pytest.approx(cold.solve(xk, F_prev=Fk).gamma, rel=1e-5)

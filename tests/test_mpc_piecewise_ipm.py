@@ -271,3 +271,34 @@ def test_vehicle_step_timing_summary():
     assert s["step_time_p99_s"] == pytest.approx(np.percentile(t, 99))
     assert s["fallback_rate"] == pytest.approx(1 / 3)
     assert step_timing([], [], 0, 0)["step_time_median_s"] is None
+
+
+@pytest.mark.parametrize("dual", [False, True])
+def test_warm_start_certified_and_agrees_along_a_loop(monkeypatch, dual):
+    """warm_start=True (the previous IPM point's z, and its dual Z with IPM_WARM_DUAL) along a
+    closed loop: every sample answered by the IPM, certified, γ that of Clarabel."""
+    import lpvctrl.mpc.piecewise as piecewise
+
+    monkeypatch.setattr(piecewise, "IPM_WARM_DUAL", dual)
+    ipm, ref = _pair(warm_start=True)
+    rng = np.random.default_rng(3)
+    pw, unc = ipm.sys, ipm.sys.uncertainty
+    x = np.array([0.9, -0.4])
+    seen = []
+    spy = ipm._ipm_solve
+
+    def record(c, blocks, z0, Z0=None):
+        seen.append((z0 is not None, Z0 is not None))
+        return spy(c, blocks, z0, Z0)
+
+    monkeypatch.setattr(ipm, "_ipm_solve", record)
+    for rho in 1.0 + 0.9 * np.sin(0.7 * np.arange(8)):
+        u = ipm.step(x, rho)
+        assert ipm.history[-1]["solver"] == "IPM"
+        a, _, rel = _agree(ipm, ref, x, ipm.cell_prev)
+        assert a.solver == "IPM" and rel <= GAMMA_RTOL
+        A, B = pw.evaluate([rho], ipm.cell_prev)
+        D = np.diag(rng.uniform(-1, 1, unc.n_p))
+        x = A @ x + B @ u + unc.Bp @ D @ (unc.Cq @ x + unc.Dqu @ u)
+    assert ipm.n_fallbacks == 0
+    assert seen[0] == (False, False) and all(s == (True, dual) for s in seen[1:])

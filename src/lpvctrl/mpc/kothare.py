@@ -113,8 +113,20 @@ MPC_SOLVER_OPTS_MULTIRATE = {
 }
 
 #: Tolerances of the dense IPM fast path (equilibrated problem; the certificate decides
-#: feasibility, these decide how close γ is to its minimum).
-IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-8, tol_feas=1e-8, max_iter=50)
+#: feasibility, these decide how close γ is to its minimum): stop at a relative gap of 1e-6
+#: (the certified γ is then within 1e-5 of Clarabel's on the NPP loops, docs/lmi.md), a
+#: primal residual ≤ 1e-8 (the certificate's margin is 1e-8 relative) and a dual residual
+#: ≤ 1e-6; ``optimal_inaccurate`` within 10× these (the gap of the former 1e-8 × 1000 rule).
+IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-6, tol_feas=1e-8, tol_dres=1e-6, loose=10.0,
+                max_iter=50)
+
+#: Warm start of the IPM from the previous certified IPM point in the receding-horizon loop:
+#: ``"gamma"`` (its γ̃ only), ``"primal"`` (its whole z), ``"primal-dual"`` (z and the dual Z)
+#: or None (the cold start); ``IPM_WARM_SHIFT`` = (slack, dual) shifts into the interior.
+#: Measured on the NPP (docs/lmi.md): "primal" 22 iterations (p99 24) on (3.10), 23 on the
+#: (3.19) updates of the M = 20 loop; "primal-dual" 19 (p99 31) and 24.5; "gamma" 24 and 28.
+IPM_WARM_START = "primal"
+IPM_WARM_SHIFT = (0.03, 0.03)
 
 #: Default solver options of the on-line SDP (tighter than cvxpy's defaults, looser than the
 #: off-line synthesis: the certificate decides).
@@ -324,6 +336,7 @@ class RobustMPC:
             # compile (or load) the IPM kernels now, not inside the first timed solve
             warm_up_ipm()
         self._last_gamma = None
+        self._last_ipm = None     # (z, Z) of the last certified IPM point
 
     # -- the problem's description ------------------------------------------------------
     @property
@@ -773,35 +786,65 @@ class RobustMPC:
         return None, None, total
 
     def _solve_dense_once(self, x, xs, Fp, Fps, attempts, margin):
-        """One IPM solve on the cached LMI data with margin ``margin``, then the certificate."""
+        """One IPM solve on the cached LMI data with margin ``margin``, then the certificate;
+        a warm-started solve that yields no certified point is repeated from the cold start
+        (a warm point far from the new optimum can stall the IPM)."""
         dense = self._dense
         if Fps is not None:
             dense.set_previous_gain(Fps)
-        z0 = None
-        if self._last_gamma is not None:   # warm start on γ̃ only (it changes slowly)
-            z0 = np.zeros(dense.n_variables)
-            z0[dense.gamma_index] = self._last_gamma
-        res = solve_lmi(dense.c, dense.blocks(xs, margin), z0=z0, **IPM_OPTS)
+        blocks = dense.blocks(xs, margin)
+        warm = self._warm_kw(dense)
+        total = 0.0
+        for kw in ([warm, {}] if warm else [{}]):
+            rep, found, t = self._dense_attempt(x, Fp, blocks, attempts, kw)
+            total += t
+            if rep is not None:
+                rep.solve_time = total
+                return rep, found, total
+        return None, None, total
+
+    def _dense_attempt(self, x, Fp, blocks, attempts, kw):
+        """:func:`solve_lmi` from the start ``kw`` and the certificate of its point."""
+        dense = self._dense
+        res = solve_lmi(dense.c, blocks, **kw, **IPM_OPTS)
+        tag = "warm start, " if kw else ""
         rep = SolveReport(solve_time=res.solve_time)
         # any finite iterate is worth certifying: an IPM that stopped on a numerical
         # difficulty near the optimum still holds an interior point (the certificate decides)
         if not np.all(np.isfinite(res.z)) or res.status == "diverged":
-            attempts.append(("IPM", f"{res.status} after {res.iterations} iterations"))
+            attempts.append(("IPM", f"{tag}{res.status} after {res.iterations} iterations"))
             return None, None, res.solve_time
         Qs, Ys, g, mv, mvp = dense.unpack(res.z)
         try:
             cert, gamma = self._certify(x, Qs, Ys, g, mv, mvp, Fp)
         except (ValueError, np.linalg.LinAlgError) as exc:
-            attempts.append(("IPM", f"{res.status}, check failed to evaluate: {exc}"))
+            attempts.append(("IPM", f"{tag}{res.status}, check failed to evaluate: {exc}"))
             return None, None, res.solve_time
-        attempts.append(("IPM", f"{res.status} in {res.iterations} iterations, "
+        attempts.append(("IPM", f"{tag}{res.status} in {res.iterations} iterations, "
                                 f"worst margin {cert.worst:.3e}"))
         if not cert.ok:
             return None, None, res.solve_time
         rep.solver, rep.status, rep.certificate = "IPM", res.status, cert
+        self._last_ipm = (np.array(res.z), None if res.Z is None else np.array(res.Z))
         rep.attempts = list(attempts)
         rep.iterations = res.iterations
         return rep, ((Qs, Ys, g), gamma), res.solve_time
+
+    def _warm_kw(self, dense) -> dict:
+        """The start-point keywords of :func:`solve_lmi` under :data:`IPM_WARM_START`."""
+        mode, (s_shift, z_shift) = IPM_WARM_START, IPM_WARM_SHIFT
+        last = self._last_ipm
+        if mode in ("primal", "primal-dual") and last is not None:
+            kw = dict(z0=last[0], shift=s_shift)
+            if mode == "primal-dual" and last[1] is not None:
+                kw.update(Z0=last[1], dual_shift=z_shift)
+            return kw
+        if mode is not None and self._last_gamma is not None:
+            # γ̃ only (it changes slowly; the rest of z starts at 0)
+            z0 = np.zeros(dense.n_variables)
+            z0[dense.gamma_index] = self._last_gamma
+            return dict(z0=z0, shift=s_shift)
+        return {}
 
     def _solve_path(self, check) -> SolveReport:
         """The cvxpy attempts: every solver of the path with its options, then its variants.

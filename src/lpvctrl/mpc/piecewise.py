@@ -141,8 +141,15 @@ _RETRY_OPTS = (
 #: (measured 1e-4 … 8e-2 relative on the vehicle case; ≤ 5e-6 above this threshold).
 IPM_MIN_STATE = 1e-2
 #: Tolerances of the dense IPM fast path (equilibrated problem; the certificate decides
-#: feasibility, these how close γ is to its minimum).
-IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-8, tol_feas=1e-8, max_iter=60)
+#: feasibility, these how close γ is to its minimum): relative gap 1e-6, primal residual
+#: 1e-8, dual residual 1e-6, ``optimal_inaccurate`` within 10× (docs/lmi.md).
+IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-6, tol_feas=1e-8, tol_dres=1e-6, loose=10.0,
+                max_iter=60)
+#: ``warm_start=True``: start from the previous IPM point's z and (``IPM_WARM_DUAL``) its dual
+#: Z, shifted into the interior by ``IPM_WARM_SHIFT`` = (slack, dual) in equilibrated units.
+#: Vehicle loops: 28 → 18 iterations (median) with the dual; z alone did not help (29).
+IPM_WARM_DUAL = True
+IPM_WARM_SHIFT = (0.01, 0.01)
 
 __all__ = [
     "FaultEvent",
@@ -294,8 +301,9 @@ class PiecewiseMPC:
         (counted in :attr:`n_fallbacks`, reasons in :attr:`ipm_log`). ``"cvxpy"``: the
         cvxpy/Clarabel path only.
     warm_start : bool
-        With ``backend="ipm"``, start the IPM from the previous solution (default off: it did
-        not help on the vehicle case, docs/piecewise_mpc.md).
+        With ``backend="ipm"``, start the IPM from the previous IPM solution, primal and dual
+        (:data:`IPM_WARM_DUAL`; on the vehicle loops 18 instead of 28 iterations, median;
+        the primal alone did not help, docs/lmi.md).
     margin : float
         Margin ``M ⪰ margin·I`` imposed inside the normalized SDP, ``> 0`` (absorbs the
         solver's inaccuracy before the certificate).
@@ -331,7 +339,7 @@ class PiecewiseMPC:
     def __init__(self, pw_sys: PiecewisePolytopicSystem, Q1, R, u_max, y_max=None, C_y=None,
                  solvers=None, deadline: float | None = None, solver_opts: dict | None = None,
                  x_tol: float = 1e-9, margin: float = PW_MARGIN, backend: str = "cvxpy",
-                 warm_start: bool = False):
+                 warm_start: bool = True):
         if not isinstance(pw_sys, PiecewisePolytopicSystem):
             raise ArgumentError("pw_sys must be a PiecewisePolytopicSystem")
         # the options of the wrong kind first, before any matrix work
@@ -387,6 +395,7 @@ class PiecewiseMPC:
             warm_up_ipm()
         self._ipm_time = 0.0
         self._last_z = None
+        self._last_Z = None
         #: Solves answered by the dense IPM / by the cvxpy fallback after an IPM attempt
         #: (since construction), and why each fallback happened.
         self.n_ipm = 0
@@ -709,9 +718,14 @@ class PiecewiseMPC:
             certificate=certificate, gamma_solver=s2 * float(vals["g"]))
 
     @staticmethod
-    def _ipm_solve(c, blocks, z0):
+    def _ipm_solve(c, blocks, z0, Z0=None):
         """One dense IPM solve (a seam: the tests replace it to exercise the fallback)."""
-        return solve_lmi(c, blocks, z0=z0, **IPM_OPTS)
+        if z0 is None:
+            return solve_lmi(c, blocks, **IPM_OPTS)
+        kw = dict(z0=z0, shift=IPM_WARM_SHIFT[0])
+        if Z0 is not None:
+            kw.update(Z0=Z0, dual_shift=IPM_WARM_SHIFT[1])
+        return solve_lmi(c, blocks, **kw, **IPM_OPTS)
 
     def _solve_ipm(self, x, x_hat, ell, s, u2) -> PiecewiseSolution | None:
         """The fast path: the dense IPM on the cached data, then the same certificate.
@@ -725,31 +739,41 @@ class PiecewiseMPC:
         self._ipm_time = 0.0
         dense = self._dense
         blocks = dense.blocks(x_hat, ell, u2, 1.0 / s ** 2)
-        z0 = None
+        # a warm start that yields no certified point is repeated from the cold start (a
+        # previous point far from the new optimum, e.g. after a jump of the state, can stall
+        # the IPM)
+        starts = [None]
         if self.warm_start and self._last_z is not None:
-            z0 = self._last_z
-        res = self._ipm_solve(dense.c, blocks, z0)
-        why = None
-        if not np.all(np.isfinite(res.z)) or res.status not in IPM_USABLE:
-            why = f"{res.status} after {res.iterations} iterations"
-        else:
-            vals = dense.values(res.z)
-            try:
-                cert = self.certify_current(x_hat, ell, s, vals=vals)
-            except (ValueError, np.linalg.LinAlgError) as exc:
-                cert, why = None, f"{res.status}, certificate failed to evaluate: {exc}"
-            if cert is not None and not cert.ok:
-                why = (f"{res.status} in {res.iterations} iterations, worst margin "
-                       f"{cert.worst:.3e}")
-            elif cert is not None and self._cert_gamma is None:  # pragma: no cover - defensive
-                why = "no exact bound"
+            starts.insert(0, (self._last_z, self._last_Z if IPM_WARM_DUAL else None))
+        solve_time = 0.0
+        for start in starts:
+            res = (self._ipm_solve(dense.c, blocks, None) if start is None
+                   else self._ipm_solve(dense.c, blocks, *start))
+            solve_time += res.solve_time
+            why = None
+            if not np.all(np.isfinite(res.z)) or res.status not in IPM_USABLE:
+                why = f"{res.status} after {res.iterations} iterations"
+            else:
+                vals = dense.values(res.z)
+                try:
+                    cert = self.certify_current(x_hat, ell, s, vals=vals)
+                except (ValueError, np.linalg.LinAlgError) as exc:
+                    cert, why = None, f"{res.status}, certificate failed to evaluate: {exc}"
+                if cert is not None and not cert.ok:
+                    why = (f"{res.status} in {res.iterations} iterations, worst margin "
+                           f"{cert.worst:.3e}")
+                elif cert is not None and self._cert_gamma is None:  # pragma: no cover
+                    why = "no exact bound"
+            if why is None:
+                break
+            self.ipm_log.append(why if start is None else f"warm start, {why}")
         self._ipm_time = time.perf_counter() - t0
         if why is not None:
-            self.ipm_log.append(why)
             return None
         self._last_z = np.array(res.z)
+        self._last_Z = None if res.Z is None else np.array(res.Z)
         self.n_ipm += 1
-        return self._solution(vals, x, ell, s, res.status, "IPM", res.solve_time,
+        return self._solution(vals, x, ell, s, res.status, "IPM", solve_time,
                               self._ipm_time, cert)
 
     # ------------------------------------------------------------------ argument checks
