@@ -361,7 +361,10 @@ def test_ipm_dual_residual_does_not_grow_late(npp_dense):
 
     mpc, _, blocks = npp_dense
     res = solve_lmi(mpc._dense.c, blocks, **IPM_OPTS)
-    assert res.status == "optimal"
+    assert res.status == "optimal" and IPM_OPTS["exact_updates"]
+    # the former rules (still the default of solve_lmi) end inaccurate on the same data
+    old = dict(IPM_OPTS, exact_updates=False, tol_dres=1e-8, loose=1e3)
+    assert solve_lmi(mpc._dense.c, blocks, **old).status == "optimal_inaccurate"
     hist = np.array([h[:5] for h in res.history])
     feasible = np.flatnonzero(hist[:, 3] < 1e-8)[0]
     assert np.max(hist[feasible:, 4]) < 1e-9        # dual residual, after the start-up
@@ -377,10 +380,11 @@ def test_ipm_stopping_rule_and_starts_reach_the_same_gamma(npp_dense):
 
     mpc, _, blocks = npp_dense
     c = mpc._dense.c
-    strict = solve_lmi(c, blocks, tol_gap_abs=1e-12, tol_gap_rel=1e-10, tol_feas=1e-9)
+    strict = solve_lmi(c, blocks, tol_gap_abs=1e-12, tol_gap_rel=1e-10, tol_feas=1e-9,
+                       exact_updates=True)
     assert strict.status == "optimal"
     for kw in (dict(tol_gap_rel=1e-6), dict(tol_gap_rel=1e-6, start="scaled")):
-        res = solve_lmi(c, blocks, tol_gap_abs=1e-9, tol_feas=1e-8, **kw)
+        res = solve_lmi(c, blocks, tol_gap_abs=1e-9, tol_feas=1e-8, exact_updates=True, **kw)
         assert res.status == "optimal" and res.iterations < strict.iterations
         assert 0 <= res.pobj - strict.pobj <= 1e-5 * strict.pobj
 
@@ -414,6 +418,7 @@ def test_ipm_warm_starts_are_certified_and_agree(npp_dense, monkeypatch, mode):
     (dict(dual_shift=-1.0), "ArgumentError", "dual_shift must be > 0"),
     (dict(tol_dres=np.nan), "ArgumentError", "tol_dres must be > 0"),
     (dict(max_iter=0), "ArgumentError", "max_iter"),
+    (dict(exact_updates="yes"), "ArgumentError", "exact_updates must be a boolean"),
 ])
 def test_solve_lmi_validates_its_start_and_stop_arguments(kw, exc, match):
     from lpvctrl import errors

@@ -329,7 +329,8 @@ def _steps(lam, loff, dS, dZ, offs, sizes, unit):
 
 @njit(cache=True, nogil=True)
 def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_feas,
-                max_iter, hist, vidx, voff, sparse, tol_dres=-1.0, loose=1e3):
+                max_iter, hist, vidx, voff, sparse, tol_dres=-1.0, loose=1e3,
+                exact_updates=False):
     """Mehrotra predictor–corrector iterations from ``(z, S, Z)`` (equilibrated data).
 
     ``z``, ``S``, ``Z`` are updated in place. ``hist`` (max_iter, 8) receives per iteration
@@ -339,6 +340,8 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
     (``H[v_k, v_k] += G_k G_kᵀ``), otherwise ``H = GGᵀ`` at once. Returns ``(status,
     iterations, best_z, best_res, has_best)``: ``best`` is the last iterate within ``loose``×
     the tolerances. ``tol_dres`` is the dual-residual tolerance (``tol_feas`` when negative).
+    ``exact_updates``: regularize ``H`` only when its factorization fails, and update ``S``
+    by the unscaled primal Newton step (see the comments below); otherwise the former rules.
     """
     P = c.size
     J = sizes.size
@@ -467,7 +470,7 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         # refinement step no longer removes δΔz from the dual equation, and the dual residual
         # grew 1e-13 → 6e-7 over the last iterations (docs/benchmarks.md)
         Lh = np.empty((P, P))
-        okh = _cholesky_into(H, Lh)
+        okh = exact_updates and _cholesky_into(H, Lh)
         if not okh:
             tr = 0.0
             for p in range(P):
@@ -519,17 +522,24 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         # residuals. The primal correction is the unscaled ΔS = Σ Δz_p F_p − rp (the primal
         # Newton equation, exact): R ΔS̃ Rᵀ carried cond(R)²·eps into rp, 1e-13 → 7e-7 in one
         # late iteration of the piecewise MPC, and that iterate failed tol_feas
-        if sparse:
+        if exact_updates and sparse:
             dSo = _loc_vm(Floc, fo, offs, sizes, vidx, voff, dz, N) - rp
-        else:
+        elif exact_updates:
             dSo = dz @ Fp - rp
         for k in range(J):
             n, o = sizes[k], offs[k]
+            Rk = _blk(R, offs, sizes, k)
             Rik = _blk(Ri, offs, sizes, k)
+            if not exact_updates:
+                Sk = _blk(S, offs, sizes, k) + ap * (Rk @ _blk(dS, offs, sizes, k) @ Rk.T)
             Zk = _blk(Z, offs, sizes, k) + ad * (Rik.T @ _blk(dZ, offs, sizes, k) @ Rik)
             for i in range(n):
                 for j in range(n):
-                    S[o + i * n + j] += ap * 0.5 * (dSo[o + i * n + j] + dSo[o + j * n + i])
+                    if exact_updates:
+                        S[o + i * n + j] += ap * 0.5 * (dSo[o + i * n + j]
+                                                        + dSo[o + j * n + i])
+                    else:
+                        S[o + i * n + j] = 0.5 * (Sk[i, j] + Sk[j, i])
                     Z[o + i * n + j] = 0.5 * (Zk[i, j] + Zk[j, i])
     return status, n_iter, best_z, best_res, has_best
 

@@ -228,7 +228,8 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
               tol_gap_rel: float = 1e-8, tol_feas: float = 1e-9,
               max_iter: int = 60, z0=None, shift: float = 0.03, Z0=None,
               dual_shift: float = 0.03, tol_dres: float | None = None,
-              loose: float = 1e3, start: str = "unit") -> IPMResult:
+              loose: float = 1e3, start: str = "unit",
+              exact_updates: bool = False) -> IPMResult:
     """Minimize ``cᵀz`` subject to ``F_j(z) ⪰ 0`` for every block ``j``.
 
     Parameters
@@ -256,6 +257,13 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
     start : {"unit", "scaled"}
         ``S = Z = ξI`` with ``ξ = max(10, √n_max)`` (``"unit"``), or SDPT3's data-scaled
         ``ξ_j``, ``η_j`` per block (``"scaled"``); the part not given by ``z0``/``Z0``.
+    exact_updates : bool
+        Regularize the Schur complement only when its Cholesky factorization fails (a
+        standing ``1e-14·tr(H)/P`` grows the dual residual once cond(H) > 1e14) and update the
+        slack by the unscaled primal step ``Σ Δz_p F_p − rp``: residuals stay at rounding
+        level to the end (docs/lmi.md). Off by default (the H∞ synthesis of
+        :mod:`lpvctrl.lmi.hinf` was validated with the former rules); the on-line MPC turns
+        it on.
 
     Returns
     -------
@@ -267,7 +275,7 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         ``c``, ``z0`` or ``Z0`` of the wrong length or not finite.
     ArgumentError
         A tolerance, shift or ``loose`` that is not a positive number, ``max_iter < 1``, an
-        unknown ``start``.
+        unknown ``start``, a non-boolean ``exact_updates``.
     """
     t0 = time.perf_counter()
     P, N = blocks.n_variables, blocks.F0.size
@@ -283,6 +291,8 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
     shift = positive_float(shift, "shift")
     dual_shift = positive_float(dual_shift, "dual_shift")
     max_iter = count(max_iter, "max_iter", 1)
+    if not isinstance(exact_updates, (bool, np.bool_)):
+        raise ArgumentError(f"exact_updates must be a boolean, got {exact_updates!r}")
     if start not in STARTS:
         raise ArgumentError(f"start must be one of {STARTS}, got {start!r}")
     z0 = None if z0 is None else as_vector(z0, "z0", P)
@@ -314,7 +324,7 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
     vidx, voff, sparse = _sparsity(blocks)
     code, n_iter, best_z, best_res, has_best = kern.ipm_iterate(
         c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_feas, max_iter, hist,
-        vidx, voff, sparse, tol_dres, loose)
+        vidx, voff, sparse, tol_dres, loose, bool(exact_updates))
     status = _STATUS[code]
     # an iteration whose scaling failed wrote no row
     history = [tuple(r[:5]) if np.isnan(r[5]) else tuple(r) for r in hist[:n_iter]

@@ -118,6 +118,7 @@ MPC_SOLVER_OPTS_MULTIRATE = {
 #: primal residual ≤ 1e-8 (the certificate's margin is 1e-8 relative) and a dual residual
 #: ≤ 1e-6; ``optimal_inaccurate`` within 10× these (the gap of the former 1e-8 × 1000 rule).
 IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-6, tol_feas=1e-8, tol_dres=1e-6, loose=10.0,
+                exact_updates=True,
                 max_iter=50)
 
 #: Warm start of the IPM from the previous certified IPM point in the receding-horizon loop:

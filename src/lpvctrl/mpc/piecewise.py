@@ -144,6 +144,7 @@ IPM_MIN_STATE = 1e-2
 #: feasibility, these how close γ is to its minimum): relative gap 1e-6, primal residual
 #: 1e-8, dual residual 1e-6, ``optimal_inaccurate`` within 10× (docs/lmi.md).
 IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-6, tol_feas=1e-8, tol_dres=1e-6, loose=10.0,
+                exact_updates=True,
                 max_iter=60)
 #: ``warm_start=True``: start from the previous IPM point's z and (``IPM_WARM_DUAL``) its dual
 #: Z, shifted into the interior by ``IPM_WARM_SHIFT`` = (slack, dual) in equilibrated units.
