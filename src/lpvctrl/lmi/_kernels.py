@@ -1,18 +1,29 @@
 """Compiled core of the dense interior-point method of :mod:`lpvctrl.lmi.ipm` (numba).
 
-The on-line SDPs have a few dozen LMI blocks of size ≤ 14 and a few dozen variables. At that
-size the cost of a numpy implementation is the fixed cost of each call, not arithmetic, so the
-whole iteration runs here, block by block over blocks of their own sizes (no padding):
+The on-line SDPs have a few dozen LMI blocks of size ≤ 14 and a few dozen to ~150 variables,
+and the ``F_p`` restricted to a block are very sparse (1–11 nonzeros). At that size the cost
+of a numpy implementation is the fixed cost of each call, not arithmetic, so the whole
+iteration runs here, block by block over blocks of their own sizes (no padding), with hand
+loops into buffers allocated once per solve (no BLAS call, no allocation per iteration):
 
 * the Nesterov–Todd scaling of each block from its Cholesky factor and one symmetric
-  eigendecomposition;
-* the Schur complement ``H = GGᵀ`` with ``G_p = R⁻¹F_pR⁻ᵀ`` from two matrix products per block;
-* the step lengths: a block whose ``I + αM`` has a Cholesky factor admits the step, the others
-  get ``−1/λmin(M)`` from a tridiagonal reduction and bisection on Sturm counts.
+  eigendecomposition (Householder tridiagonalization + implicit QL, :func:`eig_sym`);
+* the Schur complement ``H_pq = Σ_j ⟨G_jp, G_jq⟩``, ``G_jp = R_j⁻¹F_jpR_j⁻ᵀ`` formed from the
+  nonzero lists of the ``F_jp`` (:func:`plan`) as a sum of ``sym(uvᵀ)`` terms (the dense
+  congruence for dense ``F_jp``), packed so each ``H_pq`` is one contiguous dot product;
+* its Cholesky factor in a fixed fill-reducing order with the symbolic pattern computed once
+  (:func:`plan`): the block-sparse Schur complement of the piecewise MPC is ~25 % dense and
+  its factor ~20× cheaper than the dense one;
+* the Newton directions without ``G``: ``Σ_p⟨G_p, V⟩ = ⟨F_p, R⁻ᵀVR⁻¹⟩`` and
+  ``Σ_p Δz_p G_p = R⁻¹(Σ_p Δz_p F_p)R⁻ᵀ`` (one congruence per block);
+* the step lengths: a block whose ``I + αM`` has a Cholesky factor at the running minimum
+  ``α`` does not shorten the step, the others get ``−1/λmin(M)`` from a tridiagonal reduction
+  and bisection on Sturm counts.
 
 Data layout: every block ``k`` of size ``n_k`` occupies ``n_k²`` consecutive entries (row-major)
 of a flat vector from ``offs[k]``; ``Fp`` is (P, N) with one such vector per variable.
-Each kernel is checked against its numpy definition in ``tests/test_lmi_ipm.py``.
+Each kernel is checked against its numpy definition in ``tests/test_lmi_ipm.py`` and
+``tests/test_ipm_kernels.py``.
 """
 
 from __future__ import annotations
@@ -25,9 +36,16 @@ from numba import njit
 OPTIMAL, MAX_ITER, STALLED, NUMERICAL, DIVERGED_CODE = 0, 2, 3, 4, 5
 #: |objective| or gap beyond this (equilibrated scale): the iterates diverge.
 DIVERGED = 1e12
+#: LLVM flags of the product and dot-product loops: reassociation lets it vectorize the
+#: reductions (measured 4–10× on the n ≤ 14 loops; without it every ``s += a[i]·b[i]`` is a
+#: serial chain). Not ``fastmath=True``: that also assumes no NaN/inf, and the definiteness
+#: tests (``not s > 0``) and ``np.isfinite`` checks must see them.
+FM = {"reassoc", "contract"}
 
 
-@njit(cache=True, nogil=True)
+# -- small dense kernels ---------------------------------------------------------------------
+
+@njit(cache=True, nogil=True, fastmath=FM)
 def _dot_rows(L, i, j, m):
     """``Σ_{k<m} L[i, k]·L[j, k]`` with four independent accumulators.
 
@@ -52,13 +70,13 @@ def _dot_rows(L, i, j, m):
     return (s0 + s1) + (s2 + s3)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=FM)
 def _cholesky_into(A, L):
     """Lower Cholesky factor of ``A`` written into ``L``; False when ``A`` is not ≻ 0.
 
-    Also the factorization of the Schur complement (P ≈ 150 for the piecewise MPC): LAPACK's
-    ``dpotrf`` is multi-threaded there, and on a machine whose cores are shared its threads
-    spin — measured 6–10× the wall time of this single-threaded loop (docs/benchmarks.md).
+    Single-threaded on purpose: LAPACK's ``dpotrf`` is multi-threaded at P ≈ 150, and on a
+    machine whose cores are shared its threads spin — measured 6–10× the wall time of this
+    loop (docs/benchmarks.md).
     """
     n = A.shape[0]
     for j in range(n):
@@ -74,7 +92,7 @@ def _cholesky_into(A, L):
     return True
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=FM)
 def _lower_inverse_into(L, Li):
     """Inverse of the lower-triangular ``L`` (forward substitution), written into ``Li``."""
     n = L.shape[0]
@@ -89,7 +107,7 @@ def _lower_inverse_into(L, Li):
             Li[i, j] = t / L[i, i]
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=FM)
 def cholesky_solve(L, b):
     """``x`` with ``L Lᵀ x = b`` (forward then backward substitution)."""
     n = L.shape[0]
@@ -109,19 +127,13 @@ def cholesky_solve(L, b):
 
 
 @njit(cache=True, nogil=True)
-def lambda_min(M):
-    """Smallest eigenvalue of the symmetric ``M`` (a lower bound to rounding).
-
-    Householder reduction to tridiagonal form, then bisection on Sturm counts from the
-    Gershgorin bound to a relative width of 1e-12; the lower end of the last interval is
-    returned.
-    """
+def _lambda_min_ws(M, T, d, e, v, p):
+    """:func:`lambda_min` with caller-provided work arrays (``T`` n×n; ``d, e, v, p`` ≥ n)."""
     n = M.shape[0]
-    T = M.copy()
-    d = np.empty(n)
-    e = np.zeros(n)
-    v = np.empty(n)
-    p = np.empty(n)
+    for i in range(n):
+        e[i] = 0.0
+        for j in range(n):
+            T[i, j] = M[i, j]
     for k in range(n - 2):
         alpha = 0.0
         for i in range(k + 1, n):
@@ -194,25 +206,286 @@ def lambda_min(M):
 
 
 @njit(cache=True, nogil=True)
-def block_max_step(lam, D, unit):
-    """Largest ``α ≤ unit`` with ``diag(lam) + α D ⪰ 0`` for one block.
+def lambda_min(M):
+    """Smallest eigenvalue of the symmetric ``M`` (a lower bound to rounding).
 
-    With ``M = Λ^{-1/2} D Λ^{-1/2}``: when ``I + unit·M`` has a Cholesky factor the answer is
-    ``unit``, otherwise ``−1/λmin(M)``.
+    Householder reduction to tridiagonal form, then bisection on Sturm counts from the
+    Gershgorin bound to a relative width of 1e-12; the lower end of the last interval is
+    returned.
     """
-    n = lam.size
-    M = np.empty((n, n))
-    T = np.empty((n, n))
+    n = M.shape[0]
+    return _lambda_min_ws(M, np.empty((n, n)), np.empty(n), np.empty(n), np.empty(n),
+                          np.empty(n))
+
+
+@njit(cache=True, nogil=True)
+def _hypot(a, b):
+    """``√(a² + b²)``; libm's ``hypot`` only where the squares could over- or underflow."""
+    r = np.sqrt(a * a + b * b)
+    if r == 0.0 or r > 1e300 or r < 1e-150:
+        return np.hypot(a, b)
+    return r
+
+
+@njit(cache=True, nogil=True)
+def eig_sym(A, w, Vt, e):
+    """Eigendecomposition ``A = Vᵀ diag(w) V`` of the symmetric ``A`` (n ≤ ~20), in place.
+
+    Householder tridiagonalization with accumulation, then the implicit QL iteration with
+    Wilkinson shifts (EISPACK ``tred2``/``tql2``); ``w`` ascending, the rows of ``Vt`` the
+    orthonormal eigenvectors, ``e`` (≥ n) work. At n = 11 this is ~3× faster than LAPACK's
+    ``dsyevd`` through numba (call and workspace overhead) and ~2.5× faster than a cyclic
+    Jacobi sweep (docs/benchmarks.md). Returns False when the QL iteration does not converge
+    (NaN or inf data).
+    """
+    n = A.shape[0]
+    V = Vt
+    d = w
     for i in range(n):
-        si = 1.0 / np.sqrt(lam[i])
         for j in range(n):
-            M[i, j] = si * D[i, j] / np.sqrt(lam[j])
-            T[i, j] = unit * M[i, j]
-        T[i, i] += 1.0
-    if _cholesky_into(T, np.empty((n, n))):
-        return unit
-    lmin = lambda_min(M)
-    return min(unit, -1.0 / lmin) if lmin < 0.0 else unit
+            V[i, j] = A[i, j]
+    for j in range(n):
+        d[j] = V[n - 1, j]
+    # tred2: Householder reduction, V accumulates the transformations (by columns)
+    for i in range(n - 1, 0, -1):
+        scale = 0.0
+        h = 0.0
+        for k in range(i):
+            scale += abs(d[k])
+        if scale == 0.0:
+            e[i] = d[i - 1]
+            for j in range(i):
+                d[j] = V[i - 1, j]
+                V[i, j] = 0.0
+                V[j, i] = 0.0
+        else:
+            for k in range(i):
+                d[k] /= scale
+                h += d[k] * d[k]
+            f = d[i - 1]
+            g = np.sqrt(h)
+            if f > 0:
+                g = -g
+            e[i] = scale * g
+            h = h - f * g
+            d[i - 1] = f - g
+            for j in range(i):
+                e[j] = 0.0
+            for j in range(i):
+                f = d[j]
+                V[j, i] = f
+                g = e[j] + V[j, j] * f
+                for k in range(j + 1, i):
+                    g += V[k, j] * d[k]
+                    e[k] += V[k, j] * f
+                e[j] = g
+            f = 0.0
+            for j in range(i):
+                e[j] /= h
+                f += e[j] * d[j]
+            hh = f / (h + h)
+            for j in range(i):
+                e[j] -= hh * d[j]
+            for j in range(i):
+                f = d[j]
+                g = e[j]
+                for k in range(j, i):
+                    V[k, j] -= (f * e[k] + g * d[k])
+                d[j] = V[i - 1, j]
+                V[i, j] = 0.0
+        d[i] = h
+    for i in range(n - 1):
+        V[n - 1, i] = V[i, i]
+        V[i, i] = 1.0
+        h = d[i + 1]
+        if h != 0.0:
+            for k in range(i + 1):
+                d[k] = V[k, i + 1] / h
+            for j in range(i + 1):
+                g = 0.0
+                for k in range(i + 1):
+                    g += V[k, i + 1] * V[k, j]
+                for k in range(i + 1):
+                    V[k, j] -= g * d[k]
+        for k in range(i + 1):
+            V[k, i + 1] = 0.0
+    for j in range(n):
+        d[j] = V[n - 1, j]
+        V[n - 1, j] = 0.0
+    V[n - 1, n - 1] = 1.0
+    e[0] = 0.0
+    # eigenvectors by rows from here: the QL rotations then touch contiguous memory
+    for i in range(n):
+        for j in range(i + 1, n):
+            t = V[i, j]
+            V[i, j] = V[j, i]
+            V[j, i] = t
+    # tql2: implicit QL on the tridiagonal (d, e)
+    for i in range(1, n):
+        e[i - 1] = e[i]
+    e[n - 1] = 0.0
+    f = 0.0
+    tst1 = 0.0
+    eps = 2.0 ** -52
+    ok = True
+    for l in range(n):  # noqa: E741 (EISPACK's name)
+        tst1 = max(tst1, abs(d[l]) + abs(e[l]))
+        m = l
+        while m < n - 1:
+            if abs(e[m]) <= eps * tst1:
+                break
+            m += 1
+        if m > l:
+            it = 0
+            while True:
+                it += 1
+                g = d[l]
+                p = (d[l + 1] - g) / (2.0 * e[l])
+                r = _hypot(p, 1.0)
+                if p < 0:
+                    r = -r
+                d[l] = e[l] / (p + r)
+                d[l + 1] = e[l] * (p + r)
+                dl1 = d[l + 1]
+                h = g - d[l]
+                for i in range(l + 2, n):
+                    d[i] -= h
+                f += h
+                p = d[m]
+                c = 1.0
+                c2 = c
+                c3 = c
+                el1 = e[l + 1]
+                s = 0.0
+                s2 = 0.0
+                for i in range(m - 1, l - 1, -1):
+                    c3 = c2
+                    c2 = c
+                    s2 = s
+                    g = c * e[i]
+                    h = c * p
+                    r = _hypot(p, e[i])
+                    e[i + 1] = s * r
+                    s = e[i] / r
+                    c = p / r
+                    p = c * d[i] - s * g
+                    d[i + 1] = h + s * (c * g + s * d[i])
+                    for k in range(n):
+                        h = V[i + 1, k]
+                        V[i + 1, k] = s * V[i, k] + c * h
+                        V[i, k] = c * V[i, k] - s * h
+                p = -s * s2 * c3 * el1 * e[l] / dl1
+                e[l] = s * p
+                d[l] = c * p
+                if not abs(e[l]) > eps * tst1:
+                    break
+                if it >= 60:
+                    ok = False
+                    break
+        d[l] = d[l] + f
+        e[l] = 0.0
+    # ascending, as numpy's eigh (the NT scaling's λ order is then the old one)
+    for i in range(n - 1):
+        k = i
+        p = d[i]
+        for j in range(i + 1, n):
+            if d[j] < p:
+                k = j
+                p = d[j]
+        if k != i:
+            d[k] = d[i]
+            d[i] = p
+            for j in range(n):
+                p = V[i, j]
+                V[i, j] = V[k, j]
+                V[k, j] = p
+    for i in range(n):
+        if not np.isfinite(d[i]):
+            ok = False
+    return ok
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def congruence_into(A, Y, X, B):
+    """``X = A Y Aᵀ`` for a symmetric ``Y`` (all n×n; ``B`` work); ``X`` exactly symmetric.
+
+    ``B = AY`` by rows (contiguous inner loop), then the upper triangle of ``B Aᵀ`` from row
+    dots, mirrored: 1.5 n³ multiply–adds.
+    """
+    n = A.shape[0]
+    for i in range(n):
+        for j in range(n):
+            B[i, j] = 0.0
+        for k in range(n):
+            a = A[i, k]
+            for j in range(n):
+                B[i, j] += a * Y[k, j]
+    for i in range(n):
+        for j in range(i, n):
+            s = 0.0
+            for k in range(n):
+                s += B[i, k] * A[j, k]
+            X[i, j] = s
+            X[j, i] = s
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _nt_into(S, Z, R, Ri, RiT, lam, Ls, Lsi, C, B, Vt, w, e):
+    """NT scaling of one block into caller buffers (see :func:`nt_block`); False on failure.
+
+    The triangular factors are exploited: ``C = LsᵀZLs`` and ``R = Ls V Λ^{-1/2}``,
+    ``R⁻¹ = Λ^{1/2} Vᵀ Ls⁻¹`` touch only the nonzero halves of ``Ls``, ``Ls⁻¹``.
+    """
+    n = S.shape[0]
+    if not _cholesky_into(S, Ls):
+        return False
+    # B = Lsᵀ Z  (row i of Lsᵀ is column i of Ls: entries k ≥ i)
+    for i in range(n):
+        for j in range(n):
+            B[i, j] = 0.0
+    for k in range(n):
+        for i in range(k + 1):
+            a = Ls[k, i]
+            for j in range(n):
+                B[i, j] += a * Z[k, j]
+    # C = B Ls (column j of Ls: rows k ≥ j), upper triangle, mirrored
+    for i in range(n):
+        for j in range(i, n):
+            s = 0.0
+            for k in range(j, n):
+                s += B[i, k] * Ls[k, j]
+            C[i, j] = s
+    for i in range(n):
+        for j in range(i + 1, n):
+            C[j, i] = C[i, j]
+    if not eig_sym(C, w, Vt, e):
+        return False
+    if not w[0] > 0.0:
+        return False
+    _lower_inverse_into(Ls, Lsi)
+    for i in range(n):
+        lam[i] = np.sqrt(w[i])
+    for j in range(n):
+        sj = 1.0 / np.sqrt(lam[j])
+        for i in range(n):
+            s = 0.0
+            for k in range(i + 1):
+                s += Ls[i, k] * Vt[j, k]
+            R[i, j] = s * sj
+    for i in range(n):
+        for j in range(n):
+            Ri[i, j] = 0.0
+        for k in range(n):
+            a = Vt[i, k]
+            for j in range(k + 1):
+                Ri[i, j] += a * Lsi[k, j]
+        si = np.sqrt(lam[i])
+        for j in range(n):
+            Ri[i, j] *= si
+    for i in range(n):
+        for j in range(n):
+            RiT[j, i] = Ri[i, j]
+    return True
 
 
 @njit(cache=True, nogil=True)
@@ -224,26 +497,41 @@ def nt_block(S, Z):
     the scaled dual has a non-positive eigenvalue.
     """
     n = S.shape[0]
-    Ls = np.empty((n, n))
     R = np.empty((n, n))
     Ri = np.empty((n, n))
     lam = np.empty(n)
-    if not _cholesky_into(S, Ls):
-        return R, Ri, lam, False
-    w, V = np.linalg.eigh(Ls.T @ Z @ Ls)
-    if not w[0] > 0.0:
-        return R, Ri, lam, False
-    Lsi = np.empty((n, n))
-    _lower_inverse_into(Ls, Lsi)
-    LV = Ls @ V
-    VtLi = V.T @ Lsi
-    for i in range(n):
-        lam[i] = np.sqrt(w[i])
+    ok = _nt_into(S, Z, R, Ri, np.empty((n, n)), lam, np.empty((n, n)), np.empty((n, n)),
+                  np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty(n),
+                  np.empty(n))
+    return R, Ri, lam, ok
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _max_step_ws(isq, D, cur, M, T, L, d, e, v, p):
+    """Largest ``α ≤ cur`` with ``Λ + αD ⪰ 0`` (``isq = λ^{-1/2}``), caller work arrays."""
+    n = isq.size
     for i in range(n):
         for j in range(n):
-            R[i, j] = LV[i, j] / np.sqrt(lam[j])
-            Ri[i, j] = np.sqrt(lam[i]) * VtLi[i, j]
-    return R, Ri, lam, True
+            M[i, j] = isq[i] * D[i, j] * isq[j]
+            T[i, j] = cur * M[i, j]
+        T[i, i] += 1.0
+    if _cholesky_into(T, L):
+        return cur
+    lmin = _lambda_min_ws(M, T, d, e, v, p)
+    return min(cur, -1.0 / lmin) if lmin < 0.0 else cur
+
+
+@njit(cache=True, nogil=True)
+def block_max_step(lam, D, unit):
+    """Largest ``α ≤ unit`` with ``diag(lam) + α D ⪰ 0`` for one block.
+
+    With ``M = Λ^{-1/2} D Λ^{-1/2}``: when ``I + unit·M`` has a Cholesky factor the answer is
+    ``unit``, otherwise ``−1/λmin(M)``.
+    """
+    n = lam.size
+    isq = 1.0 / np.sqrt(lam)
+    return _max_step_ws(isq, D, unit, np.empty((n, n)), np.empty((n, n)), np.empty((n, n)),
+                        np.empty(n), np.empty(n), np.empty(n), np.empty(n))
 
 
 @njit(cache=True, nogil=True)
@@ -254,134 +542,489 @@ def _blk(x, offs, sizes, k):
 
 
 @njit(cache=True, nogil=True)
-def _direction(T, rps, G, Lh, rd):
-    """``(Δz, ΔS̃, ΔZ̃)`` of the scaled Newton system for the right-hand side ``T``.
+def _sq(buf, n):
+    """The first ``n²`` entries of a work vector as an (n, n) view."""
+    return buf[:n * n].reshape(n, n)
+
+
+# -- the symbolic plan: nonzero lists and the fill-reducing order of H --------------------
+
+@njit(cache=True, nogil=True)
+def _min_degree(A):
+    """Minimum-degree elimination order of the symmetric pattern ``A`` (modified in place).
+
+    Ties go to the lowest index (deterministic). ``O(P³)`` on a boolean matrix: ~1 ms at
+    P = 154, once per LMI structure.
+    """
+    P = A.shape[0]
+    alive = np.ones(P, dtype=np.bool_)
+    deg = np.zeros(P, dtype=np.int64)
+    order = np.empty(P, dtype=np.int64)
+    nb = np.empty(P, dtype=np.int64)
+    for i in range(P):
+        A[i, i] = False
+        for j in range(P):
+            if A[i, j]:
+                deg[i] += 1
+    for step in range(P):
+        best = -1
+        for i in range(P):
+            if alive[i] and (best < 0 or deg[i] < deg[best]):
+                best = i
+        order[step] = best
+        alive[best] = False
+        m = 0
+        for j in range(P):
+            if alive[j] and A[best, j]:
+                nb[m] = j
+                m += 1
+        for a in range(m):
+            for b in range(m):
+                if a != b:
+                    A[nb[a], nb[b]] = True
+        for a in range(m):
+            t = 0
+            for j in range(P):
+                if alive[j] and A[nb[a], j]:
+                    t += 1
+            deg[nb[a]] = t
+    return order
+
+
+@njit(cache=True, nogil=True)
+def _symbolic(A, perm):
+    """Pattern of the Cholesky factor of ``A`` (bool, symmetric) in the order ``perm``.
+
+    ``perm[p]`` is the position of variable ``p``. Returns ``(cp_off, cp_idx, rp_off, rp_idx,
+    flops)``: column ``j`` of ``L`` has rows ``cp_idx[cp_off[j]:cp_off[j+1]]`` (the diagonal
+    first, then ascending), row ``j`` has columns ``rp_idx[rp_off[j]:rp_off[j+1]]`` (< j,
+    ascending); ``flops`` = Σ_j |column j|².
+    """
+    P = A.shape[0]
+    B = np.zeros((P, P), dtype=np.bool_)
+    for i in range(P):
+        for j in range(P):
+            if A[i, j]:
+                B[perm[i], perm[j]] = True
+    rows = np.empty(P, dtype=np.int64)
+    nnz = 0
+    flops = 0
+    for j in range(P):
+        m = 0
+        for i in range(j + 1, P):
+            if B[i, j]:
+                rows[m] = i
+                m += 1
+        for a in range(m):
+            for b in range(a + 1, m):
+                B[rows[b], rows[a]] = True
+        nnz += m + 1
+        flops += (m + 1) * (m + 1)
+    cp_off = np.zeros(P + 1, dtype=np.int64)
+    cp_idx = np.empty(nnz, dtype=np.int64)
+    rp_off = np.zeros(P + 1, dtype=np.int64)
+    rp_idx = np.empty(nnz - P, dtype=np.int64)
+    t = 0
+    for j in range(P):
+        cp_idx[t] = j
+        t += 1
+        for i in range(j + 1, P):
+            if B[i, j]:
+                cp_idx[t] = i
+                t += 1
+        cp_off[j + 1] = t
+    t = 0
+    for i in range(P):
+        for j in range(i):
+            if B[i, j]:
+                rp_idx[t] = j
+                t += 1
+        rp_off[i + 1] = t
+    return cp_off, cp_idx, rp_off, rp_idx, flops
+
+
+@njit(cache=True, nogil=True)
+def plan(Fp, sizes, offs):
+    """The fixed structure of the iteration, computed once per LMI data pattern.
+
+    Returns ``(vidx, voff, eoff, ea, eb, eflat, eflat2, perm, cp_off, cp_idx, rp_off,
+    rp_idx)``:
+
+    * slots ``voff[k]:voff[k+1]`` of block ``k`` are its variables with a nonzero ``F_p``
+      (``vidx[slot]``, ascending), and entries ``eoff[slot]:eoff[slot+1]`` that variable's
+      nonzero upper-triangle positions ``(ea, eb)``, ``a ≤ b``, at flat indices ``eflat``
+      (``a·n + b`` from the block's offset) and ``eflat2`` (the mirrored ``b·n + a``);
+    * ``perm[p]``: the position of variable ``p`` in the Cholesky factor of ``H`` (minimum
+      degree when it saves ≥ 10 % of the factor's work, else the natural order) and the
+      factor's symbolic pattern (:func:`_symbolic`).
+    """
+    P, N = Fp.shape
+    J = sizes.size
+    pat = np.zeros((P, P), dtype=np.bool_)
+    for p in range(P):
+        pat[p, p] = True
+    nslot = 0
+    nent = 0
+    for k in range(J):
+        n, o = sizes[k], offs[k]
+        for p in range(P):
+            m = 0
+            for a in range(n):
+                for b in range(a, n):
+                    if Fp[p, o + a * n + b] != 0.0 or Fp[p, o + b * n + a] != 0.0:
+                        m += 1
+            if m > 0:
+                nslot += 1
+                nent += m
+    vidx = np.empty(nslot, dtype=np.int64)
+    voff = np.zeros(J + 1, dtype=np.int64)
+    eoff = np.zeros(nslot + 1, dtype=np.int64)
+    ea = np.empty(nent, dtype=np.int64)
+    eb = np.empty(nent, dtype=np.int64)
+    eflat = np.empty(nent, dtype=np.int64)
+    eflat2 = np.empty(nent, dtype=np.int64)
+    s = 0
+    t = 0
+    for k in range(J):
+        n, o = sizes[k], offs[k]
+        for p in range(P):
+            m = 0
+            for a in range(n):
+                for b in range(a, n):
+                    if Fp[p, o + a * n + b] != 0.0 or Fp[p, o + b * n + a] != 0.0:
+                        ea[t] = a
+                        eb[t] = b
+                        eflat[t] = o + a * n + b
+                        eflat2[t] = o + b * n + a
+                        t += 1
+                        m += 1
+            if m > 0:
+                vidx[s] = p
+                s += 1
+                eoff[s] = t
+        voff[k + 1] = s
+        for u in range(voff[k], s):
+            for w in range(voff[k], s):
+                pat[vidx[u], vidx[w]] = True
+    natural = np.arange(P)
+    c0 = _symbolic(pat, natural)
+    order = _min_degree(pat.copy())
+    perm = np.empty(P, dtype=np.int64)
+    for i in range(P):
+        perm[order[i]] = i
+    c1 = _symbolic(pat, perm)
+    if c1[4] <= 0.9 * c0[4]:
+        return (vidx, voff, eoff, ea, eb, eflat, eflat2, perm,
+                c1[0], c1[1], c1[2], c1[3])
+    return (vidx, voff, eoff, ea, eb, eflat, eflat2, natural,
+            c0[0], c0[1], c0[2], c0[3])
+
+
+# -- the sparse Schur complement and its factor ---------------------------------------------
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def sparse_cholesky(Hd, cp_off, cp_idx, rp_off, rp_idx, Lv, acc, ptr):
+    """Left-looking Cholesky of ``H`` on the symbolic pattern of :func:`_symbolic`.
+
+    ``Hd`` (P, P) holds the lower triangle of ``H`` in factor order; its pattern entries are
+    read and reset to 0 (ready for the next assembly). ``Lv[cp_off[j]:cp_off[j+1]]`` receives
+    column ``j`` of ``L`` on the rows ``cp_idx``. False when ``H`` is not ≻ 0 (or NaN).
+    """
+    P = Hd.shape[0]
+    for j in range(P):
+        ptr[j] = cp_off[j] + 1
+    for j in range(P):
+        c0, c1 = cp_off[j], cp_off[j + 1]
+        for t in range(c0, c1):
+            i = cp_idx[t]
+            acc[i] = Hd[i, j]
+            Hd[i, j] = 0.0
+        for r in range(rp_off[j], rp_off[j + 1]):
+            k = rp_idx[r]
+            t = ptr[k]            # the position of row j in column k
+            ptr[k] = t + 1
+            ljk = Lv[t]
+            for u in range(t, cp_off[k + 1]):
+                acc[cp_idx[u]] -= Lv[u] * ljk
+        d = acc[j]
+        if not d > 0.0:           # also catches NaN
+            return False
+        d = np.sqrt(d)
+        Lv[c0] = d
+        for t in range(c0 + 1, c1):
+            Lv[t] = acc[cp_idx[t]] / d
+    return True
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def sparse_solve(Lv, cp_off, cp_idx, perm, b, y, out):
+    """``out`` with ``H out = b`` from the factor of :func:`sparse_cholesky` (``y`` work)."""
+    P = b.size
+    for p in range(P):
+        y[perm[p]] = b[p]
+    for j in range(P):
+        c0 = cp_off[j]
+        yj = y[j] / Lv[c0]
+        y[j] = yj
+        for t in range(c0 + 1, cp_off[j + 1]):
+            y[cp_idx[t]] -= Lv[t] * yj
+    for j in range(P - 1, -1, -1):
+        c0 = cp_off[j]
+        s = y[j]
+        for t in range(c0 + 1, cp_off[j + 1]):
+            s -= Lv[t] * y[cp_idx[t]]
+        y[j] = s / Lv[c0]
+    for p in range(P):
+        out[p] = y[perm[p]]
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _schur_gram(Ri, RiT, s0, s1, eoff, ea, eb, fv, vidx, perm, Hd, Gb, Fb, B, C):
+    """``H_pq += ⟨G_p, G_q⟩`` for the slots ``s0:s1`` of one block, ``G_p = R⁻¹F_pR⁻ᵀ``.
+
+    ``G_p`` is formed packed in ``Gb`` (the upper triangle by rows, off-diagonal entries
+    ×√2, so ``⟨G_p, G_q⟩`` is one contiguous dot product): from its nonzero entries as
+    ``Σ f·sym(uvᵀ)`` with ``u, v`` rows of ``R⁻ᵀ`` (``m̃·n²`` multiply–adds) when ``F_p`` has
+    ``m̃ < 1.5n`` upper-triangle nonzeros, else by the dense congruence (1.5 n³; work ``Fb``,
+    ``B``, ``C``). Both sum the same products, so the rounding is that of ``Ri @ F_p @ Ri.T``.
+
+    The Gram form is kept on purpose: the algebraically equal pairwise sum
+    ``tr(F_p W F_q W)``, ``W = R⁻ᵀR⁻¹``, needs ~3× fewer operations on the vehicle data but
+    its rounding is ``ε‖R⁻¹‖⁴`` instead of ``ε‖R⁻¹‖²‖G‖``: near the solution (ill-conditioned
+    ``R``) the computed ``H`` lost definiteness and the solve ended ``numerical`` 7
+    iterations early (docs/benchmarks.md).
+    """
+    n = Ri.shape[0]
+    npk = n * (n + 1) // 2
+    r2 = np.sqrt(2.0)
+    for u in range(s0, s1):
+        g = Gb[(u - s0) * npk:(u - s0 + 1) * npk]
+        m = eoff[u + 1] - eoff[u]
+        if 2 * m < 3 * n:
+            for t in range(npk):
+                g[t] = 0.0
+            for e in range(eoff[u], eoff[u + 1]):
+                a, b, f = ea[e], eb[e], fv[e]
+                ra = RiT[a]
+                rb = RiT[b]
+                t0 = 0
+                for i in range(n):
+                    # row i of the packed upper triangle: entries (i, i:n)
+                    row = g[t0:t0 + n - i]
+                    if a == b:
+                        fi = f * ra[i]
+                        for jj in range(n - i):
+                            row[jj] += fi * ra[i + jj]
+                    else:
+                        fu = f * ra[i]
+                        fw_ = f * rb[i]
+                        for jj in range(n - i):
+                            row[jj] += fu * rb[i + jj] + fw_ * ra[i + jj]
+                    t0 += n - i
+        else:
+            F = _sq(Fb, n)
+            for e in range(n * n):
+                Fb[e] = 0.0
+            for e in range(eoff[u], eoff[u + 1]):
+                F[ea[e], eb[e]] = fv[e]
+                F[eb[e], ea[e]] = fv[e]
+            X = _sq(B, n)
+            congruence_into(Ri, F, X, _sq(C, n))
+            t = 0
+            for i in range(n):
+                for j in range(i, n):
+                    g[t] = X[i, j]
+                    t += 1
+        t = 0
+        for i in range(n):
+            t += 1
+            for _j in range(i + 1, n):
+                g[t] *= r2
+                t += 1
+    for u in range(s0, s1):
+        i = perm[vidx[u]]
+        gu = Gb[(u - s0) * npk:(u - s0 + 1) * npk]
+        for v in range(s0, u + 1):
+            j = perm[vidx[v]]
+            gv = Gb[(v - s0) * npk:(v - s0 + 1) * npk]
+            t = 0.0
+            for e in range(npk):
+                t += gu[e] * gv[e]
+            if i >= j:
+                Hd[i, j] += t
+            else:
+                Hd[j, i] += t
+
+
+# -- the operators of the Newton system -----------------------------------------------------
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _adjoint(Y, sizes, offs, RiT, voff, eoff, fw, eflat, vidx, out, X, B):
+    """``out_p = Σ_k ⟨G_kp, Y_k⟩ = Σ_k ⟨F_kp, R_k⁻ᵀY_kR_k⁻¹⟩`` (one congruence per block)."""
+    for p in range(out.size):
+        out[p] = 0.0
+    for k in range(sizes.size):
+        if voff[k + 1] == voff[k]:
+            continue
+        n, o = sizes[k], offs[k]
+        Xk = _sq(X, n)
+        congruence_into(_blk(RiT, offs, sizes, k), _blk(Y, offs, sizes, k), Xk, _sq(B, n))
+        for u in range(voff[k], voff[k + 1]):
+            t = 0.0
+            for e in range(eoff[u], eoff[u + 1]):
+                t += fw[e] * X[eflat[e] - o]
+            out[vidx[u]] += t
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _operator(dz, sizes, offs, Ri, voff, eoff, fv, eflat, eflat2, vidx, out, A, B):
+    """``out_k = Σ_p dz_p G_kp = R_k⁻¹(Σ_p dz_p F_kp)R_k⁻ᵀ`` (sparse sum, one congruence)."""
+    for k in range(sizes.size):
+        n, o = sizes[k], offs[k]
+        Ok = _blk(out, offs, sizes, k)
+        if voff[k + 1] == voff[k]:
+            for e in range(n * n):
+                out[o + e] = 0.0
+            continue
+        for e in range(n * n):
+            A[e] = 0.0
+        for u in range(voff[k], voff[k + 1]):
+            d = dz[vidx[u]]
+            for e in range(eoff[u], eoff[u + 1]):
+                A[eflat[e] - o] += d * fv[e]
+                if eflat2[e] != eflat[e]:
+                    A[eflat2[e] - o] += d * fv[e]
+        congruence_into(_blk(Ri, offs, sizes, k), _sq(A, n), Ok, _sq(B, n))
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _direction(T, rps, rd, ws, sizes, offs, Ri, RiT, voff, eoff, fv, fw, eflat, eflat2,
+               vidx, Lv, cp_off, cp_idx, perm, dz, dS, dZ):
+    """``(Δz, ΔS̃, ΔZ̃)`` of the scaled Newton system for the right-hand side ``T``, in place.
 
     ``ΔZ̃ = Ṽ − Σ Δz_p G_p`` with ``Ṽ = T + R⁻¹rpR⁻ᵀ`` and ``ΔS̃ = T − ΔZ̃``; one step of iterative
     refinement on the dual equation ``Σ⟨G_p, ΔZ̃⟩ = rd`` (``H`` is ill-conditioned near the
     solution, and its error would grow the dual residual).
     """
-    V = T + rps
-    dz = cholesky_solve(Lh, G @ V - rd)
-    dZ = V - dz @ G
-    dz2 = cholesky_solve(Lh, -(rd - G @ dZ))
-    dz += dz2
-    dZ -= dz2 @ G
-    return dz, T - dZ, dZ
+    V, X, B, A, Op, r, dz2, y = ws
+    N = T.size
+    P = rd.size
+    for i in range(N):
+        V[i] = T[i] + rps[i]
+    _adjoint(V, sizes, offs, RiT, voff, eoff, fw, eflat, vidx, r, X, B)
+    for p in range(P):
+        r[p] -= rd[p]
+    sparse_solve(Lv, cp_off, cp_idx, perm, r, y, dz)
+    _operator(dz, sizes, offs, Ri, voff, eoff, fv, eflat, eflat2, vidx, Op, A, B)
+    for i in range(N):
+        dZ[i] = V[i] - Op[i]
+    _adjoint(dZ, sizes, offs, RiT, voff, eoff, fw, eflat, vidx, r, X, B)
+    for p in range(P):
+        r[p] = -(rd[p] - r[p])
+    sparse_solve(Lv, cp_off, cp_idx, perm, r, y, dz2)
+    _operator(dz2, sizes, offs, Ri, voff, eoff, fv, eflat, eflat2, vidx, Op, A, B)
+    for p in range(P):
+        dz[p] += dz2[p]
+    for i in range(N):
+        dZ[i] -= Op[i]
+        dS[i] = T[i] - dZ[i]
 
 
 @njit(cache=True, nogil=True)
-def _loc_mv(Gl, lo, offs, sizes, vidx, voff, V, P):
-    """``Σ_k G_k V_k`` (a P-vector) from the per-block rows ``G_k`` (p_k × n_k², at ``lo[k]``)
-    of the variables of block ``k`` only."""
-    out = np.zeros(P)
-    for k in range(sizes.size):
-        nn = sizes[k] * sizes[k]
-        o, g0 = offs[k], lo[k]
-        for q in range(voff[k + 1] - voff[k]):
-            t = 0.0
-            r = g0 + q * nn
-            for e in range(nn):
-                t += Gl[r + e] * V[o + e]
-            out[vidx[voff[k] + q]] += t
-    return out
+def _steps(isq, loff, dS, dZ, offs, sizes, unit, sw):
+    """Primal and dual step lengths ``≤ unit``: the smallest block step of all blocks for
+    ``ΔS̃`` and for ``ΔZ̃``.
 
-
-@njit(cache=True, nogil=True)
-def _loc_vm(Gl, lo, offs, sizes, vidx, voff, dz, N):
-    """``Σ_p dz_p G_p`` (an N-vector), the transpose of :func:`_loc_mv`."""
-    out = np.zeros(N)
-    for k in range(sizes.size):
-        nn = sizes[k] * sizes[k]
-        o, g0 = offs[k], lo[k]
-        for q in range(voff[k + 1] - voff[k]):
-            d = dz[vidx[voff[k] + q]]
-            r = g0 + q * nn
-            for e in range(nn):
-                out[o + e] += d * Gl[r + e]
-    return out
-
-
-@njit(cache=True, nogil=True)
-def _direction_sparse(T, rps, Gl, lo, offs, sizes, vidx, voff, Lh, rd):
-    """:func:`_direction` with the block-local rows of ``G``."""
-    P, N = rd.size, T.size
-    V = T + rps
-    dz = cholesky_solve(Lh, _loc_mv(Gl, lo, offs, sizes, vidx, voff, V, P) - rd)
-    dZ = V - _loc_vm(Gl, lo, offs, sizes, vidx, voff, dz, N)
-    dz2 = cholesky_solve(Lh, -(rd - _loc_mv(Gl, lo, offs, sizes, vidx, voff, dZ, P)))
-    dz += dz2
-    dZ -= _loc_vm(Gl, lo, offs, sizes, vidx, voff, dz2, N)
-    return dz, T - dZ, dZ
-
-
-@njit(cache=True, nogil=True)
-def _steps(lam, loff, dS, dZ, offs, sizes, unit):
-    """Primal and dual step lengths ``≤ unit``: the smallest :func:`block_max_step` of all
-    blocks for ``ΔS̃`` and for ``ΔZ̃``."""
+    Each block is tested at the running minimum: a block whose ``I + αM`` is definite there
+    cannot lower it, so the eigenvalue bound is computed only for the blocks that do.
+    """
+    M, T, L, d, e, v, p = sw
     ap, ad = unit, unit
     for k in range(sizes.size):
-        lk = lam[loff[k]:loff[k + 1]]
-        ap = min(ap, block_max_step(lk, _blk(dS, offs, sizes, k), unit))
-        ad = min(ad, block_max_step(lk, _blk(dZ, offs, sizes, k), unit))
+        n = sizes[k]
+        ik = isq[loff[k]:loff[k + 1]]
+        ap = _max_step_ws(ik, _blk(dS, offs, sizes, k), ap, _sq(M, n), _sq(T, n), _sq(L, n),
+                          d, e, v, p)
+        ad = _max_step_ws(ik, _blk(dZ, offs, sizes, k), ad, _sq(M, n), _sq(T, n), _sq(L, n),
+                          d, e, v, p)
     return ap, ad
 
 
-@njit(cache=True, nogil=True)
+# -- the iteration ---------------------------------------------------------------------------
+
+@njit(cache=True, nogil=True, fastmath=FM)
 def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_feas,
-                max_iter, hist, vidx, voff, sparse):
+                max_iter, hist, vidx, voff, eoff, ea, eb, eflat, eflat2, perm, cp_off, cp_idx,
+                rp_off, rp_idx):
     """Mehrotra predictor–corrector iterations from ``(z, S, Z)`` (equilibrated data).
 
     ``z``, ``S``, ``Z`` are updated in place. ``hist`` (max_iter, 8) receives per iteration
-    ``(pobj, dobj, gap, pres, dres, α_p, α_d, σ)``. ``vidx[voff[k]:voff[k+1]]`` lists the
-    variables that appear in block ``k`` (all of them, in order, for dense data); with
-    ``sparse`` the Schur complement is accumulated block by block over those variables only
-    (``H[v_k, v_k] += G_k G_kᵀ``), otherwise ``H = GGᵀ`` at once. Returns ``(status,
-    iterations, best_z, best_res, has_best)``: ``best`` is the last iterate within 1000× the
-    tolerances.
+    ``(pobj, dobj, gap, pres, dres, α_p, α_d, σ)``. The structure arguments are those of
+    :func:`plan` on the pattern of ``Fp`` (the values are read from ``Fp``). Returns
+    ``(status, iterations, best_z, best_res, has_best)``: ``best`` is the last iterate within
+    1000× the tolerances.
     """
     P = c.size
     J = sizes.size
     N = F0.size
     n_total = 0
+    nmax = 1
     for k in range(J):
         n_total += sizes[k]
+        nmax = max(nmax, sizes[k])
+    nm2 = nmax * nmax
     F0n = 1.0 + np.abs(F0).max()
     cn = 1.0 + np.abs(c).max()
-    # Fcat: block k as (n, p_k·n), row l = [F_v1[l, :], …, F_vpk[l, :]] over its variables
-    Fcat = np.empty(_fcat_size(sizes, voff))
-    fo = np.empty(J + 1, dtype=np.int64)
-    fo[0] = 0
+    # the values of the nonzero lists (symmetrized), f̃ = o·F[a, b] for the inner products
+    ne = ea.size
+    fv = np.empty(ne)
+    fw = np.empty(ne)
+    for u in range(vidx.size):
+        p = vidx[u]
+        for e in range(eoff[u], eoff[u + 1]):
+            fv[e] = 0.5 * (Fp[p, eflat[e]] + Fp[p, eflat2[e]])
+            fw[e] = fv[e] if ea[e] == eb[e] else 2.0 * fv[e]
+    gmax = 0
     for k in range(J):
-        n, o = sizes[k], offs[k]
-        pk = voff[k + 1] - voff[k]
-        fo[k + 1] = fo[k] + pk * n * n
-        for l in range(n):
-            for q in range(pk):
-                p = vidx[voff[k] + q]
-                for j in range(n):
-                    Fcat[fo[k] + l * pk * n + q * n + j] = Fp[p, o + l * n + j]
-    # the same data as rows p_k × n² per block (the residuals of the sparse path)
-    Floc = np.empty(fo[J])
-    if sparse:
-        for k in range(J):
-            nn, o = sizes[k] * sizes[k], offs[k]
-            for q in range(voff[k + 1] - voff[k]):
-                p = vidx[voff[k] + q]
-                for e in range(nn):
-                    Floc[fo[k] + q * nn + e] = Fp[p, o + e]
-    Gl = np.empty(fo[J])
-    R = np.empty(N)
-    Ri = np.empty(N)
-    lam = np.empty(n_total)
+        gmax = max(gmax, (voff[k + 1] - voff[k]) * sizes[k] * (sizes[k] + 1) // 2)
+    Gb = np.empty(gmax)
     loff = np.empty(J + 1, dtype=np.int64)
     loff[0] = 0
     for k in range(J):
         loff[k + 1] = loff[k] + sizes[k]
-    # dense path: H = GGᵀ over the full rows (absent variables stay 0 in a block);
-    # sparse path: only the block-local rows Gl
-    G = np.zeros((P if not sparse else 0, N))
+    # per-iteration state, allocated once
+    R = np.empty(N)
+    Ri = np.empty(N)
+    RiT = np.empty(N)
+    lam = np.empty(n_total)
+    isq = np.empty(n_total)
     Lamf = np.zeros(N)          # Λ as a flat block-diagonal vector
+    rp = np.empty(N)
+    rd = np.empty(P)
+    rps = np.empty(N)
+    Tv = np.empty(N)
+    dz = np.empty(P)
+    dSa = np.empty(N)
+    dZa = np.empty(N)
+    dS = np.empty(N)
+    dZ = np.empty(N)
+    Hd = np.zeros((P, P))
+    Lv = np.empty(cp_idx.size)
+    acc = np.empty(P)
+    ptr = np.empty(P, dtype=np.int64)
+    # small work matrices (views of their first n² entries)
+    w1 = np.empty(nm2)
+    w2 = np.empty(nm2)
+    w3 = np.empty(nm2)
+    w4 = np.empty(nm2)
+    w5 = np.empty(nm2)
+    v1 = np.empty(nmax)
+    v2 = np.empty(nmax)
+    v3 = np.empty(nmax)
+    v4 = np.empty(nmax)
+    ws = (np.empty(N), np.empty(nm2), np.empty(nm2), np.empty(nm2), np.empty(N), np.empty(P),
+          np.empty(P), np.empty(P))
+    sw = (w1, w2, w3, v1, v2, v3, v4)
     best_z = z.copy()
     best_res = np.zeros(5)
     has_best = False
@@ -392,24 +1035,34 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         n_iter = it
         ok = True
         for k in range(J):
-            n, o, lo = sizes[k], offs[k], loff[k]
-            Rk, Rik, lk, okk = nt_block(_blk(S, offs, sizes, k).copy(),
-                                        _blk(Z, offs, sizes, k).copy())
-            if not okk:
+            n = sizes[k]
+            if not _nt_into(_blk(S, offs, sizes, k), _blk(Z, offs, sizes, k),
+                            _blk(R, offs, sizes, k), _blk(Ri, offs, sizes, k),
+                            _blk(RiT, offs, sizes, k), lam[loff[k]:loff[k + 1]],
+                            _sq(w1, n), _sq(w2, n), _sq(w3, n), _sq(w4, n), _sq(w5, n), v1,
+                            v2):
                 ok = False
                 break
-            R[o:o + n * n] = Rk.ravel()
-            Ri[o:o + n * n] = Rik.ravel()
-            lam[lo:lo + n] = lk
         if not ok:
             status = NUMERICAL
             break
-        if sparse:
-            rp = S - F0 - _loc_vm(Floc, fo, offs, sizes, vidx, voff, z, N)
-            rd = c - _loc_mv(Floc, fo, offs, sizes, vidx, voff, Z, P)
-        else:
-            rp = S - F0 - z @ Fp
-            rd = c - Fp @ Z
+        # residuals rp = S − F0 − Σ z_p F_p, rd = c − ⟨F_p, Z⟩ from the nonzero lists
+        for i in range(N):
+            rp[i] = S[i] - F0[i]
+        for p in range(P):
+            rd[p] = 0.0
+        for u in range(vidx.size):
+            p = vidx[u]
+            zp = z[p]
+            rdp = 0.0
+            for e in range(eoff[u], eoff[u + 1]):
+                rp[eflat[e]] -= zp * fv[e]
+                if eflat2[e] != eflat[e]:
+                    rp[eflat2[e]] -= zp * fv[e]
+                rdp += fw[e] * Z[eflat[e]]
+            rd[p] += rdp
+        for p in range(P):
+            rd[p] = c[p] - rd[p]
         gap = 0.0
         for i in range(n_total):
             gap += lam[i] * lam[i]
@@ -431,73 +1084,67 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
             best_res[:] = res
             has_best = True
         mu = gap / n_total
-        # G_p = R⁻¹F_pR⁻ᵀ and R⁻¹ rp R⁻ᵀ, block by block
-        rps = np.empty(N)
-        if sparse:
-            H = np.zeros((P, P))
+        # Schur complement H (lower triangle, factor order) and R⁻¹ rp R⁻ᵀ, block by block
         for k in range(J):
             n, o = sizes[k], offs[k]
-            pk = voff[k + 1] - voff[k]
             Rik = _blk(Ri, offs, sizes, k)
-            A = Rik @ Fcat[fo[k]:fo[k + 1]].reshape(n, pk * n)
-            B = A.reshape(n * pk, n) @ Rik.T          # row i·p_k + q is row i of G_vq
-            if not sparse:
-                for i in range(n):
-                    for q in range(pk):
-                        G[vidx[voff[k] + q], o + i * n:o + (i + 1) * n] = B[i * pk + q]
-            elif pk > 0:
-                Gk = Gl[fo[k]:fo[k + 1]].reshape(pk, n * n)
-                for i in range(n):
-                    for q in range(pk):
-                        Gk[q, i * n:(i + 1) * n] = B[i * pk + q]
-                Hk = Gk @ Gk.T
-                for a in range(pk):
-                    va = vidx[voff[k] + a]
-                    for b in range(pk):
-                        H[va, vidx[voff[k] + b]] += Hk[a, b]
-            rps[o:o + n * n] = (Rik @ _blk(rp, offs, sizes, k) @ Rik.T).ravel()
-            Lamf[o:o + n * n] = 0.0
+            Rpk = _sq(w1, n)
+            rpk = _blk(rp, offs, sizes, k)
+            for i in range(n):            # the symmetric part (rp is symmetric to rounding)
+                for j in range(n):
+                    Rpk[i, j] = 0.5 * (rpk[i, j] + rpk[j, i])
+            congruence_into(Rik, Rpk, _blk(rps, offs, sizes, k), _sq(w2, n))
+            for i in range(n * n):
+                Lamf[o + i] = 0.0
             for i in range(n):
                 Lamf[o + i * n + i] = lam[loff[k] + i]
-        if not sparse:
-            H = G @ G.T
+                isq[loff[k] + i] = 1.0 / np.sqrt(lam[loff[k] + i])
+            if voff[k + 1] == voff[k]:
+                continue
+            _schur_gram(Rik, _blk(RiT, offs, sizes, k), voff[k], voff[k + 1], eoff, ea, eb, fv,
+                        vidx, perm, Hd, Gb, w3, w2, w4)
         tr = 0.0
         for p in range(P):
-            tr += H[p, p]
+            tr += Hd[p, p]
         for p in range(P):
-            H[p, p] += 1e-14 * tr / P
-        Lh = np.empty((P, P))
-        okh = _cholesky_into(H, Lh)
-        if not okh:
+            Hd[p, p] += 1e-14 * tr / P
+        if not sparse_cholesky(Hd, cp_off, cp_idx, rp_off, rp_idx, Lv, acc, ptr):
             status = NUMERICAL
             break
         # predictor (affine scaling): T = −Λ
-        if sparse:
-            _, dSa, dZa = _direction_sparse(-Lamf, rps, Gl, fo, offs, sizes, vidx, voff, Lh,
-                                            rd)
-        else:
-            _, dSa, dZa = _direction(-Lamf, rps, G, Lh, rd)
-        ap, ad = _steps(lam, loff, dSa, dZa, offs, sizes, 1.0)
-        gap_aff = (Lamf + ap * dSa) @ (Lamf + ad * dZa)
+        for i in range(N):
+            Tv[i] = -Lamf[i]
+        _direction(Tv, rps, rd, ws, sizes, offs, Ri, RiT, voff, eoff, fv, fw, eflat, eflat2,
+                   vidx, Lv, cp_off, cp_idx, perm, dz, dSa, dZa)
+        ap, ad = _steps(isq, loff, dSa, dZa, offs, sizes, 1.0, sw)
+        gap_aff = 0.0
+        for i in range(N):
+            gap_aff += (Lamf[i] + ap * dSa[i]) * (Lamf[i] + ad * dZa[i])
         expon = max(1.0, 3.0 * min(ap, ad) ** 2)
         sigma = min(1.0, max(0.0, gap_aff / gap)) ** expon
         # corrector: Λ∘(ΔS̃+ΔZ̃) = σμI − Λ² − ΔS̃a∘ΔZ̃a, solved entrywise for T
-        T = np.empty(N)
         for k in range(J):
             n, o, lo = sizes[k], offs[k], loff[k]
-            SZ = _blk(dSa, offs, sizes, k) @ _blk(dZa, offs, sizes, k)
+            SZ = _sq(w1, n)
+            dSk = _blk(dSa, offs, sizes, k)
+            dZk = _blk(dZa, offs, sizes, k)
+            for i in range(n):
+                for j in range(n):
+                    SZ[i, j] = 0.0
+                for q in range(n):
+                    a = dSk[i, q]
+                    for j in range(n):
+                        SZ[i, j] += a * dZk[q, j]
             for i in range(n):
                 for j in range(n):
                     Dij = -0.5 * (SZ[i, j] + SZ[j, i])
                     if i == j:
                         Dij += sigma * mu - lam[lo + i] * lam[lo + i]
-                    T[o + i * n + j] = 2.0 * Dij / (lam[lo + i] + lam[lo + j])
-        if sparse:
-            dz, dS, dZ = _direction_sparse(T, rps, Gl, fo, offs, sizes, vidx, voff, Lh, rd)
-        else:
-            dz, dS, dZ = _direction(T, rps, G, Lh, rd)
+                    Tv[o + i * n + j] = 2.0 * Dij / (lam[lo + i] + lam[lo + j])
+        _direction(Tv, rps, rd, ws, sizes, offs, Ri, RiT, voff, eoff, fv, fw, eflat, eflat2,
+                   vidx, Lv, cp_off, cp_idx, perm, dz, dS, dZ)
         # a unit test step of 1/0.99: when it is inside the cone both steps are 1 below
-        ap, ad = _steps(lam, loff, dS, dZ, offs, sizes, 1.0 / 0.99)
+        ap, ad = _steps(isq, loff, dS, dZ, offs, sizes, 1.0 / 0.99, sw)
         frac = 0.9 + 0.09 * min(ap, ad, 1.0)
         ap, ad = min(1.0, frac * ap), min(1.0, frac * ad)
         hist[it - 1, 5] = ap
@@ -506,29 +1153,22 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         if ap < 1e-10 and ad < 1e-10:
             status = STALLED
             break
-        z += ap * dz
+        for p in range(P):
+            z[p] += ap * dz[p]
         # add the corrections to S and Z instead of rebuilding them from Λ: R is
         # ill-conditioned near the solution and R Λ Rᵀ would carry its rounding into the
         # residuals
         for k in range(J):
             n, o = sizes[k], offs[k]
-            Rk = _blk(R, offs, sizes, k)
-            Rik = _blk(Ri, offs, sizes, k)
-            Sk = _blk(S, offs, sizes, k) + ap * (Rk @ _blk(dS, offs, sizes, k) @ Rk.T)
-            Zk = _blk(Z, offs, sizes, k) + ad * (Rik.T @ _blk(dZ, offs, sizes, k) @ Rik)
-            for i in range(n):
-                for j in range(n):
-                    S[o + i * n + j] = 0.5 * (Sk[i, j] + Sk[j, i])
-                    Z[o + i * n + j] = 0.5 * (Zk[i, j] + Zk[j, i])
+            X = _sq(w1, n)
+            congruence_into(_blk(R, offs, sizes, k), _blk(dS, offs, sizes, k), X, _sq(w2, n))
+            for i in range(n * n):
+                S[o + i] += ap * w1[i]
+            congruence_into(_blk(RiT, offs, sizes, k), _blk(dZ, offs, sizes, k), X,
+                            _sq(w2, n))
+            for i in range(n * n):
+                Z[o + i] += ad * w1[i]
     return status, n_iter, best_z, best_res, has_best
-
-
-@njit(cache=True, nogil=True)
-def _fcat_size(sizes, voff):
-    t = 0
-    for k in range(sizes.size):
-        t += (voff[k + 1] - voff[k]) * sizes[k] * sizes[k]
-    return t
 
 
 @njit(cache=True, nogil=True)
@@ -543,20 +1183,42 @@ def shift_to_interior(S, sizes, offs, shift):
 
 
 def warm_up() -> None:
-    """Compile (or load from the numba cache) every kernel on a one-variable problem."""
+    """Compile (or load from the numba cache) every kernel on small problems.
+
+    Both ways of forming ``G_p`` (a sparse 2×2 block and a dense 3×3 one) and both orders
+    (natural and minimum degree) are exercised, so an on-line first call compiles nothing.
+    """
     sizes = np.array([2, 1], dtype=np.int64)
     offs = np.array([0, 4, 5], dtype=np.int64)
     F0 = np.array([1.0, 0.0, 0.0, 1.0, 1.0])
     Fp = np.array([[1.0, 0.0, 0.0, 0.5, -1.0]])
     S = F0.copy()
     shift_to_interior(S, sizes, offs, 0.1)
-    vidx = np.zeros(2, dtype=np.int64)
-    voff = np.array([0, 1, 2], dtype=np.int64)
-    for sparse in (False, True):
-        ipm_iterate(np.array([1.0]), F0, Fp, sizes, offs, np.zeros(1), S.copy(),
-                    np.array([1.0, 0.0, 0.0, 1.0, 1.0]), 1e-9, 1e-8, 1e-9, 2, np.zeros((2, 8)),
-                    vidx, voff, sparse)
+    ipm_iterate(np.array([1.0]), F0, Fp, sizes, offs, np.zeros(1), S.copy(),
+                np.array([1.0, 0.0, 0.0, 1.0, 1.0]), 1e-9, 1e-8, 1e-9, 2, np.zeros((2, 8)),
+                *plan(Fp, sizes, offs))
+    rng = np.random.default_rng(0)
+    sizes = np.array([3, 1, 1, 1], dtype=np.int64)
+    offs = np.array([0, 9, 10, 11, 12], dtype=np.int64)
+    A = rng.normal(size=(3, 3, 3))
+    Fp = np.zeros((3, 12))
+    Fp[:, :9] = (A + A.transpose(0, 2, 1)).reshape(3, 9)
+    Fp[0, 9] = Fp[1, 10] = Fp[2, 11] = 1.0
+    F0 = np.concatenate([np.eye(3).ravel(), np.ones(3)])
+    ipm_iterate(np.ones(3), F0, Fp, sizes, offs, np.zeros(3), F0.copy(), F0.copy(), 1e-9, 1e-8,
+                1e-9, 2, np.zeros((2, 8)), *plan(Fp, sizes, offs))
+    # the minimum-degree branch of plan: a path of 1×1 blocks (a sparse, chordal H)
+    P = 8
+    Fp = np.zeros((P, P - 1))
+    for k in range(P - 1):
+        Fp[k, k] = 1.0
+        Fp[k + 1, k] = -1.0
+    plan(Fp, np.ones(P - 1, dtype=np.int64), np.arange(P, dtype=np.int64))
+    eig_sym(np.eye(2), np.empty(2), np.empty((2, 2)), np.empty(2))
+    nt_block(np.eye(2), np.eye(2))
+    block_max_step(np.ones(2), np.eye(2), 1.0)
 
 
-__all__ = ["block_max_step", "cholesky_solve", "ipm_iterate", "lambda_min", "nt_block",
-           "shift_to_interior", "warm_up"]
+__all__ = ["block_max_step", "cholesky_solve", "congruence_into", "eig_sym", "ipm_iterate",
+           "lambda_min", "nt_block", "plan", "shift_to_interior", "sparse_cholesky",
+           "sparse_solve", "warm_up"]

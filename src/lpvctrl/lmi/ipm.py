@@ -55,8 +55,10 @@ class LMIBlocks:
     sizes: np.ndarray
     F0: np.ndarray
     Fp: np.ndarray
-    #: ``(vidx, voff, sparse)`` of :func:`_sparsity`, computed on first use (``Fp`` fixed).
-    _sparsity: tuple | None = field(default=None, repr=False, compare=False)
+    #: The structure of the kernels (:func:`lpvctrl.lmi._kernels.plan`: nonzero lists of the
+    #: ``F_jp``, Schur-complement modes, the factor order of ``H``), computed on first use
+    #: (``Fp``'s pattern fixed).
+    _plan: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def offsets(self) -> np.ndarray:
@@ -147,32 +149,16 @@ def _equilibrate(c, blocks: LMIBlocks):
     return c * cs, F0, Fp, dz, cs
 
 
-#: Block-sparse Schur complement when the blocks' variable sets cover at most this fraction
-#: of the dense ``P² N`` work (the piecewise MPC: each (3.31c) LMI sees ~28 of 154 variables).
-SPARSE_FRACTION = 0.25
+def _plan(blocks: LMIBlocks) -> tuple:
+    """The kernels' structure of ``blocks`` (:func:`lpvctrl.lmi._kernels.plan`), cached.
 
-
-def _sparsity(blocks: LMIBlocks):
-    """Variables per block (``vidx[voff[k]:voff[k+1]]``) and whether to use them.
-
-    Dense data (most blocks see most variables, the Kothare problems) keep every variable in
-    every block and ``H = GGᵀ``: the arithmetic is then exactly that of the dense method.
+    It depends on the pattern of ``Fp`` only (the values are read per solve, after
+    equilibration, which scales but never zeroes an entry).
     """
-    cached = blocks._sparsity
-    if cached is not None:
-        return cached
-    offs, sizes = blocks.offsets, blocks.sizes
-    P, J = blocks.n_variables, sizes.size
-    active = [np.flatnonzero(np.any(blocks.Fp[:, offs[k]:offs[k + 1]] != 0.0, axis=1))
-              for k in range(J)]
-    work = sum(a.size ** 2 * int(n) ** 2 for a, n in zip(active, sizes, strict=True))
-    sparse = work <= SPARSE_FRACTION * P ** 2 * int(offs[-1])
-    if not sparse:
-        active = [np.arange(P) for _ in range(J)]
-    vidx = np.concatenate(active).astype(np.int64) if J else np.zeros(0, dtype=np.int64)
-    voff = np.concatenate([[0], np.cumsum([a.size for a in active])]).astype(np.int64)
-    blocks._sparsity = (vidx, voff, bool(sparse))
-    return blocks._sparsity
+    if blocks._plan is None:
+        blocks._plan = kern.plan(np.ascontiguousarray(blocks.Fp, dtype=float),
+                                 np.asarray(blocks.sizes, dtype=np.int64), blocks.offsets)
+    return blocks._plan
 
 
 def warm_up() -> None:
@@ -235,10 +221,9 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         S = F0 + z @ Fp
         kern.shift_to_interior(S, sizes, offs, shift)
     hist = np.full((max_iter, 8), np.nan)
-    vidx, voff, sparse = _sparsity(blocks)
     code, n_iter, best_z, best_res, has_best = kern.ipm_iterate(
         c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_feas, max_iter, hist,
-        vidx, voff, sparse)
+        *_plan(blocks))
     status = _STATUS[code]
     # an iteration whose scaling failed wrote no row
     history = [tuple(r[:5]) if np.isnan(r[5]) else tuple(r) for r in hist[:n_iter]

@@ -1,0 +1,307 @@
+"""The sparse-Schur kernels of the dense IPM (lmi/_kernels.py) against their numpy definitions.
+
+Blocks of random sizes 1..14 with random sparse symmetric ``F_p`` (the structure of the MPC
+SDPs: 1–11 nonzeros per block); every kernel is compared with the dense formula it replaces.
+"""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numba.core.registry import CPUDispatcher
+
+from lpvctrl.lmi import _kernels as kern
+from lpvctrl.lmi import ipm
+
+
+def _sym(rng, n):
+    M = rng.normal(size=(n, n))
+    return 0.5 * (M + M.T)
+
+
+def _random_structure(rng, P=None, J=None, max_nnz=6, dense_frac=0.2):
+    """Sizes 1..14, a few variables per block, sparse symmetric F_p (some dense)."""
+    J = J or int(rng.integers(1, 7))
+    P = P or int(rng.integers(1, 12))
+    sizes = rng.integers(1, 15, J).astype(np.int64)
+    offs = np.concatenate([[0], np.cumsum(sizes ** 2)]).astype(np.int64)
+    Fp = np.zeros((P, offs[-1]))
+    for k, n in enumerate(sizes):
+        for p in rng.choice(P, int(rng.integers(0, P + 1)), replace=False):
+            if rng.random() < dense_frac:
+                M = _sym(rng, n)
+            else:
+                M = np.zeros((n, n))
+                for _ in range(int(rng.integers(1, max_nnz + 1))):
+                    a, b = rng.integers(n, size=2)
+                    M[a, b] = M[b, a] = rng.normal()
+            Fp[p, offs[k]:offs[k + 1]] = M.ravel()
+    return sizes, offs, Fp
+
+
+def _blocks_of(Fp, sizes, offs, p):
+    return [Fp[p, offs[k]:offs[k + 1]].reshape(n, n) for k, n in enumerate(sizes)]
+
+
+def _lower_in_order(H, perm):
+    P = H.shape[0]
+    Hd = np.zeros((P, P))
+    for p in range(P):
+        for q in range(P):
+            i, j = perm[p], perm[q]
+            if i >= j:
+                Hd[i, j] = H[p, q]
+    return Hd
+
+
+# -- eigensolver and products --------------------------------------------------------------
+
+@settings(max_examples=150, deadline=None)
+@given(n=st.integers(1, 14), seed=st.integers(0, 2 ** 32 - 1), kind=st.sampled_from(
+    ["random", "spd_graded", "clustered", "diagonal", "rank_one"]))
+def test_eig_sym_matches_eigh(n, seed, kind):
+    rng = np.random.default_rng(seed)
+    A = _sym(rng, n) * 10.0 ** rng.uniform(-4, 4)
+    if kind == "spd_graded":       # the scaled duals near the solution: λ over 10 decades
+        Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+        A = (Q * 10.0 ** rng.uniform(-8, 2, n)) @ Q.T
+    elif kind == "clustered":
+        A = np.eye(n) * rng.normal() + 1e-10 * _sym(rng, n)
+    elif kind == "diagonal":
+        A = np.diag(rng.normal(size=n))
+    elif kind == "rank_one":
+        v = rng.normal(size=n)
+        A = np.outer(v, v)
+    w, Vt, e = np.empty(n), np.empty((n, n)), np.empty(n)
+    assert kern.eig_sym(A, w, Vt, e)
+    ref = np.linalg.eigvalsh(A)
+    scale = max(np.abs(ref).max(), 1e-300)
+    np.testing.assert_allclose(w, ref, rtol=0, atol=1e-13 * n * scale)
+    assert np.all(np.diff(w) >= 0)                       # ascending, as eigh
+    np.testing.assert_allclose(Vt @ Vt.T, np.eye(n), atol=1e-13 * n)
+    np.testing.assert_allclose(Vt.T @ np.diag(w) @ Vt, A, atol=1e-13 * n * scale)
+
+
+def test_eig_sym_refuses_nan():
+    A = np.eye(4)
+    A[1, 2] = A[2, 1] = np.nan
+    assert not kern.eig_sym(A, np.empty(4), np.empty((4, 4)), np.empty(4))
+
+
+def test_congruence_into_matches_numpy(rng):
+    for n in range(1, 15):
+        A, Y = rng.normal(size=(n, n)), _sym(rng, n)
+        X = np.empty((n, n))
+        kern.congruence_into(A, Y, X, np.empty((n, n)))
+        np.testing.assert_allclose(X, A @ Y @ A.T, atol=1e-12 * n * np.abs(A).max() ** 2)
+        assert np.array_equal(X, X.T)
+
+
+# -- the plan: nonzero lists and the symbolic factor -------------------------------------
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1))
+def test_plan_lists_rebuild_the_data_and_cover_the_fill(seed):
+    rng = np.random.default_rng(seed)
+    sizes, offs, Fp = _random_structure(rng)
+    P = Fp.shape[0]
+    vidx, voff, eoff, ea, eb, eflat, eflat2, perm, cp_off, cp_idx, rp_off, rp_idx = \
+        kern.plan(Fp, sizes, offs)
+    assert sorted(perm) == list(range(P))
+    pat = np.eye(P, dtype=bool)
+    for k, n in enumerate(sizes):
+        slots = range(voff[k], voff[k + 1])
+        active = [p for p in range(P) if np.any(Fp[p, offs[k]:offs[k + 1]])]
+        assert [vidx[u] for u in slots] == active
+        pat[np.ix_(active, active)] = True
+        for u in slots:
+            M = np.zeros((n, n))
+            for e in range(eoff[u], eoff[u + 1]):
+                assert ea[e] <= eb[e]
+                assert eflat[e] == offs[k] + ea[e] * n + eb[e]
+                assert eflat2[e] == offs[k] + eb[e] * n + ea[e]
+                M[ea[e], eb[e]] = M[eb[e], ea[e]] = 1.0
+            np.testing.assert_array_equal(M != 0, _blocks_of(Fp, sizes, offs, vidx[u])[k] != 0)
+    # the factor of any H on that pattern has its nonzeros inside the symbolic one
+    A = rng.normal(size=(P, P)) * pat
+    H = A @ A.T * pat + P * np.eye(P)
+    Hp = H[np.argsort(perm)][:, np.argsort(perm)]
+    L = np.linalg.cholesky(Hp)
+    sym = np.zeros((P, P), dtype=bool)
+    for j in range(P):
+        assert cp_idx[cp_off[j]] == j
+        sym[cp_idx[cp_off[j]:cp_off[j + 1]], j] = True
+        assert np.all(np.diff(cp_idx[cp_off[j] + 1:cp_off[j + 1]]) > 0)
+    assert not np.any((np.abs(L) > 1e-12 * np.abs(L).max()) & ~sym)
+    for i in range(P):                              # row lists = the transposed pattern
+        np.testing.assert_array_equal(rp_idx[rp_off[i]:rp_off[i + 1]],
+                                      np.flatnonzero(sym[i, :i]))
+
+
+def test_min_degree_order_cuts_the_fill_of_an_arrow():
+    """An arrow pattern (variable 0 in every block): natural order fills everything, minimum
+    degree eliminates the hub last and keeps the factor as sparse as H."""
+    P = 30
+    Fp = np.zeros((P, P - 1))
+    for k in range(P - 1):
+        Fp[0, k] = 1.0
+        Fp[k + 1, k] = 1.0
+    sizes = np.ones(P - 1, dtype=np.int64)
+    offs = np.arange(P, dtype=np.int64)
+    out = kern.plan(Fp, sizes, offs)
+    perm, cp_idx = out[7], out[9]
+    assert perm[0] >= P - 2          # among the last two (a tie with the last leaf)
+    assert cp_idx.size == 2 * P - 1                 # nnz(L) = nnz(lower H): no fill
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_sparse_cholesky_and_solve_match_numpy(seed):
+    rng = np.random.default_rng(seed)
+    sizes, offs, Fp = _random_structure(rng, P=int(rng.integers(2, 40)), J=8, dense_frac=0.0)
+    P = Fp.shape[0]
+    vidx, voff, *_, perm, cp_off, cp_idx, rp_off, rp_idx = kern.plan(Fp, sizes, offs)
+    pat = np.eye(P, dtype=bool)
+    for k in range(sizes.size):
+        v = vidx[voff[k]:voff[k + 1]]
+        pat[np.ix_(v, v)] = True
+    A = rng.normal(size=(P, P)) * pat
+    H = (A @ A.T + np.eye(P)) * pat + 1e-3 * np.eye(P)
+    H = np.where(pat, H, 0.0) + np.diag(np.abs(H).sum(1))      # diagonally dominant: ≻ 0
+    Hd = _lower_in_order(H, perm)
+    Lv = np.empty(cp_idx.size)
+    assert kern.sparse_cholesky(Hd, cp_off, cp_idx, rp_off, rp_idx, Lv, np.empty(P),
+                                np.empty(P, dtype=np.int64))
+    assert not np.any(Hd)                                   # reset for the next assembly
+    b = rng.normal(size=P)
+    x = np.empty(P)
+    kern.sparse_solve(Lv, cp_off, cp_idx, perm, b, np.empty(P), x)
+    np.testing.assert_allclose(x, np.linalg.solve(H, b), rtol=1e-10, atol=1e-12)
+    for bad_value in (-1.0, np.nan):                        # refused, not factored
+        bad = H.copy()
+        bad[P // 2, P // 2] = bad_value
+        assert not kern.sparse_cholesky(_lower_in_order(bad, perm), cp_off, cp_idx, rp_off,
+                                        rp_idx, Lv, np.empty(P), np.empty(P, dtype=np.int64))
+
+
+# -- Schur complement and the Newton operators ------------------------------------------
+
+def _scaling(rng, sizes):
+    Ri = [rng.normal(size=(n, n)) + 3 * np.eye(n) for n in sizes]
+    return Ri, np.concatenate([R.ravel() for R in Ri]), np.concatenate([R.T.ravel() for R in Ri])
+
+
+def _values(Fp, vidx, eoff, ea, eb, eflat, eflat2):
+    fv = np.empty(ea.size)
+    for u in range(vidx.size):
+        for e in range(eoff[u], eoff[u + 1]):
+            fv[e] = 0.5 * (Fp[vidx[u], eflat[e]] + Fp[vidx[u], eflat2[e]])
+    return fv, np.where(ea == eb, fv, 2.0 * fv)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1))
+def test_schur_gram_and_operators_match_dense_definitions(seed):
+    """H_pq = Σ_k ⟨G_kp, G_kq⟩, ⟨G_p, V⟩ and Σ dz_p G_p with G_kp = R_k⁻¹F_kpR_k⁻ᵀ, both ways
+    of forming G (sparse sym(uvᵀ) sums and the dense congruence)."""
+    rng = np.random.default_rng(seed)
+    sizes, offs, Fp = _random_structure(rng)
+    P, N = Fp.shape
+    vidx, voff, eoff, ea, eb, eflat, eflat2, perm, *_ = kern.plan(Fp, sizes, offs)
+    fv, fw = _values(Fp, vidx, eoff, ea, eb, eflat, eflat2)
+    Ri, Rif, RiTf = _scaling(rng, sizes)
+    G = [[Ri[k] @ F @ Ri[k].T for k, F in enumerate(_blocks_of(Fp, sizes, offs, p))]
+         for p in range(P)]
+    Href = np.array([[sum(np.sum(a * b) for a, b in zip(G[p], G[q], strict=True))
+                      for q in range(P)] for p in range(P)])
+    Hd = np.zeros((P, P))
+    nmax = int(sizes.max())
+    gmax = max(int((voff[k + 1] - voff[k]) * n * (n + 1) // 2) for k, n in enumerate(sizes))
+    Gb, w = np.empty(max(gmax, 1)), [np.empty(nmax * nmax) for _ in range(3)]
+    for k, n in enumerate(sizes):
+        kern._schur_gram(Rif[offs[k]:offs[k + 1]].reshape(n, n),
+                         RiTf[offs[k]:offs[k + 1]].reshape(n, n), voff[k], voff[k + 1], eoff,
+                         ea, eb, fv, vidx, perm, Hd, Gb, *w)
+    Hfull = np.array([[Hd[max(perm[p], perm[q]), min(perm[p], perm[q])] for q in range(P)]
+                      for p in range(P)])
+    scale = 1e-11 * (1.0 + np.abs(Href).max())
+    np.testing.assert_allclose(Hfull, Href, atol=scale)
+    # adjoint: out_p = Σ_k ⟨G_kp, V_k⟩; operator: Σ_p dz_p G_kp
+    V = [_sym(rng, n) for n in sizes]
+    Vf = np.concatenate([v.ravel() for v in V])
+    out = np.empty(P)
+    kern._adjoint(Vf, sizes, offs, RiTf, voff, eoff, fw, eflat, vidx, out, *w[:2])
+    ref = [sum(np.sum(g * v) for g, v in zip(G[p], V, strict=True)) for p in range(P)]
+    np.testing.assert_allclose(out, ref, atol=1e-11 * (1.0 + np.abs(ref).max()))
+    dz = rng.normal(size=P)
+    Op = np.full(N, np.nan)
+    kern._operator(dz, sizes, offs, Rif, voff, eoff, fv, eflat, eflat2, vidx, Op, *w[:2])
+    ref = np.concatenate([sum((dz[p] * G[p][k] for p in range(P)), np.zeros((n, n))).ravel()
+                          for k, n in enumerate(sizes)])
+    np.testing.assert_allclose(Op, ref, atol=1e-11 * (1.0 + np.abs(ref).max()))
+
+
+def test_steps_equal_the_minimum_of_the_block_steps(rng):
+    """Testing each block at the running minimum gives min_k block_max_step(k)."""
+    for _ in range(100):
+        sizes = rng.integers(1, 15, int(rng.integers(1, 8))).astype(np.int64)
+        offs = np.concatenate([[0], np.cumsum(sizes ** 2)]).astype(np.int64)
+        loff = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        lam = rng.uniform(0.01, 3.0, loff[-1])
+        D = [_sym(rng, n) * rng.uniform(0.01, 5.0) for n in sizes]
+        E = [_sym(rng, n) * rng.uniform(0.01, 5.0) for n in sizes]
+        Df, Ef = (np.concatenate([x.ravel() for x in X]) for X in (D, E))
+        nmax = int(sizes.max())
+        sw = tuple(np.empty(nmax * nmax) for _ in range(3)) + tuple(
+            np.empty(nmax) for _ in range(4))
+        unit = 1.0 / 0.99
+        ap, ad = kern._steps(1.0 / np.sqrt(lam), loff, Df, Ef, offs, sizes, unit, sw)
+        ref = [min(kern.block_max_step(lam[loff[k]:loff[k + 1]], X[k], unit)
+                   for k in range(sizes.size)) for X in (D, E)]
+        assert ap == pytest.approx(ref[0], rel=1e-9)
+        assert ad == pytest.approx(ref[1], rel=1e-9)
+
+
+def test_warm_up_compiles_every_kernel(rng):
+    """After warm_up a solve adds no compiled signature to the kernels solve_lmi calls (the
+    others are compiled into their callers), sparse or dense data, with or without z0."""
+    ipm.warm_up()
+    kern.warm_up()
+    entry = [kern.ipm_iterate, kern.plan, kern.shift_to_interior]
+    before = [len(f.signatures) for f in entry]
+    assert all(before)
+    P = 6
+    F0 = [np.eye(3), np.eye(2)] + [np.array([[2.0]])] * P
+    Fp = [np.stack([_sym(rng, 3) for _ in range(P)]), np.zeros((P, 2, 2))]
+    Fp[1][0] = np.diag([1.0, -1.0])
+    Fp += [np.eye(P)[:, p][:, None, None] for p in range(P)]
+    blocks = ipm.pack_blocks(F0, Fp)
+    ipm.solve_lmi(rng.normal(size=P), blocks)
+    ipm.solve_lmi(rng.normal(size=P), blocks, z0=np.zeros(P))
+    assert [len(f.signatures) for f in entry] == before
+    assert isinstance(kern.ipm_iterate, CPUDispatcher)
+
+
+def test_sparse_and_dense_structures_give_the_same_solution(rng):
+    """A chain of blocks (each sees two variables: a sparse H) gives the same optimum, status
+    and iteration count (±1) when its LMIs are packed in another order."""
+    P = 12
+    F0, Fp = [], []
+    for k in range(P - 1):                           # a chain: block k sees z_k, z_k+1
+        n = int(rng.integers(1, 5))
+        A = np.zeros((P, n, n))
+        A[k], A[k + 1] = _sym(rng, n), _sym(rng, n)
+        F0.append(np.eye(n))
+        Fp.append(A)
+    for p in range(P):                               # |z_p| ≤ 2
+        for s in (1.0, -1.0):
+            e = np.zeros((P, 1, 1))
+            e[p] = s
+            F0.append(np.array([[2.0]]))
+            Fp.append(e)
+    c = rng.normal(size=P)
+    a = ipm.solve_lmi(c, ipm.pack_blocks(F0, Fp))
+    order = rng.permutation(len(F0))
+    b = ipm.solve_lmi(c, ipm.pack_blocks([F0[i] for i in order], [Fp[i] for i in order]))
+    assert a.status == b.status == "optimal"
+    assert a.pobj == pytest.approx(b.pobj, rel=1e-7, abs=1e-9)
+    assert abs(a.iterations - b.iterations) <= 1
