@@ -215,26 +215,28 @@ def test_schur_gram_and_operators_match_dense_definitions(seed):
                       for q in range(P)] for p in range(P)])
     Hd = np.zeros((P, P))
     nmax = int(sizes.max())
-    gmax = max(int((voff[k + 1] - voff[k]) * n * (n + 1) // 2) for k, n in enumerate(sizes))
-    Gb, w = np.empty(max(gmax, 1)), [np.empty(nmax * nmax) for _ in range(3)]
+    gofs = np.concatenate([[0], np.cumsum([(voff[k + 1] - voff[k]) * n * (n + 1) // 2
+                                           for k, n in enumerate(sizes)])]).astype(np.int64)
+    Gb, w = np.empty(gofs[-1]), [np.empty(nmax * nmax) for _ in range(3)]
     for k, n in enumerate(sizes):
         kern._schur_gram(Rif[offs[k]:offs[k + 1]].reshape(n, n),
                          RiTf[offs[k]:offs[k + 1]].reshape(n, n), voff[k], voff[k + 1], eoff,
-                         ea, eb, fv, vidx, perm, Hd, Gb, *w)
+                         ea, eb, fv, vidx, perm, Hd, Gb[gofs[k]:gofs[k + 1]], *w)
     Hfull = np.array([[Hd[max(perm[p], perm[q]), min(perm[p], perm[q])] for q in range(P)]
                       for p in range(P)])
     scale = 1e-11 * (1.0 + np.abs(Href).max())
     np.testing.assert_allclose(Hfull, Href, atol=scale)
-    # adjoint: out_p = Σ_k ⟨G_kp, V_k⟩; operator: Σ_p dz_p G_kp
-    V = [_sym(rng, n) for n in sizes]
+    # adjoint: out_p = Σ_k ⟨G_kp, V_k⟩ (V_k not symmetric: only its symmetric part counts);
+    # operator: Σ_p dz_p G_kp, from the packed G left by _schur_gram
+    V = [_sym(rng, n) + rng.normal(size=(n, n)) for n in sizes]
     Vf = np.concatenate([v.ravel() for v in V])
     out = np.empty(P)
-    kern._adjoint(Vf, sizes, offs, RiTf, voff, eoff, fw, eflat, vidx, out, *w[:2])
+    kern._adjoint(Vf, sizes, offs, voff, vidx, Gb, gofs, out, w[0])
     ref = [sum(np.sum(g * v) for g, v in zip(G[p], V, strict=True)) for p in range(P)]
     np.testing.assert_allclose(out, ref, atol=1e-11 * (1.0 + np.abs(ref).max()))
     dz = rng.normal(size=P)
     Op = np.full(N, np.nan)
-    kern._operator(dz, sizes, offs, Rif, voff, eoff, fv, eflat, eflat2, vidx, Op, *w[:2])
+    kern._operator(dz, sizes, offs, voff, vidx, Gb, gofs, Op, w[0])
     ref = np.concatenate([sum((dz[p] * G[p][k] for p in range(P)), np.zeros((n, n))).ravel()
                           for k, n in enumerate(sizes)])
     np.testing.assert_allclose(Op, ref, atol=1e-11 * (1.0 + np.abs(ref).max()))

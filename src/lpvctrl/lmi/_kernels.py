@@ -14,8 +14,9 @@ loops into buffers allocated once per solve (no BLAS call, no allocation per ite
 * its Cholesky factor in a fixed fill-reducing order with the symbolic pattern computed once
   (:func:`plan`): the block-sparse Schur complement of the piecewise MPC is ~25 % dense and
   its factor ~20× cheaper than the dense one;
-* the Newton directions without ``G``: ``Σ_p⟨G_p, V⟩ = ⟨F_p, R⁻ᵀVR⁻¹⟩`` and
-  ``Σ_p Δz_p G_p = R⁻¹(Σ_p Δz_p F_p)R⁻ᵀ`` (one congruence per block);
+* the Newton directions from the same packed ``G``: ``Σ_p⟨G_p, V⟩`` and ``Σ_p Δz_p G_p`` are
+  ``p_k·n(n+1)/2`` multiply–adds per block, fewer than the congruences ``⟨F_p, R⁻ᵀVR⁻¹⟩``,
+  ``R⁻¹(Σ_p Δz_p F_p)R⁻ᵀ`` (1.5 n³ each) on this data (measured: 2.6× on the directions);
 * the step lengths: a block whose ``I + αM`` has a Cholesky factor at the running minimum
   ``α`` does not shorten the step, the others get ``−1/λmin(M)`` from a tridiagonal reduction
   and bisection on Sturm counts.
@@ -859,70 +860,89 @@ def _schur_gram(Ri, RiT, s0, s1, eoff, ea, eb, fv, vidx, perm, Hd, Gb, Fb, B, C)
 # -- the operators of the Newton system -----------------------------------------------------
 
 @njit(cache=True, nogil=True, fastmath=FM)
-def _adjoint(Y, sizes, offs, RiT, voff, eoff, fw, eflat, vidx, out, X, B):
-    """``out_p = Σ_k ⟨G_kp, Y_k⟩ = Σ_k ⟨F_kp, R_k⁻ᵀY_kR_k⁻¹⟩`` (one congruence per block)."""
+def _adjoint(Y, sizes, offs, voff, vidx, Gb, gofs, out, Yp):
+    """``out_p = Σ_k ⟨G_kp, Y_k⟩`` from the packed ``G`` of :func:`_schur_gram` (``Yp`` work).
+
+    ``Y_k`` is packed the same way (off-diagonal ``(Y_ij + Y_ji)/√2``), then one contiguous
+    dot product per variable of the block: ``p_k·n(n+1)/2`` multiply–adds, fewer than a
+    congruence ``R⁻ᵀY R⁻¹`` (1.5 n³) whenever ``p_k < 3n`` — on the MPC data always.
+    """
+    ir2 = 1.0 / np.sqrt(2.0)
     for p in range(out.size):
         out[p] = 0.0
     for k in range(sizes.size):
         if voff[k + 1] == voff[k]:
             continue
-        n, o = sizes[k], offs[k]
-        Xk = _sq(X, n)
-        congruence_into(_blk(RiT, offs, sizes, k), _blk(Y, offs, sizes, k), Xk, _sq(B, n))
+        n = sizes[k]
+        npk = n * (n + 1) // 2
+        Yk = _blk(Y, offs, sizes, k)
+        t = 0
+        for i in range(n):
+            Yp[t] = Yk[i, i]
+            t += 1
+            for j in range(i + 1, n):
+                Yp[t] = (Yk[i, j] + Yk[j, i]) * ir2
+                t += 1
+        y = Yp[:npk]
         for u in range(voff[k], voff[k + 1]):
-            t = 0.0
-            for e in range(eoff[u], eoff[u + 1]):
-                t += fw[e] * X[eflat[e] - o]
-            out[vidx[u]] += t
+            g = Gb[gofs[k] + (u - voff[k]) * npk:gofs[k] + (u - voff[k] + 1) * npk]
+            acc = 0.0
+            for e in range(npk):
+                acc += g[e] * y[e]
+            out[vidx[u]] += acc
 
 
 @njit(cache=True, nogil=True, fastmath=FM)
-def _operator(dz, sizes, offs, Ri, voff, eoff, fv, eflat, eflat2, vidx, out, A, B):
-    """``out_k = Σ_p dz_p G_kp = R_k⁻¹(Σ_p dz_p F_kp)R_k⁻ᵀ`` (sparse sum, one congruence)."""
+def _operator(dz, sizes, offs, voff, vidx, Gb, gofs, out, Ap):
+    """``out_k = Σ_p dz_p G_kp`` (symmetric) from the packed ``G`` (``Ap`` work)."""
+    ir2 = 1.0 / np.sqrt(2.0)
     for k in range(sizes.size):
         n, o = sizes[k], offs[k]
-        Ok = _blk(out, offs, sizes, k)
-        if voff[k + 1] == voff[k]:
-            for e in range(n * n):
-                out[o + e] = 0.0
-            continue
-        for e in range(n * n):
-            A[e] = 0.0
+        npk = n * (n + 1) // 2
+        a = Ap[:npk]
+        for e in range(npk):
+            a[e] = 0.0
         for u in range(voff[k], voff[k + 1]):
             d = dz[vidx[u]]
-            for e in range(eoff[u], eoff[u + 1]):
-                A[eflat[e] - o] += d * fv[e]
-                if eflat2[e] != eflat[e]:
-                    A[eflat2[e] - o] += d * fv[e]
-        congruence_into(_blk(Ri, offs, sizes, k), _sq(A, n), Ok, _sq(B, n))
+            g = Gb[gofs[k] + (u - voff[k]) * npk:gofs[k] + (u - voff[k] + 1) * npk]
+            for e in range(npk):
+                a[e] += d * g[e]
+        t = 0
+        for i in range(n):
+            out[o + i * n + i] = a[t]
+            t += 1
+            for j in range(i + 1, n):
+                out[o + i * n + j] = a[t] * ir2
+                out[o + j * n + i] = a[t] * ir2
+                t += 1
 
 
 @njit(cache=True, nogil=True, fastmath=FM)
-def _direction(T, rps, rd, ws, sizes, offs, Ri, RiT, voff, eoff, fv, fw, eflat, eflat2,
-               vidx, Lv, cp_off, cp_idx, perm, dz, dS, dZ):
+def _direction(T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx, perm,
+               dz, dS, dZ):
     """``(Δz, ΔS̃, ΔZ̃)`` of the scaled Newton system for the right-hand side ``T``, in place.
 
     ``ΔZ̃ = Ṽ − Σ Δz_p G_p`` with ``Ṽ = T + R⁻¹rpR⁻ᵀ`` and ``ΔS̃ = T − ΔZ̃``; one step of iterative
     refinement on the dual equation ``Σ⟨G_p, ΔZ̃⟩ = rd`` (``H`` is ill-conditioned near the
     solution, and its error would grow the dual residual).
     """
-    V, X, B, A, Op, r, dz2, y = ws
+    V, Yp, Op, r, dz2, y = ws
     N = T.size
     P = rd.size
     for i in range(N):
         V[i] = T[i] + rps[i]
-    _adjoint(V, sizes, offs, RiT, voff, eoff, fw, eflat, vidx, r, X, B)
+    _adjoint(V, sizes, offs, voff, vidx, Gb, gofs, r, Yp)
     for p in range(P):
         r[p] -= rd[p]
     sparse_solve(Lv, cp_off, cp_idx, perm, r, y, dz)
-    _operator(dz, sizes, offs, Ri, voff, eoff, fv, eflat, eflat2, vidx, Op, A, B)
+    _operator(dz, sizes, offs, voff, vidx, Gb, gofs, Op, Yp)
     for i in range(N):
         dZ[i] = V[i] - Op[i]
-    _adjoint(dZ, sizes, offs, RiT, voff, eoff, fw, eflat, vidx, r, X, B)
+    _adjoint(dZ, sizes, offs, voff, vidx, Gb, gofs, r, Yp)
     for p in range(P):
         r[p] = -(rd[p] - r[p])
     sparse_solve(Lv, cp_off, cp_idx, perm, r, y, dz2)
-    _operator(dz2, sizes, offs, Ri, voff, eoff, fv, eflat, eflat2, vidx, Op, A, B)
+    _operator(dz2, sizes, offs, voff, vidx, Gb, gofs, Op, Yp)
     for p in range(P):
         dz[p] += dz2[p]
     for i in range(N):
@@ -984,10 +1004,11 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         for e in range(eoff[u], eoff[u + 1]):
             fv[e] = 0.5 * (Fp[p, eflat[e]] + Fp[p, eflat2[e]])
             fw[e] = fv[e] if ea[e] == eb[e] else 2.0 * fv[e]
-    gmax = 0
+    # the packed G_kp of every block (kept for the directions)
+    gofs = np.zeros(J + 1, dtype=np.int64)
     for k in range(J):
-        gmax = max(gmax, (voff[k + 1] - voff[k]) * sizes[k] * (sizes[k] + 1) // 2)
-    Gb = np.empty(gmax)
+        gofs[k + 1] = gofs[k] + (voff[k + 1] - voff[k]) * sizes[k] * (sizes[k] + 1) // 2
+    Gb = np.empty(gofs[J])
     loff = np.empty(J + 1, dtype=np.int64)
     loff[0] = 0
     for k in range(J):
@@ -1022,8 +1043,7 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
     v2 = np.empty(nmax)
     v3 = np.empty(nmax)
     v4 = np.empty(nmax)
-    ws = (np.empty(N), np.empty(nm2), np.empty(nm2), np.empty(nm2), np.empty(N), np.empty(P),
-          np.empty(P), np.empty(P))
+    ws = (np.empty(N), np.empty(nm2), np.empty(N), np.empty(P), np.empty(P), np.empty(P))
     sw = (w1, w2, w3, v1, v2, v3, v4)
     best_z = z.copy()
     best_res = np.zeros(5)
@@ -1102,7 +1122,7 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
             if voff[k + 1] == voff[k]:
                 continue
             _schur_gram(Rik, _blk(RiT, offs, sizes, k), voff[k], voff[k + 1], eoff, ea, eb, fv,
-                        vidx, perm, Hd, Gb, w3, w2, w4)
+                        vidx, perm, Hd, Gb[gofs[k]:gofs[k + 1]], w3, w2, w4)
         tr = 0.0
         for p in range(P):
             tr += Hd[p, p]
@@ -1114,8 +1134,8 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         # predictor (affine scaling): T = −Λ
         for i in range(N):
             Tv[i] = -Lamf[i]
-        _direction(Tv, rps, rd, ws, sizes, offs, Ri, RiT, voff, eoff, fv, fw, eflat, eflat2,
-                   vidx, Lv, cp_off, cp_idx, perm, dz, dSa, dZa)
+        _direction(Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx,
+                   perm, dz, dSa, dZa)
         ap, ad = _steps(isq, loff, dSa, dZa, offs, sizes, 1.0, sw)
         gap_aff = 0.0
         for i in range(N):
@@ -1141,8 +1161,8 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
                     if i == j:
                         Dij += sigma * mu - lam[lo + i] * lam[lo + i]
                     Tv[o + i * n + j] = 2.0 * Dij / (lam[lo + i] + lam[lo + j])
-        _direction(Tv, rps, rd, ws, sizes, offs, Ri, RiT, voff, eoff, fv, fw, eflat, eflat2,
-                   vidx, Lv, cp_off, cp_idx, perm, dz, dS, dZ)
+        _direction(Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx,
+                   perm, dz, dS, dZ)
         # a unit test step of 1/0.99: when it is inside the cone both steps are 1 below
         ap, ad = _steps(isq, loff, dS, dZ, offs, sizes, 1.0 / 0.99, sw)
         frac = 0.9 + 0.09 * min(ap, ad, 1.0)
