@@ -94,21 +94,6 @@ def _cholesky_into(A, L):
 
 
 @njit(cache=True, nogil=True, fastmath=FM)
-def _lower_inverse_into(L, Li):
-    """Inverse of the lower-triangular ``L`` (forward substitution), written into ``Li``."""
-    n = L.shape[0]
-    for j in range(n):
-        for i in range(n):
-            Li[i, j] = 0.0
-        Li[j, j] = 1.0 / L[j, j]
-        for i in range(j + 1, n):
-            t = 0.0
-            for k in range(j, i):
-                t -= L[i, k] * Li[k, j]
-            Li[i, j] = t / L[i, i]
-
-
-@njit(cache=True, nogil=True, fastmath=FM)
 def cholesky_solve(L, b):
     """``x`` with ``L Lᵀ x = b`` (forward then backward substitution)."""
     n = L.shape[0]
@@ -449,21 +434,35 @@ def _nt_into(S, Z, R, Ri, RiT, lam, Ls, Lsi, C, B, Vt, w, e):
             a = Ls[k, i]
             for j in range(n):
                 B[i, j] += a * Z[k, j]
-    # C = B Ls (column j of Ls: rows k ≥ j), upper triangle, mirrored
+    # C = B Ls by rows (row k of Ls: columns j ≤ k, contiguous), then its symmetric part
     for i in range(n):
-        for j in range(i, n):
-            s = 0.0
-            for k in range(j, n):
-                s += B[i, k] * Ls[k, j]
-            C[i, j] = s
+        for j in range(n):
+            C[i, j] = 0.0
+        for k in range(n):
+            a = B[i, k]
+            for j in range(k + 1):
+                C[i, j] += a * Ls[k, j]
     for i in range(n):
         for j in range(i + 1, n):
-            C[j, i] = C[i, j]
+            t = 0.5 * (C[i, j] + C[j, i])
+            C[i, j] = t
+            C[j, i] = t
     if not eig_sym(C, w, Vt, e):
         return False
     if not w[0] > 0.0:
         return False
-    _lower_inverse_into(Ls, Lsi)
+    # Ls⁻¹ by rows: row i = (e_i − Σ_{k<i} Ls[i, k]·row k) / Ls[i, i] (contiguous rows)
+    for i in range(n):
+        for j in range(n):
+            Lsi[i, j] = 0.0
+        for k in range(i):
+            a = Ls[i, k]
+            for j in range(k + 1):
+                Lsi[i, j] -= a * Lsi[k, j]
+        d = 1.0 / Ls[i, i]
+        for j in range(i):
+            Lsi[i, j] *= d
+        Lsi[i, i] = d
     for i in range(n):
         lam[i] = np.sqrt(w[i])
     for j in range(n):
