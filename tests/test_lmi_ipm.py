@@ -170,3 +170,19 @@ def test_cholesky_into_matches_numpy(n):
     nan = H.copy()
     nan[n // 2, n // 2] = np.nan
     assert not kern._cholesky_into(nan, np.empty((n, n)))
+
+
+def test_plan_is_shared_by_blocks_around_one_fp_array(rng):
+    """A new LMIBlocks around the same Fp (the Kothare backend's per-solve data) reuses the
+    plan; another Fp array — even equal-shaped with another pattern — gets its own."""
+    c, F0, Fp = _random_problem(rng)
+    a = ipm.pack_blocks(F0, Fp)
+    b = ipm.LMIBlocks(a.sizes, a.F0 * 2.0, a.Fp)
+    assert ipm._plan(b) is ipm._plan(a)
+    other = a.Fp.copy()
+    other[:, :16] = 0.0                 # the first (4×4) block sees no variable
+    d = ipm.LMIBlocks(a.sizes, a.F0, other)
+    assert ipm._plan(d) is not ipm._plan(a)
+    assert ipm._plan(d)[1][1] == 0      # no slot in block 0
+    res = ipm.solve_lmi(c, d)
+    assert res.status in ipm.USABLE

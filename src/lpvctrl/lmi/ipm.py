@@ -32,6 +32,7 @@ on the original data and fall back to a general conic solver otherwise.
 from __future__ import annotations
 
 import time
+import weakref
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -149,15 +150,37 @@ def _equilibrate(c, blocks: LMIBlocks):
     return c * cs, F0, Fp, dz, cs
 
 
+#: Plans by ``Fp`` array (a weak reference guards against a reused ``id``): the Kothare
+#: backend builds a new :class:`LMIBlocks` per solve around the same ``Fp`` (only ``F0``
+#: carries the state), and the plan costs ~0.7 ms there (~2 % of a solve).
+_PLANS: dict = {}
+_PLANS_MAX = 64
+
+
 def _plan(blocks: LMIBlocks) -> tuple:
     """The kernels' structure of ``blocks`` (:func:`lpvctrl.lmi._kernels.plan`), cached.
 
     It depends on the pattern of ``Fp`` only (the values are read per solve, after
-    equilibration, which scales but never zeroes an entry).
+    equilibration, which scales but never zeroes an entry), which is fixed (see
+    :class:`LMIBlocks`).
     """
-    if blocks._plan is None:
-        blocks._plan = kern.plan(np.ascontiguousarray(blocks.Fp, dtype=float),
-                                 np.asarray(blocks.sizes, dtype=np.int64), blocks.offsets)
+    if blocks._plan is not None:
+        return blocks._plan
+    Fp = blocks.Fp
+    sizes = tuple(int(n) for n in blocks.sizes)
+    hit = _PLANS.get(id(Fp))
+    if hit is not None and hit[0]() is Fp and hit[1] == sizes:
+        blocks._plan = hit[2]
+        return blocks._plan
+    blocks._plan = kern.plan(np.ascontiguousarray(Fp, dtype=float),
+                             np.asarray(blocks.sizes, dtype=np.int64), blocks.offsets)
+    try:
+        ref = weakref.ref(Fp)
+    except TypeError:          # not weak-referenceable (not an ndarray): no shared cache
+        return blocks._plan
+    if len(_PLANS) >= _PLANS_MAX:
+        _PLANS.pop(next(iter(_PLANS)))
+    _PLANS[id(Fp)] = (ref, sizes, blocks._plan)
     return blocks._plan
 
 
