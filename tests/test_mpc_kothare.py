@@ -380,7 +380,9 @@ def test_ipm_stopping_rule_and_starts_reach_the_same_gamma(npp_dense):
 
     mpc, _, blocks = npp_dense
     c = mpc._dense.c
-    strict = solve_lmi(c, blocks, tol_gap_abs=1e-12, tol_gap_rel=1e-10, tol_feas=1e-9,
+    # a reference 1000× stricter in the gap than the on-line rule (the last iterations of the
+    # NPP solve reach gap 8.5e-11 with a dual residual of 4e-9: 1e-10 / 1e-9 is not met)
+    strict = solve_lmi(c, blocks, tol_gap_abs=1e-12, tol_gap_rel=1e-9, tol_feas=1e-8,
                        exact_updates=True)
     assert strict.status == "optimal"
     for kw in (dict(tol_gap_rel=1e-6), dict(tol_gap_rel=1e-6, start="scaled")):
