@@ -190,9 +190,9 @@ def css_model(reading: str | float | None = READING) -> PiecewisePolytopicSystem
 
 
 #: Backend of the case's controller: the dense IPM (every point certified on the original
-#: data, counted cvxpy/Clarabel fallback) is faster than Clarabel on this SDP
-#: (docs/benchmarks.md, ``piecewise_mpc_vehicle_step``).
-BACKEND = "cvxpy"
+#: data, counted cvxpy/Clarabel fallback; 0 fallbacks on the case's runs) is 3–5× faster than
+#: the cached Clarabel problem on this SDP (docs/benchmarks.md, ``piecewise_mpc_vehicle_step``).
+BACKEND = "ipm"
 
 
 def make_controller(reading: str | float = READING, **kw) -> PiecewiseMPC:

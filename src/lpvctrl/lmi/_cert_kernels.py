@@ -31,6 +31,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ._kernels import tridiagonalize
+
 #: Margin status codes of :func:`certify_blocks`.
 MARGIN_OK, MARGIN_NONFINITE, MARGIN_REFERENCE = 0, 1, 2
 #: Status codes of :func:`affine_minima`.
@@ -73,44 +75,7 @@ def _lambda_min(T, n, d, e, v, p):
     """
     if n == 1:
         return T[0, 0]
-    for k in range(n - 2):
-        alpha = 0.0
-        for i in range(k + 1, n):
-            alpha += T[i, k] * T[i, k]
-        alpha = np.sqrt(alpha)
-        d[k] = T[k, k]
-        if alpha == 0.0:
-            e[k] = 0.0
-            continue
-        if T[k + 1, k] > 0.0:
-            alpha = -alpha
-        for i in range(k + 1, n):
-            v[i] = T[i, k]
-        v[k + 1] -= alpha
-        vv = 0.0
-        for i in range(k + 1, n):
-            vv += v[i] * v[i]
-        e[k] = alpha
-        if vv == 0.0:
-            continue
-        # T ← H T H on the trailing block, H = I − 2vvᵀ/vᵀv
-        for i in range(k + 1, n):
-            t = 0.0
-            for j in range(k + 1, n):
-                t += T[i, j] * v[j]
-            p[i] = 2.0 * t / vv
-        K = 0.0
-        for i in range(k + 1, n):
-            K += v[i] * p[i]
-        K /= vv
-        for i in range(k + 1, n):
-            p[i] -= K * v[i]
-        for i in range(k + 1, n):
-            for j in range(k + 1, n):
-                T[i, j] -= v[i] * p[j] + p[i] * v[j]
-    d[n - 2] = T[n - 2, n - 2]
-    e[n - 2] = T[n - 1, n - 2]
-    d[n - 1] = T[n - 1, n - 1]
+    tridiagonalize(T, n, d, e, v, p)
     lo = np.inf
     hi = -np.inf
     emax = 0.0

@@ -113,13 +113,12 @@ def cholesky_solve(L, b):
 
 
 @njit(cache=True, nogil=True)
-def _lambda_min_ws(M, T, d, e, v, p):
-    """:func:`lambda_min` with caller-provided work arrays (``T`` n×n; ``d, e, v, p`` ≥ n)."""
-    n = M.shape[0]
-    for i in range(n):
-        e[i] = 0.0
-        for j in range(n):
-            T[i, j] = M[i, j]
+def tridiagonalize(T, n, d, e, v, p):
+    """Householder reduction of the symmetric ``T[:n, :n]`` (overwritten) to tridiagonal form:
+    its diagonal in ``d[:n]``, its off-diagonal in ``e[:n-1]`` (``v``, ``p``: work, ≥ n).
+
+    Shared by the step-length bound here and the margins of the certificate kernels.
+    """
     for k in range(n - 2):
         alpha = 0.0
         for i in range(k + 1, n):
@@ -159,6 +158,17 @@ def _lambda_min_ws(M, T, d, e, v, p):
         d[n - 2] = T[n - 2, n - 2]
         e[n - 2] = T[n - 1, n - 2]
     d[n - 1] = T[n - 1, n - 1]
+
+
+@njit(cache=True, nogil=True)
+def _lambda_min_ws(M, T, d, e, v, p):
+    """:func:`lambda_min` with caller-provided work arrays (``T`` n×n; ``d, e, v, p`` ≥ n)."""
+    n = M.shape[0]
+    for i in range(n):
+        e[i] = 0.0
+        for j in range(n):
+            T[i, j] = M[i, j]
+    tridiagonalize(T, n, d, e, v, p)
     lo = np.inf
     hi = np.inf
     for i in range(n):

@@ -350,6 +350,25 @@ def _ck():
     return _CK
 
 
+def diagonal_coefficient(at0: dict, at1: dict) -> dict | None:
+    """The coefficient ``e`` of a scalar ``t`` in LMIs ``M(t) = M(0) + t·diag(e)``.
+
+    ``at0``, ``at1`` are the LMIs built at ``t = 0`` and ``t = 1`` (the other variables at a
+    point where the rest cancels exactly, e.g. zero); the result maps each LMI that depends
+    on ``t`` to its ``e`` — the ``coefficient`` of :func:`exact_bound` — or is ``None`` when
+    some difference is not exactly diagonal with entries ≥ 0 (then the two-build path).
+    """
+    coef = {}
+    for name, M0 in at0.items():
+        E = np.asarray(at1[name], dtype=float) - np.asarray(M0, dtype=float)
+        e = np.diag(E).copy()
+        if np.any(E - np.diag(e)) or np.any(e < 0):
+            return None
+        if np.any(e):
+            coef[name] = e
+    return coef
+
+
 def warm_up_certificate() -> None:
     """Load the compiled certificate kernels (numba's on-disk cache, or compile them) now.
 

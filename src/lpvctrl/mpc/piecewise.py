@@ -113,6 +113,7 @@ from ..lmi.core import (
     Certificate,
     _sym_block_np_many,
     certify,
+    diagonal_coefficient,
     exact_bound,
     solve_verified,
     sym_block,
@@ -615,18 +616,9 @@ class PiecewiseMPC:
                         lam={p: np.zeros_like(v) for p, v in vals["lam"].items()},
                         X={p: np.zeros_like(v) for p, v in vals["X"].items()},
                         t={k: np.zeros_like(v) for k, v in vals["t"].items()}, g=0.0)
-            at0 = self._numeric_lmis(x_hat, ell, s, g=0.0, vals=zero)
-            at1 = self._numeric_lmis(x_hat, ell, s, g=1.0, vals=zero)
-            coef = {}
-            for name, M0 in at0.items():
-                E = at1[name] - M0
-                e = np.diag(E).copy()
-                if np.any(E - np.diag(e)) or np.any(e < 0):
-                    coef = None
-                    break
-                if np.any(e):
-                    coef[name] = e
-            cache[key] = coef
+            cache[key] = diagonal_coefficient(
+                self._numeric_lmis(x_hat, ell, s, g=0.0, vals=zero),
+                self._numeric_lmis(x_hat, ell, s, g=1.0, vals=zero))
         return cache[key]
 
     def _strict_names(self) -> tuple[str, ...]:

@@ -25,7 +25,13 @@ from typing import Any
 
 import numpy as np
 
-from ...lmi.core import Certificate, _sym_block_np_many, certify, exact_bound
+from ...lmi.core import (
+    Certificate,
+    _sym_block_np_many,
+    certify,
+    diagonal_coefficient,
+    exact_bound,
+)
 from .. import constraints as cons
 from ..problem import KothareProblem
 
@@ -427,18 +433,9 @@ class KothareSDP:
                     [np.zeros_like(v) for v in m.lam], [[np.zeros_like(v) for v in row]
                                                         for row in m.t])
             Qz, Yz = np.zeros_like(Q), np.zeros_like(Y)
-            at0 = self.numeric_lmis(x, Qz, Yz, 0.0, zero(mv), Fp, zero(mvp))[0]
-            at1 = self.numeric_lmis(x, Qz, Yz, 1.0, zero(mv), Fp, zero(mvp))[0]
-            coef = {}
-            for name, M0 in at0.items():
-                E = np.asarray(at1[name], dtype=float) - np.asarray(M0, dtype=float)
-                e = np.diag(E).copy()
-                if np.any(E - np.diag(e)) or np.any(e < 0):
-                    coef = None
-                    break
-                if np.any(e):
-                    coef[name] = e
-            cache[key] = coef
+            cache[key] = diagonal_coefficient(
+                self.numeric_lmis(x, Qz, Yz, 0.0, zero(mv), Fp, zero(mvp))[0],
+                self.numeric_lmis(x, Qz, Yz, 1.0, zero(mv), Fp, zero(mvp))[0])
         return cache[key]
 
     def certify(self, x, Qs, Ys, g, mv: Multipliers, mvp: Multipliers | None,
