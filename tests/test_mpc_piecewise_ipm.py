@@ -318,3 +318,20 @@ def test_warm_start_certified_and_agrees_along_a_loop(monkeypatch, dual):
         x = A @ x + B @ u + unc.Bp @ D @ (unc.Cq @ x + unc.Dqu @ u)
     assert ipm.n_fallbacks == 0
     assert seen[0] == (False, False) and all(s == (True, dual) for s in seen[1:])
+
+
+@pytest.mark.parametrize("backend", ["ipm", "cvxpy"])
+def test_active_floor_bounds_fall_back_to_the_true_bounds(monkeypatch, backend):
+    """When the bounds of the floor's scale are active (here forced: a floor of 1e3·u_max
+    leaves (u_max/s_b)² ≈ 1e-6, infeasible), solve retries with the true bounds: the same
+    certified γ as without the floor."""
+    import lpvctrl.mpc.piecewise as pwm
+
+    x = np.array([0.3, -0.2])
+    ipm, ref = _pair()
+    ctl = ipm if backend == "ipm" else ref
+    want = ctl.solve(x, 1)
+    monkeypatch.setattr(pwm, "BOUND_SCALE_FLOOR", 1e3)
+    got = ctl.solve(x, 1)
+    assert got.certificate.ok
+    assert abs(got.gamma - want.gamma) <= GAMMA_RTOL * want.gamma

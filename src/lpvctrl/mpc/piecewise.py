@@ -617,8 +617,8 @@ class PiecewiseMPC:
                         X={p: np.zeros_like(v) for p, v in vals["X"].items()},
                         t={k: np.zeros_like(v) for k, v in vals["t"].items()}, g=0.0)
             cache[key] = diagonal_coefficient(
-                self._numeric_lmis(x_hat, ell, s, g=0.0, vals=zero),
-                self._numeric_lmis(x_hat, ell, s, g=1.0, vals=zero))
+                self._numeric_lmis(x_hat, ell, 1.0, g=0.0, vals=zero),
+                self._numeric_lmis(x_hat, ell, 1.0, g=1.0, vals=zero))
         return cache[key]
 
     def _strict_names(self) -> tuple[str, ...]:
@@ -709,7 +709,6 @@ class PiecewiseMPC:
         """
         x = self._check_x(x)
         ell = self._check_ell(ell)
-        K = self.sys.n_cells
         nrm = float(np.linalg.norm(x))
         if nrm > 0:
             s = max(nrm, STATE_SCALE_MIN)
@@ -721,6 +720,19 @@ class PiecewiseMPC:
         # G + Gᵀ − Q: the IPM's certified γ was 1e-4…8e-2 above the optimum and Clarabel's up
         # to 135× (vehicle case, ‖x‖ ≤ 1e-4·u_max)
         sb = max(s, BOUND_SCALE_FLOOR * float(np.min(self.u_max)))
+        try:
+            return self._solve_scaled(x, x_hat, ell, s, sb)
+        except InfeasibleError:
+            if sb <= s:
+                raise
+        # the tighter bounds of sb were active after all (a plant scaled so that the state's
+        # size is not small against u_max): the true bounds
+        return self._solve_scaled(x, x_hat, ell, s, s)
+
+    def _solve_scaled(self, x, x_hat, ell: int, s: float, sb: float) -> PiecewiseSolution:
+        """:meth:`solve` at the normalized state ``x̂ = x/s`` with the bounds of the scale
+        ``sb ≥ s``: the dense IPM (if any), then the cvxpy ladder."""
+        K = self.sys.n_cells
         u2 = (np.asarray(self.u_max) / sb) ** 2
         if self._dense is not None:
             self._ipm_time = 0.0
@@ -867,6 +879,8 @@ class PiecewiseMPC:
         self.last: StepRecord | None = None           # the record of the latest step
         self.events: list[FaultEvent] = []
         self.history: list[dict] = []
+        # a new run starts cold: a reset controller repeats a fresh one's iterates
+        self._last_z = self._last_Z = None
 
     def select_cell(self, rho, ell: int | None) -> int:
         """Cell ``j`` of ρ(k) given the cell ``ell`` of ρ(k−1) (tie rule in the module doc).
