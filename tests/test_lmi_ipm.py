@@ -186,3 +186,19 @@ def test_plan_is_shared_by_blocks_around_one_fp_array(rng):
     assert ipm._plan(d)[1][1] == 0      # no slot in block 0
     res = ipm.solve_lmi(c, d)
     assert res.status in ipm.USABLE
+
+
+@pytest.mark.parametrize("F0, Fp, match", [
+    ([], [], "non-empty lists of one length"),
+    ([np.eye(2)], [], "non-empty lists of one length"),
+    ([np.eye(2)], [np.zeros((1, 3, 3))], r"F0_list\[0\] of shape \(2, 2\) and Fp_list\[0\]"),
+    ([np.eye(2), np.eye(1)], [np.zeros((1, 2, 2)), np.zeros((2, 1, 1))], r"block 1"),
+    ([np.ones((2, 3))], [np.zeros((1, 2, 3))], r"F0_list\[0\] of shape \(2, 3\)"),
+    ([np.full((1, 1), np.nan)], [np.zeros((1, 1, 1))], "contains NaN or inf"),
+])
+def test_pack_blocks_refuses_mismatched_data(F0, Fp, match):
+    from lpvctrl.errors import DimensionError
+    from lpvctrl.lmi.ipm import pack_blocks
+
+    with pytest.raises(DimensionError, match=match):
+        pack_blocks(F0, Fp)

@@ -125,18 +125,39 @@ def pack_blocks(F0_list, Fp_list) -> LMIBlocks:
     F0_list : list of (n_j, n_j) arrays
     Fp_list : list of (P, n_j, n_j) arrays
         Symmetric in their last two axes.
+
+    Returns
+    -------
+    LMIBlocks
+        The blocks in flat storage.
+
+    Raises
+    ------
+    DimensionError
+        The lists empty or of different lengths, a block whose ``F0`` and ``Fp`` shapes do
+        not match or whose ``Fp`` has another number of variables, or non-finite entries.
     """
-    sizes = np.array([np.shape(F)[0] for F in F0_list], dtype=np.int64)
-    counts = {np.shape(F)[0] for F in Fp_list}
-    if len(counts) != 1 or len(Fp_list) != len(F0_list):
-        raise ValueError("every block needs an Fp with the same number of variables")
-    for F, A in zip(F0_list, Fp_list, strict=True):
-        n = np.shape(F)[0]
-        if np.shape(F) != (n, n) or np.shape(A)[1:] != (n, n):
-            raise ValueError(f"block data of shapes {np.shape(F)} and {np.shape(A)} do not match")
-    F0 = np.concatenate([np.asarray(F, dtype=float).reshape(-1) for F in F0_list])
-    P = counts.pop()
-    Fp = np.concatenate([np.asarray(A, dtype=float).reshape(P, -1) for A in Fp_list], axis=1)
+    if len(F0_list) == 0 or len(F0_list) != len(Fp_list):
+        raise DimensionError(f"F0_list and Fp_list must be non-empty lists of one length, got "
+                             f"{len(F0_list)} and {len(Fp_list)}")
+    F0_list = [np.asarray(F, dtype=float) for F in F0_list]
+    Fp_list = [np.asarray(A, dtype=float) for A in Fp_list]
+    P = Fp_list[0].shape[0] if Fp_list[0].ndim == 3 else -1
+    for j, (F, A) in enumerate(zip(F0_list, Fp_list, strict=True)):
+        n = F.shape[0] if F.ndim == 2 else -1
+        if F.shape != (n, n) or A.ndim != 3 or A.shape[1:] != (n, n) or n < 1:
+            raise DimensionError(f"block {j}: F0_list[{j}] of shape {F.shape} and "
+                                 f"Fp_list[{j}] of shape {A.shape} do not match (an (n, n) "
+                                 f"F0 and a (P, n, n) Fp for every block)")
+        if A.shape[0] != P:
+            raise DimensionError(f"block {j}: Fp_list[{j}] has {A.shape[0]} variables, "
+                                 f"Fp_list[0] has {P}: every block needs an Fp with the same "
+                                 "number of variables")
+        if not (np.all(np.isfinite(F)) and np.all(np.isfinite(A))):
+            raise DimensionError(f"block {j}: F0_list[{j}] or Fp_list[{j}] contains NaN or inf")
+    sizes = np.array([F.shape[0] for F in F0_list], dtype=np.int64)
+    F0 = np.concatenate([F.reshape(-1) for F in F0_list])
+    Fp = np.concatenate([A.reshape(P, -1) for A in Fp_list], axis=1)
     return LMIBlocks(sizes, F0, np.ascontiguousarray(Fp))
 
 
