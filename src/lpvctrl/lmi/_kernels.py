@@ -984,12 +984,16 @@ def _steps(isq, loff, dS, dZ, offs, sizes, unit, sw):
 @njit(cache=True, nogil=True, fastmath=FM)
 def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_feas,
                 max_iter, hist, vidx, voff, eoff, ea, eb, eflat, eflat2, perm, cp_off, cp_idx,
-                rp_off, rp_idx, tol_dres=-1.0, loose=1e3, exact_updates=False):
+                rp_off, rp_idx, tol_dres, loose, exact_updates, fscale, zscale):
     """Mehrotra predictor–corrector iterations from ``(z, S, Z)`` (equilibrated data).
 
-    ``z``, ``S``, ``Z`` are updated in place. ``hist`` (max_iter, 8) receives per iteration
-    ``(pobj, dobj, gap, pres, dres, α_p, α_d, σ)``. The structure arguments are those of
-    :func:`plan` on the pattern of ``Fp`` (the values are read from ``Fp``). Returns
+    The equilibrated ``F_p`` are ``fscale ⊙ Fp[p] · zscale[p]`` (the block factors per entry
+    and the column scales of :func:`lpvctrl.lmi.ipm._equilibrate`): only their nonzeros are
+    read, so ``Fp`` is passed as given and never scaled densely (P·N entries, 0.5 M on the
+    piecewise MPC, where the dense scaling cost more than two iterations). ``F0``, ``c``, ``z``,
+    ``S``, ``Z`` are equilibrated. ``z``, ``S``, ``Z`` are updated in place. ``hist``
+    (max_iter, 8) receives per iteration ``(pobj, dobj, gap, pres, dres, α_p, α_d, σ)``. The
+    structure arguments are those of :func:`plan` on the pattern of ``Fp``. Returns
     ``(status, iterations, best_z, best_res, has_best)``: ``best`` is the last iterate within
     ``loose``× the tolerances. ``tol_dres`` is the dual-residual tolerance (``tol_feas`` when
     negative). ``exact_updates``: regularize ``H`` only when its factorization fails, and
@@ -1014,7 +1018,7 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
     for u in range(vidx.size):
         p = vidx[u]
         for e in range(eoff[u], eoff[u + 1]):
-            fv[e] = 0.5 * (Fp[p, eflat[e]] + Fp[p, eflat2[e]])
+            fv[e] = 0.5 * (Fp[p, eflat[e]] + Fp[p, eflat2[e]]) * fscale[eflat[e]] * zscale[p]
             fw[e] = fv[e] if ea[e] == eb[e] else 2.0 * fv[e]
     # the packed G_kp of every block (kept for the directions)
     gofs = np.zeros(J + 1, dtype=np.int64)
@@ -1261,7 +1265,7 @@ def warm_up() -> None:
     shift_to_interior(S, sizes, offs, 0.1)
     ipm_iterate(np.array([1.0]), F0, Fp, sizes, offs, np.zeros(1), S.copy(),
                 np.array([1.0, 0.0, 0.0, 1.0, 1.0]), 1e-9, 1e-8, 1e-9, 2, np.zeros((2, 8)),
-                *plan(Fp, sizes, offs), -1.0, 1e3, False)
+                *plan(Fp, sizes, offs), -1.0, 1e3, False, np.ones(5), np.ones(1))
     rng = np.random.default_rng(0)
     sizes = np.array([3, 1, 1, 1], dtype=np.int64)
     offs = np.array([0, 9, 10, 11, 12], dtype=np.int64)
@@ -1271,7 +1275,8 @@ def warm_up() -> None:
     Fp[0, 9] = Fp[1, 10] = Fp[2, 11] = 1.0
     F0 = np.concatenate([np.eye(3).ravel(), np.ones(3)])
     ipm_iterate(np.ones(3), F0, Fp, sizes, offs, np.zeros(3), F0.copy(), F0.copy(), 1e-9, 1e-8,
-                1e-9, 2, np.zeros((2, 8)), *plan(Fp, sizes, offs), 1e-6, 10.0, True)
+                1e-9, 2, np.zeros((2, 8)), *plan(Fp, sizes, offs), 1e-6, 10.0, True,
+                np.ones(12), np.ones(3))
     # the minimum-degree branch of plan: a path of 1×1 blocks (a sparse, chordal H)
     P = 8
     Fp = np.zeros((P, P - 1))

@@ -161,35 +161,50 @@ def pack_blocks(F0_list, Fp_list) -> LMIBlocks:
     return LMIBlocks(sizes, F0, np.ascontiguousarray(Fp))
 
 
+def _fp_stats(Fp, sizes, offsets) -> tuple:
+    """What equilibration needs of ``Fp``: per block ``max_p |F_jp|`` (J,) and the squared
+    norms ``‖F_jp‖²`` (P, J); fixed with ``Fp`` (cached beside the plan)."""
+    offs = offsets[:-1]
+    amax = np.maximum.reduceat(np.abs(Fp), offs, axis=1).max(axis=0)
+    sq = np.add.reduceat(Fp * Fp, offs, axis=1)
+    eye = np.concatenate([np.eye(int(n)).reshape(-1) for n in sizes])
+    return amax, sq, eye
+
+
 def _equilibrate(c, blocks: LMIBlocks):
-    """Unit-size blocks (positive factors) and unit-norm variable columns."""
+    """Unit-size blocks (positive factors) and unit-norm variable columns.
+
+    Returns ``(c̃, F̃0, fscale, dz, cs)``: the equilibrated ``F̃_p = fscale ⊙ F_p · dz_p`` is
+    never formed (the kernel scales the nonzeros it reads); ``fscale`` holds the block factor
+    of every entry, ``dz`` the column scales, ``cs`` the objective's scale.
+    """
+    amax, sq, _ = _stats(blocks)
     offs = blocks.offsets[:-1]
-    s = np.maximum(np.maximum.reduceat(np.abs(blocks.F0), offs),
-                   np.maximum.reduceat(np.abs(blocks.Fp), offs, axis=1).max(axis=0))
-    s = np.repeat(1.0 / np.where(s > 0, s, 1.0), blocks.sizes ** 2)
-    F0 = blocks.F0 * s
-    Fp = blocks.Fp * s
-    col = np.sqrt(np.einsum("pi,pi->p", Fp, Fp))
+    sb = np.maximum(np.maximum.reduceat(np.abs(blocks.F0), offs), amax)
+    sb = 1.0 / np.where(sb > 0, sb, 1.0)
+    fscale = np.repeat(sb, blocks.sizes ** 2)
+    F0 = blocks.F0 * fscale
+    col = np.sqrt(sq @ (sb * sb))
     dz = 1.0 / np.where(col > 0, col, 1.0)
-    Fp = np.ascontiguousarray(Fp * dz[:, None])
     c = c * dz
     cs = 1.0 / max(float(np.abs(c).max()), 1e-300)
-    return c * cs, F0, Fp, dz, cs
+    return c * cs, F0, fscale, dz, cs
 
 
-#: Plans by ``Fp`` array (a weak reference guards against a reused ``id``): the Kothare
-#: backend builds a new :class:`LMIBlocks` per solve around the same ``Fp`` (only ``F0``
-#: carries the state), and the plan costs ~0.7 ms there (~2 % of a solve).
+#: Plans and equilibration statistics by ``Fp`` array (a weak reference guards against a
+#: reused ``id``): the Kothare backend builds a new :class:`LMIBlocks` per solve around the
+#: same ``Fp`` (only ``F0`` carries the state); the plan costs ~0.7 ms there (~2 % of a solve)
+#: and the statistics of the piecewise MPC's (154, 3532) ``Fp`` ~20 ms (more than a tenth).
 _PLANS: dict = {}
 _PLANS_MAX = 64
 
 
-def _plan(blocks: LMIBlocks) -> tuple:
-    """The kernels' structure of ``blocks`` (:func:`lpvctrl.lmi._kernels.plan`), cached.
+def _cached(blocks: LMIBlocks) -> tuple:
+    """``(plan, stats)`` of ``blocks``: :func:`lpvctrl.lmi._kernels.plan` and
+    :func:`_fp_stats`, computed once per ``Fp`` array.
 
-    It depends on the pattern of ``Fp`` only (the values are read per solve, after
-    equilibration, which scales but never zeroes an entry), which is fixed (see
-    :class:`LMIBlocks`).
+    Both depend on ``Fp`` only (the values are read per solve, after equilibration, which
+    scales but never zeroes an entry), which is fixed (see :class:`LMIBlocks`).
     """
     if blocks._plan is not None:
         return blocks._plan
@@ -199,8 +214,10 @@ def _plan(blocks: LMIBlocks) -> tuple:
     if hit is not None and hit[0]() is Fp and hit[1] == sizes:
         blocks._plan = hit[2]
         return blocks._plan
-    blocks._plan = kern.plan(np.ascontiguousarray(Fp, dtype=float),
-                             np.asarray(blocks.sizes, dtype=np.int64), blocks.offsets)
+    Fpc = np.ascontiguousarray(Fp, dtype=float)
+    offsets = blocks.offsets
+    blocks._plan = (kern.plan(Fpc, np.asarray(blocks.sizes, dtype=np.int64), offsets),
+                    _fp_stats(Fpc, blocks.sizes, offsets))
     try:
         ref = weakref.ref(Fp)
     except TypeError:          # not weak-referenceable (not an ndarray): no shared cache
@@ -209,6 +226,16 @@ def _plan(blocks: LMIBlocks) -> tuple:
         _PLANS.pop(next(iter(_PLANS)))
     _PLANS[id(Fp)] = (ref, sizes, blocks._plan)
     return blocks._plan
+
+
+def _plan(blocks: LMIBlocks) -> tuple:
+    """The kernels' structure of ``blocks`` (:func:`lpvctrl.lmi._kernels.plan`), cached."""
+    return _cached(blocks)[0]
+
+
+def _stats(blocks: LMIBlocks) -> tuple:
+    """The equilibration statistics of ``blocks`` (:func:`_fp_stats`), cached."""
+    return _cached(blocks)[1]
 
 
 def warm_up() -> None:
@@ -229,21 +256,18 @@ _STATUS = {kern.OPTIMAL: "optimal", kern.MAX_ITER: "max_iter", kern.STALLED: "st
            kern.NUMERICAL: "numerical", kern.DIVERGED_CODE: "diverged"}
 
 
-def _block_factors(blocks: LMIBlocks) -> np.ndarray:
-    """The per-entry block factors of :func:`_equilibrate` (to map a dual to and from them)."""
-    offs = blocks.offsets[:-1]
-    s = np.maximum(np.maximum.reduceat(np.abs(blocks.F0), offs),
-                   np.maximum.reduceat(np.abs(blocks.Fp), offs, axis=1).max(axis=0))
-    return np.repeat(1.0 / np.where(s > 0, s, 1.0), blocks.sizes ** 2)
-
-
-def _scaled_start(c, F0, Fp, sizes, offs):
+def _scaled_start(c, blocks: LMIBlocks, fscale, dz):
     """SDPT3's data-scaled start per block: ``Z_j = ξ_j I``, ``S_j = η_j I`` with
     ``ξ_j = max(10, √n_j, max_p n_j(1+|c_p|)/(1+‖F_jp‖))`` and
-    ``η_j = max(10, √n_j, ‖F_j0‖, max_p ‖F_jp‖)`` (Frobenius norms, equilibrated data)."""
-    nf = np.sqrt(np.add.reduceat(Fp * Fp, offs[:-1], axis=1))          # (P, J)
+    ``η_j = max(10, √n_j, ‖F_j0‖, max_p ‖F_jp‖)`` (Frobenius norms, equilibrated data
+    ``c``, ``F0`` and the factors of :func:`_equilibrate`)."""
+    _, sq, _ = _stats(blocks)
+    offs = blocks.offsets
+    sb = fscale[offs[:-1]]
+    nf = np.sqrt(sq) * sb[None, :] * dz[:, None]                        # (P, J)
+    F0 = blocks.F0 * fscale
     n0 = np.sqrt(np.add.reduceat(F0 * F0, offs[:-1]))                  # (J,)
-    n = sizes.astype(float)
+    n = blocks.sizes.astype(float)
     xi = np.maximum(np.maximum(10.0, np.sqrt(n)),
                     n * ((1.0 + np.abs(c))[:, None] / (1.0 + nf)).max(axis=0))
     eta = np.maximum(np.maximum(10.0, np.sqrt(n)), np.maximum(n0, nf.max(axis=0)))
@@ -327,12 +351,12 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         raise ArgumentError(f"start must be one of {STARTS}, got {start!r}")
     z0 = None if z0 is None else as_vector(z0, "z0", P)
     Z0 = None if Z0 is None else as_vector(Z0, "Z0", N)
-    c, F0, Fp, dz_scale, c_scale = _equilibrate(c, blocks)
+    c, F0, fscale, dz_scale, c_scale = _equilibrate(c, blocks)
     sizes = blocks.sizes
     offs = blocks.offsets
-    eye = np.concatenate([np.eye(n).reshape(-1) for n in sizes])
+    eye = _stats(blocks)[2]
     if start == "scaled":
-        xi, eta = _scaled_start(c, F0, Fp, sizes, offs)
+        xi, eta = _scaled_start(c, blocks, fscale, dz_scale)
         S = np.repeat(eta, sizes ** 2) * eye
         Z = np.repeat(xi, sizes ** 2) * eye
     else:
@@ -343,17 +367,18 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
     z = np.zeros(c.size)
     if z0 is not None:
         z = z0 / dz_scale
-        S = F0 + z @ Fp
+        # F̃(z̃) = fscale ⊙ F(z0): the equilibrated slack of the same point
+        S = (blocks.F0 + z0 @ blocks.Fp) * fscale
         kern.shift_to_interior(S, sizes, offs, shift)
-    bf = None
     if Z0 is not None:
-        bf = _block_factors(blocks)
-        Z = Z0 * (c_scale / bf)      # the equilibrated dual of the same point
+        Z = Z0 * (c_scale / fscale)      # the equilibrated dual of the same point
         kern.shift_to_interior(Z, sizes, offs, dual_shift)
     hist = np.full((max_iter, 8), np.nan)
     code, n_iter, best_z, best_res, has_best = kern.ipm_iterate(
-        c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_feas, max_iter, hist,
-        *_plan(blocks), float(tol_dres), float(loose), bool(exact_updates))
+        c, F0, np.ascontiguousarray(blocks.Fp, dtype=float), sizes, offs, z, S, Z, tol_gap_abs,
+        tol_gap_rel, tol_feas, max_iter,
+        hist, *_plan(blocks), float(tol_dres), float(loose), bool(exact_updates), fscale,
+        dz_scale)
     status = _STATUS[code]
     # an iteration whose scaling failed wrote no row
     history = [tuple(r[:5]) if np.isnan(r[5]) else tuple(r) for r in hist[:n_iter]
@@ -364,7 +389,7 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
     out = IPMResult(z * dz_scale, status, n_iter, solve_time=time.perf_counter() - t0,
                     history=history)
     if np.all(np.isfinite(Z)):
-        out.Z = Z * ((bf if bf is not None else _block_factors(blocks)) / c_scale)
+        out.Z = Z * (fscale / c_scale)
     if res is not None and np.all(np.isfinite(res[:3])):
         out.pobj, out.dobj, out.gap, out.pres, out.dres = (float(v) for v in res)
         out.pobj, out.dobj, out.gap = (v / c_scale for v in (out.pobj, out.dobj, out.gap))
