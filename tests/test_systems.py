@@ -97,6 +97,11 @@ def test_piecewise_refuses_continuous_time_and_bad_indices():
         lc.PiecewisePolytopicSystem(part, models, dt=None)
     with pytest.raises(lc.ArgumentError, match="integer"):
         lc.PiecewisePolytopicSystem(part, models, transitions=[(0, 1.5)], dt=1.0)
+    # 0-d arrays pass an ndarray check but have no len(): named, not a raw TypeError
+    with pytest.raises(lc.ArgumentError, match="transitions must be a list"):
+        lc.PiecewisePolytopicSystem(part, models, transitions=np.array(0.5), dt=1.0)
+    with pytest.raises(lc.ArgumentError, match="must be a pair of cell indices"):
+        lc.PiecewisePolytopicSystem(part, models, transitions=[np.array(1)], dt=1.0)
     pw = lc.PiecewisePolytopicSystem(part, models, dt=1.0)
     with pytest.raises(lc.ArgumentError, match="cell = 5 is not a cell index"):
         pw.evaluate(0.5, cell=5)

@@ -1376,7 +1376,8 @@ class PiecewisePolytopicSystem:
             S = partition.adjacency()
         else:
             if isinstance(transitions, (str, bytes)) or not isinstance(
-                    transitions, (Sequence, np.ndarray, set, frozenset)):
+                    transitions, (Sequence, np.ndarray, set, frozenset)) or (
+                    isinstance(transitions, np.ndarray) and transitions.ndim == 0):
                 raise ArgumentError(f"transitions must be a list of cell-index pairs (i, j), "
                                      f"got {type(transitions).__name__}")
             if len(transitions) == 0:
@@ -1385,7 +1386,7 @@ class PiecewisePolytopicSystem:
             S = []
             for t in transitions:
                 if isinstance(t, (str, bytes)) or not isinstance(t, (Sequence, np.ndarray)) \
-                        or len(t) != 2:
+                        or np.ndim(t) == 0 or len(t) != 2:
                     raise ArgumentError(f"transition {t!r} must be a pair of cell indices (i, j)")
                 S.append((count(t[0], "transition cell index"),
                           count(t[1], "transition cell index")))

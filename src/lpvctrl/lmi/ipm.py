@@ -381,8 +381,11 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         dz_scale)
     status = _STATUS[code]
     # an iteration whose scaling failed wrote no row
-    history = [tuple(r[:5]) if np.isnan(r[5]) else tuple(r) for r in hist[:n_iter]
-               if not np.all(np.isnan(r[:5]))]
+    h = hist[:n_iter]
+    wrote = ~np.isnan(h[:, :5]).all(axis=1)
+    full = ~np.isnan(h[:, 5])
+    history = [tuple(r) if f else tuple(r[:5])
+               for r, f in zip(h[wrote].tolist(), full[wrote].tolist(), strict=True)]
     res = np.array(history[-1][:5]) if history else None
     if status != "optimal" and has_best:
         z, res, status = best_z, best_res, "optimal_inaccurate"

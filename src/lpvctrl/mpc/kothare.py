@@ -114,9 +114,10 @@ MPC_SOLVER_OPTS_MULTIRATE = {
 
 #: Tolerances of the dense IPM fast path (equilibrated problem; the certificate decides
 #: feasibility, these decide how close γ is to its minimum): stop at a relative gap of 1e-6
-#: (the certified γ is then within 1e-5 of Clarabel's on the NPP loops, docs/lmi.md), a
-#: primal residual ≤ 1e-8 (the certificate's margin is 1e-8 relative) and a dual residual
-#: ≤ 1e-6; ``optimal_inaccurate`` within 10× these (the gap of the former 1e-8 × 1000 rule).
+#: (the certified γ is then within 1e-5 of Clarabel's, on the NPP loops and on random
+#: problems, docs/lmi.md; 1e-4 saved one iteration with the warm start below and left γ up
+#: to 3e-4 above Clarabel's), a primal residual ≤ 1e-8 (the certificate's margin is 1e-8
+#: relative) and a dual residual ≤ 1e-6; ``optimal_inaccurate`` within 10× these.
 IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-6, tol_feas=1e-8, tol_dres=1e-6, loose=10.0,
                 exact_updates=True,
                 max_iter=50)
@@ -124,10 +125,11 @@ IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-6, tol_feas=1e-8, tol_dres=1e-6
 #: Warm start of the IPM from the previous certified IPM point in the receding-horizon loop:
 #: ``"gamma"`` (its γ̃ only), ``"primal"`` (its whole z), ``"primal-dual"`` (z and the dual Z)
 #: or None (the cold start); ``IPM_WARM_SHIFT`` = (slack, dual) shifts into the interior.
-#: Measured on the NPP (docs/lmi.md): "primal" 22 iterations (p99 24) on (3.10), 23 on the
-#: (3.19) updates of the M = 20 loop; "primal-dual" 19 (p99 31) and 24.5; "gamma" 24 and 28.
-IPM_WARM_START = "primal"
-IPM_WARM_SHIFT = (0.03, 0.03)
+#: Measured on the 200 states of ``kothare_step_npp`` (docs/lmi.md): "primal-dual" with
+#: shifts 1e-3 13 iterations (median, p99 29) on (3.10) and 16 on the (3.19) updates of the
+#: M = 20 loop (gap 1e-4); "primal" with 0.03 (the former choice) 20 (p99 23) and 20.
+IPM_WARM_START = "primal-dual"
+IPM_WARM_SHIFT = (1e-3, 1e-3)
 
 #: Default solver options of the on-line SDP (tighter than cvxpy's defaults, looser than the
 #: off-line synthesis: the certificate decides).
@@ -716,7 +718,6 @@ class RobustMPC:
             Fp = self.check_gain(F_prev)
             Fps = (Fp * (1.0 / p.Du)[:, None]) * p.Dx[None, :]
         cvx = self._cvx
-        cvx.set(xs, robust, Fps)
         accepted = {}
 
         def check() -> Certificate:
@@ -732,6 +733,9 @@ class RobustMPC:
             if found is not None:
                 values, gamma_cert = found
         if rep is None:
+            # the cvxpy parameters only now: setting them costs ~1 ms, which the IPM path
+            # (it never reads them) does not pay
+            cvx.set(xs, robust, Fps)
             # the conic path with the small margin first (the same optimum as the IPM's), then
             # with the robust one; the small margin only when the IPM reached a point at all
             # (an IPM that diverged on both margins signals infeasibility: one conic attempt,

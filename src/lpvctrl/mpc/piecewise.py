@@ -147,16 +147,19 @@ _RETRY_OPTS = (
 )
 
 #: Tolerances of the dense IPM fast path (equilibrated problem; the certificate decides
-#: feasibility, these how close γ is to its minimum): relative gap 1e-6, primal residual
-#: 1e-8, dual residual 1e-6, ``optimal_inaccurate`` within 10× (docs/lmi.md).
-IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-6, tol_feas=1e-8, tol_dres=1e-6, loose=10.0,
+#: feasibility, these how close γ is to its minimum): relative gap 1e-4, primal residual
+#: 1e-8, dual residual 1e-6, ``optimal_inaccurate`` within 10× (the rule of
+#: :data:`lpvctrl.mpc.kothare.IPM_OPTS`, docs/lmi.md).
+IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-4, tol_feas=1e-8, tol_dres=1e-6, loose=10.0,
                 exact_updates=True,
                 max_iter=60)
 #: ``warm_start=True``: start from the previous IPM point's z and (``IPM_WARM_DUAL``) its dual
 #: Z, shifted into the interior by ``IPM_WARM_SHIFT`` = (slack, dual) in equilibrated units.
-#: Vehicle loops: 28 → 18 iterations (median) with the dual; z alone did not help (29).
+#: The 200 states of ``piecewise_mpc_vehicle_step``, replayed in order (docs/lmi.md): cold
+#: 42.5 iterations (median, p99 55); z and Z with shifts 1e-2 and the former gap 1e-6 30
+#: (p99 41); z alone 35; shifts 1e-3 with the gap 1e-4 21 (p99 38).
 IPM_WARM_DUAL = True
-IPM_WARM_SHIFT = (0.01, 0.01)
+IPM_WARM_SHIFT = (1e-3, 1e-3)
 
 __all__ = [
     "FaultEvent",
