@@ -387,8 +387,21 @@ def _constraint_blocks(cl, s: Scaling, synth: bool, Q, Y, g, Xh, Uh, lib,
     return out
 
 
+#: Largest cost of the margin ``LMI_MARGIN·I`` on the IPM's objective, relative to it, for
+#: which its ``optimal`` stands (measured on the thesis cases in scaled data: 5e-9 … 2e-8;
+#: the pressurizer's ℓ2 analysis on the data as given: 6e-3, i.e. γ 2e-3 above the minimum).
+IPM_MARGIN_COST = 1e-6
+
+
 def _ipm_point(cl, s, synth, Xh, Uh, g_fixed, objective, linear=False):
-    """The dense IPM (:mod:`lpvctrl.lmi.ipm`) on the same LMIs; ``(Q̃, Ỹ, g̃, status)``."""
+    """The dense IPM (:mod:`lpvctrl.lmi.ipm`) on the same LMIs; ``(Q̃, Ỹ, g̃, result, cost)``.
+
+    ``cost`` is what the margin ``F ⪰ LMI_MARGIN·I`` costs the objective, relative to it: the
+    dual objective of the problem without the margin is ``dobj − LMI_MARGIN·Σ_j tr Z_j`` (the
+    margin enters ``F_j0`` only). Above :data:`IPM_MARGIN_COST` an ``optimal`` result is
+    reported ``optimal_inaccurate`` — optimal for the margined problem, not for the LMIs — so
+    the ladder goes on to the conic solver.
+    """
     from .ipm import pack_blocks, solve_lmi, warm_up
 
     nx, nu = cl.nx, cl.nu
@@ -421,9 +434,19 @@ def _ipm_point(cl, s, synth, Xh, Uh, g_fixed, objective, linear=False):
     else:
         c[-1] = 1.0
     warm_up()
-    res = solve_lmi(c, pack_blocks(F0, Fp), max_iter=100, tol_gap_abs=1e-12,
-                    tol_gap_rel=1e-11, tol_feas=1e-11)
-    return (*unpack(res.z), res)
+    blocks = pack_blocks(F0, Fp)
+    res = solve_lmi(c, blocks, max_iter=100, tol_gap_abs=1e-12, tol_gap_rel=1e-11,
+                    tol_feas=1e-11)
+    cost = np.inf
+    if res.Z is not None and np.isfinite(res.pobj):
+        offs = blocks.offsets
+        trace = sum(float(np.trace(res.Z[offs[j]:offs[j + 1]].reshape(m, m)))
+                    for j, m in enumerate(blocks.sizes))
+        # relative to |objective|; a zero objective (γ = 0) counts every cost as too large
+        cost = LMI_MARGIN * abs(trace) / max(abs(res.pobj), np.finfo(float).tiny)
+    if res.status == "optimal" and not cost <= IPM_MARGIN_COST:
+        res.status = "optimal_inaccurate"
+    return (*unpack(res.z), res, cost)
 
 
 #: Largest number of decision variables for which the dense IPM is tried at all.
@@ -652,18 +675,21 @@ def _hinf_attempts(sys, sys_r, t, K_r, gamma, objective, Xh, Uh, scaling, solver
         if objective == "logdet" or n_vars > IPM_MAX_VARIABLES:
             return found, attempts, solve_time
         try:
-            # the IPM equilibrates its blocks itself: it works on the unscaled data
-            s1 = Scaling()
-            g1 = None if gamma is None else gamma ** (1 if linear else 2)
-            Qs, Ys, gs, res = _ipm_point(cl, s1, synth, Xh, Uh, g1, objective, linear)
+            # the scaled data of the conic rung, not the data as given: the margin
+            # LMI_MARGIN·I is absolute, and the IPM's equilibration (one factor per block)
+            # cannot make it commensurate with the spread inside a block (unscaled, the
+            # pressurizer's ℓ2 analysis came out 2e-3 above its minimum; docs/lmi.md)
+            Qs, Ys, gs, res, cost = _ipm_point(cl, s, synth, Xh, Uh, g_fixed, objective,
+                                               linear)
             solve_time += res.solve_time
             if not np.all(np.isfinite(res.z)):
                 raise np.linalg.LinAlgError("non-finite iterate")
             cand = evaluate(Qs, Ys, float(gs), SolveReport(solver="IPM", status=res.status,
                                                            solve_time=res.solve_time,
-                                                           iterations=res.iterations), s1)
+                                                           iterations=res.iterations))
             attempts.append(("IPM", f"{res.status} in {res.iterations} iterations, "
-                                    f"worst margin {cand['cert'].worst:.3e}"))
+                                    f"worst margin {cand['cert'].worst:.3e}, "
+                                    f"margin cost {cost:.1e} of the objective"))
             if cand["cert"].ok:
                 found.append(cand)
         except (np.linalg.LinAlgError, ValueError) as exc:

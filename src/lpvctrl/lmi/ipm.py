@@ -259,7 +259,7 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
               max_iter: int = 60, z0=None, shift: float = 0.03, Z0=None,
               dual_shift: float = 0.03, tol_dres: float | None = None,
               loose: float = 1e3, start: str = "unit",
-              exact_updates: bool = False) -> IPMResult:
+              exact_updates: bool = True) -> IPMResult:
     """Minimize ``cᵀz`` subject to ``F_j(z) ⪰ 0`` for every block ``j``.
 
     Parameters
@@ -291,9 +291,8 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         Regularize the Schur complement only when its Cholesky factorization fails (a
         standing ``1e-14·tr(H)/P`` grows the dual residual once cond(H) > 1e14) and update the
         slack by the unscaled primal step ``Σ Δz_p F_p − rp``: residuals stay at rounding
-        level to the end (docs/lmi.md). Off by default (the H∞ synthesis of
-        :mod:`lpvctrl.lmi.hinf` was validated with the former rules); the on-line MPC turns
-        it on.
+        level to the end (docs/lmi.md). On by default, for every caller; ``False`` keeps the
+        former rules (a standing regularization, the slack updated through the scaling).
 
     Returns
     -------
