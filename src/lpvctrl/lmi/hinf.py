@@ -388,8 +388,9 @@ def _constraint_blocks(cl, s: Scaling, synth: bool, Q, Y, g, Xh, Uh, lib,
 
 
 #: Largest cost of the margin ``LMI_MARGIN·I`` on the IPM's objective, relative to it, for
-#: which its ``optimal`` stands (measured on the thesis cases in scaled data: 5e-9 … 2e-8;
-#: the pressurizer's ℓ2 analysis on the data as given: 6e-3, i.e. γ 2e-3 above the minimum).
+#: which its ``optimal`` stands and no second solve on the scaled data is run (measured on the
+#: thesis cases: 5e-9 … 2e-8; the pressurizer's ℓ2 analysis on the data as given: 6e-3, i.e.
+#: γ 2e-3 above the minimum).
 IPM_MARGIN_COST = 1e-6
 
 
@@ -399,8 +400,8 @@ def _ipm_point(cl, s, synth, Xh, Uh, g_fixed, objective, linear=False):
     ``cost`` is what the margin ``F ⪰ LMI_MARGIN·I`` costs the objective, relative to it: the
     dual objective of the problem without the margin is ``dobj − LMI_MARGIN·Σ_j tr Z_j`` (the
     margin enters ``F_j0`` only). Above :data:`IPM_MARGIN_COST` an ``optimal`` result is
-    reported ``optimal_inaccurate`` — optimal for the margined problem, not for the LMIs — so
-    the ladder goes on to the conic solver.
+    reported ``optimal_inaccurate`` — optimal for the margined problem, not for the LMIs — and
+    the ladder solves again on the scaled data, then goes on to the conic solver.
     """
     from .ipm import pack_blocks, solve_lmi, warm_up
 
@@ -674,26 +675,35 @@ def _hinf_attempts(sys, sys_r, t, K_r, gamma, objective, Xh, Uh, scaling, solver
     if phase == "ipm":
         if objective == "logdet" or n_vars > IPM_MAX_VARIABLES:
             return found, attempts, solve_time
-        try:
-            # the scaled data of the conic rung, not the data as given: the margin
-            # LMI_MARGIN·I is absolute, and the IPM's equilibration (one factor per block)
-            # cannot make it commensurate with the spread inside a block (unscaled, the
-            # pressurizer's ℓ2 analysis came out 2e-3 above its minimum; docs/lmi.md)
-            Qs, Ys, gs, res, cost = _ipm_point(cl, s, synth, Xh, Uh, g_fixed, objective,
-                                               linear)
-            solve_time += res.solve_time
-            if not np.all(np.isfinite(res.z)):
-                raise np.linalg.LinAlgError("non-finite iterate")
-            cand = evaluate(Qs, Ys, float(gs), SolveReport(solver="IPM", status=res.status,
-                                                           solve_time=res.solve_time,
-                                                           iterations=res.iterations))
-            attempts.append(("IPM", f"{res.status} in {res.iterations} iterations, "
-                                    f"worst margin {cand['cert'].worst:.3e}, "
-                                    f"margin cost {cost:.1e} of the objective"))
-            if cand["cert"].ok:
-                found.append(cand)
-        except (np.linalg.LinAlgError, ValueError) as exc:
-            attempts.append(("IPM", f"failed: {exc}"))
+        # the data as given first, then the signal-scaled data of the conic rung when the
+        # margin costs the objective more than IPM_MARGIN_COST: LMI_MARGIN·I is absolute and
+        # the IPM's equilibration (one factor per block) cannot make it commensurate with the
+        # spread inside a block (as given, the pressurizer's ℓ2 analysis came out `optimal`
+        # 2e-3 above its minimum; docs/lmi.md)
+        for s_ipm in [Scaling()] + ([s] if s != Scaling() else []):
+            name = "IPM" if s_ipm == Scaling() else "IPM, scaled data"
+            g_ipm = None
+            if gamma is not None:
+                g_ipm = float(np.float64(gamma * s_ipm.sw * s_ipm.sz) ** (1 if linear else 2))
+            try:
+                Qs, Ys, gs, res, cost = _ipm_point(cl, s_ipm, synth, Xh, Uh, g_ipm, objective,
+                                                   linear)
+                solve_time += res.solve_time
+                if not np.all(np.isfinite(res.z)):
+                    raise np.linalg.LinAlgError("non-finite iterate")
+                cand = evaluate(Qs, Ys, float(gs), SolveReport(
+                    solver="IPM", status=res.status, solve_time=res.solve_time,
+                    iterations=res.iterations), s_ipm)
+                attempts.append((name, f"{res.status} in {res.iterations} iterations, "
+                                       f"worst margin {cand['cert'].worst:.3e}, "
+                                       f"margin cost {cost:.1e} of the objective"))
+                if cand["cert"].ok:
+                    found.append(cand)
+            except (np.linalg.LinAlgError, ValueError) as exc:
+                attempts.append((name, f"failed: {exc}"))
+                continue
+            if cost <= IPM_MARGIN_COST:
+                break
         return found, attempts, solve_time
     nx = cl.nx
     Q = cp.Variable((nx, nx), symmetric=True)
