@@ -163,12 +163,22 @@ def pack_blocks(F0_list, Fp_list) -> LMIBlocks:
 
 def _fp_stats(Fp, sizes, offsets) -> tuple:
     """What equilibration needs of ``Fp``: per block ``max_p |F_jp|`` (J,) and the squared
-    norms ``‖F_jp‖²`` (P, J); fixed with ``Fp`` (cached beside the plan)."""
+    norms ``‖F_jp‖²`` (P, J), the flat identity of the blocks and the nonzeros of ``Fp``
+    (rows, columns, values); fixed with ``Fp`` (cached beside the plan)."""
     offs = offsets[:-1]
     amax = np.maximum.reduceat(np.abs(Fp), offs, axis=1).max(axis=0)
     sq = np.add.reduceat(Fp * Fp, offs, axis=1)
     eye = np.concatenate([np.eye(int(n)).reshape(-1) for n in sizes])
-    return amax, sq, eye
+    rows, cols = np.nonzero(Fp)
+    return amax, sq, eye, (rows, cols, Fp[rows, cols])
+
+
+def _affine(blocks: LMIBlocks, z: np.ndarray) -> np.ndarray:
+    """``F0 + Σ_p z_p F_p`` from the nonzeros of ``Fp`` (cached): the dense ``z @ Fp`` is a
+    BLAS product over P·N entries, 8 ms of CPU on the piecewise MPC's (154, 3532) ``Fp`` with
+    its 3889 nonzeros (OpenBLAS's threads spinning on a shared machine)."""
+    rows, cols, vals = _stats(blocks)[3]
+    return blocks.F0 + np.bincount(cols, weights=vals * z[rows], minlength=blocks.F0.size)
 
 
 def _equilibrate(c, blocks: LMIBlocks):
@@ -178,7 +188,7 @@ def _equilibrate(c, blocks: LMIBlocks):
     never formed (the kernel scales the nonzeros it reads); ``fscale`` holds the block factor
     of every entry, ``dz`` the column scales, ``cs`` the objective's scale.
     """
-    amax, sq, _ = _stats(blocks)
+    amax, sq = _stats(blocks)[:2]
     offs = blocks.offsets[:-1]
     sb = np.maximum(np.maximum.reduceat(np.abs(blocks.F0), offs), amax)
     sb = 1.0 / np.where(sb > 0, sb, 1.0)
@@ -261,7 +271,7 @@ def _scaled_start(c, blocks: LMIBlocks, fscale, dz):
     ``ξ_j = max(10, √n_j, max_p n_j(1+|c_p|)/(1+‖F_jp‖))`` and
     ``η_j = max(10, √n_j, ‖F_j0‖, max_p ‖F_jp‖)`` (Frobenius norms, equilibrated data
     ``c``, ``F0`` and the factors of :func:`_equilibrate`)."""
-    _, sq, _ = _stats(blocks)
+    sq = _stats(blocks)[1]
     offs = blocks.offsets
     sb = fscale[offs[:-1]]
     nf = np.sqrt(sq) * sb[None, :] * dz[:, None]                        # (P, J)
@@ -367,7 +377,7 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
     if z0 is not None:
         z = z0 / dz_scale
         # F̃(z̃) = fscale ⊙ F(z0): the equilibrated slack of the same point
-        S = (blocks.F0 + z0 @ blocks.Fp) * fscale
+        S = _affine(blocks, z0) * fscale
         kern.shift_to_interior(S, sizes, offs, shift)
     if Z0 is not None:
         Z = Z0 * (c_scale / fscale)      # the equilibrated dual of the same point
