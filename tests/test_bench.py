@@ -28,3 +28,18 @@ def test_markdown_of_a_result():
     md = to_markdown({"machine": "m", "python": "3", "results": [
         dict(name="x", median_s=2e-6, baseline_median_s=None, ratio=None, target="t", note="n")]})
     assert "| x | 2.0 µs | — | — | t | n |" in md
+
+
+def test_regenerated_table_keeps_the_sections():
+    """``lpvctrl bench --markdown docs/benchmarks.md`` replaces the table, not the page: the
+    sections that explain the measurements survive a regeneration."""
+    from lpvctrl.bench import to_markdown, with_sections
+
+    new = to_markdown({"machine": "m2", "python": "3", "results": [
+        dict(name="y", median_s=1.0, baseline_median_s=2.0, ratio=2.0, target="t", note="n")]})
+    old = ("# Benchmarks\n\nMachine: m1\n\n| benchmark | a |\n|---|---|\n| x | 1 |\n\n"
+           "## Why\n\nmeasured text\n\n## More\n\nmore text\n")
+    page = with_sections(new, old)
+    assert page.startswith(new) and "| x | 1 |" not in page and "Machine: m1" not in page
+    assert page.endswith("## Why\n\nmeasured text\n\n## More\n\nmore text\n")
+    assert with_sections(new, None) == new and with_sections(new, "# only a table\n") == new

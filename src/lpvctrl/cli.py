@@ -192,7 +192,10 @@ def bench(json_file: str = typer.Option("out/bench.json", "--json", help="JSON o
     results = bench_mod.run_all(quick=quick, progress=console.print)
     json_file.write_text(json.dumps(results, indent=2))
     if markdown is not None:
-        markdown.write_text(bench_mod.to_markdown(results))
+        # the table is regenerated, the page's explanatory sections are kept
+        previous = markdown.read_text(encoding="utf-8") if markdown.is_file() else None
+        markdown.write_text(bench_mod.with_sections(bench_mod.to_markdown(results), previous),
+                            encoding="utf-8")
     console.print(f"wrote {json_file}")
 
 

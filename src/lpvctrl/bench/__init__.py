@@ -86,6 +86,34 @@ def run_all(quick: bool = False, progress: Callable[[str], None] | None = None,
     return out
 
 
+def with_sections(table: str, previous: str | None) -> str:
+    """``table`` (:func:`to_markdown`) followed by the hand-written sections of ``previous``.
+
+    ``docs/benchmarks.md`` is the generated table followed by sections (``## …``) that
+    explain the measurements; regenerating the table keeps them (everything from the first
+    line starting with ``## `` on) instead of overwriting the page with the table alone.
+
+    Parameters
+    ----------
+    table : str
+        The new table page of :func:`to_markdown`.
+    previous : str or None
+        The page being replaced (None: no such file).
+
+    Returns
+    -------
+    str
+        The new page.
+    """
+    if not previous:
+        return table
+    lines = previous.splitlines(keepends=True)
+    for k, line in enumerate(lines):
+        if line.startswith("## "):
+            return table + "\n" + "".join(lines[k:])
+    return table
+
+
 def to_markdown(results: dict) -> str:
     lines = [
         "# Benchmarks", "",
