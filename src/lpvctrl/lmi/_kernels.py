@@ -47,49 +47,34 @@ FM = {"reassoc", "contract"}
 # -- small dense kernels ---------------------------------------------------------------------
 
 @njit(cache=True, nogil=True, fastmath=FM)
-def _dot_rows(L, i, j, m):
-    """``Σ_{k<m} L[i, k]·L[j, k]`` with four independent accumulators.
-
-    A single accumulator makes the loop latency-bound (one fused multiply-add waits for the
-    previous one); four chains let the CPU overlap them without ``fastmath`` (which would also
-    license dropping the NaN test of :func:`_cholesky_into`).
-    """
-    s0 = 0.0
-    s1 = 0.0
-    s2 = 0.0
-    s3 = 0.0
-    k = 0
-    while k + 3 < m:
-        s0 += L[i, k] * L[j, k]
-        s1 += L[i, k + 1] * L[j, k + 1]
-        s2 += L[i, k + 2] * L[j, k + 2]
-        s3 += L[i, k + 3] * L[j, k + 3]
-        k += 4
-    while k < m:
-        s0 += L[i, k] * L[j, k]
-        k += 1
-    return (s0 + s1) + (s2 + s3)
-
-
-@njit(cache=True, nogil=True, fastmath=FM)
 def _cholesky_into(A, L):
     """Lower Cholesky factor of ``A`` written into ``L``; False when ``A`` is not ≻ 0.
 
-    Single-threaded on purpose: LAPACK's ``dpotrf`` is multi-threaded at P ≈ 150, and on a
-    machine whose cores are shared its threads spin — measured 6–10× the wall time of this
-    loop (docs/benchmarks.md).
+    Row by row (Cholesky–Banachiewicz): ``L[i, j] = (A[i, j] − ⟨L[i, :j], L[j, :j]⟩)/L[j, j]``
+    with both rows contiguous views, so every dot product is one vectorized reduction
+    (measured 2.3× faster at n = 11–14 than the column-oriented loop over strided ``L[i, k]``
+    it replaces). Single-threaded on purpose: LAPACK's ``dpotrf`` is multi-threaded at
+    P ≈ 150, and on a machine whose cores are shared its threads spin — measured 6–10× the
+    wall time of this loop (docs/benchmarks.md).
     """
     n = A.shape[0]
-    for j in range(n):
-        s = A[j, j] - _dot_rows(L, j, j, j)
+    for i in range(n):
+        Li = L[i]
+        for j in range(i):
+            Lj = L[j]
+            s = 0.0
+            for k in range(j):
+                s += Li[k] * Lj[k]
+            Li[j] = (A[i, j] - s) / Lj[j]
+        s = 0.0
+        for k in range(i):
+            s += Li[k] * Li[k]
+        s = A[i, i] - s
         if not s > 0.0:      # also catches NaN
             return False
-        d = np.sqrt(s)
-        L[j, j] = d
-        for i in range(j + 1, n):
-            L[i, j] = (A[i, j] - _dot_rows(L, i, j, j)) / d
-        for i in range(j):
-            L[i, j] = 0.0
+        Li[i] = np.sqrt(s)
+        for j in range(i + 1, n):
+            Li[j] = 0.0
     return True
 
 
@@ -184,17 +169,21 @@ def _lambda_min_ws(M, T, d, e, v, p):
         mid = 0.5 * (lo + hi)
         if mid <= lo or mid >= hi:
             break
-        count = 0            # eigenvalues below mid
+        # is there an eigenvalue below mid? The first negative Sturm pivot answers it, the
+        # full count is not needed (bisection on the smallest eigenvalue only)
+        below = False
         q = d[0] - mid
         if q < 0.0:
-            count += 1
-        for i in range(1, n):
+            below = True
+        i = 1
+        while not below and i < n:
             if q == 0.0:
                 q = tiny
             q = d[i] - mid - e[i - 1] * e[i - 1] / q
             if q < 0.0:
-                count += 1
-        if count >= 1:
+                below = True
+            i += 1
+        if below:
             hi = mid
         else:
             lo = mid
@@ -223,7 +212,7 @@ def _hypot(a, b):
     return r
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=FM)
 def eig_sym(A, w, Vt, e):
     """Eigendecomposition ``A = Vᵀ diag(w) V`` of the symmetric ``A`` (n ≤ ~20), in place.
 
@@ -235,14 +224,17 @@ def eig_sym(A, w, Vt, e):
     (NaN or inf data).
     """
     n = A.shape[0]
-    V = Vt
+    # tred2 on W = Vᵀ: EISPACK's loops run down the columns of the lower triangle; on the
+    # transpose they run along contiguous rows (the same operations in the same order, so
+    # the same rounding), and the eigenvectors come out by rows without a transposition
+    W = Vt
     d = w
     for i in range(n):
         for j in range(n):
-            V[i, j] = A[i, j]
+            W[i, j] = A[j, i]
     for j in range(n):
-        d[j] = V[n - 1, j]
-    # tred2: Householder reduction, V accumulates the transformations (by columns)
+        d[j] = W[j, n - 1]
+    # tred2: Householder reduction, W accumulates the transformations (by rows)
     for i in range(n - 1, 0, -1):
         scale = 0.0
         h = 0.0
@@ -251,9 +243,9 @@ def eig_sym(A, w, Vt, e):
         if scale == 0.0:
             e[i] = d[i - 1]
             for j in range(i):
-                d[j] = V[i - 1, j]
-                V[i, j] = 0.0
-                V[j, i] = 0.0
+                d[j] = W[j, i - 1]
+                W[j, i] = 0.0
+                W[i, j] = 0.0
         else:
             for k in range(i):
                 d[k] /= scale
@@ -269,11 +261,12 @@ def eig_sym(A, w, Vt, e):
                 e[j] = 0.0
             for j in range(i):
                 f = d[j]
-                V[j, i] = f
-                g = e[j] + V[j, j] * f
+                W[i, j] = f
+                Wj = W[j]
+                g = e[j] + Wj[j] * f
                 for k in range(j + 1, i):
-                    g += V[k, j] * d[k]
-                    e[k] += V[k, j] * f
+                    g += Wj[k] * d[k]
+                    e[k] += Wj[k] * f
                 e[j] = g
             f = 0.0
             for j in range(i):
@@ -285,37 +278,35 @@ def eig_sym(A, w, Vt, e):
             for j in range(i):
                 f = d[j]
                 g = e[j]
+                Wj = W[j]
                 for k in range(j, i):
-                    V[k, j] -= (f * e[k] + g * d[k])
-                d[j] = V[i - 1, j]
-                V[i, j] = 0.0
+                    Wj[k] -= (f * e[k] + g * d[k])
+                d[j] = Wj[i - 1]
+                Wj[i] = 0.0
         d[i] = h
     for i in range(n - 1):
-        V[n - 1, i] = V[i, i]
-        V[i, i] = 1.0
+        W[i, n - 1] = W[i, i]
+        W[i, i] = 1.0
         h = d[i + 1]
+        Wi1 = W[i + 1]
         if h != 0.0:
             for k in range(i + 1):
-                d[k] = V[k, i + 1] / h
+                d[k] = Wi1[k] / h
             for j in range(i + 1):
+                Wj = W[j]
                 g = 0.0
                 for k in range(i + 1):
-                    g += V[k, i + 1] * V[k, j]
+                    g += Wi1[k] * Wj[k]
                 for k in range(i + 1):
-                    V[k, j] -= g * d[k]
+                    Wj[k] -= g * d[k]
         for k in range(i + 1):
-            V[k, i + 1] = 0.0
+            Wi1[k] = 0.0
     for j in range(n):
-        d[j] = V[n - 1, j]
-        V[n - 1, j] = 0.0
-    V[n - 1, n - 1] = 1.0
+        d[j] = W[j, n - 1]
+        W[j, n - 1] = 0.0
+    W[n - 1, n - 1] = 1.0
     e[0] = 0.0
-    # eigenvectors by rows from here: the QL rotations then touch contiguous memory
-    for i in range(n):
-        for j in range(i + 1, n):
-            t = V[i, j]
-            V[i, j] = V[j, i]
-            V[j, i] = t
+    V = W                # eigenvectors by rows from here: the QL rotations are contiguous
     # tql2: implicit QL on the tridiagonal (d, e)
     for i in range(1, n):
         e[i - 1] = e[i]
@@ -429,72 +420,82 @@ def congruence_into(A, Y, X, B):
 def _nt_into(S, Z, R, Ri, RiT, lam, Ls, Lsi, C, B, Vt, w, e):
     """NT scaling of one block into caller buffers (see :func:`nt_block`); False on failure.
 
-    The triangular factors are exploited: ``C = LsᵀZLs`` and ``R = Ls V Λ^{-1/2}``,
-    ``R⁻¹ = Λ^{1/2} Vᵀ Ls⁻¹`` touch only the nonzero halves of ``Ls``, ``Ls⁻¹``.
+    The triangular factor is exploited and every inner loop runs along contiguous rows:
+    ``B = LsᵀZ`` (rows of ``Z``), the lower triangle of ``C = B Ls`` (the only part
+    :func:`eig_sym` reads), ``R = Ls V Λ^{-1/2}`` by rows, and ``R⁻ᵀ = Ls⁻ᵀ V Λ^{1/2}`` by
+    back substitution on the rows of ``V Λ^{1/2}`` (no explicit ``Ls⁻¹``: ``n²(n−1)/2``
+    multiply–adds instead of ``n³/6 + n²(n+1)/2``). ``Lsi`` holds ``V Λ^{±1/2}`` (work).
     """
     n = S.shape[0]
     if not _cholesky_into(S, Ls):
         return False
     # B = Lsᵀ Z  (row i of Lsᵀ is column i of Ls: entries k ≥ i)
     for i in range(n):
+        Bi = B[i]
         for j in range(n):
-            B[i, j] = 0.0
+            Bi[j] = 0.0
     for k in range(n):
+        Zk = Z[k]
         for i in range(k + 1):
             a = Ls[k, i]
+            Bi = B[i]
             for j in range(n):
-                B[i, j] += a * Z[k, j]
-    # C = B Ls by rows (row k of Ls: columns j ≤ k, contiguous), then its symmetric part
+                Bi[j] += a * Zk[j]
+    # the lower triangle of C = B Ls: C[i, :i+1] = Σ_k B[i, k]·Ls[k, :min(k, i)+1]
     for i in range(n):
-        for j in range(n):
-            C[i, j] = 0.0
+        Ci = C[i]
+        Bi = B[i]
+        for j in range(i + 1):
+            Ci[j] = 0.0
         for k in range(n):
-            a = B[i, k]
-            for j in range(k + 1):
-                C[i, j] += a * Ls[k, j]
-    for i in range(n):
-        for j in range(i + 1, n):
-            t = 0.5 * (C[i, j] + C[j, i])
-            C[i, j] = t
-            C[j, i] = t
+            a = Bi[k]
+            Lk = Ls[k]
+            for j in range(min(k, i) + 1):
+                Ci[j] += a * Lk[j]
     if not eig_sym(C, w, Vt, e):
         return False
     if not w[0] > 0.0:
         return False
-    # Ls⁻¹ by rows: row i = (e_i − Σ_{k<i} Ls[i, k]·row k) / Ls[i, i] (contiguous rows)
-    for i in range(n):
-        for j in range(n):
-            Lsi[i, j] = 0.0
-        for k in range(i):
-            a = Ls[i, k]
-            for j in range(k + 1):
-                Lsi[i, j] -= a * Lsi[k, j]
-        d = 1.0 / Ls[i, i]
-        for j in range(i):
-            Lsi[i, j] *= d
-        Lsi[i, i] = d
     for i in range(n):
         lam[i] = np.sqrt(w[i])
+    # R = Ls · (V Λ^{-1/2}) by rows; Lsi ← V Λ^{-1/2} (row k: entries Vt[j, k]·λ_j^{-1/2})
     for j in range(n):
         sj = 1.0 / np.sqrt(lam[j])
-        for i in range(n):
-            s = 0.0
-            for k in range(i + 1):
-                s += Ls[i, k] * Vt[j, k]
-            R[i, j] = s * sj
-    for i in range(n):
-        for j in range(n):
-            Ri[i, j] = 0.0
+        Vj = Vt[j]
         for k in range(n):
-            a = Vt[i, k]
-            for j in range(k + 1):
-                Ri[i, j] += a * Lsi[k, j]
-        si = np.sqrt(lam[i])
+            Lsi[k, j] = Vj[k] * sj
+    for i in range(n):
+        Rr = R[i]
         for j in range(n):
-            Ri[i, j] *= si
+            Rr[j] = 0.0
+        Lr = Ls[i]
+        for k in range(i + 1):
+            a = Lr[k]
+            Vk = Lsi[k]
+            for j in range(n):
+                Rr[j] += a * Vk[j]
+    # R⁻ᵀ = Ls⁻ᵀ (V Λ^{1/2}): row i = (row i of VΛ^{1/2} − Σ_{k>i} Ls[k, i]·row k) / Ls[i, i]
+    for j in range(n):
+        sj = np.sqrt(lam[j])
+        Vj = Vt[j]
+        for k in range(n):
+            Lsi[k, j] = Vj[k] * sj
+    for i in range(n - 1, -1, -1):
+        Ti = RiT[i]
+        Vi = Lsi[i]
+        for j in range(n):
+            Ti[j] = Vi[j]
+        for k in range(i + 1, n):
+            a = Ls[k, i]
+            Tk = RiT[k]
+            for j in range(n):
+                Ti[j] -= a * Tk[j]
+        d = 1.0 / Ls[i, i]
+        for j in range(n):
+            Ti[j] *= d
     for i in range(n):
         for j in range(n):
-            RiT[j, i] = Ri[i, j]
+            Ri[j, i] = RiT[i, j]
     return True
 
 
@@ -520,13 +521,19 @@ def nt_block(S, Z):
 def _max_step_ws(isq, D, cur, M, T, L, d, e, v, p):
     """Largest ``α ≤ cur`` with ``Λ + αD ⪰ 0`` (``isq = λ^{-1/2}``), caller work arrays."""
     n = isq.size
+    # the Cholesky test reads the lower triangle only; M is formed when it fails
+    for i in range(n):
+        ci = cur * isq[i]
+        Ti = T[i]
+        Di = D[i]
+        for j in range(i + 1):
+            Ti[j] = ci * Di[j] * isq[j]
+        Ti[i] += 1.0
+    if _cholesky_into(T, L):
+        return cur
     for i in range(n):
         for j in range(n):
             M[i, j] = isq[i] * D[i, j] * isq[j]
-            T[i, j] = cur * M[i, j]
-        T[i, i] += 1.0
-    if _cholesky_into(T, L):
-        return cur
     lmin = _lambda_min_ws(M, T, d, e, v, p)
     return min(cur, -1.0 / lmin) if lmin < 0.0 else cur
 
@@ -817,19 +824,23 @@ def _schur_gram(Ri, RiT, s0, s1, eoff, ea, eb, fv, vidx, perm, Hd, Gb, Fb, B, C)
                 a, b, f = ea[e], eb[e], fv[e]
                 ra = RiT[a]
                 rb = RiT[b]
+                fs = f * r2           # the √2 of the packed off-diagonal, folded in
                 t0 = 0
                 for i in range(n):
-                    # row i of the packed upper triangle: entries (i, i:n)
-                    row = g[t0:t0 + n - i]
+                    # row i of the packed upper triangle: entries (i, i:n), the diagonal
+                    # first, then the off-diagonal (i, i+1:n) already ×√2
+                    row = g[t0 + 1:t0 + n - i]
                     if a == b:
-                        fi = f * ra[i]
-                        for jj in range(n - i):
-                            row[jj] += fi * ra[i + jj]
+                        g[t0] += f * ra[i] * ra[i]
+                        fi = fs * ra[i]
+                        for jj in range(n - i - 1):
+                            row[jj] += fi * ra[i + 1 + jj]
                     else:
-                        fu = f * ra[i]
-                        fw_ = f * rb[i]
-                        for jj in range(n - i):
-                            row[jj] += fu * rb[i + jj] + fw_ * ra[i + jj]
+                        g[t0] += 2.0 * f * ra[i] * rb[i]
+                        fu = fs * ra[i]
+                        fw_ = fs * rb[i]
+                        for jj in range(n - i - 1):
+                            row[jj] += fu * rb[i + 1 + jj] + fw_ * ra[i + 1 + jj]
                     t0 += n - i
         else:
             F = _sq(Fb, n)
@@ -842,28 +853,92 @@ def _schur_gram(Ri, RiT, s0, s1, eoff, ea, eb, fv, vidx, perm, Hd, Gb, Fb, B, C)
             congruence_into(Ri, F, X, _sq(C, n))
             t = 0
             for i in range(n):
-                for j in range(i, n):
-                    g[t] = X[i, j]
-                    t += 1
-        t = 0
-        for i in range(n):
-            t += 1
-            for _j in range(i + 1, n):
-                g[t] *= r2
+                g[t] = X[i, i]
                 t += 1
-    for u in range(s0, s1):
-        i = perm[vidx[u]]
-        gu = Gb[(u - s0) * npk:(u - s0 + 1) * npk]
-        for v in range(s0, u + 1):
-            j = perm[vidx[v]]
-            gv = Gb[(v - s0) * npk:(v - s0 + 1) * npk]
-            t = 0.0
+                for j in range(i + 1, n):
+                    g[t] = X[i, j] * r2
+                    t += 1
+    _gram_lower(Gb, s0, s1, npk, vidx, perm, Hd)
+
+
+@njit(cache=True, nogil=True)
+def _hadd(Hd, i, j, t):
+    """``H_ij += t`` into the lower triangle (factor order) of ``Hd``."""
+    if i >= j:
+        Hd[i, j] += t
+    else:
+        Hd[j, i] += t
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _gram_lower(Gb, s0, s1, npk, vidx, perm, Hd):
+    """``H_pq += ⟨G_p, G_q⟩`` for ``q ≤ p`` among the slots ``s0:s1`` (packed rows in ``Gb``).
+
+    Register tiles of 4 rows ``G_p`` × 2 rows ``G_q``: each loaded element serves 4 or 2
+    products and the 8 sums of a tile share one loop (one horizontal reduction per sum per
+    tile): measured 1.5× the one-dot-per-pair loop on the vehicle data (0.35 → 0.23 ms).
+    The tiles across the diagonal compute a few products above it, which are dropped.
+    """
+    m = s1 - s0
+    u = 0
+    while u + 3 < m:
+        g0 = Gb[u * npk:(u + 1) * npk]
+        g1 = Gb[(u + 1) * npk:(u + 2) * npk]
+        g2 = Gb[(u + 2) * npk:(u + 3) * npk]
+        g3 = Gb[(u + 3) * npk:(u + 4) * npk]
+        i0 = perm[vidx[s0 + u]]
+        i1 = perm[vidx[s0 + u + 1]]
+        i2 = perm[vidx[s0 + u + 2]]
+        i3 = perm[vidx[s0 + u + 3]]
+        for v in range(0, u + 4, 2):      # u + 4 is even: the pairs (v, v+1) end at u + 3
+            h0 = Gb[v * npk:(v + 1) * npk]
+            h1 = Gb[(v + 1) * npk:(v + 2) * npk]
+            a00 = 0.0
+            a01 = 0.0
+            a10 = 0.0
+            a11 = 0.0
+            a20 = 0.0
+            a21 = 0.0
+            a30 = 0.0
+            a31 = 0.0
             for e in range(npk):
-                t += gu[e] * gv[e]
-            if i >= j:
-                Hd[i, j] += t
-            else:
-                Hd[j, i] += t
+                y0 = h0[e]
+                y1 = h1[e]
+                a00 += g0[e] * y0
+                a01 += g0[e] * y1
+                a10 += g1[e] * y0
+                a11 += g1[e] * y1
+                a20 += g2[e] * y0
+                a21 += g2[e] * y1
+                a30 += g3[e] * y0
+                a31 += g3[e] * y1
+            j0 = perm[vidx[s0 + v]]
+            j1 = perm[vidx[s0 + v + 1]]
+            if v <= u:
+                _hadd(Hd, i0, j0, a00)
+            if v + 1 <= u:
+                _hadd(Hd, i0, j1, a01)
+            if v <= u + 1:
+                _hadd(Hd, i1, j0, a10)
+            if v + 1 <= u + 1:
+                _hadd(Hd, i1, j1, a11)
+            if v <= u + 2:
+                _hadd(Hd, i2, j0, a20)
+            if v + 1 <= u + 2:
+                _hadd(Hd, i2, j1, a21)
+            _hadd(Hd, i3, j0, a30)
+            _hadd(Hd, i3, j1, a31)
+        u += 4
+    while u < m:                          # the last m mod 4 rows, one dot per pair
+        g0 = Gb[u * npk:(u + 1) * npk]
+        i0 = perm[vidx[s0 + u]]
+        for v in range(u + 1):
+            h = Gb[v * npk:(v + 1) * npk]
+            a0 = 0.0
+            for e in range(npk):
+                a0 += g0[e] * h[e]
+            _hadd(Hd, i0, perm[vidx[s0 + v]], a0)
+        u += 1
 
 
 # -- the operators of the Newton system -----------------------------------------------------
@@ -893,12 +968,39 @@ def _adjoint(Y, sizes, offs, voff, vidx, Gb, gofs, out, Yp):
                 Yp[t] = (Yk[i, j] + Yk[j, i]) * ir2
                 t += 1
         y = Yp[:npk]
-        for u in range(voff[k], voff[k + 1]):
-            g = Gb[gofs[k] + (u - voff[k]) * npk:gofs[k] + (u - voff[k] + 1) * npk]
+        # four rows per pass over y (each loaded y[e] serves four sums)
+        g0 = gofs[k]
+        s0, s1 = voff[k], voff[k + 1]
+        u = s0
+        while u + 3 < s1:
+            og = g0 + (u - s0) * npk
+            ga = Gb[og:og + npk]
+            gb = Gb[og + npk:og + 2 * npk]
+            gc = Gb[og + 2 * npk:og + 3 * npk]
+            gd = Gb[og + 3 * npk:og + 4 * npk]
+            a0 = 0.0
+            a1 = 0.0
+            a2 = 0.0
+            a3 = 0.0
+            for e in range(npk):
+                ye = y[e]
+                a0 += ga[e] * ye
+                a1 += gb[e] * ye
+                a2 += gc[e] * ye
+                a3 += gd[e] * ye
+            out[vidx[u]] += a0
+            out[vidx[u + 1]] += a1
+            out[vidx[u + 2]] += a2
+            out[vidx[u + 3]] += a3
+            u += 4
+        while u < s1:
+            og = g0 + (u - s0) * npk
+            g = Gb[og:og + npk]
             acc = 0.0
             for e in range(npk):
                 acc += g[e] * y[e]
             out[vidx[u]] += acc
+            u += 1
 
 
 @njit(cache=True, nogil=True, fastmath=FM)
@@ -911,11 +1013,30 @@ def _operator(dz, sizes, offs, voff, vidx, Gb, gofs, out, Ap):
         a = Ap[:npk]
         for e in range(npk):
             a[e] = 0.0
-        for u in range(voff[k], voff[k + 1]):
+        # four rows per update of a (one load and store of a[e] per four products)
+        g0 = gofs[k]
+        s0, s1 = voff[k], voff[k + 1]
+        u = s0
+        while u + 3 < s1:
+            og = g0 + (u - s0) * npk
+            ga = Gb[og:og + npk]
+            gb = Gb[og + npk:og + 2 * npk]
+            gc = Gb[og + 2 * npk:og + 3 * npk]
+            gd = Gb[og + 3 * npk:og + 4 * npk]
+            da = dz[vidx[u]]
+            db = dz[vidx[u + 1]]
+            dc = dz[vidx[u + 2]]
+            dd = dz[vidx[u + 3]]
+            for e in range(npk):
+                a[e] += (da * ga[e] + db * gb[e]) + (dc * gc[e] + dd * gd[e])
+            u += 4
+        while u < s1:
             d = dz[vidx[u]]
-            g = Gb[gofs[k] + (u - voff[k]) * npk:gofs[k] + (u - voff[k] + 1) * npk]
+            og = g0 + (u - s0) * npk
+            g = Gb[og:og + npk]
             for e in range(npk):
                 a[e] += d * g[e]
+            u += 1
         t = 0
         for i in range(n):
             out[o + i * n + i] = a[t]
