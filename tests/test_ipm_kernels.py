@@ -88,6 +88,49 @@ def test_eig_sym_refuses_nan():
     assert not kern.eig_sym(A, np.empty(4), np.empty((4, 4)), np.empty(4))
 
 
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(1, 14), seed=st.integers(0, 2 ** 32 - 1))
+def test_eig_sym_reads_the_lower_triangle_only(n, seed):
+    """The NT scaling hands eig_sym only the lower triangle of LsᵀZLs: whatever is above the
+    diagonal (here NaN) must not change the result."""
+    rng = np.random.default_rng(seed)
+    A = _sym(rng, n)
+    B = np.tril(A) + np.triu(np.full((n, n), np.nan), 1)
+    out = [(np.empty(n), np.empty((n, n)), np.empty(n)) for _ in range(2)]
+    assert kern.eig_sym(A, *out[0]) and kern.eig_sym(B, *out[1])
+    np.testing.assert_array_equal(out[0][0], out[1][0])
+    np.testing.assert_array_equal(out[0][1], out[1][1])
+
+
+def _graded_spd(rng, n, lo, hi):
+    Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    return (Q * 10.0 ** rng.uniform(lo, hi, n)) @ Q.T
+
+
+@settings(max_examples=80, deadline=None)
+@given(n=st.integers(1, 14), seed=st.integers(0, 2 ** 32 - 1), decades=st.integers(0, 8))
+def test_nt_block_matches_the_numpy_scaling_ill_conditioned(n, seed, decades):
+    """λ² are the eigenvalues of LsᵀZLs (numpy's Cholesky and eigh) to n·ε·max λ², R⁻¹ is the
+    inverse of R and RᵀZR = R⁻¹SR⁻ᵀ = diag(λ) to rounding in units of cond(R), for S and Z
+    graded over up to 8 decades (the duals near the solution). The bounds are ~10–40× the
+    worst errors of 300 draws (the former kernel's worst errors are of the same size)."""
+    rng = np.random.default_rng(seed)
+    S = _graded_spd(rng, n, -decades / 2, decades / 2)
+    Z = _graded_spd(rng, n, -decades / 2, decades / 2)
+    S, Z = 0.5 * (S + S.T), 0.5 * (Z + Z.T)
+    R, Ri, lam, ok = kern.nt_block(S, Z)
+    assert ok
+    eps = np.finfo(float).eps
+    Ls = np.linalg.cholesky(S)
+    w = np.linalg.eigvalsh(Ls.T @ Z @ Ls)
+    np.testing.assert_allclose(lam ** 2, w, rtol=0, atol=100 * n * eps * w.max())
+    cR = np.linalg.cond(R)
+    np.testing.assert_allclose(Ri @ R, np.eye(n), rtol=0, atol=1000 * n * eps * cR)
+    tol = n * eps * cR ** 2 * lam.max()
+    np.testing.assert_allclose(Ri @ S @ Ri.T, np.diag(lam), rtol=0, atol=100 * tol)
+    np.testing.assert_allclose(R.T @ Z @ R, np.diag(lam), rtol=0, atol=1e4 * tol)
+
+
 def test_congruence_into_matches_numpy(rng):
     for n in range(1, 15):
         A, Y = rng.normal(size=(n, n)), _sym(rng, n)
@@ -240,6 +283,53 @@ def test_schur_gram_and_operators_match_dense_definitions(seed):
     ref = np.concatenate([sum((dz[p] * G[p][k] for p in range(P)), np.zeros((n, n))).ravel()
                           for k, n in enumerate(sizes)])
     np.testing.assert_allclose(Op, ref, atol=1e-11 * (1.0 + np.abs(ref).max()))
+
+
+@pytest.mark.parametrize("n", [3, 11])
+@pytest.mark.parametrize("m", range(1, 14))
+def test_gram_tiles_and_four_row_operators_cover_every_slot(n, m):
+    """One block with m = 1..13 variables (every remainder of the 4-row tiles, the tiles that
+    cross the diagonal, sparse and dense F_p) against H = [⟨G_p, G_q⟩], ⟨G_p, V⟩, Σ dz_p G_p;
+    variables in reverse order so the factor order of H is not the slot order."""
+    rng = np.random.default_rng(100 * n + m)
+    sizes = np.array([n], dtype=np.int64)
+    offs = np.array([0, n * n], dtype=np.int64)
+    F = []
+    for p in range(m):
+        M = np.zeros((n, n))
+        if p % 5 == 4:
+            M = _sym(rng, n)
+        else:
+            for _ in range(1 + p % 3):
+                a, b = rng.integers(n, size=2)
+                M[a, b] = M[b, a] = rng.normal()
+        F.append(M)
+    Fp = np.array([M.ravel() for M in F])
+    vidx, voff, eoff, ea, eb, eflat, eflat2, perm, *_ = kern.plan(Fp, sizes, offs)
+    perm = perm[::-1].copy()
+    fv, _ = _values(Fp, vidx, eoff, ea, eb, eflat, eflat2)
+    Ri = rng.normal(size=(n, n)) + 3 * np.eye(n)
+    G = [Ri @ M @ Ri.T for M in F]
+    Href = np.array([[np.sum(a * b) for b in G] for a in G])
+    npk = n * (n + 1) // 2
+    gofs = np.array([0, m * npk], dtype=np.int64)
+    Gb, w = np.empty(m * npk), [np.empty(n * n) for _ in range(3)]
+    Hd = np.zeros((m, m))
+    kern._schur_gram(Ri, Ri.T.copy(), 0, m, eoff, ea, eb, fv, vidx, perm, Hd, Gb, *w)
+    assert not np.any(np.triu(Hd, 1))                 # the lower triangle only
+    Hfull = np.array([[Hd[max(perm[p], perm[q]), min(perm[p], perm[q])] for q in range(m)]
+                      for p in range(m)])
+    np.testing.assert_allclose(Hfull, Href, rtol=0, atol=1e-12 * np.abs(Href).max())
+    V = rng.normal(size=(n, n))
+    out = np.empty(m)
+    kern._adjoint(V.ravel(), sizes, offs, voff, vidx, Gb, gofs, out, w[0])
+    ref = np.array([np.sum(g * V) for g in G])
+    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
+    dz = rng.normal(size=m)
+    Op = np.full(n * n, np.nan)
+    kern._operator(dz, sizes, offs, voff, vidx, Gb, gofs, Op, w[0])
+    ref = sum(d * g for d, g in zip(dz, G, strict=True)).ravel()
+    np.testing.assert_allclose(Op, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
 
 
 def test_steps_equal_the_minimum_of_the_block_steps(rng):
