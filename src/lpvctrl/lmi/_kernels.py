@@ -944,6 +944,88 @@ def _gram_lower(Gb, s0, s1, npk, vidx, perm, Hd):
 # -- the operators of the Newton system -----------------------------------------------------
 
 @njit(cache=True, nogil=True, fastmath=FM)
+def _block_dots(y, Gb, og, s0, s1, npk, vidx, out):
+    """``out[vidx[u]] += ⟨G_u, y⟩`` for the slots ``s0:s1`` of one block (rows from ``og``).
+
+    Four rows per pass over ``y``: each loaded ``y[e]`` serves four sums.
+    """
+    u = s0
+    while u + 3 < s1:
+        o = og + (u - s0) * npk
+        ga = Gb[o:o + npk]
+        gb = Gb[o + npk:o + 2 * npk]
+        gc = Gb[o + 2 * npk:o + 3 * npk]
+        gd = Gb[o + 3 * npk:o + 4 * npk]
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        a3 = 0.0
+        for e in range(npk):
+            ye = y[e]
+            a0 += ga[e] * ye
+            a1 += gb[e] * ye
+            a2 += gc[e] * ye
+            a3 += gd[e] * ye
+        out[vidx[u]] += a0
+        out[vidx[u + 1]] += a1
+        out[vidx[u + 2]] += a2
+        out[vidx[u + 3]] += a3
+        u += 4
+    while u < s1:
+        o = og + (u - s0) * npk
+        g = Gb[o:o + npk]
+        acc = 0.0
+        for e in range(npk):
+            acc += g[e] * y[e]
+        out[vidx[u]] += acc
+        u += 1
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _block_combine(dz, Gb, og, s0, s1, npk, vidx, a):
+    """``a = Σ_u dz[vidx[u]]·G_u`` (packed) for the slots ``s0:s1`` of one block.
+
+    Four rows per update: one load and store of ``a[e]`` per four products.
+    """
+    for e in range(npk):
+        a[e] = 0.0
+    u = s0
+    while u + 3 < s1:
+        o = og + (u - s0) * npk
+        ga = Gb[o:o + npk]
+        gb = Gb[o + npk:o + 2 * npk]
+        gc = Gb[o + 2 * npk:o + 3 * npk]
+        gd = Gb[o + 3 * npk:o + 4 * npk]
+        da = dz[vidx[u]]
+        db = dz[vidx[u + 1]]
+        dc = dz[vidx[u + 2]]
+        dd = dz[vidx[u + 3]]
+        for e in range(npk):
+            a[e] += (da * ga[e] + db * gb[e]) + (dc * gc[e] + dd * gd[e])
+        u += 4
+    while u < s1:
+        d = dz[vidx[u]]
+        o = og + (u - s0) * npk
+        g = Gb[o:o + npk]
+        for e in range(npk):
+            a[e] += d * g[e]
+        u += 1
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _pack_sym(Y, o, n, y):
+    """Pack block ``Y[o:o+n²]`` as ``y``: diagonal, off-diagonal ``(Y_ij + Y_ji)/√2``."""
+    ir2 = 1.0 / np.sqrt(2.0)
+    t = 0
+    for i in range(n):
+        y[t] = Y[o + i * n + i]
+        t += 1
+        for j in range(i + 1, n):
+            y[t] = (Y[o + i * n + j] + Y[o + j * n + i]) * ir2
+            t += 1
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
 def _adjoint(Y, sizes, offs, voff, vidx, Gb, gofs, out, Yp):
     """``out_p = Σ_k ⟨G_kp, Y_k⟩`` from the packed ``G`` of :func:`_schur_gram` (``Yp`` work).
 
@@ -951,7 +1033,6 @@ def _adjoint(Y, sizes, offs, voff, vidx, Gb, gofs, out, Yp):
     dot product per variable of the block: ``p_k·n(n+1)/2`` multiply–adds, fewer than a
     congruence ``R⁻ᵀY R⁻¹`` (1.5 n³) whenever ``p_k < 3n`` — on the MPC data always.
     """
-    ir2 = 1.0 / np.sqrt(2.0)
     for p in range(out.size):
         out[p] = 0.0
     for k in range(sizes.size):
@@ -959,48 +1040,8 @@ def _adjoint(Y, sizes, offs, voff, vidx, Gb, gofs, out, Yp):
             continue
         n = sizes[k]
         npk = n * (n + 1) // 2
-        Yk = _blk(Y, offs, sizes, k)
-        t = 0
-        for i in range(n):
-            Yp[t] = Yk[i, i]
-            t += 1
-            for j in range(i + 1, n):
-                Yp[t] = (Yk[i, j] + Yk[j, i]) * ir2
-                t += 1
-        y = Yp[:npk]
-        # four rows per pass over y (each loaded y[e] serves four sums)
-        g0 = gofs[k]
-        s0, s1 = voff[k], voff[k + 1]
-        u = s0
-        while u + 3 < s1:
-            og = g0 + (u - s0) * npk
-            ga = Gb[og:og + npk]
-            gb = Gb[og + npk:og + 2 * npk]
-            gc = Gb[og + 2 * npk:og + 3 * npk]
-            gd = Gb[og + 3 * npk:og + 4 * npk]
-            a0 = 0.0
-            a1 = 0.0
-            a2 = 0.0
-            a3 = 0.0
-            for e in range(npk):
-                ye = y[e]
-                a0 += ga[e] * ye
-                a1 += gb[e] * ye
-                a2 += gc[e] * ye
-                a3 += gd[e] * ye
-            out[vidx[u]] += a0
-            out[vidx[u + 1]] += a1
-            out[vidx[u + 2]] += a2
-            out[vidx[u + 3]] += a3
-            u += 4
-        while u < s1:
-            og = g0 + (u - s0) * npk
-            g = Gb[og:og + npk]
-            acc = 0.0
-            for e in range(npk):
-                acc += g[e] * y[e]
-            out[vidx[u]] += acc
-            u += 1
+        _pack_sym(Y, offs[k], n, Yp)
+        _block_dots(Yp[:npk], Gb, gofs[k], voff[k], voff[k + 1], npk, vidx, out)
 
 
 @njit(cache=True, nogil=True, fastmath=FM)
@@ -1011,32 +1052,7 @@ def _operator(dz, sizes, offs, voff, vidx, Gb, gofs, out, Ap):
         n, o = sizes[k], offs[k]
         npk = n * (n + 1) // 2
         a = Ap[:npk]
-        for e in range(npk):
-            a[e] = 0.0
-        # four rows per update of a (one load and store of a[e] per four products)
-        g0 = gofs[k]
-        s0, s1 = voff[k], voff[k + 1]
-        u = s0
-        while u + 3 < s1:
-            og = g0 + (u - s0) * npk
-            ga = Gb[og:og + npk]
-            gb = Gb[og + npk:og + 2 * npk]
-            gc = Gb[og + 2 * npk:og + 3 * npk]
-            gd = Gb[og + 3 * npk:og + 4 * npk]
-            da = dz[vidx[u]]
-            db = dz[vidx[u + 1]]
-            dc = dz[vidx[u + 2]]
-            dd = dz[vidx[u + 3]]
-            for e in range(npk):
-                a[e] += (da * ga[e] + db * gb[e]) + (dc * gc[e] + dd * gd[e])
-            u += 4
-        while u < s1:
-            d = dz[vidx[u]]
-            og = g0 + (u - s0) * npk
-            g = Gb[og:og + npk]
-            for e in range(npk):
-                a[e] += d * g[e]
-            u += 1
+        _block_combine(dz, Gb, gofs[k], voff[k], voff[k + 1], npk, vidx, a)
         t = 0
         for i in range(n):
             out[o + i * n + i] = a[t]
@@ -1202,7 +1218,9 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
     dS = np.empty(N)
     dZ = np.empty(N)
     Hd = np.zeros((P, P))
-    Hc = np.zeros((P, P) if exact_updates else (0, 0))   # Hd before a factorization
+    # Hd's pattern entries before a factorization (its only nonzeros): a copy of the
+    # nnz(L) values instead of the P×P matrix (3061 vs 23716 on the vehicle, 0.1 ms)
+    Hc = np.empty(cp_idx.size if exact_updates else 0)
     dSo = np.empty(N if exact_updates else 0)            # the unscaled primal correction
     Lv = np.empty(cp_idx.size)
     acc = np.empty(P)
@@ -1304,10 +1322,14 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         # the dual residual grew 1e-13 → 6e-7 over the last iterations (docs/lmi.md)
         okh = False
         if exact_updates:
-            Hc[:, :] = Hd        # the factorization consumes Hd
+            for j in range(P):   # the factorization consumes Hd
+                for t in range(cp_off[j], cp_off[j + 1]):
+                    Hc[t] = Hd[cp_idx[t], j]
             okh = sparse_cholesky(Hd, cp_off, cp_idx, rp_off, rp_idx, Lv, acc, ptr)
             if not okh:
-                Hd[:, :] = Hc
+                for j in range(P):
+                    for t in range(cp_off[j], cp_off[j + 1]):
+                        Hd[cp_idx[t], j] = Hc[t]
         if not okh:
             tr = 0.0
             for p in range(P):
