@@ -6,11 +6,14 @@ of a numpy implementation is the fixed cost of each call, not arithmetic, so the
 iteration runs here, block by block over blocks of their own sizes (no padding), with hand
 loops into buffers allocated once per solve (no BLAS call, no allocation per iteration):
 
-* the Nesterov–Todd scaling of each block from its Cholesky factor and one symmetric
-  eigendecomposition (Householder tridiagonalization + implicit QL, :func:`eig_sym`);
+* the Nesterov–Todd scaling of each block from its Cholesky factor (row-oriented, every dot
+  product over two contiguous rows) and one symmetric eigendecomposition (Householder
+  tridiagonalization on the transpose + implicit QL, :func:`eig_sym`); ``R⁻ᵀ`` by back
+  substitution, without forming ``Ls⁻¹``;
 * the Schur complement ``H_pq = Σ_j ⟨G_jp, G_jq⟩``, ``G_jp = R_j⁻¹F_jpR_j⁻ᵀ`` formed from the
   nonzero lists of the ``F_jp`` (:func:`plan`) as a sum of ``sym(uvᵀ)`` terms (the dense
-  congruence for dense ``F_jp``), packed so each ``H_pq`` is one contiguous dot product;
+  congruence for dense ``F_jp``), packed so each ``H_pq`` is one contiguous dot product, the
+  dots computed in register tiles of 4×2 rows (:func:`_gram_lower`);
 * its Cholesky factor in a fixed fill-reducing order with the symbolic pattern computed once
   (:func:`plan`): the block-sparse Schur complement of the piecewise MPC is ~25 % dense and
   its factor ~20× cheaper than the dense one;
@@ -18,8 +21,12 @@ loops into buffers allocated once per solve (no BLAS call, no allocation per ite
   ``p_k·n(n+1)/2`` multiply–adds per block, fewer than the congruences ``⟨F_p, R⁻ᵀVR⁻¹⟩``,
   ``R⁻¹(Σ_p Δz_p F_p)R⁻ᵀ`` (1.5 n³ each) on this data (measured: 2.6× on the directions);
 * the step lengths: a block whose ``I + αM`` has a Cholesky factor at the running minimum
-  ``α`` does not shorten the step, the others get ``−1/λmin(M)`` from a tridiagonal reduction
-  and bisection on Sturm counts.
+  ``α`` does not shorten the step (tested on flat buffers, :func:`_unit_definite`), the others
+  get ``−1/λmin(M)`` from a tridiagonal reduction and bisection on Sturm counts.
+
+Per-call costs matter at this size: a call with a dozen (n, n) views costs ~0.3 µs of
+reference counting, more than the arithmetic of a 3×3 block, which is why the step test works
+on flat vectors by index arithmetic (docs/lmi.md, "Per-iteration kernels").
 
 Data layout: every block ``k`` of size ``n_k`` occupies ``n_k²`` consecutive entries (row-major)
 of a flat vector from ``offs[k]``; ``Fp`` is (P, N) with one such vector per variable.
@@ -52,7 +59,7 @@ def _cholesky_into(A, L):
 
     Row by row (Cholesky–Banachiewicz): ``L[i, j] = (A[i, j] − ⟨L[i, :j], L[j, :j]⟩)/L[j, j]``
     with both rows contiguous views, so every dot product is one vectorized reduction
-    (measured 2.3× faster at n = 11–14 than the column-oriented loop over strided ``L[i, k]``
+    (measured ~2× faster at n = 11–14 than the column-oriented loop over strided ``L[i, k]``
     it replaces). Single-threaded on purpose: LAPACK's ``dpotrf`` is multi-threaded at
     P ≈ 150, and on a machine whose cores are shared its threads spin — measured 6–10× the
     wall time of this loop (docs/benchmarks.md).
@@ -218,7 +225,9 @@ def eig_sym(A, w, Vt, e):
 
     Householder tridiagonalization with accumulation, then the implicit QL iteration with
     Wilkinson shifts (EISPACK ``tred2``/``tql2``); ``w`` ascending, the rows of ``Vt`` the
-    orthonormal eigenvectors, ``e`` (≥ n) work. At n = 11 this is ~3× faster than LAPACK's
+    orthonormal eigenvectors, ``e`` (≥ n) work. Only the lower triangle of ``A`` is read
+    (``tred2``'s convention; the NT scaling forms only that half). ``tred2`` runs on the
+    transpose so its inner loops walk contiguous rows. At n = 11 this is ~3× faster than LAPACK's
     ``dsyevd`` through numba (call and workspace overhead) and ~2.5× faster than a cyclic
     Jacobi sweep (docs/benchmarks.md). Returns False when the QL iteration does not converge
     (NaN or inf data).
