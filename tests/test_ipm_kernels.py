@@ -102,6 +102,32 @@ def test_eig_sym_reads_the_lower_triangle_only(n, seed):
     np.testing.assert_array_equal(out[0][1], out[1][1])
 
 
+@settings(max_examples=100, deadline=None)
+@given(n=st.integers(1, 14), seed=st.integers(0, 2 ** 32 - 1), kind=st.sampled_from(
+    ["random", "zero_rows", "graded", "diagonal"]))
+def test_tridiag_lower_keeps_the_spectrum(n, seed, kind):
+    """The step length's tridiagonal form (tred2 without accumulation) has the eigenvalues of
+    A, reads only its lower triangle (NaN above), and handles zero rows (tred2's scale = 0)."""
+    rng = np.random.default_rng(seed)
+    A = _sym(rng, n) * 10.0 ** rng.uniform(-4, 4)
+    if kind == "zero_rows":
+        z = rng.random(n) < 0.4
+        A[z, :] = 0.0
+        A[:, z] = 0.0
+    elif kind == "graded":
+        A = _graded_spd(rng, n, -8, 2) - 10.0 ** rng.uniform(-8, 2) * np.eye(n)
+    elif kind == "diagonal":
+        A = np.diag(rng.normal(size=n))
+    B = np.tril(A) + np.triu(np.full((n, n), np.nan), 1)
+    d, e = np.empty(n), np.empty(n)
+    kern._tridiag_lower(B, np.empty((n, n)), n, d, e)
+    assert e[n - 1] == 0.0
+    T = np.diag(d) + np.diag(e[:n - 1], 1) + np.diag(e[:n - 1], -1)
+    ref = np.linalg.eigvalsh(A)
+    scale = max(np.abs(ref).max(), 1e-300)
+    np.testing.assert_allclose(np.linalg.eigvalsh(T), ref, rtol=0, atol=1e-13 * n * scale)
+
+
 def _graded_spd(rng, n, lo, hi):
     Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
     return (Q * 10.0 ** rng.uniform(lo, hi, n)) @ Q.T

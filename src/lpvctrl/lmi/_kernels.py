@@ -152,15 +152,78 @@ def tridiagonalize(T, n, d, e, v, p):
     d[n - 1] = T[n - 1, n - 1]
 
 
+@njit(cache=True, nogil=True, fastmath=FM)
+def _tridiag_lower(A, W, n, d, e):
+    """Householder tridiagonal form of the symmetric ``A`` (lower triangle read): diagonal
+    ``d[:n]``, off-diagonal ``e[:n-1]`` (``e[i]`` couples ``i`` and ``i+1``), ``W`` n×n work.
+
+    The reduction of :func:`eig_sym` (EISPACK ``tred2`` on the transpose, contiguous rows)
+    without accumulating the transformations: measured ~3× faster at n = 14 than
+    :func:`tridiagonalize` (which updates the full trailing block), kept for the
+    certificate kernels.
+    """
+    for i in range(n):
+        for j in range(n):
+            W[i, j] = A[j, i]
+    for j in range(n):
+        d[j] = W[j, n - 1]
+        e[j] = 0.0
+    for i in range(n - 1, 0, -1):
+        scale = 0.0
+        h = 0.0
+        for k in range(i):
+            scale += abs(d[k])
+        if scale == 0.0:
+            e[i] = d[i - 1]
+            for j in range(i):
+                d[j] = W[j, i - 1]
+        else:
+            for k in range(i):
+                d[k] /= scale
+                h += d[k] * d[k]
+            f = d[i - 1]
+            g = np.sqrt(h)
+            if f > 0:
+                g = -g
+            e[i] = scale * g
+            h = h - f * g
+            d[i - 1] = f - g
+            for j in range(i):
+                e[j] = 0.0
+            for j in range(i):
+                f = d[j]
+                Wj = W[j]
+                g = e[j] + Wj[j] * f
+                for k in range(j + 1, i):
+                    g += Wj[k] * d[k]
+                    e[k] += Wj[k] * f
+                e[j] = g
+            f = 0.0
+            for j in range(i):
+                e[j] /= h
+                f += e[j] * d[j]
+            hh = f / (h + h)
+            for j in range(i):
+                e[j] -= hh * d[j]
+            for j in range(i):
+                f = d[j]
+                g = e[j]
+                Wj = W[j]
+                for k in range(j, i):
+                    Wj[k] -= (f * e[k] + g * d[k])
+                d[j] = Wj[i - 1]
+    for j in range(n):
+        d[j] = W[j, j]
+    for i in range(1, n):          # tred2's e[i] couples i−1 and i
+        e[i - 1] = e[i]
+    e[n - 1] = 0.0
+
+
 @njit(cache=True, nogil=True)
 def _lambda_min_ws(M, T, d, e, v, p):
     """:func:`lambda_min` with caller-provided work arrays (``T`` n×n; ``d, e, v, p`` ≥ n)."""
     n = M.shape[0]
-    for i in range(n):
-        e[i] = 0.0
-        for j in range(n):
-            T[i, j] = M[i, j]
-    tridiagonalize(T, n, d, e, v, p)
+    _tridiag_lower(M, T, n, d, e)
     lo = np.inf
     hi = np.inf
     for i in range(n):
