@@ -423,3 +423,28 @@ def test_sparse_and_dense_structures_give_the_same_solution(rng):
     assert a.status == b.status == "optimal"
     assert a.pobj == pytest.approx(b.pobj, rel=1e-7, abs=1e-9)
     assert abs(a.iterations - b.iterations) <= 1
+
+
+def test_shift_to_interior_against_eigvalsh(rng):
+    """Every block ends with λmin ≥ shift (to rounding) and, when it was already ⪰ 0, is moved
+    by exactly shift·I; indefinite blocks by max(0, −λmin) + shift (numpy's eigvalsh)."""
+    sizes = np.array([1, 3, 4, 2, 5], dtype=np.int64)
+    offs = np.concatenate([[0], np.cumsum(sizes ** 2)]).astype(np.int64)
+    for trial in range(50):
+        mats = []
+        for n in sizes:
+            A = rng.normal(size=(n, n))
+            M = A @ A.T if trial % 2 else A + A.T       # definite or indefinite blocks
+            mats.append(M * 10.0 ** rng.uniform(-6, 3))
+        S = np.concatenate([M.ravel() for M in mats])
+        shift = 10.0 ** rng.uniform(-4, -1)
+        kern.shift_to_interior(S, sizes, offs, shift)
+        for k, (M, n) in enumerate(zip(mats, sizes, strict=True)):
+            out = S[offs[k]:offs[k + 1]].reshape(n, n)
+            lmin = np.linalg.eigvalsh(M)[0]
+            want = shift + max(0.0, -lmin)
+            t = np.diag(out - M)
+            tol = 1e-9 * max(1.0, np.abs(M).max())
+            assert np.allclose(t, t[0], rtol=0, atol=1e-12 * max(1.0, abs(t[0])))
+            assert abs(t[0] - want) <= tol or (lmin >= -tol and abs(t[0] - shift) <= tol)
+            assert np.linalg.eigvalsh(out)[0] >= shift - 2 * tol

@@ -421,6 +421,8 @@ def test_ipm_warm_starts_are_certified_and_agree(npp_dense, monkeypatch, mode):
     (dict(tol_dres=np.nan), "ArgumentError", "tol_dres must be > 0"),
     (dict(max_iter=0), "ArgumentError", "max_iter"),
     (dict(exact_updates="yes"), "ArgumentError", "exact_updates must be a boolean"),
+    (dict(centering="gondzio"), "ArgumentError", "centering must be one of"),
+    (dict(centering=["sdpt3"]), "ArgumentError", "centering must be one of"),
 ])
 def test_solve_lmi_validates_its_start_and_stop_arguments(kw, exc, match):
     from lpvctrl import errors

@@ -1232,7 +1232,7 @@ def _steps(isq, loff, dS, dZ, offs, sizes, unit, sw):
 @njit(cache=True, nogil=True, fastmath=FM)
 def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_feas,
                 max_iter, hist, vidx, voff, eoff, ea, eb, eflat, eflat2, perm, cp_off, cp_idx,
-                rp_off, rp_idx, tol_dres, loose, exact_updates, fscale, zscale):
+                rp_off, rp_idx, tol_dres, loose, exact_updates, fscale, zscale, expon_min):
     """Mehrotra predictor–corrector iterations from ``(z, S, Z)`` (equilibrated data).
 
     The equilibrated ``F_p`` are ``fscale ⊙ Fp[p] · zscale[p]`` (the block factors per entry
@@ -1246,7 +1246,9 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
     ``loose``× the tolerances. ``tol_dres`` is the dual-residual tolerance (``tol_feas`` when
     negative). ``exact_updates``: regularize ``H`` only when its factorization fails, and
     update ``S`` by the unscaled primal Newton step (see the comments below); otherwise the
-    former rules.
+    former rules. ``expon_min``: the centering ``σ = (gap_aff/gap)^e`` with
+    ``e = max(expon_min, 3·min(α_p, α_d)²)`` of the affine steps — 1 is SDPT3's safeguard
+    (a short affine step gives ``e ≈ 1``, more centering), 3 Mehrotra's exponent.
     """
     P = c.size
     J = sizes.size
@@ -1425,7 +1427,7 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         gap_aff = 0.0
         for i in range(N):
             gap_aff += (Lamf[i] + ap * dSa[i]) * (Lamf[i] + ad * dZa[i])
-        expon = max(1.0, 3.0 * min(ap, ad) ** 2)
+        expon = max(expon_min, 3.0 * min(ap, ad) ** 2)
         sigma = min(1.0, max(0.0, gap_aff / gap)) ** expon
         # corrector: Λ∘(ΔS̃+ΔZ̃) = σμI − Λ² − ΔS̃a∘ΔZ̃a, solved entrywise for T
         for k in range(J):
@@ -1496,11 +1498,23 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
 
 @njit(cache=True, nogil=True)
 def shift_to_interior(S, sizes, offs, shift):
-    """Add ``(max(0, −λmin) + shift)·I`` to each block of ``S`` (in place)."""
+    """Add ``(max(0, −λmin) + shift)·I`` to each block of ``S`` (in place).
+
+    A block with a Cholesky factor gets ``shift·I`` without its λmin (its λmin ≥ 0 to
+    rounding): a warm start's slack and dual are definite in most blocks, and the
+    eigenvalue bound of all 58 blocks of the piecewise MPC cost ~0.5 ms per call.
+    """
+    nmax = 1
+    for k in range(sizes.size):
+        nmax = max(nmax, sizes[k])
+    L = np.empty(nmax * nmax)
     for k in range(sizes.size):
         n, o = sizes[k], offs[k]
-        lmin = lambda_min(S[o:o + n * n].reshape(n, n).copy())
-        t = max(0.0, -lmin) + shift
+        B = S[o:o + n * n].reshape(n, n)
+        if _cholesky_into(B, L[:n * n].reshape(n, n)):
+            t = shift
+        else:
+            t = max(0.0, -lambda_min(B.copy())) + shift
         for i in range(n):
             S[o + i * n + i] += t
 
@@ -1519,7 +1533,7 @@ def warm_up() -> None:
     shift_to_interior(S, sizes, offs, 0.1)
     ipm_iterate(np.array([1.0]), F0, Fp, sizes, offs, np.zeros(1), S.copy(),
                 np.array([1.0, 0.0, 0.0, 1.0, 1.0]), 1e-9, 1e-8, 1e-9, 2, np.zeros((2, 8)),
-                *plan(Fp, sizes, offs), -1.0, 1e3, False, np.ones(5), np.ones(1))
+                *plan(Fp, sizes, offs), -1.0, 1e3, False, np.ones(5), np.ones(1), 1.0)
     rng = np.random.default_rng(0)
     sizes = np.array([3, 1, 1, 1], dtype=np.int64)
     offs = np.array([0, 9, 10, 11, 12], dtype=np.int64)
@@ -1530,7 +1544,7 @@ def warm_up() -> None:
     F0 = np.concatenate([np.eye(3).ravel(), np.ones(3)])
     ipm_iterate(np.ones(3), F0, Fp, sizes, offs, np.zeros(3), F0.copy(), F0.copy(), 1e-9, 1e-8,
                 1e-9, 2, np.zeros((2, 8)), *plan(Fp, sizes, offs), 1e-6, 10.0, True,
-                np.ones(12), np.ones(3))
+                np.ones(12), np.ones(3), 3.0)
     # the minimum-degree branch of plan: a path of 1×1 blocks (a sparse, chordal H)
     P = 8
     Fp = np.zeros((P, P - 1))

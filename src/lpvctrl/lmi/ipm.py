@@ -286,6 +286,8 @@ def _scaled_start(c, blocks: LMIBlocks, fscale, dz):
 
 #: Start points of :func:`solve_lmi`.
 STARTS = ("unit", "scaled")
+#: Centering rules of :func:`solve_lmi`: the exponent floor of ``σ = (gap_aff/gap)^e``.
+CENTERINGS = {"sdpt3": 1.0, "mehrotra": 3.0}
 
 
 def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
@@ -293,7 +295,7 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
               max_iter: int = 60, z0=None, shift: float = 0.03, Z0=None,
               dual_shift: float = 0.03, tol_dres: float | None = None,
               loose: float = 1e3, start: str = "unit",
-              exact_updates: bool = True) -> IPMResult:
+              exact_updates: bool = True, centering: str = "sdpt3") -> IPMResult:
     """Minimize ``cᵀz`` subject to ``F_j(z) ⪰ 0`` for every block ``j``.
 
     Parameters
@@ -327,6 +329,12 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         slack by the unscaled primal step ``Σ Δz_p F_p − rp``: residuals stay at rounding
         level to the end (docs/lmi.md). On by default, for every caller; ``False`` keeps the
         former rules (a standing regularization, the slack updated through the scaling).
+    centering : {"sdpt3", "mehrotra"}
+        The centering parameter ``σ = (gap_aff/gap)^e`` of the corrector, with
+        ``e = max(1, 3·min(α_p, α_d)²)`` of the affine steps (SDPT3's rule: more centering
+        after a short affine step) or ``e = 3`` (Mehrotra's). Measured on the MPC loops
+        (docs/lmi.md): from a warm start ``"mehrotra"`` takes 12–15 % fewer iterations;
+        from the cold start it was no better and on the NPP worse (24 → 29).
 
     Returns
     -------
@@ -338,7 +346,7 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         ``c``, ``z0`` or ``Z0`` of the wrong length or not finite.
     ArgumentError
         A tolerance, shift or ``loose`` that is not a positive number, ``max_iter < 1``, an
-        unknown ``start``, a non-boolean ``exact_updates``.
+        unknown ``start`` or ``centering``, a non-boolean ``exact_updates``.
     """
     t0 = time.perf_counter()
     P, N = blocks.n_variables, blocks.F0.size
@@ -358,6 +366,8 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         raise ArgumentError(f"exact_updates must be a boolean, got {exact_updates!r}")
     if start not in STARTS:
         raise ArgumentError(f"start must be one of {STARTS}, got {start!r}")
+    if not isinstance(centering, str) or centering not in CENTERINGS:
+        raise ArgumentError(f"centering must be one of {tuple(CENTERINGS)}, got {centering!r}")
     z0 = None if z0 is None else as_vector(z0, "z0", P)
     Z0 = None if Z0 is None else as_vector(Z0, "Z0", N)
     c, F0, fscale, dz_scale, c_scale = _equilibrate(c, blocks)
@@ -387,7 +397,7 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         c, F0, np.ascontiguousarray(blocks.Fp, dtype=float), sizes, offs, z, S, Z, tol_gap_abs,
         tol_gap_rel, tol_feas, max_iter,
         hist, *_plan(blocks), float(tol_dres), float(loose), bool(exact_updates), fscale,
-        dz_scale)
+        dz_scale, CENTERINGS[centering])
     status = _STATUS[code]
     # an iteration whose scaling failed wrote no row
     h = hist[:n_iter]

@@ -130,6 +130,10 @@ IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-6, tol_feas=1e-8, tol_dres=1e-6
 #: M = 20 loop (gap 1e-4); "primal" with 0.03 (the former choice) 20 (p99 23) and 20.
 IPM_WARM_START = "primal-dual"
 IPM_WARM_SHIFT = (1e-3, 1e-3)
+#: Centering rule of a warm-started solve (:func:`lpvctrl.lmi.ipm.solve_lmi`): Mehrotra's
+#: exponent; the cold start keeps SDPT3's (measured, docs/lmi.md: 14 → 12 iterations, p99
+#: 29 → 23, on the ``kothare_step_npp`` loops; no better cold).
+IPM_WARM_CENTERING = "mehrotra"
 
 #: Default solver options of the on-line SDP (tighter than cvxpy's defaults, looser than the
 #: off-line synthesis: the certificate decides).
@@ -842,7 +846,7 @@ class RobustMPC:
         mode, (s_shift, z_shift) = IPM_WARM_START, IPM_WARM_SHIFT
         last = self._last_ipm
         if mode in ("primal", "primal-dual") and last is not None:
-            kw = dict(z0=last[0], shift=s_shift)
+            kw = dict(z0=last[0], shift=s_shift, centering=IPM_WARM_CENTERING)
             if mode == "primal-dual" and last[1] is not None:
                 kw.update(Z0=last[1], dual_shift=z_shift)
             return kw

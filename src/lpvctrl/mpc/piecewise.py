@@ -160,6 +160,9 @@ IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-4, tol_feas=1e-8, tol_dres=1e-6
 #: (p99 41); z alone 35; shifts 1e-3 with the gap 1e-4 21 (p99 38).
 IPM_WARM_DUAL = True
 IPM_WARM_SHIFT = (1e-3, 1e-3)
+#: Centering rule of a warm-started solve: Mehrotra's exponent (the vehicle loops: 21 → 18
+#: iterations, p99 38 → 33; docs/lmi.md), SDPT3's from the cold start.
+IPM_WARM_CENTERING = "mehrotra"
 
 __all__ = [
     "FaultEvent",
@@ -782,7 +785,7 @@ class PiecewiseMPC:
         """One dense IPM solve (a seam: the tests replace it to exercise the fallback)."""
         if z0 is None:
             return solve_lmi(c, blocks, **IPM_OPTS)
-        kw = dict(z0=z0, shift=IPM_WARM_SHIFT[0])
+        kw = dict(z0=z0, shift=IPM_WARM_SHIFT[0], centering=IPM_WARM_CENTERING)
         if Z0 is not None:
             kw.update(Z0=Z0, dual_shift=IPM_WARM_SHIFT[1])
         return solve_lmi(c, blocks, **kw, **IPM_OPTS)
