@@ -571,3 +571,14 @@ def test_lp_validation():
         linprog_max([1, 0, 0], [[1.0, 0.0]], [1.0])
     with pytest.raises(LpvError):
         linprog_max([1, np.inf], np.eye(2), [1, 1])
+
+
+@pytest.mark.parametrize("tiny", [7.778007210457703e-10, 1e-12, 1e-200])
+def test_tiny_rows_are_constraints_in_both_lp_engines(tiny):
+    """A row ``tiny·x₁ ≤ 0`` is ``x₁ ≤ 0`` (HiGHS drops matrix entries below 1e-9: unscaled,
+    ``linprog`` returned x = (1, 0), value 1, violating it; found by the hostile suite)."""
+    A = np.array([[1.0, 0.0], [tiny, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    b = np.array([1.0, 0.0, 0.0, 0.0])
+    for r in (linprog_max([1.0, 2.0], A, b), LinearProgram(A, b).maximize([1.0, 2.0])):
+        assert r.status == "optimal" and r.value == pytest.approx(0.0, abs=1e-12)
+        assert r.x[0] <= 1e-12 and r.x[1] <= 1e-12

@@ -125,14 +125,16 @@ IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-6, tol_feas=1e-8, tol_dres=1e-6
 #: Warm start of the IPM from the previous certified IPM point in the receding-horizon loop:
 #: ``"gamma"`` (its γ̃ only), ``"primal"`` (its whole z), ``"primal-dual"`` (z and the dual Z)
 #: or None (the cold start); ``IPM_WARM_SHIFT`` = (slack, dual) shifts into the interior.
-#: Measured on the 200 states of ``kothare_step_npp`` (docs/lmi.md): "primal-dual" with
-#: shifts 1e-3 13 iterations (median, p99 29) on (3.10) and 16 on the (3.19) updates of the
-#: M = 20 loop (gap 1e-4); "primal" with 0.03 (the former choice) 20 (p99 23) and 20.
-IPM_WARM_START = "primal-dual"
-IPM_WARM_SHIFT = (1e-3, 1e-3)
+#: Measured on the 200 states of ``kothare_step_npp`` (docs/lmi.md): "primal" with 0.03
+#: 20 iterations (median, p99 23; 19 with the centering below); "primal-dual" with shifts
+#: 1e-3 13 (p99 29), 12 with Mehrotra's centering — but not committed: near the origin
+#: γ → 0 (the SDP is not normalized by ‖x‖) and the gap test ``gap ≤ 1e-6·max(1, |obj|)``
+#: is then absolute, and the primal–dual warm start stopped there with gap > objective
+#: (the tutorial's loop: the certified γ rose by 60 % at γ ≈ 1e-7; docs/lmi.md).
+IPM_WARM_START = "primal"
+IPM_WARM_SHIFT = (0.03, 0.03)
 #: Centering rule of a warm-started solve (:func:`lpvctrl.lmi.ipm.solve_lmi`): Mehrotra's
-#: exponent; the cold start keeps SDPT3's (measured, docs/lmi.md: 14 → 12 iterations, p99
-#: 29 → 23, on the ``kothare_step_npp`` loops; no better cold).
+#: exponent; the cold start keeps SDPT3's (docs/lmi.md).
 IPM_WARM_CENTERING = "mehrotra"
 
 #: Default solver options of the on-line SDP (tighter than cvxpy's defaults, looser than the

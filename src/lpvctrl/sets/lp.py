@@ -318,6 +318,9 @@ def linprog_max(c, A, b, lb=None, ub=None) -> LPResult:
     """``max cᵀx`` s.t. ``A x ≤ b`` with :func:`scipy.optimize.linprog` (independent reference).
 
     A new model every call: the reference for tests and the naive baseline of the benchmark.
+    Rows are divided by their own norms first, as in :class:`LinearProgram`: HiGHS (behind
+    ``linprog``) drops matrix entries below 1e-9, so a row ``7.8e-10·x₁ ≤ 0`` was solved as
+    ``0 ≤ 0`` and an infeasible maximizer returned.
     """
     c = _real(c, "c", 1)
     A = _real(A, "A", 2)
@@ -332,6 +335,7 @@ def linprog_max(c, A, b, lb=None, ub=None) -> LPResult:
     ub = None if ub is None else _bounds(ub, "ub", n, np.inf)
     bounds = [(None if lb is None or not np.isfinite(lb[i]) else lb[i],
                None if ub is None or not np.isfinite(ub[i]) else ub[i]) for i in range(n)]
+    A, b, _ = _unit_rows(A, b)
     r = linprog(-c, A_ub=A, b_ub=b, bounds=bounds, method="highs")
     if r.status == 0:
         # the value of the returned maximizer (-r.fun is the solver's, scaled: inf for a cost
