@@ -63,10 +63,16 @@ def _bench_case(case: str, quick: bool) -> list[dict]:
     from ..interpolation import InterpolatingController
 
     st = _study(case, quick)
-    traj = st.sims["type2"]
-    xs, deltas = traj.x, traj.delta
-    n_steps = min(len(xs) - 1, 60 if quick else 200)
-    xs, deltas = xs[:n_steps + 1], deltas[:n_steps]
+
+    def trajectory(mode):
+        # each law replays its own closed loop: Type1 propagates its extended state with the
+        # input it applied (4.20), so the states of another law's loop leave Ŝ (NotInSetError)
+        traj = st.sims[mode]
+        n = min(len(traj.x) - 1, 60 if quick else 200)
+        return traj.x[:n + 1], traj.delta[:n]
+
+    xs, _ = trajectory("type2")
+    n_steps = len(xs) - 1
     nb = 5 if quick else 20
     base = []
     for k in range(nb):
@@ -79,7 +85,7 @@ def _bench_case(case: str, quick: bool) -> list[dict]:
     for mode, target_abs, th in zip(("type1", "type2", "type3"), (10e-6, 50e-6, 50e-6),
                                     THESIS_TIMES[case], strict=True):
         ic = InterpolatingController(design=st.design, mode=mode)
-        ts = _per_step_times(ic, xs, deltas, repeat=2 if quick else 5)
+        ts = _per_step_times(ic, *trajectory(mode), repeat=2 if quick else 5)
         med = statistics.median(ts)
         ratio = base_med / med
         ok = med <= target_abs and (mode == "type1" or ratio >= 50)
