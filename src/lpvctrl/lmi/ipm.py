@@ -266,7 +266,7 @@ _STATUS = {kern.OPTIMAL: "optimal", kern.MAX_ITER: "max_iter", kern.STALLED: "st
            kern.NUMERICAL: "numerical", kern.DIVERGED_CODE: "diverged"}
 
 
-def _scaled_start(c, blocks: LMIBlocks, fscale, dz):
+def _scaled_start(c, F0, blocks: LMIBlocks, fscale, dz):
     """SDPT3's data-scaled start per block: ``Z_j = ξ_j I``, ``S_j = η_j I`` with
     ``ξ_j = max(10, √n_j, max_p n_j(1+|c_p|)/(1+‖F_jp‖))`` and
     ``η_j = max(10, √n_j, ‖F_j0‖, max_p ‖F_jp‖)`` (Frobenius norms, equilibrated data
@@ -275,7 +275,6 @@ def _scaled_start(c, blocks: LMIBlocks, fscale, dz):
     offs = blocks.offsets
     sb = fscale[offs[:-1]]
     nf = np.sqrt(sq) * sb[None, :] * dz[:, None]                        # (P, J)
-    F0 = blocks.F0 * fscale
     n0 = np.sqrt(np.add.reduceat(F0 * F0, offs[:-1]))                  # (J,)
     n = blocks.sizes.astype(float)
     xi = np.maximum(np.maximum(10.0, np.sqrt(n)),
@@ -375,7 +374,7 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
     offs = blocks.offsets
     eye = _stats(blocks)[2]
     if start == "scaled":
-        xi, eta = _scaled_start(c, blocks, fscale, dz_scale)
+        xi, eta = _scaled_start(c, F0, blocks, fscale, dz_scale)
         S = np.repeat(eta, sizes ** 2) * eye
         Z = np.repeat(xi, sizes ** 2) * eye
     else:
