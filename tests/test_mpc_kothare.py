@@ -411,6 +411,65 @@ def test_ipm_warm_starts_are_certified_and_agree(npp_dense, monkeypatch, mode):
     assert (fast._last_ipm is not None) and fast._last_ipm[1].shape == (fast._dense._eye.size,)
 
 
+def test_normalized_data_is_the_sdp_scaled_by_the_state(npp_dense, rng):
+    """normalized_blocks at (x̂, ẑ, 1/s²) is the scaled SDP's data at (s·x̂, s²·ẑ) divided by
+    s² block by block, (3.10c) by the congruence diag(1, 1/s) instead: the feasible sets
+    correspond exactly (margins off)."""
+    mpc, _, _ = npp_dense
+    dense = mpc._dense
+    for s in (1e-9, 3e-3, 1.0, 2.5e4):
+        x_hat = rng.normal(size=mpc.nx)
+        x_hat /= np.linalg.norm(x_hat)
+        z_hat = rng.normal(size=dense.n_variables)
+        norm = dense.normalized_blocks(x_hat, 0.0, 1.0 / s**2, 0.0)
+        orig = dense.blocks(s * x_hat, 0.0)
+        for j in range(len(norm.sizes)):
+            B = orig.block(j, s**2 * z_hat)
+            if j == dense.initial:
+                D = np.diag(np.r_[1.0, np.full(mpc.nx, 1.0 / s)])
+                B = D @ B @ D
+            else:
+                B = B / s**2
+            np.testing.assert_allclose(norm.block(j, z_hat), B, rtol=1e-12,
+                                       atol=1e-12 * np.abs(B).max())
+
+
+@pytest.mark.parametrize("exponent", [-12.0, -6.0, -2.5, 0.0, 3.0])
+def test_gamma_is_quadratic_in_the_state_scale(exponent):
+    """Without bounds (3.10) is homogeneous: γ(εx) = ε²·γ(x) exactly. On the unnormalized
+    data the IPM's gap test became absolute as γ → 0 (the certified γ of tiny states was off);
+    the normalized solve gives the same relative accuracy at every scale."""
+    A = [np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[1.0, 0.1], [-0.2, 0.98]])]
+    B = [np.array([[0.005], [0.1]])] * 2
+    sys = lc.PolytopicSystem(A=A, B2=B, dt=0.1)
+    mpc = RobustMPC(sys, np.diag([1.0, 0.1]), np.array([[0.01]]))
+    x = np.array([1.5, -1.0])
+    ref = mpc.solve(x)
+    eps = 10.0 ** exponent
+    sol = RobustMPC(sys, np.diag([1.0, 0.1]), np.array([[0.01]])).solve(eps * x)
+    assert sol.solver == ref.solver == "IPM" and sol.certificate.ok
+    assert sol.gamma / eps**2 == pytest.approx(ref.gamma, rel=1e-5)
+
+
+def test_warm_started_loop_keeps_gamma_decreasing_to_the_origin():
+    """Theorem 3.3 along a closed loop that converges to ‖x‖ ~ 1e-20 (the tutorial's plant,
+    primal–dual warm start): every step certified by the IPM and γ non-increasing in relative
+    terms. On the unnormalized data the warm solves stopped with gap > objective and γ rose by
+    60 % between two samples at γ ≈ 1e-7."""
+    import lpvctrl.mpc.kothare as kothare
+
+    assert kothare.IPM_WARM_START == "primal-dual"
+    m, c = 1.0, 0.2
+    sys_c = lc.PolytopicSystem(A=[np.array([[0.0, 1.0], [-k / m, -c / m]]) for k in (0.5, 2.0)],
+                               B2=[np.array([[0.0], [1.0 / m]])] * 2, dt=None)
+    sys = lc.discretize_polytopic(sys_c, 0.1)
+    mpc = RobustMPC(sys, np.diag([1.0, 0.1]), np.array([[0.01]]), u_max=4.0)
+    tm = lc.simulate(mpc, sys, np.array([1.5, -1.0]), 100, delta="random-vertex", rng=4)
+    g = np.asarray(tm.gamma)
+    assert g[-1] < 1e-20 * g[0]
+    assert np.all(np.diff(g) <= 1e-4 * g[:-1])
+
+
 @pytest.mark.parametrize("kw, exc, match", [
     (dict(z0=np.zeros(3)), "DimensionError", "z0 has length 3"),
     (dict(z0=np.full(1, np.nan)), "DimensionError", "z0 contains NaN"),

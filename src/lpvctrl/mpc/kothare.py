@@ -31,6 +31,13 @@ state only changes parameter values; the dense data changes only in the (3.10c) 
 multirate variant (3.19) adds the previous gain ``F̄`` as a second parameter (see
 :mod:`lpvctrl.mpc.multirate`).
 
+**Normalized.** The dense IPM solves the SDP normalized by the state's scale
+``s = ‖x̃‖``: every variable ``= s²·ẑ``, the bounds ``/s²``, (3.10c) as
+``[[1, x̂ᵀ], [x̂, Q̂]] ⪰ 0`` (:meth:`DenseBackend.normalized_blocks`, an exact correspondence of
+the feasible sets), so its stopping rule is relative at every state and its warm start (the
+previous primal–dual point) is close to the next one; near the origin the bounds are
+evaluated at ``s_b = max(s, BOUND_SCALE_FLOOR·√c_min)`` (tighter, hence still safe).
+
 **Verified.** Every solution is checked with :func:`lpvctrl.lmi.core.certify`: each LMI is
 rebuilt numerically *in the original coordinates* from the returned ``Q, Y, X, Λ, T`` and its
 every matrix must be proven positive definite (:func:`lpvctrl.lmi.core.proven_pd`, a Cholesky
@@ -122,17 +129,27 @@ IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-6, tol_feas=1e-8, tol_dres=1e-6
                 exact_updates=True,
                 max_iter=50)
 
+#: The dense IPM solves the SDP normalized by ``s = ‖x̃‖`` (every variable ``= s²·ẑ``, the
+#: bounds ``/s²``, :meth:`DenseBackend.normalized_blocks`); the bounds are evaluated at
+#: ``s_b = max(s, BOUND_SCALE_FLOOR·√c_min)`` with ``c_min`` the smallest bound constant
+#: (``min u²max, y²max``, scaled): ``c/s_b² ≤ 10⁴·c/c_min`` keeps the data O(1) near the
+#: origin, where those bounds are inactive; tighter bounds keep every point feasible for the
+#: true ones, and a solve that finds no certified point with them is repeated with ``s_b = s``.
+BOUND_SCALE_FLOOR = 1e-2
+#: Smallest state scale of the normalization (``s² ≥ 1e-300`` stays a normal float).
+STATE_SCALE_MIN = 1e-150
+
 #: Warm start of the IPM from the previous certified IPM point in the receding-horizon loop:
-#: ``"gamma"`` (its γ̃ only), ``"primal"`` (its whole z), ``"primal-dual"`` (z and the dual Z)
+#: ``"gamma"`` (its γ̂ only), ``"primal"`` (its whole ẑ), ``"primal-dual"`` (ẑ and the dual Z)
 #: or None (the cold start); ``IPM_WARM_SHIFT`` = (slack, dual) shifts into the interior.
-#: Measured on the 200 states of ``kothare_step_npp`` (docs/lmi.md): "primal" with 0.03
-#: 20 iterations (median, p99 23; 19 with the centering below); "primal-dual" with shifts
-#: 1e-3 13 (p99 29), 12 with Mehrotra's centering — but not committed: near the origin
-#: γ → 0 (the SDP is not normalized by ‖x‖) and the gap test ``gap ≤ 1e-6·max(1, |obj|)``
-#: is then absolute, and the primal–dual warm start stopped there with gap > objective
-#: (the tutorial's loop: the certified γ rose by 60 % at γ ≈ 1e-7; docs/lmi.md).
-IPM_WARM_START = "primal"
-IPM_WARM_SHIFT = (0.03, 0.03)
+#: Measured on the 200 states of ``kothare_step_npp`` (docs/lmi.md) on the normalized SDP:
+#: "primal-dual" with shifts 1e-3 11 iterations (median; p99 23, the cold first steps),
+#: "primal" with 0.03 20 (p99 24); shifts 1e-4 14, 3e-3 12, 1e-2 11 (p99 25). Before the
+#: normalization the primal–dual start stopped near the origin with gap > objective (γ ∝ ‖x‖²
+#: made the gap test absolute): the tutorial's loop saw γ rise by 60 % at γ ≈ 1e-7; now its
+#: γ decreases monotonically down to 1e-46.
+IPM_WARM_START = "primal-dual"
+IPM_WARM_SHIFT = (1e-3, 1e-3)
 #: Centering rule of a warm-started solve (:func:`lpvctrl.lmi.ipm.solve_lmi`): Mehrotra's
 #: exponent; the cold start keeps SDPT3's (docs/lmi.md).
 IPM_WARM_CENTERING = "mehrotra"
@@ -347,7 +364,7 @@ class RobustMPC:
         # the certificate runs after every solve, on either backend
         warm_up_certificate()
         self._last_gamma = None
-        self._last_ipm = None     # (z, Z) of the last certified IPM point
+        self._last_ipm = None     # (ẑ, Z, s) of the last certified IPM point
 
     # -- the problem's description ------------------------------------------------------
     @property
@@ -735,7 +752,7 @@ class RobustMPC:
         rep, values, gamma_cert = None, None, None
         fast_attempts, fast_time = [], 0.0
         if self._dense is not None:
-            rep, found, fast_time = self._solve_dense(x, xs, Fp, Fps, robust, fast_attempts)
+            rep, found, fast_time = self._solve_dense(x, xs, Fp, Fps, fast_attempts)
             if found is not None:
                 values, gamma_cert = found
         if rep is None:
@@ -781,43 +798,53 @@ class RobustMPC:
         cert, gamma = sdp.certify(x, Qs, Ys, g, mv, mvp, Fp)
         return cert, (g * self.problem.gs if gamma is None else gamma)
 
-    def _solve_dense(self, x, xs, Fp, Fps, robust, attempts):
-        """The fast path: the dense IPM with the small margin, then with the robust one.
+    def _solve_dense(self, x, xs, Fp, Fps, attempts):
+        """The fast path: the dense IPM on the normalized SDP with the small margin, then with
+        the robust one; with the floored bounds first (:data:`BOUND_SCALE_FLOOR`), then, if
+        they gave no certified point, with the true ones.
 
         Returns ``(report, ((Q̃, Ỹ, γ̃), γ), ipm_time)``, with ``None, None`` in place of the
         first two when no point passed the certificate (every attempt is recorded in
         ``attempts``).
         """
-        scale = robust / self.margin
+        s, x_hat = _state_scale(xs)
+        # the margins of the scaled problem, M ⪰ m·min(1, ‖x̃‖²)·I (MPC_LMI_MARGIN), in
+        # normalized units
+        rel = min(1.0, 1.0 / (s * s))
+        sb = max(s, BOUND_SCALE_FLOOR * float(np.sqrt(self._dense.bound_min)))
         total = 0.0
-        for m in (self.margin_fast, self.margin):
-            rep, found, t = self._solve_dense_once(x, xs, Fp, Fps, attempts, m * scale)
-            total += t
-            if rep is not None:
-                rep.solve_time = total
-                return rep, found, total
+        for b in ((sb, s) if sb > s else (s,)):
+            for m in (self.margin_fast, self.margin):
+                rep, found, t = self._solve_dense_once(x, s, x_hat, 1.0 / (b * b), Fp, Fps,
+                                                       attempts, m * rel,
+                                                       self.sdp.margin * rel)
+                total += t
+                if rep is not None:
+                    rep.solve_time = total
+                    return rep, found, total
         return None, None, total
 
-    def _solve_dense_once(self, x, xs, Fp, Fps, attempts, margin):
-        """One IPM solve on the cached LMI data with margin ``margin``, then the certificate;
-        a warm-started solve that yields no certified point is repeated from the cold start
-        (a warm point far from the new optimum can stall the IPM)."""
+    def _solve_dense_once(self, x, s, x_hat, inv_sb2, Fp, Fps, attempts, margin, fixed):
+        """One IPM solve on the cached, normalized LMI data with margin ``margin``, then the
+        certificate; a warm-started solve that yields no certified point is repeated from the
+        cold start (a warm point far from the new optimum can stall the IPM)."""
         dense = self._dense
         if Fps is not None:
             dense.set_previous_gain(Fps)
-        blocks = dense.blocks(xs, margin)
-        warm = self._warm_kw(dense)
+        blocks = dense.normalized_blocks(x_hat, margin, inv_sb2, fixed)
+        warm = self._warm_kw(dense, s)
         total = 0.0
         for kw in ([warm, {}] if warm else [{}]):
-            rep, found, t = self._dense_attempt(x, Fp, blocks, attempts, kw)
+            rep, found, t = self._dense_attempt(x, s, Fp, blocks, attempts, kw)
             total += t
             if rep is not None:
                 rep.solve_time = total
                 return rep, found, total
         return None, None, total
 
-    def _dense_attempt(self, x, Fp, blocks, attempts, kw):
-        """:func:`solve_lmi` from the start ``kw`` and the certificate of its point."""
+    def _dense_attempt(self, x, s, Fp, blocks, attempts, kw):
+        """:func:`solve_lmi` from the start ``kw`` on the data normalized by ``s`` and the
+        certificate of its point (mapped back, ``z = s²·ẑ``)."""
         dense = self._dense
         res = solve_lmi(dense.c, blocks, **kw, **IPM_OPTS)
         tag = "warm start, " if kw else ""
@@ -827,7 +854,7 @@ class RobustMPC:
         if not np.all(np.isfinite(res.z)) or res.status == "diverged":
             attempts.append(("IPM", f"{tag}{res.status} after {res.iterations} iterations"))
             return None, None, res.solve_time
-        Qs, Ys, g, mv, mvp = dense.unpack(res.z)
+        Qs, Ys, g, mv, mvp = dense.unpack((s * s) * res.z)
         try:
             cert, gamma = self._certify(x, Qs, Ys, g, mv, mvp, Fp)
         except (ValueError, np.linalg.LinAlgError) as exc:
@@ -838,24 +865,31 @@ class RobustMPC:
         if not cert.ok:
             return None, None, res.solve_time
         rep.solver, rep.status, rep.certificate = "IPM", res.status, cert
-        self._last_ipm = (np.array(res.z), None if res.Z is None else np.array(res.Z))
+        self._last_ipm = (np.array(res.z), None if res.Z is None else np.array(res.Z), s)
         rep.attempts = list(attempts)
         rep.iterations = res.iterations
         return rep, ((Qs, Ys, g), gamma), res.solve_time
 
-    def _warm_kw(self, dense) -> dict:
-        """The start-point keywords of :func:`solve_lmi` under :data:`IPM_WARM_START`."""
+    def _warm_kw(self, dense, s: float) -> dict:
+        """The start-point keywords of :func:`solve_lmi` under :data:`IPM_WARM_START` for the
+        SDP normalized by ``s`` (the last IPM point is normalized already: ẑ changes little
+        from one sample to the next where z ∝ ‖x‖² does)."""
         mode, (s_shift, z_shift) = IPM_WARM_START, IPM_WARM_SHIFT
         last = self._last_ipm
         if mode in ("primal", "primal-dual") and last is not None:
-            kw = dict(z0=last[0], shift=s_shift, centering=IPM_WARM_CENTERING)
+            # the previous point in the new normalization, z = s_prev²·ẑ_prev = s²·ẑ: Kothare's
+            # argument makes the previous (Q, Y, γ) feasible at the next state (x₊ ∈ E(Q)),
+            # which ẑ_prev alone is not (measured: 10 instead of 11 iterations on the (3.10)
+            # loops, 18–21 instead of 21–27 on the (3.19) updates of the M = 20 policy)
+            kw = dict(z0=(last[2] / s) ** 2 * last[0], shift=s_shift,
+                      centering=IPM_WARM_CENTERING)
             if mode == "primal-dual" and last[1] is not None:
                 kw.update(Z0=last[1], dual_shift=z_shift)
             return kw
         if mode is not None and self._last_gamma is not None:
             # γ̃ only (it changes slowly; the rest of z starts at 0)
             z0 = np.zeros(dense.n_variables)
-            z0[dense.gamma_index] = self._last_gamma
+            z0[dense.gamma_index] = self._last_gamma / (s * s)
             return dict(z0=z0, shift=s_shift)
         return {}
 
@@ -984,6 +1018,17 @@ class RobustMPC:
         return (f"RobustMPC(algorithm={self.algorithm!r}, nx={self.nx}, nu={self.nu}, "
                 f"vertices={len(self.problem.A)}, lmis={self.n_lmis}, "
                 f"multirate={self.multirate})")
+
+
+def _state_scale(xs: np.ndarray) -> tuple[float, np.ndarray]:
+    """The normalization ``x̃ = s·x̂`` of the dense path: ``s = ‖x̃‖₂`` (computed without
+    overflow) and ``x̂``; at ``x̃ = 0``, ``s = 1`` and ``x̂ = e₁`` (a point feasible at some
+    ``x̂`` satisfies (3.10c) at 0 too, and the certificate is checked at ``x`` itself)."""
+    big = float(np.max(np.abs(xs))) if xs.size else 0.0
+    if big == 0.0:
+        return 1.0, np.eye(xs.size)[0]
+    s = max(big * float(np.linalg.norm(xs / big)), STATE_SCALE_MIN)
+    return s, xs / s
 
 
 def _same(a, b) -> bool:

@@ -121,6 +121,25 @@ class DenseBackend:
         self.initial = self.names.index("initial") if sdp.initial else None
         self._offsets = self._packed.offsets
         self._eye = np.concatenate([np.eye(F.shape[0]).reshape(-1) for F in self.F0_base])
+        # the normalized data (normalized_blocks): every LMI but (3.10c) is a constant (the
+        # bounds u²max, y²max, 1) plus a term linear in z, so F(s²ẑ) = s²·(C/s² + L(ẑ)); the
+        # (3.10c) block [[1, xᵀ], [x, Q]] is normalized by the congruence diag(1, 1/s) instead
+        self._F0_bounds = self._packed.F0.copy()
+        self._F0_unit = np.zeros_like(self._F0_bounds)
+        if self.initial is not None:
+            o, n = self._block_span(self.initial)
+            self._F0_bounds[o:o + n * n] = 0.0
+            self._F0_unit[o] = 1.0
+        sizes = self._packed.sizes
+        consts = np.concatenate([np.diag(self._F0_bounds[int(self._offsets[j]):
+                                                         int(self._offsets[j + 1])]
+                                         .reshape(int(n), int(n)))
+                                 for j, n in enumerate(sizes)])
+        consts = consts[consts > 0.0]
+        #: The smallest bound constant of the data (``min u²max, y²max, 1``, scaled): the
+        #: normalized bounds are evaluated at no scale below ``1e-2·√bound_min`` (the caller's
+        #: choice, :meth:`normalized_blocks`).
+        self.bound_min = float(consts.min()) if consts.size else 1.0
 
     # -- data ----------------------------------------------------------------------------
     def _multipliers(self, vals: dict, tag: str) -> Multipliers:
@@ -194,6 +213,46 @@ class DenseBackend:
     def _set_Fp(self, Fp: list):
         self.Fp = Fp
         self._packed = pack_blocks(self.F0_base, Fp)
+
+    def _block_span(self, j: int) -> tuple[int, int]:
+        """Offset and size of the packed block ``j``."""
+        return int(self._offsets[j]), int(self._packed.sizes[j])
+
+    def normalized_blocks(self, x_hat: np.ndarray, margin: float, inv_sb2: float,
+                          fixed: float) -> LMIBlocks:
+        """The LMI data of the SDP normalized by the state's scale ``s = ‖x̃‖``.
+
+        With ``x̃ = s·x̂`` and every variable ``z = s²·ẑ`` (``Q, Y, γ, X, Λ, T`` alike), each
+        LMI of (3.10)/(3.11)/(3.19) is ``s²`` times the same LMI at ``ẑ`` with its constant
+        terms (the bounds ``u²max``, ``y²max``, ``1``) divided by ``s²``, and (3.10c) is
+        congruent to ``[[1, x̂ᵀ], [x̂, Q̂]] ⪰ 0``: the feasible sets correspond exactly and
+        γ = s²·γ̂. The normalized problem is O(1) whatever ``‖x̃‖`` is, so the IPM's stopping
+        rule is relative at every state (on the unnormalized data γ ∝ ‖x̃‖² → 0 made it
+        absolute near the origin).
+
+        Parameters
+        ----------
+        x_hat : (nx,) array
+            The normalized scaled state ``x̃/s``.
+        margin : float
+            Relative margin of the normalized LMIs (times :attr:`margin_w`).
+        inv_sb2 : float
+            ``1/s_b²``: the factor on the bound constants. ``s_b = s`` gives the exact
+            normalization; ``s_b > s`` gives tighter bounds (the constants enter only as
+            ``+c·I``-type terms on diagonal entries, so a point feasible with them is feasible
+            with the true ones).
+        fixed : float
+            The margin of the blocks of weight −1 (Λ, T ≥ fixed).
+        """
+        shift = np.where(self.margin_w < 0, fixed, self.margin_w * margin)
+        F0 = (inv_sb2 * self._F0_bounds + self._F0_unit
+              - np.repeat(shift, self._packed.sizes ** 2) * self._eye)
+        if self.initial is not None:
+            o, n = self._block_span(self.initial)
+            init = F0[o:o + n * n].reshape(n, n)        # a view: (3.10c) gets the state
+            init[1:, 0] = x_hat
+            init[0, 1:] = x_hat
+        return LMIBlocks(self._packed.sizes, F0, self._packed.Fp)
 
     def blocks(self, x_scaled: np.ndarray, margin: float) -> LMIBlocks:
         """The LMI data for the state ``x̃`` and the relative margin ``m``."""
