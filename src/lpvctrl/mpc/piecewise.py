@@ -411,6 +411,7 @@ class PiecewiseMPC:
         self._ipm_time = 0.0
         self._last_z = None
         self._last_Z = None
+        self._last_s = 1.0
         #: Solves answered by the dense IPM / by the cvxpy fallback after an IPM attempt
         #: (since construction), and why each fallback happened.
         self.n_ipm = 0
@@ -807,7 +808,10 @@ class PiecewiseMPC:
         # the IPM)
         starts = [None]
         if self.warm_start and self._last_z is not None:
-            starts.insert(0, (self._last_z, self._last_Z if IPM_WARM_DUAL else None))
+            # the previous point in this sample's normalization (z = s_prev²·ẑ_prev = s²·ẑ):
+            # 17 instead of 18 iterations (median) on the benchmark's 200 states
+            starts.insert(0, ((self._last_s / s) ** 2 * self._last_z,
+                              self._last_Z if IPM_WARM_DUAL else None))
         solve_time = 0.0
         for start in starts:
             res = (self._ipm_solve(dense.c, blocks, None) if start is None
@@ -835,6 +839,7 @@ class PiecewiseMPC:
             return None
         self._last_z = np.array(res.z)
         self._last_Z = None if res.Z is None else np.array(res.Z)
+        self._last_s = s
         self.n_ipm += 1
         return self._solution(vals, x, ell, s, res.status, "IPM", solve_time,
                               self._ipm_time, cert)

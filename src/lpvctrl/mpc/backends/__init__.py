@@ -110,14 +110,28 @@ class Layout:
             w = z[self.slices[v]]
             if v.symmetric:
                 n = v.shape[0]
-                M = np.zeros((n, n))
-                M[np.triu_indices(n)] = w
-                out[v] = M + np.triu(M, 1).T
+                iu, il = _triangles(n)
+                M = np.empty((n, n))
+                M[iu] = w
+                M[il] = M.T[il]
+                out[v] = M
             elif v.shape:
                 out[v] = w.reshape(v.shape)
             else:
                 out[v] = float(w[0])
         return out
+
+
+_TRIANGLES: dict[int, tuple] = {}
+
+
+def _triangles(n: int) -> tuple:
+    """The upper-triangle indices of an n × n matrix (the layout order of a symmetric
+    variable) and the strictly lower ones, cached: :meth:`Layout.unpack` runs per solve."""
+    t = _TRIANGLES.get(n)
+    if t is None:
+        t = _TRIANGLES[n] = (np.triu_indices(n), np.tril_indices(n, -1))
+    return t
 
 
 @dataclass(frozen=True)
