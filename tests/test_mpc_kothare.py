@@ -451,6 +451,21 @@ def test_gamma_is_quadratic_in_the_state_scale(exponent):
     assert sol.gamma / eps**2 == pytest.approx(ref.gamma, rel=1e-5)
 
 
+def test_origin_and_huge_states_get_the_bound_of_their_scale():
+    """At x = 0 the bound is that of the tiniest scale (a unit state's γ ≈ 6 was reported
+    when x = 0 was solved as x̂ = e₁ with s = 1); at ‖x‖ = 1e150 without bounds the
+    normalized SDP is solved (the unnormalized one was declared infeasible)."""
+    A = [np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[1.0, 0.1], [-0.2, 0.98]])]
+    sys = lc.PolytopicSystem(A=A, B2=[np.array([[0.005], [0.1]])] * 2, dt=0.1)
+    mpc = RobustMPC(sys, np.diag([1.0, 0.1]), np.array([[0.01]]))
+    ref = mpc.solve(np.array([1.0, 0.0]))
+    zero = RobustMPC(sys, np.diag([1.0, 0.1]), np.array([[0.01]])).solve(np.zeros(2))
+    assert zero.solver == "IPM" and zero.certificate.ok and 0 <= zero.gamma <= 1e-290
+    big = RobustMPC(sys, np.diag([1.0, 0.1]), np.array([[0.01]])).solve(np.array([1e150, 0.0]))
+    assert big.solver == "IPM" and big.certificate.ok
+    assert big.gamma / 1e300 == pytest.approx(ref.gamma, rel=1e-5)
+
+
 def test_warm_started_loop_keeps_gamma_decreasing_to_the_origin():
     """Theorem 3.3 along a closed loop that converges to ‖x‖ ~ 1e-20 (the tutorial's plant,
     primal–dual warm start): every step certified by the IPM and γ non-increasing in relative

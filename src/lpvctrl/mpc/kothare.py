@@ -1022,11 +1022,13 @@ class RobustMPC:
 
 def _state_scale(xs: np.ndarray) -> tuple[float, np.ndarray]:
     """The normalization ``x̃ = s·x̂`` of the dense path: ``s = ‖x̃‖₂`` (computed without
-    overflow) and ``x̂``; at ``x̃ = 0``, ``s = 1`` and ``x̂ = e₁`` (a point feasible at some
-    ``x̂`` satisfies (3.10c) at 0 too, and the certificate is checked at ``x`` itself)."""
+    overflow) and ``x̂``; at ``x̃ = 0``, ``s =`` :data:`STATE_SCALE_MIN` and ``x̂ = e₁`` (a point
+    feasible at some ``x̂`` satisfies (3.10c) at 0 too, the certificate is checked at ``x``
+    itself, and the bound γ = s²·γ̂ is then as small as at the tiniest states, not that of a
+    unit state)."""
     big = float(np.max(np.abs(xs))) if xs.size else 0.0
     if big == 0.0:
-        return 1.0, np.eye(xs.size)[0]
+        return STATE_SCALE_MIN, np.eye(xs.size)[0]
     s = max(big * float(np.linalg.norm(xs / big)), STATE_SCALE_MIN)
     return s, xs / s
 
