@@ -175,7 +175,7 @@ def test_plan_lists_rebuild_the_data_and_cover_the_fill(seed):
     sizes, offs, Fp = _random_structure(rng)
     P = Fp.shape[0]
     vidx, voff, eoff, ea, eb, eflat, eflat2, perm, cp_off, cp_idx, rp_off, rp_idx = \
-        kern.plan(Fp, sizes, offs)
+        kern.plan(Fp, sizes, offs)[:12]
     assert sorted(perm) == list(range(P))
     pat = np.eye(P, dtype=bool)
     for k, n in enumerate(sizes):
@@ -228,7 +228,7 @@ def test_sparse_cholesky_and_solve_match_numpy(seed):
     rng = np.random.default_rng(seed)
     sizes, offs, Fp = _random_structure(rng, P=int(rng.integers(2, 40)), J=8, dense_frac=0.0)
     P = Fp.shape[0]
-    vidx, voff, *_, perm, cp_off, cp_idx, rp_off, rp_idx = kern.plan(Fp, sizes, offs)
+    vidx, voff, *_, perm, cp_off, cp_idx, rp_off, rp_idx = kern.plan(Fp, sizes, offs)[:12]
     pat = np.eye(P, dtype=bool)
     for k in range(sizes.size):
         v = vidx[voff[k]:voff[k + 1]]
@@ -448,3 +448,179 @@ def test_shift_to_interior_against_eigvalsh(rng):
             assert np.allclose(t, t[0], rtol=0, atol=1e-12 * max(1.0, abs(t[0])))
             assert abs(t[0] - want) <= tol or (lmin >= -tol and abs(t[0] - shift) <= tol)
             assert np.linalg.eigvalsh(out)[0] >= shift - 2 * tol
+
+
+# -- the low-rank formation of G_p ------------------------------------------------------------
+
+def _star(rng, n, k=None):
+    """``u e_bᵀ + e_b uᵀ`` with ``u`` of ``k`` nonzeros (the diagonal among them or not)."""
+    b = int(rng.integers(n))
+    k = int(rng.integers(1, n + 1)) if k is None else k
+    u = np.zeros(n)
+    u[rng.choice(n, min(k, n), replace=False)] = rng.normal(size=min(k, n))
+    return np.outer(u, np.eye(n)[b]) + np.outer(np.eye(n)[b], u)
+
+
+def _lowrank_mix(rng, n, m):
+    """``m`` F_p of one n×n block: rank-1 (one entry, ``f e_a e_aᵀ``), one star (rank ≤ 2),
+    two stars, three stars and full-rank ones, mixed."""
+    F = []
+    for _ in range(m):
+        kind = int(rng.integers(6))
+        if kind == 0:
+            a, b = rng.integers(n, size=2)
+            M = np.zeros((n, n))
+            M[a, b] = M[b, a] = rng.normal()
+        elif kind == 1:
+            a = int(rng.integers(n))
+            M = np.zeros((n, n))
+            M[a, a] = rng.normal()
+        elif kind == 2:
+            M = _star(rng, n)
+        elif kind == 3:
+            M = _star(rng, n) + _star(rng, n)
+        elif kind == 4:
+            M = _star(rng, n) + _star(rng, n) + _star(rng, n)
+        else:
+            M = _sym(rng, n)
+        F.append(M)
+    return F
+
+
+def _lowrank_rebuild(pl, fv, k, u, n):
+    """``Σ_t c_t sym2(x_t, y_t)`` of slot ``u`` of block ``k`` from the plan's factors."""
+    toff, tcoef, tent, tx, ty, xoff, xent_off, xent_i, xent_e, xent_w = pl[12:]
+    X = np.zeros((xoff[k + 1] - xoff[k], n))
+    for v in range(X.shape[0]):
+        for e in range(xent_off[xoff[k] + v], xent_off[xoff[k] + v + 1]):
+            X[v, xent_i[e]] += xent_w[e] * (fv[xent_e[e]] if xent_e[e] >= 0 else 1.0)
+    M = np.zeros((n, n))
+    for t in range(toff[u], toff[u + 1]):
+        c = tcoef[t] * (fv[tent[t]] if tent[t] >= 0 else 1.0)
+        M += 0.5 * c * (np.outer(X[tx[t]], X[ty[t]]) + np.outer(X[ty[t]], X[tx[t]]))
+    return M
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1))
+def test_lowrank_factors_rebuild_the_data_exactly(seed):
+    """Every slot with factors is Σ_t c_t sym2(x_t, y_t) = F_p to rounding, with at most
+    LOWRANK_TERMS stars of which one has several entries; a single star of several entries
+    always gets factors (rank ≤ 2), an F_p of single entries or of three disjoint stars never."""
+    rng = np.random.default_rng(seed)
+    J = int(rng.integers(1, 5))
+    sizes = rng.integers(1, 13, J).astype(np.int64)
+    offs = np.concatenate([[0], np.cumsum(sizes ** 2)]).astype(np.int64)
+    P = int(rng.integers(1, 10))
+    Fp = np.zeros((P, offs[-1]))
+    for k, n in enumerate(sizes):
+        for p, M in enumerate(_lowrank_mix(rng, int(n), P)):
+            Fp[p, offs[k]:offs[k + 1]] = M.ravel()
+    pl = kern.plan(Fp, sizes, offs)
+    vidx, voff, eoff, ea, eb, eflat, eflat2 = pl[:7]
+    toff = pl[12]
+    fv, _ = _values(Fp, vidx, eoff, ea, eb, eflat, eflat2)
+    for k, n in enumerate(sizes):
+        for u in range(voff[k], voff[k + 1]):
+            F = Fp[vidx[u], offs[k]:offs[k + 1]].reshape(n, n)
+            nt = toff[u + 1] - toff[u]
+            assert 0 <= nt <= kern.LOWRANK_TERMS
+            if nt:
+                np.testing.assert_allclose(_lowrank_rebuild(pl, fv, k, u, n), F, rtol=0,
+                                           atol=1e-15 * np.abs(F).max())
+            pat = (F != 0)
+            rows = [b for b in range(n) if pat[b].any()]
+            star = any(not np.delete(np.delete(pat, b, 0), b, 1).any() for b in rows)
+            if star and np.count_nonzero(np.triu(pat)) > 1:
+                assert nt == 1
+            if np.count_nonzero(np.triu(pat)) == 1:
+                assert nt == 0
+
+
+def test_lowrank_factors_of_a_star_and_of_three_stars():
+    """The piecewise MPC's pattern u = [e_a; A e_a], v = e_b: one term, one vector of the
+    star's entries and the unit centre; three stars on disjoint rows keep the entries."""
+    n = 11
+    F = np.zeros((2, n, n))
+    u = np.zeros(n)
+    u[[0, 4, 5, 6, 10]] = [1.0, 0.3, -0.2, 0.7, 2.0]
+    F[0] = np.outer(u, np.eye(n)[2]) + np.outer(np.eye(n)[2], u)
+    for a, b in ((0, 1), (3, 4), (6, 7)):
+        F[1, a, b] = F[1, b, a] = 1.0
+    sizes = np.array([n], dtype=np.int64)
+    offs = np.array([0, n * n], dtype=np.int64)
+    pl = kern.plan(F.reshape(2, -1), sizes, offs)
+    toff, tcoef, tent, tx, ty, xoff, xent_off, xent_i = pl[12:20]
+    assert list(toff) == [0, 1, 1]
+    assert tcoef[0] == 2.0 and tent[0] < 0
+    assert sorted(xent_i[xent_off[tx[0]]:xent_off[tx[0] + 1]]) == [0, 4, 5, 6, 10]
+    assert list(xent_i[xent_off[ty[0]]:xent_off[ty[0] + 1]]) == [2]
+    assert xoff[1] == 2
+
+
+@settings(max_examples=80, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1), n=st.integers(1, 12), m=st.integers(1, 13))
+def test_schur_lowrank_equals_the_dense_formation(seed, n, m):
+    """One block of size 1..12 with m random rank-1/2, two-star and full-rank F_p: H, the
+    packed G (through the adjoint and the operator) equal the dense formation R⁻¹F_pR⁻ᵀ
+    (relative 1e-12), and H equals _schur_gram's (the entry-wise formation) as well."""
+    rng = np.random.default_rng(seed)
+    F = _lowrank_mix(rng, n, m)
+    F = [M if np.any(M) else np.eye(n) for M in F]
+    Fp = np.array([M.ravel() for M in F])
+    sizes = np.array([n], dtype=np.int64)
+    offs = np.array([0, n * n], dtype=np.int64)
+    pl = kern.plan(Fp, sizes, offs)
+    vidx, voff, eoff, ea, eb, eflat, eflat2, perm = pl[:8]
+    toff, tcoef, tent, tx, ty, xoff, xent_off, xent_i, xent_e, xent_w = pl[12:]
+    fv, _ = _values(Fp, vidx, eoff, ea, eb, eflat, eflat2)
+    tcv = np.where(tent >= 0, tcoef * fv[np.maximum(tent, 0)], tcoef)
+    xval = np.where(xent_e >= 0, xent_w * fv[np.maximum(xent_e, 0)], xent_w)
+    Ri = rng.normal(size=(n, n)) + 3 * np.eye(n)
+    G = [Ri @ M @ Ri.T for M in F]
+    Href = np.array([[np.sum(a * b) for b in G] for a in G])
+    npk = n * (n + 1) // 2
+    Gb, w = np.full(m * npk, np.nan), [np.empty(n * n) for _ in range(3)]
+    Hd = np.zeros((m, m))
+    kern._schur_lowrank(Ri, Ri.T.copy(), 0, m, eoff, ea, eb, fv, vidx, perm, Hd, Gb, *w, toff,
+                        tcv, tx, ty, xoff[0], xoff[1], xent_off, xent_i, xval,
+                        np.empty(max(1, xoff[1] - xoff[0]) * n))
+    assert not np.any(np.triu(Hd, 1))
+    Hfull = np.array([[Hd[max(perm[p], perm[q]), min(perm[p], perm[q])] for q in range(m)]
+                      for p in range(m)])
+    np.testing.assert_allclose(Hfull, Href, rtol=0, atol=1e-12 * np.abs(Href).max())
+    Hd2 = np.zeros((m, m))
+    kern._schur_gram(Ri, Ri.T.copy(), 0, m, eoff, ea, eb, fv, vidx, perm, Hd2,
+                     np.empty(m * npk), *w)
+    np.testing.assert_allclose(Hd, Hd2, rtol=0, atol=1e-12 * np.abs(Href).max())
+    gofs = np.array([0, m * npk], dtype=np.int64)
+    V = rng.normal(size=(n, n))
+    out = np.empty(m)
+    kern._adjoint(V.ravel(), sizes, offs, voff, vidx, Gb, gofs, out, w[0])
+    ref = np.array([np.sum(g * V) for g in G])
+    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
+    dz = rng.normal(size=m)
+    Op = np.full(n * n, np.nan)
+    kern._operator(dz, sizes, offs, voff, vidx, Gb, gofs, Op, w[0])
+    ref = sum(d * g for d, g in zip(dz, G, strict=True)).ravel()
+    np.testing.assert_allclose(Op, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
+
+
+@pytest.mark.parametrize("r0, r1, vmax", [(0, 7, 7), (0, 7, 3), (2, 7, 4), (3, 6, 6),
+                                          (1, 5, 2), (0, 8, 5)])
+def test_gram_lower_row_and_column_ranges(r0, r1, vmax):
+    """_gram_lower adds exactly the pairs p ∈ [r0, r1), q ≤ p, q < vmax (odd and even
+    limits, tiles that cross them)."""
+    rng = np.random.default_rng(r0 + 10 * r1 + 100 * vmax)
+    m, npk = 8, 6
+    Gb = rng.normal(size=m * npk)
+    Gm = Gb.reshape(m, npk)
+    vidx = np.arange(m, dtype=np.int64)
+    perm = np.arange(m, dtype=np.int64)
+    Hd = np.zeros((m, m))
+    kern._gram_lower(Gb, 0, m, npk, vidx, perm, Hd, r0, r1, vmax)
+    want = np.zeros((m, m))
+    for p in range(r0, r1):
+        for q in range(min(p + 1, vmax)):
+            want[p, q] = Gm[p] @ Gm[q]
+    np.testing.assert_allclose(Hd, want, rtol=1e-14, atol=1e-14)

@@ -12,7 +12,9 @@ loops into buffers allocated once per solve (no BLAS call, no allocation per ite
   substitution, without forming ``Ls⁻¹``;
 * the Schur complement ``H_pq = Σ_j ⟨G_jp, G_jq⟩``, ``G_jp = R_j⁻¹F_jpR_j⁻ᵀ`` formed from the
   nonzero lists of the ``F_jp`` (:func:`plan`) as a sum of ``sym(uvᵀ)`` terms (the dense
-  congruence for dense ``F_jp``), packed so each ``H_pq`` is one contiguous dot product, the
+  congruence for dense ``F_jp``), or, when ``F_jp`` is one or two *stars* ``u e_bᵀ + e_b uᵀ``
+  (:func:`_lowrank`), from ``a = R⁻¹u`` and ``R⁻¹e_b`` in one pass per star
+  (:func:`_schur_lowrank`); packed so each ``H_pq`` is one contiguous dot product, the
   dots computed in register tiles of 4×2 rows (:func:`_gram_lower`);
 * its Cholesky factor in a fixed fill-reducing order with the symbolic pattern computed once
   (:func:`plan`): the block-sparse Schur complement of the piecewise MPC is ~25 % dense and
@@ -732,12 +734,148 @@ def _symbolic(A, perm):
     return cp_off, cp_idx, rp_off, rp_idx, flops
 
 
+#: Largest number of stars (:func:`_lowrank`) of an ``F_p`` restricted to a block that takes the
+#: low-rank formation of ``G_p``; an ``F_p`` that needs more keeps the entry-wise one.
+LOWRANK_TERMS = 2
+
+
+@njit(cache=True, nogil=True)
+def _lowrank(eoff, ea, eb, voff, sizes, maxt):
+    """Low-rank factors of the ``F_kp``, fixed with the pattern (part of :func:`plan`).
+
+    Each slot's nonzero pattern is covered greedily by *stars*, the uncovered entries of one
+    row ``b`` of the symmetric ``F`` (the row with most of them first, ties to the lowest
+    index), which writes ``F_p = Σ_t c_t sym2(x_t, y_t)``, ``sym2(x, y) = (xyᵀ + yxᵀ)/2``,
+    exactly (no eigendecomposition, no rounding): a star of one entry ``f`` is ``c = 2f``
+    (``c = f`` on the diagonal) with unit ``x = e_a``, ``y = e_b``; a star of several is
+    ``c = 2``, ``y = e_b``, ``x = F[:, b]`` with its diagonal entry halved (rank ≤ 2). A slot
+    takes the low-rank formation when it needs at most ``maxt`` stars and one of them has
+    several entries (a slot of single entries gains nothing: its terms are its entries).
+
+    Returns ``(toff, tcoef, tent, tx, ty, xoff, xent_off, xent_i, xent_e, xent_w)``: terms
+    ``toff[u]:toff[u+1]`` of slot ``u`` (none: the entry-wise formation), each
+    ``c = tcoef·f̃[tent]`` (``tcoef`` when ``tent < 0``) with vectors ``tx``, ``ty`` local to
+    the block; vectors ``xoff[k]:xoff[k+1]`` of block ``k``, vector ``v`` with the entries
+    ``xent_off[v]:xent_off[v+1]``, component ``xent_i`` of value ``xent_w·f̃[xent_e]``
+    (``xent_w`` when ``xent_e < 0``: the unit vectors, shared by the block's slots).
+    """
+    J = sizes.size
+    ns = eoff.size - 1
+    ne = ea.size
+    nmax = 1
+    for k in range(J):
+        nmax = max(nmax, sizes[k])
+    # pass 1: the star of every entry (its centre) and the number of stars of every slot
+    deg = np.zeros(nmax, dtype=np.int64)
+    cov = np.zeros(ne, dtype=np.bool_)
+    cen = np.empty(ne, dtype=np.int64)
+    nterm = np.zeros(ns, dtype=np.int64)
+    for u in range(ns):
+        e0, e1 = eoff[u], eoff[u + 1]
+        left = e1 - e0
+        t = 0
+        multi = False
+        while left > 0 and t <= maxt:
+            for i in range(nmax):
+                deg[i] = 0
+            for e in range(e0, e1):
+                if not cov[e]:
+                    deg[ea[e]] += 1
+                    if eb[e] != ea[e]:
+                        deg[eb[e]] += 1
+            b = 0
+            for i in range(nmax):
+                if deg[i] > deg[b]:
+                    b = i
+            multi = multi or deg[b] > 1
+            for e in range(e0, e1):
+                if not cov[e] and (ea[e] == b or eb[e] == b):
+                    cov[e] = True
+                    cen[e] = b
+                    left -= 1
+            t += 1
+        if left == 0 and t <= maxt and multi:
+            nterm[u] = t
+    # pass 2: terms and vectors
+    toff = np.zeros(ns + 1, dtype=np.int64)
+    for u in range(ns):
+        toff[u + 1] = toff[u] + nterm[u]
+    nt = toff[ns]
+    tcoef = np.empty(nt)
+    tent = np.empty(nt, dtype=np.int64)
+    tx = np.empty(nt, dtype=np.int64)
+    ty = np.empty(nt, dtype=np.int64)
+    cap = ne + nmax * J
+    xoff = np.zeros(J + 1, dtype=np.int64)
+    xent_off = np.zeros(cap + 1, dtype=np.int64)
+    xent_i = np.empty(cap, dtype=np.int64)
+    xent_e = np.empty(cap, dtype=np.int64)
+    xent_w = np.empty(cap)
+    unit = np.empty(nmax, dtype=np.int64)
+    nv = 0
+    nx = 0
+    for k in range(J):
+        for i in range(nmax):
+            unit[i] = -1
+        v0 = nv
+        for u in range(voff[k], voff[k + 1]):
+            if nterm[u] == 0:
+                continue
+            tt = toff[u]
+            e0, e1 = eoff[u], eoff[u + 1]
+            for e in range(e0, e1):
+                b = cen[e]
+                first = True             # the star's first entry emits its term
+                for e2 in range(e0, e):
+                    if cen[e2] == b:
+                        first = False
+                if not first:
+                    continue
+                m = 0
+                for e2 in range(e, e1):
+                    if cen[e2] == b:
+                        m += 1
+                if m == 1:
+                    a = ea[e] if eb[e] == b else eb[e]
+                    tcoef[tt] = 1.0 if ea[e] == eb[e] else 2.0
+                    tent[tt] = e
+                    ends = (a, b)
+                else:
+                    a = -1
+                    tcoef[tt] = 2.0
+                    tent[tt] = -1
+                    tx[tt] = nv - v0
+                    for e2 in range(e, e1):
+                        if cen[e2] == b:
+                            i = ea[e2] if eb[e2] == b else eb[e2]
+                            xent_i[nx], xent_e[nx] = i, e2
+                            xent_w[nx] = 0.5 if i == b else 1.0
+                            nx += 1
+                    nv += 1
+                    xent_off[nv] = nx
+                    ends = (b, b)
+                for w in ends:
+                    if unit[w] < 0:
+                        unit[w] = nv - v0
+                        xent_i[nx], xent_e[nx], xent_w[nx] = w, -1, 1.0
+                        nx += 1
+                        nv += 1
+                        xent_off[nv] = nx
+                if a >= 0:
+                    tx[tt] = unit[a]
+                ty[tt] = unit[b]
+                tt += 1
+        xoff[k + 1] = nv
+    return (toff, tcoef, tent, tx, ty, xoff, xent_off[:nv + 1].copy(), xent_i[:nx].copy(),
+            xent_e[:nx].copy(), xent_w[:nx].copy())
+
+
 @njit(cache=True, nogil=True)
 def plan(Fp, sizes, offs):
     """The fixed structure of the iteration, computed once per LMI data pattern.
 
     Returns ``(vidx, voff, eoff, ea, eb, eflat, eflat2, perm, cp_off, cp_idx, rp_off,
-    rp_idx)``:
+    rp_idx, toff, tcoef, tent, tx, ty, xoff, xent_off, xent_i, xent_e, xent_w)``:
 
     * slots ``voff[k]:voff[k+1]`` of block ``k`` are its variables with a nonzero ``F_p``
       (``vidx[slot]``, ascending), and entries ``eoff[slot]:eoff[slot+1]`` that variable's
@@ -745,7 +883,8 @@ def plan(Fp, sizes, offs):
       (``a·n + b`` from the block's offset) and ``eflat2`` (the mirrored ``b·n + a``);
     * ``perm[p]``: the position of variable ``p`` in the Cholesky factor of ``H`` (minimum
       degree when it saves ≥ 10 % of the factor's work, else the natural order) and the
-      factor's symbolic pattern (:func:`_symbolic`).
+      factor's symbolic pattern (:func:`_symbolic`);
+    * the low-rank factors of the ``F_kp`` that have them (:func:`_lowrank`).
     """
     P, N = Fp.shape
     J = sizes.size
@@ -802,11 +941,11 @@ def plan(Fp, sizes, offs):
     for i in range(P):
         perm[order[i]] = i
     c1 = _symbolic(pat, perm)
-    if c1[4] <= 0.9 * c0[4]:
-        return (vidx, voff, eoff, ea, eb, eflat, eflat2, perm,
-                c1[0], c1[1], c1[2], c1[3])
-    return (vidx, voff, eoff, ea, eb, eflat, eflat2, natural,
-            c0[0], c0[1], c0[2], c0[3])
+    if not c1[4] <= 0.9 * c0[4]:
+        perm, c1 = natural, c0
+    lr = _lowrank(eoff, ea, eb, voff, sizes, LOWRANK_TERMS)
+    return (vidx, voff, eoff, ea, eb, eflat, eflat2, perm, c1[0], c1[1], c1[2], c1[3],
+            lr[0], lr[1], lr[2], lr[3], lr[4], lr[5], lr[6], lr[7], lr[8], lr[9])
 
 
 # -- the sparse Schur complement and its factor ---------------------------------------------
@@ -883,10 +1022,19 @@ def _schur_gram(Ri, RiT, s0, s1, eoff, ea, eb, fv, vidx, perm, Hd, Gb, Fb, B, C)
     ``R``) the computed ``H`` lost definiteness and the solve ended ``numerical`` 7
     iterations early (docs/benchmarks.md).
     """
+    _form_entries(Ri, RiT, s0, s0, s1, eoff, ea, eb, fv, Gb, Fb, B, C)
+    n = Ri.shape[0]
+    _gram_lower(Gb, s0, s1, n * (n + 1) // 2, vidx, perm, Hd, 0, s1 - s0, s1 - s0)
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _form_entries(Ri, RiT, s0, u0, u1, eoff, ea, eb, fv, Gb, Fb, B, C):
+    """The packed ``G_p`` of the slots ``u0:u1`` (rows from slot ``s0``) from their nonzero
+    entries (:func:`_schur_gram`)."""
     n = Ri.shape[0]
     npk = n * (n + 1) // 2
     r2 = np.sqrt(2.0)
-    for u in range(s0, s1):
+    for u in range(u0, u1):
         g = Gb[(u - s0) * npk:(u - s0 + 1) * npk]
         m = eoff[u + 1] - eoff[u]
         if 2 * m < 3 * n:
@@ -930,7 +1078,88 @@ def _schur_gram(Ri, RiT, s0, s1, eoff, ea, eb, fv, vidx, perm, Hd, Gb, Fb, B, C)
                 for j in range(i + 1, n):
                     g[t] = X[i, j] * r2
                     t += 1
-    _gram_lower(Gb, s0, s1, npk, vidx, perm, Hd)
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _schur_lowrank(Ri, RiT, s0, s1, eoff, ea, eb, fv, vidx, perm, Hd, Gb, Fb, B, C, toff, tcv,
+                   tx, ty, x0, x1, xent_off, xent_i, xval, X):
+    """:func:`_schur_gram` with the low-rank formation of the slots that have factors.
+
+    The block's vectors are mapped once, ``X[v] = R⁻¹x_v = Σ_i x_vi·(row i of R⁻ᵀ)`` (``X``
+    work, ≥ (x1 − x0)·n), then ``G_p = Σ_t c_t sym2(a_t, b_t)`` packed (diagonal
+    ``c·a_i b_i``, off-diagonal ``√2·c·(a_i b_j + b_i a_j)/2``): one pass over the packed
+    triangle per star instead of one per entry of ``F_p`` (terms and vectors of
+    :func:`_lowrank`, values ``tcv`` and ``xval``). The other slots are formed from their
+    entries; ``H`` then from the packed dots, as there.
+    """
+    n = Ri.shape[0]
+    npk = n * (n + 1) // 2
+    r2 = np.sqrt(2.0)
+    nc = x1 - x0
+    for v in range(nc):
+        xr = X[v * n:(v + 1) * n]
+        for j in range(n):
+            xr[j] = 0.0
+        for e in range(xent_off[x0 + v], xent_off[x0 + v + 1]):
+            w = xval[e]
+            ri = RiT[xent_i[e]]
+            for j in range(n):
+                xr[j] += w * ri[j]
+    for u in range(s0, s1):
+        m = eoff[u + 1] - eoff[u]
+        if toff[u + 1] == toff[u] and 2 * m >= 3 * n:
+            _form_entries(Ri, RiT, s0, u, u + 1, eoff, ea, eb, fv, Gb, Fb, B, C)
+            continue
+        g = Gb[(u - s0) * npk:(u - s0 + 1) * npk]
+        for t in range(npk):
+            g[t] = 0.0
+        # the entries of F_p, unless it has factors (a call per slot would cost more than the
+        # formation of a small block: the reference counting of its array arguments)
+        for e in range(eoff[u], eoff[u + 1] if toff[u + 1] == toff[u] else eoff[u]):
+            a, b, f = ea[e], eb[e], fv[e]
+            ra = RiT[a]
+            rb = RiT[b]
+            fs = f * r2
+            t0 = 0
+            for i in range(n):
+                row = g[t0 + 1:t0 + n - i]
+                if a == b:
+                    g[t0] += f * ra[i] * ra[i]
+                    fi = fs * ra[i]
+                    for jj in range(n - i - 1):
+                        row[jj] += fi * ra[i + 1 + jj]
+                else:
+                    g[t0] += 2.0 * f * ra[i] * rb[i]
+                    fu = fs * ra[i]
+                    fw_ = fs * rb[i]
+                    for jj in range(n - i - 1):
+                        row[jj] += fu * rb[i + 1 + jj] + fw_ * ra[i + 1 + jj]
+                t0 += n - i
+        for t in range(toff[u], toff[u + 1]):
+            c = tcv[t]
+            ra = X[tx[t] * n:(tx[t] + 1) * n]
+            rb = X[ty[t] * n:(ty[t] + 1) * n]
+            t0 = 0
+            if tx[t] == ty[t]:
+                fs = c * r2
+                for i in range(n):
+                    row = g[t0 + 1:t0 + n - i]
+                    g[t0] += c * ra[i] * ra[i]
+                    fi = fs * ra[i]
+                    for jj in range(n - i - 1):
+                        row[jj] += fi * ra[i + 1 + jj]
+                    t0 += n - i
+            else:
+                fs = c * (0.5 * r2)
+                for i in range(n):
+                    row = g[t0 + 1:t0 + n - i]
+                    g[t0] += c * ra[i] * rb[i]
+                    fu = fs * ra[i]
+                    fw_ = fs * rb[i]
+                    for jj in range(n - i - 1):
+                        row[jj] += fu * rb[i + 1 + jj] + fw_ * ra[i + 1 + jj]
+                    t0 += n - i
+    _gram_lower(Gb, s0, s1, npk, vidx, perm, Hd, 0, s1 - s0, s1 - s0)
 
 
 @njit(cache=True, nogil=True)
@@ -943,17 +1172,18 @@ def _hadd(Hd, i, j, t):
 
 
 @njit(cache=True, nogil=True, fastmath=FM)
-def _gram_lower(Gb, s0, s1, npk, vidx, perm, Hd):
-    """``H_pq += ⟨G_p, G_q⟩`` for ``q ≤ p`` among the slots ``s0:s1`` (packed rows in ``Gb``).
+def _gram_lower(Gb, s0, s1, npk, vidx, perm, Hd, r0, r1, vmax):
+    """``H_pq += ⟨G_p, G_q⟩`` for the slots ``s0:s1`` (packed rows in ``Gb``): rows
+    ``p = s0+r0 … s0+r1−1`` against ``q ≤ p`` with ``q < s0+vmax``.
 
     Register tiles of 4 rows ``G_p`` × 2 rows ``G_q``: each loaded element serves 4 or 2
     products and the 8 sums of a tile share one loop (one horizontal reduction per sum per
     tile): measured 1.5× the one-dot-per-pair loop on the vehicle data (0.35 → 0.23 ms).
-    The tiles across the diagonal compute a few products above it, which are dropped.
+    The tiles across the diagonal (or past ``vmax``) compute a few products that are dropped.
     """
     m = s1 - s0
-    u = 0
-    while u + 3 < m:
+    u = r0
+    while u + 3 < r1:
         g0 = Gb[u * npk:(u + 1) * npk]
         g1 = Gb[(u + 1) * npk:(u + 2) * npk]
         g2 = Gb[(u + 2) * npk:(u + 3) * npk]
@@ -962,9 +1192,10 @@ def _gram_lower(Gb, s0, s1, npk, vidx, perm, Hd):
         i1 = perm[vidx[s0 + u + 1]]
         i2 = perm[vidx[s0 + u + 2]]
         i3 = perm[vidx[s0 + u + 3]]
-        for v in range(0, u + 4, 2):      # u + 4 is even: the pairs (v, v+1) end at u + 3
+        for v in range(0, min(u + 4, vmax), 2):
+            v1 = min(v + 1, m - 1)        # a valid row to load when v + 1 is dropped
             h0 = Gb[v * npk:(v + 1) * npk]
-            h1 = Gb[(v + 1) * npk:(v + 2) * npk]
+            h1 = Gb[v1 * npk:(v1 + 1) * npk]
             a00 = 0.0
             a01 = 0.0
             a10 = 0.0
@@ -985,26 +1216,28 @@ def _gram_lower(Gb, s0, s1, npk, vidx, perm, Hd):
                 a30 += g3[e] * y0
                 a31 += g3[e] * y1
             j0 = perm[vidx[s0 + v]]
-            j1 = perm[vidx[s0 + v + 1]]
+            j1 = perm[vidx[s0 + v1]]
+            b1 = v + 1 < vmax
             if v <= u:
                 _hadd(Hd, i0, j0, a00)
-            if v + 1 <= u:
+            if v + 1 <= u and b1:
                 _hadd(Hd, i0, j1, a01)
             if v <= u + 1:
                 _hadd(Hd, i1, j0, a10)
-            if v + 1 <= u + 1:
+            if v + 1 <= u + 1 and b1:
                 _hadd(Hd, i1, j1, a11)
             if v <= u + 2:
                 _hadd(Hd, i2, j0, a20)
-            if v + 1 <= u + 2:
+            if v + 1 <= u + 2 and b1:
                 _hadd(Hd, i2, j1, a21)
             _hadd(Hd, i3, j0, a30)
-            _hadd(Hd, i3, j1, a31)
+            if b1:
+                _hadd(Hd, i3, j1, a31)
         u += 4
-    while u < m:                          # the last m mod 4 rows, one dot per pair
+    while u < r1:                         # the last rows, one dot per pair
         g0 = Gb[u * npk:(u + 1) * npk]
         i0 = perm[vidx[s0 + u]]
-        for v in range(u + 1):
+        for v in range(min(u + 1, vmax)):
             h = Gb[v * npk:(v + 1) * npk]
             a0 = 0.0
             for e in range(npk):
@@ -1232,7 +1465,8 @@ def _steps(isq, loff, dS, dZ, offs, sizes, unit, sw):
 @njit(cache=True, nogil=True, fastmath=FM)
 def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_feas,
                 max_iter, hist, vidx, voff, eoff, ea, eb, eflat, eflat2, perm, cp_off, cp_idx,
-                rp_off, rp_idx, tol_dres, loose, exact_updates, fscale, zscale, expon_min):
+                rp_off, rp_idx, toff, tcoef, tent, tx, ty, xoff, xent_off, xent_i, xent_e,
+                xent_w, tol_dres, loose, exact_updates, fscale, zscale, expon_min):
     """Mehrotra predictor–corrector iterations from ``(z, S, Z)`` (equilibrated data).
 
     The equilibrated ``F_p`` are ``fscale ⊙ Fp[p] · zscale[p]`` (the block factors per entry
@@ -1270,6 +1504,17 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         for e in range(eoff[u], eoff[u + 1]):
             fv[e] = 0.5 * (Fp[p, eflat[e]] + Fp[p, eflat2[e]]) * fscale[eflat[e]] * zscale[p]
             fw[e] = fv[e] if ea[e] == eb[e] else 2.0 * fv[e]
+    # the low-rank factors' values (terms c_t and vectors x_v) from the same f̃
+    tcv = np.empty(tcoef.size)
+    for t in range(tcoef.size):
+        tcv[t] = tcoef[t] * fv[tent[t]] if tent[t] >= 0 else tcoef[t]
+    xval = np.empty(xent_w.size)
+    for e in range(xent_w.size):
+        xval[e] = xent_w[e] * fv[xent_e[e]] if xent_e[e] >= 0 else xent_w[e]
+    ncmax = 1
+    for k in range(J):
+        ncmax = max(ncmax, xoff[k + 1] - xoff[k])
+    Xw = np.empty(ncmax * nmax)
     # the packed G_kp of every block (kept for the directions)
     gofs = np.zeros(J + 1, dtype=np.int64)
     for k in range(J):
@@ -1392,8 +1637,9 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
                 isq[loff[k] + i] = 1.0 / np.sqrt(lam[loff[k] + i])
             if voff[k + 1] == voff[k]:
                 continue
-            _schur_gram(Rik, _blk(RiT, offs, sizes, k), voff[k], voff[k + 1], eoff, ea, eb, fv,
-                        vidx, perm, Hd, Gb[gofs[k]:gofs[k + 1]], w3, w2, w4)
+            _schur_lowrank(Rik, _blk(RiT, offs, sizes, k), voff[k], voff[k + 1], eoff, ea, eb,
+                           fv, vidx, perm, Hd, Gb[gofs[k]:gofs[k + 1]], w3, w2, w4, toff, tcv,
+                           tx, ty, xoff[k], xoff[k + 1], xent_off, xent_i, xval, Xw)
         # with exact_updates, regularize only when the factorization fails: near the solution
         # cond(H) exceeds 1e14, a standing δ = 1e-14·tr(H)/P then dominates its smallest
         # eigenvalues, one refinement step no longer removes δΔz from the dual equation, and
@@ -1522,18 +1768,19 @@ def shift_to_interior(S, sizes, offs, shift):
 def warm_up() -> None:
     """Compile (or load from the numba cache) every kernel on small problems.
 
-    Both ways of forming ``G_p`` (a sparse 2×2 block and a dense 3×3 one) and both orders
-    (natural and minimum degree) are exercised, so an on-line first call compiles nothing.
+    The three ways of forming ``G_p`` (low-rank factors and entries in a 2×2 block, a dense
+    3×3 one) and both orders (natural and minimum degree) are exercised, so an on-line first
+    call compiles nothing.
     """
     sizes = np.array([2, 1], dtype=np.int64)
     offs = np.array([0, 4, 5], dtype=np.int64)
     F0 = np.array([1.0, 0.0, 0.0, 1.0, 1.0])
-    Fp = np.array([[1.0, 0.0, 0.0, 0.5, -1.0]])
+    Fp = np.array([[1.0, 0.0, 0.0, 0.5, -1.0], [0.5, 0.25, 0.25, 0.0, 0.0]])
     S = F0.copy()
     shift_to_interior(S, sizes, offs, 0.1)
-    ipm_iterate(np.array([1.0]), F0, Fp, sizes, offs, np.zeros(1), S.copy(),
+    ipm_iterate(np.array([1.0, 0.0]), F0, Fp, sizes, offs, np.zeros(2), S.copy(),
                 np.array([1.0, 0.0, 0.0, 1.0, 1.0]), 1e-9, 1e-8, 1e-9, 2, np.zeros((2, 8)),
-                *plan(Fp, sizes, offs), -1.0, 1e3, False, np.ones(5), np.ones(1), 1.0)
+                *plan(Fp, sizes, offs), -1.0, 1e3, False, np.ones(5), np.ones(2), 1.0)
     rng = np.random.default_rng(0)
     sizes = np.array([3, 1, 1, 1], dtype=np.int64)
     offs = np.array([0, 9, 10, 11, 12], dtype=np.int64)

@@ -59,8 +59,8 @@ class LMIBlocks:
     F0: np.ndarray
     Fp: np.ndarray
     #: The structure of the kernels (:func:`lpvctrl.lmi._kernels.plan`: nonzero lists of the
-    #: ``F_jp``, Schur-complement modes, the factor order of ``H``), computed on first use
-    #: (``Fp``'s pattern fixed).
+    #: ``F_jp``, Schur-complement modes, the factor order of ``H``, the low-rank factors of
+    #: the ``F_jp``), computed on first use (``Fp``'s pattern fixed).
     _plan: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
