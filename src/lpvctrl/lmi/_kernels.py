@@ -154,22 +154,18 @@ def tridiagonalize(T, n, d, e, v, p):
     d[n - 1] = T[n - 1, n - 1]
 
 
-@njit(cache=True, nogil=True, fastmath=FM)
-def _tridiag_lower(A, W, n, d, e):
-    """Householder tridiagonal form of the symmetric ``A`` (lower triangle read): diagonal
-    ``d[:n]``, off-diagonal ``e[:n-1]`` (``e[i]`` couples ``i`` and ``i+1``), ``W`` n×n work.
+@njit(cache=True, nogil=True, fastmath=FM, inline="always")
+def _tred2(W, n, d, e, acc):
+    """EISPACK ``tred2``'s Householder reduction on ``W`` (the transpose, rows contiguous),
+    ``d`` preset to ``W[:, n−1]``, shared by :func:`eig_sym` and :func:`_tridiag_lower`.
 
-    The reduction of :func:`eig_sym` (EISPACK ``tred2`` on the transpose, contiguous rows)
-    without accumulating the transformations: measured ~3× faster at n = 14 than
-    :func:`tridiagonalize` (which updates the full trailing block), kept for the
-    certificate kernels.
+    With ``acc`` it also stores what the accumulation of the transformations reads (row
+    ``i`` of ``W`` and ``d[i] = h``); those stores touch no entry the reduction reads later,
+    so its arithmetic is the same either way: the iterates of both saved MPC problems and
+    3000 random eigendecompositions are bit-identical to the two former copies. Inlined
+    (numba ``inline="always"``): a call per block with its array arguments would cost more
+    than the reduction of a 3×3 block.
     """
-    for i in range(n):
-        for j in range(n):
-            W[i, j] = A[j, i]
-    for j in range(n):
-        d[j] = W[j, n - 1]
-        e[j] = 0.0
     for i in range(n - 1, 0, -1):
         scale = 0.0
         h = 0.0
@@ -179,6 +175,9 @@ def _tridiag_lower(A, W, n, d, e):
             e[i] = d[i - 1]
             for j in range(i):
                 d[j] = W[j, i - 1]
+                if acc:
+                    W[j, i] = 0.0
+                    W[i, j] = 0.0
         else:
             for k in range(i):
                 d[k] /= scale
@@ -194,6 +193,8 @@ def _tridiag_lower(A, W, n, d, e):
                 e[j] = 0.0
             for j in range(i):
                 f = d[j]
+                if acc:
+                    W[i, j] = f
                 Wj = W[j]
                 g = e[j] + Wj[j] * f
                 for k in range(j + 1, i):
@@ -214,6 +215,29 @@ def _tridiag_lower(A, W, n, d, e):
                 for k in range(j, i):
                     Wj[k] -= (f * e[k] + g * d[k])
                 d[j] = Wj[i - 1]
+                if acc:
+                    Wj[i] = 0.0
+        if acc:
+            d[i] = h
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _tridiag_lower(A, W, n, d, e):
+    """Householder tridiagonal form of the symmetric ``A`` (lower triangle read): diagonal
+    ``d[:n]``, off-diagonal ``e[:n-1]`` (``e[i]`` couples ``i`` and ``i+1``), ``W`` n×n work.
+
+    The reduction of :func:`eig_sym` (:func:`_tred2`, EISPACK ``tred2`` on the transpose,
+    contiguous rows) without accumulating the transformations: measured ~3× faster at n = 14 than
+    :func:`tridiagonalize` (which updates the full trailing block), kept for the
+    certificate kernels.
+    """
+    for i in range(n):
+        for j in range(n):
+            W[i, j] = A[j, i]
+    for j in range(n):
+        d[j] = W[j, n - 1]
+        e[j] = 0.0
+    _tred2(W, n, d, e, False)
     for j in range(n):
         d[j] = W[j, j]
     for i in range(1, n):          # tred2's e[i] couples i−1 and i
@@ -309,55 +333,7 @@ def eig_sym(A, w, Vt, e):
     for j in range(n):
         d[j] = W[j, n - 1]
     # tred2: Householder reduction, W accumulates the transformations (by rows)
-    for i in range(n - 1, 0, -1):
-        scale = 0.0
-        h = 0.0
-        for k in range(i):
-            scale += abs(d[k])
-        if scale == 0.0:
-            e[i] = d[i - 1]
-            for j in range(i):
-                d[j] = W[j, i - 1]
-                W[j, i] = 0.0
-                W[i, j] = 0.0
-        else:
-            for k in range(i):
-                d[k] /= scale
-                h += d[k] * d[k]
-            f = d[i - 1]
-            g = np.sqrt(h)
-            if f > 0:
-                g = -g
-            e[i] = scale * g
-            h = h - f * g
-            d[i - 1] = f - g
-            for j in range(i):
-                e[j] = 0.0
-            for j in range(i):
-                f = d[j]
-                W[i, j] = f
-                Wj = W[j]
-                g = e[j] + Wj[j] * f
-                for k in range(j + 1, i):
-                    g += Wj[k] * d[k]
-                    e[k] += Wj[k] * f
-                e[j] = g
-            f = 0.0
-            for j in range(i):
-                e[j] /= h
-                f += e[j] * d[j]
-            hh = f / (h + h)
-            for j in range(i):
-                e[j] -= hh * d[j]
-            for j in range(i):
-                f = d[j]
-                g = e[j]
-                Wj = W[j]
-                for k in range(j, i):
-                    Wj[k] -= (f * e[k] + g * d[k])
-                d[j] = Wj[i - 1]
-                Wj[i] = 0.0
-        d[i] = h
+    _tred2(W, n, d, e, True)
     for i in range(n - 1):
         W[i, n - 1] = W[i, i]
         W[i, i] = 1.0
