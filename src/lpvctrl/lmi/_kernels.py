@@ -1089,8 +1089,8 @@ def _schur_lowrank(Ri, RiT, s0, s1, eoff, ea, eb, fv, vidx, perm, Hd, Gb, Fb, B,
         g = Gb[(u - s0) * npk:(u - s0 + 1) * npk]
         for t in range(npk):
             g[t] = 0.0
-        # the entries of F_p, unless it has factors (a call per slot would cost more than the
-        # formation of a small block: the reference counting of its array arguments)
+        # the entries of F_p, unless it has factors; a call per slot to _form_entries ate
+        # the gain (measured on the vehicle, docs/lmi.md), inlined by numba as well
         for e in range(eoff[u], eoff[u + 1] if toff[u + 1] == toff[u] else eoff[u]):
             a, b, f = ea[e], eb[e], fv[e]
             ra = RiT[a]
