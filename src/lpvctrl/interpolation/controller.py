@@ -82,6 +82,9 @@ TYPE1_SET_TOL = 1e-8
 #: not handed to the LP/QP solvers (HiGHS treats |values| ≥ 1e20 as infinite): its distance to
 #: S is reported as inf.
 FAR_OUTSIDE = 1e12
+#: Relative margin of :meth:`Level.outside_box` (the box's supports are LP optima, accurate to
+#: ~1e-9 of the set's size; a state in the margin is decided by the QP).
+BOX_MARGIN = 1e-6
 #: Relaxation of the rows of Ŝ accepted when a state is outside S by round-off / ε.
 RELAX_TOL = 1e-8
 #: DAQP primal feasibility tolerance (the solution is exact on its active set).
@@ -92,6 +95,30 @@ QP_PRIMAL_TOL = 1e-12
 DROP_RTOL = 1e-6
 #: A QP solution is accepted only if it violates no row of Ŝ by more than this.
 CHECK_TOL = 1e-11
+#: A cached active-set law is the optimum only where its multipliers are ≥ −DUAL_TOL (λ of
+#: the QP scaled to max |H_ij| = 1; DAQP's own dual tolerance is 1e-12 on the same data).
+DUAL_TOL = 1e-9
+#: Active sets whose KKT matrix ``G_A H⁻¹ G_Aᵀ`` has a larger condition number get no law.
+LAW_COND_MAX = 1e10
+#: Laws kept per level (cleared when full; a closed loop visits a handful of active sets).
+MAX_LAWS = 256
+#: Simplex tolerance of δ (that of lpvctrl._validation.check_simplex).
+SIMPLEX_TOL = 1e-9
+_NO_DELTA = np.zeros(0)
+_F64 = np.dtype(np.float64)
+
+
+_KERNELS = None
+
+
+def _kernels():
+    """The compiled steps (:mod:`._kernels`), imported on first use (numba loads then)."""
+    global _KERNELS
+    if _KERNELS is None:
+        from . import _kernels as k
+
+        _KERNELS = k
+    return _KERNELS
 
 
 @dataclass
@@ -106,6 +133,7 @@ class Level:
     qp: _ReducedQP | None = field(default=None, repr=False)
     _box: tuple | None = field(default=None, repr=False)
     _far: tuple | None = field(default=None, repr=False)
+    _outer: tuple | None = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
@@ -136,6 +164,19 @@ class Level:
         # plain Python on the nx entries (cheaper than numpy here); NaN-safe (NaN is far)
         return not all(lo <= v <= hi for v, (lo, hi) in zip(x.tolist(), self._far, strict=True))
 
+    def outside_box(self, x: np.ndarray) -> bool:
+        """Whether ``x`` is certainly not in ``S = Πx Ŝ``: outside its bounding box by more
+        than :data:`BOX_MARGIN` × (size of S) (the margin covers the LP accuracy of the box).
+
+        A cheap certificate of infeasibility of the QP (4.19)/(4.26) at ``x``; False decides
+        nothing (the QP does). NaN is never certified outside.
+        """
+        if self._outer is None:
+            lo, hi = self.box()
+            pad = BOX_MARGIN * max(1.0, float(np.max(hi - lo)))
+            self._outer = list(zip((lo - pad).tolist(), (hi + pad).tolist(), strict=True))
+        return any(v < lo or v > hi for v, (lo, hi) in zip(x.tolist(), self._outer, strict=True))
+
     def region(self, tol: float = 1e-9):
         """``S = Πx Ŝ`` as the projection result (polygons, area) for nx = 2."""
         return self.S_hat.projection(matrix=self.ext.Pi_x, tol=tol)
@@ -146,7 +187,16 @@ class Level:
 
 
 class _ReducedQP:
-    """(4.19)/(4.21) with the equality eliminated, solved by a warm DAQP workspace."""
+    """(4.19)/(4.21) with the equality eliminated: a cached active-set law, else warm DAQP.
+
+    Fast path (compiled, :func:`._kernels.qp_law_step`): the QP is strictly convex and its
+    data are affine in x, so on a fixed active set A its KKT solution is affine in x,
+    ``ξ = Ξ_A x + ξ0_A``, ``λ = Λ_A x + λ0_A`` (explicit-MPC style). The law of the active set of
+    the last DAQP solve is kept; it is the optimum at the next state iff the split it gives
+    satisfies every row of Ŝ (``CHECK_TOL``, the acceptance test of DAQP's solutions too) and
+    ``λ ≥ −DUAL_TOL`` — the KKT conditions, so a returned fast solution is checked at least as
+    hard as a DAQP one. Otherwise DAQP decides, and its active set becomes the law.
+    """
 
     def __init__(self, ext: ExtendedSystem, P: np.ndarray, S_hat: Polytope):
         nx, m = ext.nx, ext.m
@@ -164,17 +214,87 @@ class _ReducedQP:
         self.R = A @ self.E
         self.KE = ext.Pi_u_Khat @ self.E
         self.KN = ext.Pi_u_Khat @ self.N
+        # data of the compiled fast path: [A_Ŝ | −b_Ŝ], [P̂; Πu K̂], the cached laws
+        self.SAb = np.ascontiguousarray(np.hstack([A, -b[:, None]]), dtype=float)
+        self.PK = np.ascontiguousarray(np.vstack([P, ext.Pi_u_Khat]), dtype=float)
+        self.nu = ext.Pi_u_Khat.shape[0]
+        self.laws: dict[bytes, tuple | None] = {}
+        #: The law tried first: ``(law, nA)`` of the last active set DAQP returned.
+        self.law: tuple | None = None
+        #: V̂ of the split last returned by :meth:`solve` (the fast path computes it anyway).
+        self.v = math.nan
+        self.fast_solves = 0
+        #: False: every solve by DAQP (the reference the tests compare the laws with).
+        self.use_laws = True
+        #: Acceptance tolerance of a split on the rows of Ŝ (Σ1: that of the membership test).
+        self.tol = CHECK_TOL if self.nxi else QP_PRIMAL_TOL
         self.model = None
         if self.nxi:
+            self._Hinv = sla.cho_solve(sla.cho_factor(self.H), np.eye(self.nxi))
             self.model = daqp.Model()
             self.blow = np.full(len(b), -1e30)
             self.sense = np.zeros(len(b), dtype=np.int32)
             self.model.setup(self.H, np.zeros(self.nxi), self.G, b.copy(), self.blow,
                              self.sense)
             self.model.settings = dict(self.model.settings, primal_tol=QP_PRIMAL_TOL)
+            self._learn(np.zeros(0, dtype=np.int64))    # the unconstrained optimum, near 0
+        else:
+            # Σ1: x̂ = x, the "QP" is the membership test A_Ŝ x ≤ b_Ŝ (law Q = E, no λ)
+            self.law = (np.ascontiguousarray(np.hstack([self.E, np.zeros((nx, 1))])), 0)
+
+    def _learn(self, active: np.ndarray) -> None:
+        """Make the KKT law of ``active`` (rows of Ŝ) the one tried first (if well posed)."""
+        key = active.tobytes()
+        if key not in self.laws:
+            if len(self.laws) >= MAX_LAWS:     # bounded memory on long, wandering runs
+                self.laws.clear()
+            self.laws[key] = self._law_of(active)
+        if self.laws[key] is not None:
+            self.law = self.laws[key]
+
+    def _law_of(self, active: np.ndarray):
+        """``[[Q, q], [Λ, λ0]]`` with ``x̂ = Q x + q``, ``λ = Λ x + λ0`` on ``active``."""
+        nA, Hi = len(active), self._Hinv
+        HiF = Hi @ self.F
+        if nA:
+            GA = self.G[active]
+            HiGA = Hi @ GA.T
+            MA = GA @ HiGA
+            # a degenerate active set (dependent rows) has no unique λ: leave it to DAQP
+            if nA > self.nxi or not np.linalg.cond(MA) <= LAW_COND_MAX:
+                return None
+            # G_A ξ = b_A − R_A x with ξ = −H⁻¹(F x + G_Aᵀ λ)
+            Lam = -np.linalg.solve(MA, GA @ HiF - self.R[active])
+            lam0 = -np.linalg.solve(MA, self.bb[active])
+            Xi, xi0 = -(HiF + HiGA @ Lam), -HiGA @ lam0
+        else:
+            Lam, lam0 = np.zeros((0, self.E.shape[1])), np.zeros(0)
+            Xi, xi0 = -HiF, np.zeros(self.nxi)
+        Q, q = self.E + self.N @ Xi, self.N @ xi0
+        law = np.vstack([np.hstack([Q, q[:, None]]), np.hstack([Lam, lam0[:, None]])])
+        if not np.all(np.isfinite(law)):
+            return None
+        return np.ascontiguousarray(law), nA
+
+    def fast(self, x: np.ndarray, d: np.ndarray):
+        """The compiled step on the current law: ``(status, x̂, u, V̂)`` (see ``_kernels``)."""
+        law, nA = self.law
+        xh, u = np.empty(self.E.shape[0]), np.empty(self.nu)
+        st, _, _, v = _kernels().qp_law_step(law, nA, self.SAb, self.PK, x, d, SIMPLEX_TOL,
+                                             self.tol, DUAL_TOL, xh, u)
+        return st, xh, u, v
 
     def solve(self, x: np.ndarray, relax: float = 0.0):
-        """Return ``(x̂, ok)``; ``ok`` is False when the QP is infeasible."""
+        """Return ``(x̂, ok)``; ``ok`` is False when the QP is infeasible. Sets :attr:`v`."""
+        if not relax and self.use_laws:
+            st, xh, _, v = self.fast(x, _NO_DELTA)
+            if st == 0:
+                self.fast_solves += 1
+                self.v = v
+                return xh, True
+            if not self.nxi and st == 3 and np.isfinite(v):
+                return None, False            # Σ1: the membership test is the whole QP
+        self.v = math.nan
         bu = self.bb - self.R @ x
         if relax:
             bu = bu + relax
@@ -185,17 +305,19 @@ class _ReducedQP:
             return xh, bool(np.all(bu >= -QP_PRIMAL_TOL))
         f = self.F @ x
         self.model.update(f=f, bupper=bu)
-        xi, _, flag, _ = self.model.solve()
+        xi, _, flag, info = self.model.solve()
         # NaN-safe acceptance test: a NaN residual must not pass
         if flag < 0 or not float(np.max(self.G @ xi - bu)) <= CHECK_TOL:
             # the workspace does not always detect infeasibility after an update of the
             # bounds: decide with a fresh solve (and keep only verified solutions)
-            xi, _, flag, _ = daqp.solve(self.H, f, self.G, bu, self.blow, self.sense,
-                                        primal_tol=QP_PRIMAL_TOL)
+            xi, _, flag, info = daqp.solve(self.H, f, self.G, bu, self.blow, self.sense,
+                                           primal_tol=QP_PRIMAL_TOL)
             if flag < 0 or not float(np.max(self.G @ xi - bu)) <= CHECK_TOL:
                 return None, False
             self.model.setup(self.H, f, self.G, bu, self.blow, self.sense)
             self.model.settings = dict(self.model.settings, primal_tol=QP_PRIMAL_TOL)
+        if not relax:
+            self._learn(np.flatnonzero(np.asarray(info["lam"]) > 0.0))
         return self.E @ x + self.N @ xi, True
 
 
@@ -501,6 +623,21 @@ class InterpolatingController:
         self._SA = np.asarray(S.A, dtype=float)
         self.set_tol = max(TYPE1_SET_TOL, design.top.eps)
         self._Sb_tol = np.asarray(S.b, dtype=float) + self.set_tol
+        # the same data for the compiled step: [M_1; …; M_L], [A_Ŝ | −(b_Ŝ + tol)], Πu K̂
+        self._Mc = np.ascontiguousarray(self._M, dtype=float)
+        self._SAb_tol = np.ascontiguousarray(np.hstack([self._SA, -self._Sb_tol[:, None]]))
+        self._Ku_top = np.ascontiguousarray(top.Pi_u_Khat, dtype=float)
+        self._m = float(m)
+        self._xshape = (nx,)
+        self._Nhat_of = [lv.ext.m * nx for lv in design.levels]
+        self._nu = self._Ku_top.shape[0]
+        self._k = _kernels()
+        #: The compiled step after the first (False: the interpreted step, same checks).
+        self.compiled = True
+        # the bounding boxes of the sets used on-line (2·nx LPs each), now rather than at the
+        # first steps: the far-state test of every level, the Type3 pre-test of (4.26)
+        for lev in design.levels if mode == "type3" else [design.top]:
+            lev.box()
         self._S = None
         self.reset_state()
 
@@ -556,7 +693,20 @@ class InterpolatingController:
         self._u_prev = None
         self._started = False
         self._delta_kept = None
-        self.last: StepRecord | None = None
+        self._v, self._v_of = math.nan, None      # V̂ of the split _v_of, when already known
+        self._last: StepRecord | tuple | None = None
+
+    @property
+    def last(self) -> StepRecord | None:
+        """The :class:`lpvctrl.sim.StepRecord` of the last successful step (None before).
+
+        Built when read: the step keeps its fields, so a loop that never reads the record
+        does not pay for the (frozen dataclass) construction on the hot path.
+        """
+        r = self._last
+        if type(r) is tuple:
+            r = self._last = StepRecord(*r)
+        return r
 
     @property
     def active(self) -> Level:
@@ -696,6 +846,7 @@ class InterpolatingController:
             if not ok:
                 raise SolverError("QP (4.19) failed although x0 is in S up to the tolerance")
         self.xhat = xh
+        self._v, self._v_of = top.qp.v, xh
         self._x_prev = x0
         return xh
 
@@ -745,6 +896,17 @@ class InterpolatingController:
         if self.xhat is None:
             raise NotInitializedError("call reset(x0) before step()")
         t_start = time.perf_counter()
+        # the compiled step takes contiguous float64 arrays (anything else: interpreted path)
+        if self.compiled and delta is None and self._started and type(x) is np.ndarray \
+                and x.dtype == _F64 and x.shape == self._xshape and x.flags.c_contiguous:
+            u = self._fast_step(x, delta_prev)
+            if u is not None:
+                self._x_prev, self._u_prev = x, u
+                lev = self.design.levels[self.level]
+                self._last = (self.k, u, self.mode, True, time.perf_counter() - t_start,
+                              lev.gamma, (), {"level": lev.n, "xhat": self.xhat})
+                self.k += 1
+                return u
         x = self._check_x(x, "x")
         if delta is not None:
             if delta_prev is not None:
@@ -775,13 +937,69 @@ class InterpolatingController:
         fb = (("the Type1 update left Ŝ: QP (4.21) at x_k instead",)
               if self.type1_fallbacks > fallbacks_before else ())
         lev = self.active
-        self.last = StepRecord(self.k, u, self.mode, True, time.perf_counter() - t_start,
-                               float(lev.gamma), fb, {"level": lev.n, "xhat": self.xhat})
+        self._last = StepRecord(self.k, u, self.mode, True, time.perf_counter() - t_start,
+                                float(lev.gamma), fb, {"level": lev.n, "xhat": self.xhat})
         self.k += 1
         return u
 
+    def _fast_step(self, x: np.ndarray, d) -> np.ndarray | None:
+        """The compiled step (after the first): ``u``, or None to take the interpreted path.
+
+        Does what the interpreted step does, with the same checks (x finite, δ in the simplex,
+        the Type1 split in Ŝ, the QP's split in Ŝ and optimal); any failed check returns None
+        before the controller's state is changed, and the interpreted path then decides —
+        falls back, or raises the named error.
+        """
+        if d is None:
+            if self.mode == "type1":
+                return None
+            d = _NO_DELTA
+        elif not (type(d) is np.ndarray and d.dtype == _F64 and d.shape == (self._L,)
+                  and d.flags.c_contiguous):
+            return None
+        if self.mode == "type1":
+            xh, u = np.empty(self._Nhat), np.empty(self._nu)
+            st, _ = self._k.type1_step(self._Mc, self._SAb_tol, self._Ku_top, self.xhat, x, d,
+                                       self._m, SIMPLEX_TOL, xh, u)
+            if st:
+                return None
+            self.xhat = xh
+            return u
+        level = self.level
+        qp = self.design.levels[level].qp
+        if not qp.use_laws:
+            return None
+        law, nA = qp.law
+        xh, u = np.empty(self._Nhat_of[level]), np.empty(self._nu)
+        st, _, _, v = self._k.qp_law_step(law, nA, qp.SAb, qp.PK, x, d, SIMPLEX_TOL, qp.tol,
+                                          DUAL_TOL, xh, u)
+        if st:
+            return None
+        qp.fast_solves += 1
+        self.xhat = xh
+        self._v, self._v_of = v, xh
+        if self.mode == "type3" and level > 0:
+            self._performance_update(x)
+            if self.level != level:
+                u = self._Ku[self.level] @ self.xhat
+        return u
+
+    def _storage_now(self, lev: Level) -> float:
+        """``V̂(x̂_k)`` of the current split at ``lev`` (known from its QP, else computed)."""
+        if self._v_of is self.xhat and self._v == self._v:
+            return self._v
+        return float(self.xhat @ lev.P @ self.xhat)
+
+    @staticmethod
+    def _storage_of(lev: Level, xh: np.ndarray) -> float:
+        """``V̂(x̂)`` of a split just returned by ``lev.qp.solve`` (the fast path has it)."""
+        v = lev.qp.v
+        return v if v == v else float(xh @ lev.P @ xh)
+
     def _qp_or_raise(self, lev: Level, x: np.ndarray) -> np.ndarray:
         xh, ok = self._qp(lev, x)
+        if ok:
+            self._v, self._v_of = lev.qp.v, xh
         if not ok:
             d = self.distance_to_S(x, lev)
             raise NotInSetError(f"x_k = {x.tolist()} left S at step {self.k} (distance "
@@ -815,20 +1033,25 @@ class InterpolatingController:
                 # any n < r with γ̂n ≤ γ̂r and V̂n ≤ V̂r; for Σ1 the "QP" is a membership test
                 best = self.design.levels[0]
                 xh1, ok1 = best.qp.solve(x)
-                v_cur = float(self.xhat @ cur.P @ self.xhat)
-                if ok1 and float(xh1 @ best.P @ xh1) <= v_cur * (1.0 + DROP_RTOL):
-                    self.drops.append((self.k, cur.n, best.n))
-                    self.level = 0
-                    self.xhat = xh1
-                    return
+                if ok1:
+                    v1, v_cur = self._storage_of(best, xh1), self._storage_now(cur)
+                    if v1 <= v_cur * (1.0 + DROP_RTOL):
+                        self.drops.append((self.k, cur.n, best.n))
+                        self.level = 0
+                        self.xhat = xh1
+                        self._v, self._v_of = v1, xh1
+                        return
             lower = self.design.levels[self.level - 1]
+            if lower.outside_box(x):
+                return                        # x ∉ S_{r−1}: (4.26) infeasible, no LP/QP needed
             xh, ok = lower.qp.solve(x)
             if not ok:
                 return
-            v_cur = float(self.xhat @ cur.P @ self.xhat)
-            if float(xh @ lower.P @ xh) <= v_cur * (1.0 + DROP_RTOL):
+            v_low, v_cur = self._storage_of(lower, xh), self._storage_now(cur)
+            if v_low <= v_cur * (1.0 + DROP_RTOL):
                 self.drops.append((self.k, cur.n, lower.n))
                 self.level -= 1
                 self.xhat = xh
+                self._v, self._v_of = v_low, xh
             else:
                 return
