@@ -202,3 +202,33 @@ def test_step_record_is_built_when_read(design):
     np.testing.assert_array_equal(rec.u, u)
     assert rec.info["level"] == design.top.n and rec.solve_time > 0
     np.testing.assert_array_equal(rec.info["xhat"], ic.xhat)
+
+
+@pytest.mark.parametrize("mode", ["type1", "type2"])
+def test_controller_contract_form_takes_the_compiled_path(plant, design, vertices, mode, rng):
+    """``step(x, delta=δ(k))`` (how lpvctrl.sim.simulate calls a law) gives the inputs of
+    ``step(x, delta_prev=δ(k−1))`` on the interpreted path, and is compiled after step 0."""
+    fast = InterpolatingController(design=design, mode=mode)
+    ref = InterpolatingController(design=design, mode=mode)
+    ref.compiled = False
+    x = 0.9 * rng.dirichlet(np.full(len(vertices), 0.3)) @ vertices
+    d, w = random_admissible_signals(rng, 30, 2, UNSTABLE_W, 1)
+    fast.reset(x)
+    ref.reset(x)
+    calls = {"n": 0}
+    kernel = fast._fast_step
+
+    def counted(*a):
+        out = kernel(*a)
+        calls["n"] += out is not None
+        return out
+
+    fast._fast_step = counted
+    for k in range(30):
+        u = fast.step(x, delta=d[k])
+        np.testing.assert_allclose(u, ref.step(x, d[k - 1] if k else None), atol=1e-8)
+        m = plant.evaluate(d[k])
+        x = m.A @ x + m.B1 @ w[k] + m.B2 @ u
+    assert calls["n"] >= 25
+    with pytest.raises(ArgumentError, match="not in the unit simplex"):
+        fast.step(x, delta=np.array([0.7, 0.7]))

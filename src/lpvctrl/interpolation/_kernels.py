@@ -48,98 +48,102 @@ def _inputs_ok(x, d, tol):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _rows_worst(SAb, xh):  # pragma: no cover - compiled
-    """``max_i (A_i x̂ − b_i)`` for ``SAb = [A | −b]``; NaN-safe (NaN gives +inf)."""
-    n = xh.shape[0]
-    worst = -np.inf
-    for i in range(SAb.shape[0]):
-        s = SAb[i, n]
-        for j in range(n):
-            s += SAb[i, j] * xh[j]
-        if not s <= worst:
-            worst = s if s == s else np.inf
-    return worst
+def _times_T(AT, v, out):  # pragma: no cover - compiled
+    """``out = A v`` from ``AT = Aᵀ`` (C order): column by column, so that the inner loop runs
+    over independent rows (vectorized; each row's sum in the order of j, as a row loop)."""
+    for i in range(out.shape[0]):
+        out[i] = 0.0
+    for j in range(v.shape[0]):
+        vj = v[j]
+        for i in range(out.shape[0]):
+            out[i] += AT[j, i] * vj
 
 
 @njit(cache=True, nogil=True)
-def _times(K, xh, u):  # pragma: no cover - compiled
-    """``u = K x̂`` into ``u``."""
-    for i in range(K.shape[0]):
-        s = 0.0
-        for j in range(xh.shape[0]):
-            s += K[i, j] * xh[j]
-        u[i] = s
-
-
-@njit(cache=True, nogil=True)
-def type1_step(M, SAb, Ku, xhat, x, d, m, tol, xh, u):  # pragma: no cover - compiled
+def type1_step(MT, SAbT, KuT, xhat, x, d, m, tol, xh, u):  # pragma: no cover - compiled
     """(4.20) as ``x̂_k = Σ_j δ_j M_j x̂_{k−1} + [x_k; …; x_k]/m``, its Ŝ test and ``u_k``.
 
-    ``M`` stacks the L blocks ``M_j`` (L·N × N); ``SAb = [A_Ŝ | −(b_Ŝ + tol)]``. Writes
-    ``xh`` and ``u``; returns ``(status, worst row violation)`` (``worst ≤ 0`` passes).
+    Transposed data (C order): ``MT = [M_1; …; M_L]ᵀ``, ``SAbT = [A_Ŝ | −(b_Ŝ + tol)]ᵀ``,
+    ``KuT = (Πu K̂)ᵀ``. Writes ``xh`` and ``u``; returns ``(status, worst row violation)``
+    (``worst ≤ 0`` passes; NaN-safe, a NaN residual is +inf).
     """
     st = _inputs_ok(x, d, tol)
     if st != OK:
         return st, np.inf
     N = xh.shape[0]
     nx = x.shape[0]
+    y = np.empty(MT.shape[1])
+    _times_T(MT, xhat, y)
     for i in range(N):
         xh[i] = x[i % nx] / m
     for l in range(d.shape[0]):
         dl = d[l]
         o = l * N
         for i in range(N):
-            s = 0.0
-            for j in range(N):
-                s += M[o + i, j] * xhat[j]
-            xh[i] += dl * s
-    worst = _rows_worst(SAb, xh)
-    _times(Ku, xh, u)
+            xh[i] += dl * y[o + i]
+    nS = SAbT.shape[1]
+    r = np.empty(nS)
+    for i in range(nS):
+        r[i] = SAbT[N, i]
+    for j in range(N):
+        xj = xh[j]
+        for i in range(nS):
+            r[i] += SAbT[j, i] * xj
+    worst = -np.inf
+    for i in range(nS):
+        s = r[i]
+        if not s <= worst:
+            worst = s if s == s else np.inf
+    _times_T(KuT, xh, u)
     if not worst <= 0.0:
         return OUTSIDE, worst
     return OK, worst
 
 
 @njit(cache=True, nogil=True)
-def qp_law_step(law, nA, SAb, PK, x, d, dtol, ptol, lamtol, xh, u):  # pragma: no cover
-    """The QP (4.19)/(4.21) on a known active set: ``x̂ = Q x + q``, ``λ = Λ x + λ0``.
+def qp_law_step(lawT, N, nu, nA, x, d, dtol, ptol, lamtol, xh, u):  # pragma: no cover
+    """The QP (4.19)/(4.21) on a known active set, every output affine in ``[x; 1]``.
 
-    ``law = [[Q, q], [Λ, λ0]]`` (N + nA rows, nx + 1 columns) is the solution of the KKT
-    system of the active set, affine in x; it is the optimum at x iff x̂ satisfies every row of
-    Ŝ (``SAb = [A_Ŝ | −b_Ŝ]``, within ``ptol``) and ``λ ≥ −lamtol`` (the KKT conditions of a
-    strictly convex QP). ``PK = [P̂; Πu K̂]``. Writes ``xh`` and ``u``; returns
-    ``(status, worst row violation, min λ, V̂(x̂) = x̂ᵀP̂x̂)``.
+    ``lawT`` is the transpose (C order) of the stack, with ``nx + 1`` columns, of ``[Q, q]``
+    (``x̂ = Q x + q``, N rows), ``[Πu K̂ Q, Πu K̂ q]`` (u, nu rows), ``[Λ, λ0]`` (the
+    multipliers, nA rows), ``[A_Ŝ Q, A_Ŝ q − b_Ŝ]`` (``A_Ŝ x̂ − b_Ŝ``, one row per facet) and
+    ``W`` with ``V̂(x̂) = [x; 1]ᵀ W [x; 1]`` (the last nx + 1 rows). The split is the optimum at
+    x iff every row of Ŝ holds within ``ptol`` and ``λ ≥ −lamtol`` (the KKT conditions of a
+    strictly convex QP). Writes ``xh`` and ``u``; returns ``(status, worst row violation,
+    min λ, V̂)``; NaN-safe (a NaN residual is +inf, a NaN multiplier −inf).
     """
     st = _inputs_ok(x, d, dtol)
     if st != OK:
         return st, np.inf, 0.0, np.nan
-    N = xh.shape[0]
     nx = x.shape[0]
+    nrow = lawT.shape[1] - nx - 1
+    y = np.empty(nrow)
+    for i in range(nrow):
+        y[i] = lawT[nx, i]
+    for j in range(nx):
+        xj = x[j]
+        for i in range(nrow):
+            y[i] += lawT[j, i] * xj
     for i in range(N):
-        s = law[i, nx]
-        for j in range(nx):
-            s += law[i, j] * x[j]
-        xh[i] = s
+        xh[i] = y[i]
+    for i in range(nu):
+        u[i] = y[N + i]
     lam_min = np.inf
-    for a in range(nA):
-        s = law[N + a, nx]
-        for j in range(nx):
-            s += law[N + a, j] * x[j]
+    for i in range(N + nu, N + nu + nA):
+        s = y[i]
         if not s >= lam_min:
             lam_min = s if s == s else -np.inf
-    worst = _rows_worst(SAb, xh)
+    worst = -np.inf
+    for i in range(N + nu + nA, nrow):
+        s = y[i]
+        if not s <= worst:
+            worst = s if s == s else np.inf
     v = 0.0
-    for i in range(N):
-        s = 0.0
-        for j in range(N):
-            s += PK[i, j] * xh[j]
-        v += xh[i] * s
-    nu = u.shape[0]
-    for i in range(nu):
-        s = 0.0
-        for j in range(N):
-            s += PK[N + i, j] * xh[j]
-        u[i] = s
+    for i in range(nx + 1):
+        yi = x[i] if i < nx else 1.0
+        for j in range(nx + 1):
+            yj = x[j] if j < nx else 1.0
+            v += lawT[j, nrow + i] * yi * yj
     if not worst <= ptol:
         return OUTSIDE, worst, lam_min, v
     if not lam_min >= -lamtol:
@@ -149,8 +153,8 @@ def qp_law_step(law, nA, SAb, PK, x, d, dtol, ptol, lamtol, xh, u):  # pragma: n
 
 def warm_up() -> None:
     """Compile the kernels (or load them from numba's on-disk cache) on tiny data."""
-    z1, z2 = np.zeros(1), np.zeros((1, 2))
-    type1_step(np.zeros((1, 1)), z2, np.zeros((1, 1)), z1, z1, np.ones(1), 1.0, 1e-9,
-               np.zeros(1), np.zeros(1))
-    qp_law_step(z2, 0, z2, np.zeros((2, 1)), z1, np.ones(1), 1e-9, 1e-11, 1e-9, np.zeros(1),
+    z1 = np.zeros(1)
+    type1_step(np.zeros((1, 1)), np.zeros((2, 1)), np.zeros((1, 1)), z1, z1, np.ones(1), 1.0,
+               1e-9, np.zeros(1), np.zeros(1))
+    qp_law_step(np.zeros((2, 5)), 1, 1, 0, z1, np.ones(1), 1e-9, 1e-11, 1e-9, np.zeros(1),
                 np.zeros(1))

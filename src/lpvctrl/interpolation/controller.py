@@ -214,10 +214,10 @@ class _ReducedQP:
         self.R = A @ self.E
         self.KE = ext.Pi_u_Khat @ self.E
         self.KN = ext.Pi_u_Khat @ self.N
-        # data of the compiled fast path: [A_Ŝ | −b_Ŝ], [P̂; Πu K̂], the cached laws
-        self.SAb = np.ascontiguousarray(np.hstack([A, -b[:, None]]), dtype=float)
-        self.PK = np.ascontiguousarray(np.vstack([P, ext.Pi_u_Khat]), dtype=float)
-        self.nu = ext.Pi_u_Khat.shape[0]
+        # the cached laws of the compiled fast path
+        self.Ku = np.asarray(ext.Pi_u_Khat, dtype=float)
+        self.nu = self.Ku.shape[0]
+        self.nh = self.E.shape[0]
         self.laws: dict[bytes, tuple | None] = {}
         #: The law tried first: ``(law, nA)`` of the last active set DAQP returned.
         self.law: tuple | None = None
@@ -240,7 +240,7 @@ class _ReducedQP:
             self._learn(np.zeros(0, dtype=np.int64))    # the unconstrained optimum, near 0
         else:
             # Σ1: x̂ = x, the "QP" is the membership test A_Ŝ x ≤ b_Ŝ (law Q = E, no λ)
-            self.law = (np.ascontiguousarray(np.hstack([self.E, np.zeros((nx, 1))])), 0)
+            self.law = self._pack(self.E, np.zeros(nx), np.zeros((0, nx)), np.zeros(0))
 
     def _learn(self, active: np.ndarray) -> None:
         """Make the KKT law of ``active`` (rows of Ŝ) the one tried first (if well posed)."""
@@ -270,17 +270,29 @@ class _ReducedQP:
         else:
             Lam, lam0 = np.zeros((0, self.E.shape[1])), np.zeros(0)
             Xi, xi0 = -HiF, np.zeros(self.nxi)
-        Q, q = self.E + self.N @ Xi, self.N @ xi0
-        law = np.vstack([np.hstack([Q, q[:, None]]), np.hstack([Lam, lam0[:, None]])])
+        return self._pack(self.E + self.N @ Xi, self.N @ xi0, Lam, lam0)
+
+    def _pack(self, Q, q, Lam, lam0):
+        """The law's rows for :func:`._kernels.qp_law_step`: every output affine in [x; 1].
+
+        ``A_Ŝ x̂ − b_Ŝ = (A_Ŝ Q) x + (A_Ŝ q − b_Ŝ)`` is the residual of the returned split
+        itself (the same affine map, one product with [x; 1] per facet instead of one with x̂).
+        """
+        Qq = np.hstack([Q, q[:, None]])
+        W = Qq.T @ self.P @ Qq
+        law = np.vstack([Qq, self.Ku @ Qq, np.hstack([Lam, lam0[:, None]]),
+                         self.Ab @ Qq - np.hstack([np.zeros_like(self.Ab[:, :Q.shape[1]]),
+                                                   self.bb[:, None]]),
+                         0.5 * (W + W.T)])
         if not np.all(np.isfinite(law)):
             return None
-        return np.ascontiguousarray(law), nA
+        return np.ascontiguousarray(law.T), len(lam0)    # the kernel runs down the columns
 
     def fast(self, x: np.ndarray, d: np.ndarray):
         """The compiled step on the current law: ``(status, x̂, u, V̂)`` (see ``_kernels``)."""
         law, nA = self.law
-        xh, u = np.empty(self.E.shape[0]), np.empty(self.nu)
-        st, _, _, v = _kernels().qp_law_step(law, nA, self.SAb, self.PK, x, d, SIMPLEX_TOL,
+        xh, u = np.empty(self.nh), np.empty(self.nu)
+        st, _, _, v = _kernels().qp_law_step(law, self.nh, self.nu, nA, x, d, SIMPLEX_TOL,
                                              self.tol, DUAL_TOL, xh, u)
         return st, xh, u, v
 
@@ -623,15 +635,17 @@ class InterpolatingController:
         self._SA = np.asarray(S.A, dtype=float)
         self.set_tol = max(TYPE1_SET_TOL, design.top.eps)
         self._Sb_tol = np.asarray(S.b, dtype=float) + self.set_tol
-        # the same data for the compiled step: [M_1; …; M_L], [A_Ŝ | −(b_Ŝ + tol)], Πu K̂
-        self._Mc = np.ascontiguousarray(self._M, dtype=float)
-        self._SAb_tol = np.ascontiguousarray(np.hstack([self._SA, -self._Sb_tol[:, None]]))
-        self._Ku_top = np.ascontiguousarray(top.Pi_u_Khat, dtype=float)
+        # the same data for the compiled step, transposed (its loops run down the columns):
+        # [M_1; …; M_L]ᵀ, [A_Ŝ | −(b_Ŝ + tol)]ᵀ, (Πu K̂)ᵀ
+        self._MT = np.ascontiguousarray(self._M.T, dtype=float)
+        self._SAbT_tol = np.ascontiguousarray(np.hstack([self._SA, -self._Sb_tol[:, None]]).T)
+        self._KuT_top = np.ascontiguousarray(np.asarray(top.Pi_u_Khat, dtype=float).T)
         self._m = float(m)
         self._xshape = (nx,)
-        self._Nhat_of = [lv.ext.m * nx for lv in design.levels]
-        self._nu = self._Ku_top.shape[0]
+        self._level_data = [(lv.n, float(lv.gamma)) for lv in design.levels]
+        self._nu = self._KuT_top.shape[1]
         self._k = _kernels()
+        self._k.warm_up()       # compiled (or loaded from numba's cache) now, not at a step
         #: The compiled step after the first (False: the interpreted step, same checks).
         self.compiled = True
         # the bounding boxes of the sets used on-line (2·nx LPs each), now rather than at the
@@ -752,6 +766,15 @@ class InterpolatingController:
                 and all(map(math.isfinite, x.tolist())):
             return x
         return as_vector(x, name, nx)
+
+    def _simplex_ok(self, d) -> bool:
+        """Whether ``d`` is a float64 array in the unit simplex (no error: the interpreted
+        path decides about anything else, in its order of checks)."""
+        if type(d) is np.ndarray and d.dtype == _F64 and d.shape == (self._L,):
+            lst = d.tolist()
+            return min(lst) >= -SIMPLEX_TOL and max(lst) <= 1.0 + SIMPLEX_TOL \
+                and abs(sum(lst) - 1.0) <= SIMPLEX_TOL * max(1, self._L)
+        return False
 
     def _check_delta(self, d) -> np.ndarray:
         """δ(k−1) in the unit simplex of R^L (fast path; NaN/inf fail the comparisons)."""
@@ -897,14 +920,22 @@ class InterpolatingController:
             raise NotInitializedError("call reset(x0) before step()")
         t_start = time.perf_counter()
         # the compiled step takes contiguous float64 arrays (anything else: interpreted path)
-        if self.compiled and delta is None and self._started and type(x) is np.ndarray \
+        if self.compiled and self._started and type(x) is np.ndarray \
                 and x.dtype == _F64 and x.shape == self._xshape and x.flags.c_contiguous:
-            u = self._fast_step(x, delta_prev)
+            if delta is None:
+                u = self._fast_step(x, delta_prev)
+            elif delta_prev is None and self._simplex_ok(delta):
+                # the Controller form: δ(k) is kept, the δ(k) of the last step is δ(k−1)
+                u = self._fast_step(x, self._delta_kept)
+                if u is not None:
+                    self._delta_kept = delta
+            else:
+                u = None
             if u is not None:
                 self._x_prev, self._u_prev = x, u
-                lev = self.design.levels[self.level]
+                n, gamma = self._level_data[self.level]
                 self._last = (self.k, u, self.mode, True, time.perf_counter() - t_start,
-                              lev.gamma, (), {"level": lev.n, "xhat": self.xhat})
+                              gamma, (), {"level": n, "xhat": self.xhat})
                 self.k += 1
                 return u
         x = self._check_x(x, "x")
@@ -959,8 +990,8 @@ class InterpolatingController:
             return None
         if self.mode == "type1":
             xh, u = np.empty(self._Nhat), np.empty(self._nu)
-            st, _ = self._k.type1_step(self._Mc, self._SAb_tol, self._Ku_top, self.xhat, x, d,
-                                       self._m, SIMPLEX_TOL, xh, u)
+            st, _ = self._k.type1_step(self._MT, self._SAbT_tol, self._KuT_top, self.xhat, x,
+                                       d, self._m, SIMPLEX_TOL, xh, u)
             if st:
                 return None
             self.xhat = xh
@@ -970,8 +1001,8 @@ class InterpolatingController:
         if not qp.use_laws:
             return None
         law, nA = qp.law
-        xh, u = np.empty(self._Nhat_of[level]), np.empty(self._nu)
-        st, _, _, v = self._k.qp_law_step(law, nA, qp.SAb, qp.PK, x, d, SIMPLEX_TOL, qp.tol,
+        xh, u = np.empty(qp.nh), np.empty(qp.nu)
+        st, _, _, v = self._k.qp_law_step(law, qp.nh, qp.nu, nA, x, d, SIMPLEX_TOL, qp.tol,
                                           DUAL_TOL, xh, u)
         if st:
             return None
@@ -1032,7 +1063,7 @@ class InterpolatingController:
                 # direct drop to Σ1 (the best controller): Lemma 4.6's proof holds verbatim for
                 # any n < r with γ̂n ≤ γ̂r and V̂n ≤ V̂r; for Σ1 the "QP" is a membership test
                 best = self.design.levels[0]
-                xh1, ok1 = best.qp.solve(x)
+                xh1, ok1 = (None, False) if best.outside_box(x) else best.qp.solve(x)
                 if ok1:
                     v1, v_cur = self._storage_of(best, xh1), self._storage_now(cur)
                     if v1 <= v_cur * (1.0 + DROP_RTOL):
