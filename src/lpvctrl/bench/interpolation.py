@@ -4,7 +4,10 @@ Per-step medians of Type1 / Type2 / Type3 along the documented closed-loop traje
 example, against a baseline measured in the same run: the QP (4.21) written in cvxpy and
 rebuilt (and solved with its default QP solver) at every step. Targets: Type1 ≤ 10 µs; Type2/3
 ≤ 50 µs and ≥ 50× faster than the baseline. The thesis's MATLAB times (AMD 4000+) are quoted in
-the notes as reference.
+the notes as reference. Each law replays its own closed loop 5 times (2 in quick mode); the
+notes give the p99 of the wall time and the median CPU time (``time.process_time``) of the same
+steps. The timed call is ``ic.step`` alone: the step's ``StepRecord`` (``ic.last``) is built
+when read, which this loop does not do (``lpvctrl.sim.simulate`` does, every step).
 """
 
 from __future__ import annotations
@@ -46,17 +49,26 @@ def _study(case: str, quick: bool):
     return _CACHE[key]
 
 
-def _per_step_times(ic, xs, deltas, repeat: int) -> list[float]:
-    ts = []
+def _per_step_times(ic, xs, deltas, repeat: int) -> tuple[list[float], list[float]]:
+    """Wall (perf_counter) and CPU (process_time) time of every step of ``repeat`` replays."""
+    ts, cs = [], []
+    wall, cpu = time.perf_counter, time.process_time
     for _ in range(repeat):
         ic.reset(xs[0])
         dprev = None
         for k in range(len(xs) - 1):
-            t0 = time.perf_counter()
+            c0 = cpu()
+            t0 = wall()
             ic.step(xs[k], dprev)
-            ts.append(time.perf_counter() - t0)
+            t1 = wall()
+            cs.append(cpu() - c0)
+            ts.append(t1 - t0)
             dprev = deltas[k]
-    return ts
+    return ts, cs
+
+
+def _p99(ts: list[float]) -> float:
+    return sorted(ts)[min(len(ts) - 1, int(0.99 * len(ts)))]
 
 
 def _bench_case(case: str, quick: bool) -> list[dict]:
@@ -85,13 +97,13 @@ def _bench_case(case: str, quick: bool) -> list[dict]:
     for mode, target_abs, th in zip(("type1", "type2", "type3"), (10e-6, 50e-6, 50e-6),
                                     THESIS_TIMES[case], strict=True):
         ic = InterpolatingController(design=st.design, mode=mode)
-        ts = _per_step_times(ic, *trajectory(mode), repeat=2 if quick else 5)
+        ts, cs = _per_step_times(ic, *trajectory(mode), repeat=2 if quick else 5)
         med = statistics.median(ts)
         ratio = base_med / med
         ok = med <= target_abs and (mode == "type1" or ratio >= 50)
         out.append(dict(
             name=f"interpolation_{mode}_step_{case}", median_s=med, baseline_median_s=base_med,
-            ratio=ratio,
+            ratio=ratio, p99_s=_p99(ts), cpu_median_s=statistics.median(cs), cpu_p99_s=_p99(cs),
             target=f"<= {target_abs * 1e6:.0f} us" + ("" if mode == "type1" else ", >= 50x"),
             met=bool(ok),
             note=(f"m={st.m}, Shat facets={st.design.top.S_hat.n_constraints}; baseline = cvxpy "
@@ -106,7 +118,8 @@ def _summary_row(case: str, name: str, quick: bool) -> dict:
     r = dict(rows[1])
     r["name"] = name
     r["rows"] = rows
-    r["note"] = "; ".join(f"{x['name']}: {x['median_s'] * 1e6:.1f} us ({x['ratio']:.0f}x)"
+    r["note"] = "; ".join(f"{x['name']}: {x['median_s'] * 1e6:.1f} us ({x['ratio']:.0f}x, "
+                          f"p99 {x['p99_s'] * 1e6:.0f} us, CPU {x['cpu_median_s'] * 1e6:.1f} us)"
                           for x in rows) + "; " + rows[1]["note"]
     return r
 
