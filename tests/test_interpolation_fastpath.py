@@ -232,3 +232,19 @@ def test_controller_contract_form_takes_the_compiled_path(plant, design, vertice
     assert calls["n"] >= 25
     with pytest.raises(ArgumentError, match="not in the unit simplex"):
         fast.step(x, delta=np.array([0.7, 0.7]))
+
+
+def test_degenerate_active_sets_get_no_law(design):
+    """Dependent rows (repeated, or more than the QP's variables) have no unique multipliers:
+    no law, DAQP keeps deciding; a well-posed set's law holds its rows with equality."""
+    qp = design.top.qp
+    r = int(np.argmax(np.linalg.norm(qp.G, axis=1)))
+    assert qp._law_of(np.array([r, r])) is None
+    assert qp._law_of(np.arange(qp.nxi + 1)) is None
+    flat = int(np.argmin(np.linalg.norm(qp.G, axis=1)))   # a row of Πx x̂ alone: G_r = 0
+    if np.linalg.norm(qp.G[flat]) < 1e-12:
+        assert qp._law_of(np.array([flat])) is None
+    law, nA = qp._law_of(np.array([r]))
+    assert nA == 1
+    rows = law.T[qp.nh + qp.nu + nA:qp.nh + qp.nu + nA + len(qp.bb)]
+    np.testing.assert_allclose(rows[r], 0.0, atol=1e-12)     # A_r x̂(x) − b_r ≡ 0

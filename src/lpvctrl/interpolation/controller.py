@@ -100,6 +100,8 @@ CHECK_TOL = 1e-11
 DUAL_TOL = 1e-9
 #: Active sets whose KKT matrix ``G_A H⁻¹ G_Aᵀ`` has a larger condition number get no law.
 LAW_COND_MAX = 1e10
+#: The active rows of a law must hold with equality to this (relative to max b_Ŝ) for all x.
+LAW_EQ_TOL = 1e-10
 #: Laws kept per level (cleared when full; a closed loop visits a handful of active sets).
 MAX_LAWS = 256
 #: Simplex tolerance of δ (that of lpvctrl._validation.check_simplex).
@@ -270,7 +272,15 @@ class _ReducedQP:
         else:
             Lam, lam0 = np.zeros((0, self.E.shape[1])), np.zeros(0)
             Xi, xi0 = -HiF, np.zeros(self.nxi)
-        return self._pack(self.E + self.N @ Xi, self.N @ xi0, Lam, lam0)
+        Q, q = self.E + self.N @ Xi, self.N @ xi0
+        if nA:
+            # complementarity for every x: the active rows must hold with equality as affine
+            # maps of x (stationarity holds by construction, feasibility and λ ≥ 0 are tested
+            # at each state) — a law solved inaccurately is refused here
+            res = np.hstack([self.Ab[active] @ Q, (self.Ab[active] @ q - self.bb[active])[:, None]])
+            if not float(np.max(np.abs(res))) <= LAW_EQ_TOL * max(1.0, float(np.max(self.bb))):
+                return None
+        return self._pack(Q, q, Lam, lam0)
 
     def _pack(self, Q, q, Lam, lam0):
         """The law's rows for :func:`._kernels.qp_law_step`: every output affine in [x; 1].
