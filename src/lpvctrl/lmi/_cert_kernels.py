@@ -168,6 +168,13 @@ def _factor_shifted(H, n, floor, u, A):
 
 
 @njit(cache=True, nogil=True)
+def _proven(M, off, n, floor, u, sym_tol, H, A):
+    """The proof of :func:`certify_blocks` for one block ``M[off:off + n²]`` (``1 ≤ n ≤
+    MAX_BLOCK``), with the caller's work arrays ``H``, ``A`` (≥ n × n)."""
+    return _scaled(M, off, n, sym_tol, H) == 0 and _factor_shifted(H, n, floor, u, A)
+
+
+@njit(cache=True, nogil=True)
 def first_proven_step(data, E, offs, sizes, t_star, base, steps, floor, u, sym_tol):
     """Index of the first ``step`` at which every block ``data + (t* + step·base)·E`` is proven
     (the proof of :func:`certify_blocks`), −1 if none: the ladder of ``core.exact_bound`` in
@@ -282,6 +289,9 @@ def affine_minima(data, offs, sizes, ediag, eoffs, floor, u, sym_tol, rel_tol):
     p = np.empty(nmax)
     idx = np.empty(nmax, dtype=np.int64)
     rest = np.empty(nmax, dtype=np.int64)
+    # work of the proofs below (the proof of certify_blocks, without its per-call arrays)
+    PH = np.empty((nmax, nmax))
+    PA = np.empty((nmax, nmax))
     for k in range(J):
         n = sizes[k]
         off = offs[k]
@@ -316,9 +326,7 @@ def affine_minima(data, offs, sizes, ediag, eoffs, floor, u, sym_tol, rel_tol):
             for j in range(n):
                 S0[i, j] = 0.5 * data[off + i * n + j] + 0.5 * data[off + j * n + i]
         if ni == 0:
-            proven, _, _ = certify_blocks(data[off:off + n * n], np.zeros(1, dtype=np.int64),
-                                          sizes[k:k + 1], floor, u, sym_tol, False)
-            if proven[0]:
+            if n <= MAX_BLOCK and _proven(data, off, n, floor, u, sym_tol, PH, PA):
                 t[k] = -np.inf
             else:
                 status[k] = AFFINE_UNPROVEN
@@ -327,10 +335,7 @@ def affine_minima(data, offs, sizes, ediag, eoffs, floor, u, sym_tol, rel_tol):
             for a in range(nr):
                 for b in range(nr):
                     N[a * nr + b] = S0[rest[a], rest[b]]
-            proven, _, _ = certify_blocks(N[:nr * nr], np.zeros(1, dtype=np.int64),
-                                          np.full(1, nr, dtype=np.int64), floor, u, sym_tol,
-                                          False)
-            if not proven[0]:
+            if not (nr <= MAX_BLOCK and _proven(N, 0, nr, floor, u, sym_tol, PH, PA)):
                 status[k] = AFFINE_UNPROVEN
                 continue
             # factor of the Jacobi-scaled N (unit diagonal): H = D^{-1/2} N D^{-1/2}

@@ -861,6 +861,27 @@ def _exact_bound_diagonal(build, floor: float, strict, coefficient) -> Bound | N
     ediag = np.zeros(int(starts[-1]))
     for i, e in zip(varying, given, strict=True):
         ediag[starts[i]:starts[i + 1]] = e
+    # E as a flat vector: e on the diagonal positions of each block, exact zeros elsewhere, so
+    # data + t·E is entry by entry the reference's M0 + t·diag(e)
+    E = np.zeros(data.size)
+    for i, e in zip(varying, given, strict=True):
+        o, n = int(offs[i]), int(sizes[i])
+        E[o:o + n * n:n + 1] = e
+    return _exact_bound_packed(names, data, offs, sizes, ediag, E,
+                               np.asarray(varying, dtype=np.int64), floor, tuple(strict))
+
+
+def _exact_bound_packed(names: Sequence[str], data: np.ndarray, offs: np.ndarray,
+                        sizes: np.ndarray, ediag: np.ndarray, E: np.ndarray,
+                        varying: np.ndarray, floor: float, strict: tuple) -> Bound | None:
+    """The steps of :func:`_exact_bound_diagonal` on matrices already packed (:func:`_pack`).
+
+    ``data`` holds the LMIs at ``t = 0`` (non-empty blocks), ``ediag`` the concatenated
+    diagonals of the coefficient (zeros for the ``t``-free blocks), ``E`` the same coefficient
+    on the diagonal positions of the packed layout (exact zeros elsewhere) and ``varying`` the
+    indices of the blocks that depend on ``t``. A caller whose layout and coefficient do not
+    change between calls (the piecewise MPC's on-line certificate) builds them once.
+    """
     ck = _ck()
     t, status = _affine_packed(data, offs, sizes, None, ediag)
     bad = np.flatnonzero(status == ck.AFFINE_NONFINITE)
@@ -869,13 +890,8 @@ def _exact_bound_diagonal(build, floor: float, strict, coefficient) -> Bound | N
     if np.any(status != ck.AFFINE_OK):
         return None
     t_star = max(floor, float(t.max()))
-    # E as a flat vector: e on the diagonal positions of each block, exact zeros elsewhere, so
-    # data + t·E is entry by entry the reference's M0 + t·diag(e); the t-free blocks are
-    # proven already (t* = −inf), each step proves the others (as the two-build path)
-    E = np.zeros(data.size)
-    for i, e in zip(varying, given, strict=True):
-        o, n = int(offs[i]), int(sizes[i])
-        E[o:o + n * n:n + 1] = e
+    # the t-free blocks are proven already (t* = −inf), each step proves the others (as the
+    # two-build path)
     v_offs, v_sizes = offs[varying], sizes[varying]
     base = max(abs(t_star), np.finfo(float).tiny)
     first = ck.first_proven_step(data, E, v_offs, v_sizes, t_star, base, _STEPS, CERT_FLOOR,

@@ -332,3 +332,157 @@ def piecewise_output_blocks(A, B, G, Qi, Y, c, y_max: float, inv_s2, Bp=None, Cq
     n_p = Bp.shape[1]
     return [[first], [Cq @ G + Dqu @ Y, T],
             [succ, np.zeros((ny, n_p)), inv_s2 * np.eye(ny) - c @ Bp @ T @ Bp.T @ c.T]]
+
+
+# ---------------------------------------------------------------------------------------
+# Batched numeric twins of the piecewise builders, for the on-line certificate.
+#
+# The certificate of :class:`lpvctrl.mpc.piecewise.PiecewiseMPC` evaluates one (3.31c) LMI per
+# pair of S and vertex of Ω_j (26 on the vehicle case) and one (3.42) per pair; one numpy call
+# per block of each costs more than the arithmetic. These functions take *stacks*: every
+# argument carries a leading axis of length N (one entry per LMI; shared data such as ``L1``,
+# ``Rh``, ``Bp``, ``Cq``, ``Dqu`` is 2-D and broadcast), and return the N assembled symmetric
+# matrices at once, with the entries of ``sym_block_np`` of the one-at-a-time builders above:
+# a diagonal-block entry is ``0.5 b_ij + 0.5 b_ji``, an off-diagonal one ``b_ij``, a zero block
+# exact zeros. The only difference is the order of the additions inside the small matrix
+# products (numpy's stacked ``matmul``), a few units of round-off (the tests hold them to
+# 1e-13 relative). Diagonal multipliers (``Λ_ij``, ``T̃_ij``) are passed as the (N, n_p) stack
+# of their diagonals (``multiplier_blocks`` expanded), so ``Bp Λ`` is the column scaling
+# ``Bp·λ`` (the same numbers: the other terms of each sum are exact zeros).
+
+def _bt(M: np.ndarray) -> np.ndarray:
+    """The transpose of every matrix of a stack ``(…, r, c)``."""
+    return np.swapaxes(M, -1, -2)
+
+
+def _assemble_stack(rows: list[list], sizes: list[int], N: int,
+                    out: np.ndarray | None = None) -> np.ndarray:
+    """The (N, n, n) symmetric matrices whose lower block triangle is ``rows``.
+
+    ``rows[i][j]`` (``j ≤ i``) is an (N, r_i, c_j) stack, or ``None`` (a zero block); on a
+    diagonal block also a scalar stack ``(N,)`` standing for ``s·I`` or a stack ``(N, r_i)``
+    of diagonals standing for ``diag(d)``. ``out`` (an (N, n, n) array, e.g. a
+    view into the packed certificate data) receives the result. The arithmetic is that of
+    :func:`lpvctrl.lmi.core._sym_block_np`: the diagonal blocks are written as ``0.5 b`` and the
+    whole matrix added to its transpose once.
+    """
+    offs = [0]
+    for r in sizes:
+        offs.append(offs[-1] + int(r))
+    n = offs[-1]
+    if out is None:
+        out = np.zeros((N, n, n))
+    else:
+        out[...] = 0.0
+    # the diagonal of the whole stack as an (N, n) view: s·I and diag(d) blocks go there
+    diag = np.einsum("kii->ki", out)
+    for i, row in enumerate(rows):
+        oi, ri = offs[i], sizes[i]
+        for j in range(i + 1):
+            b = row[j]
+            if b is None:
+                continue
+            oj, cj = offs[j], sizes[j]
+            if i == j:
+                if b.ndim == 1:     # s·I: only the diagonal (0.5 s + 0.5 s = s exactly)
+                    diag[:, oi:oi + ri] = 0.5 * b[:, None]
+                elif b.ndim == 2:   # diag(d)
+                    diag[:, oi:oi + ri] = 0.5 * b
+                else:
+                    out[:, oi:oi + ri, oi:oi + ri] = 0.5 * b
+            else:
+                out[:, oi:oi + ri, oj:oj + cj] = b
+    np.add(out, _bt(out), out=out)   # numpy buffers the overlapping operands
+    return out
+
+
+def relaxed_inverse_stack(G: np.ndarray, Qi: np.ndarray) -> np.ndarray:
+    """:func:`relaxed_inverse_block` of stacks: ``G + Gᵀ − Q_i`` (3.41) per entry."""
+    return G + _bt(G) - Qi
+
+
+def piecewise_vertex_lmis(A, B, G, Qi, Qj, Y, g, L1, Rh, Bp=None, Cq=None, Dqu=None,
+                          lam=None, out=None) -> np.ndarray:
+    """(3.31c) for N vertex LMIs at once: the matrices of :func:`piecewise_vertex_blocks`.
+
+    Parameters
+    ----------
+    A, B : (N, nx, nx), (N, nx, nu) arrays
+        The vertex ``[A, B]`` of ``Ω_j`` of each LMI.
+    G, Qi, Qj, Y : (N, ·, ·) arrays
+        ``G_j``, ``Q_i``, ``Q_j`` and ``Y_ij`` of the pair of each LMI.
+    g : float
+        γ (the ``γI`` blocks).
+    L1, Rh : 2-D arrays
+        The factors of ``Q1`` (possibly without rows) and ``R``.
+    Bp, Cq, Dqu : 2-D arrays, optional
+        The uncertainty channels (with ``lam``).
+    lam : (N, n_p) array, optional
+        The diagonal of ``Λ_ij`` of each LMI.
+    out : (N, n, n) array, optional
+        Receives the result.
+
+    Returns
+    -------
+    (N, n, n) ndarray
+        ``sym_block_np(piecewise_vertex_blocks(A[k], …))`` for every ``k``.
+    """
+    N, nx, nu = B.shape
+    nL1 = L1.shape[0]
+    gs = np.full(N, float(g))
+    rows = [[relaxed_inverse_stack(G, Qi)], [Rh @ Y, gs]]
+    sizes = [nx, nu]
+    if nL1:
+        rows.append([L1 @ G, None, gs])
+        sizes.append(nL1)
+    last = Qj
+    if lam is not None:
+        n_p = Bp.shape[1]
+        rows.append([Cq @ G + Dqu @ Y] + [None] * (len(sizes) - 1) + [lam])
+        sizes.append(n_p)
+        # Bp Λ Bpᵀ with Λ diagonal: (Bp·λ) Bpᵀ, the operation order of Bp @ Lam @ Bp.T
+        last = Qj - (Bp * lam[:, None, :]) @ Bp.T
+    rows.append([A @ G + B @ Y] + [None] * (len(sizes) - 1) + [last])
+    sizes.append(nx)
+    return _assemble_stack(rows, sizes, N, out)
+
+
+def piecewise_input_lmis_euclidean(G, Qi, Y, u2, out=None) -> np.ndarray:
+    """(3.42) for N pairs at once: the matrices of :func:`piecewise_input_blocks_euclidean`
+    (stacks ``G``, ``Qi``, ``Y`` of the pairs, the scalar ``u2 = u²max``)."""
+    N, nu, nx = Y.shape
+    return _assemble_stack([[relaxed_inverse_stack(G, Qi)], [Y, np.full(N, float(u2))]],
+                           [nx, nu], N, out)
+
+
+def piecewise_input_lmis_componentwise(G, Qi, Y, X, out=None) -> np.ndarray:
+    """(3.42) componentwise for N pairs at once: the matrices of
+    :func:`piecewise_input_blocks_componentwise` (stacks ``G``, ``Qi``, ``Y``, ``X``)."""
+    N, nu, nx = Y.shape
+    return _assemble_stack([[X], [_bt(Y), relaxed_inverse_stack(G, Qi)]], [nu, nx], N, out)
+
+
+def piecewise_output_lmis(A, B, G, Qi, Y, c, y2, inv_s2, Bp=None, Cq=None, Dqu=None,
+                          t=None, out=None) -> np.ndarray:
+    """Corrected (3.43) for N LMIs at once: the matrices of :func:`piecewise_output_blocks`.
+
+    ``A, B, G, Qi, Y`` are stacks as in :func:`piecewise_vertex_lmis`, ``c`` the (N, ny, nx)
+    stack of output rows, ``y2`` the (N,) stack of ``y²max`` (the square of the bound, as the
+    builder forms it), ``inv_s2`` the scalar σ and ``t`` the (N, n_p) diagonals of ``T̃_ij``
+    (with uncertainty).
+    """
+    N, nx, nu = B.shape
+    ny = c.shape[1]
+    first = y2[:, None, None] * relaxed_inverse_stack(G, Qi)
+    succ = c @ (A @ G + B @ Y)
+    sig = np.full(N, float(inv_s2))
+    if t is None:
+        return _assemble_stack([[first], [succ, sig]], [nx, ny], N, out)
+    n_p = Bp.shape[1]
+    cBp = c @ Bp
+    # σI − c Bp T̃ Bpᵀ cᵀ in the operation order of the builder: (((c Bp) T̃) Bpᵀ) cᵀ
+    tail = -(((cBp * t[:, None, :]) @ Bp.T) @ _bt(c))
+    idx = np.arange(ny)
+    tail[:, idx, idx] += sig[:, None]
+    return _assemble_stack([[first], [Cq @ G + Dqu @ Y, t], [succ, None, tail]],
+                           [nx, n_p, ny], N, out)

@@ -111,6 +111,7 @@ from ..errors import (
 )
 from ..lmi.core import (
     Certificate,
+    _exact_bound_packed,
     _sym_block_np_many,
     certify,
     diagonal_coefficient,
@@ -171,6 +172,116 @@ __all__ = [
     "count_lmis",
     "psd_factor",
 ]
+
+
+def _diag_stack(d: np.ndarray, out: np.ndarray) -> None:
+    """``out[k] = diag(d[k])`` for a stack ``d`` of diagonals (zeros off the diagonal)."""
+    out[...] = 0.0
+    idx = np.arange(d.shape[1])
+    out[:, idx, idx] = d
+
+
+class _CertLayout:
+    """The packed layout of a :class:`PiecewiseMPC` certificate, built once per problem.
+
+    The matrices are grouped by constraint family, each family one contiguous run of blocks
+    of one size in the flat vector (row-major, :func:`lpvctrl.lmi.core._pack`): (3.31b),
+    ``Q_i ≻ 0``, ``Λ_ij ≻ 0``, (3.31c), (3.42), its diagonal bound, ``T̃_ij ≻ 0``, (3.43). It
+    holds the index arrays that gather the per-pair / per-vertex data of each family, the
+    stacked corner models, and the coefficient of γ̂ in this layout.
+
+    Parameters
+    ----------
+    mpc : PiecewiseMPC
+        The problem.
+    ref : dict
+        Its :meth:`PiecewiseMPC._numeric_lmis` at some point (names, order and sizes).
+    coef : dict
+        The coefficient of γ̂ (:meth:`PiecewiseMPC._gamma_coefficient`).
+    """
+
+    def __init__(self, mpc: PiecewiseMPC, ref: dict, coef: dict):
+        part, sys_ = mpc.sys.partition, mpc.sys
+        S = mpc.S
+        self.pair_i = np.array([i for i, _ in S], dtype=np.int64)
+        self.pair_j = np.array([j for _, j in S], dtype=np.int64)
+        groups: dict[str, list[str]] = {"3.31b": ["3.31b"],
+                                        "Q": [f"Q{i}>0" for i in range(sys_.n_cells)]}
+        if mpc._has_unc:
+            groups["Lam"] = [f"Lam{i}{j}>0" for (i, j) in S]
+        v_pair, v_corner, vnames = [], [], []
+        for p, (i, j) in enumerate(S):
+            for v, c in enumerate(part.cells[j].corner_ids):
+                v_pair.append(p)
+                v_corner.append(c)
+                vnames.append(f"3.31c[{i},{j}]v{v}")
+        groups["3.31c"] = vnames
+        self.v_pair = np.array(v_pair, dtype=np.int64)
+        self.A_v = np.array([sys_.A_corner[c] for c in v_corner], dtype=float)
+        self.B_v = np.array([sys_.B_corner[c] for c in v_corner], dtype=float)
+        groups["3.42"] = [f"3.42[{i},{j}]" for (i, j) in S]
+        if np.ndim(mpc.u_max):
+            groups["3.42diag"] = [f"3.42diag[{i},{j}]" for (i, j) in S]
+        if mpc.y_max is not None:
+            rows = mpc._output_rows()
+            self.t_keys = [(i, j, r) for (i, j) in S for r in range(len(rows))]
+            if mpc._has_unc:
+                groups["T"] = [f"T{i}{j}_{r}>0" for (i, j, r) in self.t_keys]
+            o_pair, o_t, o_corner, c_o, y2_o, onames = [], [], [], [], [], []
+            for p, (i, j) in enumerate(S):
+                for r, (Cr, yb) in enumerate(rows):
+                    for v, c in enumerate(part.cells[j].corner_ids):
+                        o_pair.append(p)
+                        o_t.append(p * len(rows) + r)
+                        o_corner.append(c)
+                        c_o.append(Cr)
+                        y2_o.append(yb ** 2)   # the builder's y_max ** 2
+                        onames.append(f"3.43[{i},{j}]r{r}v{v}")
+            groups["3.43"] = onames
+            self.o_pair = np.array(o_pair, dtype=np.int64)
+            self.o_t = np.array(o_t, dtype=np.int64)
+            self.A_o = np.array([sys_.A_corner[c] for c in o_corner], dtype=float)
+            self.B_o = np.array([sys_.B_corner[c] for c in o_corner], dtype=float)
+            self.c_o = np.array(c_o, dtype=float)
+            self.y2_o = np.array(y2_o, dtype=float)
+        names = [n for g in groups.values() for n in g]
+        if sorted(names) != sorted(ref):   # pragma: no cover - a family added without its twin
+            raise RuntimeError("the packed certificate layout does not match _lmi_family")
+        self.names = names
+        self.sizes = np.array([ref[n].shape[0] for n in names], dtype=np.int64)
+        self.offs = np.zeros(self.sizes.size, dtype=np.int64)
+        np.cumsum(self.sizes[:-1] ** 2, out=self.offs[1:])
+        self.total = int(np.sum(self.sizes ** 2))
+        self._slices = {}
+        k = 0
+        for g, members in groups.items():
+            n = int(self.sizes[k])
+            o = int(self.offs[k])
+            self._slices[g] = (o, len(members), n)
+            k += len(members)
+        where = {n: k for k, n in enumerate(names)}
+        self.varying = np.array([where[n] for n in coef], dtype=np.int64)
+        starts = np.concatenate([[0], np.cumsum(self.sizes)])
+        self.ediag = np.zeros(int(starts[-1]))
+        self.E = np.zeros(self.total)
+        for name, e in coef.items():
+            k = where[name]
+            n, o = int(self.sizes[k]), int(self.offs[k])
+            self.ediag[starts[k]:starts[k + 1]] = e
+            self.E[o:o + n * n:n + 1] = e
+        self._order = list(ref)   # the family order of _numeric_lmis
+        self.strict = mpc._strict_names()
+
+    def view(self, data: np.ndarray, group: str) -> np.ndarray:
+        """The (count, n, n) view of one family's blocks in the packed vector ``data``."""
+        o, cnt, n = self._slices[group]
+        return data[o:o + cnt * n * n].reshape(cnt, n, n)
+
+    def family_order(self, cert: Certificate) -> Certificate:
+        """``cert`` with its matrices in the order of :meth:`PiecewiseMPC._lmi_family`."""
+        m, p = cert.margins, cert.proven
+        return Certificate({n: m[n] for n in self._order}, {n: p[n] for n in self._order},
+                           cert.strict)
 
 
 def psd_factor(M: np.ndarray, name: str, strict: bool) -> np.ndarray:
@@ -627,6 +738,71 @@ class PiecewiseMPC:
                 self._numeric_lmis(x_hat, ell, 1.0, g=1.0, vals=zero))
         return cache[key]
 
+    def _cert_layout(self, x_hat, ell: int, vals: dict, coef: dict) -> _CertLayout:
+        """The packed layout of the on-line certificate (cached with the γ̂ coefficient)."""
+        cache = self.__dict__.setdefault("_cert_layouts", {})
+        key = self.lmi_names
+        if key not in cache:
+            cache[key] = _CertLayout(self, self._numeric_lmis(x_hat, ell, 1.0, vals=vals),
+                                     coef)
+        return cache[key]
+
+    def _packed_lmis(self, lay: _CertLayout, x_hat, ell: int, vals: dict, g: float,
+                     sb: float) -> np.ndarray:
+        """Every matrix of :meth:`_numeric_lmis` at γ̂ = ``g``, packed in the layout ``lay``.
+
+        The same LMIs from the same model data (the corner models, ``Bp, Cq, Dqu``, the weight
+        factors and the bounds) and the same variable values, evaluated by the batched twins
+        of the builders (:func:`lpvctrl.mpc.constraints.piecewise_vertex_lmis` and its
+        siblings): one stacked evaluation per constraint family instead of one small numpy
+        call per block. Each family is written straight into its slice of the packed vector
+        of :func:`lpvctrl.lmi.core._exact_bound_packed`.
+        """
+        unc = self.sys.uncertainty
+        data = np.empty(lay.total)
+        Qs = np.array(vals["Q"], dtype=float)
+        Gs = np.array(vals["G"], dtype=float)
+        Ys = np.array([vals["Y"][p] for p in self.S], dtype=float)
+        pi, pj = lay.pair_i, lay.pair_j
+        Gp, Qip = Gs[pj], Qs[pi]
+        sb2 = sb ** 2
+        u2 = (np.asarray(self.u_max) / sb) ** 2   # the parameter values solve() sets
+        x_col = np.asarray(x_hat, dtype=float).reshape(1, -1, 1)
+        cons._assemble_stack([[np.ones((1, 1, 1))], [x_col, Qs[ell][None]]],
+                             [1, self.nx], 1, lay.view(data, "3.31b"))
+        lay.view(data, "Q")[...] = Qs
+        lam = None
+        if self._has_unc:
+            lam = np.repeat(np.array([vals["lam"][p] for p in self.S], dtype=float),
+                            self._blocks, axis=1)
+            _diag_stack(lam, lay.view(data, "Lam"))
+        vp = lay.v_pair
+        cons.piecewise_vertex_lmis(
+            lay.A_v, lay.B_v, Gp[vp], Qip[vp], Qs[pj][vp], Ys[vp], g, self._L1, self._Rh,
+            *((unc.Bp, unc.Cq, unc.Dqu, lam[vp]) if lam is not None else ()),
+            out=lay.view(data, "3.31c"))
+        if np.ndim(self.u_max) == 0:
+            cons.piecewise_input_lmis_euclidean(Gp, Qip, Ys, u2, out=lay.view(data, "3.42"))
+        else:
+            Xs = np.array([vals["X"][p] for p in self.S], dtype=float)
+            cons.piecewise_input_lmis_componentwise(Gp, Qip, Ys, Xs,
+                                                    out=lay.view(data, "3.42"))
+            idx = np.arange(self.nu)
+            _diag_stack(u2[None, :] - Xs[:, idx, idx], lay.view(data, "3.42diag"))
+        if self.y_max is not None:
+            op = lay.o_pair
+            t = None
+            if self._has_unc:
+                tv = np.repeat(np.array([vals["t"][k] for k in lay.t_keys], dtype=float),
+                               self._blocks, axis=1)
+                _diag_stack(tv, lay.view(data, "T"))
+                t = tv[lay.o_t]
+            cons.piecewise_output_lmis(
+                lay.A_o, lay.B_o, Gp[op], Qip[op], Ys[op], lay.c_o, lay.y2_o, 1.0 / sb2,
+                *((unc.Bp, unc.Cq, unc.Dqu, t) if t is not None else ()),
+                out=lay.view(data, "3.43"))
+        return data
+
     def _strict_names(self) -> tuple[str, ...]:
         return tuple(n for n in self.lmi_names if n.endswith(">0"))
 
@@ -664,6 +840,21 @@ class PiecewiseMPC:
             vals = self._cvxpy_values()
         self._cert_gamma = None
         coef = self._gamma_coefficient(x_hat, ell, s, vals)
+        if coef is not None:
+            # the packed path: one batched build at γ̂ = 0, the layout and the coefficient of
+            # γ̂ cached (the steps and proofs of exact_bound with the coefficient given)
+            lay = self._cert_layout(x_hat, ell, vals, coef)
+            data = self._packed_lmis(lay, x_hat, ell, vals, 0.0, s if sb is None else sb)
+            try:
+                bound = _exact_bound_packed(lay.names, data, lay.offs, lay.sizes, lay.ediag,
+                                            lay.E, lay.varying, 0.0, lay.strict)
+            except np.linalg.LinAlgError:
+                bound = None
+            if bound is not None:
+                self._cert_gamma = bound.value
+                return lay.family_order(bound.certificate)
+            return certify(self._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb),
+                           strict=self._strict_names())
         try:
             # one build: the LMIs at γ̂ are build(0) + γ̂·diag(e) with e of _gamma_coefficient
             bound = exact_bound(lambda t: self._numeric_lmis(x_hat, ell, s, g=t, vals=vals,
