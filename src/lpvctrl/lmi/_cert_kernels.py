@@ -142,10 +142,14 @@ def _scaled(M, off, n, sym_tol, H):
             asym = max(asym, abs(M[off + i * n + j] - M[off + j * n + i]))
     if not asym / big <= sym_tol:
         return 3
+    # s_i = 1/√m_ii once per row (the same numbers as forming them per entry)
+    sv = np.empty(n)
     for i in range(n):
-        si = 1.0 / np.sqrt(M[off + i * n + i])
+        sv[i] = 1.0 / np.sqrt(M[off + i * n + i])
+    for i in range(n):
+        si = sv[i]
         for j in range(i + 1):
-            sj = 1.0 / np.sqrt(M[off + j * n + j])
+            sj = sv[j]
             h = (0.5 * M[off + i * n + j] + 0.5 * M[off + j * n + i]) * si * sj
             if not np.isfinite(h):
                 return 4
@@ -292,6 +296,8 @@ def affine_minima(data, offs, sizes, ediag, eoffs, floor, u, sym_tol, rel_tol):
     # work of the proofs below (the proof of certify_blocks, without its per-call arrays)
     PH = np.empty((nmax, nmax))
     PA = np.empty((nmax, nmax))
+    rd = np.empty(nmax)
+    ri = np.empty(nmax)
     for k in range(J):
         n = sizes[k]
         off = offs[k]
@@ -339,10 +345,14 @@ def affine_minima(data, offs, sizes, ediag, eoffs, floor, u, sym_tol, rel_tol):
                 status[k] = AFFINE_UNPROVEN
                 continue
             # factor of the Jacobi-scaled N (unit diagonal): H = D^{-1/2} N D^{-1/2}
+            # (1/√n_aa and √n_aa formed once per row: the same numbers as per entry)
             for a in range(nr):
-                sa = 1.0 / np.sqrt(S0[rest[a], rest[a]])
+                rd[a] = np.sqrt(S0[rest[a], rest[a]])
+                ri[a] = 1.0 / rd[a]
+            for a in range(nr):
+                sa = ri[a]
                 for b in range(a + 1):
-                    sb = 1.0 / np.sqrt(S0[rest[b], rest[b]])
+                    sb = ri[b]
                     H[a, b] = S0[rest[a], rest[b]] * sa * sb
             if not _cholesky_ok(H, nr):
                 status[k] = AFFINE_NO_FACTOR
@@ -350,7 +360,7 @@ def affine_minima(data, offs, sizes, ediag, eoffs, floor, u, sym_tol, rel_tol):
             # Z = L⁻¹ D^{-1/2} Wᵀ (forward substitution, one column per row of I)
             for c in range(ni):
                 for a in range(nr):
-                    s = S0[idx[c], rest[a]] / np.sqrt(S0[rest[a], rest[a]])
+                    s = S0[idx[c], rest[a]] / rd[a]
                     for b in range(a):
                         s -= H[a, b] * Z[b, c]
                     Z[a, c] = s / H[a, a]
@@ -366,9 +376,11 @@ def affine_minima(data, offs, sizes, ediag, eoffs, floor, u, sym_tol, rel_tol):
                     S[c, c2] = -S0[idx[c], idx[c2]]
         # −(E_I^{-1/2} S E_I^{-1/2}): λmax(S) = −λmin(−S)
         for c in range(ni):
-            rc = 1.0 / np.sqrt(ediag[eo + idx[c]])
+            ri[c] = 1.0 / np.sqrt(ediag[eo + idx[c]])
+        for c in range(ni):
+            rc = ri[c]
             for c2 in range(c + 1):
-                r2 = 1.0 / np.sqrt(ediag[eo + idx[c2]])
+                r2 = ri[c2]
                 w = -(S[c, c2] * rc * r2)
                 H[c, c2] = w
                 H[c2, c] = w
