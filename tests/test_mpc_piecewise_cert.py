@@ -287,3 +287,28 @@ def test_vehicle_packed_certificate_agrees():
     cert = mpc.certify_current(x / s, 2, s, vals=vals, sb=sb)
     assert cert.ok and cert.proven == ref.certificate.proven
     assert abs(mpc._cert_gamma - ref.value) <= 1e-12 * ref.value
+
+
+# ---------------------------------------------------------------- the margin kernel
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 14),
+       kind=st.sampled_from(["spread", "equal", "cluster at min", "near singular", "indefinite"]))
+def test_margin_kernel_equals_eigvalsh(seed, n, kind):
+    """The certificate's margins (λmin of the Jacobi-scaled matrix by Laguerre-shrunk Sturm
+    brackets) equal ``lmi_margin`` (LAPACK ``eigvalsh``) to round-off, on spectra where
+    Laguerre's points are fast (spread), slow (equal, clustered) or cross zero."""
+    from lpvctrl.lmi.core import lmi_margin, lmi_margin_batch
+
+    rng = np.random.default_rng(seed)
+    V = np.linalg.qr(rng.standard_normal((n, n)))[0]
+    w = {"spread": np.sort(10.0 ** rng.uniform(-12, 1, n)),
+         "equal": np.full(n, 0.7),
+         "cluster at min": np.r_[np.full(n - 1, 1e-3), 2.0],
+         "near singular": np.r_[1e-15, np.linspace(0.5, 2.0, n - 1)],
+         "indefinite": np.linspace(-1.0, 2.0, n)}[kind]
+    H = (V * w) @ V.T
+    D = 10.0 ** rng.uniform(-3, 3, n)
+    M = 0.5 * (H + H.T) * D[:, None] * D[None, :]
+    ref = lmi_margin(M)
+    got = float(lmi_margin_batch([M])[0])
+    assert abs(got - ref) <= 1e-12 * max(1.0, abs(ref)), (got, ref)

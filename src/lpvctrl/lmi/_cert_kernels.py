@@ -31,14 +31,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._kernels import tridiagonalize
-
 #: Margin status codes of :func:`certify_blocks`.
 MARGIN_OK, MARGIN_NONFINITE, MARGIN_REFERENCE = 0, 1, 2
 #: Status codes of :func:`affine_minima`.
 AFFINE_OK, AFFINE_UNPROVEN, AFFINE_NONFINITE, AFFINE_NO_FACTOR = 0, 1, 2, 3
 #: Largest block handled here; larger ones go to the numpy reference (LAPACK is faster there).
 MAX_BLOCK = 64
+#: Laguerre iterations of :func:`_lambda_min` before plain bisection takes over (converged
+#: after 3–6 on the vehicle certificate's blocks).
+LAGUERRE_ITERATIONS = 12
 
 
 @njit(cache=True, nogil=True)
@@ -67,15 +68,130 @@ def _cholesky_ok(A, n):
 
 
 @njit(cache=True, nogil=True)
+def _tridiagonalize_lower(T, n, d, e, v, p):
+    """Householder reduction of the symmetric ``T[:n, :n]`` to tridiagonal form, reading and
+    updating only its lower triangle (overwritten): diagonal ``d[:n]``, off-diagonal
+    ``e[:n-1]``.
+
+    The reflections of :func:`lpvctrl.lmi._kernels.tridiagonalize` (the same ``v``, ``p`` and
+    rank-2 update ``T ← T − v pᵀ − p vᵀ``), with the product ``T v`` and the update on the
+    lower triangle only (half the flops; the full update keeps ``T`` exactly symmetric, so the
+    two differ only in the order of the sums of ``T v``).
+    """
+    for k in range(n - 2):
+        alpha = 0.0
+        for i in range(k + 1, n):
+            alpha += T[i, k] * T[i, k]
+        alpha = np.sqrt(alpha)
+        d[k] = T[k, k]
+        if alpha == 0.0:
+            e[k] = 0.0
+            continue
+        if T[k + 1, k] > 0.0:
+            alpha = -alpha
+        for i in range(k + 1, n):
+            v[i] = T[i, k]
+        v[k + 1] -= alpha
+        vv = 0.0
+        for i in range(k + 1, n):
+            vv += v[i] * v[i]
+        e[k] = alpha
+        if vv == 0.0:
+            continue
+        # p = 2 T v / vᵀv from the lower triangle (each T_ij, j < i, serves rows i and j)
+        for i in range(k + 1, n):
+            p[i] = 0.0
+        for i in range(k + 1, n):
+            vi = v[i]
+            t = 0.0
+            for j in range(k + 1, i):
+                tij = T[i, j]
+                t += tij * v[j]
+                p[j] += tij * vi
+            p[i] += t + T[i, i] * vi
+        for i in range(k + 1, n):
+            p[i] = 2.0 * p[i] / vv
+        K = 0.0
+        for i in range(k + 1, n):
+            K += v[i] * p[i]
+        K /= vv
+        for i in range(k + 1, n):
+            p[i] -= K * v[i]
+        for i in range(k + 1, n):
+            for j in range(k + 1, i + 1):
+                T[i, j] -= v[i] * p[j] + p[i] * v[j]
+    if n >= 2:
+        d[n - 2] = T[n - 2, n - 2]
+        e[n - 2] = T[n - 1, n - 2]
+    d[n - 1] = T[n - 1, n - 1]
+
+
+@njit(cache=True, nogil=True)
+def _sturm_count(d, e, n, mu, pivmin):
+    """Number of eigenvalues of the tridiagonal ``(d, e)`` below ``mu`` (Sturm count)."""
+    count = 0
+    q = d[0] - mu
+    for i in range(n):
+        if i > 0:
+            q = d[i] - mu - e[i - 1] * e[i - 1] / q
+        if abs(q) < pivmin:
+            q = -pivmin
+        if q < 0.0:
+            count += 1
+    return count
+
+
+@njit(cache=True, nogil=True)
+def _laguerre_point(d, e, n, mu, pivmin):
+    """Laguerre's point on ``det(T − μI)`` for ``μ`` below λmin (all pivots of the Sturm
+    recurrence positive); NaN otherwise.
+
+    With ``g = Σ 1/(λ_i − μ)`` and ``h = Σ 1/(λ_i − μ)²`` (from the pivots ``q_i`` of the
+    recurrence and their first two derivatives in ``μ``) the point is
+    ``μ + n / (g + √((n−1)(n h − g²)))``. For a polynomial with real roots Laguerre's
+    iteration started left of the smallest root increases monotonically to it, cubically
+    near it and in a step or two from far away (where Newton's crawls); the point is only a
+    candidate for the bracket of :func:`_lambda_min`, which the Sturm count decides.
+    """
+    q = d[0] - mu
+    if not q > pivmin:
+        return np.nan
+    dq = -1.0
+    d2q = 0.0
+    g = -dq / q             # −(log det)' = Σ 1/(λ_i − μ)
+    h = (dq / q) ** 2       # −(log det)'' = Σ 1/(λ_i − μ)²
+    for i in range(1, n):
+        e2 = e[i - 1] * e[i - 1]
+        r = 1.0 / q
+        qn = d[i] - mu - e2 * r
+        dqn = -1.0 + e2 * dq * r * r
+        d2qn = e2 * (d2q * q - 2.0 * dq * dq) * r * r * r
+        q, dq, d2q = qn, dqn, d2qn
+        if not q > pivmin:
+            return np.nan
+        a = dq / q
+        g -= a
+        h += a * a - d2q / q
+    if not g > 0.0:
+        return np.nan
+    # n h ≥ g² (Cauchy–Schwarz); a negative value is round-off
+    disc = max((n - 1) * (n * h - g * g), 0.0)
+    return mu + n / (g + np.sqrt(disc))
+
+
+@njit(cache=True, nogil=True)
 def _lambda_min(T, n, d, e, v, p):
     """Smallest eigenvalue of the symmetric ``T[:n, :n]`` (overwritten); NaN if not finite.
 
-    Householder tridiagonalization, then bisection on Sturm counts from the Gershgorin
-    interval down to the round-off of its width.
+    Householder tridiagonalization, then a bracket ``[lo, hi]`` with no eigenvalue below
+    ``lo`` and at least one below ``hi`` (Sturm counts) from the Gershgorin interval down to
+    the round-off of its width — where plain bisection ends too (~55 halvings) — shrunk first
+    by Laguerre's points from ``lo`` (:func:`_laguerre_point`, a few probes), then by
+    bisection for whatever width is left.
     """
     if n == 1:
         return T[0, 0]
-    tridiagonalize(T, n, d, e, v, p)
+    _tridiagonalize_lower(T, n, d, e, v, p)
     lo = np.inf
     hi = -np.inf
     emax = 0.0
@@ -96,20 +212,37 @@ def _lambda_min(T, n, d, e, v, p):
     lo -= 4.0 * eps * width + 1e-300
     hi += 4.0 * eps * width + 1e-300
     pivmin = 1e-300 * max(1.0, emax)
+    tol = eps * width
+    # Laguerre's points from lo (each one a Sturm-counted probe); once they converge, the
+    # last step taken again from the new lo lies above λmin and closes the bracket
+    for _ in range(LAGUERRE_ITERATIONS):
+        gap = hi - lo
+        if gap <= tol:
+            break
+        c = _laguerre_point(d, e, n, lo, pivmin)
+        if not c > lo:
+            break
+        if c - lo < 0.5 * tol:
+            c = lo + tol
+        if not c < hi:
+            break
+        lo_old = lo
+        if _sturm_count(d, e, n, c, pivmin) >= 1:
+            hi = c
+            continue
+        lo = c
+        m = lo + max(lo - lo_old, tol)
+        if m < hi:
+            if _sturm_count(d, e, n, m, pivmin) >= 1:
+                hi = m
+            else:
+                lo = m
+    # bisection for whatever is left (none once Laguerre's points converged)
     for _ in range(200):
         mid = 0.5 * (lo + hi)
-        if mid <= lo or mid >= hi or hi - lo <= eps * width:
+        if mid <= lo or mid >= hi or hi - lo <= tol:
             break
-        count = 0            # eigenvalues below mid
-        q = d[0] - mid
-        for i in range(n):
-            if i > 0:
-                q = d[i] - mid - e[i - 1] * e[i - 1] / q
-            if abs(q) < pivmin:
-                q = -pivmin
-            if q < 0.0:
-                count += 1
-        if count >= 1:
+        if _sturm_count(d, e, n, mid, pivmin) >= 1:
             hi = mid
         else:
             lo = mid

@@ -217,6 +217,7 @@ class _CertLayout:
                 vnames.append(f"3.31c[{i},{j}]v{v}")
         groups["3.31c"] = vnames
         self.v_pair = np.array(v_pair, dtype=np.int64)
+        self.v_i, self.v_j = self.pair_i[self.v_pair], self.pair_j[self.v_pair]
         self.A_v = np.array([sys_.A_corner[c] for c in v_corner], dtype=float)
         self.B_v = np.array([sys_.B_corner[c] for c in v_corner], dtype=float)
         groups["3.42"] = [f"3.42[{i},{j}]" for (i, j) in S]
@@ -767,9 +768,14 @@ class PiecewiseMPC:
         Gp, Qip = Gs[pj], Qs[pi]
         sb2 = sb ** 2
         u2 = (np.asarray(self.u_max) / sb) ** 2   # the parameter values solve() sets
-        x_col = np.asarray(x_hat, dtype=float).reshape(1, -1, 1)
-        cons._assemble_stack([[np.ones((1, 1, 1))], [x_col, Qs[ell][None]]],
-                             [1, self.nx], 1, lay.view(data, "3.31b"))
+        # (3.31b) [[1, x̂ᵀ], [x̂, Q_ℓ]] with the entries of sym_block_np: the diagonal blocks
+        # 0.5 b + 0.5 bᵀ, the off-diagonal ones as given
+        M = lay.view(data, "3.31b")[0]
+        x_hat = np.asarray(x_hat, dtype=float)
+        M[0, 0] = 1.0
+        M[0, 1:] = x_hat
+        M[1:, 0] = x_hat
+        M[1:, 1:] = 0.5 * Qs[ell] + 0.5 * Qs[ell].T
         lay.view(data, "Q")[...] = Qs
         lam = None
         if self._has_unc:
@@ -778,7 +784,8 @@ class PiecewiseMPC:
             _diag_stack(lam, lay.view(data, "Lam"))
         vp = lay.v_pair
         cons.piecewise_vertex_lmis(
-            lay.A_v, lay.B_v, Gp[vp], Qip[vp], Qs[pj][vp], Ys[vp], g, self._L1, self._Rh,
+            lay.A_v, lay.B_v, Gs[lay.v_j], Qs[lay.v_i], Qs[lay.v_j], Ys[vp], g, self._L1,
+            self._Rh,
             *((unc.Bp, unc.Cq, unc.Dqu, lam[vp]) if lam is not None else ()),
             out=lay.view(data, "3.31c"))
         if np.ndim(self.u_max) == 0:
