@@ -37,9 +37,9 @@ MARGIN_OK, MARGIN_NONFINITE, MARGIN_REFERENCE = 0, 1, 2
 AFFINE_OK, AFFINE_UNPROVEN, AFFINE_NONFINITE, AFFINE_NO_FACTOR = 0, 1, 2, 3
 #: Largest block handled here; larger ones go to the numpy reference (LAPACK is faster there).
 MAX_BLOCK = 64
-#: Laguerre iterations of :func:`_lambda_min` before plain bisection takes over (converged
-#: after 3–6 on the vehicle certificate's blocks).
-LAGUERRE_ITERATIONS = 12
+#: Iterations of the Laguerre phase of :func:`_lambda_min` (each a Laguerre point or a
+#: bisection step) before plain bisection takes over.
+LAGUERRE_ITERATIONS = 40
 
 
 @njit(cache=True, nogil=True)
@@ -163,7 +163,7 @@ def _laguerre_point(d, e, n, mu, pivmin):
     for i in range(1, n):
         e2 = e[i - 1] * e[i - 1]
         r = 1.0 / q
-        qn = d[i] - mu - e2 * r
+        qn = d[i] - mu - e2 / q     # the pivot exactly as _sturm_count forms it
         dqn = -1.0 + e2 * dq * r * r
         d2qn = e2 * (d2q * q - 2.0 * dq * dq) * r * r * r
         q, dq, d2q = qn, dqn, d2qn
@@ -214,24 +214,30 @@ def _lambda_min(T, n, d, e, v, p):
     pivmin = 1e-300 * max(1.0, emax)
     tol = eps * width
     # Laguerre's points from lo (each one a Sturm-counted probe); once they converge, the
-    # last step taken again from the new lo lies above λmin and closes the bracket
+    # last step taken again from the new lo lies above λmin and closes the bracket. A point
+    # that is refused (above hi, not finite: round-off near a tight cluster) or that lands
+    # above λmin is followed by bisection steps until lo moves again.
+    fresh = True
     for _ in range(LAGUERRE_ITERATIONS):
-        gap = hi - lo
-        if gap <= tol:
+        if hi - lo <= tol:
             break
-        c = _laguerre_point(d, e, n, lo, pivmin)
-        if not c > lo:
-            break
-        if c - lo < 0.5 * tol:
-            c = lo + tol
-        if not c < hi:
-            break
-        lo_old = lo
+        c = np.nan
+        if fresh:
+            c = _laguerre_point(d, e, n, lo, pivmin)
+            fresh = False
+            if c > lo and c - lo < 0.5 * tol:
+                c = lo + tol
+        if not (lo < c < hi):
+            c = 0.5 * (lo + hi)
+            if c <= lo or c >= hi:
+                break
         if _sturm_count(d, e, n, c, pivmin) >= 1:
             hi = c
             continue
+        step = c - lo
         lo = c
-        m = lo + max(lo - lo_old, tol)
+        fresh = True
+        m = lo + max(step, tol)
         if m < hi:
             if _sturm_count(d, e, n, m, pivmin) >= 1:
                 hi = m

@@ -8,7 +8,10 @@ the cvxpy problem (blocks are cvxpy expressions, assembled by
 ``Y = F̄ Q`` (F̄ data). The piecewise LMIs of Theorem 3.5 / Proposition 3.1 ((3.31b), (3.31c),
 (3.42), corrected (3.43)) are built here too, for :class:`lpvctrl.mpc.piecewise.PiecewiseMPC`.
 The builders use only ``@``, ``+``, ``−``, ``.T``, scalar products and indexing, so the same code
-runs on cvxpy expressions and on numpy arrays.
+runs on cvxpy expressions and on numpy arrays. The piecewise builders have batched numpy twins
+(``piecewise_vertex_lmis``, ``piecewise_input_lmis_*``, ``piecewise_output_lmis``) that
+evaluate a whole stack of LMIs at once for the on-line certificate, held to the builders by
+the tests.
 """
 
 from __future__ import annotations

@@ -69,7 +69,12 @@ Decisions where the thesis is silent (also in docs/piecewise_mpc.md)
   in numpy at the returned numbers by :func:`lpvctrl.lmi.core.certify`, with ``Q_i``, ``Λ_ij``
   and ``T̃_ij`` strictly positive definite. A solution failing it is never used. The cvxpy
   problem and the certificate get their blocks from the same builders of
-  :mod:`lpvctrl.mpc.constraints` (through :meth:`PiecewiseMPC._lmi_family`).
+  :mod:`lpvctrl.mpc.constraints` (through :meth:`PiecewiseMPC._lmi_family`). On-line the
+  certificate evaluates them with their batched twins (``constraints.piecewise_*_lmis``: one
+  stacked evaluation per family, the same entries as ``sym_block_np`` of the builders) into
+  the packed data of the exact bound (:meth:`PiecewiseMPC._packed_lmis`, layout and γ̂
+  coefficient cached): an evaluation from the model matrices (the corner models stacked
+  once) and the point, never from the IPM's ``F0``/``F_p``.
 * **Faults**: when a solve is infeasible, fails its certificate, raises, or exceeds
   ``deadline`` seconds, :meth:`PiecewiseMPC.step` keeps the last certified solution (its gains
   stay feasible by Theorem 3.6), records a :class:`FaultEvent` and continues. With no certified
