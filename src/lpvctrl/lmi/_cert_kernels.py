@@ -31,14 +31,15 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._kernels import tridiagonalize
-
 #: Margin status codes of :func:`certify_blocks`.
 MARGIN_OK, MARGIN_NONFINITE, MARGIN_REFERENCE = 0, 1, 2
 #: Status codes of :func:`affine_minima`.
 AFFINE_OK, AFFINE_UNPROVEN, AFFINE_NONFINITE, AFFINE_NO_FACTOR = 0, 1, 2, 3
 #: Largest block handled here; larger ones go to the numpy reference (LAPACK is faster there).
 MAX_BLOCK = 64
+#: Iterations of the Laguerre phase of :func:`_lambda_min` (each a Laguerre point or a
+#: bisection step) before plain bisection takes over.
+LAGUERRE_ITERATIONS = 40
 
 
 @njit(cache=True, nogil=True)
@@ -67,15 +68,130 @@ def _cholesky_ok(A, n):
 
 
 @njit(cache=True, nogil=True)
+def _tridiagonalize_lower(T, n, d, e, v, p):
+    """Householder reduction of the symmetric ``T[:n, :n]`` to tridiagonal form, reading and
+    updating only its lower triangle (overwritten): diagonal ``d[:n]``, off-diagonal
+    ``e[:n-1]``.
+
+    The reflections of :func:`lpvctrl.lmi._kernels.tridiagonalize` (the same ``v``, ``p`` and
+    rank-2 update ``T ← T − v pᵀ − p vᵀ``), with the product ``T v`` and the update on the
+    lower triangle only (half the flops; the full update keeps ``T`` exactly symmetric, so the
+    two differ only in the order of the sums of ``T v``).
+    """
+    for k in range(n - 2):
+        alpha = 0.0
+        for i in range(k + 1, n):
+            alpha += T[i, k] * T[i, k]
+        alpha = np.sqrt(alpha)
+        d[k] = T[k, k]
+        if alpha == 0.0:
+            e[k] = 0.0
+            continue
+        if T[k + 1, k] > 0.0:
+            alpha = -alpha
+        for i in range(k + 1, n):
+            v[i] = T[i, k]
+        v[k + 1] -= alpha
+        vv = 0.0
+        for i in range(k + 1, n):
+            vv += v[i] * v[i]
+        e[k] = alpha
+        if vv == 0.0:
+            continue
+        # p = 2 T v / vᵀv from the lower triangle (each T_ij, j < i, serves rows i and j)
+        for i in range(k + 1, n):
+            p[i] = 0.0
+        for i in range(k + 1, n):
+            vi = v[i]
+            t = 0.0
+            for j in range(k + 1, i):
+                tij = T[i, j]
+                t += tij * v[j]
+                p[j] += tij * vi
+            p[i] += t + T[i, i] * vi
+        for i in range(k + 1, n):
+            p[i] = 2.0 * p[i] / vv
+        K = 0.0
+        for i in range(k + 1, n):
+            K += v[i] * p[i]
+        K /= vv
+        for i in range(k + 1, n):
+            p[i] -= K * v[i]
+        for i in range(k + 1, n):
+            for j in range(k + 1, i + 1):
+                T[i, j] -= v[i] * p[j] + p[i] * v[j]
+    if n >= 2:
+        d[n - 2] = T[n - 2, n - 2]
+        e[n - 2] = T[n - 1, n - 2]
+    d[n - 1] = T[n - 1, n - 1]
+
+
+@njit(cache=True, nogil=True)
+def _sturm_count(d, e, n, mu, pivmin):
+    """Number of eigenvalues of the tridiagonal ``(d, e)`` below ``mu`` (Sturm count)."""
+    count = 0
+    q = d[0] - mu
+    for i in range(n):
+        if i > 0:
+            q = d[i] - mu - e[i - 1] * e[i - 1] / q
+        if abs(q) < pivmin:
+            q = -pivmin
+        if q < 0.0:
+            count += 1
+    return count
+
+
+@njit(cache=True, nogil=True)
+def _laguerre_point(d, e, n, mu, pivmin):
+    """Laguerre's point on ``det(T − μI)`` for ``μ`` below λmin (all pivots of the Sturm
+    recurrence positive); NaN otherwise.
+
+    With ``g = Σ 1/(λ_i − μ)`` and ``h = Σ 1/(λ_i − μ)²`` (from the pivots ``q_i`` of the
+    recurrence and their first two derivatives in ``μ``) the point is
+    ``μ + n / (g + √((n−1)(n h − g²)))``. For a polynomial with real roots Laguerre's
+    iteration started left of the smallest root increases monotonically to it, cubically
+    near it and in a step or two from far away (where Newton's crawls); the point is only a
+    candidate for the bracket of :func:`_lambda_min`, which the Sturm count decides.
+    """
+    q = d[0] - mu
+    if not q > pivmin:
+        return np.nan
+    dq = -1.0
+    d2q = 0.0
+    g = -dq / q             # −(log det)' = Σ 1/(λ_i − μ)
+    h = (dq / q) ** 2       # −(log det)'' = Σ 1/(λ_i − μ)²
+    for i in range(1, n):
+        e2 = e[i - 1] * e[i - 1]
+        r = 1.0 / q
+        qn = d[i] - mu - e2 / q     # the pivot exactly as _sturm_count forms it
+        dqn = -1.0 + e2 * dq * r * r
+        d2qn = e2 * (d2q * q - 2.0 * dq * dq) * r * r * r
+        q, dq, d2q = qn, dqn, d2qn
+        if not q > pivmin:
+            return np.nan
+        a = dq / q
+        g -= a
+        h += a * a - d2q / q
+    if not g > 0.0:
+        return np.nan
+    # n h ≥ g² (Cauchy–Schwarz); a negative value is round-off
+    disc = max((n - 1) * (n * h - g * g), 0.0)
+    return mu + n / (g + np.sqrt(disc))
+
+
+@njit(cache=True, nogil=True)
 def _lambda_min(T, n, d, e, v, p):
     """Smallest eigenvalue of the symmetric ``T[:n, :n]`` (overwritten); NaN if not finite.
 
-    Householder tridiagonalization, then bisection on Sturm counts from the Gershgorin
-    interval down to the round-off of its width.
+    Householder tridiagonalization, then a bracket ``[lo, hi]`` with no eigenvalue below
+    ``lo`` and at least one below ``hi`` (Sturm counts) from the Gershgorin interval down to
+    the round-off of its width — where plain bisection ends too (~55 halvings) — shrunk first
+    by Laguerre's points from ``lo`` (:func:`_laguerre_point`, a few probes), then by
+    bisection for whatever width is left.
     """
     if n == 1:
         return T[0, 0]
-    tridiagonalize(T, n, d, e, v, p)
+    _tridiagonalize_lower(T, n, d, e, v, p)
     lo = np.inf
     hi = -np.inf
     emax = 0.0
@@ -96,20 +212,43 @@ def _lambda_min(T, n, d, e, v, p):
     lo -= 4.0 * eps * width + 1e-300
     hi += 4.0 * eps * width + 1e-300
     pivmin = 1e-300 * max(1.0, emax)
+    tol = eps * width
+    # Laguerre's points from lo (each one a Sturm-counted probe); once they converge, the
+    # last step taken again from the new lo lies above λmin and closes the bracket. A point
+    # that is refused (above hi, not finite: round-off near a tight cluster) or that lands
+    # above λmin is followed by bisection steps until lo moves again.
+    fresh = True
+    for _ in range(LAGUERRE_ITERATIONS):
+        if hi - lo <= tol:
+            break
+        c = np.nan
+        if fresh:
+            c = _laguerre_point(d, e, n, lo, pivmin)
+            fresh = False
+            if c > lo and c - lo < 0.5 * tol:
+                c = lo + tol
+        if not (lo < c < hi):
+            c = 0.5 * (lo + hi)
+            if c <= lo or c >= hi:
+                break
+        if _sturm_count(d, e, n, c, pivmin) >= 1:
+            hi = c
+            continue
+        step = c - lo
+        lo = c
+        fresh = True
+        m = lo + max(step, tol)
+        if m < hi:
+            if _sturm_count(d, e, n, m, pivmin) >= 1:
+                hi = m
+            else:
+                lo = m
+    # bisection for whatever is left (none once Laguerre's points converged)
     for _ in range(200):
         mid = 0.5 * (lo + hi)
-        if mid <= lo or mid >= hi or hi - lo <= eps * width:
+        if mid <= lo or mid >= hi or hi - lo <= tol:
             break
-        count = 0            # eigenvalues below mid
-        q = d[0] - mid
-        for i in range(n):
-            if i > 0:
-                q = d[i] - mid - e[i - 1] * e[i - 1] / q
-            if abs(q) < pivmin:
-                q = -pivmin
-            if q < 0.0:
-                count += 1
-        if count >= 1:
+        if _sturm_count(d, e, n, mid, pivmin) >= 1:
             hi = mid
         else:
             lo = mid
@@ -142,10 +281,14 @@ def _scaled(M, off, n, sym_tol, H):
             asym = max(asym, abs(M[off + i * n + j] - M[off + j * n + i]))
     if not asym / big <= sym_tol:
         return 3
+    # s_i = 1/√m_ii once per row (the same numbers as forming them per entry)
+    sv = np.empty(n)
     for i in range(n):
-        si = 1.0 / np.sqrt(M[off + i * n + i])
+        sv[i] = 1.0 / np.sqrt(M[off + i * n + i])
+    for i in range(n):
+        si = sv[i]
         for j in range(i + 1):
-            sj = 1.0 / np.sqrt(M[off + j * n + j])
+            sj = sv[j]
             h = (0.5 * M[off + i * n + j] + 0.5 * M[off + j * n + i]) * si * sj
             if not np.isfinite(h):
                 return 4
@@ -165,6 +308,13 @@ def _factor_shifted(H, n, floor, u, A):
             A[i, j] = H[i, j]
         A[i, i] = 1.0 - tau
     return _cholesky_ok(A, n)
+
+
+@njit(cache=True, nogil=True)
+def _proven(M, off, n, floor, u, sym_tol, H, A):
+    """The proof of :func:`certify_blocks` for one block ``M[off:off + n²]`` (``1 ≤ n ≤
+    MAX_BLOCK``), with the caller's work arrays ``H``, ``A`` (≥ n × n)."""
+    return _scaled(M, off, n, sym_tol, H) == 0 and _factor_shifted(H, n, floor, u, A)
 
 
 @njit(cache=True, nogil=True)
@@ -282,6 +432,11 @@ def affine_minima(data, offs, sizes, ediag, eoffs, floor, u, sym_tol, rel_tol):
     p = np.empty(nmax)
     idx = np.empty(nmax, dtype=np.int64)
     rest = np.empty(nmax, dtype=np.int64)
+    # work of the proofs below (the proof of certify_blocks, without its per-call arrays)
+    PH = np.empty((nmax, nmax))
+    PA = np.empty((nmax, nmax))
+    rd = np.empty(nmax)
+    ri = np.empty(nmax)
     for k in range(J):
         n = sizes[k]
         off = offs[k]
@@ -316,9 +471,7 @@ def affine_minima(data, offs, sizes, ediag, eoffs, floor, u, sym_tol, rel_tol):
             for j in range(n):
                 S0[i, j] = 0.5 * data[off + i * n + j] + 0.5 * data[off + j * n + i]
         if ni == 0:
-            proven, _, _ = certify_blocks(data[off:off + n * n], np.zeros(1, dtype=np.int64),
-                                          sizes[k:k + 1], floor, u, sym_tol, False)
-            if proven[0]:
+            if n <= MAX_BLOCK and _proven(data, off, n, floor, u, sym_tol, PH, PA):
                 t[k] = -np.inf
             else:
                 status[k] = AFFINE_UNPROVEN
@@ -327,17 +480,18 @@ def affine_minima(data, offs, sizes, ediag, eoffs, floor, u, sym_tol, rel_tol):
             for a in range(nr):
                 for b in range(nr):
                     N[a * nr + b] = S0[rest[a], rest[b]]
-            proven, _, _ = certify_blocks(N[:nr * nr], np.zeros(1, dtype=np.int64),
-                                          np.full(1, nr, dtype=np.int64), floor, u, sym_tol,
-                                          False)
-            if not proven[0]:
+            if not (nr <= MAX_BLOCK and _proven(N, 0, nr, floor, u, sym_tol, PH, PA)):
                 status[k] = AFFINE_UNPROVEN
                 continue
             # factor of the Jacobi-scaled N (unit diagonal): H = D^{-1/2} N D^{-1/2}
+            # (1/√n_aa and √n_aa formed once per row: the same numbers as per entry)
             for a in range(nr):
-                sa = 1.0 / np.sqrt(S0[rest[a], rest[a]])
+                rd[a] = np.sqrt(S0[rest[a], rest[a]])
+                ri[a] = 1.0 / rd[a]
+            for a in range(nr):
+                sa = ri[a]
                 for b in range(a + 1):
-                    sb = 1.0 / np.sqrt(S0[rest[b], rest[b]])
+                    sb = ri[b]
                     H[a, b] = S0[rest[a], rest[b]] * sa * sb
             if not _cholesky_ok(H, nr):
                 status[k] = AFFINE_NO_FACTOR
@@ -345,7 +499,7 @@ def affine_minima(data, offs, sizes, ediag, eoffs, floor, u, sym_tol, rel_tol):
             # Z = L⁻¹ D^{-1/2} Wᵀ (forward substitution, one column per row of I)
             for c in range(ni):
                 for a in range(nr):
-                    s = S0[idx[c], rest[a]] / np.sqrt(S0[rest[a], rest[a]])
+                    s = S0[idx[c], rest[a]] / rd[a]
                     for b in range(a):
                         s -= H[a, b] * Z[b, c]
                     Z[a, c] = s / H[a, a]
@@ -361,9 +515,11 @@ def affine_minima(data, offs, sizes, ediag, eoffs, floor, u, sym_tol, rel_tol):
                     S[c, c2] = -S0[idx[c], idx[c2]]
         # −(E_I^{-1/2} S E_I^{-1/2}): λmax(S) = −λmin(−S)
         for c in range(ni):
-            rc = 1.0 / np.sqrt(ediag[eo + idx[c]])
+            ri[c] = 1.0 / np.sqrt(ediag[eo + idx[c]])
+        for c in range(ni):
+            rc = ri[c]
             for c2 in range(c + 1):
-                r2 = 1.0 / np.sqrt(ediag[eo + idx[c2]])
+                r2 = ri[c2]
                 w = -(S[c, c2] * rc * r2)
                 H[c, c2] = w
                 H[c2, c] = w
