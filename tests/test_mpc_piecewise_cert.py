@@ -193,9 +193,7 @@ def _solved(mpc):
         x = np.array(x)
         try:
             sol = mpc.solve(x, ell)
-        except InfeasibleError:
-            # the componentwise variant refuses x = (0.8, −0.3): Clarabel's point has
-            # u²max − X_hh slightly below 0 (that bound is solved without a margin)
+        except InfeasibleError:   # a state outside the variant's feasible set
             continue
         s = float(np.linalg.norm(x))
         sb = max(s, BOUND_SCALE_FLOOR * float(np.min(mpc.u_max)))
@@ -312,3 +310,35 @@ def test_margin_kernel_equals_eigvalsh(seed, n, kind):
     ref = lmi_margin(M)
     got = float(lmi_margin_batch([M])[0])
     assert abs(got - ref) <= 1e-12 * max(1.0, abs(ref)), (got, ref)
+
+
+@pytest.mark.parametrize("unc, kw", [(True, dict(u_max=[0.7], y_max=[1.0, 2.0])),
+                                     (False, dict(u_max=[0.9]))])
+def test_active_componentwise_bound_is_solved_with_a_margin(unc, kw):
+    """The diagonal bound X_hh ≤ u²max,h of the componentwise (3.42) was solved as ``≥ 0``:
+    active, Clarabel returned it a rounding below 0 and the strict certificate refused a
+    feasible state (x = (0.8, −0.3), ℓ = 1 and 5 of 40 random states: InfeasibleError on the
+    cvxpy path where the IPM certified a point). With the LMIs' margin both backends answer
+    the same states, with the same γ."""
+    rng = np.random.default_rng(1)
+    states = [(np.array([0.8, -0.3]), 1)] + [
+        (rng.uniform(-1, 1, 2) * 10 ** rng.uniform(-1, 0.3), int(rng.integers(3)))
+        for _ in range(12)]
+    out = {}
+    for backend in ("cvxpy", "ipm"):
+        mpc = PiecewiseMPC(_system(unc), np.diag([1.0, 0.1]), np.array([[0.1]]),
+                           backend=backend, **kw)
+        got = []
+        for x, ell in states:
+            try:
+                sol = mpc.solve(x, ell)
+                assert sol.certificate.ok
+                got.append(sol.gamma)
+            except InfeasibleError:
+                got.append(None)
+        out[backend] = got
+    assert out["cvxpy"][0] is not None
+    for a, b in zip(out["cvxpy"], out["ipm"], strict=True):
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert a == pytest.approx(b, rel=1e-3)

@@ -602,7 +602,10 @@ class PiecewiseMPC:
         for name, (kind, val) in family.items():
             if kind == "nonneg":
                 self._slack_expr[name] = val
-                cons_list.append(val >= 0)
+                # the same margin as the LMIs: with ≥ 0 an active bound X_hh = u²max,h came
+                # back from Clarabel a rounding below 0 and the certificate (strict) refused
+                # the point — an InfeasibleError for a feasible state
+                cons_list.append(val >= m)
                 continue
             M = sym_block(val) if kind == "lmi" else val
             self._lmi_expr[name] = M

@@ -16,7 +16,8 @@ What changes between solves, and how:
   (3.43)); ``F0`` is affine in them and its derivative blocks are evaluated once too.
 
 The margins are those of the cvxpy problem: ``M ⪰ margin·I`` on every matrix constraint (LMIs
-and ``Q_i, Λ_ij, T̃_ij ≻ 0``), ``≥ 0`` on the diagonal bound ``X_hh ≤ u²max,h`` (1 × 1 blocks).
+and ``Q_i, Λ_ij, T̃_ij ≻ 0``) and ``≥ margin`` on the diagonal bound ``X_hh ≤ u²max,h``
+(1 × 1 blocks; without it an active bound failed the strict certificate).
 """
 
 from __future__ import annotations
@@ -93,9 +94,9 @@ class PiecewiseDense:
                                                 strict=True)]))
         self._dF0_is2 = self._flat([M - B for M, B in
                                     zip(self._evaluate(z, u2_zero, 1.0)[1], F0, strict=True)])
-        # margins: M ⪰ margin·I on matrix constraints, ≥ 0 on the diagonal bound
+        # margins: M ⪰ margin·I on matrix constraints, ≥ margin on the diagonal bound
         self._kinds = self._kinds_list
-        shift = np.array([0.0 if kd == "nonneg" else mpc.margin for kd in self._kinds])
+        shift = np.full(len(self._kinds), mpc.margin)
         self.initial = names.index("3.31b")
         self._packed = pack_blocks(F0, Fp)
         sizes = self._packed.sizes
