@@ -73,10 +73,9 @@ def _tridiagonalize_lower(T, n, d, e, v, p):
     updating only its lower triangle (overwritten): diagonal ``d[:n]``, off-diagonal
     ``e[:n-1]``.
 
-    The reflections of :func:`lpvctrl.lmi._kernels.tridiagonalize` (the same ``v``, ``p`` and
-    rank-2 update ``T ← T − v pᵀ − p vᵀ``), with the product ``T v`` and the update on the
-    lower triangle only (half the flops; the full update keeps ``T`` exactly symmetric, so the
-    two differ only in the order of the sums of ``T v``).
+    The Householder reflections ``H = I − 2vvᵀ/vᵀv`` and the rank-2 update
+    ``T ← T − v pᵀ − p vᵀ``, with the product ``T v`` and the update on the lower triangle only
+    (half the flops of a full update, which differs only in the order of the sums of ``T v``).
     """
     for k in range(n - 2):
         alpha = 0.0

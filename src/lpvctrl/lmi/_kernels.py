@@ -106,54 +106,6 @@ def cholesky_solve(L, b):
     return x
 
 
-@njit(cache=True, nogil=True)
-def tridiagonalize(T, n, d, e, v, p):
-    """Householder reduction of the symmetric ``T[:n, :n]`` (overwritten) to tridiagonal form:
-    its diagonal in ``d[:n]``, its off-diagonal in ``e[:n-1]`` (``v``, ``p``: work, ≥ n).
-
-    Shared by the step-length bound here and the margins of the certificate kernels.
-    """
-    for k in range(n - 2):
-        alpha = 0.0
-        for i in range(k + 1, n):
-            alpha += T[i, k] * T[i, k]
-        alpha = np.sqrt(alpha)
-        d[k] = T[k, k]
-        if alpha == 0.0:
-            e[k] = 0.0
-            continue
-        if T[k + 1, k] > 0.0:
-            alpha = -alpha
-        for i in range(k + 1, n):
-            v[i] = T[i, k]
-        v[k + 1] -= alpha
-        vv = 0.0
-        for i in range(k + 1, n):
-            vv += v[i] * v[i]
-        e[k] = alpha
-        if vv == 0.0:
-            continue
-        # T ← H T H on the trailing block, H = I − 2vvᵀ/vᵀv
-        for i in range(k + 1, n):
-            t = 0.0
-            for j in range(k + 1, n):
-                t += T[i, j] * v[j]
-            p[i] = 2.0 * t / vv
-        K = 0.0
-        for i in range(k + 1, n):
-            K += v[i] * p[i]
-        K /= vv
-        for i in range(k + 1, n):
-            p[i] -= K * v[i]
-        for i in range(k + 1, n):
-            for j in range(k + 1, n):
-                T[i, j] -= v[i] * p[j] + p[i] * v[j]
-    if n >= 2:
-        d[n - 2] = T[n - 2, n - 2]
-        e[n - 2] = T[n - 1, n - 2]
-    d[n - 1] = T[n - 1, n - 1]
-
-
 @njit(cache=True, nogil=True, fastmath=FM, inline="always")
 def _tred2(W, n, d, e, acc):
     """EISPACK ``tred2``'s Householder reduction on ``W`` (the transpose, rows contiguous),
@@ -228,8 +180,8 @@ def _tridiag_lower(A, W, n, d, e):
 
     The reduction of :func:`eig_sym` (:func:`_tred2`, EISPACK ``tred2`` on the transpose,
     contiguous rows) without accumulating the transformations: measured ~3× faster at n = 14 than
-    :func:`tridiagonalize` (which updates the full trailing block), kept for the
-    certificate kernels.
+    a reduction updating the full trailing block (the certificate kernels keep a
+    lower-triangle one of their own, :func:`lpvctrl.lmi._cert_kernels._tridiagonalize_lower`).
     """
     for i in range(n):
         for j in range(n):
