@@ -143,7 +143,8 @@ STATE_SCALE_MIN = 1e-150
 #: ``"gamma"`` (its γ̂ only), ``"primal"`` (its whole ẑ), ``"primal-dual"`` (ẑ and the dual Z)
 #: or None (the cold start); ``IPM_WARM_SHIFT`` = (slack, dual) shifts into the interior.
 #: Measured on the 200 states of ``kothare_step_npp`` (docs/lmi.md) on the normalized SDP:
-#: "primal-dual" with shifts 1e-3 11 iterations (median; p99 23, the cold first steps),
+#: "primal-dual" with shifts 1e-3 10 iterations (median; p99 21, the cold-ish first steps of
+#: the loops) with the previous point rescaled (:meth:`RobustMPC._warm_kw`), 11 without;
 #: "primal" with 0.03 20 (p99 24); shifts 1e-4 14, 3e-3 12, 1e-2 11 (p99 25). Before the
 #: normalization the primal–dual start stopped near the origin with gap > objective (γ ∝ ‖x‖²
 #: made the gap test absolute): the tutorial's loop saw γ rise by 60 % at γ ≈ 1e-7; now its
@@ -872,8 +873,8 @@ class RobustMPC:
 
     def _warm_kw(self, dense, s: float) -> dict:
         """The start-point keywords of :func:`solve_lmi` under :data:`IPM_WARM_START` for the
-        SDP normalized by ``s`` (the last IPM point is normalized already: ẑ changes little
-        from one sample to the next where z ∝ ‖x‖² does)."""
+        SDP normalized by ``s``: the last IPM point (normalized by its own ``s_prev``) mapped to
+        this normalization, the dual as it is."""
         mode, (s_shift, z_shift) = IPM_WARM_START, IPM_WARM_SHIFT
         last = self._last_ipm
         if mode in ("primal", "primal-dual") and last is not None:
