@@ -188,6 +188,12 @@ def test_bad_state(plant):
         mpc.solve([0.0, 0.0, 1.0])
     with pytest.raises(ValueError):
         mpc.solve([np.inf, 0.0])
+    # γ ∝ ‖x‖² beyond the float range: a named refusal, not an overflow or a false "infeasible"
+    for huge in ([1e200, 1.0], [1e300, -1e300]):
+        with pytest.raises(lc.ArgumentError, match="x is too large"):
+            mpc.solve(huge)
+        with pytest.raises(lc.ArgumentError, match="x is too large"):
+            RobustMPC(plant, Q1, R, backend="cvxpy").solve(huge)
 
 
 def test_infeasible_initial_state(plant):

@@ -138,6 +138,8 @@ IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-6, tol_feas=1e-8, tol_dres=1e-6
 BOUND_SCALE_FLOOR = 1e-2
 #: Smallest state scale of the normalization (``s² ≥ 1e-300`` stays a normal float).
 STATE_SCALE_MIN = 1e-150
+#: Largest scaled state norm :meth:`RobustMPC.solve` accepts (``s² ≤ 1e300``: γ, Q ∝ ‖x‖²).
+STATE_SCALE_MAX = 1e150
 
 #: Warm start of the IPM from the previous certified IPM point in the receding-horizon loop:
 #: ``"gamma"`` (its γ̂ only), ``"primal"`` (its whole ẑ), ``"primal-dual"`` (ẑ and the dual Z)
@@ -708,7 +710,8 @@ class RobustMPC:
         DimensionError
             ``x`` has the wrong size or contains NaN/inf; ``F_prev`` of the wrong size.
         ArgumentError
-            ``F_prev`` missing with ``multirate=True`` (3.19).
+            ``F_prev`` missing with ``multirate=True`` (3.19); ``x`` so large (scaled norm
+            above :data:`STATE_SCALE_MAX`) that γ ∝ ‖x‖² leaves the float range.
         InfeasibleError
             No certified solution and some attempt said infeasible (e.g. ``x`` outside every
             admissible invariant ellipsoid). The message names ``x`` and, when the diagnosis
@@ -733,6 +736,14 @@ class RobustMPC:
         x = self.check_state(x)
         p = self.problem
         xs = x / p.Dx
+        scale = _state_scale(xs)[0]
+        if scale > STATE_SCALE_MAX:
+            # γ, Q ∝ ‖x̃‖² would leave the float range: no solver can return them (the
+            # former result was a SolverError after overflow warnings, or a false
+            # "infeasible")
+            raise ArgumentError(f"x is too large for (3.10): its scaled norm {scale:.3e} "
+                                f"exceeds {STATE_SCALE_MAX:.0e}, where the bound γ ∝ ‖x‖² "
+                                "leaves the floating-point range")
         with np.errstate(over="ignore"):   # ‖x̃‖² = inf: the clip gives the full margin
             robust = self.margin * float(np.clip(np.dot(xs, xs), 1e-6, 1.0))
         Fp, Fps = None, None

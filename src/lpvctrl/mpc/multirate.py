@@ -182,6 +182,8 @@ class MultirateMPC:
         ------
         DimensionError
             ``x0`` of the wrong length, not real or not finite.
+        ArgumentError
+            ``x0`` too large for (3.10) (:data:`lpvctrl.mpc.kothare.STATE_SCALE_MAX`).
         InfeasibleError, SolverError
             From (3.10) at ``x0`` (the message names ``x0``).
         """
@@ -189,6 +191,8 @@ class MultirateMPC:
         self._reset_state()
         try:
             sol = self.base.solve(x0)
+        except ArgumentError as exc:
+            raise ArgumentError(f"reset: x0 = {x0.tolist()}: {exc}") from exc
         except InfeasibleError as exc:
             raise InfeasibleError(f"reset: no safe initial gain at x0 = {x0.tolist()}: {exc}",
                                   status=exc.status, margin=exc.margin) from exc
