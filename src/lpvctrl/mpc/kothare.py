@@ -736,7 +736,7 @@ class RobustMPC:
         x = self.check_state(x)
         p = self.problem
         xs = x / p.Dx
-        scale = _state_scale(xs)[0]
+        scale, x_hat = _state_scale(xs)
         if scale > STATE_SCALE_MAX:
             # γ, Q ∝ ‖x̃‖² would leave the float range: no solver can return them (the
             # former result was a SolverError after overflow warnings, or a false
@@ -764,7 +764,7 @@ class RobustMPC:
         rep, values, gamma_cert = None, None, None
         fast_attempts, fast_time = [], 0.0
         if self._dense is not None:
-            rep, found, fast_time = self._solve_dense(x, xs, Fp, Fps, fast_attempts)
+            rep, found, fast_time = self._solve_dense(x, scale, x_hat, Fp, Fps, fast_attempts)
             if found is not None:
                 values, gamma_cert = found
         if rep is None:
@@ -810,16 +810,15 @@ class RobustMPC:
         cert, gamma = sdp.certify(x, Qs, Ys, g, mv, mvp, Fp)
         return cert, (g * self.problem.gs if gamma is None else gamma)
 
-    def _solve_dense(self, x, xs, Fp, Fps, attempts):
+    def _solve_dense(self, x, s, x_hat, Fp, Fps, attempts):
         """The fast path: the dense IPM on the normalized SDP with the small margin, then with
         the robust one; with the floored bounds first (:data:`BOUND_SCALE_FLOOR`), then, if
         they gave no certified point, with the true ones.
 
         Returns ``(report, ((Q̃, Ỹ, γ̃), γ), ipm_time)``, with ``None, None`` in place of the
         first two when no point passed the certificate (every attempt is recorded in
-        ``attempts``).
+        ``attempts``). ``s, x_hat``: the normalization of :func:`_state_scale`.
         """
-        s, x_hat = _state_scale(xs)
         # the margins of the scaled problem, M ⪰ m·min(1, ‖x̃‖²)·I (MPC_LMI_MARGIN), in
         # normalized units
         rel = min(1.0, 1.0 / (s * s))
