@@ -311,6 +311,20 @@ def test_schur_gram_and_operators_match_dense_definitions(seed):
     np.testing.assert_allclose(Op, ref, atol=1e-11 * (1.0 + np.abs(ref).max()))
 
 
+def _assert_adjoint_and_operator(rng, n, m, sizes, offs, voff, vidx, Gb, gofs, G, work):
+    """The packed G's adjoint ⟨G_p, V⟩ and operator Σ dz_p G_p against the dense G_p."""
+    V = rng.normal(size=(n, n))
+    out = np.empty(m)
+    kern._adjoint(V.ravel(), sizes, offs, voff, vidx, Gb, gofs, out, work)
+    ref = np.array([np.sum(g * V) for g in G])
+    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
+    dz = rng.normal(size=m)
+    Op = np.full(n * n, np.nan)
+    kern._operator(dz, sizes, offs, voff, vidx, Gb, gofs, Op, work)
+    ref = sum(d * g for d, g in zip(dz, G, strict=True)).ravel()
+    np.testing.assert_allclose(Op, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
+
+
 @pytest.mark.parametrize("n", [3, 11])
 @pytest.mark.parametrize("m", range(1, 14))
 def test_gram_tiles_and_four_row_operators_cover_every_slot(n, m):
@@ -346,16 +360,7 @@ def test_gram_tiles_and_four_row_operators_cover_every_slot(n, m):
     Hfull = np.array([[Hd[max(perm[p], perm[q]), min(perm[p], perm[q])] for q in range(m)]
                       for p in range(m)])
     np.testing.assert_allclose(Hfull, Href, rtol=0, atol=1e-12 * np.abs(Href).max())
-    V = rng.normal(size=(n, n))
-    out = np.empty(m)
-    kern._adjoint(V.ravel(), sizes, offs, voff, vidx, Gb, gofs, out, w[0])
-    ref = np.array([np.sum(g * V) for g in G])
-    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
-    dz = rng.normal(size=m)
-    Op = np.full(n * n, np.nan)
-    kern._operator(dz, sizes, offs, voff, vidx, Gb, gofs, Op, w[0])
-    ref = sum(d * g for d, g in zip(dz, G, strict=True)).ravel()
-    np.testing.assert_allclose(Op, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
+    _assert_adjoint_and_operator(rng, n, m, sizes, offs, voff, vidx, Gb, gofs, G, w[0])
 
 
 def test_steps_equal_the_minimum_of_the_block_steps(rng):
@@ -594,16 +599,7 @@ def test_schur_lowrank_equals_the_dense_formation(seed, n, m):
                      np.empty(m * npk), *w)
     np.testing.assert_allclose(Hd, Hd2, rtol=0, atol=1e-12 * np.abs(Href).max())
     gofs = np.array([0, m * npk], dtype=np.int64)
-    V = rng.normal(size=(n, n))
-    out = np.empty(m)
-    kern._adjoint(V.ravel(), sizes, offs, voff, vidx, Gb, gofs, out, w[0])
-    ref = np.array([np.sum(g * V) for g in G])
-    np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
-    dz = rng.normal(size=m)
-    Op = np.full(n * n, np.nan)
-    kern._operator(dz, sizes, offs, voff, vidx, Gb, gofs, Op, w[0])
-    ref = sum(d * g for d, g in zip(dz, G, strict=True)).ravel()
-    np.testing.assert_allclose(Op, ref, rtol=0, atol=1e-12 * (1.0 + np.abs(ref).max()))
+    _assert_adjoint_and_operator(rng, n, m, sizes, offs, voff, vidx, Gb, gofs, G, w[0])
 
 
 @pytest.mark.parametrize("r0, r1, vmax", [(0, 7, 7), (0, 7, 3), (2, 7, 4), (3, 6, 6),
