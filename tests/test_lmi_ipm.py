@@ -58,6 +58,36 @@ def test_random_sdp_matches_clarabel(seed):
         assert np.linalg.eigvalsh(M)[0] >= -1e-8
 
 
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("theta", [1.0, 0.3, 1e-3])
+def test_keep_rel_gap_is_the_last_iterate_that_far_from_optimal(seed, theta):
+    """``z_warm``, ``Z_warm`` are the iterate after ``m`` iterations, ``m`` the last history
+    row with gap ≥ θ·max(1, |pobj|): the same solve stopped after ``m`` iterations ends there
+    (bit for bit); with no such row (or without ``keep_rel_gap``) they are the solution."""
+    rng = np.random.default_rng(seed)
+    c, F0, Fp = _random_problem(rng)
+    b = ipm.pack_blocks(F0, Fp)
+    res = ipm.solve_lmi(c, b, keep_rel_gap=theta)
+    assert res.status in ipm.USABLE
+    far = [j for j, h in enumerate(res.history) if h[2] >= theta * max(1.0, abs(h[0]))]
+    if not far:
+        assert res.z_warm is res.z and res.Z_warm is res.Z
+        return
+    m = far[-1]
+    assert m < res.iterations - 1          # the optimum itself is never that far
+    if m == 0:                             # the start point
+        ref_z = np.zeros(c.size)
+    else:
+        ref = ipm.solve_lmi(c, b, max_iter=m)
+        assert ref.status == "max_iter"
+        ref_z, ref_Z = ref.z, ref.Z
+        np.testing.assert_array_equal(res.Z_warm, ref_Z)
+    np.testing.assert_array_equal(res.z_warm, ref_z)
+    plain = ipm.solve_lmi(c, b)
+    assert plain.z_warm is plain.z and plain.Z_warm is plain.Z
+    np.testing.assert_array_equal(plain.z, res.z)      # keeping a copy changes nothing
+
+
 def test_flat_storage_preserves_the_blocks(rng):
     """Every block read back from the flat storage is its own F_j(z)."""
     c, F0, Fp = _random_problem(rng)

@@ -503,6 +503,9 @@ def test_warm_started_loop_keeps_gamma_decreasing_to_the_origin():
     (dict(exact_updates="yes"), "ArgumentError", "exact_updates must be a boolean"),
     (dict(centering="gondzio"), "ArgumentError", "centering must be one of"),
     (dict(centering=["sdpt3"]), "ArgumentError", "centering must be one of"),
+    (dict(keep_rel_gap=0.0), "ArgumentError", "keep_rel_gap must be > 0"),
+    (dict(keep_rel_gap=np.inf), "ArgumentError", "keep_rel_gap"),
+    (dict(keep_rel_gap="0.3"), "ArgumentError", "keep_rel_gap must be a real number"),
 ])
 def test_solve_lmi_validates_its_start_and_stop_arguments(kw, exc, match):
     from lpvctrl import errors

@@ -264,12 +264,20 @@ def test_vehicle_packed_certificate_agrees():
     from lpvctrl.cases import vehicle_yaw as vy
 
     mpc = vy.make_controller(backend="ipm")
+    seen = []
+    spy = mpc._ipm_solve
+
+    def record(c, blocks, z0, Z0=None):
+        seen.append(spy(c, blocks, z0, Z0))
+        return seen[-1]
+
+    mpc._ipm_solve = record      # the IPM's solution (the controller keeps a warm iterate)
     x = np.array([0.3, 0.01, 0.1])
     sol = mpc.solve(x, 2)
     assert sol.certificate.ok and sol.solver == "IPM"
     s = float(np.linalg.norm(x))
     sb = max(s, BOUND_SCALE_FLOOR * float(np.min(mpc.u_max)))
-    vals = mpc._dense.values(mpc._last_z)
+    vals = mpc._dense.values(seen[-1].z)
     rng = np.random.default_rng(5)
     for _ in range(5):   # the solved point and random ones, every cell
         ell = int(rng.integers(mpc.sys.n_cells))
@@ -279,7 +287,7 @@ def test_vehicle_packed_certificate_agrees():
         for name, M in ref.items():
             assert _rel_err(got[name], M) <= REL, name
         vals = _random_vals(mpc, rng, 1.0)
-    vals = mpc._dense.values(mpc._last_z)
+    vals = mpc._dense.values(seen[-1].z)
     ref = exact_bound(lambda t: mpc._numeric_lmis(x / s, 2, s, g=t, vals=vals, sb=sb),
                       floor=0.0, strict=mpc._strict_names())
     cert = mpc.certify_current(x / s, 2, s, vals=vals, sb=sb)

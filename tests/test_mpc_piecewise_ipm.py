@@ -91,6 +91,14 @@ def test_small_states_are_solved_at_the_bound_floor():
     at the floor's bounds (Clarabel there) and within GAMMA_RTOL of Clarabel on the true
     bounds too, down to ‖x‖ = 1e-9."""
     ipm, ref = _pair()
+    seen = []
+    spy = ipm._ipm_solve
+
+    def record(c, blocks, z0, Z0=None):
+        seen.append(spy(c, blocks, z0, Z0))
+        return seen[-1]
+
+    ipm._ipm_solve = record      # the IPM's solution (the controller keeps a warm iterate)
     for x in (np.array([3e-4, -2e-4]), np.array([-2e-6, 1e-6]), np.array([4e-10, 7e-10])):
         assert np.linalg.norm(x) < BOUND_SCALE_FLOOR * U_MAX
         sol = ipm.solve(x, 1)
@@ -99,7 +107,7 @@ def test_small_states_are_solved_at_the_bound_floor():
         sb = BOUND_SCALE_FLOOR * U_MAX
         # the proof holds for the true bounds too: the LMIs at (u_max/s)² ⪰ those at (u_max/sb)²
         g_hat = sol.gamma / s ** 2
-        vals = ipm._dense.values(ipm._last_z)
+        vals = ipm._dense.values(seen[-1].z)
         assert ipm.certify_current(x / s, 1, s, vals=vals).ok
         assert ipm.certify_current(x / s, 1, s, vals=vals, sb=sb).ok
         assert ipm._cert_gamma <= g_hat * (1 + 1e-12)
@@ -318,6 +326,60 @@ def test_warm_start_certified_and_agrees_along_a_loop(monkeypatch, dual):
         x = A @ x + B @ u + unc.Bp @ D @ (unc.Cq @ x + unc.Dqu @ u)
     assert ipm.n_fallbacks == 0
     assert seen[0] == (False, False) and all(s == (True, dual) for s in seen[1:])
+
+
+def _warm_loop(monkeypatch, keep, n=12, ref=None):
+    """A warm-started closed loop with ``IPM_WARM_KEEP = keep``: the iterations of its
+    solves, the certified γ and the points the next samples started from (each sample's γ
+    checked against the cvxpy controller ``ref`` at the same state, when given)."""
+    import lpvctrl.mpc.piecewise as piecewise
+
+    monkeypatch.setattr(piecewise, "IPM_WARM_KEEP", keep)
+    ipm, _ = _pair(warm_start=True)
+    its, starts, kept = [], [], []
+    spy = ipm._ipm_solve
+
+    def record(c, blocks, z0, Z0=None):
+        res = spy(c, blocks, z0, Z0)
+        its.append(res.iterations)
+        starts.append(None if z0 is None else np.array(z0))
+        kept.append(res)
+        return res
+
+    monkeypatch.setattr(ipm, "_ipm_solve", record)
+    rng = np.random.default_rng(3)
+    pw, unc = ipm.sys, ipm.sys.uncertainty
+    x, gam, scale = np.array([0.9, -0.4]), [], []
+    for rho in 1.0 + 0.9 * np.sin(0.7 * np.arange(n)):
+        ell = ipm.cell_prev
+        u = ipm.step(x, rho)
+        if ref is not None and ell is not None:     # the same state, solved by Clarabel
+            want = ref.solve(x, ell)
+            assert abs(ipm.last.gamma - want.gamma) <= GAMMA_RTOL * want.gamma
+        assert ipm.history[-1]["solver"] == "IPM" and ipm.last.info["certificate"].ok
+        assert ipm.last.mode == "fresh"
+        gam.append(ipm.last.gamma)
+        scale.append(float(np.linalg.norm(x)))
+        A, B = pw.evaluate([rho], ipm.cell_prev)
+        D = np.diag(rng.uniform(-1, 1, unc.n_p))
+        x = A @ x + B @ u + unc.Bp @ D @ (unc.Cq @ x + unc.Dqu @ u)
+    assert ipm.n_fallbacks == 0
+    return np.array(its), np.array(gam), starts, kept, np.array(scale)
+
+
+def test_warm_start_from_the_kept_iterate(monkeypatch):
+    """IPM_WARM_KEEP: the next sample starts from the last iterate with a relative gap
+    ≥ 0.3 (rescaled to its normalization), not from the solution; the loop takes fewer
+    iterations (the vehicle benchmark: 17 → 12, docs/lmi.md), each sample certified with
+    Clarabel's γ."""
+    its0, _, _, _, _ = _warm_loop(monkeypatch, None)
+    its, _, starts, kept, s = _warm_loop(monkeypatch, 0.3, ref=_pair()[1])
+    assert its[1:].sum() < its0[1:].sum()
+    for k in range(1, len(its)):
+        prev = kept[k - 1]
+        assert prev.z_warm is not prev.z   # a kept iterate, not the solution
+        np.testing.assert_allclose(starts[k], (s[k - 1] / s[k]) ** 2 * prev.z_warm,
+                                   rtol=1e-12)
 
 
 @pytest.mark.parametrize("backend", ["ipm", "cvxpy"])

@@ -1394,7 +1394,8 @@ def _steps(isq, loff, dS, dZ, offs, sizes, unit, sw):
 def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_feas,
                 max_iter, hist, vidx, voff, eoff, ea, eb, eflat, eflat2, perm, cp_off, cp_idx,
                 rp_off, rp_idx, toff, tcoef, tent, tx, ty, xoff, xent_off, xent_i, xent_e,
-                xent_w, tol_dres, loose, exact_updates, fscale, zscale, expon_min):
+                xent_w, tol_dres, loose, exact_updates, fscale, zscale, expon_min, keep_rel,
+                z_keep, Z_keep):
     """Mehrotra predictor–corrector iterations from ``(z, S, Z)`` (equilibrated data).
 
     The equilibrated ``F_p`` are ``fscale ⊙ Fp[p] · zscale[p]`` (the block factors per entry
@@ -1404,13 +1405,17 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
     ``S``, ``Z`` are equilibrated. ``z``, ``S``, ``Z`` are updated in place. ``hist``
     (max_iter, 8) receives per iteration ``(pobj, dobj, gap, pres, dres, α_p, α_d, σ)``. The
     structure arguments are those of :func:`plan` on the pattern of ``Fp``. Returns
-    ``(status, iterations, best_z, best_res, has_best)``: ``best`` is the last iterate within
-    ``loose``× the tolerances. ``tol_dres`` is the dual-residual tolerance (``tol_feas`` when
-    negative). ``exact_updates``: regularize ``H`` only when its factorization fails, and
-    update ``S`` by the unscaled primal Newton step (see the comments below); otherwise the
-    former rules. ``expon_min``: the centering ``σ = (gap_aff/gap)^e`` with
-    ``e = max(expon_min, 3·min(α_p, α_d)²)`` of the affine steps — 1 is SDPT3's safeguard
-    (a short affine step gives ``e ≈ 1``, more centering), 3 Mehrotra's exponent.
+    ``(status, iterations, best_z, best_res, has_best, has_keep)``: ``best`` is the last
+    iterate within ``loose``× the tolerances. ``tol_dres`` is the dual-residual tolerance
+    (``tol_feas`` when negative). ``exact_updates``: regularize ``H`` only when its
+    factorization fails, and update ``S`` by the unscaled primal Newton step (see the
+    comments below); otherwise the former rules. ``expon_min``: the centering
+    ``σ = (gap_aff/gap)^e`` with ``e = max(expon_min, 3·min(α_p, α_d)²)`` of the affine
+    steps — 1 is SDPT3's safeguard (a short affine step gives ``e ≈ 1``, more centering), 3
+    Mehrotra's exponent.
+    ``keep_rel ≥ 0``: ``z_keep`` (P,), ``Z_keep`` (N,) receive the last iterate whose gap is
+    ``≥ keep_rel·max(1, |cᵀz|)`` (the warm start of the next solve, :func:`solve_lmi`); the
+    sixth returned value ``has_keep`` says whether one was stored (``keep_rel < 0``: never).
     """
     P = c.size
     J = sizes.size
@@ -1491,6 +1496,7 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
     best_z = z.copy()
     best_res = np.zeros(5)
     has_best = False
+    has_keep = False
     status = MAX_ITER
     n_iter = 0
     res = np.zeros(5)
@@ -1538,6 +1544,10 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         if not np.isfinite(gap + pobj + dobj) or max(abs(pobj), abs(dobj), gap) > DIVERGED:
             status = DIVERGED_CODE
             break
+        if keep_rel >= 0.0 and gap >= keep_rel * max(1.0, abs(pobj)):
+            z_keep[:] = z
+            Z_keep[:] = Z
+            has_keep = True
         gtol = max(tol_gap_abs, tol_gap_rel * max(1.0, abs(pobj)))
         dtol = tol_feas if tol_dres < 0.0 else tol_dres
         if pres <= tol_feas and dres <= dtol and gap <= gtol:
@@ -1667,7 +1677,7 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
                             _sq(w2, n))
             for i in range(n * n):
                 Z[o + i] += ad * w1[i]
-    return status, n_iter, best_z, best_res, has_best
+    return status, n_iter, best_z, best_res, has_best, has_keep
 
 
 @njit(cache=True, nogil=True)
@@ -1708,7 +1718,8 @@ def warm_up() -> None:
     shift_to_interior(S, sizes, offs, 0.1)
     ipm_iterate(np.array([1.0, 0.0]), F0, Fp, sizes, offs, np.zeros(2), S.copy(),
                 np.array([1.0, 0.0, 0.0, 1.0, 1.0]), 1e-9, 1e-8, 1e-9, 2, np.zeros((2, 8)),
-                *plan(Fp, sizes, offs), -1.0, 1e3, False, np.ones(5), np.ones(2), 1.0)
+                *plan(Fp, sizes, offs), -1.0, 1e3, False, np.ones(5), np.ones(2), 1.0, -1.0,
+                np.empty(2), np.empty(5))
     rng = np.random.default_rng(0)
     sizes = np.array([3, 1, 1, 1], dtype=np.int64)
     offs = np.array([0, 9, 10, 11, 12], dtype=np.int64)
@@ -1719,7 +1730,7 @@ def warm_up() -> None:
     F0 = np.concatenate([np.eye(3).ravel(), np.ones(3)])
     ipm_iterate(np.ones(3), F0, Fp, sizes, offs, np.zeros(3), F0.copy(), F0.copy(), 1e-9, 1e-8,
                 1e-9, 2, np.zeros((2, 8)), *plan(Fp, sizes, offs), 1e-6, 10.0, True,
-                np.ones(12), np.ones(3), 3.0)
+                np.ones(12), np.ones(3), 3.0, 0.5, np.empty(3), np.empty(12))
     # the minimum-degree branch of plan: a path of 1×1 blocks (a sparse, chordal H)
     P = 8
     Fp = np.zeros((P, P - 1))

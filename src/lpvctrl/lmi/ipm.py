@@ -98,7 +98,12 @@ class IPMResult:
         Wall time, seconds.
     Z : (N,) array or None
         Last dual iterate in the flat storage of :class:`LMIBlocks` (original data scale:
-        ``⟨F_jp, Z_j⟩ ≈ c_p``), the ``Z0`` of a warm start; None when not finite.
+        ``⟨F_jp, Z_j⟩ ≈ c_p``); None when not finite.
+    z_warm, Z_warm : (P,) and (N,) arrays, or None
+        The ``z0``, ``Z0`` of a warm start of the next solve: with ``keep_rel_gap`` the last
+        iterate whose gap was ``≥ keep_rel_gap·max(1, |cᵀz|)`` (equilibrated scale), else
+        (or when no iterate was that far from optimal) the last iterate, ``z`` and ``Z``;
+        ``Z_warm`` None when not finite.
     history : list of tuples
         Per iteration ``(pobj, dobj, gap, pres, dres, α_p, α_d, σ)`` (equilibrated scale; the
         step lengths and σ are missing on the last row): the diagnostics of a slow solve.
@@ -115,6 +120,8 @@ class IPMResult:
     solve_time: float = 0.0
     history: list = field(default_factory=list, repr=False)
     Z: np.ndarray | None = field(default=None, repr=False)
+    z_warm: np.ndarray | None = field(default=None, repr=False)
+    Z_warm: np.ndarray | None = field(default=None, repr=False)
 
 
 def pack_blocks(F0_list, Fp_list) -> LMIBlocks:
@@ -294,7 +301,8 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
               max_iter: int = 60, z0=None, shift: float = 0.03, Z0=None,
               dual_shift: float = 0.03, tol_dres: float | None = None,
               loose: float = 1e3, start: str = "unit",
-              exact_updates: bool = True, centering: str = "sdpt3") -> IPMResult:
+              exact_updates: bool = True, centering: str = "sdpt3",
+              keep_rel_gap: float | None = None) -> IPMResult:
     """Minimize ``cᵀz`` subject to ``F_j(z) ⪰ 0`` for every block ``j``.
 
     Parameters
@@ -334,6 +342,13 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         after a short affine step) or ``e = 3`` (Mehrotra's). Measured on the MPC loops
         (docs/lmi.md): from a warm start ``"mehrotra"`` takes 12–15 % fewer iterations;
         from the cold start it was no better and on the NPP worse (24 → 29).
+    keep_rel_gap : float, optional
+        Keep the last iterate whose gap is still ``≥ keep_rel_gap·max(1, |cᵀz|)`` as
+        :attr:`IPMResult.z_warm`, ``Z_warm``: a point of the central path's neighbourhood
+        before the end, a better warm start of a perturbed problem than the solution, whose
+        small eigenvalues of ``S`` and ``Z`` (the active constraints) make the first steps
+        of the next solve short (Gondzio and Grothey's and Yildirim and Wright's
+        observation for LPs; measured on the MPC loops, docs/lmi.md).
 
     Returns
     -------
@@ -345,7 +360,8 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         ``c``, ``z0`` or ``Z0`` of the wrong length or not finite.
     ArgumentError
         A tolerance, shift or ``loose`` that is not a positive number, ``max_iter < 1``, an
-        unknown ``start`` or ``centering``, a non-boolean ``exact_updates``.
+        unknown ``start`` or ``centering``, a non-boolean ``exact_updates``, a
+        ``keep_rel_gap`` that is not a positive number.
     """
     t0 = time.perf_counter()
     P, N = blocks.n_variables, blocks.F0.size
@@ -367,6 +383,7 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         raise ArgumentError(f"start must be one of {STARTS}, got {start!r}")
     if not isinstance(centering, str) or centering not in CENTERINGS:
         raise ArgumentError(f"centering must be one of {tuple(CENTERINGS)}, got {centering!r}")
+    keep = -1.0 if keep_rel_gap is None else positive_float(keep_rel_gap, "keep_rel_gap")
     z0 = None if z0 is None else as_vector(z0, "z0", P)
     Z0 = None if Z0 is None else as_vector(Z0, "Z0", N)
     c, F0, fscale, dz_scale, c_scale = _equilibrate(c, blocks)
@@ -392,11 +409,12 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         Z = Z0 * (c_scale / fscale)      # the equilibrated dual of the same point
         kern.shift_to_interior(Z, sizes, offs, dual_shift)
     hist = np.full((max_iter, 8), np.nan)
-    code, n_iter, best_z, best_res, has_best = kern.ipm_iterate(
+    z_keep, Z_keep = np.empty(P), np.empty(N)
+    code, n_iter, best_z, best_res, has_best, has_keep = kern.ipm_iterate(
         c, F0, np.ascontiguousarray(blocks.Fp, dtype=float), sizes, offs, z, S, Z, tol_gap_abs,
         tol_gap_rel, tol_feas, max_iter,
         hist, *_plan(blocks), float(tol_dres), float(loose), bool(exact_updates), fscale,
-        dz_scale, CENTERINGS[centering])
+        dz_scale, CENTERINGS[centering], keep, z_keep, Z_keep)
     status = _STATUS[code]
     # an iteration whose scaling failed wrote no row
     h = hist[:n_iter]
@@ -411,6 +429,10 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
                     history=history)
     if np.all(np.isfinite(Z)):
         out.Z = Z * (fscale / c_scale)
+    if has_keep and np.all(np.isfinite(z_keep)) and np.all(np.isfinite(Z_keep)):
+        out.z_warm, out.Z_warm = z_keep * dz_scale, Z_keep * (fscale / c_scale)
+    else:
+        out.z_warm, out.Z_warm = out.z, out.Z
     if res is not None and np.all(np.isfinite(res[:3])):
         out.pobj, out.dobj, out.gap, out.pres, out.dres = (float(v) for v in res)
         out.pobj, out.dobj, out.gap = (v / c_scale for v in (out.pobj, out.dobj, out.gap))

@@ -156,6 +156,10 @@ IPM_WARM_SHIFT = (1e-3, 1e-3)
 #: Centering rule of a warm-started solve (:func:`lpvctrl.lmi.ipm.solve_lmi`): Mehrotra's
 #: exponent; the cold start keeps SDPT3's (docs/lmi.md).
 IPM_WARM_CENTERING = "mehrotra"
+#: The warm start of the next solve is the last iterate of this one whose gap is still
+#: ``≥ IPM_WARM_KEEP·max(1, |cᵀz|)`` (:func:`lpvctrl.lmi.ipm.solve_lmi`'s ``keep_rel_gap``),
+#: not the solution: None keeps the solution.
+IPM_WARM_KEEP = None
 
 #: Default solver options of the on-line SDP (tighter than cvxpy's defaults, looser than the
 #: off-line synthesis: the certificate decides).
@@ -857,7 +861,7 @@ class RobustMPC:
         """:func:`solve_lmi` from the start ``kw`` on the data normalized by ``s`` and the
         certificate of its point (mapped back, ``z = s²·ẑ``)."""
         dense = self._dense
-        res = solve_lmi(dense.c, blocks, **kw, **IPM_OPTS)
+        res = solve_lmi(dense.c, blocks, **kw, keep_rel_gap=IPM_WARM_KEEP, **IPM_OPTS)
         tag = "warm start, " if kw else ""
         rep = SolveReport(solve_time=res.solve_time)
         # any finite iterate is worth certifying: an IPM that stopped on a numerical
@@ -876,7 +880,8 @@ class RobustMPC:
         if not cert.ok:
             return None, None, res.solve_time
         rep.solver, rep.status, rep.certificate = "IPM", res.status, cert
-        self._last_ipm = (np.array(res.z), None if res.Z is None else np.array(res.Z), s)
+        self._last_ipm = (np.array(res.z_warm),
+                          None if res.Z_warm is None else np.array(res.Z_warm), s)
         rep.attempts = list(attempts)
         rep.iterations = res.iterations
         return rep, ((Qs, Ys, g), gamma), res.solve_time

@@ -169,6 +169,10 @@ IPM_WARM_SHIFT = (1e-3, 1e-3)
 #: Centering rule of a warm-started solve: Mehrotra's exponent (the vehicle loops: 21 → 18
 #: iterations, p99 38 → 33; docs/lmi.md), SDPT3's from the cold start.
 IPM_WARM_CENTERING = "mehrotra"
+#: The warm start of the next sample is the last iterate of this solve whose gap is still
+#: ``≥ IPM_WARM_KEEP·max(1, |cᵀz|)`` (:func:`lpvctrl.lmi.ipm.solve_lmi`'s ``keep_rel_gap``),
+#: not the solution: None keeps the solution.
+IPM_WARM_KEEP = 0.3
 
 __all__ = [
     "FaultEvent",
@@ -991,8 +995,9 @@ class PiecewiseMPC:
     def _ipm_solve(c, blocks, z0, Z0=None):
         """One dense IPM solve (a seam: the tests replace it to exercise the fallback)."""
         if z0 is None:
-            return solve_lmi(c, blocks, **IPM_OPTS)
-        kw = dict(z0=z0, shift=IPM_WARM_SHIFT[0], centering=IPM_WARM_CENTERING)
+            return solve_lmi(c, blocks, keep_rel_gap=IPM_WARM_KEEP, **IPM_OPTS)
+        kw = dict(z0=z0, shift=IPM_WARM_SHIFT[0], centering=IPM_WARM_CENTERING,
+                  keep_rel_gap=IPM_WARM_KEEP)
         if Z0 is not None:
             kw.update(Z0=Z0, dual_shift=IPM_WARM_SHIFT[1])
         return solve_lmi(c, blocks, **kw, **IPM_OPTS)
@@ -1014,8 +1019,9 @@ class PiecewiseMPC:
         # the IPM)
         starts = [None]
         if self.warm_start and self._last_z is not None:
-            # the previous point in this sample's normalization (z = s_prev²·ẑ_prev = s²·ẑ):
-            # 17 instead of 18 iterations (median) on the benchmark's 200 states
+            # the previous solve's kept iterate (IPM_WARM_KEEP) in this sample's normalization
+            # (z = s_prev²·ẑ_prev = s²·ẑ): 17 instead of 18 iterations (median) on the
+            # benchmark's 200 states with the solution, 12 with the kept iterate
             starts.insert(0, ((self._last_s / s) ** 2 * self._last_z,
                               self._last_Z if IPM_WARM_DUAL else None))
         solve_time = 0.0
@@ -1043,8 +1049,8 @@ class PiecewiseMPC:
         self._ipm_time = time.perf_counter() - t0
         if why is not None:
             return None
-        self._last_z = np.array(res.z)
-        self._last_Z = None if res.Z is None else np.array(res.Z)
+        self._last_z = np.array(res.z_warm)
+        self._last_Z = None if res.Z_warm is None else np.array(res.Z_warm)
         self._last_s = s
         self.n_ipm += 1
         return self._solution(vals, x, ell, s, res.status, "IPM", solve_time,
