@@ -255,3 +255,48 @@ def test_warm_started_319_updates_are_certified(plant, rng, monkeypatch, mode):
     for xk, Fk, sol in seen:
         assert sol.solver == "IPM" and sol.certificate.ok
         assert sol.gamma == pytest.approx(cold.solve(xk, F_prev=Fk).gamma, rel=1e-5)
+
+
+def test_319_updates_warm_start_from_the_kept_iterate(plant, monkeypatch):
+    """IPM_WARM_KEEP_MULTIRATE: a (3.19) update starts from the previous update's last
+    iterate of relative gap ≥ 0.3, M samples old, not from its solution — fewer iterations
+    over the warm updates of a loop (the NPP loop at M = 20: 19.9 → 15.3, docs/lmi.md),
+    every update certified; the per-sample (3.10) solves keep the solution."""
+    import lpvctrl.mpc.kothare as kothare
+
+    assert kothare.IPM_WARM_KEEP is None and kothare.IPM_WARM_KEEP_MULTIRATE == 0.3
+
+    def loop(keep):
+        monkeypatch.setattr(kothare, "IPM_WARM_KEEP_MULTIRATE", keep)
+        its = []
+        orig = kothare.solve_lmi
+
+        def spy(c, blocks, **kw):
+            res = orig(c, blocks, **kw)
+            if "z0" in kw:
+                its.append(res.iterations)
+            return res
+
+        monkeypatch.setattr(kothare, "solve_lmi", spy)
+        solve = kothare.RobustMPC.solve
+
+        def certified(self, x, F_prev=None, **kw):
+            sol = solve(self, x, F_prev, **kw)
+            assert sol.solver == "IPM" and sol.certificate.ok
+            return sol
+
+        monkeypatch.setattr(kothare.RobustMPC, "solve", certified)
+        ctl = MultirateMPC(plant, Q1, R, M=4, ell=1, **KW)
+        step = _lpv_step(plant, np.random.default_rng(11))
+        x = X0.copy()
+        ctl.reset(x)
+        for _ in range(40):
+            x = step(x, ctl.step(x))
+        monkeypatch.setattr(kothare, "solve_lmi", orig)
+        monkeypatch.setattr(kothare.RobustMPC, "solve", solve)
+        assert len(its) >= 6 and all(e.kind == "update" for e in ctl.events)
+        return np.array(its)
+
+    base, kept = loop(None), loop(0.3)
+    assert kept.sum() < base.sum(), (kept, base)
+

@@ -157,9 +157,14 @@ IPM_WARM_SHIFT = (1e-3, 1e-3)
 #: exponent; the cold start keeps SDPT3's (docs/lmi.md).
 IPM_WARM_CENTERING = "mehrotra"
 #: The warm start of the next solve is the last iterate of this one whose gap is still
-#: ``≥ IPM_WARM_KEEP·max(1, |cᵀz|)`` (:func:`lpvctrl.lmi.ipm.solve_lmi`'s ``keep_rel_gap``),
-#: not the solution: None keeps the solution.
+#: ``≥ keep·max(1, |cᵀz|)`` (:func:`lpvctrl.lmi.ipm.solve_lmi`'s ``keep_rel_gap``) instead
+#: of the solution (None: the solution). (3.10)/(3.11) solved every sample keep the solution
+#: (``IPM_WARM_KEEP``: 10 iterations, median, on the 200 NPP states; 12–15 with keep 3e-4 …
+#: 0.3); the (3.19) updates of :class:`~lpvctrl.mpc.multirate.MultirateMPC`, M samples
+#: apart, keep the iterate of relative gap 0.3 (``IPM_WARM_KEEP_MULTIRATE``: 19.9 → 15.3
+#: iterations, mean of the 8 warm updates of the NPP loop at M = 20; docs/lmi.md).
 IPM_WARM_KEEP = None
+IPM_WARM_KEEP_MULTIRATE = 0.3
 
 #: Default solver options of the on-line SDP (tighter than cvxpy's defaults, looser than the
 #: off-line synthesis: the certificate decides).
@@ -861,7 +866,8 @@ class RobustMPC:
         """:func:`solve_lmi` from the start ``kw`` on the data normalized by ``s`` and the
         certificate of its point (mapped back, ``z = s²·ẑ``)."""
         dense = self._dense
-        res = solve_lmi(dense.c, blocks, **kw, keep_rel_gap=IPM_WARM_KEEP, **IPM_OPTS)
+        keep = IPM_WARM_KEEP_MULTIRATE if self.problem.multirate else IPM_WARM_KEEP
+        res = solve_lmi(dense.c, blocks, **kw, keep_rel_gap=keep, **IPM_OPTS)
         tag = "warm start, " if kw else ""
         rep = SolveReport(solve_time=res.solve_time)
         # any finite iterate is worth certifying: an IPM that stopped on a numerical
