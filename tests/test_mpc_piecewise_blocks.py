@@ -11,6 +11,8 @@ from __future__ import annotations
 import cvxpy as cp
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from lpvctrl.errors import ArgumentError
 from lpvctrl.lmi.core import sym_block, sym_block_np
@@ -199,3 +201,43 @@ def test_psd_factor_is_psd_sqrt_factor():
         psd_factor(np.diag([1.0, -1.0]), "Q1", strict=False)
     with pytest.raises(ArgumentError, match="Q1 must be symmetric"):
         psd_factor(np.array([[1.0, 1.0], [0.0, 1.0]]), "Q1", strict=False)
+
+
+@settings(max_examples=40, deadline=None)
+@given(slots=st.lists(st.tuples(st.sampled_from(["sym", "full", "scalar"]),
+                                st.integers(1, 5), st.integers(1, 4)), min_size=1, max_size=8),
+       seed=st.integers(0, 2**32 - 1))
+def test_layout_unpack_is_the_slotwise_definition(slots, seed):
+    """The piecewise dense layout's one-gather ``unpack`` equals the slot-by-slot reading of
+    ``z``: a symmetric value from its upper triangle by rows, a full one row-major, a scalar
+    as a float (and a second call, from the cached gather, the same)."""
+    from lpvctrl.mpc.dense_form import _Layout
+
+    lay = _Layout()
+    for i, (kind, n, m) in enumerate(slots):
+        if kind == "sym":
+            lay.add(f"v{i}", (n, n), "sym")
+        elif kind == "full":
+            lay.add(f"v{i}", (n, m))
+        else:
+            lay.add(f"v{i}", ())
+    z = np.random.default_rng(seed).normal(size=lay.size)
+    for _ in range(2):
+        got = lay.unpack(z)
+        at = 0
+        for i, (kind, n, m) in enumerate(slots):
+            if kind == "sym":
+                k = n * (n + 1) // 2
+                M = np.zeros((n, n))
+                M[np.triu_indices(n)] = z[at:at + k]
+                want = M + np.triu(M, 1).T
+            elif kind == "full":
+                k = n * m
+                want = z[at:at + k].reshape(n, m)
+            else:
+                k = 1
+                want = float(z[at])
+            at += k
+            np.testing.assert_array_equal(got[f"v{i}"], want)
+            assert isinstance(got[f"v{i}"], float) == (kind == "scalar")
+        assert at == lay.size

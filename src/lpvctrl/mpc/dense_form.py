@@ -17,26 +17,46 @@ class _Layout:
         self.slots: list[tuple[str, tuple, str]] = []   # (name, shape, kind)
         self.size = 0
         self.offsets: dict[str, slice] = {}
+        self._gather: tuple | None = None
 
     def add(self, name: str, shape: tuple, kind: str = "full"):
         n = shape[0] * (shape[0] + 1) // 2 if kind == "sym" else int(np.prod(shape))
         self.offsets[name] = slice(self.size, self.size + n)
         self.slots.append((name, shape, kind))
         self.size += n
+        self._gather = None
 
-    def unpack(self, z: np.ndarray) -> dict:
-        out = {}
+    def _plan(self) -> tuple:
+        """One index into ``z`` for every entry of every value (a symmetric matrix reads its
+        upper triangle twice), and each value's range in the gathered vector."""
+        idx, spans = [], []
+        at = 0
         for name, shape, kind in self.slots:
-            v = z[self.offsets[name]]
+            sl = self.offsets[name]
             if kind == "sym":
                 n = shape[0]
-                M = np.zeros((n, n))
-                M[np.triu_indices(n)] = v
-                out[name] = M + np.triu(M, 1).T
-            elif shape:
-                out[name] = v.reshape(shape)
+                pos = np.empty((n, n), dtype=np.int64)
+                iu = np.triu_indices(n)
+                pos[iu] = np.arange(sl.start, sl.stop)
+                pos[(iu[1], iu[0])] = pos[iu]
+                ix = pos.reshape(-1)
             else:
-                out[name] = float(v[0])
+                ix = np.arange(sl.start, sl.stop)
+            idx.append(ix)
+            spans.append((name, shape, at, at + ix.size))
+            at += ix.size
+        return np.concatenate(idx) if idx else np.zeros(0, np.int64), spans
+
+    def unpack(self, z: np.ndarray) -> dict:
+        """The named values of ``z``: one gather (the former loop of a ``triu`` per symmetric
+        matrix cost ~1 ms per solve on the vehicle's 154 variables), then views."""
+        if self._gather is None:
+            self._gather = self._plan()
+        idx, spans = self._gather
+        w = np.asarray(z, dtype=float)[idx]
+        out = {}
+        for name, shape, a, b in spans:
+            out[name] = w[a:b].reshape(shape) if shape else float(w[a])
         return out
 
 

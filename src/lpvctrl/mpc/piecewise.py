@@ -983,8 +983,12 @@ class PiecewiseMPC:
         """The certified point ``vals`` (normalized variables) in original coordinates."""
         s2 = s ** 2
         G = tuple(s2 * np.array(gv) for gv in vals["G"])
-        F = {p: np.linalg.solve(np.asarray(vals["G"][p[1]]).T,
-                                np.asarray(vals["Y"][p]).T).T for p in self.S}
+        # F = Y G⁻¹ of every transition (3.32) in one batched solve of Gᵀ Fᵀ = Yᵀ
+        pairs = list(self.S)
+        Ft = np.linalg.solve(np.stack([np.asarray(vals["G"][j], dtype=float).T
+                                       for _, j in pairs]),
+                             np.stack([np.asarray(vals["Y"][p], dtype=float).T for p in pairs]))
+        F = {p: np.ascontiguousarray(Ft[i].T) for i, p in enumerate(pairs)}
         return PiecewiseSolution(
             F=F, Q=tuple(s2 * np.array(q) for q in vals["Q"]), G=G,
             gamma=s2 * float(self._cert_gamma), ell=int(ell), x=x.copy(), status=status,
