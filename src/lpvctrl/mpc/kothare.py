@@ -158,13 +158,16 @@ IPM_WARM_SHIFT = (1e-3, 1e-3)
 IPM_WARM_CENTERING = "mehrotra"
 #: The warm start of the next solve is the last iterate of this one whose gap is still
 #: ``≥ keep·max(1, |cᵀz|)`` (:func:`lpvctrl.lmi.ipm.solve_lmi`'s ``keep_rel_gap``) instead
-#: of the solution (None: the solution). (3.10)/(3.11) solved every sample keep the solution
-#: (``IPM_WARM_KEEP``: 10 iterations, median, on the 200 NPP states; 12–15 with keep 3e-4 …
-#: 0.3); the (3.19) updates of :class:`~lpvctrl.mpc.multirate.MultirateMPC`, M samples
-#: apart, keep the iterate of relative gap 0.3 (``IPM_WARM_KEEP_MULTIRATE``: 19.9 → 15.3
-#: iterations, mean of the 8 warm updates of the NPP loop at M = 20; docs/lmi.md).
+#: of the solution (None: the solution). A solve every sample keeps the solution
+#: (``IPM_WARM_KEEP``: 10 iterations, median, on the 200 NPP states of (3.10); 12–15 with keep
+#: 3e-4 … 0.3); the (3.19) updates of a :class:`~lpvctrl.mpc.multirate.MultirateMPC` with
+#: ``M ≥ IPM_WARM_KEEP_MIN_M`` (warm-started from M samples before) keep the iterate of
+#: relative gap 0.3 (``IPM_WARM_KEEP_MULTIRATE``: the NPP case at M = 20 19.0 → 16.3
+#: iterations over its 148 warm updates, the benchmark loop 19.9 → 15.3; at M = 2 the
+#: solution was better over the case's 3000 samples, 20.1 against 21.4; docs/lmi.md).
 IPM_WARM_KEEP = None
 IPM_WARM_KEEP_MULTIRATE = 0.3
+IPM_WARM_KEEP_MIN_M = 4
 
 #: Default solver options of the on-line SDP (tighter than cvxpy's defaults, looser than the
 #: off-line synthesis: the certificate decides).
@@ -377,6 +380,9 @@ class RobustMPC:
         warm_up_certificate()
         self._last_gamma = None
         self._last_ipm = None     # (ẑ, Z, s) of the last certified IPM point
+        #: The ``keep_rel_gap`` of the warm start (:data:`IPM_WARM_KEEP`; a
+        #: :class:`~lpvctrl.mpc.multirate.MultirateMPC` sets its (3.19) updates' own).
+        self.warm_keep = IPM_WARM_KEEP
 
     # -- the problem's description ------------------------------------------------------
     @property
@@ -866,8 +872,7 @@ class RobustMPC:
         """:func:`solve_lmi` from the start ``kw`` on the data normalized by ``s`` and the
         certificate of its point (mapped back, ``z = s²·ẑ``)."""
         dense = self._dense
-        keep = IPM_WARM_KEEP_MULTIRATE if self.problem.multirate else IPM_WARM_KEEP
-        res = solve_lmi(dense.c, blocks, **kw, keep_rel_gap=keep, **IPM_OPTS)
+        res = solve_lmi(dense.c, blocks, **kw, keep_rel_gap=self.warm_keep, **IPM_OPTS)
         tag = "warm start, " if kw else ""
         rep = SolveReport(solve_time=res.solve_time)
         # any finite iterate is worth certifying: an IPM that stopped on a numerical

@@ -45,6 +45,7 @@ from ..errors import (
     SolverError,
 )
 from ..sim import StepRecord
+from . import kothare
 from .kothare import MPCSolution, RobustMPC
 from .problem import PROBLEM_KEYWORDS, SOLVER_KEYWORDS, KothareProblem, SolverOptions
 
@@ -160,6 +161,10 @@ class MultirateMPC:
         self.previous_gain_lmis = bool(previous_gain_lmis)
         self.update_mpc = (RobustMPC(problem.replace(multirate=True), options=options)
                            if self.previous_gain_lmis else self.base)
+        if self.update_mpc is not self.base and M >= kothare.IPM_WARM_KEEP_MIN_M:
+            # an update warm-started from M samples before: the previous update's kept
+            # iterate, not its solution (docs/lmi.md)
+            self.update_mpc.warm_keep = kothare.IPM_WARM_KEEP_MULTIRATE
         self.nx, self.nu = self.base.nx, self.base.nu
         self._reset_state()
 
