@@ -27,3 +27,21 @@ def plant():
 
     s = unstable_system()
     return lc.PolytopicSystem(A=list(s.A), B2=list(s.B2), dt=1.0)
+
+
+@pytest.fixture
+def ipm_results():
+    """``attach(mpc)`` → the list that receives every :class:`lpvctrl.lmi.ipm.IPMResult` of a
+    :class:`lpvctrl.mpc.PiecewiseMPC`'s dense solves from then on (the solutions; the
+    controller itself keeps a warm-start iterate)."""
+    def attach(mpc):
+        seen = []
+        spy = mpc._ipm_solve
+
+        def record(c, blocks, z0, Z0=None):
+            seen.append(spy(c, blocks, z0, Z0))
+            return seen[-1]
+
+        mpc._ipm_solve = record
+        return seen
+    return attach

@@ -258,20 +258,13 @@ def test_perturbed_infeasible_points_are_refused(mpcs, variant):
         mpc.certify_current(x_hat, ell, s, vals=bad, sb=sb)
 
 
-def test_vehicle_packed_certificate_agrees():
+def test_vehicle_packed_certificate_agrees(ipm_results):
     """The vehicle case (26 vertex blocks, ∆ of three 1 × 1 blocks, Euclidean δ bound): the
     IPM's point at a closed-loop state, packed vs the reference."""
     from lpvctrl.cases import vehicle_yaw as vy
 
     mpc = vy.make_controller(backend="ipm")
-    seen = []
-    spy = mpc._ipm_solve
-
-    def record(c, blocks, z0, Z0=None):
-        seen.append(spy(c, blocks, z0, Z0))
-        return seen[-1]
-
-    mpc._ipm_solve = record      # the IPM's solution (the controller keeps a warm iterate)
+    seen = ipm_results(mpc)     # the IPM's solutions (the controller keeps a warm iterate)
     x = np.array([0.3, 0.01, 0.1])
     sol = mpc.solve(x, 2)
     assert sol.certificate.ok and sol.solver == "IPM"

@@ -85,20 +85,13 @@ def test_ipm_matches_clarabel_on_random_states(pair):
     assert ipm.n_ipm - n_ipm0 >= 95
 
 
-def test_small_states_are_solved_at_the_bound_floor():
+def test_small_states_are_solved_at_the_bound_floor(ipm_results):
     """‖x‖ < BOUND_SCALE_FLOOR·u_max: the IPM answers with the bounds of that scale (tighter
     and inactive there), certified on the true problem; its γ is the optimum of the problem
     at the floor's bounds (Clarabel there) and within GAMMA_RTOL of Clarabel on the true
     bounds too, down to ‖x‖ = 1e-9."""
     ipm, ref = _pair()
-    seen = []
-    spy = ipm._ipm_solve
-
-    def record(c, blocks, z0, Z0=None):
-        seen.append(spy(c, blocks, z0, Z0))
-        return seen[-1]
-
-    ipm._ipm_solve = record      # the IPM's solution (the controller keeps a warm iterate)
+    seen = ipm_results(ipm)     # the IPM's solutions (the controller keeps a warm iterate)
     for x in (np.array([3e-4, -2e-4]), np.array([-2e-6, 1e-6]), np.array([4e-10, 7e-10])):
         assert np.linalg.norm(x) < BOUND_SCALE_FLOOR * U_MAX
         sol = ipm.solve(x, 1)
