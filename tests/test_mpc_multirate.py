@@ -262,12 +262,12 @@ def test_319_updates_warm_start_from_the_kept_iterate(plant, monkeypatch):
     previous update's last iterate of relative gap ≥ 0.3, M samples old, not from its
     solution — fewer iterations over the warm updates of a loop (the NPP case at M = 20:
     19.0 → 16.3, docs/lmi.md), every update certified; the per-sample (3.10) solves and
-    updates 2 samples apart keep the solution."""
+    updates 2 or 4 samples apart keep the solution."""
     import lpvctrl.mpc.kothare as kothare
 
     assert kothare.IPM_WARM_KEEP is None and kothare.IPM_WARM_KEEP_MULTIRATE == 0.3
-    assert kothare.IPM_WARM_KEEP_MIN_M == 4
-    for M, want in ((2, None), (4, 0.3), (20, 0.3)):     # updates M samples apart
+    assert kothare.IPM_WARM_KEEP_MIN_M == 8
+    for M, want in ((2, None), (4, None), (8, 0.3), (20, 0.3)):   # updates M samples apart
         ctl = MultirateMPC(plant, Q1, R, M=M, ell=1, **KW)
         assert ctl.update_mpc.warm_keep == want and ctl.base.warm_keep is None
 
@@ -291,11 +291,11 @@ def test_319_updates_warm_start_from_the_kept_iterate(plant, monkeypatch):
             return sol
 
         monkeypatch.setattr(kothare.RobustMPC, "solve", certified)
-        ctl = MultirateMPC(plant, Q1, R, M=4, ell=1, **KW)
+        ctl = MultirateMPC(plant, Q1, R, M=8, ell=1, **KW)
         step = _lpv_step(plant, np.random.default_rng(11))
         x = X0.copy()
         ctl.reset(x)
-        for _ in range(40):
+        for _ in range(64):
             x = step(x, ctl.step(x))
         monkeypatch.setattr(kothare, "solve_lmi", orig)
         monkeypatch.setattr(kothare.RobustMPC, "solve", solve)

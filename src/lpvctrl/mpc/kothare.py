@@ -162,12 +162,12 @@ IPM_WARM_CENTERING = "mehrotra"
 #: (``IPM_WARM_KEEP``: 10 iterations, median, on the 200 NPP states of (3.10); 12–15 with keep
 #: 3e-4 … 0.3); the (3.19) updates of a :class:`~lpvctrl.mpc.multirate.MultirateMPC` with
 #: ``M ≥ IPM_WARM_KEEP_MIN_M`` (warm-started from M samples before) keep the iterate of
-#: relative gap 0.3 (``IPM_WARM_KEEP_MULTIRATE``: the NPP case at M = 20 19.0 → 16.3
-#: iterations over its 148 warm updates, the benchmark loop 19.9 → 15.3; at M = 2 the
-#: solution was better over the case's 3000 samples, 20.1 against 21.4; docs/lmi.md).
+#: relative gap 0.3 (``IPM_WARM_KEEP_MULTIRATE``: over the NPP case's 3000 samples, mean
+#: iterations of the warm updates from the solution / the kept iterate, M = 2: 20.1 / 21.4,
+#: M = 4: 18.4 / 21.2, M = 8: 18.1 / 16.1, M = 20: 19.0 / 16.3; docs/lmi.md).
 IPM_WARM_KEEP = None
 IPM_WARM_KEEP_MULTIRATE = 0.3
-IPM_WARM_KEEP_MIN_M = 4
+IPM_WARM_KEEP_MIN_M = 8
 
 #: Default solver options of the on-line SDP (tighter than cvxpy's defaults, looser than the
 #: off-line synthesis: the certificate decides).
