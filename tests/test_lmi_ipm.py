@@ -3,7 +3,10 @@
 import cvxpy as cp
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
+from lpvctrl.errors import ArgumentError
 from lpvctrl.lmi import _kernels as kern
 from lpvctrl.lmi import ipm
 
@@ -86,6 +89,26 @@ def test_keep_rel_gap_is_the_last_iterate_that_far_from_optimal(seed, theta):
     plain = ipm.solve_lmi(c, b)
     assert plain.z_warm is plain.z and plain.Z_warm is plain.Z
     np.testing.assert_array_equal(plain.z, res.z)      # keeping a copy changes nothing
+
+
+@settings(max_examples=80, deadline=None)
+@given(value=st.one_of(st.none(), st.floats(allow_nan=True, allow_infinity=True),
+                       st.integers(-3, 3), st.booleans(), st.complex_numbers(),
+                       st.text(max_size=3), st.just(np.float64(0.3)), st.just([0.3])))
+def test_keep_rel_gap_is_validated(value):
+    """Any ``keep_rel_gap``: a finite positive real number (or None) solves and returns a
+    finite warm start; anything else is an ArgumentError naming ``keep_rel_gap``."""
+    b = ipm.pack_blocks([np.eye(2)], [np.eye(2)[None]])     # min z s.t. (1 + z)I ⪰ 0
+    try:
+        res = ipm.solve_lmi(np.ones(1), b, keep_rel_gap=value)
+    except ArgumentError as exc:
+        assert "keep_rel_gap" in str(exc)
+        assert not (isinstance(value, (int, float)) and not isinstance(value, bool)
+                    and np.isfinite(value) and value > 0)
+        return
+    assert value is None or (not isinstance(value, bool) and 0 < float(value) < np.inf)
+    assert res.status in ipm.USABLE and res.z[0] == pytest.approx(-1.0, abs=1e-6)
+    assert np.all(np.isfinite(res.z_warm)) and np.all(np.isfinite(res.Z_warm))
 
 
 def test_flat_storage_preserves_the_blocks(rng):
