@@ -60,6 +60,20 @@ def _times_T(AT, v, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def _affine_T(AT, v, out):  # pragma: no cover - compiled
+    """``out = A [v; 1]`` from ``AT = Aᵀ`` (C order, the constant column of ``A`` as row
+    ``len(v)`` of ``AT``; only the first ``len(out)`` rows of ``A``): the constant first, then
+    column by column in the order of j, as :func:`_times_T`."""
+    n = v.shape[0]
+    for i in range(out.shape[0]):
+        out[i] = AT[n, i]
+    for j in range(n):
+        vj = v[j]
+        for i in range(out.shape[0]):
+            out[i] += AT[j, i] * vj
+
+
+@njit(cache=True, nogil=True)
 def type1_step(MT, SAbT, KuT, xhat, x, d, m, tol, xh, u):  # pragma: no cover - compiled
     """(4.20) as ``x̂_k = Σ_j δ_j M_j x̂_{k−1} + [x_k; …; x_k]/m``, its Ŝ test and ``u_k``.
 
@@ -83,12 +97,7 @@ def type1_step(MT, SAbT, KuT, xhat, x, d, m, tol, xh, u):  # pragma: no cover - 
             xh[i] += dl * y[o + i]
     nS = SAbT.shape[1]
     r = np.empty(nS)
-    for i in range(nS):
-        r[i] = SAbT[N, i]
-    for j in range(N):
-        xj = xh[j]
-        for i in range(nS):
-            r[i] += SAbT[j, i] * xj
+    _affine_T(SAbT, xh, r)
     worst = -np.inf
     for i in range(nS):
         s = r[i]
@@ -118,12 +127,7 @@ def qp_law_step(lawT, N, nu, nA, x, d, dtol, ptol, lamtol, xh, u):  # pragma: no
     nx = x.shape[0]
     nrow = lawT.shape[1] - nx - 1
     y = np.empty(nrow)
-    for i in range(nrow):
-        y[i] = lawT[nx, i]
-    for j in range(nx):
-        xj = x[j]
-        for i in range(nrow):
-            y[i] += lawT[j, i] * xj
+    _affine_T(lawT, x, y)
     for i in range(N):
         xh[i] = y[i]
     for i in range(nu):
