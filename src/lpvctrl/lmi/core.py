@@ -913,6 +913,59 @@ def _exact_bound_packed(names: Sequence[str], data: np.ndarray, offs: np.ndarray
     return None
 
 
+class PackedLayout:
+    """The packed layout of an on-line certificate whose LMIs keep their names and sizes.
+
+    The matrices of :func:`_exact_bound_packed` in one flat row-major vector (the order of
+    :func:`_pack`), with the coefficient of ``t`` written once into that layout: an on-line
+    certificate (the Kothare and piecewise MPC's, every sample) builds this once per problem
+    and writes each sample's matrices straight into :meth:`view` s of a vector of
+    :attr:`total` entries.
+
+    Parameters
+    ----------
+    ref : dict
+        ``{name: square matrix}`` at some point: the names in their order and the sizes.
+    coefficient : dict
+        ``{name: diagonal}``, the coefficient of ``t`` in the blocks that depend on it (the
+        ``coefficient`` of :func:`exact_bound`).
+    strict : sequence of str
+        The ``strict`` names of :func:`exact_bound`.
+    """
+
+    def __init__(self, ref: dict, coefficient: dict, strict: Sequence[str] = ()):
+        self.names = list(ref)
+        self.sizes = np.array([np.shape(M)[0] for M in ref.values()], dtype=np.int64)
+        self.offs = np.zeros(self.sizes.size, dtype=np.int64)
+        np.cumsum(self.sizes[:-1] ** 2, out=self.offs[1:])
+        self.total = int(np.sum(self.sizes ** 2))
+        where = {n: k for k, n in enumerate(self.names)}
+        self.varying = np.array([where[n] for n in coefficient], dtype=np.int64)
+        starts = np.concatenate([[0], np.cumsum(self.sizes)])
+        self.ediag = np.zeros(int(starts[-1]))
+        self.E = np.zeros(self.total)
+        for name, e in coefficient.items():
+            k = where[name]
+            n, o = int(self.sizes[k]), int(self.offs[k])
+            self.ediag[starts[k]:starts[k + 1]] = e
+            self.E[o:o + n * n:n + 1] = e
+        self.strict = tuple(strict)
+        self._where = where
+
+    def view(self, data: np.ndarray, first: str, count: int = 1) -> np.ndarray:
+        """The ``(count, n, n)`` view of ``count`` consecutive blocks of one size, from the
+        block named ``first``, in the packed vector ``data``."""
+        k = self._where[first]
+        n, o = int(self.sizes[k]), int(self.offs[k])
+        return data[o:o + count * n * n].reshape(count, n, n)
+
+    def bound(self, data: np.ndarray, floor: float = 0.0) -> Bound | None:
+        """:func:`exact_bound` of the packed matrices ``data`` (at ``t = 0``): the same steps,
+        proofs and margins; ``None`` when no ``t`` certifies them."""
+        return _exact_bound_packed(self.names, data, self.offs, self.sizes, self.ediag, self.E,
+                                   self.varying, floor, self.strict)
+
+
 def default_solver_path() -> list[str]:
     """MOSEK first when importable and licensed, then Clarabel, then SCS."""
     path = []

@@ -185,8 +185,12 @@ def initial_state_blocks(x, Q):
 
 
 def vertex_blocks_A(A, B, Q, Y, g, Q1h, Rh):
-    """(3.10d) at one vertex: decrease of ``V = xᵀγQ⁻¹x`` by the stage cost."""
-    nx, nu = B.shape
+    """(3.10d) at one vertex: decrease of ``V = xᵀγQ⁻¹x`` by the stage cost.
+
+    ``A``, ``B`` may be stacks ``(N, nx, nx)``, ``(N, nx, nu)`` of vertices: the blocks that
+    hold them are then stacks too (:func:`stack_blocks` assembles the N matrices).
+    """
+    nx, nu = B.shape[-2:]
     return [
         [Q],
         [A @ Q + B @ Y, Q],
@@ -196,8 +200,9 @@ def vertex_blocks_A(A, B, Q, Y, g, Q1h, Rh):
 
 
 def vertex_blocks_B(A, B, Bp, Cq, Dqu, Q, Y, g, Lam, Q1h, Rh):
-    """(3.11d) at one vertex of the nominal model, with ``Λ = diag(λ_i I)``."""
-    nx, nu = B.shape
+    """(3.11d) at one vertex of the nominal model, with ``Λ = diag(λ_i I)`` (``A``, ``B``,
+    ``Lam`` may be stacks of N vertices, as in :func:`vertex_blocks_A`)."""
+    nx, nu = B.shape[-2:]
     n_p = Bp.shape[1]
     return [
         [Q],
@@ -221,13 +226,15 @@ def input_blocks_componentwise(Q, Y, X):
 
 
 def output_blocks_A(A, B, Q, Y, c, y_max: float):
-    """(3.13) for the output rows ``c`` (one row: componentwise; all rows: Euclidean)."""
+    """(3.13) for the output rows ``c`` (one row: componentwise; all rows: Euclidean).
+    ``A``, ``B`` may be stacks of N vertices (:func:`vertex_blocks_A`)."""
     ny = c.shape[0]
     return [[Q], [c @ (A @ Q + B @ Y), y_max ** 2 * np.eye(ny)]]
 
 
 def output_blocks_B(A, B, Bp, Cq, Dqu, Q, Y, c, y_max: float, T):
-    """(3.14) with ``T = T⁻¹`` of the thesis as the decision variable (diag(t_i I) ≻ 0)."""
+    """(3.14) with ``T = T⁻¹`` of the thesis as the decision variable (diag(t_i I) ≻ 0).
+    ``A``, ``B``, ``T`` may be stacks of N vertices (:func:`vertex_blocks_A`)."""
     ny = c.shape[0]
     n_p = Bp.shape[1]
     cBp = c @ Bp
@@ -395,6 +402,36 @@ def _assemble_stack(rows: list[list], sizes: list[int], N: int,
                     out[:, oi:oi + ri, oi:oi + ri] = 0.5 * b
             else:
                 out[:, oi:oi + ri, oj:oj + cj] = b
+    np.add(out, _bt(out), out=out)   # numpy buffers the overlapping operands
+    return out
+
+
+def stack_blocks(rows: list[list], N: int, out: np.ndarray | None = None) -> np.ndarray:
+    """The (N, n, n) symmetric matrices of a builder's lower block triangle evaluated on
+    stacks: each block is a matrix shared by the N LMIs (a weight, ``γI``, a zero block) or an
+    ``(N, r, c)`` stack (what holds a vertex).
+
+    The arithmetic is that of :func:`lpvctrl.lmi.core._sym_block_np`: the diagonal blocks
+    written as ``0.5 b``, the whole matrix added to its transpose once. ``out`` (an
+    ``(N, n, n)`` array, e.g. a view into the packed certificate data) receives the result.
+    """
+    sizes = [np.shape(rows[i][i])[-2] for i in range(len(rows))]
+    offs = [0]
+    for r in sizes:
+        offs.append(offs[-1] + int(r))
+    n = offs[-1]
+    if out is None:
+        out = np.zeros((N, n, n))
+    else:
+        out[...] = 0.0
+    for i, row in enumerate(rows):
+        oi, ri = offs[i], sizes[i]
+        for j in range(i + 1):
+            oj, cj = offs[j], sizes[j]
+            if i == j:
+                out[:, oi:oi + ri, oi:oi + ri] = 0.5 * np.asarray(row[j], dtype=float)
+            else:
+                out[:, oi:oi + ri, oj:oj + cj] = row[j]
     np.add(out, _bt(out), out=out)   # numpy buffers the overlapping operands
     return out
 

@@ -34,6 +34,7 @@ from ...lmi.core import (
 )
 from .. import constraints as cons
 from ..problem import KothareProblem
+from .packed import PackedKothareCertificate
 
 #: Margin imposed inside the (scaled) SDP, relative to ``min(1, ‖x̃‖²)``.
 MPC_LMI_MARGIN = 1e-4
@@ -452,6 +453,15 @@ class KothareSDP:
                 self.numeric_lmis(x, Qz, Yz, 1.0, zero(mv), Fp, zero(mvp))[0])
         return cache[key]
 
+    def _packed(self, x, Q, Y, mv, Fp, mvp, coef) -> PackedKothareCertificate:
+        """The packed certificate of this family set (cached with the coefficient)."""
+        cache = self.__dict__.setdefault("_packed_cert", {})
+        key = Fp is None
+        if key not in cache:
+            cache[key] = PackedKothareCertificate(
+                self, self.numeric_lmis(x, Q, Y, 0.0, mv, Fp, mvp)[0], coef, Fp is not None)
+        return cache[key]
+
     def certify(self, x, Qs, Ys, g, mv: Multipliers, mvp: Multipliers | None,
                 Fp) -> tuple[Certificate, float | None]:
         """Certificate of a scaled solution, rebuilt in the original coordinates.
@@ -470,6 +480,18 @@ class KothareSDP:
         """
         Q, Y = self.to_original_QY(Qs, Ys)
         coef = self._gamma_coefficient(x, Q, Y, mv, Fp, mvp)
+        if coef is not None:
+            # the packed path: each constraint family evaluated once on the stacked vertices
+            # into the layout of exact_bound (built once per family set), the same matrices
+            # as numeric_lmis (tests/test_mpc_kothare_cert.py)
+            try:
+                bound = self._packed(x, Q, Y, mv, Fp, mvp, coef).bound(x, Q, Y, mv, Fp, mvp)
+            except np.linalg.LinAlgError:
+                bound = None
+            if bound is not None:
+                return bound.certificate, bound.value
+            mats, strict = self.numeric_lmis(x, Q, Y, g * self.problem.gs, mv, Fp, mvp)
+            return certify(mats, strict=strict), None
         try:
             # one build: the LMIs at γ are build(0) + γ·diag(e) with e of _gamma_coefficient
             bound = exact_bound(lambda t: self.numeric_lmis(x, Q, Y, t, mv, Fp, mvp)[0],

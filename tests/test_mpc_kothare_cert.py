@@ -1,0 +1,248 @@
+"""The packed certificate of the robust MPC against the one-LMI-at-a-time reference.
+
+``KothareSDP.certify`` evaluates every LMI of (3.10)/(3.11)/(3.19) per constraint family on
+the stacked vertex data (``lpvctrl.mpc.backends.packed``) straight into the packed layout of
+``exact_bound``. These tests hold it to the reference — ``KothareSDP.numeric_lmis`` (each
+builder once per LMI, assembled by ``sym_block_np``) and ``exact_bound`` on that dict — on
+random points of every family set (1e-13 relative), and check that it stays sound: the
+certified γ is proven on the reference matrices, 0.999·γ is not, an indefinite Q is refused.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import lpvctrl as lc
+from lpvctrl.lmi.core import certify, exact_bound
+from lpvctrl.mpc import KothareProblem, RobustMPC
+from lpvctrl.mpc import constraints as cons
+from lpvctrl.mpc.backends import KothareSDP, Multipliers
+from lpvctrl.mpc.backends.packed import PackedKothareCertificate
+
+REL = 1e-13
+SETTINGS = settings(max_examples=25, deadline=None,
+                    suppress_health_check=[HealthCheck.too_slow,
+                                           HealthCheck.function_scoped_fixture])
+
+A_V = [np.array([[1.0, 0.1], [0.0, 0.99]]), np.array([[1.0, 0.12], [0.0, 1.02]]),
+       np.array([[0.98, 0.1], [0.05, 1.0]])]
+B_V = [np.array([[0.0, 0.02], [0.1, 0.0]]), np.array([[0.0, 0.03], [0.12, 0.0]]),
+       np.array([[0.01, 0.02], [0.09, 0.01]])]
+C_Y = np.array([[1.0, 0.0], [0.3, 1.0]])
+
+
+def _polytopic():
+    return lc.PolytopicSystem(A=A_V, B2=B_V, dt=1.0)
+
+
+def _uncertain():
+    return lc.UncertainSystem(A_V[0], B_V[0], np.array([[0.0, 0.02, 0.0], [0.1, 0.0, 0.05]]),
+                              np.array([[0.0, 0.5], [0.2, 0.0], [0.1, 0.1]]),
+                              Dqu=np.array([[0.2, 0.0], [0.0, 0.1], [0.0, 0.0]]),
+                              blocks=[1, 2], C=C_Y, dt=1.0)
+
+
+#: Every family set: Algorithm A and B, componentwise (symmetric / diagonal X) and Euclidean
+#: input bounds, no / componentwise / Euclidean output bounds, the F̄ family of (3.19), and the
+#: SDP without (3.10c) (the relaxed problem of the infeasibility diagnosis).
+VARIANTS = {
+    "A, componentwise u and y": (_polytopic, dict(u_max=[1.0, 2.0], y_max=[3.0, 2.0],
+                                                  C_y=C_Y), True),
+    "A, Euclidean u and y": (_polytopic, dict(u_max=1.5, u_norm="euclidean", y_max=2.0,
+                                              y_norm="euclidean", C_y=C_Y), True),
+    "A, diagonal X, no y": (_polytopic, dict(u_max=[1.0, 0.5], X_diagonal=True), True),
+    "A, no bounds": (_polytopic, dict(), True),
+    "A, multirate (3.19)": (_polytopic, dict(u_max=[1.0, 2.0], y_max=[3.0], C_y=C_Y[:1],
+                                             multirate=True), True),
+    "A, without (3.10c)": (_polytopic, dict(u_max=[1.0, 2.0], y_max=[3.0, 2.0], C_y=C_Y),
+                           False),
+    "B, componentwise u and y": (_uncertain, dict(u_max=[1.0, 2.0], y_max=[3.0, 2.0]), True),
+    "B, Euclidean, multirate": (_uncertain, dict(u_max=1.5, u_norm="euclidean", y_max=2.0,
+                                                 y_norm="euclidean", multirate=True), True),
+}
+
+
+@pytest.fixture(scope="module")
+def sdps():
+    out = {}
+    for name, (system, kw, initial) in VARIANTS.items():
+        out[name] = KothareSDP(KothareProblem(system(), np.diag([1.0, 0.5]),
+                                              np.diag([0.1, 0.2]), **kw), initial=initial)
+    return out
+
+
+def _random_mult(sdp, rng, scale):
+    p, c = sdp.problem, sdp.problem.con
+    nv = len(sdp.original.A)
+    X = None
+    if c.u_max is not None and c.u_norm == "componentwise":
+        M = rng.normal(size=(p.nu, p.nu))
+        X = np.diag(np.diag(M)) if c.X_diagonal else M + M.T
+        X = scale * X
+    lam, t = [], []
+    if p.algorithm == "B":
+        r = len(p.blocks)
+        lam = [scale * rng.normal(size=r) for _ in range(nv)]
+        rows = 0 if c.y_max is None else (1 if c.y_norm == "euclidean" else c.C_y.shape[0])
+        t = [[scale * rng.normal(size=r) for _ in range(nv)] for _ in range(rows)]
+    return Multipliers(X, lam, t)
+
+
+def _random_point(sdp, rng, scale):
+    p = sdp.problem
+    M = rng.normal(size=(p.nx, p.nx))
+    Q = scale * (M + M.T)
+    Y = scale * rng.normal(size=(p.nu, p.nx))
+    mv = _random_mult(sdp, rng, scale)
+    Fp = mvp = None
+    if p.multirate:
+        Fp = rng.normal(size=(p.nu, p.nx))
+        mvp = _random_mult(sdp, rng, scale)
+    return rng.normal(size=p.nx), Q, Y, mv, Fp, mvp
+
+
+def _packed_as_dict(packed, data):
+    lay = packed.layout
+    return {n: lay.view(data, n)[0] for n in lay.names}
+
+
+def _rel_err(a, b) -> float:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    assert a.shape == b.shape
+    return float(np.max(np.abs(a - b), initial=0.0)) / max(
+        1.0, float(np.max(np.abs(b), initial=0.0)))
+
+
+@SETTINGS
+@given(variant=st.sampled_from(list(VARIANTS)), seed=st.integers(0, 2**32 - 1),
+       log_scale=st.floats(-4.0, 4.0), g=st.floats(-1e3, 1e3))
+def test_packed_lmis_equal_numeric_lmis(sdps, variant, seed, log_scale, g):
+    """At a random point (every variable, the state, F̄, γ) every packed matrix is that of the
+    reference ``numeric_lmis`` (1e-13 relative), under the same name and in the same order."""
+    sdp = sdps[variant]
+    rng = np.random.default_rng(seed)
+    x, Q, Y, mv, Fp, mvp = _random_point(sdp, rng, 10.0 ** log_scale)
+    ref = sdp.numeric_lmis(x, Q, Y, g, mv, Fp, mvp)[0]
+    coef = sdp._gamma_coefficient(x, Q, Y, mv, Fp, mvp)
+    packed = PackedKothareCertificate(sdp, ref, coef, Fp is not None)
+    got = _packed_as_dict(packed, packed.data(x, Q, Y, g, mv, Fp, mvp))
+    assert list(got) == list(ref)
+    for name, M in ref.items():
+        assert _rel_err(got[name], M) <= REL, (variant, name)
+
+
+def test_stacked_builders_equal_one_vertex_at_a_time():
+    """The builders on stacked vertices, assembled by ``stack_blocks``, give each vertex's
+    ``sym_block_np`` matrix (the arithmetic of the reference)."""
+    from lpvctrl.lmi.core import sym_block_np
+
+    rng = np.random.default_rng(3)
+    A, B = np.array(A_V), np.array(B_V)
+    M = rng.normal(size=(2, 2))
+    Q, Y = M + M.T, rng.normal(size=(2, 2))
+    Q1h, Rh = rng.normal(size=(2, 2)), rng.normal(size=(2, 2))
+    got = cons.stack_blocks(cons.vertex_blocks_A(A, B, Q, Y, 2.5, Q1h, Rh), 3)
+    out = cons.stack_blocks(cons.output_blocks_A(A, B, Q, Y, C_Y[:1], 3.0), 3)
+    for k in range(3):
+        assert _rel_err(got[k], sym_block_np(cons.vertex_blocks_A(A[k], B[k], Q, Y, 2.5, Q1h,
+                                                                  Rh))) <= REL
+        assert _rel_err(out[k], sym_block_np(cons.output_blocks_A(A[k], B[k], Q, Y, C_Y[:1],
+                                                                  3.0))) <= REL
+
+
+def _captured(mpc, x):
+    """The arguments of the certificate of ``mpc.solve(x)`` (the IPM's certified point)."""
+    cap = []
+    orig = mpc.sdp.certify
+
+    def spy(*a):
+        cap.append(a)
+        return orig(*a)
+
+    mpc.sdp.certify = spy
+    try:
+        sol = mpc.solve(x)
+    finally:
+        del mpc.sdp.certify
+    assert sol.certificate.ok
+    return cap[-1]
+
+
+def _mpcs():
+    """Solved controllers of the family sets a receding-horizon step certifies."""
+    poly, unc = _polytopic(), _uncertain()
+    W = dict(Q1=np.diag([1.0, 0.5]), R=np.diag([0.1, 0.2]))
+    return {
+        "A, componentwise u and y": RobustMPC(poly, **W, u_max=[1.0, 2.0], y_max=[3.0, 2.0],
+                                              C_y=C_Y, backend="ipm"),
+        "A, Euclidean u and y": RobustMPC(poly, **W, u_max=1.5, u_norm="euclidean",
+                                          y_max=2.0, y_norm="euclidean", C_y=C_Y,
+                                          backend="ipm"),
+        "B, componentwise u and y": RobustMPC(unc, **W, u_max=[1.0, 2.0], y_max=[3.0, 2.0],
+                                              backend="ipm"),
+    }
+
+
+@pytest.mark.parametrize("variant", list(_mpcs()))
+def test_certificate_equals_reference_exact_bound(variant):
+    """On the IPM's certified points: the packed certificate is the reference ``exact_bound``
+    on the dict of ``numeric_lmis`` — the same proofs, margins (names, order) and γ — the
+    certified γ is proven on the reference matrices, 0.999·γ is not, and the point with Q
+    moved out of the cone is refused."""
+    mpc = _mpcs()[variant]
+    sdp = mpc.sdp
+    for x in (np.array([1.0, 0.5]), np.array([-0.4, 0.8])):
+        x_, Qs, Ys, g, mv, mvp, Fp = _captured(mpc, x)
+        cert, gamma = sdp.certify(x_, Qs, Ys, g, mv, mvp, Fp)
+        Q, Y = sdp.to_original_QY(Qs, Ys)
+
+        def build(t, x_=x_, Q=Q, Y=Y, mv=mv, Fp=Fp, mvp=mvp):
+            return sdp.numeric_lmis(x_, Q, Y, t, mv, Fp, mvp)[0]
+
+        ref = exact_bound(build, floor=0.0)
+        assert cert.ok and gamma is not None
+        assert list(cert.margins) == list(build(0.0))
+        assert cert.proven == ref.certificate.proven
+        assert abs(gamma - ref.value) <= 1e-12 * ref.value
+        for k, m in cert.margins.items():
+            assert abs(m - ref.certificate.margins[k]) <= 1e-12, k
+        assert certify(build(gamma)).ok
+        assert not certify(build(0.999 * gamma)).ok
+        bad = Qs - 2 * abs(np.linalg.eigvalsh(Qs)[-1]) * np.eye(Qs.shape[0])
+        cert_bad, gamma_bad = sdp.certify(x_, bad, Ys, g, mv, mvp, Fp)
+        assert not cert_bad.ok and gamma_bad is None
+
+
+def test_multirate_update_certificate_equals_reference():
+    """The (3.19) family set of a MultirateMPC update (F̄ given): the packed certificate is
+    the reference's, on the update's certified point."""
+    from lpvctrl.mpc.multirate import MultirateMPC
+
+    ctl = MultirateMPC(_polytopic(), np.diag([1.0, 0.5]), np.diag([0.1, 0.2]), M=2, ell=1,
+                       u_max=[1.0, 2.0], y_max=[3.0], C_y=C_Y[:1])
+    sdp = ctl.update_mpc.sdp
+    cap = []
+    orig = sdp.certify
+
+    def spy(*a):
+        cap.append(a)
+        return orig(*a)
+
+    sdp.certify = spy
+    x = np.array([1.0, 0.5])
+    ctl.reset(x)
+    for _ in range(6):
+        x = A_V[0] @ x + B_V[0] @ ctl.step(x)
+    del sdp.certify
+    with_prev = [a for a in cap if a[-1] is not None]
+    assert with_prev
+    x_, Qs, Ys, g, mv, mvp, Fp = with_prev[-1]
+    cert, gamma = orig(x_, Qs, Ys, g, mv, mvp, Fp)
+    Q, Y = sdp.to_original_QY(Qs, Ys)
+    ref = exact_bound(lambda t: sdp.numeric_lmis(x_, Q, Y, t, mv, Fp, mvp)[0], floor=0.0)
+    assert cert.ok and any(k.endswith("_prev[0]") for k in cert.margins)
+    assert cert.proven == ref.certificate.proven
+    assert abs(gamma - ref.value) <= 1e-12 * ref.value
