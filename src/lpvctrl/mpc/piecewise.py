@@ -116,7 +116,7 @@ from ..errors import (
 )
 from ..lmi.core import (
     Certificate,
-    _exact_bound_packed,
+    PackedLayout,
     _sym_block_np_many,
     certify,
     diagonal_coefficient,
@@ -257,11 +257,10 @@ class _CertLayout:
         names = [n for g in groups.values() for n in g]
         if sorted(names) != sorted(ref):   # pragma: no cover - a family added without its twin
             raise RuntimeError("the packed certificate layout does not match _lmi_family")
-        self.names = names
-        self.sizes = np.array([ref[n].shape[0] for n in names], dtype=np.int64)
-        self.offs = np.zeros(self.sizes.size, dtype=np.int64)
-        np.cumsum(self.sizes[:-1] ** 2, out=self.offs[1:])
-        self.total = int(np.sum(self.sizes ** 2))
+        # the packed layout and the coefficient of γ̂ in it (lpvctrl.lmi.core.PackedLayout)
+        self.packed = PackedLayout({n: ref[n] for n in names}, coef, mpc._strict_names())
+        self.names, self.sizes, self.offs = names, self.packed.sizes, self.packed.offs
+        self.total = self.packed.total
         self._slices = {}
         k = 0
         for g, members in groups.items():
@@ -269,18 +268,7 @@ class _CertLayout:
             o = int(self.offs[k])
             self._slices[g] = (o, len(members), n)
             k += len(members)
-        where = {n: k for k, n in enumerate(names)}
-        self.varying = np.array([where[n] for n in coef], dtype=np.int64)
-        starts = np.concatenate([[0], np.cumsum(self.sizes)])
-        self.ediag = np.zeros(int(starts[-1]))
-        self.E = np.zeros(self.total)
-        for name, e in coef.items():
-            k = where[name]
-            n, o = int(self.sizes[k]), int(self.offs[k])
-            self.ediag[starts[k]:starts[k + 1]] = e
-            self.E[o:o + n * n:n + 1] = e
         self._order = list(ref)   # the family order of _numeric_lmis
-        self.strict = mpc._strict_names()
 
     def view(self, data: np.ndarray, group: str) -> np.ndarray:
         """The (count, n, n) view of one family's blocks in the packed vector ``data``."""
@@ -866,8 +854,7 @@ class PiecewiseMPC:
             lay = self._cert_layout(x_hat, ell, vals, coef)
             data = self._packed_lmis(lay, x_hat, ell, vals, 0.0, s if sb is None else sb)
             try:
-                bound = _exact_bound_packed(lay.names, data, lay.offs, lay.sizes, lay.ediag,
-                                            lay.E, lay.varying, 0.0, lay.strict)
+                bound = lay.packed.bound(data)
             except np.linalg.LinAlgError:
                 bound = None
             if bound is not None:
