@@ -172,6 +172,8 @@ def test_quick_reproduction(quick_run):
     m = summary["metrics"]
     # |δ| ≤ 0.6981 never violated, under the ±10 % parameter deviations
     assert m["delta_violations"] == 0
+    # the off-line templates of the first solve were built (and timed) before the run
+    assert summary["timings"]["cold_starts_s"] > 0
     assert m["max_abs_delta"] <= vy.DELTA_MAX
     assert m["max_abs_delta"] > 0.9 * vy.DELTA_MAX  # the bound is actually reached
     # every reference step settles, with a reported time

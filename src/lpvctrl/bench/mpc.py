@@ -14,7 +14,9 @@
   with ``backend="ipm"`` (dense IPM, certificate on the original data, counted cvxpy/Clarabel
   fallback) on the vehicle case (13 pairs, 26 vertex LMIs of (3.31c), 13 of (3.42)), median
   and p99 over the solved states of 8 closed loops on the LPV model (200 states), deadline
-  misses against Ts = 0.1 s; baseline: rebuilding the cvxpy problem for every step (new
+  misses against Ts = 0.1 s; each loop's first solve starts from the case's off-line
+  templates (``PiecewiseMPC.prepare_cold_starts``, built before the loops, its time reported);
+  baseline: rebuilding the cvxpy problem for every step (new
   controller + canonicalization + Clarabel) on a subset of the same states; the cached cvxpy
   problem (backend ``"cvxpy"``) is reported beside it. The thesis gives no time for this
   algorithm.
@@ -186,9 +188,11 @@ def bench_piecewise_vehicle(quick: bool = False) -> dict:
     solved states of closed loops on the vehicle's LPV model (K = 5, |S| = 13; ≥ 200 states),
     median and p99, against the per-step cvxpy rebuild and the cached cvxpy/Clarabel problem
     on a subset of the same states (same run)."""
-    from ..cases.vehicle_yaw import TS, make_controller
+    from ..cases.vehicle_yaw import COLD_START_SCALES, TS, make_controller
 
     mpc = make_controller(backend="ipm")
+    # off-line, as in the case: the templates each loop's first solve starts from
+    table = mpc.prepare_cold_starts(COLD_START_SCALES)
     pts = _piecewise_trajectory(mpc, quick)
     n_runs = 2 if quick else len(_PW_RUNS)
     ipm_t = np.array([p["step_time"] for p in pts])
@@ -224,12 +228,15 @@ def bench_piecewise_vehicle(quick: bool = False) -> dict:
         ipm_fallbacks=n_fb, ipm_answered=n_ipm, cached_cvxpy_median_s=cmed,
         cached_cvxpy_over_ipm=cmed / med, gamma_rel_diff_max=float(max(gam_rel)),
         ipm_interleaved_median_s=float(np.median(inter)),
+        cold_start_templates=len(table), cold_start_table_s=table.build_time,
         cached_cvxpy_over_ipm_interleaved=cmed / float(np.median(inter)),
         target="≤ 10 ms median, p99 ≤ 20 ms, ≥ 40× faster than rebuild",
         met=bool(med <= 0.010 and p99 <= 0.020 and bmed / med >= 40),
         note=(f"(3.31)+(3.42), K=5, |S|=13, {len(pts)} solved states of {n_runs} closed loops "
               "on the LPV model; whole step (IPM + certificate + fallback); "
-              f"p99 {p99 * 1e3:.0f} ms, {misses} steps > Ts = {TS} s, {n_fb} cvxpy fallbacks of "
+              f"p99 {p99 * 1e3:.0f} ms, {misses} steps > Ts = {TS} s, each loop's first solve "
+              f"from the off-line templates ({len(table)} solves, {table.build_time:.1f} s "
+              f"before the loops); {n_fb} cvxpy fallbacks of "
               f"{n_fb + n_ipm} solves; cached cvxpy+Clarabel {cmed * 1e3:.0f} ms "
               f"({cmed / float(np.median(inter)):.2f}× the IPM solve interleaved on the same "
               f"{n_cached} states), rebuild {n_rebuild} states; "

@@ -195,6 +195,15 @@ def css_model(reading: str | float | None = READING) -> PiecewisePolytopicSystem
 BACKEND = "ipm"
 
 
+#: State norms of the off-line templates the run's first solve and the solve after each
+#: reference step start from (:meth:`PiecewiseMPC.prepare_cold_starts`, the default 18
+#: directions, 5 cells: 270 solves, about 10 s): the errors the case meets when a solve has
+#: no close previous sample — ‖X0‖ = 0.1 and heading errors of π/2 and π at the reference
+#: steps. On the benchmark's 8 first steps 33–40 → 10–15 iterations; on the quick scenario
+#: the step after the reference jump 35 → 14 (docs/piecewise_mpc.md).
+COLD_START_SCALES = (0.5, 1.5, 3.0)
+
+
 def make_controller(reading: str | float = READING, **kw) -> PiecewiseMPC:
     """The case's :class:`PiecewiseMPC` (Q1, R, |δ| ≤ 0.6981; ``backend`` defaults to
     :data:`BACKEND`) on :func:`css_model` of ``reading`` (default :data:`READING`)."""
@@ -623,6 +632,10 @@ def run(out_dir: Path, quick: bool = False, reading: str = READING) -> CaseResul
     t0 = time.perf_counter()
     mpc = make_controller(reading)
     timings["build_s"] = time.perf_counter() - t0
+    if mpc.backend == "ipm":
+        # quick (the tests): the middle scale only, 90 of the 270 solves
+        scales = COLD_START_SCALES[1:2] if quick else COLD_START_SCALES
+        timings["cold_starts_s"] = mpc.prepare_cold_starts(scales).build_time
     t0 = time.perf_counter()
     sim = simulate(mpc, quick)
     timings["simulation_s"] = time.perf_counter() - t0
@@ -727,6 +740,10 @@ def run(out_dir: Path, quick: bool = False, reading: str = READING) -> CaseResul
         "Plant: exact ZOH on 10 sub-intervals per sample with v and deviations at the "
         "sub-interval midpoints; the controller measures v(k Ts).",
         "rho(-1) = rho(0); cell tie rule: keep the previous cell, else the lowest reachable.",
+        "On-line solver: the dense IPM, warm-started from the previous sample's kept iterate; "
+        "the first solve and the solve after each reference step start from off-line "
+        f"templates at the state norms {list(COLD_START_SCALES)} (18 directions x 5 cells, "
+        "prepare_cold_starts); every answer certified on the original data.",
         "Settling time: until |y - y_ref| stays within 2 % of the step size.",
         "Single polytope: box of the 9 varying [A B] entries (512 vertices, thesis) and the "
         "convex hull of the 6 corner models; plain (3.10) with (3.12), no uncertainty.",

@@ -132,6 +132,7 @@ from ..sim import StepRecord
 from ..systems import CELL_TOL, PiecewisePolytopicSystem
 from . import constraints as cons
 from .piecewise_dense import PiecewiseDense
+from .piecewise_starts import ColdStartTable, start_distance, template_directions
 
 #: Margin imposed inside the normalized SDP (``M ⪰ margin·I``); the normalized problem is
 #: O(1)-scaled, so this absolute margin absorbs the solver's inaccuracy before the certificate.
@@ -173,6 +174,13 @@ IPM_WARM_CENTERING = "mehrotra"
 #: ``≥ IPM_WARM_KEEP·max(1, |cᵀz|)`` (:func:`lpvctrl.lmi.ipm.solve_lmi`'s ``keep_rel_gap``),
 #: not the solution: None keeps the solution.
 IPM_WARM_KEEP = 0.3
+#: With :attr:`PiecewiseMPC.cold_starts`, a solve whose state norm changed more than this
+#: factor since the previous solve (a reference step) starts from the nearest template
+#: instead of the previous iterate when that is nearer: on the vehicle case the step after
+#: each reference jump 35 → 14 iterations; at 2× the benchmark's loops (no jumps, the norm
+#: near the origin moving fast) took templates where the previous iterate was better
+#: (largest counts 20 → 25), at 8× none (docs/piecewise_mpc.md).
+COLD_START_JUMP = 8.0
 
 __all__ = [
     "FaultEvent",
@@ -521,6 +529,10 @@ class PiecewiseMPC:
         self._last_z = None
         self._last_Z = None
         self._last_s = 1.0
+        self._last_xhat = None
+        #: The off-line solves a run's first IPM solve starts from
+        #: (:meth:`prepare_cold_starts`; ``None``: the IPM's cold start).
+        self.cold_starts: ColdStartTable | None = None
         #: Solves answered by the dense IPM / by the cvxpy fallback after an IPM attempt
         #: (since construction), and why each fallback happened.
         self.n_ipm = 0
@@ -993,6 +1005,32 @@ class PiecewiseMPC:
             kw.update(Z0=Z0, dual_shift=IPM_WARM_SHIFT[1])
         return solve_lmi(c, blocks, **kw, **IPM_OPTS)
 
+    def _warm_start(self, x_hat, ell: int, s: float):
+        """The ``(z0, Z0)`` a solve at ``x = s·x̂`` in cell ``ell`` starts from, or ``None``
+        (the IPM's cold start), in this sample's normalization (``z = s_t²·ẑ_t = s²·ẑ``).
+
+        The previous solve's kept iterate (:data:`IPM_WARM_KEEP`; 17 instead of 18 iterations,
+        median, on the benchmark's 200 states with the solution, 12 with the kept iterate),
+        unless there is none (the first solve of a run, every solve with ``warm_start=False``)
+        or the state's norm changed more than
+        :data:`COLD_START_JUMP` times since it (a reference step) and a template of
+        :attr:`cold_starts` is nearer by
+        :func:`~lpvctrl.mpc.piecewise_starts.start_distance`: then that template.
+        """
+        near = None if self.cold_starts is None else self.cold_starts.nearest(ell, x_hat, s)
+        prev = self.warm_start and self._last_z is not None
+        if prev and near is not None and abs(np.log(s / self._last_s)) > np.log(
+                COLD_START_JUMP):
+            prev = (start_distance(x_hat, s, self._last_xhat, self._last_s)
+                    <= start_distance(x_hat, s, near[3], near[2]))
+        if prev:
+            return ((self._last_s / s) ** 2 * self._last_z,
+                    self._last_Z if IPM_WARM_DUAL else None)
+        if near is not None:
+            z_t, Z_t, s_t, _ = near
+            return (s_t / s) ** 2 * z_t, Z_t if IPM_WARM_DUAL else None
+        return None
+
     def _solve_ipm(self, x, x_hat, ell, s, u2, sb) -> PiecewiseSolution | None:
         """The fast path: the dense IPM on the cached data, then the same certificate.
 
@@ -1009,12 +1047,9 @@ class PiecewiseMPC:
         # previous point far from the new optimum, e.g. after a jump of the state, can stall
         # the IPM)
         starts = [None]
-        if self.warm_start and self._last_z is not None:
-            # the previous solve's kept iterate (IPM_WARM_KEEP) in this sample's normalization
-            # (z = s_prev²·ẑ_prev = s²·ẑ): 17 instead of 18 iterations (median) on the
-            # benchmark's 200 states with the solution, 12 with the kept iterate
-            starts.insert(0, ((self._last_s / s) ** 2 * self._last_z,
-                              self._last_Z if IPM_WARM_DUAL else None))
+        warm = self._warm_start(x_hat, ell, s)
+        if warm is not None:
+            starts.insert(0, warm)
         solve_time = 0.0
         for start in starts:
             res = (self._ipm_solve(dense.c, blocks, None) if start is None
@@ -1043,9 +1078,88 @@ class PiecewiseMPC:
         self._last_z = np.array(res.z_warm)
         self._last_Z = None if res.Z_warm is None else np.array(res.Z_warm)
         self._last_s = s
+        self._last_xhat = np.array(x_hat, dtype=float)
         self.n_ipm += 1
         return self._solution(vals, x, ell, s, res.status, "IPM", solve_time,
                               self._ipm_time, cert)
+
+    def prepare_cold_starts(self, scales=(1.0,), directions=None) -> ColdStartTable:
+        """Solve (3.31) off-line at template states; a run's first solve starts from them.
+
+        For every cell ``ℓ``, direction ``d`` and scale ``s`` the dense IPM solves (3.31) at
+        ``x = s·d`` from its cold start; each certified solve's kept iterate
+        (:data:`IPM_WARM_KEEP`) is stored in :attr:`cold_starts`. A solve with no previous
+        sample (the first of a run, after :meth:`reset`) then starts from the template of its
+        cell nearest in direction, then in scale (:mod:`lpvctrl.mpc.piecewise_starts`), and so
+        does a solve whose state norm jumped (:data:`COLD_START_JUMP`) and, with
+        ``warm_start=False``, every solve. The table survives :meth:`reset` (it belongs to
+        the design, not to the run). Only the start
+        changes: the point goes through the same certificate, and a start that yields no
+        certified point is repeated from the cold start.
+
+        Parameters
+        ----------
+        scales : sequence of float
+            State norms of the templates, ``> 0`` (e.g. the sizes of the initial states
+            expected on-line).
+        directions : (k, nx) array_like, optional
+            Template directions (normalized here; default
+            :func:`~lpvctrl.mpc.piecewise_starts.template_directions`: ``±e_i`` and
+            ``(±e_i ± e_j)/√2``).
+
+        Returns
+        -------
+        ColdStartTable
+            :attr:`cold_starts`: ``len`` templates, the ``skipped`` states (no certified
+            point) and the ``build_time``.
+
+        Raises
+        ------
+        ArgumentError
+            The controller has no dense IPM (``backend="cvxpy"``), or a scale that is not a
+            positive finite number.
+        DimensionError
+            ``directions`` not a finite ``(k, nx)`` array, a zero direction, ``scales`` not a
+            non-empty vector of real numbers.
+        """
+        if self._dense is None:
+            raise ArgumentError("prepare_cold_starts needs the dense IPM: build the "
+                                "controller with backend='ipm'")
+        sc = as_vector(scales, "scales")
+        if sc.size == 0 or not np.all((sc >= STATE_SCALE_MIN) & (sc <= 1.0 / STATE_SCALE_MIN)):
+            raise ArgumentError(f"scales must be numbers in [{STATE_SCALE_MIN:g}, "
+                                f"{1.0 / STATE_SCALE_MIN:g}], got {sc.tolist()}"[:200])
+        d = template_directions(self.nx) if directions is None else as_matrix(
+            directions, "directions", (None, self.nx))
+        nrm = np.linalg.norm(d, axis=1)
+        if d.shape[0] == 0 or not np.all(nrm > 0):
+            raise DimensionError("directions must be non-empty rows with a non-zero norm")
+        d = d / nrm[:, None]
+        t0 = time.perf_counter()
+        table = ColdStartTable(self.nx)
+        dense = self._dense
+        umin = float(np.min(self.u_max))
+        for ell in range(self.sys.n_cells):
+            for x_hat in d:
+                for s in sc.tolist():
+                    sb = max(s, BOUND_SCALE_FLOOR * umin)
+                    blocks = dense.blocks(x_hat, ell, (np.asarray(self.u_max) / sb) ** 2,
+                                          1.0 / sb ** 2)
+                    res = self._ipm_solve(dense.c, blocks, None)
+                    ok = np.all(np.isfinite(res.z)) and res.status in IPM_USABLE
+                    if ok:
+                        try:
+                            ok = self.certify_current(x_hat, ell, s, vals=dense.values(res.z),
+                                                      sb=sb).ok
+                        except (ValueError, np.linalg.LinAlgError):
+                            ok = False
+                    if ok:
+                        table.add(ell, x_hat, s, res.z_warm, res.Z_warm)
+                    else:
+                        table.skipped.append((ell, s * x_hat))
+        table.build_time = time.perf_counter() - t0
+        self.cold_starts = table
+        return table
 
     # ------------------------------------------------------------------ argument checks
     def _check_x(self, x) -> np.ndarray:
