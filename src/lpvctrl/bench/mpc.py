@@ -2,7 +2,9 @@
 
 * ``kothare_step_npp`` — the whole (3.10) step on the NPP embedding (4 states, 5 vertices,
   both constraint families: data update, dense IPM, certificate), median and p99 over the
-  200 states of 4 receding-horizon loops on the LPV model, vs a fresh
+  200 states of 4 receding-horizon loops on the LPV model (each a run: its first solve is
+  ``reset``'s, from the off-line templates of ``RobustMPC.prepare_cold_starts``, built
+  before the loops and reported), vs a fresh
   :class:`~lpvctrl.mpc.RobustMPC` on the cvxpy backend for every step (problem validated, SDP
   and cvxpy problem built and canonicalized, solved by Clarabel) on a subset of the same
   states (target ≤ 5 ms median, p99 ≤ 10 ms, ≥ 25×); the cached cvxpy problem solved by
@@ -55,9 +57,11 @@ def _kothare_closed_loops(mpc, sys, x0, n_steps):
     out = []
     for f in _KOTHARE_RUNS:
         x = f * np.asarray(x0, dtype=float)
-        for _ in range(n_steps):
+        for k in range(n_steps):
             t0 = time.perf_counter()
-            sol = mpc.solve(x)
+            # each loop is a run: its first solve is reset's (no warm start from the previous
+            # loop; the off-line templates of prepare_cold_starts)
+            sol = mpc.reset(x) if k == 0 else mpc.solve(x)
             wall = time.perf_counter() - t0
             out.append((x.copy(), wall, sol.report.solve_time, sol.report.iterations or 0))
             lam = rng.dirichlet(np.ones(sys.n_vertices))
@@ -75,6 +79,8 @@ def bench_kothare_step(quick: bool = False) -> dict:
     n_steps = 10 if quick else 50          # 4 loops: ≥ 200 states in the full run
     mpc = RobustMPC(sys, npp.Q1, npp.R, **npp.MPC_KW)
     mpc.solve(npp.X0)                      # the first solve builds the dense data
+    # off-line: the templates each loop's first solve (reset) starts from
+    table = mpc.prepare_cold_starts(npp.COLD_START_SCALES)
     pts = _kothare_closed_loops(mpc, sys, npp.X0, n_steps)
     walls = np.array([p[1] for p in pts])
     solver = np.array([p[2] for p in pts])
@@ -103,12 +109,17 @@ def bench_kothare_step(quick: bool = False) -> dict:
         wall_over_solver_time=ratio_solver,
         cached_cvxpy_clarabel_median_s=statistics.median(clar),
         ipm_iterations_median=statistics.median(iters),
+        first_solve_iterations=[iters[i] for i in range(0, len(iters), n_steps)],
+        cold_start_templates=len(table), cold_start_table_s=table.build_time,
         target="≤ 5 ms median, p99 ≤ 10 ms, ≥ 25× faster than rebuild",
         met=bool(ours <= 0.005 and p99 <= 0.010 and base / ours >= 25),
         note=(f"(3.10)+(3.13)+(3.15), 5 vertices; whole step (data update, dense IPM, "
               f"certificate) over {len(pts)} states of {len(_KOTHARE_RUNS)} closed loops on "
               f"the LPV model; p99 {p99 * 1e3:.1f} ms; {statistics.median(iters):.0f} IPM "
-              f"iterations (median); wall/solver = {ratio_solver:.2f}; cached cvxpy+Clarabel "
+              f"iterations (median), each loop's first solve (reset) from the off-line "
+              f"templates ({len(table)} solves, {table.build_time:.1f} s before the loops): "
+              f"{[iters[i] for i in range(0, len(iters), n_steps)]} iterations; "
+              f"wall/solver = {ratio_solver:.2f}; cached cvxpy+Clarabel "
               f"{statistics.median(clar) * 1e3:.1f} ms on {n_sub} of the states; baseline: "
               f"cvxpy problem rebuilt and solved (Clarabel) per step on {len(rebuild)} states; "
               "thesis (3.10): 0.7–1.02 s, mean 0.8 s (P4 2.4 GHz, LMI Control Toolbox)"),

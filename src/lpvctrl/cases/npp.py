@@ -60,6 +60,14 @@ SETTLING_FRACTION = 0.02
 #: M values whose N trajectories are drawn in Fig. 3.6 (all M are in the settling plot).
 FIG36_SHOWN = (10, 20, 40, 120, 400, 1000)
 
+#: Scaled state norms ‖x̃‖ (x̃ = x/x_scale) of the off-line templates of
+#: :meth:`RobustMPC.prepare_cold_starts` for a run's first (3.10) solve: ‖x̃(0)‖ = 1.73 and
+#: the benchmark's runs start at 0.52 … 1.73. The default 32 directions at 1.0 (30 certified,
+#: 2 s): a run's first solve 23–25 → 17–18 iterations on the benchmark; 0.5, 1, 2 was worse
+#: at X0 (29: a scale-2 template nearer in scale, farther in the solution). The case's own
+#: runs (3000 samples from X0, one first solve each) do not use them.
+COLD_START_SCALES = (1.0,)
+
 
 def settling_time(t: np.ndarray, x1: np.ndarray, band: float) -> float:
     """First time after which ``|x1| ≤ band`` for the rest of the record (inf if never)."""

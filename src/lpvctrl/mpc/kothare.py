@@ -93,6 +93,7 @@ from .backends import (
 )
 from .backends.cvxpy import CvxpyBackend
 from .backends.dense import DenseBackend, blocks_hold
+from .cold_starts import COLD_START_JUMP, ColdStartTable, start_distance, template_states
 from .problem import PROBLEM_KEYWORDS, KothareProblem, SolverOptions
 
 #: The small margin of the first IPM attempt. The reported γ is the exact bound of the
@@ -380,6 +381,10 @@ class RobustMPC:
         warm_up_certificate()
         self._last_gamma = None
         self._last_ipm = None     # (ẑ, Z, s) of the last certified IPM point
+        self._last_xhat = None    # and its normalized state x̂
+        #: The off-line solves a solve without a close previous point starts from
+        #: (:meth:`prepare_cold_starts`; ``None``: the IPM's cold start).
+        self.cold_starts: ColdStartTable | None = None
         #: The ``keep_rel_gap`` of the warm start (:data:`IPM_WARM_KEEP`; a
         #: :class:`~lpvctrl.mpc.multirate.MultirateMPC` sets its (3.19) updates' own).
         self.warm_keep = IPM_WARM_KEEP
@@ -531,6 +536,10 @@ class RobustMPC:
     def reset(self, x0) -> MPCSolution:
         """Start a receding-horizon run: solve at ``x0`` (raises when no certified solution).
 
+        The solve does not warm-start from the previous run: it starts from the nearest
+        template of :attr:`cold_starts` (:meth:`prepare_cold_starts`), else cold, so a reset
+        controller repeats a fresh one's iterates.
+
         Parameters
         ----------
         x0 : (nx,) array
@@ -562,6 +571,9 @@ class RobustMPC:
         x0 = self.check_state(x0)
         self._k = 0
         self._last_record = None
+        # a new run does not start from the previous run's last point: from the templates of
+        # prepare_cold_starts, or cold (a reset controller repeats a fresh one's iterates)
+        self._last_ipm = self._last_xhat = self._last_gamma = None
         try:
             self._kept = self.solve(x0)
         except (InfeasibleError, SolverError) as exc:
@@ -858,7 +870,8 @@ class RobustMPC:
         if Fps is not None:
             dense.set_previous_gain(Fps)
         blocks = dense.normalized_blocks(x_hat, margin, inv_sb2, fixed)
-        warm = self._warm_kw(dense, s)
+        self._solving_xhat = np.array(x_hat, dtype=float)
+        warm = self._warm_kw(dense, s, x_hat, Fp is None)
         total = 0.0
         for kw in ([warm, {}] if warm else [{}]):
             rep, found, t = self._dense_attempt(x, s, Fp, blocks, attempts, kw)
@@ -893,16 +906,28 @@ class RobustMPC:
         rep.solver, rep.status, rep.certificate = "IPM", res.status, cert
         self._last_ipm = (np.array(res.z_warm),
                           None if res.Z_warm is None else np.array(res.Z_warm), s)
+        self._last_xhat = self._solving_xhat
         rep.attempts = list(attempts)
         rep.iterations = res.iterations
         return rep, ((Qs, Ys, g), gamma), res.solve_time
 
-    def _warm_kw(self, dense, s: float) -> dict:
+    def _warm_kw(self, dense, s: float, x_hat=None, templates: bool = False) -> dict:
         """The start-point keywords of :func:`solve_lmi` under :data:`IPM_WARM_START` for the
         SDP normalized by ``s``: the last IPM point (normalized by its own ``s_prev``) mapped to
-        this normalization, the dual as it is."""
+        this normalization, the dual as it is. With :attr:`cold_starts` (``templates``: the
+        (3.10)/(3.11) family set the table was solved for) the nearest template takes its
+        place when there is no last point, or when the state's norm changed more than
+        :data:`~lpvctrl.mpc.cold_starts.COLD_START_JUMP` times since it and the template is
+        nearer (:func:`~lpvctrl.mpc.cold_starts.start_distance`)."""
         mode, (s_shift, z_shift) = IPM_WARM_START, IPM_WARM_SHIFT
         last = self._last_ipm
+        near = (self.cold_starts.nearest(0, x_hat, s)
+                if templates and self.cold_starts is not None and x_hat is not None else None)
+        if near is not None and mode in ("primal", "primal-dual") and (
+                last is None or (abs(np.log(s / last[2])) > np.log(COLD_START_JUMP)
+                                 and start_distance(x_hat, s, near[3], near[2])
+                                 < start_distance(x_hat, s, self._last_xhat, last[2]))):
+            last = (near[0], near[1], near[2])
         if mode in ("primal", "primal-dual") and last is not None:
             # the previous point in the new normalization, z = s_prev²·ẑ_prev = s²·ẑ: Kothare's
             # argument makes the previous (Q, Y, γ) feasible at the next state (x₊ ∈ E(Q)),
@@ -919,6 +944,76 @@ class RobustMPC:
             z0[dense.gamma_index] = self._last_gamma / (s * s)
             return dict(z0=z0, shift=s_shift)
         return {}
+
+    def prepare_cold_starts(self, scales=(1.0,), directions=None) -> ColdStartTable:
+        """Solve (3.10)/(3.11) off-line at template states; a solve without a close previous
+        point starts from them.
+
+        The dense IPM solves the SDP from its cold start at ``x = Dx·(s·d)`` for every
+        direction ``d`` and scale ``s`` of the *scaled* state ``x̃ = x/Dx`` (the SDP's own
+        normalization, ``x_scale``); each certified IPM solve's kept iterate is stored in
+        :attr:`cold_starts`. A later solve with no previous IPM point, or whose state norm
+        changed more than :data:`~lpvctrl.mpc.cold_starts.COLD_START_JUMP` times since it (a
+        reference step, a new run), starts from the nearest template instead
+        (:mod:`lpvctrl.mpc.cold_starts`). Only the start changes: the point goes through the
+        same certificate, and a start that yields no certified point is repeated from the
+        cold start. The controller's own last point is left as it was.
+
+        Parameters
+        ----------
+        scales : sequence of float
+            Norms ``‖x̃‖`` of the templates, ``> 0``.
+        directions : (k, nx) array_like, optional
+            Directions of ``x̃`` (normalized here; default
+            :func:`~lpvctrl.mpc.cold_starts.template_directions`).
+
+        Returns
+        -------
+        ColdStartTable
+            :attr:`cold_starts` (one cell, ``0``), with the ``skipped`` template states (no
+            certified IPM point) and the ``build_time``.
+
+        Raises
+        ------
+        ArgumentError
+            No dense IPM (``backend="cvxpy"``), a multirate (3.19) controller (its SDP depends
+            on the previous gain F̄), or a scale outside
+            ``[STATE_SCALE_MIN, STATE_SCALE_MAX]``.
+        DimensionError
+            ``directions`` not a finite ``(k, nx)`` array or with a zero row, ``scales`` not a
+            vector of real numbers.
+        """
+        if self._dense is None:
+            raise ArgumentError("prepare_cold_starts needs the dense IPM: build the "
+                                "controller with backend='ipm'")
+        if self.problem.multirate:
+            raise ArgumentError("prepare_cold_starts: the (3.19) SDP depends on the previous "
+                                "gain F̄; templates are for (3.10)/(3.11) only")
+        sc, d = template_states(scales, directions, self.nx,
+                                max(STATE_SCALE_MIN, 1.0 / STATE_SCALE_MAX))
+        t0 = time.perf_counter()
+        table = ColdStartTable(self.nx)
+        saved = (self._last_ipm, self._last_xhat, self._last_gamma, self.cold_starts)
+        self.cold_starts = None
+        try:
+            for x_hat in d:
+                for s in sc.tolist():
+                    self._last_ipm = self._last_xhat = self._last_gamma = None
+                    x = self.problem.Dx * (s * x_hat)
+                    try:
+                        sol = self.solve(x)
+                    except (InfeasibleError, SolverError):
+                        sol = None
+                    if sol is None or sol.solver != "IPM" or self._last_ipm is None:
+                        table.skipped.append((0, x))
+                        continue
+                    z, Z, s_t = self._last_ipm
+                    table.add(0, self._last_xhat, s_t, z, Z)
+        finally:
+            self._last_ipm, self._last_xhat, self._last_gamma, _ = saved
+        table.build_time = time.perf_counter() - t0
+        self.cold_starts = table
+        return table
 
     def _solve_path(self, check) -> SolveReport:
         """The cvxpy attempts: every solver of the path with its options, then its variants.

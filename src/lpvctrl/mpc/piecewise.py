@@ -131,8 +131,8 @@ from ..lmi.ipm import warm_up as warm_up_ipm
 from ..sim import StepRecord
 from ..systems import CELL_TOL, PiecewisePolytopicSystem
 from . import constraints as cons
+from .cold_starts import COLD_START_JUMP, ColdStartTable, start_distance, template_states
 from .piecewise_dense import PiecewiseDense
-from .piecewise_starts import ColdStartTable, start_distance, template_directions
 
 #: Margin imposed inside the normalized SDP (``M ⪰ margin·I``); the normalized problem is
 #: O(1)-scaled, so this absolute margin absorbs the solver's inaccuracy before the certificate.
@@ -174,13 +174,6 @@ IPM_WARM_CENTERING = "mehrotra"
 #: ``≥ IPM_WARM_KEEP·max(1, |cᵀz|)`` (:func:`lpvctrl.lmi.ipm.solve_lmi`'s ``keep_rel_gap``),
 #: not the solution: None keeps the solution.
 IPM_WARM_KEEP = 0.3
-#: With :attr:`PiecewiseMPC.cold_starts`, a solve whose state norm changed more than this
-#: factor since the previous solve (a reference step) starts from the nearest template
-#: instead of the previous iterate when that is nearer: on the vehicle case the step after
-#: each reference jump 35 → 14 iterations; at 2× the benchmark's loops (no jumps, the norm
-#: near the origin moving fast) took templates where the previous iterate was better
-#: (largest counts 20 → 25), at 8× none (docs/piecewise_mpc.md).
-COLD_START_JUMP = 8.0
 
 __all__ = [
     "FaultEvent",
@@ -1015,7 +1008,7 @@ class PiecewiseMPC:
         or the state's norm changed more than
         :data:`COLD_START_JUMP` times since it (a reference step) and a template of
         :attr:`cold_starts` is nearer by
-        :func:`~lpvctrl.mpc.piecewise_starts.start_distance`: then that template.
+        :func:`~lpvctrl.mpc.cold_starts.start_distance`: then that template.
         """
         near = None if self.cold_starts is None else self.cold_starts.nearest(ell, x_hat, s)
         prev = self.warm_start and self._last_z is not None
@@ -1090,7 +1083,7 @@ class PiecewiseMPC:
         ``x = s·d`` from its cold start; each certified solve's kept iterate
         (:data:`IPM_WARM_KEEP`) is stored in :attr:`cold_starts`. A solve with no previous
         sample (the first of a run, after :meth:`reset`) then starts from the template of its
-        cell nearest in direction, then in scale (:mod:`lpvctrl.mpc.piecewise_starts`), and so
+        cell nearest in direction, then in scale (:mod:`lpvctrl.mpc.cold_starts`), and so
         does a solve whose state norm jumped (:data:`COLD_START_JUMP`) and, with
         ``warm_start=False``, every solve. The table survives :meth:`reset` (it belongs to
         the design, not to the run). Only the start
@@ -1104,7 +1097,7 @@ class PiecewiseMPC:
             expected on-line).
         directions : (k, nx) array_like, optional
             Template directions (normalized here; default
-            :func:`~lpvctrl.mpc.piecewise_starts.template_directions`: ``±e_i`` and
+            :func:`~lpvctrl.mpc.cold_starts.template_directions`: ``±e_i`` and
             ``(±e_i ± e_j)/√2``).
 
         Returns
@@ -1125,16 +1118,7 @@ class PiecewiseMPC:
         if self._dense is None:
             raise ArgumentError("prepare_cold_starts needs the dense IPM: build the "
                                 "controller with backend='ipm'")
-        sc = as_vector(scales, "scales")
-        if sc.size == 0 or not np.all((sc >= STATE_SCALE_MIN) & (sc <= 1.0 / STATE_SCALE_MIN)):
-            raise ArgumentError(f"scales must be numbers in [{STATE_SCALE_MIN:g}, "
-                                f"{1.0 / STATE_SCALE_MIN:g}], got {sc.tolist()}"[:200])
-        d = template_directions(self.nx) if directions is None else as_matrix(
-            directions, "directions", (None, self.nx))
-        nrm = np.linalg.norm(d, axis=1)
-        if d.shape[0] == 0 or not np.all(nrm > 0):
-            raise DimensionError("directions must be non-empty rows with a non-zero norm")
-        d = d / nrm[:, None]
+        sc, d = template_states(scales, directions, self.nx, STATE_SCALE_MIN)
         t0 = time.perf_counter()
         table = ColdStartTable(self.nx)
         dense = self._dense

@@ -1,4 +1,9 @@
-"""Cold starts of the piecewise MPC's dense IPM from a table of off-line solves.
+"""Cold starts of the on-line dense IPM from a table of off-line solves.
+
+:class:`~lpvctrl.mpc.piecewise.PiecewiseMPC` and :class:`~lpvctrl.mpc.kothare.RobustMPC` with
+the dense IPM warm-start every solve from the previous sample's point. What follows is the
+piecewise MPC's case; the robust MPC's (3.10) is the same with one cell and the scaled state
+``x̃ = x/Dx`` (:meth:`RobustMPC.prepare_cold_starts <lpvctrl.mpc.RobustMPC.prepare_cold_starts>`).
 
 A :class:`~lpvctrl.mpc.piecewise.PiecewiseMPC` with ``backend="ipm"`` warm-starts every solve
 from the previous sample's kept iterate. The first solve of a run has no previous sample, and
@@ -20,7 +25,19 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["ColdStartTable", "start_distance", "template_directions"]
+from .._validation import as_matrix, as_vector
+from ..errors import ArgumentError, DimensionError
+
+__all__ = ["COLD_START_JUMP", "ColdStartTable", "start_distance", "template_directions",
+           "template_states"]
+
+#: A solve whose state norm changed more than this factor since the previous solve (a
+#: reference step) starts from the nearest template instead of the previous iterate when
+#: that is nearer (:func:`start_distance`): on the vehicle case the step after each reference
+#: jump 35 → 14 iterations; at 2× the piecewise benchmark's loops (no jumps, the norm near
+#: the origin moving fast) took templates where the previous iterate was better (largest
+#: counts 20 → 25), at 8× none.
+COLD_START_JUMP = 8.0
 
 
 def template_directions(nx: int) -> np.ndarray:
@@ -34,6 +51,29 @@ def template_directions(nx: int) -> np.ndarray:
                 for sj in (1.0, -1.0):
                     rows.append((si * eye[i] + sj * eye[j]) / np.sqrt(2.0))
     return np.array(rows)
+
+
+def template_states(scales, directions, nx: int, s_min: float) -> tuple[np.ndarray, np.ndarray]:
+    """The validated ``(scales, unit directions)`` of a template table.
+
+    Raises
+    ------
+    ArgumentError
+        A scale outside ``[s_min, 1/s_min]`` (or none).
+    DimensionError
+        ``scales`` not a vector of real numbers; ``directions`` not a finite ``(k, nx)``
+        array, empty, or with a zero row.
+    """
+    sc = as_vector(scales, "scales")
+    if sc.size == 0 or not np.all((sc >= s_min) & (sc <= 1.0 / s_min)):
+        raise ArgumentError(f"scales must be numbers in [{s_min:g}, {1.0 / s_min:g}], got "
+                            f"{sc.tolist()}"[:200])
+    d = template_directions(nx) if directions is None else as_matrix(
+        directions, "directions", (None, nx))
+    nrm = np.linalg.norm(d, axis=1)
+    if d.shape[0] == 0 or not np.all(nrm > 0):
+        raise DimensionError("directions must be non-empty rows with a non-zero norm")
+    return sc, d / nrm[:, None]
 
 
 class ColdStartTable:

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from lpvctrl.errors import ArgumentError, DimensionError, LpvError
 from lpvctrl.mpc import piecewise as pwm
-from lpvctrl.mpc.piecewise_starts import ColdStartTable, start_distance, template_directions
+from lpvctrl.mpc.cold_starts import ColdStartTable, start_distance, template_directions
 from test_mpc_piecewise_ipm import GAMMA_RTOL, _pair
 
 #: States of the first solves (inside the feasible region of both cells, three sizes).
@@ -210,3 +210,112 @@ def _hostile_ctl():
     if not _HOSTILE:
         _HOSTILE.append(_pair()[0])
     return _HOSTILE[0]
+
+
+# ---------------------------------------------------------------- RobustMPC (3.10)
+def _robust(**kw):
+    import lpvctrl as lc
+    from lpvctrl.mpc import RobustMPC
+
+    A = [np.array([[1.0, 0.1], [0.0, 0.99]]), np.array([[1.0, 0.12], [0.0, 1.02]])]
+    B = [np.array([[0.0], [0.1]]), np.array([[0.0], [0.12]])]
+    plant = lc.PolytopicSystem(A=A, B2=B, dt=1.0)
+    return RobustMPC(plant, np.eye(2), np.array([[0.1]]), u_max=1.0, y_max=[3.0],
+                     C_y=[[1.0, 0.0]], x_scale=[2.0, 1.0], **kw)
+
+
+def _spy_solve_lmi(monkeypatch):
+    from lpvctrl.mpc import kothare as km
+
+    calls = []
+    orig = km.solve_lmi
+
+    def spy(c, blocks, **kw):
+        res = orig(c, blocks, **kw)
+        calls.append((kw.get("z0"), res))
+        return res
+
+    monkeypatch.setattr(km, "solve_lmi", spy)
+    return calls
+
+
+def test_robust_reset_starts_from_the_nearest_template(monkeypatch):
+    """RobustMPC.prepare_cold_starts: reset's solve starts from the template nearest in
+    direction then scale of the scaled state x̃ = x/Dx (rescaled), is certified with the
+    cvxpy backend's γ, and a reset controller repeats a fresh prepared one."""
+    mpc, ref = _robust(), _robust(backend="cvxpy")
+    table = mpc.prepare_cold_starts(scales=(0.3, 1.0))
+    assert len(table) + len(table.skipped) == template_directions(2).shape[0] * 2
+    assert len(table) >= 10 and mpc._last_ipm is None
+    calls = _spy_solve_lmi(monkeypatch)
+    for x in ([1.2, 0.3], [-0.5, 0.6], [0.1, -0.05]):
+        x = np.array(x)
+        sol = mpc.reset(x)
+        want = ref.solve(x)
+        assert sol.certificate.ok and sol.solver == "IPM"
+        assert sol.gamma == pytest.approx(want.gamma, rel=1e-5)
+        xs = x / mpc.problem.Dx
+        s = float(np.linalg.norm(xs))
+        z_t, _, s_t, _ = table.nearest(0, xs / s, s)
+        np.testing.assert_allclose(calls[0][0], (s_t / s) ** 2 * z_t, rtol=1e-12)
+        calls.clear()
+    # reset does not warm-start from the previous run: the same iterates as a fresh one
+    fresh = _robust()
+    fresh.prepare_cold_starts(scales=(0.3, 1.0))
+    x = np.array([0.8, -0.2])
+    a, b = mpc.reset(x), fresh.reset(x)
+    np.testing.assert_array_equal(a.F, b.F)
+    assert a.gamma == b.gamma
+
+
+def test_robust_reset_is_cold_without_templates(monkeypatch):
+    mpc = _robust()
+    mpc.reset(np.array([1.0, 0.2]))
+    calls = _spy_solve_lmi(monkeypatch)
+    mpc.step(np.array([0.9, 0.1]))        # a warm step
+    assert calls[0][0] is not None
+    calls.clear()
+    mpc.reset(np.array([-0.7, 0.4]))      # a new run: cold
+    assert calls[0][0] is None
+
+
+def test_robust_jump_takes_the_template(monkeypatch):
+    """A state whose scaled norm is COLD_START_JUMP times the previous one starts from its
+    template; a nearby state from the previous point; prepare leaves the run's point alone."""
+    mpc = _robust()
+    small = np.array([0.02, -0.01])
+    mpc.reset(small)
+    last = mpc._last_ipm
+    table = mpc.prepare_cold_starts(scales=(1.0,))
+    assert mpc._last_ipm is last
+    calls = _spy_solve_lmi(monkeypatch)
+    near = 1.2 * small
+    mpc.solve(near)
+    s = float(np.linalg.norm(near / mpc.problem.Dx))
+    np.testing.assert_allclose(calls[0][0], (last[2] / s) ** 2 * last[0], rtol=1e-12)
+    calls.clear()
+    big = np.array([1.2, 0.3])
+    xs = big / mpc.problem.Dx
+    s = float(np.linalg.norm(xs))
+    assert s / mpc._last_ipm[2] > pwm.COLD_START_JUMP
+    sol = mpc.solve(big)
+    z_t, _, s_t, _ = table.nearest(0, xs / s, s)
+    np.testing.assert_allclose(calls[0][0], (s_t / s) ** 2 * z_t, rtol=1e-12)
+    assert sol.certificate.ok
+
+
+def test_robust_prepare_arguments():
+    from lpvctrl.mpc.multirate import MultirateMPC
+
+    with pytest.raises(ArgumentError, match="backend='ipm'"):
+        _robust(backend="cvxpy").prepare_cold_starts()
+    ctl = MultirateMPC(_robust().sys, np.eye(2), np.array([[0.1]]), M=2, ell=1, u_max=1.0)
+    with pytest.raises(ArgumentError, match="3.19"):
+        ctl.update_mpc.prepare_cold_starts()
+    mpc = _robust()
+    for bad in (0.0, [np.nan], "1", [], True, 1e-200):
+        with pytest.raises(LpvError, match="scales"):
+            mpc.prepare_cold_starts(scales=bad)
+    with pytest.raises(DimensionError, match="directions"):
+        mpc.prepare_cold_starts(directions=[[0.0, 0.0]])
+    assert mpc.cold_starts is None
