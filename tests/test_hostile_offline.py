@@ -39,7 +39,7 @@ import sys
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 import lpvctrl as lc
@@ -1389,6 +1389,10 @@ def test_auto_scaling_and_original_certificate(hinf_design, sys, K, P, gamma):
        lb=mostly(st.none(), st.sampled_from([[0.0, 0.0], [np.nan, 0.0], "ab", [1.0], [-np.inf,
                                                                                     0.0]])),
        ub=mostly(st.none(), st.sampled_from([[0.5, 0.5], [True, 1.0], [2.0] * 3])))
+# found by a local run: max −1e308·(x1 + x2) has the value 4e308 at x = (−6, 2) (inf), where
+# the float products of the reference gave inf − inf = NaN
+@example(A=np.reshape([-0.5, -1.0, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0], (4, 2)), b=np.ones(4),
+         c=np.full((1, 2), -1e308), lb=None, ub=None)
 def test_linear_programs(A, b, c, lb, ub):
     from lpvctrl.sets import LinearProgram, linprog_max
 
@@ -1410,7 +1414,17 @@ def test_linear_programs(A, b, c, lb, ub):
             An, bn = Am / nrm[:, None], bm.ravel() / nrm
             scale = 1e-7 * (1 + np.abs(An).max() * np.abs(r.x).max() + np.abs(bn).max())
             assert np.all(An @ r.x <= bn + scale)
-            assert r.value == pytest.approx(float(cm.ravel() @ r.x), rel=1e-12, abs=1e-300)
+            # the reference c·x in extended precision (80-bit: no overflow at 1e308·x), the
+            # value ±inf exactly when that exceeds the float range (a cost of −1e308 at
+            # x = (−6, 2): 4e308, where the float products give inf − inf = NaN)
+            with np.errstate(over="ignore", invalid="ignore"):
+                ref = float(cm.ravel() @ r.x)
+            if not np.isfinite(ref):
+                ref = np.dot(cm.ravel().astype(np.longdouble), r.x.astype(np.longdouble))
+            if abs(ref) > np.finfo(float).max:
+                assert r.value == (np.inf if ref > 0 else -np.inf)
+            else:
+                assert r.value == pytest.approx(float(ref), rel=1e-12, abs=1e-300)
     # the two solvers agree on data of ordinary scale (at 1e300 or a cost of 1e-167 the
     # scipy reference's tolerances break down: it then reports infeasible/optimal wrongly)
     ordinary = all(a is not None and a.size and np.all((a == 0) | ((np.abs(a) > 1e-6) &
