@@ -957,7 +957,8 @@ class RobustMPC:
         reference step, a new run), starts from the nearest template instead
         (:mod:`lpvctrl.mpc.cold_starts`). Only the start changes: the point goes through the
         same certificate, and a start that yields no certified point is repeated from the
-        cold start. The controller's own last point is left as it was.
+        cold start. The controller's own last point is left as it was. The table is not part
+        of :meth:`to_record` (a loaded design prepares its own).
 
         Parameters
         ----------
