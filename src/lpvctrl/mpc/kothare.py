@@ -382,6 +382,7 @@ class RobustMPC:
         self._last_gamma = None
         self._last_ipm = None     # (ẑ, Z, s) of the last certified IPM point
         self._last_xhat = None    # and its normalized state x̂
+        self._solving_xhat = None  # x̂ of the solve under way (kept with its point)
         #: The off-line solves a solve without a close previous point starts from
         #: (:meth:`prepare_cold_starts`; ``None``: the IPM's cold start).
         self.cold_starts: ColdStartTable | None = None
@@ -1011,7 +1012,8 @@ class RobustMPC:
                     z, Z, s_t = self._last_ipm
                     table.add(0, self._last_xhat, s_t, z, Z)
         finally:
-            self._last_ipm, self._last_xhat, self._last_gamma, _ = saved
+            # the run's own point (and the previous table, should a solve raise) come back
+            self._last_ipm, self._last_xhat, self._last_gamma, self.cold_starts = saved
         table.build_time = time.perf_counter() - t0
         self.cold_starts = table
         return table

@@ -1086,9 +1086,9 @@ class PiecewiseMPC:
         cell nearest in direction, then in scale (:mod:`lpvctrl.mpc.cold_starts`), and so
         does a solve whose state norm jumped (:data:`COLD_START_JUMP`) and, with
         ``warm_start=False``, every solve. The table survives :meth:`reset` (it belongs to
-        the design, not to the run). Only the start
-        changes: the point goes through the same certificate, and a start that yields no
-        certified point is repeated from the cold start.
+        the design, not to the run). Only the start changes: the point goes through the same
+        certificate, and a start that yields no certified point is repeated from the cold
+        start.
 
         Parameters
         ----------
@@ -1109,8 +1109,8 @@ class PiecewiseMPC:
         Raises
         ------
         ArgumentError
-            The controller has no dense IPM (``backend="cvxpy"``), or a scale that is not a
-            positive finite number.
+            The controller has no dense IPM (``backend="cvxpy"``), or a scale outside
+            ``[STATE_SCALE_MIN, 1/STATE_SCALE_MIN]``.
         DimensionError
             ``directions`` not a finite ``(k, nx)`` array, a zero direction, ``scales`` not a
             non-empty vector of real numbers.
