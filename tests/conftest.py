@@ -45,3 +45,21 @@ def ipm_results():
         mpc._ipm_solve = record
         return seen
     return attach
+
+
+@pytest.fixture
+def certify_calls(monkeypatch):
+    """``attach(sdp)`` → the list that receives the arguments ``(x, Q̃, Ỹ, γ̃, mv, mvp, F̄)`` of
+    every ``sdp.certify`` of a :class:`lpvctrl.mpc.backends.KothareSDP` from then on (the
+    original method still answers; restored after the test)."""
+    def attach(sdp):
+        seen = []
+        orig = sdp.certify
+
+        def record(*a):
+            seen.append(a)
+            return orig(*a)
+
+        monkeypatch.setattr(sdp, "certify", record)
+        return seen
+    return attach

@@ -373,7 +373,7 @@ def test_piecewise_certificate_one_build_equals_two_builds():
     assert not cert_bad.ok and mpc._cert_gamma is None and "Q0>0" in cert_bad.failed
 
 
-def test_kothare_certificate_one_build_equals_two_builds():
+def test_kothare_certificate_one_build_equals_two_builds(certify_calls):
     import lpvctrl as lc
     from lpvctrl.mpc import RobustMPC
 
@@ -383,14 +383,8 @@ def test_kothare_certificate_one_build_equals_two_builds():
     mpc = RobustMPC(plant, np.eye(2), np.array([[0.1]]), u_max=1.0, y_max=[3.0],
                     C_y=[[1.0, 0.0]])
     x = np.array([1.0, 0.5])
-    captured = []
     orig = mpc.sdp.certify
-
-    def spy(*a):
-        captured.append(a)
-        return orig(*a)
-
-    mpc.sdp.certify = spy
+    captured = certify_calls(mpc.sdp)
     sol = mpc.solve(x)
     assert sol.certificate.ok
     x_, Qs, Ys, g, mv, mvp, Fp = captured[-1]

@@ -153,20 +153,10 @@ def test_stacked_builders_equal_one_vertex_at_a_time():
                                                                   3.0))) <= REL
 
 
-def _captured(mpc, x):
+def _captured(mpc, x, certify_calls):
     """The arguments of the certificate of ``mpc.solve(x)`` (the IPM's certified point)."""
-    cap = []
-    orig = mpc.sdp.certify
-
-    def spy(*a):
-        cap.append(a)
-        return orig(*a)
-
-    mpc.sdp.certify = spy
-    try:
-        sol = mpc.solve(x)
-    finally:
-        del mpc.sdp.certify
+    cap = certify_calls(mpc.sdp)
+    sol = mpc.solve(x)
     assert sol.certificate.ok
     return cap[-1]
 
@@ -187,7 +177,7 @@ def _mpcs():
 
 
 @pytest.mark.parametrize("variant", list(_mpcs()))
-def test_certificate_equals_reference_exact_bound(variant):
+def test_certificate_equals_reference_exact_bound(variant, certify_calls):
     """On the IPM's certified points: the packed certificate is the reference ``exact_bound``
     on the dict of ``numeric_lmis`` — the same proofs, margins (names, order) and γ — the
     certified γ is proven on the reference matrices, 0.999·γ is not, and the point with Q
@@ -195,7 +185,7 @@ def test_certificate_equals_reference_exact_bound(variant):
     mpc = _mpcs()[variant]
     sdp = mpc.sdp
     for x in (np.array([1.0, 0.5]), np.array([-0.4, 0.8])):
-        x_, Qs, Ys, g, mv, mvp, Fp = _captured(mpc, x)
+        x_, Qs, Ys, g, mv, mvp, Fp = _captured(mpc, x, certify_calls)
         cert, gamma = sdp.certify(x_, Qs, Ys, g, mv, mvp, Fp)
         Q, Y = sdp.to_original_QY(Qs, Ys)
 
@@ -216,7 +206,7 @@ def test_certificate_equals_reference_exact_bound(variant):
         assert not cert_bad.ok and gamma_bad is None
 
 
-def test_multirate_update_certificate_equals_reference():
+def test_multirate_update_certificate_equals_reference(certify_calls):
     """The (3.19) family set of a MultirateMPC update (F̄ given): the packed certificate is
     the reference's, on the update's certified point."""
     from lpvctrl.mpc.multirate import MultirateMPC
@@ -224,19 +214,12 @@ def test_multirate_update_certificate_equals_reference():
     ctl = MultirateMPC(_polytopic(), np.diag([1.0, 0.5]), np.diag([0.1, 0.2]), M=2, ell=1,
                        u_max=[1.0, 2.0], y_max=[3.0], C_y=C_Y[:1])
     sdp = ctl.update_mpc.sdp
-    cap = []
     orig = sdp.certify
-
-    def spy(*a):
-        cap.append(a)
-        return orig(*a)
-
-    sdp.certify = spy
+    cap = certify_calls(sdp)
     x = np.array([1.0, 0.5])
     ctl.reset(x)
     for _ in range(6):
         x = A_V[0] @ x + B_V[0] @ ctl.step(x)
-    del sdp.certify
     with_prev = [a for a in cap if a[-1] is not None]
     assert with_prev
     x_, Qs, Ys, g, mv, mvp, Fp = with_prev[-1]

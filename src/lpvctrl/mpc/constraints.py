@@ -411,29 +411,15 @@ def stack_blocks(rows: list[list], N: int, out: np.ndarray | None = None) -> np.
     stacks: each block is a matrix shared by the N LMIs (a weight, ``γI``, a zero block) or an
     ``(N, r, c)`` stack (what holds a vertex).
 
-    The arithmetic is that of :func:`lpvctrl.lmi.core._sym_block_np`: the diagonal blocks
-    written as ``0.5 b``, the whole matrix added to its transpose once. ``out`` (an
-    ``(N, n, n)`` array, e.g. a view into the packed certificate data) receives the result.
+    The shared matrices are broadcast to ``(N, r, c)`` and the whole assembled by
+    :func:`_assemble_stack` (the arithmetic of :func:`lpvctrl.lmi.core._sym_block_np`). ``out``
+    (an ``(N, n, n)`` array, e.g. a view into the packed certificate data) receives the
+    result.
     """
-    sizes = [np.shape(rows[i][i])[-2] for i in range(len(rows))]
-    offs = [0]
-    for r in sizes:
-        offs.append(offs[-1] + int(r))
-    n = offs[-1]
-    if out is None:
-        out = np.zeros((N, n, n))
-    else:
-        out[...] = 0.0
-    for i, row in enumerate(rows):
-        oi, ri = offs[i], sizes[i]
-        for j in range(i + 1):
-            oj, cj = offs[j], sizes[j]
-            if i == j:
-                out[:, oi:oi + ri, oi:oi + ri] = 0.5 * np.asarray(row[j], dtype=float)
-            else:
-                out[:, oi:oi + ri, oj:oj + cj] = row[j]
-    np.add(out, _bt(out), out=out)   # numpy buffers the overlapping operands
-    return out
+    stacks = [[None if b is None else (
+        np.broadcast_to(np.asarray(b, dtype=float), (N, *np.shape(b))) if np.ndim(b) == 2
+        else np.asarray(b, dtype=float)) for b in row] for row in rows]
+    return _assemble_stack(stacks, [stacks[i][i].shape[1] for i in range(len(stacks))], N, out)
 
 
 def relaxed_inverse_stack(G: np.ndarray, Qi: np.ndarray) -> np.ndarray:

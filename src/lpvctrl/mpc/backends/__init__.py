@@ -480,22 +480,16 @@ class KothareSDP:
         """
         Q, Y = self.to_original_QY(Qs, Ys)
         coef = self._gamma_coefficient(x, Q, Y, mv, Fp, mvp)
-        if coef is not None:
-            # the packed path: each constraint family evaluated once on the stacked vertices
-            # into the layout of exact_bound (built once per family set), the same matrices
-            # as numeric_lmis (tests/test_mpc_kothare_cert.py)
-            try:
-                bound = self._packed(x, Q, Y, mv, Fp, mvp, coef).bound(x, Q, Y, mv, Fp, mvp)
-            except np.linalg.LinAlgError:
-                bound = None
-            if bound is not None:
-                return bound.certificate, bound.value
-            mats, strict = self.numeric_lmis(x, Q, Y, g * self.problem.gs, mv, Fp, mvp)
-            return certify(mats, strict=strict), None
         try:
-            # one build: the LMIs at γ are build(0) + γ·diag(e) with e of _gamma_coefficient
-            bound = exact_bound(lambda t: self.numeric_lmis(x, Q, Y, t, mv, Fp, mvp)[0],
-                                floor=0.0, coefficient=coef)
+            if coef is not None:
+                # the packed path: each constraint family evaluated once on the stacked
+                # vertices into the layout of exact_bound (built once per family set), the
+                # same matrices as numeric_lmis (tests/test_mpc_kothare_cert.py)
+                bound = self._packed(x, Q, Y, mv, Fp, mvp, coef).bound(x, Q, Y, mv, Fp, mvp)
+            else:
+                # the two builds of exact_bound (no exactly diagonal coefficient of γ)
+                bound = exact_bound(lambda t: self.numeric_lmis(x, Q, Y, t, mv, Fp, mvp)[0],
+                                    floor=0.0)
         except np.linalg.LinAlgError:
             bound = None
         if bound is not None:
