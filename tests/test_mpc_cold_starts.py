@@ -190,26 +190,28 @@ def test_bad_directions_are_named(directions):
                  st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=3),
                  st.complex_numbers()))
 def test_hostile_scales(scales):
-    """A scale list is accepted only as finite reals in [STATE_SCALE_MIN, 1/STATE_SCALE_MIN];
-    everything else is an LpvError naming ``scales`` — checked before any solve."""
-    ipm = _hostile_ctl()
+    """A scale list is accepted only as finite reals in [STATE_SCALE_MIN, 1/STATE_SCALE_MIN]
+    (the piecewise MPC's and the robust MPC's bounds are the same); everything else is an
+    LpvError naming ``scales`` — checked before any solve, the table left as it was."""
     sc = np.atleast_1d(np.asarray(scales, dtype=object)) if not isinstance(scales, str) else None
     ok = (sc is not None and sc.size > 0 and not isinstance(scales, bool)
           and all(isinstance(v, float) and np.isfinite(v)
                   and pwm.STATE_SCALE_MIN <= v <= 1.0 / pwm.STATE_SCALE_MIN for v in sc))
     if ok:
         return   # valid: a real solve per template, exercised by the tests above
-    with pytest.raises(LpvError, match="scales"):
-        ipm.prepare_cold_starts(scales=scales, directions=[[1.0, 0.0]])
+    for ctl in _hostile_ctls():
+        with pytest.raises(LpvError, match="scales"):
+            ctl.prepare_cold_starts(scales=scales, directions=[[1.0, 0.0]])
+        assert ctl.cold_starts is None
 
 
 _HOSTILE: list = []
 
 
-def _hostile_ctl():
+def _hostile_ctls():
     if not _HOSTILE:
-        _HOSTILE.append(_pair()[0])
-    return _HOSTILE[0]
+        _HOSTILE.extend([_pair()[0], _robust()])
+    return _HOSTILE
 
 
 # ---------------------------------------------------------------- RobustMPC (3.10)
