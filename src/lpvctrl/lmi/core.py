@@ -852,23 +852,13 @@ def _exact_bound_diagonal(build, floor: float, strict, coefficient) -> Bound | N
         raise DimensionError(f"build(0)[{names[int(np.argmin(sizes))]!r}] is empty: an LMI "
                              "needs at least one row")
     where = {k: i for i, k in enumerate(names)}
-    varying = [where[k] for k in coefficient]
     given = _diag_coefficients([coefficient[k] for k in coefficient],
-                               [int(sizes[i]) for i in varying], "coefficient")
-    # the diagonals of every block, concatenated (zeros for the t-free ones)
-    starts = np.zeros(sizes.size + 1, dtype=np.int64)
-    np.cumsum(sizes, out=starts[1:])
-    ediag = np.zeros(int(starts[-1]))
-    for i, e in zip(varying, given, strict=True):
-        ediag[starts[i]:starts[i + 1]] = e
-    # E as a flat vector: e on the diagonal positions of each block, exact zeros elsewhere, so
+                               [int(sizes[where[k]]) for k in coefficient], "coefficient")
+    # the layout with e on the diagonal positions of each block, exact zeros elsewhere, so
     # data + t·E is entry by entry the reference's M0 + t·diag(e)
-    E = np.zeros(data.size)
-    for i, e in zip(varying, given, strict=True):
-        o, n = int(offs[i]), int(sizes[i])
-        E[o:o + n * n:n + 1] = e
-    return _exact_bound_packed(names, data, offs, sizes, ediag, E,
-                               np.asarray(varying, dtype=np.int64), floor, tuple(strict))
+    layout = PackedLayout(dict(zip(names, mats, strict=True)),
+                          dict(zip(coefficient, given, strict=True)), strict)
+    return layout.bound(data, floor)
 
 
 def _exact_bound_packed(names: Sequence[str], data: np.ndarray, offs: np.ndarray,
