@@ -321,3 +321,23 @@ def test_robust_prepare_arguments():
     with pytest.raises(DimensionError, match="directions"):
         mpc.prepare_cold_starts(directions=[[0.0, 0.0]])
     assert mpc.cold_starts is None
+
+
+def test_infeasible_templates_are_skipped_and_the_solve_starts_cold():
+    """Template states outside the region where (3.31) is feasible are recorded as skipped,
+    not kept; with no template in its cell a first solve starts cold and is certified."""
+    ipm, _ = _pair()
+    table = ipm.prepare_cold_starts(scales=(1e3,))
+    n_dir = template_directions(2).shape[0]
+    assert len(table) == 0 and len(table.skipped) == ipm.sys.n_cells * n_dir
+    assert all(np.linalg.norm(x) == pytest.approx(1e3) for _, x in table.skipped)
+    starts = []
+    orig = ipm._ipm_solve
+
+    def spy(c, blocks, z0, Z0=None):
+        starts.append(z0)
+        return orig(c, blocks, z0, Z0)
+
+    ipm._ipm_solve = spy
+    sol = ipm.solve(np.array([0.3, -0.2]), 0)
+    assert sol.certificate.ok and starts[0] is None
