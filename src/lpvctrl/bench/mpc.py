@@ -202,8 +202,9 @@ def bench_piecewise_vehicle(quick: bool = False) -> dict:
     from ..cases.vehicle_yaw import COLD_START_SCALES, TS, make_controller
 
     mpc = make_controller(backend="ipm")
-    # off-line, as in the case: the templates each loop's first solve starts from
-    table = mpc.prepare_cold_starts(COLD_START_SCALES)
+    # off-line, as in the case: the templates each loop's first solve starts from (quick:
+    # the middle scale only, as the case's quick run)
+    table = mpc.prepare_cold_starts(COLD_START_SCALES[1:2] if quick else COLD_START_SCALES)
     pts = _piecewise_trajectory(mpc, quick)
     n_runs = 2 if quick else len(_PW_RUNS)
     ipm_t = np.array([p["step_time"] for p in pts])
