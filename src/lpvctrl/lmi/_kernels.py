@@ -1298,7 +1298,7 @@ def _operator(dz, sizes, offs, voff, vidx, Gb, gofs, out, Ap):
 
 @njit(cache=True, nogil=True, fastmath=FM)
 def _direction(T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx, perm,
-               dz, dS, dZ, refine):
+               dz, dS, dZ):
     """``(Δz, ΔS̃, ΔZ̃)`` of the scaled Newton system for the right-hand side ``T``, in place.
 
     ``ΔZ̃ = Ṽ − Σ Δz_p G_p`` with ``Ṽ = T + R⁻¹rpR⁻ᵀ`` and ``ΔS̃ = T − ΔZ̃``; one step of iterative
@@ -1317,10 +1317,6 @@ def _direction(T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp
     _operator(dz, sizes, offs, voff, vidx, Gb, gofs, Op, Yp)
     for i in range(N):
         dZ[i] = V[i] - Op[i]
-    if not refine:
-        for i in range(N):
-            dS[i] = T[i] - dZ[i]
-        return
     _adjoint(dZ, sizes, offs, voff, vidx, Gb, gofs, r, Yp)
     for p in range(P):
         r[p] = -(rd[p] - r[p])
@@ -1610,7 +1606,7 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         for i in range(N):
             Tv[i] = -Lamf[i]
         _direction(Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx,
-                   perm, dz, dSa, dZa, False)
+                   perm, dz, dSa, dZa)
         ap, ad = _steps(isq, loff, dSa, dZa, offs, sizes, 1.0, sw)
         gap_aff = 0.0
         for i in range(N):
@@ -1637,7 +1633,7 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
                         Dij += sigma * mu - lam[lo + i] * lam[lo + i]
                     Tv[o + i * n + j] = 2.0 * Dij / (lam[lo + i] + lam[lo + j])
         _direction(Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx,
-                   perm, dz, dS, dZ, True)
+                   perm, dz, dS, dZ)
         # a unit test step of 1/0.99: when it is inside the cone both steps are 1 below
         ap, ad = _steps(isq, loff, dS, dZ, offs, sizes, 1.0 / 0.99, sw)
         frac = 0.9 + 0.09 * min(ap, ad, 1.0)
