@@ -311,6 +311,52 @@ def test_schur_gram_and_operators_match_dense_definitions(seed):
     np.testing.assert_allclose(Op, ref, atol=1e-11 * (1.0 + np.abs(ref).max()))
 
 
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1))
+def test_direction_solves_the_newton_system(seed):
+    """``_direction`` against the dense Newton system: ``Δz = H⁻¹(⟨G_p, T + R⁻¹rpR⁻ᵀ⟩ − rd_p)``,
+    ``ΔZ̃ = T + R⁻¹rpR⁻ᵀ − Σ Δz_p G_p``, ``ΔS̃ = T − ΔZ̃`` (with its refinement step)."""
+    rng = np.random.default_rng(seed)
+    sizes, offs, Fp = _random_structure(rng)
+    P, N = Fp.shape
+    pl = kern.plan(Fp, sizes, offs)
+    vidx, voff, eoff, ea, eb, eflat, eflat2, perm, cp_off, cp_idx, rp_off, rp_idx = pl[:12]
+    fv, _ = _values(Fp, vidx, eoff, ea, eb, eflat, eflat2)
+    Ri, Rif, RiTf = _scaling(rng, sizes)
+    G = [[Ri[k] @ F @ Ri[k].T for k, F in enumerate(_blocks_of(Fp, sizes, offs, p))]
+         for p in range(P)]
+    Gflat = np.array([np.concatenate([g.ravel() for g in G[p]]) for p in range(P)])
+    H = Gflat @ Gflat.T
+    if np.linalg.cond(H) > 1e8:   # the reference solve is only as good as H's condition
+        return
+    nmax = int(sizes.max())
+    gofs = np.concatenate([[0], np.cumsum([(voff[k + 1] - voff[k]) * n * (n + 1) // 2
+                                           for k, n in enumerate(sizes)])]).astype(np.int64)
+    Hd, Gb = np.zeros((P, P)), np.empty(gofs[-1])
+    w = [np.empty(nmax * nmax) for _ in range(3)]
+    for k, n in enumerate(sizes):
+        kern._schur_gram(Rif[offs[k]:offs[k + 1]].reshape(n, n),
+                         RiTf[offs[k]:offs[k + 1]].reshape(n, n), voff[k], voff[k + 1], eoff,
+                         ea, eb, fv, vidx, perm, Hd, Gb[gofs[k]:gofs[k + 1]], *w)
+    Lv = np.empty(cp_idx.size)
+    assert kern.sparse_cholesky(Hd, cp_off, cp_idx, rp_off, rp_idx, Lv, np.empty(P),
+                                np.empty(P, dtype=np.int64))
+    T = np.concatenate([_sym(rng, n).ravel() for n in sizes])
+    rps = np.concatenate([_sym(rng, n).ravel() for n in sizes])
+    rd = rng.normal(size=P)
+    V = T + rps
+    dz_ref = np.linalg.solve(H, Gflat @ V - rd)
+    dZ_ref = V - dz_ref @ Gflat
+    ws = (np.empty(N), np.empty(nmax * nmax), np.empty(N), np.empty(P), np.empty(P),
+          np.empty(P))
+    dz, dS, dZ = np.empty(P), np.empty(N), np.empty(N)
+    kern._direction(T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx,
+                    perm, dz, dS, dZ)
+    np.testing.assert_allclose(dz, dz_ref, rtol=0, atol=1e-9 * (1.0 + np.abs(dz_ref).max()))
+    np.testing.assert_allclose(dZ, dZ_ref, rtol=0, atol=1e-9 * (1.0 + np.abs(dZ_ref).max()))
+    np.testing.assert_array_equal(dS, T - dZ)
+
+
 def _assert_adjoint_and_operator(rng, n, m, sizes, offs, voff, vidx, Gb, gofs, G, work):
     """The packed G's adjoint ⟨G_p, V⟩ and operator Σ dz_p G_p against the dense G_p."""
     V = rng.normal(size=(n, n))
