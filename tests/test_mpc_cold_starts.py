@@ -23,6 +23,19 @@ from test_mpc_piecewise_ipm import GAMMA_RTOL, _pair
 FIRST = ([0.8, -0.3], [-0.05, 0.4], [0.3, 0.35], [-0.6, -0.1], [0.02, -0.01])
 
 
+def _record_starts(ctl, monkeypatch) -> list:
+    """The ``z0`` of every dense IPM solve of ``ctl`` from then on (``None``: cold)."""
+    starts = []
+    orig = ctl._ipm_solve
+
+    def spy(c, blocks, z0, Z0=None):
+        starts.append(z0)
+        return orig(c, blocks, z0, Z0)
+
+    monkeypatch.setattr(ctl, "_ipm_solve", spy)
+    return starts
+
+
 @pytest.fixture(scope="module")
 def prepared():
     ipm, ref = _pair()
@@ -71,34 +84,24 @@ def test_prepare_fills_every_cell_with_certified_solves(prepared):
     assert len(fresh.cold_starts) == fresh.sys.n_cells * n_dir
 
 
-def test_first_solve_starts_from_the_nearest_template(prepared, ipm_results):
+def test_first_solve_starts_from_the_nearest_template(prepared, ipm_results, monkeypatch):
     """After reset every first solve starts from the nearest template (rescaled), is certified
     with Clarabel's γ, and the first solves take fewer iterations than from the cold start."""
     ipm, ref, table = prepared
     cold, _ = _pair()
     seen, seen_cold = ipm_results(ipm), ipm_results(cold)
-    starts = []
-    orig = ipm._ipm_solve
-
-    def spy(c, blocks, z0, Z0=None):
-        starts.append(z0)
-        return orig(c, blocks, z0, Z0)
-
-    ipm._ipm_solve = spy
-    try:
-        for x in FIRST:
-            x = np.array(x)
-            for ell in range(ipm.sys.n_cells):
-                ipm.reset()
-                cold.reset()
-                a, b = ipm.solve(x, ell), ref.solve(x, ell)
-                cold.solve(x, ell)
-                assert a.certificate.ok and abs(a.gamma - b.gamma) <= GAMMA_RTOL * b.gamma
-                s = float(np.linalg.norm(x))
-                z_t, _, s_t, _ = table.nearest(ell, x / s, s)
-                np.testing.assert_allclose(starts[-1], (s_t / s) ** 2 * z_t, rtol=1e-12)
-    finally:
-        del ipm._ipm_solve
+    starts = _record_starts(ipm, monkeypatch)
+    for x in FIRST:
+        x = np.array(x)
+        for ell in range(ipm.sys.n_cells):
+            ipm.reset()
+            cold.reset()
+            a, b = ipm.solve(x, ell), ref.solve(x, ell)
+            cold.solve(x, ell)
+            assert a.certificate.ok and abs(a.gamma - b.gamma) <= GAMMA_RTOL * b.gamma
+            s = float(np.linalg.norm(x))
+            z_t, _, s_t, _ = table.nearest(ell, x / s, s)
+            np.testing.assert_allclose(starts[-1], (s_t / s) ** 2 * z_t, rtol=1e-12)
     its = sum(r.iterations for r in seen[-len(FIRST) * 2:])
     its_cold = sum(r.iterations for r in seen_cold[-len(FIRST) * 2:])
     assert its < its_cold
@@ -132,14 +135,7 @@ def test_a_jump_of_the_state_norm_starts_from_the_template(prepared, monkeypatch
     """After a solve near the origin, a state COLD_START_JUMP times larger starts from its
     template; a state of about the same size from the previous iterate."""
     ipm, ref, table = prepared
-    starts = []
-    orig = ipm._ipm_solve
-
-    def spy(c, blocks, z0, Z0=None):
-        starts.append(z0)
-        return orig(c, blocks, z0, Z0)
-
-    monkeypatch.setattr(ipm, "_ipm_solve", spy)
+    starts = _record_starts(ipm, monkeypatch)
     ipm.reset()
     small = np.array([0.01, -0.005])
     ipm.solve(small, 0)
@@ -323,7 +319,7 @@ def test_robust_prepare_arguments():
     assert mpc.cold_starts is None
 
 
-def test_infeasible_templates_are_skipped_and_the_solve_starts_cold():
+def test_infeasible_templates_are_skipped_and_the_solve_starts_cold(monkeypatch):
     """Template states outside the region where (3.31) is feasible are recorded as skipped,
     not kept; with no template in its cell a first solve starts cold and is certified."""
     ipm, _ = _pair()
@@ -331,13 +327,6 @@ def test_infeasible_templates_are_skipped_and_the_solve_starts_cold():
     n_dir = template_directions(2).shape[0]
     assert len(table) == 0 and len(table.skipped) == ipm.sys.n_cells * n_dir
     assert all(np.linalg.norm(x) == pytest.approx(1e3) for _, x in table.skipped)
-    starts = []
-    orig = ipm._ipm_solve
-
-    def spy(c, blocks, z0, Z0=None):
-        starts.append(z0)
-        return orig(c, blocks, z0, Z0)
-
-    ipm._ipm_solve = spy
+    starts = _record_starts(ipm, monkeypatch)
     sol = ipm.solve(np.array([0.3, -0.2]), 0)
     assert sol.certificate.ok and starts[0] is None
