@@ -922,12 +922,14 @@ class RobustMPC:
         nearer (:func:`~lpvctrl.mpc.cold_starts.start_distance`)."""
         mode, (s_shift, z_shift) = IPM_WARM_START, IPM_WARM_SHIFT
         last = self._last_ipm
+        jump = last is not None and abs(np.log(s / last[2])) > np.log(COLD_START_JUMP)
+        # the table is looked up only where it can be used (no previous point, or a jump)
         near = (self.cold_starts.nearest(0, x_hat, s)
-                if templates and self.cold_starts is not None and x_hat is not None else None)
+                if templates and self.cold_starts is not None and x_hat is not None
+                and (last is None or jump) else None)
         if near is not None and mode in ("primal", "primal-dual") and (
-                last is None or (abs(np.log(s / last[2])) > np.log(COLD_START_JUMP)
-                                 and start_distance(x_hat, s, near[3], near[2])
-                                 < start_distance(x_hat, s, self._last_xhat, last[2]))):
+                last is None or start_distance(x_hat, s, near[3], near[2])
+                < start_distance(x_hat, s, self._last_xhat, last[2])):
             last = (near[0], near[1], near[2])
         if mode in ("primal", "primal-dual") and last is not None:
             # the previous point in the new normalization, z = s_prev²·ẑ_prev = s²·ẑ: Kothare's

@@ -1010,10 +1010,12 @@ class PiecewiseMPC:
         :attr:`cold_starts` is nearer by
         :func:`~lpvctrl.mpc.cold_starts.start_distance`: then that template.
         """
-        near = None if self.cold_starts is None else self.cold_starts.nearest(ell, x_hat, s)
         prev = self.warm_start and self._last_z is not None
-        if prev and near is not None and abs(np.log(s / self._last_s)) > np.log(
-                COLD_START_JUMP):
+        jump = prev and abs(np.log(s / self._last_s)) > np.log(COLD_START_JUMP)
+        # the table is looked up only where it can be used (no previous point, or a jump)
+        near = (self.cold_starts.nearest(ell, x_hat, s)
+                if self.cold_starts is not None and (jump or not prev) else None)
+        if jump and near is not None:
             prev = (start_distance(x_hat, s, self._last_xhat, self._last_s)
                     <= start_distance(x_hat, s, near[3], near[2]))
         if prev:
