@@ -422,6 +422,19 @@ def stack_blocks(rows: list[list], N: int, out: np.ndarray | None = None) -> np.
     return _assemble_stack(stacks, [stacks[i][i].shape[1] for i in range(len(stacks))], N, out)
 
 
+def diag_stack(d: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """``diag(d_k)`` for every row ``d_k`` of an ``(N, n)`` array: an ``(N, n, n)`` stack, zeros
+    off the diagonal (written into ``out`` when given, e.g. a view into packed data)."""
+    N, n = d.shape
+    if out is None:
+        out = np.zeros((N, n, n))
+    else:
+        out[...] = 0.0
+    idx = np.arange(n)
+    out[:, idx, idx] = d
+    return out
+
+
 def relaxed_inverse_stack(G: np.ndarray, Qi: np.ndarray) -> np.ndarray:
     """:func:`relaxed_inverse_block` of stacks: ``G + Gᵀ − Q_i`` (3.41) per entry."""
     return G + _bt(G) - Qi

@@ -184,13 +184,6 @@ __all__ = [
 ]
 
 
-def _diag_stack(d: np.ndarray, out: np.ndarray) -> None:
-    """``out[k] = diag(d[k])`` for a stack ``d`` of diagonals (zeros off the diagonal)."""
-    out[...] = 0.0
-    idx = np.arange(d.shape[1])
-    out[:, idx, idx] = d
-
-
 class _CertLayout:
     """The packed layout of a :class:`PiecewiseMPC` certificate, built once per problem.
 
@@ -787,7 +780,7 @@ class PiecewiseMPC:
         if self._has_unc:
             lam = np.repeat(np.array([vals["lam"][p] for p in self.S], dtype=float),
                             self._blocks, axis=1)
-            _diag_stack(lam, lay.view(data, "Lam"))
+            cons.diag_stack(lam, lay.view(data, "Lam"))
         vp = lay.v_pair
         cons.piecewise_vertex_lmis(
             lay.A_v, lay.B_v, Gs[lay.v_j], Qs[lay.v_i], Qs[lay.v_j], Ys[vp], g, self._L1,
@@ -801,14 +794,14 @@ class PiecewiseMPC:
             cons.piecewise_input_lmis_componentwise(Gp, Qip, Ys, Xs,
                                                     out=lay.view(data, "3.42"))
             idx = np.arange(self.nu)
-            _diag_stack(u2[None, :] - Xs[:, idx, idx], lay.view(data, "3.42diag"))
+            cons.diag_stack(u2[None, :] - Xs[:, idx, idx], lay.view(data, "3.42diag"))
         if self.y_max is not None:
             op = lay.o_pair
             t = None
             if self._has_unc:
                 tv = np.repeat(np.array([vals["t"][k] for k in lay.t_keys], dtype=float),
                                self._blocks, axis=1)
-                _diag_stack(tv, lay.view(data, "T"))
+                cons.diag_stack(tv, lay.view(data, "T"))
                 t = tv[lay.o_t]
             cons.piecewise_output_lmis(
                 lay.A_o, lay.B_o, Gp[op], Qip[op], Ys[op], lay.c_o, lay.y2_o, 1.0 / sb2,

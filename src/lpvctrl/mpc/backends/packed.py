@@ -22,15 +22,6 @@ from ...lmi.core import Bound, PackedLayout
 from .. import constraints as cons
 
 
-def _diag_stack(d: np.ndarray) -> np.ndarray:
-    """``diag(d_k)`` for every row ``d_k`` of an ``(N, n)`` array: an ``(N, n, n)`` stack."""
-    N, n = d.shape
-    out = np.zeros((N, n, n))
-    idx = np.arange(n)
-    out[:, idx, idx] = d
-    return out
-
-
 class PackedKothareCertificate:
     """The packed certificate of one :class:`~lpvctrl.mpc.backends.KothareSDP` and family set.
 
@@ -116,7 +107,7 @@ class PackedKothareCertificate:
             if p.algorithm == "A":
                 rows = cons.vertex_blocks_A(A, B, Q, Yk, g, d.Q1h, d.Rh)
             else:
-                lam = _diag_stack(np.array(m.lam, dtype=float) @ sdp.E.T)
+                lam = cons.diag_stack(np.array(m.lam, dtype=float) @ sdp.E.T)
                 rows = cons.vertex_blocks_B(A, B, d.Bp, d.Cq, d.Dqu, Q, Yk, g, lam, d.Q1h,
                                             d.Rh)
             cons.stack_blocks(rows, nv, out=lay.view(data, f"decrease{tag}[0]", nv))
@@ -135,17 +126,17 @@ class PackedKothareCertificate:
                 if p.algorithm == "A":
                     rows = cons.output_blocks_A(A, B, Q, Yk, cl, ym)
                 else:
-                    T = _diag_stack(np.array(m.t[l], dtype=float) @ sdp.E.T)
+                    T = cons.diag_stack(np.array(m.t[l], dtype=float) @ sdp.E.T)
                     rows = cons.output_blocks_B(A, B, d.Bp, d.Cq, d.Dqu, Q, Yk, cl, ym, T)
                 cons.stack_blocks(rows, nv, out=out)
         lay.view(data, "Q")[0] = Q
         if p.algorithm == "B":
             for m, tag in [(mv, "")] + ([(mv_prev, "_prev")] if F_prev is not None else []):
-                lay.view(data, f"lambda{tag}[0]", nv)[...] = _diag_stack(
-                    np.array(m.lam, dtype=float))
+                cons.diag_stack(np.array(m.lam, dtype=float),
+                                lay.view(data, f"lambda{tag}[0]", nv))
                 for l in range(len(self.rows)):
-                    lay.view(data, f"t{tag}[{l},0]", nv)[...] = _diag_stack(
-                        np.array(m.t[l], dtype=float))
+                    cons.diag_stack(np.array(m.t[l], dtype=float),
+                                    lay.view(data, f"t{tag}[{l},0]", nv))
         return data
 
     def bound(self, x, Q, Y, mv, F_prev=None, mv_prev=None) -> Bound | None:
