@@ -17,7 +17,7 @@ import functools
 import cvxpy as cp
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import lpvctrl as lc
@@ -147,6 +147,10 @@ def test_ipm_optimal_is_refused_when_the_margin_costs_the_objective():
 
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2 ** 31 - 1), log_c=st.floats(-3.0, 3.0), log_b=st.floats(-4.0, 0.0))
+# γ ≈ 3201 at the edge of a common storage: every IPM rung ends numerical or diverged, and
+# the first one's certified point was 2.6× (once 8.5e-4) above the others' (the ladder kept
+# it); it now goes on through the rungs while no point is optimal and keeps the best
+@example(seed=367, log_c=1.0, log_b=0.0)
 def test_certified_gain_is_sound_and_unit_free(seed, log_c, log_b):
     # random stable polytopes with w and z in any units: γ never below a vertex's H∞ norm,
     # and γ of (b·w → c·z) is b·c·γ — the SDP's margin must not depend on the units (before

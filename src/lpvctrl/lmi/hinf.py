@@ -578,8 +578,8 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
                     best = cand
             if phase != "ipm" and (found or best is not None):
                 break
-            if phase == "ipm" and best is not None:
-                break   # one certified IPM point; the conic solver may still improve it
+            if phase == "ipm" and best is not None and best["report"].status == "optimal":
+                break   # an optimal certified IPM point; the conic solver may still improve it
         if best is not None and best["report"].status == "optimal":
             break
     if best is None:
