@@ -1,6 +1,7 @@
 import os
 
 import matplotlib
+import numba
 import numpy as np
 import pytest
 from hypothesis import settings
@@ -12,6 +13,10 @@ settings.register_profile("ci", derandomize=True)
 if os.environ.get("CI"):
     settings.load_profile("ci")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# one numba thread per test process: `make test` runs two xdist workers on two cores, and the
+# IPM's parallel ranges (lpvctrl.lmi.ipm.block_chunks) have the same arithmetic on one thread;
+# tests/test_ipm_parallel.py sets two threads where it checks that
+numba.set_num_threads(1)
 
 
 @pytest.fixture

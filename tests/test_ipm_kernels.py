@@ -355,6 +355,21 @@ def test_direction_solves_the_newton_system(seed):
     np.testing.assert_allclose(dz, dz_ref, rtol=0, atol=1e-9 * (1.0 + np.abs(dz_ref).max()))
     np.testing.assert_allclose(dZ, dZ_ref, rtol=0, atol=1e-9 * (1.0 + np.abs(dZ_ref).max()))
     np.testing.assert_array_equal(dS, T - dZ)
+    # the same direction with its per-block operators on ranges of blocks (in parallel when
+    # numba has threads): the same Newton system, the ranges' sums added in range order
+    J = sizes.size
+    for cb in ([0, J // 2, J], [0, 1, J - 1, J]):
+        cb = np.unique(np.array(cb, dtype=np.int64))
+        W = np.empty((cb.size - 1, kern._padded(5 * nmax * nmax)))
+        racc = np.empty((cb.size - 1, kern._padded(P)))
+        dz2, dS2, dZ2 = np.empty(P), np.empty(N), np.empty(N)
+        kern._direction_ranges(cb, T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv,
+                               cp_off, cp_idx, perm, dz2, dS2, dZ2, racc, W)
+        np.testing.assert_allclose(dz2, dz_ref, rtol=0,
+                                   atol=1e-9 * (1.0 + np.abs(dz_ref).max()))
+        np.testing.assert_allclose(dZ2, dZ_ref, rtol=0,
+                                   atol=1e-9 * (1.0 + np.abs(dZ_ref).max()))
+        np.testing.assert_array_equal(dS2, T - dZ2)
 
 
 def _assert_adjoint_and_operator(rng, n, m, sizes, offs, voff, vidx, Gb, gofs, G, work):

@@ -26,6 +26,13 @@ loops into buffers allocated once per solve (no BLAS call, no allocation per ite
   ``α`` does not shorten the step (tested on flat buffers, :func:`_unit_definite`), the others
   get ``−1/λmin(M)`` from a tridiagonal reduction and bisection on Sturm counts.
 
+The per-block stages (NT scaling, Schur complement, the directions' operators, step lengths,
+corrector, updates) work on a range of blocks; a large SDP's blocks are split into ranges of
+about equal work (:func:`lpvctrl.lmi.ipm.block_chunks`) that run in parallel on numba's
+threads (the ``_par_*`` wrappers, one ``prange`` iteration per range, each with its own work
+rows and Schur accumulator, padded so no two ranges write one cache line), with the same
+arithmetic on one thread or many.
+
 Per-call costs matter at this size: a call with a dozen (n, n) views costs ~0.3 µs of
 reference counting, more than the arithmetic of a 3×3 block, which is why the step test works
 on flat vectors by index arithmetic (docs/lmi.md, "Per-iteration kernels").
@@ -39,7 +46,7 @@ Each kernel is checked against its numpy definition in ``tests/test_lmi_ipm.py``
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 #: Status codes of :func:`ipm_iterate` (names in :mod:`lpvctrl.lmi.ipm`; 1, optimal_inaccurate,
 #: is decided by the caller from the best iterate).
@@ -1268,7 +1275,13 @@ def _adjoint(Y, sizes, offs, voff, vidx, Gb, gofs, out, Yp):
     """
     for p in range(out.size):
         out[p] = 0.0
-    for k in range(sizes.size):
+    _adjoint_range(0, sizes.size, Y, sizes, offs, voff, vidx, Gb, gofs, out, Yp)
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _adjoint_range(k0, k1, Y, sizes, offs, voff, vidx, Gb, gofs, out, Yp):
+    """``out_p += Σ_k ⟨G_kp, Y_k⟩`` over the blocks ``k0:k1`` (:func:`_adjoint`)."""
+    for k in range(k0, k1):
         if voff[k + 1] == voff[k]:
             continue
         n = sizes[k]
@@ -1280,8 +1293,14 @@ def _adjoint(Y, sizes, offs, voff, vidx, Gb, gofs, out, Yp):
 @njit(cache=True, nogil=True, fastmath=FM)
 def _operator(dz, sizes, offs, voff, vidx, Gb, gofs, out, Ap):
     """``out_k = Σ_p dz_p G_kp`` (symmetric) from the packed ``G`` (``Ap`` work)."""
+    _operator_range(0, sizes.size, dz, sizes, offs, voff, vidx, Gb, gofs, out, Ap)
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _operator_range(k0, k1, dz, sizes, offs, voff, vidx, Gb, gofs, out, Ap):
+    """:func:`_operator` on the blocks ``k0:k1``."""
     ir2 = 1.0 / np.sqrt(2.0)
-    for k in range(sizes.size):
+    for k in range(k0, k1):
         n, o = sizes[k], offs[k]
         npk = n * (n + 1) // 2
         a = Ap[:npk]
@@ -1329,6 +1348,71 @@ def _direction(T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp
         dS[i] = T[i] - dZ[i]
 
 
+@njit(cache=True, nogil=True, parallel=True)
+def _par_dir_rhs(cb, T, rps, V, sizes, offs, voff, vidx, Gb, gofs, racc, W):
+    """Ranges in parallel: ``V = T + R⁻¹rpR⁻ᵀ`` and their ``Σ⟨G_p, V⟩`` into ``racc[c]``."""
+    P = racc.shape[1]
+    for c in prange(cb.size - 1):
+        for i in range(offs[cb[c]], offs[cb[c + 1]]):
+            V[i] = T[i] + rps[i]
+        acc = racc[c]
+        for p in range(P):
+            acc[p] = 0.0
+        _adjoint_range(cb[c], cb[c + 1], V, sizes, offs, voff, vidx, Gb, gofs, acc, W[c])
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _par_dir_dual(cb, dz, V, Op, dZ, sizes, offs, voff, vidx, Gb, gofs, racc, W):
+    """Ranges in parallel: ``ΔZ̃ = V − Σ Δz_p G_p`` and their ``Σ⟨G_p, ΔZ̃⟩`` into
+    ``racc[c]``."""
+    P = racc.shape[1]
+    for c in prange(cb.size - 1):
+        _operator_range(cb[c], cb[c + 1], dz, sizes, offs, voff, vidx, Gb, gofs, Op, W[c])
+        for i in range(offs[cb[c]], offs[cb[c + 1]]):
+            dZ[i] = V[i] - Op[i]
+        acc = racc[c]
+        for p in range(P):
+            acc[p] = 0.0
+        _adjoint_range(cb[c], cb[c + 1], dZ, sizes, offs, voff, vidx, Gb, gofs, acc, W[c])
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _par_dir_refine(cb, dz2, T, Op, dZ, dS, sizes, offs, voff, vidx, Gb, gofs, W):
+    """Ranges in parallel: the refinement ``ΔZ̃ −= Σ Δz2_p G_p`` and ``ΔS̃ = T − ΔZ̃``."""
+    for c in prange(cb.size - 1):
+        _operator_range(cb[c], cb[c + 1], dz2, sizes, offs, voff, vidx, Gb, gofs, Op, W[c])
+        for i in range(offs[cb[c]], offs[cb[c + 1]]):
+            dZ[i] -= Op[i]
+            dS[i] = T[i] - dZ[i]
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _direction_ranges(cb, T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off,
+                      cp_idx, perm, dz, dS, dZ, racc, W):
+    """:func:`_direction` with its per-block operators on the ranges ``cb`` in parallel; the
+    ranges' sums ``Σ⟨G_p, ·⟩`` are added in range order (``racc`` (ranges, ≥ P) work)."""
+    V, Yp, Op, r, dz2, y = ws
+    P = rd.size
+    nch = cb.size - 1
+    _par_dir_rhs(cb, T, rps, V, sizes, offs, voff, vidx, Gb, gofs, racc[:, :P], W)
+    for p in range(P):
+        t = racc[0, p]
+        for c in range(1, nch):
+            t += racc[c, p]
+        r[p] = t - rd[p]
+    sparse_solve(Lv, cp_off, cp_idx, perm, r, y, dz)
+    _par_dir_dual(cb, dz, V, Op, dZ, sizes, offs, voff, vidx, Gb, gofs, racc[:, :P], W)
+    for p in range(P):
+        t = racc[0, p]
+        for c in range(1, nch):
+            t += racc[c, p]
+        r[p] = -(rd[p] - t)
+    sparse_solve(Lv, cp_off, cp_idx, perm, r, y, dz2)
+    _par_dir_refine(cb, dz2, T, Op, dZ, dS, sizes, offs, voff, vidx, Gb, gofs, W)
+    for p in range(P):
+        dz[p] += dz2[p]
+
+
 @njit(cache=True, nogil=True, fastmath=FM)
 def _unit_definite(isq, io, D, do, n, cur, T):
     """Whether ``I + cur·M``, ``M = Λ^{-1/2} D Λ^{-1/2}``, has a Cholesky factor (in ``T``).
@@ -1373,19 +1457,196 @@ def _block_step(isq, io, D, do, n, cur, sw):
 
 
 @njit(cache=True, nogil=True)
-def _steps(isq, loff, dS, dZ, offs, sizes, unit, sw):
-    """Primal and dual step lengths ``≤ unit``: the smallest block step of all blocks for
-    ``ΔS̃`` and for ``ΔZ̃``.
+def _steps_range(k0, k1, isq, loff, dS, dZ, offs, sizes, unit, sw):
+    """Primal and dual step lengths ``≤ unit`` of the blocks ``k0:k1``: the smallest block
+    step for ``ΔS̃`` and for ``ΔZ̃``.
 
     Each block is tested at the running minimum: a block whose ``I + αM`` is definite there
     cannot lower it, so the eigenvalue bound is computed only for the blocks that do.
     """
     ap, ad = unit, unit
-    for k in range(sizes.size):
+    for k in range(k0, k1):
         n, o, lo = sizes[k], offs[k], loff[k]
         ap = _block_step(isq, lo, dS, o, n, ap, sw)
         ad = _block_step(isq, lo, dZ, o, n, ad, sw)
     return ap, ad
+
+
+@njit(cache=True, nogil=True)
+def _steps(isq, loff, dS, dZ, offs, sizes, unit, sw):
+    """:func:`_steps_range` over all blocks."""
+    return _steps_range(0, sizes.size, isq, loff, dS, dZ, offs, sizes, unit, sw)
+
+
+# -- the per-block stages of an iteration, over a range of blocks ----------------------------
+#
+# Each stage reads and writes only its blocks' parts of the flat vectors (and, for the Schur
+# complement, its own accumulator), so the ranges of a fixed partition of the blocks
+# (:func:`lpvctrl.lmi.ipm.block_chunks`) run in parallel (the ``_par_*`` wrappers, one
+# numba ``prange`` iteration per range) with the same arithmetic as one after the other:
+# the result depends on the partition, never on the number of threads. Work rows: ``W``
+# five ``nmax²`` buffers, ``V`` four ``nmax`` vectors, ``X`` the low-rank vectors.
+
+@njit(cache=True, nogil=True)
+def _padded(m):
+    """``m`` rounded up to whole 16-double (128-byte) units, plus one."""
+    return (m + 15) // 16 * 16 + 16
+
+
+@njit(cache=True, nogil=True)
+def _work(W, V):
+    """The work buffers of one range: ``(w1, …, w5, v1, …, v4)`` from its rows."""
+    m = W.size // 5
+    q = V.size // 4
+    return (W[:m], W[m:2 * m], W[2 * m:3 * m], W[3 * m:4 * m], W[4 * m:],
+            V[:q], V[q:2 * q], V[2 * q:3 * q], V[3 * q:])
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _nt_range(k0, k1, S, Z, R, Ri, RiT, lam, offs, sizes, loff, W, V):
+    """NT scalings of the blocks ``k0:k1`` (:func:`_nt_into`); False at the first failure."""
+    w1, w2, w3, w4, w5, v1, v2, v3, v4 = _work(W, V)
+    for k in range(k0, k1):
+        n = sizes[k]
+        if not _nt_into(_blk(S, offs, sizes, k), _blk(Z, offs, sizes, k),
+                        _blk(R, offs, sizes, k), _blk(Ri, offs, sizes, k),
+                        _blk(RiT, offs, sizes, k), lam[loff[k]:loff[k + 1]],
+                        _sq(w1, n), _sq(w2, n), _sq(w3, n), _sq(w4, n), _sq(w5, n), v1, v2):
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _schur_range(k0, k1, rp, rps, Ri, RiT, lam, Lamf, isq, offs, sizes, loff, voff, eoff, ea,
+                 eb, fv, vidx, perm, Hd, Gb, gofs, toff, tcv, tx, ty, xoff, xent_off, xent_i,
+                 xval, W, V, Xw):
+    """The blocks ``k0:k1``'s part of an iteration's Schur stage: ``R⁻¹ rp R⁻ᵀ``, ``Λ`` (flat
+    and ``Λ^{-1/2}``), the packed ``G_kp`` and their Gram sums added into ``Hd``."""
+    w1, w2, w3, w4, w5, v1, v2, v3, v4 = _work(W, V)
+    for k in range(k0, k1):
+        n, o = sizes[k], offs[k]
+        Rik = _blk(Ri, offs, sizes, k)
+        Rpk = _sq(w1, n)
+        rpk = _blk(rp, offs, sizes, k)
+        for i in range(n):            # the symmetric part (rp is symmetric to rounding)
+            for j in range(n):
+                Rpk[i, j] = 0.5 * (rpk[i, j] + rpk[j, i])
+        congruence_into(Rik, Rpk, _blk(rps, offs, sizes, k), _sq(w2, n))
+        for i in range(n * n):
+            Lamf[o + i] = 0.0
+        for i in range(n):
+            Lamf[o + i * n + i] = lam[loff[k] + i]
+            isq[loff[k] + i] = 1.0 / np.sqrt(lam[loff[k] + i])
+        if voff[k + 1] == voff[k]:
+            continue
+        _schur_lowrank(Rik, _blk(RiT, offs, sizes, k), voff[k], voff[k + 1], eoff, ea, eb, fv,
+                       vidx, perm, Hd, Gb[gofs[k]:gofs[k + 1]], w3, w2, w4, toff, tcv, tx, ty,
+                       xoff[k], xoff[k + 1], xent_off, xent_i, xval, Xw)
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _corrector_range(k0, k1, dSa, dZa, lam, Tv, sigma, mu, offs, sizes, loff, W):
+    """The corrector's right-hand side of the blocks ``k0:k1``:
+    ``Λ∘(ΔS̃+ΔZ̃) = σμI − Λ² − ΔS̃a∘ΔZ̃a`` solved entrywise for ``T``."""
+    m = W.size // 5
+    w1 = W[:m]
+    for k in range(k0, k1):
+        n, o, lo = sizes[k], offs[k], loff[k]
+        SZ = _sq(w1, n)
+        dSk = _blk(dSa, offs, sizes, k)
+        dZk = _blk(dZa, offs, sizes, k)
+        for i in range(n):
+            for j in range(n):
+                SZ[i, j] = 0.0
+            for q in range(n):
+                a = dSk[i, q]
+                for j in range(n):
+                    SZ[i, j] += a * dZk[q, j]
+        for i in range(n):
+            for j in range(n):
+                Dij = -0.5 * (SZ[i, j] + SZ[j, i])
+                if i == j:
+                    Dij += sigma * mu - lam[lo + i] * lam[lo + i]
+                Tv[o + i * n + j] = 2.0 * Dij / (lam[lo + i] + lam[lo + j])
+
+
+@njit(cache=True, nogil=True, fastmath=FM)
+def _update_range(k0, k1, S, Z, dS, dZ, dSo, R, RiT, ap, ad, exact_updates, offs, sizes, W):
+    """``S += α_p ΔS``, ``Z += α_d R⁻ᵀ ΔZ̃ R⁻¹`` on the blocks ``k0:k1`` (``ΔS`` the unscaled
+    ``dSo`` with ``exact_updates``, else ``R ΔS̃ Rᵀ``)."""
+    m = W.size // 5
+    w1 = W[:m]
+    w2 = W[m:2 * m]
+    for k in range(k0, k1):
+        n, o = sizes[k], offs[k]
+        X = _sq(w1, n)
+        if exact_updates:
+            for i in range(n):
+                for j in range(n):
+                    S[o + i * n + j] += ap * 0.5 * (dSo[o + i * n + j] + dSo[o + j * n + i])
+        else:
+            congruence_into(_blk(R, offs, sizes, k), _blk(dS, offs, sizes, k), X, _sq(w2, n))
+            for i in range(n * n):
+                S[o + i] += ap * w1[i]
+        congruence_into(_blk(RiT, offs, sizes, k), _blk(dZ, offs, sizes, k), X, _sq(w2, n))
+        for i in range(n * n):
+            Z[o + i] += ad * w1[i]
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _par_nt(cb, S, Z, R, Ri, RiT, lam, offs, sizes, loff, W, V, okc):
+    """:func:`_nt_range` on the ranges ``cb[c]:cb[c+1]`` in parallel (``okc[c]`` each)."""
+    for c in prange(cb.size - 1):
+        okc[c] = _nt_range(cb[c], cb[c + 1], S, Z, R, Ri, RiT, lam, offs, sizes, loff, W[c],
+                           V[c])
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _par_schur(cb, rp, rps, Ri, RiT, lam, Lamf, isq, offs, sizes, loff, voff, eoff, ea, eb,
+               fv, vidx, perm, Hall, Gb, gofs, toff, tcv, tx, ty, xoff, xent_off, xent_i, xval,
+               W, V, X):
+    """:func:`_schur_range` on the ranges in parallel, range ``c`` into ``Hall[c]``."""
+    for c in prange(cb.size - 1):
+        _schur_range(cb[c], cb[c + 1], rp, rps, Ri, RiT, lam, Lamf, isq, offs, sizes, loff,
+                     voff, eoff, ea, eb, fv, vidx, perm, Hall[c], Gb, gofs, toff, tcv, tx, ty,
+                     xoff, xent_off, xent_i, xval, W[c], V[c], X[c])
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _par_steps(cb, isq, loff, dS, dZ, offs, sizes, unit, W, V, apc, adc):
+    """:func:`_steps_range` on the ranges in parallel (``apc[c]``, ``adc[c]`` each)."""
+    for c in prange(cb.size - 1):
+        w1, w2, w3, w4, w5, v1, v2, v3, v4 = _work(W[c], V[c])
+        apc[c], adc[c] = _steps_range(cb[c], cb[c + 1], isq, loff, dS, dZ, offs, sizes, unit,
+                                      (w1, w2, w3, v1, v2, v3, v4))
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _par_corrector(cb, dSa, dZa, lam, Tv, sigma, mu, offs, sizes, loff, W):
+    """:func:`_corrector_range` on the ranges in parallel."""
+    for c in prange(cb.size - 1):
+        _corrector_range(cb[c], cb[c + 1], dSa, dZa, lam, Tv, sigma, mu, offs, sizes, loff,
+                         W[c])
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _par_update(cb, S, Z, dS, dZ, dSo, R, RiT, ap, ad, exact_updates, offs, sizes, W):
+    """:func:`_update_range` on the ranges in parallel."""
+    for c in prange(cb.size - 1):
+        _update_range(cb[c], cb[c + 1], S, Z, dS, dZ, dSo, R, RiT, ap, ad, exact_updates, offs,
+                      sizes, W[c])
+
+
+@njit(cache=True, nogil=True)
+def _steps_of(cb, isq, loff, dS, dZ, offs, sizes, unit, W, V, apc, adc):
+    """The step lengths of all blocks: one range in this thread, or the ranges in parallel
+    and the smallest of theirs."""
+    if cb.size == 2:
+        w1, w2, w3, w4, w5, v1, v2, v3, v4 = _work(W[0], V[0])
+        return _steps_range(0, sizes.size, isq, loff, dS, dZ, offs, sizes, unit,
+                            (w1, w2, w3, v1, v2, v3, v4))
+    _par_steps(cb, isq, loff, dS, dZ, offs, sizes, unit, W, V, apc, adc)
+    return apc.min(), adc.min()
 
 
 # -- the iteration ---------------------------------------------------------------------------
@@ -1395,7 +1656,7 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
                 max_iter, hist, vidx, voff, eoff, ea, eb, eflat, eflat2, perm, cp_off, cp_idx,
                 rp_off, rp_idx, toff, tcoef, tent, tx, ty, xoff, xent_off, xent_i, xent_e,
                 xent_w, tol_dres, loose, exact_updates, fscale, zscale, expon_min, keep_rel,
-                z_keep, Z_keep):
+                z_keep, Z_keep, cb):
     """Mehrotra predictor–corrector iterations from ``(z, S, Z)`` (equilibrated data).
 
     The equilibrated ``F_p`` are ``fscale ⊙ Fp[p] · zscale[p]`` (the block factors per entry
@@ -1416,6 +1677,8 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
     ``keep_rel ≥ 0``: ``z_keep`` (P,), ``Z_keep`` (N,) receive the last iterate whose gap is
     ``≥ keep_rel·max(1, |cᵀz|)`` (the warm start of the next solve, :func:`solve_lmi`); the
     sixth returned value ``has_keep`` says whether one was stored (``keep_rel < 0``: never).
+    ``cb``: the partition of the blocks into ranges ``cb[c]:cb[c+1]`` whose per-block stages
+    run in parallel (``[0, J]``: one range, in this thread; see the ``_par_*`` stages).
     """
     P = c.size
     J = sizes.size
@@ -1447,7 +1710,17 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
     ncmax = 1
     for k in range(J):
         ncmax = max(ncmax, xoff[k + 1] - xoff[k])
-    Xw = np.empty(ncmax * nmax)
+    nch = cb.size - 1
+    # the work rows of each range of blocks (one per range: the ranges may run in parallel),
+    # each padded to whole 128-byte pairs of cache lines: rows sharing a line were written
+    # by both threads (false sharing; the Schur stage on two threads was no faster)
+    Wb = np.empty((nch, _padded(5 * nm2)))
+    Vb = np.empty((nch, _padded(4 * nmax)))
+    Xb = np.empty((nch, _padded(ncmax * nmax)))
+    okc = np.empty(nch, dtype=np.bool_)
+    racc = np.empty((nch, _padded(P)))        # the ranges' Σ⟨G_p, ·⟩ of the directions
+    apc = np.empty(nch)
+    adc = np.empty(nch)
     # the packed G_kp of every block (kept for the directions)
     gofs = np.zeros(J + 1, dtype=np.int64)
     for k in range(J):
@@ -1473,7 +1746,9 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
     dZa = np.empty(N)
     dS = np.empty(N)
     dZ = np.empty(N)
-    Hd = np.zeros((P, P))
+    # one Schur accumulator per range (the ranges' sums are added into Hd = Hall[0])
+    Hall = np.zeros((nch, P, P))
+    Hd = Hall[0]
     # Hd's pattern entries before a factorization (its only nonzeros): a copy of the
     # nnz(L) values instead of the P×P matrix (3061 vs 23716 on the vehicle, 0.1 ms)
     Hc = np.empty(cp_idx.size if exact_updates else 0)
@@ -1481,18 +1756,7 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
     Lv = np.empty(cp_idx.size)
     acc = np.empty(P)
     ptr = np.empty(P, dtype=np.int64)
-    # small work matrices (views of their first n² entries)
-    w1 = np.empty(nm2)
-    w2 = np.empty(nm2)
-    w3 = np.empty(nm2)
-    w4 = np.empty(nm2)
-    w5 = np.empty(nm2)
-    v1 = np.empty(nmax)
-    v2 = np.empty(nmax)
-    v3 = np.empty(nmax)
-    v4 = np.empty(nmax)
     ws = (np.empty(N), np.empty(nm2), np.empty(N), np.empty(P), np.empty(P), np.empty(P))
-    sw = (w1, w2, w3, v1, v2, v3, v4)
     best_z = z.copy()
     best_res = np.zeros(5)
     has_best = False
@@ -1502,16 +1766,11 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
     res = np.zeros(5)
     for it in range(1, max_iter + 1):
         n_iter = it
-        ok = True
-        for k in range(J):
-            n = sizes[k]
-            if not _nt_into(_blk(S, offs, sizes, k), _blk(Z, offs, sizes, k),
-                            _blk(R, offs, sizes, k), _blk(Ri, offs, sizes, k),
-                            _blk(RiT, offs, sizes, k), lam[loff[k]:loff[k + 1]],
-                            _sq(w1, n), _sq(w2, n), _sq(w3, n), _sq(w4, n), _sq(w5, n), v1,
-                            v2):
-                ok = False
-                break
+        if nch == 1:
+            ok = _nt_range(0, J, S, Z, R, Ri, RiT, lam, offs, sizes, loff, Wb[0], Vb[0])
+        else:
+            _par_nt(cb, S, Z, R, Ri, RiT, lam, offs, sizes, loff, Wb, Vb, okc)
+            ok = okc.all()
         if not ok:
             status = NUMERICAL
             break
@@ -1559,25 +1818,23 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
             has_best = True
         mu = gap / n_total
         # Schur complement H (lower triangle, factor order) and R⁻¹ rp R⁻ᵀ, block by block
-        for k in range(J):
-            n, o = sizes[k], offs[k]
-            Rik = _blk(Ri, offs, sizes, k)
-            Rpk = _sq(w1, n)
-            rpk = _blk(rp, offs, sizes, k)
-            for i in range(n):            # the symmetric part (rp is symmetric to rounding)
-                for j in range(n):
-                    Rpk[i, j] = 0.5 * (rpk[i, j] + rpk[j, i])
-            congruence_into(Rik, Rpk, _blk(rps, offs, sizes, k), _sq(w2, n))
-            for i in range(n * n):
-                Lamf[o + i] = 0.0
-            for i in range(n):
-                Lamf[o + i * n + i] = lam[loff[k] + i]
-                isq[loff[k] + i] = 1.0 / np.sqrt(lam[loff[k] + i])
-            if voff[k + 1] == voff[k]:
-                continue
-            _schur_lowrank(Rik, _blk(RiT, offs, sizes, k), voff[k], voff[k + 1], eoff, ea, eb,
-                           fv, vidx, perm, Hd, Gb[gofs[k]:gofs[k + 1]], w3, w2, w4, toff, tcv,
-                           tx, ty, xoff[k], xoff[k + 1], xent_off, xent_i, xval, Xw)
+        if nch == 1:
+            _schur_range(0, J, rp, rps, Ri, RiT, lam, Lamf, isq, offs, sizes, loff, voff, eoff,
+                         ea, eb, fv, vidx, perm, Hd, Gb, gofs, toff, tcv, tx, ty, xoff,
+                         xent_off, xent_i, xval, Wb[0], Vb[0], Xb[0])
+        else:
+            _par_schur(cb, rp, rps, Ri, RiT, lam, Lamf, isq, offs, sizes, loff, voff, eoff, ea,
+                       eb, fv, vidx, perm, Hall, Gb, gofs, toff, tcv, tx, ty, xoff, xent_off,
+                       xent_i, xval, Wb, Vb, Xb)
+            # the other ranges' sums into Hd, in range order (their accumulators reset: only
+            # pattern entries are ever written)
+            for r in range(1, nch):
+                Hr = Hall[r]
+                for j in range(P):
+                    for t in range(cp_off[j], cp_off[j + 1]):
+                        i = cp_idx[t]
+                        Hd[i, j] += Hr[i, j]
+                        Hr[i, j] = 0.0
         # with exact_updates, regularize only when the factorization fails: near the solution
         # cond(H) exceeds 1e14, a standing δ = 1e-14·tr(H)/P then dominates its smallest
         # eigenvalues, one refinement step no longer removes δΔz from the dual equation, and
@@ -1605,37 +1862,31 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         # predictor (affine scaling): T = −Λ
         for i in range(N):
             Tv[i] = -Lamf[i]
-        _direction(Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx,
-                   perm, dz, dSa, dZa)
-        ap, ad = _steps(isq, loff, dSa, dZa, offs, sizes, 1.0, sw)
+        if nch == 1:
+            _direction(Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx,
+                       perm, dz, dSa, dZa)
+        else:
+            _direction_ranges(cb, Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv,
+                              cp_off, cp_idx, perm, dz, dSa, dZa, racc, Wb)
+        ap, ad = _steps_of(cb, isq, loff, dSa, dZa, offs, sizes, 1.0, Wb, Vb, apc, adc)
         gap_aff = 0.0
         for i in range(N):
             gap_aff += (Lamf[i] + ap * dSa[i]) * (Lamf[i] + ad * dZa[i])
         expon = max(expon_min, 3.0 * min(ap, ad) ** 2)
         sigma = min(1.0, max(0.0, gap_aff / gap)) ** expon
         # corrector: Λ∘(ΔS̃+ΔZ̃) = σμI − Λ² − ΔS̃a∘ΔZ̃a, solved entrywise for T
-        for k in range(J):
-            n, o, lo = sizes[k], offs[k], loff[k]
-            SZ = _sq(w1, n)
-            dSk = _blk(dSa, offs, sizes, k)
-            dZk = _blk(dZa, offs, sizes, k)
-            for i in range(n):
-                for j in range(n):
-                    SZ[i, j] = 0.0
-                for q in range(n):
-                    a = dSk[i, q]
-                    for j in range(n):
-                        SZ[i, j] += a * dZk[q, j]
-            for i in range(n):
-                for j in range(n):
-                    Dij = -0.5 * (SZ[i, j] + SZ[j, i])
-                    if i == j:
-                        Dij += sigma * mu - lam[lo + i] * lam[lo + i]
-                    Tv[o + i * n + j] = 2.0 * Dij / (lam[lo + i] + lam[lo + j])
-        _direction(Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx,
-                   perm, dz, dS, dZ)
+        if nch == 1:
+            _corrector_range(0, J, dSa, dZa, lam, Tv, sigma, mu, offs, sizes, loff, Wb[0])
+        else:
+            _par_corrector(cb, dSa, dZa, lam, Tv, sigma, mu, offs, sizes, loff, Wb)
+        if nch == 1:
+            _direction(Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx,
+                       perm, dz, dS, dZ)
+        else:
+            _direction_ranges(cb, Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv,
+                              cp_off, cp_idx, perm, dz, dS, dZ, racc, Wb)
         # a unit test step of 1/0.99: when it is inside the cone both steps are 1 below
-        ap, ad = _steps(isq, loff, dS, dZ, offs, sizes, 1.0 / 0.99, sw)
+        ap, ad = _steps_of(cb, isq, loff, dS, dZ, offs, sizes, 1.0 / 0.99, Wb, Vb, apc, adc)
         frac = 0.9 + 0.09 * min(ap, ad, 1.0)
         ap, ad = min(1.0, frac * ap), min(1.0, frac * ad)
         hist[it - 1, 5] = ap
@@ -1660,23 +1911,11 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
                     dSo[eflat[e]] += dzp * fv[e]
                     if eflat2[e] != eflat[e]:
                         dSo[eflat2[e]] += dzp * fv[e]
-        for k in range(J):
-            n, o = sizes[k], offs[k]
-            X = _sq(w1, n)
-            if exact_updates:
-                for i in range(n):
-                    for j in range(n):
-                        S[o + i * n + j] += ap * 0.5 * (dSo[o + i * n + j]
-                                                        + dSo[o + j * n + i])
-            else:
-                congruence_into(_blk(R, offs, sizes, k), _blk(dS, offs, sizes, k), X,
-                                _sq(w2, n))
-                for i in range(n * n):
-                    S[o + i] += ap * w1[i]
-            congruence_into(_blk(RiT, offs, sizes, k), _blk(dZ, offs, sizes, k), X,
-                            _sq(w2, n))
-            for i in range(n * n):
-                Z[o + i] += ad * w1[i]
+        if nch == 1:
+            _update_range(0, J, S, Z, dS, dZ, dSo, R, RiT, ap, ad, exact_updates, offs, sizes,
+                          Wb[0])
+        else:
+            _par_update(cb, S, Z, dS, dZ, dSo, R, RiT, ap, ad, exact_updates, offs, sizes, Wb)
     return status, n_iter, best_z, best_res, has_best, has_keep
 
 
@@ -1719,7 +1958,7 @@ def warm_up() -> None:
     ipm_iterate(np.array([1.0, 0.0]), F0, Fp, sizes, offs, np.zeros(2), S.copy(),
                 np.array([1.0, 0.0, 0.0, 1.0, 1.0]), 1e-9, 1e-8, 1e-9, 2, np.zeros((2, 8)),
                 *plan(Fp, sizes, offs), -1.0, 1e3, False, np.ones(5), np.ones(2), 1.0, -1.0,
-                np.empty(2), np.empty(5))
+                np.empty(2), np.empty(5), np.array([0, 2], dtype=np.int64))
     rng = np.random.default_rng(0)
     sizes = np.array([3, 1, 1, 1], dtype=np.int64)
     offs = np.array([0, 9, 10, 11, 12], dtype=np.int64)
@@ -1728,9 +1967,11 @@ def warm_up() -> None:
     Fp[:, :9] = (A + A.transpose(0, 2, 1)).reshape(3, 9)
     Fp[0, 9] = Fp[1, 10] = Fp[2, 11] = 1.0
     F0 = np.concatenate([np.eye(3).ravel(), np.ones(3)])
-    ipm_iterate(np.ones(3), F0, Fp, sizes, offs, np.zeros(3), F0.copy(), F0.copy(), 1e-9, 1e-8,
-                1e-9, 2, np.zeros((2, 8)), *plan(Fp, sizes, offs), 1e-6, 10.0, True,
-                np.ones(12), np.ones(3), 3.0, 0.5, np.empty(3), np.empty(12))
+    for cb in ([0, 4], [0, 1, 4]):     # one range, and two in parallel (starts the threads)
+        ipm_iterate(np.ones(3), F0, Fp, sizes, offs, np.zeros(3), F0.copy(), F0.copy(), 1e-9,
+                    1e-8, 1e-9, 2, np.zeros((2, 8)), *plan(Fp, sizes, offs), 1e-6, 10.0, True,
+                    np.ones(12), np.ones(3), 3.0, 0.5, np.empty(3), np.empty(12),
+                    np.array(cb, dtype=np.int64))
     # the minimum-degree branch of plan: a path of 1×1 blocks (a sparse, chordal H)
     P = 8
     Fp = np.zeros((P, P - 1))

@@ -31,6 +31,7 @@ on the original data and fall back to a general conic solver otherwise.
 
 from __future__ import annotations
 
+import os
 import time
 import weakref
 from dataclasses import dataclass, field
@@ -233,8 +234,10 @@ def _cached(blocks: LMIBlocks) -> tuple:
         return blocks._plan
     Fpc = np.ascontiguousarray(Fp, dtype=float)
     offsets = blocks.offsets
-    blocks._plan = (kern.plan(Fpc, np.asarray(blocks.sizes, dtype=np.int64), offsets),
-                    _fp_stats(Fpc, blocks.sizes, offsets))
+    sizes_i = np.asarray(blocks.sizes, dtype=np.int64)
+    structure = kern.plan(Fpc, sizes_i, offsets)
+    blocks._plan = (structure, _fp_stats(Fpc, blocks.sizes, offsets),
+                    block_chunks(sizes_i, structure[1]))
     try:
         ref = weakref.ref(Fp)
     except TypeError:          # not weak-referenceable (not an ndarray): no shared cache
@@ -253,6 +256,101 @@ def _plan(blocks: LMIBlocks) -> tuple:
 def _stats(blocks: LMIBlocks) -> tuple:
     """The equilibration statistics of ``blocks`` (:func:`_fp_stats`), cached."""
     return _cached(blocks)[1]
+
+
+#: The per-block stages of an iteration (NT scaling, Schur complement, step lengths, the
+#: corrector's right-hand side, the updates) run on this many ranges of blocks in parallel
+#: (:mod:`lpvctrl.lmi._kernels`, one numba ``prange`` iteration per range) ...
+PARALLEL_CHUNKS = 2
+#: ... when the SDP's estimated work per iteration (:func:`block_work`, summed) is at least
+#: this: below it, the ~5 µs of each parallel region (six per iteration) is not repaid.
+PARALLEL_MIN_WORK = 2.0e5
+
+
+def block_work(sizes, voff) -> np.ndarray:
+    """Estimated work per iteration of each block (multiply–adds): ``6n³`` for the NT
+    scaling (Cholesky, tridiagonalization, QL, ``R`` and ``R⁻ᵀ``), ``p n²`` for forming its
+    ``p`` packed ``G_kp`` and ``p² n²/4`` for their Gram sums (``voff`` of
+    :func:`lpvctrl.lmi._kernels.plan`: block ``k`` has ``voff[k+1] − voff[k]`` variables)."""
+    n = np.asarray(sizes, dtype=float)
+    p = np.diff(np.asarray(voff, dtype=float))
+    return 6.0 * n ** 3 + p * n ** 2 + 0.25 * p ** 2 * n ** 2
+
+
+def block_chunks(sizes, voff, n_chunks: int | None = None,
+                 min_work: float | None = None) -> np.ndarray:
+    """The partition of the blocks into contiguous ranges ``cb[c]:cb[c+1]`` of about equal
+    :func:`block_work` whose per-block stages the IPM runs in parallel; ``[0, J]`` (one range)
+    when the total is below ``min_work`` (default :data:`PARALLEL_MIN_WORK`) or there are
+    fewer blocks than ranges. It depends on the data only, so the arithmetic of a solve is the
+    same for any number of threads (the ranges' Schur sums are added in range order)."""
+    n_chunks = PARALLEL_CHUNKS if n_chunks is None else int(n_chunks)
+    min_work = PARALLEL_MIN_WORK if min_work is None else float(min_work)
+    J = len(sizes)
+    w = block_work(sizes, voff)
+    if n_chunks < 2 or J < n_chunks or not w.sum() >= min_work:
+        return np.array([0, J], dtype=np.int64)
+    cum = np.cumsum(w)
+    cuts = np.searchsorted(cum, cum[-1] * np.arange(1, n_chunks) / n_chunks)
+    cb = np.unique(np.clip(np.r_[0, cuts + 1, J], 0, J))
+    return cb.astype(np.int64)
+
+
+def set_parallel(enabled: bool) -> None:
+    """Let the IPM run the per-block stages of large SDPs in parallel (default) or not.
+
+    The ranges run on numba's threads (``numba.set_num_threads`` / ``NUMBA_NUM_THREADS``
+    choose how many; one thread runs them in turn with the same arithmetic). The parallel
+    path is used only with a thread-safe threading layer (OpenMP or TBB; numba's
+    ``workqueue`` layer is neither thread-safe nor fast enough here), and not in a process
+    forked after GNU OpenMP started its threads (which that runtime does not survive).
+
+    Raises
+    ------
+    ArgumentError
+        ``enabled`` not a boolean.
+    """
+    if not isinstance(enabled, (bool, np.bool_)):
+        raise ArgumentError(f"enabled must be a boolean, got {enabled!r}")
+    _PARALLEL["enabled"] = bool(enabled)
+
+
+def parallel_layer() -> str | None:
+    """numba's threading layer if the IPM's parallel path is usable in this process, else
+    None (disabled by :func:`set_parallel`, an unsafe layer, or a fork after OpenMP)."""
+    if not _PARALLEL["enabled"] or _PARALLEL["forked"]:
+        return None
+    if _PARALLEL["layer"] is None:
+        warm_up()                          # runs a parallel region: the layer is chosen
+        import numba
+
+        _PARALLEL["layer"] = numba.threading_layer()
+    return _PARALLEL["layer"] if _PARALLEL["layer"] in SAFE_LAYERS else None
+
+
+#: numba threading layers the parallel path runs on (thread-safe, fast launches).
+SAFE_LAYERS = ("omp", "tbb")
+_PARALLEL = {"enabled": True, "layer": None, "forked": False}
+
+
+def _after_fork_in_child() -> None:
+    # GNU OpenMP's thread pool does not survive a fork (numba aborts the child at its next
+    # parallel region): the child solves with one range, in its own thread
+    if _PARALLEL["layer"] == "omp":
+        _PARALLEL["forked"] = True
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork_in_child)
+
+
+def _chunks(blocks: LMIBlocks) -> np.ndarray:
+    """The ranges of blocks of this solve: :func:`block_chunks` of ``blocks`` when the
+    parallel path is usable, else one range."""
+    cb = _cached(blocks)[2]
+    if cb.size > 2 and parallel_layer() is None:
+        return np.array([0, len(blocks.sizes)], dtype=np.int64)
+    return cb
 
 
 def warm_up() -> None:
@@ -414,7 +512,7 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         c, F0, np.ascontiguousarray(blocks.Fp, dtype=float), sizes, offs, z, S, Z, tol_gap_abs,
         tol_gap_rel, tol_feas, max_iter,
         hist, *_plan(blocks), float(tol_dres), float(loose), bool(exact_updates), fscale,
-        dz_scale, CENTERINGS[centering], keep, z_keep, Z_keep)
+        dz_scale, CENTERINGS[centering], keep, z_keep, Z_keep, _chunks(blocks))
     status = _STATUS[code]
     # an iteration whose scaling failed wrote no row
     h = hist[:n_iter]
@@ -439,4 +537,5 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
     return out
 
 
-__all__ = ["USABLE", "IPMResult", "LMIBlocks", "pack_blocks", "solve_lmi", "warm_up"]
+__all__ = ["USABLE", "IPMResult", "LMIBlocks", "block_chunks", "block_work", "pack_blocks",
+           "parallel_layer", "set_parallel", "solve_lmi", "warm_up"]

@@ -1,0 +1,272 @@
+"""The IPM's per-block stages on ranges of blocks in parallel (lmi/_kernels.py ``_par_*``,
+lmi/ipm.py ``block_chunks``): the same arithmetic on one thread or two, the same optimum as
+the one-range solve and Clarabel, a partition that balances the work, and a forked process
+that still solves."""
+
+import json
+import os
+
+import cvxpy as cp
+import numba
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from lpvctrl.errors import ArgumentError
+from lpvctrl.lmi import _kernels as kern
+from lpvctrl.lmi import ipm
+
+
+@pytest.fixture
+def threads():
+    """``threads(n)`` sets numba's thread count for the test (restored after it)."""
+    before = numba.get_num_threads()
+    yield lambda n: numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
+    numba.set_num_threads(before)
+
+
+@pytest.fixture
+def serial():
+    """``serial(flag)``: the IPM's parallel path off (True) or on (False), restored after."""
+    before = ipm._PARALLEL["enabled"]
+    yield lambda flag: ipm.set_parallel(not flag)
+    ipm.set_parallel(before)
+
+
+def _sparse_sym(rng, n):
+    """``sym(u vᵀ)`` with two-entry ``u``, ``v`` (the low-rank F_p of the MPC) or a dense
+    symmetric matrix, at random."""
+    if rng.random() < 0.7:
+        u, v = np.zeros(n), np.zeros(n)
+        u[rng.choice(n, 2, replace=False)] = rng.normal(size=2)
+        v[rng.choice(n, 2, replace=False)] = rng.normal(size=2)
+        return np.outer(u, v) + np.outer(v, u)
+    M = rng.normal(size=(n, n))
+    return 0.5 * (M + M.T)
+
+
+def _many_blocks(seed, J=30, P=40, per_block=14):
+    """min cᵀz s.t. I + Σ z_p F_jp ⪰ 0 on ``J`` blocks of sizes 6–11, each touched by
+    ``per_block`` of the ``P`` variables, and |z_p| ≤ 3: an SDP above the parallel threshold."""
+    rng = np.random.default_rng(seed)
+    sizes = rng.integers(6, 12, size=J)
+    F0 = [np.eye(n) for n in sizes]
+    Fp = []
+    for n in sizes:
+        A = np.zeros((P, n, n))
+        for p in rng.choice(P, per_block, replace=False):
+            A[p] = _sparse_sym(rng, n)
+        Fp.append(A)
+    for p in range(P):
+        for s in (1.0, -1.0):
+            F0.append(np.array([[3.0]]))
+            e = np.zeros((P, 1, 1))
+            e[p] = s
+            Fp.append(e)
+    return rng.normal(size=P), F0, Fp
+
+
+def _solve(c, F0, Fp, **kw):
+    return ipm.solve_lmi(c, ipm.pack_blocks(F0, Fp), **kw)
+
+
+def _same(a, b):
+    """Bit for bit the same solve."""
+    return (a.status == b.status and a.iterations == b.iterations
+            and np.array_equal(a.z, b.z) and np.array_equal(a.Z, b.Z)
+            and a.history == b.history)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_two_ranges_give_the_same_solve_on_one_thread_or_two(seed, threads, serial):
+    c, F0, Fp = _many_blocks(seed)
+    blocks = ipm.pack_blocks(F0, Fp)
+    assert ipm._cached(blocks)[2].size == ipm.PARALLEL_CHUNKS + 1    # above the threshold
+    serial(False)
+    threads(1)
+    one = _solve(c, F0, Fp)
+    threads(2)
+    two = _solve(c, F0, Fp)
+    assert one.status == "optimal"
+    assert _same(one, two)
+    # the one-range solve is the same method with another rounding: the same optimum
+    serial(True)
+    ref = _solve(c, F0, Fp)
+    assert ref.status == "optimal"
+    assert abs(ref.iterations - one.iterations) <= 1
+    assert c @ one.z == pytest.approx(c @ ref.z, rel=1e-7, abs=1e-9)
+
+
+def test_two_ranges_match_clarabel(threads, serial):
+    c, F0, Fp = _many_blocks(7)
+    serial(False)
+    threads(2)
+    res = _solve(c, F0, Fp)
+    z = cp.Variable(c.size)
+    cons = [A0 + sum(z[p] * A[p] for p in range(c.size) if np.any(A[p])) >> 0
+            if A0.shape[0] > 1 else A0 + sum(z[p] * A[p] for p in range(c.size)) >= 0
+            for A0, A in zip(F0, Fp, strict=True)]
+    prob = cp.Problem(cp.Minimize(c @ z), cons)
+    prob.solve(solver="CLARABEL")
+    assert c @ res.z == pytest.approx(prob.value, rel=1e-6)
+    for A0, A in zip(F0, Fp, strict=True):    # feasible in the original blocks
+        assert np.linalg.eigvalsh(A0 + np.tensordot(res.z, A, axes=1))[0] >= -1e-8
+
+
+def test_parallel_stages_equal_their_ranges(threads):
+    """``_par_nt`` (NT scaling) and the step lengths of ``_steps_of`` on two ranges, on two
+    threads, equal :func:`_nt_range` and :func:`_steps` over all blocks bit for bit."""
+    threads(2)
+    rng = np.random.default_rng(3)
+    sizes = rng.integers(1, 12, size=20).astype(np.int64)
+    offs = np.r_[0, np.cumsum(sizes ** 2)].astype(np.int64)
+    loff = np.r_[0, np.cumsum(sizes)].astype(np.int64)
+    N, nl = int(offs[-1]), int(loff[-1])
+
+    def spd(n):
+        M = rng.normal(size=(n, n))
+        return (M @ M.T + n * np.eye(n)).ravel()
+
+    S = np.concatenate([spd(n) for n in sizes])
+    Z = np.concatenate([spd(n) for n in sizes])
+    cb = np.array([0, 9, 20], dtype=np.int64)
+    nmax = int(sizes.max())
+    out = []
+    for par in (False, True):
+        R, Ri, RiT, lam = np.empty(N), np.empty(N), np.empty(N), np.empty(nl)
+        W = np.empty((2, kern._padded(5 * nmax * nmax)))
+        V = np.empty((2, kern._padded(4 * nmax)))
+        if par:
+            ok = np.empty(2, dtype=np.bool_)
+            kern._par_nt(cb, S, Z, R, Ri, RiT, lam, offs, sizes, loff, W, V, ok)
+            ok = bool(ok.all())
+        else:
+            ok = kern._nt_range(0, 20, S, Z, R, Ri, RiT, lam, offs, sizes, loff, W[0], V[0])
+        assert ok
+        out.append((R, Ri, RiT, lam))
+    for a, b in zip(*out, strict=True):
+        assert np.array_equal(a, b)
+    R, Ri, RiT, lam = out[0]
+    for k in range(20):       # against the NT definition in numpy, block by block
+        n = sizes[k]
+        Sk, Zk = (X[offs[k]:offs[k + 1]].reshape(n, n) for X in (S, Z))
+        Rk = R[offs[k]:offs[k + 1]].reshape(n, n)
+        L = np.linalg.cholesky(Sk)
+        lk = lam[loff[k]:loff[k + 1]]
+        assert np.allclose(lk, np.sqrt(np.linalg.eigvalsh(L.T @ Zk @ L)), rtol=1e-10)
+        assert np.allclose(Rk.T @ Zk @ Rk, np.diag(lk), atol=1e-9 * lk.max())
+    isq = 1.0 / np.sqrt(lam)
+
+    def direction():
+        return np.concatenate([(30.0 * (M + M.T)).ravel()
+                               for M in (rng.normal(size=(n, n)) for n in sizes)])
+
+    D, E = direction(), direction()
+    W = np.empty((2, kern._padded(5 * nmax * nmax)))
+    V = np.empty((2, kern._padded(4 * nmax)))
+    sw = tuple(np.empty(nmax * nmax) for _ in range(3)) + tuple(np.empty(nmax) for _ in range(4))
+    ref = kern._steps(isq, loff, D, E, offs, sizes, 1.0, sw)
+    got = kern._steps_of(cb, isq, loff, D, E, offs, sizes, 1.0, W, V, np.empty(2), np.empty(2))
+    assert got == pytest.approx(ref, rel=1e-12)
+    assert got[0] < 1.0 and got[1] < 1.0     # both bounded by some block
+
+
+@settings(max_examples=60, deadline=None)
+@given(sizes=st.lists(st.integers(1, 14), min_size=1, max_size=60),
+       p=st.lists(st.integers(0, 40), min_size=60, max_size=60),
+       min_work=st.sampled_from([0.0, 1e3, 2e5, 1e9]))
+def test_block_chunks_balance_the_work(sizes, p, min_work):
+    J = len(sizes)
+    voff = np.r_[0, np.cumsum(p[:J])]
+    cb = ipm.block_chunks(np.array(sizes), voff, min_work=min_work)
+    w = ipm.block_work(sizes, voff)
+    assert cb[0] == 0 and cb[-1] == J and np.all(np.diff(cb) > 0)
+    if J < ipm.PARALLEL_CHUNKS or w.sum() < min_work:
+        assert cb.tolist() == [0, J]
+        return
+    assert cb.size <= ipm.PARALLEL_CHUNKS + 1
+    if cb.size == ipm.PARALLEL_CHUNKS + 1:
+        # no range exceeds an equal share by more than one block
+        share = w.sum() / ipm.PARALLEL_CHUNKS
+        for a, b in zip(cb[:-1], cb[1:], strict=True):
+            assert w[a:b].sum() <= share + w.max() * (1 + 1e-12)
+
+
+def test_vehicle_mpc_sdp_is_split_and_small_ones_are_not():
+    """The piecewise MPC's SDP (58 blocks) runs on two ranges of about equal work; a 2×2
+    LMI on one (below the threshold the parallel regions would cost more than they save)."""
+    from lpvctrl.cases.vehicle_yaw import make_controller
+
+    mpc = make_controller(backend="ipm")
+    seen = []
+    solve = mpc._ipm_solve
+
+    def record(c, blocks, z0, Z0=None):
+        seen.append(blocks)
+        return solve(c, blocks, z0, Z0)
+
+    mpc._ipm_solve = record
+    mpc.step(np.array([0.5, 0.01, 0.1]), 10.0)
+    blocks = seen[0]
+    cb = ipm._cached(blocks)[2]
+    assert cb.size == 3
+    w = ipm.block_work(blocks.sizes, ipm._cached(blocks)[0][1])
+    assert abs(w[:cb[1]].sum() - w[cb[1]:].sum()) <= w.max()
+    small = ipm.pack_blocks([np.eye(2)], [np.eye(2)[None]])
+    assert ipm._cached(small)[2].tolist() == [0, 1]
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="no fork on this platform")
+def test_a_forked_child_solves_on_one_range(threads, serial):
+    """GNU OpenMP's threads do not survive a fork (numba aborts the child at a parallel
+    region): after the parent used them, a child solves on one range — the parent's
+    one-range solve, bit for bit — and exits cleanly."""
+    c, F0, Fp = _many_blocks(11)
+    serial(False)
+    threads(2)
+    _solve(c, F0, Fp)                        # the parent's parallel path (threads started)
+    layer = ipm.parallel_layer()
+    serial(True)
+    ref = _solve(c, F0, Fp)
+    serial(False)
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:                             # the child: solve, send, exit without cleanup
+        try:
+            os.close(r)
+            res = _solve(c, F0, Fp)
+            head = json.dumps([res.iterations, ipm.parallel_layer()]).encode()
+            os.write(w, head + b"\n" + res.z.tobytes())
+        finally:
+            os._exit(0)
+    os.close(w)
+    data = b""
+    while chunk := os.read(r, 1 << 16):
+        data += chunk
+    os.close(r)
+    _, status = os.waitpid(pid, 0)
+    assert os.WIFEXITED(status) and os.WEXITSTATUS(status) == 0
+    head, _, zb = data.partition(b"\n")
+    iterations, child_layer = json.loads(head)
+    z = np.frombuffer(zb, dtype=float)
+    if layer == "omp":
+        assert child_layer is None
+        assert np.array_equal(z, ref.z) and iterations == ref.iterations
+    else:                                    # a fork-safe layer keeps the parallel path
+        assert child_layer == layer
+
+
+@settings(max_examples=40, deadline=None)
+@given(value=st.one_of(st.none(), st.integers(), st.floats(), st.text(max_size=3),
+                       st.lists(st.booleans(), max_size=2)))
+def test_set_parallel_takes_a_boolean_only(value):
+    with pytest.raises(ArgumentError, match="enabled"):
+        ipm.set_parallel(value)
+
+
+def test_set_parallel_switches_the_path(serial):
+    serial(True)
+    assert ipm.parallel_layer() is None
+    serial(False)
+    assert ipm.parallel_layer() in (None,) + ipm.SAFE_LAYERS
