@@ -307,6 +307,30 @@ def _raising_task(params):
     return {"y": 1.0}
 
 
+def _threads_task(params):
+    import numba
+
+    return {"threads": float(numba.get_num_threads())}
+
+
+def test_runs_use_one_numba_thread_and_the_caller_keeps_its_own(tmp_path):
+    """The campaign parallelizes across runs: each run sees one numba thread (the IPM's
+    ranges of blocks in turn), and the caller's setting is restored after the chunk."""
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("one core: nothing to restore")
+    before = numba.get_num_threads()
+    numba.set_num_threads(2)
+    try:
+        spec = camp.CampaignSpec("threads", _threads_task, [{"seed": 1}, {"seed": 2}])
+        camp.run_campaign(spec, tmp_path, workers=0)
+        assert numba.get_num_threads() == 2
+    finally:
+        numba.set_num_threads(before)
+    assert camp.load_results(tmp_path)["threads"].tolist() == [1.0, 1.0]
+
+
 # -- "Trust at the edges" 6: a scheduler address that is not a Dask scheduler ---------------------
 SRC = Path(__file__).resolve().parent.parent / "src"
 

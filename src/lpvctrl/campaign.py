@@ -139,28 +139,38 @@ def _chunk_name(i: int) -> str:
 
 
 def _run_chunk(task: Callable[[dict], dict], chunk: list[tuple[int, dict]]) -> list[dict]:
-    rows = []
-    for run_id, params in chunk:
-        t0 = time.perf_counter()
-        try:
-            out = task(params)
-        except CampaignError:
-            raise
-        except Exception as exc:
-            # the message carries the original type: a chained cause does not survive the
-            # pickling that brings a worker's exception back to the client
-            raise CampaignError(
-                f"run {run_id} failed: {type(exc).__name__}: {exc}") from exc
-        if not isinstance(out, dict):
-            raise CampaignError(
-                f"run {run_id}: the campaign task returned {type(out).__name__}, not a dict")
-        clash = [k for k in out if k in ("run_id", "wall_s") or k.startswith("param_")]
-        if clash:
-            raise CampaignError(f"campaign task returned reserved column names {clash}")
-        row = {"run_id": run_id, **{f"param_{k}": v for k, v in params.items()}, **out,
-               "wall_s": time.perf_counter() - t0}
-        rows.append(row)
-    return rows
+    # the campaign's parallelism is its workers: each worker thread runs the IPM's ranges of
+    # blocks in turn (one numba thread; the same arithmetic), not on threads of its own that
+    # would contend with the other workers for the cores
+    import numba
+
+    before = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        return [_run_one(task, run_id, params) for run_id, params in chunk]
+    finally:
+        numba.set_num_threads(before)
+
+
+def _run_one(task: Callable[[dict], dict], run_id: int, params: dict) -> dict:
+    t0 = time.perf_counter()
+    try:
+        out = task(params)
+    except CampaignError:
+        raise
+    except Exception as exc:
+        # the message carries the original type: a chained cause does not survive the
+        # pickling that brings a worker's exception back to the client
+        raise CampaignError(
+            f"run {run_id} failed: {type(exc).__name__}: {exc}") from exc
+    if not isinstance(out, dict):
+        raise CampaignError(
+            f"run {run_id}: the campaign task returned {type(out).__name__}, not a dict")
+    clash = [k for k in out if k in ("run_id", "wall_s") or k.startswith("param_")]
+    if clash:
+        raise CampaignError(f"campaign task returned reserved column names {clash}")
+    return {"run_id": run_id, **{f"param_{k}": v for k, v in params.items()}, **out,
+            "wall_s": time.perf_counter() - t0}
 
 
 def _write_chunk(path: Path, rows: list[dict]) -> None:
