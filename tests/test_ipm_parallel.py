@@ -29,7 +29,7 @@ def threads():
 @pytest.fixture
 def serial():
     """``serial(flag)``: the IPM's parallel path off (True) or on (False), restored after."""
-    before = ipm._PARALLEL["enabled"]
+    before = ipm.set_parallel(False)
     yield lambda flag: ipm.set_parallel(not flag)
     ipm.set_parallel(before)
 
@@ -46,7 +46,7 @@ def _sparse_sym(rng, n):
     return 0.5 * (M + M.T)
 
 
-def _many_blocks(seed, J=30, P=40, per_block=14):
+def _many_blocks(seed, J=40, P=50, per_block=24):
     """min cᵀz s.t. I + Σ z_p F_jp ⪰ 0 on ``J`` blocks of sizes 6–11, each touched by
     ``per_block`` of the ``P`` variables, and |z_p| ≤ 3: an SDP above the parallel threshold."""
     rng = np.random.default_rng(seed)
@@ -99,7 +99,7 @@ def test_two_ranges_give_the_same_solve_on_one_thread_or_two(seed, threads, seri
 
 
 def test_two_ranges_match_clarabel(threads, serial):
-    c, F0, Fp = _many_blocks(7)
+    c, F0, Fp = _many_blocks(8)
     serial(False)
     threads(2)
     res = _solve(c, F0, Fp)
@@ -109,6 +109,7 @@ def test_two_ranges_match_clarabel(threads, serial):
             for A0, A in zip(F0, Fp, strict=True)]
     prob = cp.Problem(cp.Minimize(c @ z), cons)
     prob.solve(solver="CLARABEL")
+    assert prob.status == "optimal" and res.status == "optimal"
     assert c @ res.z == pytest.approx(prob.value, rel=1e-6)
     for A0, A in zip(F0, Fp, strict=True):    # feasible in the original blocks
         assert np.linalg.eigvalsh(A0 + np.tensordot(res.z, A, axes=1))[0] >= -1e-8
@@ -270,3 +271,18 @@ def test_set_parallel_switches_the_path(serial):
     assert ipm.parallel_layer() is None
     serial(False)
     assert ipm.parallel_layer() in (None,) + ipm.SAFE_LAYERS
+
+
+def test_parallel_path_is_off_by_default_and_set_parallel_returns_the_previous_setting():
+    """A fresh process solves every SDP on one range (opt-in: the threads' barriers wait for
+    the slowest core, docs/lmi.md); ``set_parallel`` returns the setting it replaced."""
+    import subprocess
+    import sys
+
+    code = ("import numpy as np; from lpvctrl.lmi import ipm; "
+            "b = ipm.pack_blocks([np.eye(9)] * 30, [np.ones((40, 9, 9))] * 30); "
+            "print(ipm.parallel_layer(), ipm._cached(b)[2].size, ipm._chunks(b).tolist(), "
+            "ipm.set_parallel(True), ipm.set_parallel(False))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=300).stdout.split()
+    assert out == ["None", "3", "[0,", "30]", "False", "True"]

@@ -37,27 +37,28 @@ import numpy as np
 from . import register
 from .baselines import cvxpy_robust_mpc
 
+#: Threads of the opt-in parallel IPM path the benchmarks measure beside the default.
+PARALLEL_THREADS = 2
 
-def _threads() -> dict:
-    """numba's thread count and the IPM's parallel layer (None: its ranges run in turn)."""
+
+def _parallel(fn) -> tuple:
+    """``(fn(), layer, threads)`` with the IPM's parallel ranges on (``set_parallel(True)``,
+    :data:`PARALLEL_THREADS` numba threads), restored after; ``layer`` None: not available
+    here (the ranges then ran as one)."""
     import numba
 
-    from ..lmi.ipm import parallel_layer
+    from ..lmi import ipm
 
-    return dict(threads=numba.get_num_threads(), parallel_layer=parallel_layer())
-
-
-def _one_thread(fn):
-    """``fn()`` with numba on one thread: the IPM's ranges run in turn with the same
-    arithmetic (:func:`lpvctrl.lmi.ipm.block_chunks`), so a loop repeats the same states."""
-    import numba
-
-    n = numba.get_num_threads()
-    numba.set_num_threads(1)
+    n, was = numba.get_num_threads(), ipm.set_parallel(True)
+    numba.set_num_threads(min(PARALLEL_THREADS, numba.config.NUMBA_NUM_THREADS))
     try:
-        return fn()
+        layer, threads = ipm.parallel_layer(), numba.get_num_threads()
+        return fn(), layer, threads
     finally:
         numba.set_num_threads(n)
+        ipm.set_parallel(was)
+
+
 
 
 def _npp():
@@ -104,10 +105,6 @@ def bench_kothare_step(quick: bool = False) -> dict:
     # off-line: the templates each loop's first solve (reset) starts from
     table = mpc.prepare_cold_starts(npp.COLD_START_SCALES)
     pts = _kothare_closed_loops(mpc, sys, npp.X0, n_steps)
-    # the same loops on one thread (the same states: the arithmetic does not depend on it)
-    pts1 = _one_thread(lambda: _kothare_closed_loops(mpc, sys, npp.X0, n_steps))
-    walls1 = np.array([p[1] for p in pts1])
-    same = all(np.array_equal(a[0], b[0]) for a, b in zip(pts, pts1, strict=True))
     walls = np.array([p[1] for p in pts])
     solver = np.array([p[2] for p in pts])
     iters = [p[3] for p in pts]
@@ -137,9 +134,6 @@ def bench_kothare_step(quick: bool = False) -> dict:
         ipm_iterations_median=statistics.median(iters),
         first_solve_iterations=[iters[i] for i in range(0, len(iters), n_steps)],
         cold_start_templates=len(table), cold_start_table_s=table.build_time,
-        **_threads(), median_1_thread_s=float(np.median(walls1)),
-        p99_1_thread_s=float(np.percentile(walls1, 99)), ratio_1_thread=base / np.median(walls1),
-        same_states_1_thread=bool(same),
         target="≤ 5 ms median, p99 ≤ 10 ms, ≥ 25× faster than rebuild",
         met=bool(ours <= 0.005 and p99 <= 0.010 and base / ours >= 25),
         note=(f"(3.10)+(3.13)+(3.15), 5 vertices; whole step (data update, dense IPM, "
@@ -148,10 +142,7 @@ def bench_kothare_step(quick: bool = False) -> dict:
               f"iterations (median), each loop's first solve (reset) from the off-line "
               f"templates ({len(table)} solves, {table.build_time:.1f} s before the loops): "
               f"{[iters[i] for i in range(0, len(iters), n_steps)]} iterations; "
-              f"wall/solver = {ratio_solver:.2f}; {_threads()['threads']} numba threads "
-              f"(one thread: {np.median(walls1) * 1e3:.2f} ms, p99 "
-              f"{np.percentile(walls1, 99) * 1e3:.2f} ms, "
-              f"{'the same' if same else 'NOT the same'} states); cached cvxpy+Clarabel "
+              f"wall/solver = {ratio_solver:.2f}; cached cvxpy+Clarabel "
               f"{statistics.median(clar) * 1e3:.1f} ms on {n_sub} of the states; baseline: "
               f"cvxpy problem rebuilt and solved (Clarabel) per step on {len(rebuild)} states; "
               "thesis (3.10): 0.7–1.02 s, mean 0.8 s (P4 2.4 GHz, LMI Control Toolbox)"),
@@ -239,10 +230,12 @@ def bench_piecewise_vehicle(quick: bool = False) -> dict:
     table = mpc.prepare_cold_starts(COLD_START_SCALES[1:2] if quick else COLD_START_SCALES)
     pts = _piecewise_trajectory(mpc, quick)
     n_fb, n_ipm = mpc.n_fallbacks, mpc.n_ipm
-    pts1 = _one_thread(lambda: _piecewise_trajectory(mpc, quick))
-    t1 = np.array([p["step_time"] for p in pts1])
-    same = len(pts) == len(pts1) and all(np.array_equal(a["x"], b["x"])
-                                         for a, b in zip(pts, pts1, strict=True))
+    # the same loops with the opt-in parallel ranges: another rounding (two ranges' sums),
+    # so the states agree to the solver's tolerance, not bit for bit
+    pts2, layer, threads = _parallel(lambda: _piecewise_trajectory(mpc, quick))
+    t2 = np.array([p["step_time"] for p in pts2])
+    dx = max((float(np.linalg.norm(a["x"] - b["x"]) / max(np.linalg.norm(a["x"]), 1e-300))
+              for a, b in zip(pts, pts2, strict=False)), default=np.nan)
     n_runs = 2 if quick else len(_PW_RUNS)
     ipm_t = np.array([p["step_time"] for p in pts])
     # the cached cvxpy problem (backend "cvxpy") and the rebuild-each-step baseline at evenly
@@ -278,17 +271,21 @@ def bench_piecewise_vehicle(quick: bool = False) -> dict:
         ipm_interleaved_median_s=float(np.median(inter)),
         cold_start_templates=len(table), cold_start_table_s=table.build_time,
         cached_cvxpy_over_ipm_interleaved=cmed / float(np.median(inter)),
-        **_threads(), median_1_thread_s=float(np.median(t1)),
-        p99_1_thread_s=float(np.percentile(t1, 99)), ratio_1_thread=bmed / float(np.median(t1)),
-        deadline_misses_1_thread=int(np.sum(t1 > TS)), same_states_1_thread=bool(same),
+        parallel_median_s=float(np.median(t2)), parallel_p99_s=float(np.percentile(t2, 99)),
+        parallel_ratio=bmed / float(np.median(t2)), parallel_layer=layer,
+        parallel_threads=threads, parallel_states=len(pts2), parallel_state_rel_diff_max=dx,
+        parallel_deadline_misses=int(np.sum(t2 > TS)),
+        met_parallel=bool(np.median(t2) <= 0.010 and np.percentile(t2, 99) <= 0.020
+                          and bmed / np.median(t2) >= 40),
         target="≤ 10 ms median, p99 ≤ 20 ms, ≥ 40× faster than rebuild",
         met=bool(med <= 0.010 and p99 <= 0.020 and bmed / med >= 40),
         note=(f"(3.31)+(3.42), K=5, |S|=13, {len(pts)} solved states of {n_runs} closed loops "
               "on the LPV model; whole step (IPM + certificate + fallback); "
-              f"p99 {p99 * 1e3:.0f} ms, {misses} steps > Ts = {TS} s on "
-              f"{_threads()['threads']} numba threads (one thread: {np.median(t1) * 1e3:.1f} ms, "
-              f"p99 {np.percentile(t1, 99) * 1e3:.0f} ms, "
-              f"{'the same' if same else 'NOT the same'} states), each loop's first solve "
+              f"p99 {p99 * 1e3:.0f} ms, {misses} steps > Ts = {TS} s (one range; opt-in "
+              f"parallel ranges, ipm.set_parallel(True), {threads} threads, "
+              f"{layer or 'unavailable'}: {np.median(t2) * 1e3:.1f} ms, p99 "
+              f"{np.percentile(t2, 99) * 1e3:.0f} ms, {int(np.sum(t2 > TS))} > Ts, states within "
+              f"{dx:.0e}), each loop's first solve "
               f"from the off-line templates ({len(table)} solves, {table.build_time:.1f} s "
               f"before the loops); {n_fb} cvxpy fallbacks of "
               f"{n_fb + n_ipm} solves; cached cvxpy+Clarabel {cmed * 1e3:.0f} ms "

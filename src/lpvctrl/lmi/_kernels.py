@@ -1942,12 +1942,13 @@ def shift_to_interior(S, sizes, offs, shift):
             S[o + i * n + i] += t
 
 
-def warm_up() -> None:
+def warm_up(parallel: bool = False) -> None:
     """Compile (or load from the numba cache) every kernel on small problems.
 
     The three ways of forming ``G_p`` (low-rank factors and entries in a 2×2 block, a dense
     3×3 one) and both orders (natural and minimum degree) are exercised, so an on-line first
-    call compiles nothing.
+    call compiles nothing. ``parallel``: also run the two-range path once (it starts the
+    threading layer's threads; compiled either way).
     """
     sizes = np.array([2, 1], dtype=np.int64)
     offs = np.array([0, 4, 5], dtype=np.int64)
@@ -1967,7 +1968,7 @@ def warm_up() -> None:
     Fp[:, :9] = (A + A.transpose(0, 2, 1)).reshape(3, 9)
     Fp[0, 9] = Fp[1, 10] = Fp[2, 11] = 1.0
     F0 = np.concatenate([np.eye(3).ravel(), np.ones(3)])
-    for cb in ([0, 4], [0, 1, 4]):     # one range, and two in parallel (starts the threads)
+    for cb in ([0, 4], [0, 1, 4]) if parallel else ([0, 4],):
         ipm_iterate(np.ones(3), F0, Fp, sizes, offs, np.zeros(3), F0.copy(), F0.copy(), 1e-9,
                     1e-8, 1e-9, 2, np.zeros((2, 8)), *plan(Fp, sizes, offs), 1e-6, 10.0, True,
                     np.ones(12), np.ones(3), 3.0, 0.5, np.empty(3), np.empty(12),

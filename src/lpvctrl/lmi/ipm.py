@@ -263,15 +263,31 @@ def _stats(blocks: LMIBlocks) -> tuple:
 #: (:mod:`lpvctrl.lmi._kernels`, one numba ``prange`` iteration per range) ...
 PARALLEL_CHUNKS = 2
 #: ... when the SDP's estimated work per iteration (:func:`block_work`, summed) is at least
-#: this: below it, the ~5 µs of each parallel region (six per iteration) is not repaid.
-PARALLEL_MIN_WORK = 2.0e5
+#: this: the vehicle's piecewise SDP (8.45e5) gains 1.4× on two threads; the NPP's (3.10)
+#: (2.16e5, 16 blocks of size ≤ 14) lost (4.15 → 4.89 ms per step, the ~13 barriers per
+#: iteration cost more than half its per-block work), and its (3.19) (3.51e5) stays one
+#: range with it.
+PARALLEL_MIN_WORK = 5.0e5
 
 
 def block_work(sizes, voff) -> np.ndarray:
-    """Estimated work per iteration of each block (multiply–adds): ``6n³`` for the NT
-    scaling (Cholesky, tridiagonalization, QL, ``R`` and ``R⁻ᵀ``), ``p n²`` for forming its
-    ``p`` packed ``G_kp`` and ``p² n²/4`` for their Gram sums (``voff`` of
-    :func:`lpvctrl.lmi._kernels.plan`: block ``k`` has ``voff[k+1] − voff[k]`` variables)."""
+    """Estimated work per iteration of each block, in multiply–adds.
+
+    ``6n³`` for the NT scaling (Cholesky, tridiagonalization, QL, ``R`` and ``R⁻ᵀ``),
+    ``p n²`` for forming its ``p`` packed ``G_kp`` and ``p² n²/4`` for their Gram sums.
+
+    Parameters
+    ----------
+    sizes : (J,) array of int
+        Block sizes.
+    voff : (J + 1,) array of int
+        Slot offsets of :func:`lpvctrl.lmi._kernels.plan`: block ``k`` has
+        ``voff[k+1] − voff[k]`` variables.
+
+    Returns
+    -------
+    (J,) array
+    """
     n = np.asarray(sizes, dtype=float)
     p = np.diff(np.asarray(voff, dtype=float))
     return 6.0 * n ** 3 + p * n ** 2 + 0.25 * p ** 2 * n ** 2
@@ -279,11 +295,27 @@ def block_work(sizes, voff) -> np.ndarray:
 
 def block_chunks(sizes, voff, n_chunks: int | None = None,
                  min_work: float | None = None) -> np.ndarray:
-    """The partition of the blocks into contiguous ranges ``cb[c]:cb[c+1]`` of about equal
-    :func:`block_work` whose per-block stages the IPM runs in parallel; ``[0, J]`` (one range)
-    when the total is below ``min_work`` (default :data:`PARALLEL_MIN_WORK`) or there are
-    fewer blocks than ranges. It depends on the data only, so the arithmetic of a solve is the
-    same for any number of threads (the ranges' Schur sums are added in range order)."""
+    """The partition of the blocks into contiguous ranges of about equal :func:`block_work`.
+
+    The IPM runs the per-block stages of the ranges in parallel (:func:`set_parallel`). It
+    depends on the data only, so the arithmetic of a solve is the same for any number of
+    threads (the ranges' Schur sums are added in range order).
+
+    Parameters
+    ----------
+    sizes, voff : arrays of int
+        As in :func:`block_work`.
+    n_chunks : int, optional
+        Number of ranges (default :data:`PARALLEL_CHUNKS`).
+    min_work : float, optional
+        Smallest total work that is split (default :data:`PARALLEL_MIN_WORK`).
+
+    Returns
+    -------
+    cb : array of int
+        Range ``c`` is ``cb[c]:cb[c+1]``; ``[0, J]`` (one range) below ``min_work`` or with
+        fewer blocks than ranges.
+    """
     n_chunks = PARALLEL_CHUNKS if n_chunks is None else int(n_chunks)
     min_work = PARALLEL_MIN_WORK if min_work is None else float(min_work)
     J = len(sizes)
@@ -296,14 +328,29 @@ def block_chunks(sizes, voff, n_chunks: int | None = None,
     return cb.astype(np.int64)
 
 
-def set_parallel(enabled: bool) -> None:
-    """Let the IPM run the per-block stages of large SDPs in parallel (default) or not.
+def set_parallel(enabled: bool) -> bool:
+    """Let the IPM run the per-block stages of large SDPs in parallel, or not (the default).
 
-    The ranges run on numba's threads (``numba.set_num_threads`` / ``NUMBA_NUM_THREADS``
-    choose how many; one thread runs them in turn with the same arithmetic). The parallel
+    The ranges (:func:`block_chunks`) run on numba's threads (``numba.set_num_threads`` /
+    ``NUMBA_NUM_THREADS`` choose how many; one thread runs them in turn, and off they are one
+    range) with the same arithmetic on any number of threads. Off by default: an iteration
+    synchronizes its threads ~13 times, so the solve waits for the slowest core — on cores
+    shared with other threads (OpenBLAS's spinning workers after a BLAS call, other
+    processes) a solve took 10× its time (docs/lmi.md). Turn it on for a controller that has
+    two cores to itself, with BLAS on one thread (``OPENBLAS_NUM_THREADS=1``). The parallel
     path is used only with a thread-safe threading layer (OpenMP or TBB; numba's
     ``workqueue`` layer is neither thread-safe nor fast enough here), and not in a process
     forked after GNU OpenMP started its threads (which that runtime does not survive).
+
+    Parameters
+    ----------
+    enabled : bool
+        True: the parallel path for the SDPs :func:`block_chunks` splits.
+
+    Returns
+    -------
+    bool
+        The previous setting (to restore it).
 
     Raises
     ------
@@ -312,16 +359,25 @@ def set_parallel(enabled: bool) -> None:
     """
     if not isinstance(enabled, (bool, np.bool_)):
         raise ArgumentError(f"enabled must be a boolean, got {enabled!r}")
+    before = _PARALLEL["enabled"]
     _PARALLEL["enabled"] = bool(enabled)
+    return before
 
 
 def parallel_layer() -> str | None:
-    """numba's threading layer if the IPM's parallel path is usable in this process, else
-    None (disabled by :func:`set_parallel`, an unsafe layer, or a fork after OpenMP)."""
+    """numba's threading layer if the IPM's parallel path is in use in this process.
+
+    Returns
+    -------
+    str or None
+        ``"omp"`` or ``"tbb"``; None when it is off (:func:`set_parallel`), the layer is not
+        thread-safe, or the process was forked after GNU OpenMP started its threads.
+    """
     if not _PARALLEL["enabled"] or _PARALLEL["forked"]:
         return None
     if _PARALLEL["layer"] is None:
-        warm_up()                          # runs a parallel region: the layer is chosen
+        warm_up()
+        kern.warm_up(parallel=True)        # runs a parallel region: the layer is chosen
         import numba
 
         _PARALLEL["layer"] = numba.threading_layer()
@@ -330,7 +386,7 @@ def parallel_layer() -> str | None:
 
 #: numba threading layers the parallel path runs on (thread-safe, fast launches).
 SAFE_LAYERS = ("omp", "tbb")
-_PARALLEL = {"enabled": True, "layer": None, "forked": False}
+_PARALLEL = {"enabled": False, "layer": None, "forked": False}
 
 
 def _after_fork_in_child() -> None:
