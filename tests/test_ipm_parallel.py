@@ -286,3 +286,38 @@ def test_parallel_path_is_off_by_default_and_set_parallel_returns_the_previous_s
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=300).stdout.split()
     assert out == ["None", "3", "[0,", "30]", "False", "True"]
+
+
+_HOSTILE = st.one_of(st.none(), st.booleans(), st.text(max_size=3), st.complex_numbers(),
+                     st.floats(allow_nan=True, allow_infinity=True),
+                     st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=4),
+                     st.lists(st.integers(-3, 3), max_size=4))
+
+
+@settings(max_examples=80, deadline=None)
+@given(sizes=_HOSTILE, voff=_HOSTILE, n_chunks=st.one_of(st.none(), _HOSTILE),
+       min_work=st.one_of(st.none(), _HOSTILE))
+def test_block_chunks_refuses_bad_arguments_by_name(sizes, voff, n_chunks, min_work):
+    """Whatever it is given, ``block_chunks`` returns a partition of the blocks or raises an
+    LpvError naming the argument."""
+    from lpvctrl.errors import LpvError
+
+    try:
+        cb = ipm.block_chunks(sizes, voff, n_chunks=n_chunks, min_work=min_work)
+    except LpvError as exc:
+        assert any(name in str(exc) for name in ("sizes", "voff", "n_chunks", "min_work"))
+        return
+    J = len(np.atleast_1d(sizes))
+    assert cb[0] == 0 and cb[-1] == J and np.all(np.diff(cb) > 0)
+
+
+def test_block_work_names_the_mismatch():
+    from lpvctrl.errors import DimensionError
+
+    with pytest.raises(DimensionError, match="voff"):
+        ipm.block_work([3, 4], [0, 2])
+    with pytest.raises(ArgumentError, match="non-decreasing"):
+        ipm.block_work([3, 4], [0, 2, 1])
+    with pytest.raises(ArgumentError, match="sizes"):
+        ipm.block_work([3.5, 4], [0, 2, 3])
+    assert ipm.block_work([3], [0, 2]).tolist() == [6 * 27 + 2 * 9 + 0.25 * 4 * 9]

@@ -234,8 +234,9 @@ def bench_piecewise_vehicle(quick: bool = False) -> dict:
     # so the states agree to the solver's tolerance, not bit for bit
     pts2, layer, threads = _parallel(lambda: _piecewise_trajectory(mpc, quick))
     t2 = np.array([p["step_time"] for p in pts2])
-    dx = max((float(np.linalg.norm(a["x"] - b["x"]) / max(np.linalg.norm(a["x"]), 1e-300))
-              for a, b in zip(pts, pts2, strict=False)), default=np.nan)
+    # relative to the loops' largest state (near the origin a relative error is meaningless)
+    dx = max((float(np.linalg.norm(a["x"] - b["x"])) for a, b in zip(pts, pts2, strict=False)),
+             default=np.nan) / max(float(np.linalg.norm(p["x"])) for p in pts)
     n_runs = 2 if quick else len(_PW_RUNS)
     ipm_t = np.array([p["step_time"] for p in pts])
     # the cached cvxpy problem (backend "cvxpy") and the rebuild-each-step baseline at evenly

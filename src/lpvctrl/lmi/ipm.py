@@ -38,7 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .._validation import as_vector, count, positive_float
+from .._validation import as_vector, count, flag, positive_float
 from ..errors import ArgumentError, DimensionError
 from . import _kernels as kern
 
@@ -258,9 +258,10 @@ def _stats(blocks: LMIBlocks) -> tuple:
     return _cached(blocks)[1]
 
 
-#: The per-block stages of an iteration (NT scaling, Schur complement, step lengths, the
-#: corrector's right-hand side, the updates) run on this many ranges of blocks in parallel
-#: (:mod:`lpvctrl.lmi._kernels`, one numba ``prange`` iteration per range) ...
+#: With :func:`set_parallel` on, the per-block stages of an iteration (NT scaling, Schur
+#: complement, the directions' operators, step lengths, the corrector's right-hand side, the
+#: updates) run on this many ranges of blocks in parallel (:mod:`lpvctrl.lmi._kernels`, one
+#: numba ``prange`` iteration per range) ...
 PARALLEL_CHUNKS = 2
 #: ... when the SDP's estimated work per iteration (:func:`block_work`, summed) is at least
 #: this: the vehicle's piecewise SDP (8.45e5) gains 1.4× on two threads; the NPP's (3.10)
@@ -287,10 +288,33 @@ def block_work(sizes, voff) -> np.ndarray:
     Returns
     -------
     (J,) array
+
+    Raises
+    ------
+    ArgumentError
+        ``sizes`` or ``voff`` not a vector of non-negative integers, ``voff`` decreasing.
+    DimensionError
+        ``voff`` not of length ``len(sizes) + 1``.
     """
-    n = np.asarray(sizes, dtype=float)
-    p = np.diff(np.asarray(voff, dtype=float))
+    n, p = _work_arguments(sizes, voff)
     return 6.0 * n ** 3 + p * n ** 2 + 0.25 * p ** 2 * n ** 2
+
+
+def _work_arguments(sizes, voff) -> tuple[np.ndarray, np.ndarray]:
+    """``(n, p)`` as floats from validated ``sizes`` and ``voff`` (:func:`block_work`)."""
+    n = as_vector(sizes, "sizes")
+    v = as_vector(voff, "voff")
+    for name, a in (("sizes", n), ("voff", v)):
+        if not np.all(np.isfinite(a)) or np.any(a < 0) or np.any(a != np.round(a)):
+            raise ArgumentError(f"{name} must hold non-negative integers, got "
+                                f"{a.tolist()}"[:200])
+    if v.size != n.size + 1:
+        raise DimensionError(f"voff must have len(sizes) + 1 = {n.size + 1} entries, got "
+                             f"{v.size}")
+    p = np.diff(v)
+    if np.any(p < 0):
+        raise ArgumentError("voff must be non-decreasing (slot offsets of the blocks)")
+    return n, p
 
 
 def block_chunks(sizes, voff, n_chunks: int | None = None,
@@ -315,11 +339,20 @@ def block_chunks(sizes, voff, n_chunks: int | None = None,
     cb : array of int
         Range ``c`` is ``cb[c]:cb[c+1]``; ``[0, J]`` (one range) below ``min_work`` or with
         fewer blocks than ranges.
+
+    Raises
+    ------
+    ArgumentError
+        ``n_chunks`` not an integer ≥ 1, ``min_work`` not a real ≥ 0; ``sizes``/``voff`` as
+        in :func:`block_work`.
+    DimensionError
+        As in :func:`block_work`.
     """
-    n_chunks = PARALLEL_CHUNKS if n_chunks is None else int(n_chunks)
-    min_work = PARALLEL_MIN_WORK if min_work is None else float(min_work)
-    J = len(sizes)
+    n_chunks = PARALLEL_CHUNKS if n_chunks is None else count(n_chunks, "n_chunks", 1, 1024)
+    min_work = (PARALLEL_MIN_WORK if min_work is None
+                else positive_float(min_work, "min_work", allow_zero=True, allow_inf=True))
     w = block_work(sizes, voff)
+    J = w.size
     if n_chunks < 2 or J < n_chunks or not w.sum() >= min_work:
         return np.array([0, J], dtype=np.int64)
     cum = np.cumsum(w)
@@ -357,10 +390,9 @@ def set_parallel(enabled: bool) -> bool:
     ArgumentError
         ``enabled`` not a boolean.
     """
-    if not isinstance(enabled, (bool, np.bool_)):
-        raise ArgumentError(f"enabled must be a boolean, got {enabled!r}")
+    enabled = flag(enabled, "enabled")
     before = _PARALLEL["enabled"]
-    _PARALLEL["enabled"] = bool(enabled)
+    _PARALLEL["enabled"] = enabled
     return before
 
 
