@@ -321,3 +321,54 @@ def test_block_work_names_the_mismatch():
     with pytest.raises(ArgumentError, match="sizes"):
         ipm.block_work([3.5, 4], [0, 2, 3])
     assert ipm.block_work([3], [0, 2]).tolist() == [6 * 27 + 2 * 9 + 0.25 * 4 * 9]
+
+
+def _random_sdp(rng, J):
+    """min cᵀz s.t. I + Σ z_p F_jp ⪰ 0 on ``J`` blocks of sizes 1–14 (some touched by no
+    variable, some F_jp dense) and |z_p| ≤ 3."""
+    P = int(rng.integers(1, 12))
+    sizes = rng.integers(1, 15, J)
+    F0, Fp = [np.eye(n) for n in sizes], []
+    for n in sizes:
+        A = np.zeros((P, n, n))
+        for p in rng.choice(P, int(rng.integers(0, P + 1)), replace=False):
+            A[p] = _sparse_sym(rng, n) if n > 1 else rng.normal(size=(1, 1))
+        Fp.append(A)
+    for p in range(P):
+        for s in (1.0, -1.0):
+            F0.append(np.array([[3.0]]))
+            e = np.zeros((P, 1, 1))
+            e[p] = s
+            Fp.append(e)
+    return rng.normal(size=P), F0, Fp
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1), J=st.integers(1, 12))
+def test_any_structure_solves_alike_on_ranges(seed, J):
+    """Every SDP split into two ranges (forced: no work threshold) solves as on one range —
+    same status, objective to 1e-6, iterations ±2 — and bit for bit alike on one thread or
+    two: blocks no variable touches, 1×1 blocks, dense and low-rank F_p, ranges of one block."""
+    rng = np.random.default_rng(seed)
+    c, F0, Fp = _random_sdp(rng, J)
+    threads_before = numba.get_num_threads()
+    saved = ipm.PARALLEL_MIN_WORK
+    before = ipm.set_parallel(False)
+    try:
+        ipm.PARALLEL_MIN_WORK = 0.0
+        assert ipm._cached(ipm.pack_blocks(F0, Fp))[2].size == 3   # the blocks are split
+        one = _solve(c, F0, Fp)
+        ipm.set_parallel(True)
+        numba.set_num_threads(1)
+        split1 = _solve(c, F0, Fp)
+        numba.set_num_threads(min(2, numba.config.NUMBA_NUM_THREADS))
+        split2 = _solve(c, F0, Fp)
+    finally:
+        ipm.PARALLEL_MIN_WORK = saved
+        ipm.set_parallel(before)
+        numba.set_num_threads(threads_before)
+    assert _same(split1, split2)
+    assert split1.status == one.status
+    if one.status == "optimal":
+        assert abs(split1.iterations - one.iterations) <= 2
+        assert c @ split1.z == pytest.approx(c @ one.z, rel=1e-6, abs=1e-7)
