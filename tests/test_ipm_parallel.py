@@ -46,6 +46,16 @@ def _sparse_sym(rng, n):
     return 0.5 * (M + M.T)
 
 
+def _add_box(F0, Fp, P, bound=3.0):
+    """Append ``|z_p| ≤ bound`` as 1×1 blocks (the SDPs bounded)."""
+    for p in range(P):
+        for sign in (1.0, -1.0):
+            F0.append(np.array([[bound]]))
+            e = np.zeros((P, 1, 1))
+            e[p] = sign
+            Fp.append(e)
+
+
 def _many_blocks(seed, J=40, P=50, per_block=24):
     """min cᵀz s.t. I + Σ z_p F_jp ⪰ 0 on ``J`` blocks of sizes 6–11, each touched by
     ``per_block`` of the ``P`` variables, and |z_p| ≤ 3: an SDP above the parallel threshold."""
@@ -58,12 +68,7 @@ def _many_blocks(seed, J=40, P=50, per_block=24):
         for p in rng.choice(P, per_block, replace=False):
             A[p] = _sparse_sym(rng, n)
         Fp.append(A)
-    for p in range(P):
-        for s in (1.0, -1.0):
-            F0.append(np.array([[3.0]]))
-            e = np.zeros((P, 1, 1))
-            e[p] = s
-            Fp.append(e)
+    _add_box(F0, Fp, P)
     return rng.normal(size=P), F0, Fp
 
 
@@ -334,12 +339,7 @@ def _random_sdp(rng, J):
         for p in rng.choice(P, int(rng.integers(0, P + 1)), replace=False):
             A[p] = _sparse_sym(rng, n) if n > 1 else rng.normal(size=(1, 1))
         Fp.append(A)
-    for p in range(P):
-        for s in (1.0, -1.0):
-            F0.append(np.array([[3.0]]))
-            e = np.zeros((P, 1, 1))
-            e[p] = s
-            Fp.append(e)
+    _add_box(F0, Fp, P)
     return rng.normal(size=P), F0, Fp
 
 

@@ -1348,32 +1348,42 @@ def _direction(T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp
         dS[i] = T[i] - dZ[i]
 
 
+@njit(cache=True, nogil=True, fastmath=FM)
+def _adjoint_into(c, cb, Y, sizes, offs, voff, vidx, Gb, gofs, racc, W):
+    """Range ``c``'s ``Σ⟨G_p, Y⟩`` into a zeroed ``racc[c]`` (:func:`_adjoint_range`)."""
+    acc = racc[c]
+    for p in range(acc.size):
+        acc[p] = 0.0
+    _adjoint_range(cb[c], cb[c + 1], Y, sizes, offs, voff, vidx, Gb, gofs, acc, W[c])
+
+
+@njit(cache=True, nogil=True)
+def _range_sum(racc, p):
+    """``Σ_c racc[c, p]`` in range order."""
+    t = racc[0, p]
+    for c in range(1, racc.shape[0]):
+        t += racc[c, p]
+    return t
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def _par_dir_rhs(cb, T, rps, V, sizes, offs, voff, vidx, Gb, gofs, racc, W):
     """Ranges in parallel: ``V = T + R⁻¹rpR⁻ᵀ`` and their ``Σ⟨G_p, V⟩`` into ``racc[c]``."""
-    P = racc.shape[1]
     for c in prange(cb.size - 1):
         for i in range(offs[cb[c]], offs[cb[c + 1]]):
             V[i] = T[i] + rps[i]
-        acc = racc[c]
-        for p in range(P):
-            acc[p] = 0.0
-        _adjoint_range(cb[c], cb[c + 1], V, sizes, offs, voff, vidx, Gb, gofs, acc, W[c])
+        _adjoint_into(c, cb, V, sizes, offs, voff, vidx, Gb, gofs, racc, W)
 
 
 @njit(cache=True, nogil=True, parallel=True)
 def _par_dir_dual(cb, dz, V, Op, dZ, sizes, offs, voff, vidx, Gb, gofs, racc, W):
     """Ranges in parallel: ``ΔZ̃ = V − Σ Δz_p G_p`` and their ``Σ⟨G_p, ΔZ̃⟩`` into
     ``racc[c]``."""
-    P = racc.shape[1]
     for c in prange(cb.size - 1):
         _operator_range(cb[c], cb[c + 1], dz, sizes, offs, voff, vidx, Gb, gofs, Op, W[c])
         for i in range(offs[cb[c]], offs[cb[c + 1]]):
             dZ[i] = V[i] - Op[i]
-        acc = racc[c]
-        for p in range(P):
-            acc[p] = 0.0
-        _adjoint_range(cb[c], cb[c + 1], dZ, sizes, offs, voff, vidx, Gb, gofs, acc, W[c])
+        _adjoint_into(c, cb, dZ, sizes, offs, voff, vidx, Gb, gofs, racc, W)
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -1393,20 +1403,14 @@ def _direction_ranges(cb, T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv,
     ranges' sums ``Σ⟨G_p, ·⟩`` are added in range order (``racc`` (ranges, ≥ P) work)."""
     V, Yp, Op, r, dz2, y = ws
     P = rd.size
-    nch = cb.size - 1
-    _par_dir_rhs(cb, T, rps, V, sizes, offs, voff, vidx, Gb, gofs, racc[:, :P], W)
+    acc = racc[:, :P]
+    _par_dir_rhs(cb, T, rps, V, sizes, offs, voff, vidx, Gb, gofs, acc, W)
     for p in range(P):
-        t = racc[0, p]
-        for c in range(1, nch):
-            t += racc[c, p]
-        r[p] = t - rd[p]
+        r[p] = _range_sum(acc, p) - rd[p]
     sparse_solve(Lv, cp_off, cp_idx, perm, r, y, dz)
-    _par_dir_dual(cb, dz, V, Op, dZ, sizes, offs, voff, vidx, Gb, gofs, racc[:, :P], W)
+    _par_dir_dual(cb, dz, V, Op, dZ, sizes, offs, voff, vidx, Gb, gofs, acc, W)
     for p in range(P):
-        t = racc[0, p]
-        for c in range(1, nch):
-            t += racc[c, p]
-        r[p] = -(rd[p] - t)
+        r[p] = -(rd[p] - _range_sum(acc, p))
     sparse_solve(Lv, cp_off, cp_idx, perm, r, y, dz2)
     _par_dir_refine(cb, dz2, T, Op, dZ, dS, sizes, offs, voff, vidx, Gb, gofs, W)
     for p in range(P):
