@@ -1881,12 +1881,10 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         # corrector: Λ∘(ΔS̃+ΔZ̃) = σμI − Λ² − ΔS̃a∘ΔZ̃a, solved entrywise for T
         if nch == 1:
             _corrector_range(0, J, dSa, dZa, lam, Tv, sigma, mu, offs, sizes, loff, Wb[0])
-        else:
-            _par_corrector(cb, dSa, dZa, lam, Tv, sigma, mu, offs, sizes, loff, Wb)
-        if nch == 1:
             _direction(Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx,
                        perm, dz, dS, dZ)
         else:
+            _par_corrector(cb, dSa, dZa, lam, Tv, sigma, mu, offs, sizes, loff, Wb)
             _direction_ranges(cb, Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv,
                               cp_off, cp_idx, perm, dz, dS, dZ, racc, Wb)
         # a unit test step of 1/0.99: when it is inside the cone both steps are 1 below
