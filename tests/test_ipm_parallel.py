@@ -372,3 +372,22 @@ def test_any_structure_solves_alike_on_ranges(seed, J):
     if one.status == "optimal":
         assert abs(split1.iterations - one.iterations) <= 2
         assert c @ split1.z == pytest.approx(c @ one.z, rel=1e-6, abs=1e-7)
+
+
+def test_workqueue_layer_keeps_one_range():
+    """numba's ``workqueue`` layer is not thread-safe (and its launches cost ~64 µs): with it
+    the parallel path stays off even when asked for, and a large SDP still solves."""
+    import os
+    import subprocess
+    import sys
+
+    tests = os.path.dirname(os.path.abspath(__file__))
+    code = (f"import sys; sys.path.insert(0, {tests!r}); import numpy as np; "
+            "from lpvctrl.lmi import ipm; from test_ipm_parallel import _many_blocks; "
+            "ipm.set_parallel(True); c, F0, Fp = _many_blocks(8); b = ipm.pack_blocks(F0, Fp); "
+            "r = ipm.solve_lmi(c, b); "
+            "print(ipm.parallel_layer(), ipm._cached(b)[2].size, ipm._chunks(b).size, r.status)")
+    env = dict(os.environ, NUMBA_THREADING_LAYER="workqueue")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=300, env=env).stdout.split()
+    assert out == ["None", "3", "2", "optimal"]      # split by the data, solved as one range
