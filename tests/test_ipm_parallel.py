@@ -391,3 +391,17 @@ def test_workqueue_layer_keeps_one_range():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, timeout=300, env=env).stdout.split()
     assert out == ["None", "3", "2", "optimal"]      # split by the data, solved as one range
+
+
+def test_turning_the_parallel_path_on_starts_it_outside_the_solves(serial, monkeypatch):
+    """``set_parallel(True)`` starts the layer (compile or cache load, the threads) itself: the
+    first solve after it runs no warm-up of its own."""
+    serial(True)
+    ipm._PARALLEL["layer"] = None             # as in a process that never used the path
+    ipm.set_parallel(True)
+    assert ipm._PARALLEL["layer"] is not None
+    calls = []
+    monkeypatch.setattr(kern, "warm_up", lambda *a, **k: calls.append(a))
+    c, F0, Fp = _many_blocks(2)
+    assert _solve(c, F0, Fp).status == "optimal"
+    assert calls == []

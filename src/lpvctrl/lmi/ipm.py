@@ -374,6 +374,8 @@ def set_parallel(enabled: bool) -> bool:
     path is used only with a thread-safe threading layer (OpenMP or TBB; numba's
     ``workqueue`` layer is neither thread-safe nor fast enough here), and not in a process
     forked after GNU OpenMP started its threads (which that runtime does not survive).
+    Turning it on compiles (or loads) the kernels and starts the layer's threads here, so no
+    solve carries them.
 
     Parameters
     ----------
@@ -393,6 +395,8 @@ def set_parallel(enabled: bool) -> bool:
     enabled = flag(enabled, "enabled")
     before = _PARALLEL["enabled"]
     _PARALLEL["enabled"] = enabled
+    if enabled:
+        parallel_layer()      # the threads start now, not inside the first timed solve
     return before
 
 
