@@ -20,8 +20,10 @@
   templates (``PiecewiseMPC.prepare_cold_starts``, built before the loops, its time reported);
   baseline: rebuilding the cvxpy problem for every step (new
   controller + canonicalization + Clarabel) on a subset of the same states; the cached cvxpy
-  problem (backend ``"cvxpy"``) is reported beside it. The thesis gives no time for this
-  algorithm.
+  problem (backend ``"cvxpy"``) is reported beside it; the same loops run again with the
+  IPM's opt-in parallel ranges (``lpvctrl.lmi.ipm.set_parallel(True)``,
+  :data:`PARALLEL_THREADS` numba threads), reported as ``parallel_*`` and ``met_parallel``.
+  The thesis gives no time for this algorithm.
 
 Thesis reference (3.5.1, P4 2.4 GHz, MATLAB LMI Control Toolbox): (3.10) 0.7–1.02 s, mean
 0.8 s; (3.19) 1.1–1.4 s, mean 1.2 s per gain computation.
