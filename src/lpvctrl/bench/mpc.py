@@ -61,8 +61,6 @@ def _parallel(fn) -> tuple:
         ipm.set_parallel(was)
 
 
-
-
 def _npp():
     from ..cases import npp
     from ..cases.npp_model import npp_polytope

@@ -578,8 +578,15 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
                     best = cand
             if phase != "ipm" and (found or best is not None):
                 break
-            if phase == "ipm" and best is not None and best["report"].status in _CONVERGED:
-                break   # a converged certified IPM point; the conic solver may still improve it
+            if phase == "ipm" and best is not None:
+                from .ipm import USABLE  # loaded by the IPM rung already
+
+                # a converged (USABLE) certified point stops the IPM phase, the conic solver
+                # may still improve it; after numerical / diverged / stalled / max_iter the
+                # other rungs are tried even when the point is certified (at the edge of a
+                # common storage the first rung's γ was 2.6× the others'; docs/lmi.md)
+                if best["report"].status in USABLE:
+                    break
         if best is not None and best["report"].status == "optimal":
             break
     if best is None:
@@ -599,14 +606,6 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
           f"{len(attempts)} attempts, solver time {solve_time:.3g} s")
     return HinfDesign(best["K"], best["gamma"], best["P"], best["cert"], rep, best["scaling"],
                       best["gamma_solver"])
-
-
-#: IPM statuses after which the IPM phase of the ladder stops (``optimal_inaccurate``: within
-#: 10× the tolerances, or optimal for the margined problem only — the conic solver is next).
-#: After ``numerical``, ``diverged``, ``stalled`` or ``max_iter`` the other rungs are tried
-#: even when the point is certified: at the edge of a common storage the first rung's
-#: certified γ was 2.6× the others' (docs/lmi.md).
-_CONVERGED = ("optimal", "optimal_inaccurate")
 
 
 def _better(a: dict, b: dict, objective) -> bool:
