@@ -438,7 +438,8 @@ def test_steps_equal_the_minimum_of_the_block_steps(rng):
         sw = tuple(np.empty(nmax * nmax) for _ in range(3)) + tuple(
             np.empty(nmax) for _ in range(4))
         unit = 1.0 / 0.99
-        ap, ad = kern._steps(1.0 / np.sqrt(lam), loff, Df, Ef, offs, sizes, unit, sw)
+        ap, ad = kern._steps_range(0, sizes.size, 1.0 / np.sqrt(lam), loff, Df, Ef, offs,
+                                    sizes, unit, sw)
         ref = [min(kern.block_max_step(lam[loff[k]:loff[k + 1]], X[k], unit)
                    for k in range(sizes.size)) for X in (D, E)]
         assert ap == pytest.approx(ref[0], rel=1e-9)

@@ -172,7 +172,7 @@ def test_parallel_stages_equal_their_ranges(threads):
     W = np.empty((2, kern._padded(5 * nmax * nmax)))
     V = np.empty((2, kern._padded(4 * nmax)))
     sw = tuple(np.empty(nmax * nmax) for _ in range(3)) + tuple(np.empty(nmax) for _ in range(4))
-    ref = kern._steps(isq, loff, D, E, offs, sizes, 1.0, sw)
+    ref = kern._steps_range(0, sizes.size, isq, loff, D, E, offs, sizes, 1.0, sw)
     got = kern._steps_of(cb, isq, loff, D, E, offs, sizes, 1.0, W, V, np.empty(2), np.empty(2))
     assert got == pytest.approx(ref, rel=1e-12)
     assert got[0] < 1.0 and got[1] < 1.0     # both bounded by some block

@@ -1476,12 +1476,6 @@ def _steps_range(k0, k1, isq, loff, dS, dZ, offs, sizes, unit, sw):
     return ap, ad
 
 
-@njit(cache=True, nogil=True)
-def _steps(isq, loff, dS, dZ, offs, sizes, unit, sw):
-    """:func:`_steps_range` over all blocks."""
-    return _steps_range(0, sizes.size, isq, loff, dS, dZ, offs, sizes, unit, sw)
-
-
 # -- the per-block stages of an iteration, over a range of blocks ----------------------------
 #
 # Each stage reads and writes only its blocks' parts of the flat vectors (and, for the Schur
