@@ -508,11 +508,15 @@ def test_uncertain_system(Bp, Cq, Dqu, blocks, C, dt):
                 ("Bp", "Cq", "Dqu", "blocks", "C", "dt"))
     if u is None:
         return
-    assert _mat(Bp, (2, 1)) is not None and _mat(Cq, (1, 2)) is not None and _pos(dt)
-    assert Dqu is None or _mat(Dqu, (1, 1)) is not None
-    assert blocks is None or list(u.blocks) == [1]
-    assert _finite(u.Bp, u.Cq, u.Dqu) and u.n_p == 1
-    A, B = u.perturbed([[1.0]], [0.5, 0.5])
+    # a wrong-shaped Bp and Cq that agree with each other are another channel count n_p
+    # (e.g. both 2×2): a valid system
+    n_p = u.n_p
+    assert _mat(Bp, (2, n_p)) is not None and _mat(Cq, (n_p, 2)) is not None and _pos(dt)
+    assert Dqu is None or _mat(Dqu, (n_p, 1)) is not None
+    assert list(u.blocks) == ([n_p] if blocks is None else list(blocks))
+    assert sum(u.blocks) == n_p
+    assert _finite(u.Bp, u.Cq, u.Dqu)
+    A, B = u.perturbed(np.eye(n_p), [0.5, 0.5])
     assert _finite(A, B)
 
 
