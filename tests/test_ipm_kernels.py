@@ -517,6 +517,103 @@ def test_shift_to_interior_against_eigvalsh(rng):
             assert np.linalg.eigvalsh(out)[0] >= shift - 2 * tol
 
 
+def _pair_reference(S_mats, Z_mats, shift, dual_shift):
+    """The definition of :func:`kern.shift_pair_to_interior` in numpy (eigvalsh): per block
+    the definiteness correction max(0, −λmin) and the balanced shift of its mean eigenvalue."""
+    def parts(mats):
+        d = np.array([max(0.0, -np.linalg.eigvalsh(M)[0]) for M in mats])
+        t = np.array([np.trace(M) / M.shape[0] for M in mats]) + d
+        return d, t
+    ds, ts = parts(S_mats)
+    dz, tz = parts(Z_mats)
+    ms, mz = np.median(ts), np.median(tz)
+    a = shift * np.maximum(kern.BALANCE_MIN, np.where(tz > mz, mz / tz, 1.0))
+    b = dual_shift * np.maximum(kern.BALANCE_MIN, np.where(ts > ms, ms / ts, 1.0))
+    return ds, a, dz, b
+
+
+def _flat(mats):
+    sizes = np.array([M.shape[0] for M in mats], dtype=np.int64)
+    offs = np.concatenate([[0], np.cumsum(sizes ** 2)]).astype(np.int64)
+    return np.concatenate([M.ravel() for M in mats]), sizes, offs
+
+
+def test_shift_pair_to_interior_against_numpy(rng):
+    """The balanced warm-start shifts block by block against their numpy definition: a block
+    whose partner's mean eigenvalue is k× the median is shifted by shift/k (never below
+    BALANCE_MIN·shift), the others by shift; indefinite blocks also by max(0, −λmin)."""
+    sizes = (1, 3, 4, 2, 5, 3)
+    for trial in range(60):
+        S_mats, Z_mats = [], []
+        for n in sizes:
+            for mats in (S_mats, Z_mats):
+                A = rng.normal(size=(n, n))
+                M = A @ A.T if trial % 3 else A + A.T       # definite or indefinite blocks
+                mats.append(M * 10.0 ** rng.uniform(-8, 6))
+        S, sz, offs = _flat(S_mats)
+        Z, _, _ = _flat(Z_mats)
+        shift, dual_shift = 10.0 ** rng.uniform(-5, -1, size=2)
+        kern.shift_pair_to_interior(S, Z, sz, offs, shift, dual_shift)
+        ds, a, dz, b = _pair_reference(S_mats, Z_mats, shift, dual_shift)
+        for k, n in enumerate(sizes):
+            for out, M, d, t in ((S, S_mats[k], ds[k], a[k]), (Z, Z_mats[k], dz[k], b[k])):
+                blk = out[offs[k]:offs[k + 1]].reshape(n, n)
+                moved = np.diag(blk - M)
+                tol = 1e-9 * max(1.0, np.abs(M).max())
+                assert np.allclose(blk - np.diag(np.diag(blk)), M - np.diag(np.diag(M)))
+                assert np.allclose(moved, moved[0], rtol=0,
+                                   atol=1e-15 * max(1.0, np.abs(M).max()))
+                # a definite block the Cholesky test accepted is moved by t alone
+                assert abs(moved[0] - (d + t)) <= tol or (d <= tol and abs(moved[0] - t) <= tol)
+                assert np.linalg.eigvalsh(blk)[0] >= t - 2 * tol
+        assert np.all(a <= shift) and np.all(b <= dual_shift)
+
+
+def test_shift_pair_balances_the_gap_of_a_warm_start():
+    """A block whose dual is 10⁴× the others' gets 10⁴× less slack shift, so its share of the
+    start's gap ⟨S, Z⟩ is that of the others (a uniform shift gave it 10⁴× theirs)."""
+    n = 4
+    S_mats = [1e-9 * np.eye(n) for _ in range(5)]            # a solution: S ≈ 0, Z ≻ 0
+    Z_mats = [np.eye(n) for _ in range(5)]
+    Z_mats[2] = 1e4 * np.eye(n)
+    shares = {}
+    for name, shift in (("balanced", kern.shift_pair_to_interior), ("uniform", None)):
+        S, sizes, offs = _flat(S_mats)
+        Z, _, _ = _flat(Z_mats)
+        if shift is None:
+            kern.shift_to_interior(S, sizes, offs, 1e-3)
+            kern.shift_to_interior(Z, sizes, offs, 1e-3)
+        else:
+            shift(S, Z, sizes, offs, 1e-3, 1e-3)
+        shares[name] = np.array([S[o:o + n * n] @ Z[o:o + n * n] for o in offs[:-1]])
+    assert shares["uniform"][2] > 1e3 * np.median(shares["uniform"])
+    assert shares["balanced"].max() < 2.0 * np.median(shares["balanced"])
+
+
+@settings(max_examples=60, deadline=None)
+@given(data=st.data())
+def test_shift_pair_to_interior_always_ends_definite(data):
+    """Any finite symmetric blocks (zero, huge, tiny, indefinite): every block of both factors
+    ends positive definite to rounding, λmin ≥ the smallest shift BALANCE_MIN·shift less
+    the rounding of a block of its size."""
+    sizes = data.draw(st.lists(st.integers(1, 4), min_size=1, max_size=5))
+    scale = st.sampled_from([0.0, 1e-300, 1e-12, 1.0, 1e8, 1e150])
+    mats = []
+    for n in sizes * 2:
+        A = np.array(data.draw(st.lists(st.floats(-1, 1), min_size=n * n, max_size=n * n)))
+        mats.append((A.reshape(n, n) + A.reshape(n, n).T) * data.draw(scale))
+    S_mats, Z_mats = mats[:len(sizes)], mats[len(sizes):]
+    S, sz, offs = _flat(S_mats)
+    Z, _, _ = _flat(Z_mats)
+    kern.shift_pair_to_interior(S, Z, sz, offs, 1e-3, 1e-3)
+    for k, n in enumerate(sizes):
+        for out, M in ((S, S_mats[k]), (Z, Z_mats[k])):
+            blk = out[offs[k]:offs[k + 1]].reshape(n, n)
+            assert np.all(np.isfinite(blk))
+            rounding = 1e-12 * n * max(np.abs(M).max(), 1e-3)
+            assert np.linalg.eigvalsh(blk)[0] >= 1e-3 * kern.BALANCE_MIN - rounding
+
+
 # -- the low-rank formation of G_p ------------------------------------------------------------
 
 def _star(rng, n, k=None):

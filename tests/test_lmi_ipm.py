@@ -3,7 +3,7 @@
 import cvxpy as cp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from lpvctrl.errors import ArgumentError
@@ -89,6 +89,38 @@ def test_keep_rel_gap_is_the_last_iterate_that_far_from_optimal(seed, theta):
     plain = ipm.solve_lmi(c, b)
     assert plain.z_warm is plain.z and plain.Z_warm is plain.Z
     np.testing.assert_array_equal(plain.z, res.z)      # keeping a copy changes nothing
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2 ** 32 - 1), eps=st.sampled_from([1e-3, 1e-2, 0.1, 0.5]),
+       dual_scale=st.sampled_from([1.0, 1e-3, 1e4]))
+def test_warm_start_shift_rules_reach_the_same_optimum(seed, eps, dual_scale):
+    """A warm start from the solution of a perturbed problem (c moved by eps; its dual scaled
+    by ``dual_scale``, a badly scaled warm dual): the balanced and the uniform shift rules
+    reach the optimum of the new problem (Clarabel's objective to 1e-6), feasible in every
+    original block."""
+    rng = np.random.default_rng(seed)
+    c, F0, Fp = _random_problem(rng)
+    b = ipm.pack_blocks(F0, Fp)
+    prev = ipm.solve_lmi(c, b)
+    assume(prev.status in ipm.USABLE)
+    c2 = c + eps * rng.normal(size=c.size)
+    ref, _ = _cvxpy_reference(c2, F0, Fp)
+    for rule in ipm.SHIFT_RULES:
+        res = ipm.solve_lmi(c2, b, z0=prev.z, Z0=dual_scale * prev.Z, shift=1e-3,
+                            dual_shift=1e-3, shift_rule=rule)
+        assert res.status in ipm.USABLE, rule
+        assert c2 @ res.z == pytest.approx(ref, abs=1e-6 * (1 + abs(ref))), rule
+        for A0, A in zip(F0, Fp, strict=True):
+            M = A0 + np.tensordot(res.z, A, axes=1)
+            assert np.linalg.eigvalsh(M)[0] >= -1e-8, rule
+
+
+@pytest.mark.parametrize("rule", [None, "", "Balanced", 1, True, ["balanced"]])
+def test_shift_rule_is_validated(rule):
+    b = ipm.pack_blocks([np.eye(2)], [np.eye(2)[None]])
+    with pytest.raises(ArgumentError, match="shift_rule"):
+        ipm.solve_lmi(np.ones(1), b, shift_rule=rule)
 
 
 @settings(max_examples=80, deadline=None)

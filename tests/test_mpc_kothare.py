@@ -417,6 +417,46 @@ def test_ipm_warm_starts_are_certified_and_agree(npp_dense, monkeypatch, mode):
     assert (fast._last_ipm is not None) and fast._last_ipm[1].shape == (fast._dense._eye.size,)
 
 
+def test_balanced_warm_start_shifts_on_the_npp_loop(npp_dense, monkeypatch):
+    """The every-sample (3.10) loop of the NPP on its first vertex (the multirate benchmark's
+    baseline), 120 samples: from the previous solution with the balanced shifts
+    (``solve_lmi(shift_rule="balanced")``, the default) every solve is certified at its first
+    attempt and the loop takes well under the iterations of the uniform shifts (measured:
+    8.8 against 19.4 per solve over 200 samples; from sample ~92 on the uniform rule took
+    25–28, the active vertex's dual 1e4× the others' holding the start's gap); the γ of the
+    two loops agree to the solver's tolerance."""
+    import lpvctrl.mpc.kothare as kothare
+
+    mpc, npp, _ = npp_dense
+    orig = kothare.solve_lmi
+
+    def loop(rule):
+        its = []
+
+        def spy(c, blocks, **kw):
+            res = orig(c, blocks, **kw, shift_rule=rule)
+            its.append(res.iterations)
+            return res
+
+        monkeypatch.setattr(kothare, "solve_lmi", spy)
+        ctl = RobustMPC(mpc.sys, npp.Q1, npp.R, **npp.MPC_KW)
+        x, gammas, retries = npp.X0.copy(), [], 0
+        for _ in range(120):
+            sol = ctl.solve(x)
+            assert sol.solver == "IPM" and sol.certificate.ok
+            retries += len(sol.report.attempts) > 1
+            gammas.append(sol.gamma)
+            x = mpc.sys.A[0] @ x + mpc.sys.B2[0] @ (sol.F @ x)
+        monkeypatch.setattr(kothare, "solve_lmi", orig)
+        return np.array(its[1:]), np.array(gammas), retries
+
+    its_b, gam_b, retries_b = loop("balanced")
+    its_u, gam_u, _ = loop("uniform")
+    assert retries_b == 0
+    assert its_b.sum() < 0.7 * its_u.sum(), (its_b.mean(), its_u.mean())
+    assert np.max(np.abs(gam_b - gam_u) / gam_u) < 1e-3
+
+
 def test_normalized_data_is_the_sdp_scaled_by_the_state(npp_dense, rng):
     """normalized_blocks at (x̂, ẑ, 1/s²) is the scaled SDP's data at (s·x̂, s²·ẑ) divided by
     s² block by block, (3.10c) by the congruence diag(1, 1/s) instead: the feasible sets

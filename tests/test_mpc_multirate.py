@@ -260,14 +260,14 @@ def test_warm_started_319_updates_are_certified(plant, rng, monkeypatch, mode):
 def test_319_updates_warm_start_from_the_kept_iterate(plant, monkeypatch):
     """IPM_WARM_KEEP_MULTIRATE: with M ≥ IPM_WARM_KEEP_MIN_M a (3.19) update starts from the
     previous update's last iterate of relative gap ≥ 0.3, M samples old, not from its
-    solution — fewer iterations over the warm updates of a loop (the NPP case at M = 20:
-    19.0 → 16.3, docs/lmi.md), every update certified; the per-sample (3.10) solves and
-    updates 2 or 4 samples apart keep the solution."""
+    solution — fewer iterations over the warm updates of a loop (the NPP's LPV model at
+    M = 2 … 20: 11.8 → 10.5, docs/lmi.md), every update certified; the per-sample (3.10)
+    solves and updates one sample apart keep the solution."""
     import lpvctrl.mpc.kothare as kothare
 
     assert kothare.IPM_WARM_KEEP is None and kothare.IPM_WARM_KEEP_MULTIRATE == 0.3
-    assert kothare.IPM_WARM_KEEP_MIN_M == 8
-    for M, want in ((2, None), (4, None), (8, 0.3), (20, 0.3)):   # updates M samples apart
+    assert kothare.IPM_WARM_KEEP_MIN_M == 2
+    for M, want in ((1, None), (2, 0.3), (4, 0.3), (20, 0.3)):   # updates M samples apart
         ctl = MultirateMPC(plant, Q1, R, M=M, ell=1, **KW)
         assert ctl.update_mpc.warm_keep == want and ctl.base.warm_keep is None
 

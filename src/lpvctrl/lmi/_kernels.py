@@ -1916,13 +1916,11 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
 
 
 @njit(cache=True, nogil=True)
-def shift_to_interior(S, sizes, offs, shift):
-    """Add ``(max(0, −λmin) + shift)·I`` to each block of ``S`` (in place).
-
-    A block with a Cholesky factor gets ``shift·I`` without its λmin (its λmin ≥ 0 to
-    rounding): a warm start's slack and dual are definite in most blocks, and the
-    eigenvalue bound of all 58 blocks of the piecewise MPC cost ~0.5 ms per call.
-    """
+def _definite_parts(S, sizes, offs, d, t):
+    """Per block ``k`` of ``S``: ``d[k] = max(0, −λmin)`` (0 when the block has a Cholesky
+    factor: a warm start's slack and dual are definite in most blocks, and the eigenvalue
+    bound of all 58 blocks of the piecewise MPC cost ~0.5 ms per call) and ``t[k]`` the mean
+    eigenvalue ``tr/n`` of the block plus ``d[k]·I``."""
     nmax = 1
     for k in range(sizes.size):
         nmax = max(nmax, sizes[k])
@@ -1931,11 +1929,66 @@ def shift_to_interior(S, sizes, offs, shift):
         n, o = sizes[k], offs[k]
         B = S[o:o + n * n].reshape(n, n)
         if _cholesky_into(B, L[:n * n].reshape(n, n)):
-            t = shift
+            d[k] = 0.0
         else:
-            t = max(0.0, -lambda_min(B.copy())) + shift
+            d[k] = max(0.0, -lambda_min(B.copy()))
+        tr = 0.0
         for i in range(n):
-            S[o + i * n + i] += t
+            tr += B[i, i]
+        t[k] = tr / n + d[k]
+
+
+@njit(cache=True, nogil=True)
+def _add_identity(S, sizes, offs, t):
+    for k in range(sizes.size):
+        n, o = sizes[k], offs[k]
+        for i in range(n):
+            S[o + i * n + i] += t[k]
+
+
+@njit(cache=True, nogil=True)
+def shift_to_interior(S, sizes, offs, shift):
+    """Add ``(max(0, −λmin) + shift)·I`` to each block of ``S`` (in place)."""
+    J = sizes.size
+    d, t = np.empty(J), np.empty(J)
+    _definite_parts(S, sizes, offs, d, t)
+    for k in range(J):
+        d[k] += shift
+    _add_identity(S, sizes, offs, d)
+
+
+#: The smallest factor of :func:`shift_pair_to_interior`'s balanced shifts: a block's shift is
+#: at least this fraction of the nominal one (a guard; the MPC loops' factors were ≥ 1e-5).
+BALANCE_MIN = 1e-6
+
+
+@njit(cache=True, nogil=True)
+def shift_pair_to_interior(S, Z, sizes, offs, shift, dual_shift):
+    """Shift a warm start's slack ``S`` and dual ``Z`` into the interior, block by block, with
+    shifts balanced by the size of the other factor of each block's product (in place).
+
+    Block ``k`` of ``S`` gets ``(max(0, −λmin(S_k)) + a_k)·I`` and block ``k`` of ``Z``
+    ``(max(0, −λmin(Z_k)) + b_k)·I`` with ``a_k = shift·min(1, m_Z/t_Z,k)``,
+    ``b_k = dual_shift·min(1, m_S/t_S,k)``: ``t_k`` is the mean eigenvalue ``tr/n`` of the
+    (definite) block, ``m`` the median of ``t_k`` over the blocks, and each factor is at least
+    :data:`BALANCE_MIN`. A uniform shift adds ``shift·tr(Z_k)`` to block ``k``'s share of the
+    gap ``⟨S, Z⟩``: from a solution whose active blocks have duals 10⁴× the others, that block
+    then held almost the whole gap (the start far from the central path) and the next solve
+    took 25–28 iterations instead of 7–10 (docs/lmi.md). Blocks whose other factor is of the
+    median size or smaller keep the nominal shifts.
+    """
+    J = sizes.size
+    ds, ts, dz, tz = np.empty(J), np.empty(J), np.empty(J), np.empty(J)
+    _definite_parts(S, sizes, offs, ds, ts)
+    _definite_parts(Z, sizes, offs, dz, tz)
+    ms, mz = np.median(ts), np.median(tz)
+    for k in range(J):
+        fs = mz / tz[k] if tz[k] > mz else 1.0
+        fz = ms / ts[k] if ts[k] > ms else 1.0
+        ds[k] += shift * max(BALANCE_MIN, fs)
+        dz[k] += dual_shift * max(BALANCE_MIN, fz)
+    _add_identity(S, sizes, offs, ds)
+    _add_identity(Z, sizes, offs, dz)
 
 
 def warm_up(parallel: bool = False) -> None:
@@ -1952,6 +2005,7 @@ def warm_up(parallel: bool = False) -> None:
     Fp = np.array([[1.0, 0.0, 0.0, 0.5, -1.0], [0.5, 0.25, 0.25, 0.0, 0.0]])
     S = F0.copy()
     shift_to_interior(S, sizes, offs, 0.1)
+    shift_pair_to_interior(S, F0.copy(), sizes, offs, 0.1, 0.1)
     ipm_iterate(np.array([1.0, 0.0]), F0, Fp, sizes, offs, np.zeros(2), S.copy(),
                 np.array([1.0, 0.0, 0.0, 1.0, 1.0]), 1e-9, 1e-8, 1e-9, 2, np.zeros((2, 8)),
                 *plan(Fp, sizes, offs), -1.0, 1e3, False, np.ones(5), np.ones(2), 1.0, -1.0,
@@ -1981,6 +2035,6 @@ def warm_up(parallel: bool = False) -> None:
     block_max_step(np.ones(2), np.eye(2), 1.0)
 
 
-__all__ = ["block_max_step", "cholesky_solve", "congruence_into", "eig_sym", "ipm_iterate",
-           "lambda_min", "nt_block", "plan", "shift_to_interior", "sparse_cholesky",
-           "sparse_solve", "warm_up"]
+__all__ = ["BALANCE_MIN", "block_max_step", "cholesky_solve", "congruence_into", "eig_sym",
+           "ipm_iterate", "lambda_min", "nt_block", "plan", "shift_pair_to_interior",
+           "shift_to_interior", "sparse_cholesky", "sparse_solve", "warm_up"]

@@ -484,6 +484,8 @@ def _scaled_start(c, F0, blocks: LMIBlocks, fscale, dz):
 STARTS = ("unit", "scaled")
 #: Centering rules of :func:`solve_lmi`: the exponent floor of ``σ = (gap_aff/gap)^e``.
 CENTERINGS = {"sdpt3": 1.0, "mehrotra": 3.0}
+#: Warm-start shift rules of :func:`solve_lmi` (``shift_rule``).
+SHIFT_RULES = ("balanced", "uniform")
 
 
 def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
@@ -492,7 +494,7 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
               dual_shift: float = 0.03, tol_dres: float | None = None,
               loose: float = 1e3, start: str = "unit",
               exact_updates: bool = True, centering: str = "sdpt3",
-              keep_rel_gap: float | None = None) -> IPMResult:
+              keep_rel_gap: float | None = None, shift_rule: str = "balanced") -> IPMResult:
     """Minimize ``cᵀz`` subject to ``F_j(z) ⪰ 0`` for every block ``j``.
 
     Parameters
@@ -539,6 +541,16 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         small eigenvalues of ``S`` and ``Z`` (the active constraints) make the first steps
         of the next solve short (Gondzio and Grothey's and Yildirim and Wright's
         observation for LPs; measured on the MPC loops, docs/lmi.md).
+    shift_rule : {"balanced", "uniform"}
+        With both ``z0`` and ``Z0``: shift block ``k`` of the slack by
+        ``shift·min(1, m_Z/t_Z,k)`` and of the dual by ``dual_shift·min(1, m_S/t_S,k)``
+        (``t_k`` the block's mean eigenvalue, ``m`` their median over the blocks:
+        :func:`lpvctrl.lmi._kernels.shift_pair_to_interior`), so that no block's share of the
+        start's gap ``⟨S, Z⟩`` is inflated by a large partner (``"balanced"``); or by
+        ``shift`` and ``dual_shift`` in every block (``"uniform"``, the former rule). From the
+        previous solution of the Kothare loops: 7–9 iterations instead of 11–19 (mean;
+        docs/lmi.md). With only one of ``z0``, ``Z0`` the other factor is ``ξI`` and the
+        rules coincide.
 
     Returns
     -------
@@ -551,7 +563,7 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
     ArgumentError
         A tolerance, shift or ``loose`` that is not a positive number, ``max_iter < 1``, an
         unknown ``start`` or ``centering``, a non-boolean ``exact_updates``, a
-        ``keep_rel_gap`` that is not a positive number.
+        ``keep_rel_gap`` that is not a positive number, an unknown ``shift_rule``.
     """
     t0 = time.perf_counter()
     P, N = blocks.n_variables, blocks.F0.size
@@ -573,6 +585,8 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         raise ArgumentError(f"start must be one of {STARTS}, got {start!r}")
     if not isinstance(centering, str) or centering not in CENTERINGS:
         raise ArgumentError(f"centering must be one of {tuple(CENTERINGS)}, got {centering!r}")
+    if not isinstance(shift_rule, str) or shift_rule not in SHIFT_RULES:
+        raise ArgumentError(f"shift_rule must be one of {SHIFT_RULES}, got {shift_rule!r}")
     keep = -1.0 if keep_rel_gap is None else positive_float(keep_rel_gap, "keep_rel_gap")
     z0 = None if z0 is None else as_vector(z0, "z0", P)
     Z0 = None if Z0 is None else as_vector(Z0, "Z0", N)
@@ -594,10 +608,15 @@ def solve_lmi(c, blocks: LMIBlocks, *, tol_gap_abs: float = 1e-9,
         z = z0 / dz_scale
         # F̃(z̃) = fscale ⊙ F(z0): the equilibrated slack of the same point
         S = _affine(blocks, z0) * fscale
-        kern.shift_to_interior(S, sizes, offs, shift)
     if Z0 is not None:
         Z = Z0 * (c_scale / fscale)      # the equilibrated dual of the same point
-        kern.shift_to_interior(Z, sizes, offs, dual_shift)
+    if z0 is not None and Z0 is not None and shift_rule == "balanced":
+        kern.shift_pair_to_interior(S, Z, sizes, offs, shift, dual_shift)
+    else:
+        if z0 is not None:
+            kern.shift_to_interior(S, sizes, offs, shift)
+        if Z0 is not None:
+            kern.shift_to_interior(Z, sizes, offs, dual_shift)
     hist = np.full((max_iter, 8), np.nan)
     z_keep, Z_keep = np.empty(P), np.empty(N)
     code, n_iter, best_z, best_res, has_best, has_keep = kern.ipm_iterate(

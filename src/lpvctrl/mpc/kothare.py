@@ -124,9 +124,13 @@ MPC_SOLVER_OPTS_MULTIRATE = {
 #: feasibility, these decide how close γ is to its minimum): stop at a relative gap of 1e-6
 #: (the certified γ is then within 1e-5 of Clarabel's, on the NPP loops and on random
 #: problems, docs/lmi.md; 1e-4 saved one iteration with the warm start below and left γ up
-#: to 3e-4 above Clarabel's), a primal residual ≤ 1e-8 (the certificate's margin is 1e-8
-#: relative) and a dual residual ≤ 1e-6; ``optimal_inaccurate`` within 10× these.
-IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-6, tol_feas=1e-8, tol_dres=1e-6, loose=10.0,
+#: to 3e-4 above Clarabel's), a primal residual ≤ 1e-10 — well below the SDP's margin
+#: ``MPC_LMI_MARGIN_FAST`` = 1e-8, which a residual of 1e-8 can consume: with the balanced
+#: warm-start shifts the warm solves end in 6–8 iterations, before the residual has decayed
+#: to rounding level, and at 1e-8 12 of the 200 ``kothare_step_npp`` states ended `optimal`
+#: 1e-9 … 6e-8 outside the certificate's cone and were repeated from the cold start — and a
+#: dual residual ≤ 1e-6; ``optimal_inaccurate`` within 10× these.
+IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-6, tol_feas=1e-10, tol_dres=1e-6, loose=10.0,
                 exact_updates=True,
                 max_iter=50)
 
@@ -148,7 +152,10 @@ STATE_SCALE_MAX = 1e150
 #: Measured on the 200 states of ``kothare_step_npp`` (docs/lmi.md) on the normalized SDP:
 #: "primal-dual" with shifts 1e-3 10 iterations (median; p99 21, the cold-ish first steps of
 #: the loops) with the previous point rescaled (:meth:`RobustMPC._warm_kw`), 11 without;
-#: "primal" with 0.03 20 (p99 24); shifts 1e-4 14, 3e-3 12, 1e-2 11 (p99 25). Before the
+#: "primal" with 0.03 20 (p99 24); shifts 1e-4 14, 3e-3 12, 1e-2 11 (p99 25) — all with one
+#: shift for every block; the shifts balanced block by block (``solve_lmi``'s default
+#: ``shift_rule="balanced"``) take 8 (mean 8.3, p99 12; the every-sample loop of the
+#: multirate benchmark 8.8 instead of 19.4). Before the
 #: normalization the primal–dual start stopped near the origin with gap > objective (γ ∝ ‖x‖²
 #: made the gap test absolute): the tutorial's loop saw γ rise by 60 % at γ ≈ 1e-7; now its
 #: γ decreases monotonically down to 1e-46.
@@ -160,15 +167,17 @@ IPM_WARM_CENTERING = "mehrotra"
 #: The warm start of the next solve is the last iterate of this one whose gap is still
 #: ``≥ keep·max(1, |cᵀz|)`` (:func:`lpvctrl.lmi.ipm.solve_lmi`'s ``keep_rel_gap``) instead
 #: of the solution (None: the solution). A solve every sample keeps the solution
-#: (``IPM_WARM_KEEP``: 10 iterations, median, on the 200 NPP states of (3.10); 12–15 with keep
-#: 3e-4 … 0.3); the (3.19) updates of a :class:`~lpvctrl.mpc.multirate.MultirateMPC` with
-#: ``M ≥ IPM_WARM_KEEP_MIN_M`` (warm-started from M samples before) keep the iterate of
-#: relative gap 0.3 (``IPM_WARM_KEEP_MULTIRATE``: over the NPP case's 3000 samples, mean
-#: iterations of the warm updates from the solution / the kept iterate, M = 2: 20.1 / 21.4,
-#: M = 4: 18.4 / 21.2, M = 8: 18.1 / 16.1, M = 20: 19.0 / 16.3; docs/lmi.md).
+#: (``IPM_WARM_KEEP``: with the balanced shifts 8.3 iterations, mean, on the 200 states of
+#: ``kothare_step_npp``; 8.9 / 9.7 with keep 0.03 / 0.3); the (3.19) updates of a
+#: :class:`~lpvctrl.mpc.multirate.MultirateMPC` with ``M ≥ IPM_WARM_KEEP_MIN_M`` (warm-started
+#: from M samples before) keep the iterate of relative gap 0.3 (``IPM_WARM_KEEP_MULTIRATE``:
+#: mean iterations of the warm updates from the solution / the kept iterate on the NPP's LPV
+#: model, M = 2: 11.8 / 10.5, M = 4: 11.8 / 10.5, M = 8: 11.9 / 10.5, M = 20: 11.9 / 11.1;
+#: docs/lmi.md — under the former uniform shifts the solution was the better start below
+#: M = 8).
 IPM_WARM_KEEP = None
 IPM_WARM_KEEP_MULTIRATE = 0.3
-IPM_WARM_KEEP_MIN_M = 8
+IPM_WARM_KEEP_MIN_M = 2
 
 #: Default solver options of the on-line SDP (tighter than cvxpy's defaults, looser than the
 #: off-line synthesis: the certificate decides).

@@ -164,7 +164,9 @@ IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-4, tol_feas=1e-8, tol_dres=1e-6
 #: Z, shifted into the interior by ``IPM_WARM_SHIFT`` = (slack, dual) in equilibrated units.
 #: The 200 states of ``piecewise_mpc_vehicle_step``, replayed in order (docs/lmi.md): cold
 #: 42.5 iterations (median, p99 55); z and Z with shifts 1e-2 and the former gap 1e-6 30
-#: (p99 41); z alone 35; shifts 1e-3 with the gap 1e-4 21 (p99 38).
+#: (p99 41); z alone 35; shifts 1e-3 with the gap 1e-4 21 (p99 38). The shifts are balanced
+#: block by block (``solve_lmi``'s default ``shift_rule="balanced"``): from the kept iterate
+#: below 11.86 iterations (mean) instead of 12.62 with one shift for every block.
 IPM_WARM_DUAL = True
 IPM_WARM_SHIFT = (1e-3, 1e-3)
 #: Centering rule of a warm-started solve: Mehrotra's exponent (the vehicle loops: 21 → 18
