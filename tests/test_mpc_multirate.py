@@ -305,3 +305,92 @@ def test_319_updates_warm_start_from_the_kept_iterate(plant, monkeypatch):
     base, kept = loop(None), loop(0.3)
     assert kept.sum() < base.sum(), (kept, base)
 
+
+
+@pytest.mark.parametrize("M", [1, 4])
+def test_reset_repeats_a_fresh_controllers_run(plant, M):
+    """A second run after reset(x0) gives a fresh controller's inputs bit for bit: neither
+    the (3.10) nor the (3.19) solves warm-start from the previous run (they did: the second
+    run's inputs differed by 0.065 on the NPP at M = 5)."""
+    def run(ctl):
+        step = _lpv_step(plant, np.random.default_rng(5))
+        x = X0.copy()
+        ctl.reset(x)
+        us = []
+        for _ in range(16):
+            us.append(ctl.step(x))
+            x = step(x, us[-1])
+        return np.array(us)
+
+    ctl = MultirateMPC(plant, Q1, R, M=M, ell=min(2, M - 1) if M > 1 else 1, **KW)
+    first, second = run(ctl), run(ctl)
+    fresh = run(MultirateMPC(plant, Q1, R, M=M, ell=min(2, M - 1) if M > 1 else 1, **KW))
+    np.testing.assert_array_equal(first, fresh)
+    np.testing.assert_array_equal(second, fresh)
+
+
+def test_lifted_point_is_feasible_for_the_first_update(plant):
+    """DenseBackend.lifted_point: the (3.10) solution at x0 lifted into (3.19)'s layout with
+    F̄ = its own gain Y Q⁻¹ keeps Q, Y, γ, X, sets X_prev = X and copies the gain family's
+    duals into the F̄ family; every block of the (3.19) data at the lifted point equals its
+    (3.10) counterpart (the F̄ family's the gain family's), so the point is as feasible."""
+    base = RobustMPC(plant, Q1, R, **KW)
+    upd = RobustMPC(plant, Q1, R, multirate=True, **KW)
+    sol = base.solve(X0)
+    assert sol.solver == "IPM"
+    z, Z, s = base._last_ipm
+    Fs = (sol.F * (1.0 / upd.problem.Du)[:, None]) * upd.problem.Dx[None, :]
+    d10, d19 = base._dense, upd._dense
+    d19.set_previous_gain(Fs)
+    zl, Zl = d19.lifted_point(d10, z, Z)
+    assert zl.shape == (d19.n_variables,) and Zl.shape == (int(d19._offsets[-1]),)
+    x_hat = X0 / base.problem.Dx / s
+    b10 = d10.normalized_blocks(x_hat, 0.0, 1.0 / s ** 2, 0.0)
+    b19 = d19.normalized_blocks(x_hat, 0.0, 1.0 / s ** 2, 0.0)
+    where = {name: j for j, name in enumerate(d10.names)}
+    assert any("_prev" in name for name in d19.names)
+    for j, lmi in enumerate(d19.lmis):
+        k = where[lmi.name.replace("_prev", "", 1) if lmi.family == "_prev" else lmi.name]
+        A, B = b19.block(j, zl), b10.block(k, z)
+        np.testing.assert_allclose(A, B, rtol=1e-9, atol=1e-9 * max(1.0, np.abs(B).max()))
+        o, n = int(d19._offsets[j]), int(d19._packed.sizes[j])
+        ok = int(d10._offsets[k])
+        np.testing.assert_array_equal(Zl[o:o + n * n], Z[ok:ok + n * n])
+
+
+def test_first_update_starts_from_the_initial_solution_lifted(monkeypatch):
+    """The first computed (3.19) update of an M = 20 loop on the NPP starts from the reset's
+    (3.10) point lifted (19 instead of 30 IPM iterations, docs/lmi.md), is certified, and its
+    γ is that of the cold-started solve at the same x and F̄."""
+    import lpvctrl.mpc.kothare as kothare
+    from lpvctrl.cases import npp
+    from lpvctrl.cases.npp_model import npp_polytope
+
+    sys = npp_polytope()
+    orig = kothare.solve_lmi
+    calls = []
+
+    def spy(c, blocks, **kw):
+        res = orig(c, blocks, **kw)
+        calls.append((blocks.F0.size, "z0" in kw, res.iterations))
+        return res
+
+    monkeypatch.setattr(kothare, "solve_lmi", spy)
+    ctl = MultirateMPC(sys, npp.Q1, npp.R, M=20, ell=2, interpolate=True, **npp.MPC_KW)
+    x = npp.X0.copy()
+    ctl.reset(x)
+    n10 = calls[-1][0]
+    for _ in range(21):
+        u = ctl.step(x)
+        x = sys.A[0] @ x + sys.B2[0] @ u
+    monkeypatch.setattr(kothare, "solve_lmi", orig)
+    first = [cl for cl in calls if cl[0] != n10][0]
+    assert first[1], "the first (3.19) update was not warm-started"
+    k, sol = ctl.solutions[-1]
+    assert sol.solver == "IPM" and sol.certificate.ok and sol.F_prev is not None
+    cold = RobustMPC(sys, npp.Q1, npp.R, multirate=True, **npp.MPC_KW)
+    calls.clear()
+    monkeypatch.setattr(kothare, "solve_lmi", spy)
+    ref = cold.solve(sol.x, F_prev=sol.F_prev)
+    assert not calls[0][1] and first[2] < calls[0][2], (first, calls[0])
+    assert sol.gamma == pytest.approx(ref.gamma, rel=1e-5)

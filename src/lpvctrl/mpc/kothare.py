@@ -583,7 +583,7 @@ class RobustMPC:
         self._last_record = None
         # a new run does not start from the previous run's last point: from the templates of
         # prepare_cold_starts, or cold (a reset controller repeats a fresh one's iterates)
-        self._last_ipm = self._last_xhat = self._last_gamma = None
+        self._forget_warm_point()
         try:
             self._kept = self.solve(x0)
         except (InfeasibleError, SolverError) as exc:
@@ -920,6 +920,30 @@ class RobustMPC:
         rep.attempts = list(attempts)
         rep.iterations = res.iterations
         return rep, ((Qs, Ys, g), gamma), res.solve_time
+
+    def _forget_warm_point(self) -> None:
+        """Drop the last IPM point: the next dense solve starts from the templates or cold."""
+        self._last_ipm = self._last_xhat = self._last_gamma = None
+
+    def _start_from_gain_family(self, base: RobustMPC) -> None:
+        """Take the last IPM point of ``base`` — the (3.10) controller of the same problem —
+        as this (3.19) controller's warm start, lifted by
+        :meth:`~lpvctrl.mpc.backends.dense.DenseBackend.lifted_point` (the F̄ family's
+        multipliers and duals copied from the gain family's).
+
+        The first update of a multirate loop solves (3.19) with F̄ the gain of the initial
+        (3.10) solution; from that solution lifted it took 19 IPM iterations instead of 30 from
+        the cold start on the NPP's M = 20 loop (docs/lmi.md). Nothing happens without a dense
+        path on both or without a point of ``base``; the certificate judges the result as
+        always, and a warm solve without a certified point is repeated from the cold start.
+        """
+        last = base._last_ipm
+        if self._dense is None or base._dense is None or last is None or last[1] is None:
+            return
+        z, Z = self._dense.lifted_point(base._dense, last[0], last[1])
+        self._last_ipm = (z, Z, last[2])
+        self._last_xhat = base._last_xhat
+        self._last_gamma = base._last_gamma
 
     def _warm_kw(self, dense, s: float, x_hat=None, templates: bool = False) -> dict:
         """The start-point keywords of :func:`solve_lmi` under :data:`IPM_WARM_START` for the

@@ -194,6 +194,10 @@ class MultirateMPC:
         """
         x0 = as_vector(x0, "x0", self.nx)
         self._reset_state()
+        # a new run repeats a fresh controller's iterates: neither SDP warm-starts from the
+        # previous run (before, a second run's gains differed from a fresh controller's)
+        self.base._forget_warm_point()
+        self.update_mpc._forget_warm_point()
         try:
             sol = self.base.solve(x0)
         except ArgumentError as exc:
@@ -207,6 +211,9 @@ class MultirateMPC:
         self.initial = sol
         self.F_old = self.F_new = sol.F
         self.solutions.append((0, sol))
+        if self.update_mpc is not self.base:
+            # the first (3.19) update has F̄ = this gain: it starts from this point, lifted
+            self.update_mpc._start_from_gain_family(self.base)
         return sol
 
     @property

@@ -12,6 +12,8 @@ gain F̄ of (3.19) changes the F̄ family's columns, which are re-evaluated when
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ...lmi.core import _sym_block_np, proven_pd
@@ -217,6 +219,50 @@ class DenseBackend:
     def _block_span(self, j: int) -> tuple[int, int]:
         """Offset and size of the packed block ``j``."""
         return int(self._offsets[j]), int(self._packed.sizes[j])
+
+    def lifted_point(self, gain: DenseBackend, z: np.ndarray, Z: np.ndarray) -> tuple:
+        """A point ``(z, Z)`` of ``gain`` — the dense form of (3.10) of the same problem — as
+        a point of this (3.19) data, in the same normalization.
+
+        Every variable and dual block of ``gain`` goes where this layout has it; the F̄
+        family's multipliers and dual blocks (3.19c–e) are copies of the gain family's, and
+        anything without a counterpart is zero (the IPM's shift makes it interior). At
+        ``F̄ = Y Q⁻¹`` of ``z`` — the first update of a multirate loop, whose F̄ is the gain
+        of the initial (3.10) solution — the two families are then the same LMIs at the same
+        point, so the lifted primal is feasible wherever ``z`` was.
+
+        Parameters
+        ----------
+        gain : DenseBackend
+            The dense form of (3.10)/(3.11) of the same problem (no F̄ family).
+        z : (gain.n_variables,) array
+            Its primal point.
+        Z : array
+            Its dual, packed as ``gain``'s blocks.
+
+        Returns
+        -------
+        z, Z : arrays
+            The point in this layout (``n_variables``) and packing.
+        """
+        zl = np.zeros(self.P)
+        for v in self.layout.vars:
+            sl = self.layout.slices[v]
+            if sl.stop > self.P:           # the pseudo-variable F̄Q: not a variable of the SDP
+                continue
+            src = dataclasses.replace(v, family="") if v.family == "_prev" else v
+            if src in gain.layout.slices:
+                zl[sl] = z[gain.layout.slices[src]]
+        where = {name: j for j, name in enumerate(gain.names)}
+        Zl = np.zeros(int(self._offsets[-1]))
+        for j, lmi in enumerate(self.lmis):
+            name = lmi.name.replace("_prev", "", 1) if lmi.family == "_prev" else lmi.name
+            k = where.get(name)
+            o, n = self._block_span(j)
+            if k is not None and int(gain._packed.sizes[k]) == n:
+                ok = int(gain._offsets[k])
+                Zl[o:o + n * n] = Z[ok:ok + n * n]
+        return zl, Zl
 
     def normalized_blocks(self, x_hat: np.ndarray, margin: float, inv_sb2: float,
                           fixed: float) -> LMIBlocks:
