@@ -779,3 +779,54 @@ def test_gram_lower_row_and_column_ranges(r0, r1, vmax):
         for q in range(min(p + 1, vmax)):
             want[p, q] = Gm[p] @ Gm[q]
     np.testing.assert_allclose(Hd, want, rtol=1e-14, atol=1e-14)
+
+
+@settings(max_examples=60, deadline=None)
+@given(data=st.data())
+def test_fp_stats_against_numpy(data):
+    """kern.fp_stats against its numpy definition (reduceat and nonzero) on random sparse
+    coefficient arrays, NaN and ±inf entries included (a NaN block's amax is NaN)."""
+    sizes = np.array(data.draw(st.lists(st.integers(1, 4), min_size=1, max_size=5)),
+                     dtype=np.int64)
+    offs = np.concatenate([[0], np.cumsum(sizes ** 2)]).astype(np.int64)
+    P = data.draw(st.integers(1, 6))
+    vals = st.one_of(st.just(0.0), st.just(0.0), st.floats(-1e3, 1e3),
+                     st.sampled_from([np.nan, np.inf, -np.inf, 1e-300, -5e-324]))
+    Fp = np.array(data.draw(st.lists(vals, min_size=P * int(offs[-1]),
+                                     max_size=P * int(offs[-1])))).reshape(P, -1)
+    amax, sq, rows, cols, v = kern.fp_stats(Fp, sizes, offs)
+    with np.errstate(invalid="ignore", over="ignore"):
+        ref_amax = np.maximum.reduceat(np.abs(Fp), offs[:-1], axis=1).max(axis=0)
+        ref_sq = np.add.reduceat(Fp * Fp, offs[:-1], axis=1)
+    np.testing.assert_array_equal(amax, ref_amax)
+    np.testing.assert_allclose(sq, ref_sq, rtol=1e-13, equal_nan=True)
+    r, c = np.nonzero(Fp)
+    np.testing.assert_array_equal(rows, r)
+    np.testing.assert_array_equal(cols, c)
+    np.testing.assert_array_equal(v, Fp[r, c])
+
+
+def test_plan_is_reused_for_the_same_pattern_only(rng):
+    """A new Fp array with the pattern of an earlier one reuses its plan (the same structure
+    object; it depends on the pattern only) with statistics of its own values; a different
+    pattern gets its own plan; either solves to the optimum of a fresh plan bit for bit."""
+    sizes = (3, 2, 4)
+    F0 = [np.eye(n) for n in sizes]
+    Fp = [np.stack([_sym(rng, n) * (rng.random((n, n)) < 0.6) for _ in range(4)])
+          for n in sizes]
+    Fp = [0.5 * (A + A.transpose(0, 2, 1)) for A in Fp]
+    b1 = ipm.pack_blocks(F0, Fp)
+    b2 = ipm.pack_blocks(F0, [2.0 * A for A in Fp])             # same pattern, new values
+    other = [A.copy() for A in Fp]
+    other[0][0] = 0.0                                            # another pattern
+    b3 = ipm.pack_blocks(F0, other)
+    p1, p2, p3 = ipm._cached(b1), ipm._cached(b2), ipm._cached(b3)
+    assert p2[0] is p1[0] and p3[0] is not p1[0]
+    np.testing.assert_array_equal(p2[1][1], 4.0 * p1[1][1])     # sq of 2·Fp
+    c = rng.normal(size=4)
+    ipm._PATTERNS.clear()
+    fresh = ipm.pack_blocks(F0, [2.0 * A for A in Fp])
+    assert ipm._cached(fresh)[0] is not p1[0]
+    a, b = ipm.solve_lmi(c, b2), ipm.solve_lmi(c, fresh)
+    assert a.status == b.status and a.iterations == b.iterations
+    np.testing.assert_array_equal(a.z, b.z)

@@ -883,6 +883,52 @@ def plan(Fp, sizes, offs):
             lr[0], lr[1], lr[2], lr[3], lr[4], lr[5], lr[6], lr[7], lr[8], lr[9])
 
 
+@njit(cache=True, nogil=True)
+def fp_stats(Fp, sizes, offs):
+    """What equilibration and the start need of ``Fp`` (P, N), in one pass over it.
+
+    Returns ``(amax, sq, rows, cols, vals)``: per block ``k`` the largest ``|F_kp|`` over
+    every ``p`` (J,), the squared norms ``‖F_kp‖²`` (P, J), and the nonzeros in the order of
+    ``np.nonzero`` (row by row). A NaN entry makes its block's ``amax`` NaN (as numpy's
+    reductions do). The numpy version (``reduceat`` and ``nonzero``) took 0.5–0.9 ms on the
+    (25, 2377) data of (3.19), computed again at every update (a new ``F̄``, new values).
+    """
+    P = Fp.shape[0]
+    J = sizes.size
+    amax = np.zeros(J)
+    sq = np.zeros((P, J))
+    nnz = 0
+    for p in range(P):
+        for k in range(J):
+            m = amax[k]
+            t = 0.0
+            for i in range(offs[k], offs[k + 1]):
+                v = Fp[p, i]
+                if v != 0.0:
+                    nnz += 1
+                    a = abs(v)
+                    if a != a or m != m:
+                        m = np.nan
+                    elif a > m:
+                        m = a
+                    t += v * v
+            amax[k] = m
+            sq[p, k] += t
+    rows = np.empty(nnz, dtype=np.int64)
+    cols = np.empty(nnz, dtype=np.int64)
+    vals = np.empty(nnz)
+    e = 0
+    for p in range(P):
+        for i in range(Fp.shape[1]):
+            v = Fp[p, i]
+            if v != 0.0:
+                rows[e] = p
+                cols[e] = i
+                vals[e] = v
+                e += 1
+    return amax, sq, rows, cols, vals
+
+
 # -- the sparse Schur complement and its factor ---------------------------------------------
 
 @njit(cache=True, nogil=True, fastmath=FM)
@@ -2030,11 +2076,12 @@ def warm_up(parallel: bool = False) -> None:
         Fp[k, k] = 1.0
         Fp[k + 1, k] = -1.0
     plan(Fp, np.ones(P - 1, dtype=np.int64), np.arange(P, dtype=np.int64))
+    fp_stats(Fp, np.ones(P - 1, dtype=np.int64), np.arange(P, dtype=np.int64))
     eig_sym(np.eye(2), np.empty(2), np.empty((2, 2)), np.empty(2))
     nt_block(np.eye(2), np.eye(2))
     block_max_step(np.ones(2), np.eye(2), 1.0)
 
 
 __all__ = ["BALANCE_MIN", "block_max_step", "cholesky_solve", "congruence_into", "eig_sym",
-           "ipm_iterate", "lambda_min", "nt_block", "plan", "shift_pair_to_interior",
+           "fp_stats", "ipm_iterate", "lambda_min", "nt_block", "plan", "shift_pair_to_interior",
            "shift_to_interior", "sparse_cholesky", "sparse_solve", "warm_up"]

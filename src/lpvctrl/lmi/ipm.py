@@ -172,13 +172,22 @@ def pack_blocks(F0_list, Fp_list) -> LMIBlocks:
 def _fp_stats(Fp, sizes, offsets) -> tuple:
     """What equilibration needs of ``Fp``: per block ``max_p |F_jp|`` (J,) and the squared
     norms ``‖F_jp‖²`` (P, J), the flat identity of the blocks and the nonzeros of ``Fp``
-    (rows, columns, values); fixed with ``Fp`` (cached beside the plan)."""
-    offs = offsets[:-1]
-    amax = np.maximum.reduceat(np.abs(Fp), offs, axis=1).max(axis=0)
-    sq = np.add.reduceat(Fp * Fp, offs, axis=1)
-    eye = np.concatenate([np.eye(int(n)).reshape(-1) for n in sizes])
-    rows, cols = np.nonzero(Fp)
-    return amax, sq, eye, (rows, cols, Fp[rows, cols])
+    (rows, columns, values) (:func:`lpvctrl.lmi._kernels.fp_stats`); fixed with ``Fp``
+    (cached beside the plan)."""
+    amax, sq, rows, cols, vals = kern.fp_stats(Fp, np.asarray(sizes, dtype=np.int64),
+                                               np.asarray(offsets, dtype=np.int64))
+    key = tuple(int(n) for n in sizes)
+    eye = _EYES.get(key)
+    if eye is None:
+        if len(_EYES) >= _PLANS_MAX:
+            _EYES.pop(next(iter(_EYES)))
+        eye = _EYES[key] = np.concatenate([np.eye(n).reshape(-1) for n in key])
+        eye.flags.writeable = False      # shared by every Fp of these block sizes
+    return amax, sq, eye, (rows, cols, vals)
+
+
+#: The flat identity of the blocks by block sizes (:func:`_fp_stats`).
+_EYES: dict = {}
 
 
 def _affine(blocks: LMIBlocks, z: np.ndarray) -> np.ndarray:
@@ -215,14 +224,41 @@ def _equilibrate(c, blocks: LMIBlocks):
 #: and the statistics of the piecewise MPC's (154, 3532) ``Fp`` ~20 ms (more than a tenth).
 _PLANS: dict = {}
 _PLANS_MAX = 64
+#: Plans by nonzero pattern (block sizes and nonzero count → the nonzeros' rows and columns
+#: with their plan): a new ``Fp`` with the pattern of an earlier one — (3.19) at every update,
+#: whose ``F̄`` changes the values of the F̄ family's ``Q`` columns, not which are zero —
+#: reuses that plan, which depends on the pattern only (:func:`lpvctrl.lmi._kernels.plan`).
+_PATTERNS: dict = {}
+_PATTERNS_MAX = 16
+
+
+def _pattern_plan(Fpc, sizes: tuple, sizes_i, offsets, stats) -> tuple:
+    """``(structure, chunks)`` of ``Fpc`` — reused from a cached plan of the same nonzero
+    pattern, else computed and cached."""
+    rows, cols = stats[3][0], stats[3][1]
+    # the chunks also depend on the module's split settings
+    key = (sizes, rows.size, PARALLEL_CHUNKS, PARALLEL_MIN_WORK)
+    for r, c, plan in _PATTERNS.get(key, ()):
+        if np.array_equal(r, rows) and np.array_equal(c, cols):
+            return plan
+    structure = kern.plan(Fpc, sizes_i, offsets)
+    plan = (structure, block_chunks(sizes_i, structure[1]))
+    if len(_PATTERNS) >= _PATTERNS_MAX and key not in _PATTERNS:
+        _PATTERNS.pop(next(iter(_PATTERNS)))
+    entries = _PATTERNS.setdefault(key, [])
+    entries.insert(0, (rows, cols, plan))
+    del entries[4:]
+    return plan
 
 
 def _cached(blocks: LMIBlocks) -> tuple:
-    """``(plan, stats)`` of ``blocks``: :func:`lpvctrl.lmi._kernels.plan` and
-    :func:`_fp_stats`, computed once per ``Fp`` array.
+    """``(plan, stats, chunks)`` of ``blocks``: :func:`lpvctrl.lmi._kernels.plan`,
+    :func:`_fp_stats` and :func:`block_chunks`, computed once per ``Fp`` array (the plan once
+    per nonzero pattern).
 
-    Both depend on ``Fp`` only (the values are read per solve, after equilibration, which
-    scales but never zeroes an entry), which is fixed (see :class:`LMIBlocks`).
+    The statistics depend on ``Fp``'s values, the plan and the chunks on its pattern only
+    (the values are read per solve, after equilibration, which scales but never zeroes an
+    entry); ``Fp`` is fixed (see :class:`LMIBlocks`).
     """
     if blocks._plan is not None:
         return blocks._plan
@@ -235,9 +271,9 @@ def _cached(blocks: LMIBlocks) -> tuple:
     Fpc = np.ascontiguousarray(Fp, dtype=float)
     offsets = blocks.offsets
     sizes_i = np.asarray(blocks.sizes, dtype=np.int64)
-    structure = kern.plan(Fpc, sizes_i, offsets)
-    blocks._plan = (structure, _fp_stats(Fpc, blocks.sizes, offsets),
-                    block_chunks(sizes_i, structure[1]))
+    stats = _fp_stats(Fpc, blocks.sizes, offsets)
+    structure, chunks = _pattern_plan(Fpc, sizes, sizes_i, offsets, stats)
+    blocks._plan = (structure, stats, chunks)
     try:
         ref = weakref.ref(Fp)
     except TypeError:          # not weak-referenceable (not an ndarray): no shared cache

@@ -114,11 +114,18 @@ class DenseBackend:
         self.F0_base = [F0[j] for j in keep]
         self.margin_w = w[keep]
         Fp_ext = [Fp_ext[j] for j in keep]
-        self._Fp_real = [F[:self.P] for F in Fp_ext]
-        self._Fp_yp = [F[self.P:] for F in Fp_ext]
-        self._set_Fp(self._Fp_real)
+        self._packed = pack_blocks(self.F0_base, [F[:self.P] for F in Fp_ext])
         self._Fbar = None
         if p.multirate:
+            # the F̄ family's Yp columns packed like the blocks (nYp, N), and the basis
+            # matrices E_q of Q's entries: F̄ changes only the Q rows, by (F̄ E_q) · Yp
+            self._packed_real = self._packed
+            self._yp_packed = np.concatenate(
+                [F[self.P:].reshape(F.shape[0] - self.P, -1) for F in Fp_ext], axis=1)
+            sl = self.layout.slices[sdp.Q]
+            basis = np.zeros((sl.stop - sl.start, self.layout.size))
+            basis[:, sl] = np.eye(sl.stop - sl.start)
+            self._Q_basis = np.stack([self.layout.unpack(e)[sdp.Q] for e in basis])
             self.set_previous_gain(np.zeros((nu, nx)))
         self.initial = self.names.index("initial") if sdp.initial else None
         self._offsets = self._packed.offsets
@@ -198,23 +205,11 @@ class DenseBackend:
             return
         self._Fbar = np.array(Fbar_scaled, dtype=float)
         sl = self.layout.slices[self.sdp.Q]
-        nq = sl.stop - sl.start
-        E = np.zeros(self.layout.size)
-        Mq = np.empty((nq, self._Fbar.size))
-        for q in range(nq):
-            E[:] = 0.0
-            E[sl.start + q] = 1.0
-            Mq[q] = (self._Fbar @ self.layout.unpack(E)[self.sdp.Q]).reshape(-1)
-        Fp = []
-        for real, yp in zip(self._Fp_real, self._Fp_yp, strict=True):
-            F = real.copy()
-            F[sl] += np.tensordot(Mq, yp, axes=(1, 0))
-            Fp.append(F)
-        self._set_Fp(Fp)
-
-    def _set_Fp(self, Fp: list):
-        self.Fp = Fp
-        self._packed = pack_blocks(self.F0_base, Fp)
+        Mq = (self._Fbar @ self._Q_basis).reshape(self._Q_basis.shape[0], -1)
+        base = self._packed_real
+        Fp = base.Fp.copy()
+        Fp[sl] += Mq @ self._yp_packed
+        self._packed = LMIBlocks(base.sizes, base.F0, Fp)
 
     def _block_span(self, j: int) -> tuple[int, int]:
         """Offset and size of the packed block ``j``."""
