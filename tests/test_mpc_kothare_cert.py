@@ -229,3 +229,30 @@ def test_multirate_update_certificate_equals_reference(certify_calls):
     assert cert.ok and any(k.endswith("_prev[0]") for k in cert.margins)
     assert cert.proven == ref.certificate.proven
     assert abs(gamma - ref.value) <= 1e-12 * ref.value
+
+
+def test_stack_blocks_into_contiguous_and_strided_outputs():
+    """stack_blocks writes the same matrices into a fresh stack, a contiguous view and a
+    strided (non-contiguous) view, with shared blocks broadcast over the stack exactly as
+    each vertex's own assembly (sym_block_np) has them."""
+    from lpvctrl.lmi.core import sym_block_np
+
+    rng = np.random.default_rng(7)
+    A, B = rng.normal(size=(4, 3, 3)), rng.normal(size=(4, 3, 2))
+    M = rng.normal(size=(3, 3))
+    Q, Y = M + M.T, rng.normal(size=(2, 3))
+    Q1h, Rh = rng.normal(size=(3, 3)), rng.normal(size=(2, 2))
+    rows = cons.vertex_blocks_A(A, B, Q, Y, 1.5, Q1h, Rh)
+    fresh = cons.stack_blocks(rows, 4)
+    flat = np.full(4 * 11 * 11, np.nan)
+    view = cons.stack_blocks(rows, 4, out=flat.reshape(4, 11, 11))
+    wide = np.full((4, 11, 22), np.nan)
+    strided = cons.stack_blocks(rows, 4, out=wide[:, :, ::2])
+    assert not wide[:, :, ::2].flags.c_contiguous
+    np.testing.assert_array_equal(view, fresh)
+    np.testing.assert_array_equal(strided, fresh)
+    np.testing.assert_array_equal(flat.reshape(4, 11, 11), fresh)
+    assert np.isnan(wide[:, :, 1::2]).all()                 # nothing written outside the view
+    for k in range(4):
+        ref = sym_block_np(cons.vertex_blocks_A(A[k], B[k], Q, Y, 1.5, Q1h, Rh))
+        assert _rel_err(fresh[k], ref) <= REL

@@ -385,7 +385,10 @@ def _assemble_stack(rows: list[list], sizes: list[int], N: int,
     else:
         out[...] = 0.0
     # the diagonal of the whole stack as an (N, n) view: s·I and diag(d) blocks go there
-    diag = np.einsum("kii->ki", out)
+    # (a strided slice of the contiguous stack; einsum's view costs more than the assembly of
+    # a small family)
+    diag = (out.reshape(N, n * n)[:, ::n + 1] if out.flags.c_contiguous
+            else np.einsum("kii->ki", out))
     for i, row in enumerate(rows):
         oi, ri = offs[i], sizes[i]
         for j in range(i + 1):
@@ -416,9 +419,11 @@ def stack_blocks(rows: list[list], N: int, out: np.ndarray | None = None) -> np.
     (an ``(N, n, n)`` array, e.g. a view into the packed certificate data) receives the
     result.
     """
+    # a shared matrix as a (1, r, c) stack: the assignments of _assemble_stack broadcast it
+    # over the N LMIs (the same numbers as an explicit broadcast_to, without its cost)
     stacks = [[None if b is None else (
-        np.broadcast_to(np.asarray(b, dtype=float), (N, *np.shape(b))) if np.ndim(b) == 2
-        else np.asarray(b, dtype=float)) for b in row] for row in rows]
+        np.asarray(b, dtype=float)[None] if np.ndim(b) == 2 else np.asarray(b, dtype=float))
+        for b in row] for row in rows]
     return _assemble_stack(stacks, [stacks[i][i].shape[1] for i in range(len(stacks))], N, out)
 
 
