@@ -1035,7 +1035,7 @@ class RobustMPC:
         try:
             for x_hat in d:
                 for s in sc.tolist():
-                    self._last_ipm = self._last_xhat = self._last_gamma = None
+                    self._forget_warm_point()
                     x = self.problem.Dx * (s * x_hat)
                     try:
                         sol = self.solve(x)
