@@ -329,13 +329,28 @@ def test_reset_repeats_a_fresh_controllers_run(plant, M):
     np.testing.assert_array_equal(second, fresh)
 
 
-def test_lifted_point_is_feasible_for_the_first_update(plant):
+def _uncertain_plant():
+    A = np.array([[1.0, 0.1], [0.0, 0.99]])
+    return lc.UncertainSystem(A, np.array([[0.0], [0.0787]]), np.array([[0.0], [0.1]]),
+                              np.array([[0.0, 0.5]]), Dqu=np.array([[0.2]]), blocks=[1],
+                              C=np.array([[1.0, 0.0]]), dt=1.0)
+
+
+@pytest.mark.parametrize("case", ["A", "B (Λ, T multipliers)", "Euclidean u and y"])
+def test_lifted_point_is_feasible_for_the_first_update(plant, case):
     """DenseBackend.lifted_point: the (3.10) solution at x0 lifted into (3.19)'s layout with
-    F̄ = its own gain Y Q⁻¹ keeps Q, Y, γ, X, sets X_prev = X and copies the gain family's
-    duals into the F̄ family; every block of the (3.19) data at the lifted point equals its
-    (3.10) counterpart (the F̄ family's the gain family's), so the point is as feasible."""
-    base = RobustMPC(plant, Q1, R, **KW)
-    upd = RobustMPC(plant, Q1, R, multirate=True, **KW)
+    F̄ = its own gain Y Q⁻¹ keeps Q, Y, γ, X (Λ, T), sets the F̄ family's multipliers to the
+    gain family's and copies the gain family's duals into the F̄ family; every block of the
+    (3.19) data at the lifted point equals its (3.10) counterpart (the F̄ family's the gain
+    family's), so the point is as feasible."""
+    sys, kw = {
+        "A": (plant, KW),
+        "B (Λ, T multipliers)": (_uncertain_plant(), KW),
+        "Euclidean u and y": (plant, dict(u_max=U_MAX, u_norm="euclidean", y_max=Y_MAX,
+                                          y_norm="euclidean", C_y=[[1.0, 0.0]])),
+    }[case]
+    base = RobustMPC(sys, Q1, R, **kw)
+    upd = RobustMPC(sys, Q1, R, multirate=True, **kw)
     sol = base.solve(X0)
     assert sol.solver == "IPM"
     z, Z, s = base._last_ipm
