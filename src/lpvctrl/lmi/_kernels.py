@@ -401,6 +401,19 @@ def eig_sym(A, w, Vt, e):
     return ok
 
 
+@njit(cache=True, nogil=True, fastmath=FM, inline="always")
+def _product_into(A, Y, B, n):
+    """``B = A Y`` of n×n matrices by rows (contiguous inner loop); inlined, so the callers'
+    compiled arithmetic is that of the loop written in place."""
+    for i in range(n):
+        for j in range(n):
+            B[i, j] = 0.0
+        for k in range(n):
+            a = A[i, k]
+            for j in range(n):
+                B[i, j] += a * Y[k, j]
+
+
 @njit(cache=True, nogil=True, fastmath=FM)
 def congruence_into(A, Y, X, B):
     """``X = A Y Aᵀ`` for a symmetric ``Y`` (all n×n; ``B`` work); ``X`` exactly symmetric.
@@ -409,13 +422,7 @@ def congruence_into(A, Y, X, B):
     dots, mirrored: 1.5 n³ multiply–adds.
     """
     n = A.shape[0]
-    for i in range(n):
-        for j in range(n):
-            B[i, j] = 0.0
-        for k in range(n):
-            a = A[i, k]
-            for j in range(n):
-                B[i, j] += a * Y[k, j]
+    _product_into(A, Y, B, n)
     for i in range(n):
         for j in range(i, n):
             s = 0.0
@@ -1599,13 +1606,7 @@ def _corrector_range(k0, k1, dSa, dZa, lam, Tv, sigma, mu, offs, sizes, loff, W)
         SZ = _sq(w1, n)
         dSk = _blk(dSa, offs, sizes, k)
         dZk = _blk(dZa, offs, sizes, k)
-        for i in range(n):
-            for j in range(n):
-                SZ[i, j] = 0.0
-            for q in range(n):
-                a = dSk[i, q]
-                for j in range(n):
-                    SZ[i, j] += a * dZk[q, j]
+        _product_into(dSk, dZk, SZ, n)
         for i in range(n):
             for j in range(n):
                 Dij = -0.5 * (SZ[i, j] + SZ[j, i])
