@@ -27,8 +27,9 @@ SRC = Path(__file__).resolve().parent.parent / "src"
 pytestmark = pytest.mark.skipif(not DASK.exists(), reason=f"the dask CLI ({DASK}) is missing")
 
 # l2-unstable, 400 steps a run: ~0.15-0.4 s each, 30 chunks. The command line writes its
-# first chunks in a burst (its first Parquet write is slow), up to 13 at once: 15 chunks let
-# that burst reach the mid-run check below
+# first chunks in a burst (its first Parquet write is slow; the refused-scheduler check below
+# takes up to 2 s meanwhile), up to 13 at once: 15 chunks let that burst reach the mid-run
+# check below
 N_RUNS, CHUNK = 60, 2
 N_CHUNKS = N_RUNS // CHUNK
 
@@ -99,19 +100,17 @@ def test_worker_killed_mid_run_every_run_exactly_once(tmp_path):
         with Client(address, timeout=10, set_as_default=False) as c:
             c.wait_for_workers(2, timeout=40)
             t_ready = time.monotonic() - t0
-            worker_addr = next(iter(c.nthreads()))
-        # a Dask server that is not a scheduler, a worker's own port, greets like one but is
-        # refused within the connect timeout. Checked before the campaign starts, so that its
-        # up to 2 s do not run the campaign ahead of the kill below
-        with pytest.raises(camp.CampaignError, match="cannot reach the Dask scheduler"):
-            camp.run_campaign(camp.make_campaign("l2-unstable", 2, steps=5), tmp_path / "x",
-                              scheduler=worker_addr, timeout=2)
-        with Client(address, timeout=10, set_as_default=False) as c:
             cli = _spawn(cmd, cli_log)
             procs.append(cli)
             # while the command line starts (seconds of imports): warm the workers up (imports
             # and the H∞ design each run shares), only to keep this test short
             c.run(camp._l2_task, {"system": "unstable", "steps": 1, "seed": 0})
+            worker_addr = next(iter(c.nthreads()))
+        # a Dask server that is not a scheduler, a worker's own port, greets like one but is
+        # refused within the connect timeout
+        with pytest.raises(camp.CampaignError, match="cannot reach the Dask scheduler"):
+            camp.run_campaign(camp.make_campaign("l2-unstable", 2, steps=5), tmp_path / "x",
+                              scheduler=worker_addr, timeout=2)
         parts = out / "parts"
 
         def some_chunks_written():
