@@ -14,6 +14,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -75,6 +76,11 @@ def _address(sched_file: Path):
         return None
 
 
+def _io_loops() -> int:
+    """The IO-loop threads of distributed's clients alive in this process."""
+    return sum(t.name == "IO loop" for t in threading.enumerate())
+
+
 def test_worker_killed_mid_run_every_run_exactly_once(tmp_path):
     sched_file = tmp_path / "scheduler.json"
     out = tmp_path / "out"
@@ -108,9 +114,16 @@ def test_worker_killed_mid_run_every_run_exactly_once(tmp_path):
             worker_addr = next(iter(c.nthreads()))
         # a Dask server that is not a scheduler, a worker's own port, greets like one but is
         # refused within the connect timeout
+        loops_before = _io_loops()
         with pytest.raises(camp.CampaignError, match="cannot reach the Dask scheduler"):
             camp.run_campaign(camp.make_campaign("l2-unstable", 2, steps=5), tmp_path / "x",
                               scheduler=worker_addr, timeout=2)
+        # ... and leaves nothing behind: the refused client's IO loop is closed, so the next
+        # client of this process starts (a half-built client left to the garbage collector
+        # made the next one fail after 10 s, or hang, when collected in its IO-loop thread)
+        assert _io_loops() == loops_before
+        with Client(address, timeout=10, set_as_default=False) as c:
+            assert len(c.nthreads()) == 2
         parts = out / "parts"
 
         def some_chunks_written():

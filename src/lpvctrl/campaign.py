@@ -37,6 +37,7 @@ import socket
 import struct
 import threading
 import time
+import traceback
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -389,19 +390,53 @@ def _dask_handshake(host: str, port: int, deadline: float) -> dict:
     return msg
 
 
+def _failure(why: str, exc: BaseException) -> tuple[str, str, str]:
+    """What the connection's error message needs of ``exc``: its text, not the exception
+    (whose traceback would keep the frames of a half-built client alive)."""
+    return why, type(exc).__name__, str(exc) or "timed out"
+
+
+def _close_half_built_client(exc: BaseException) -> None:
+    """Close the :class:`distributed.Client` whose constructor raised ``exc``, here and now.
+
+    A ``Client`` that fails to register (a worker's port, a scheduler that goes away) has
+    already started its IO-loop thread, and it sits in reference cycles, so only the cyclic
+    garbage collector would close it, in whichever thread it happens to run. When that is the
+    IO-loop thread of the next ``Client`` being started, the collected client's ``close()``
+    waits for distributed's loop-runner lock, which that start holds while it waits for the
+    thread: the next ``Client`` of the process failed after 10 s, or hung. So the half-built
+    client is taken from the traceback's frames and closed in this thread, which holds no
+    lock, and the frames are cleared so nothing keeps it alive.
+    """
+    from distributed import Client
+
+    tb = exc.__traceback__
+    while tb is not None:
+        obj = tb.tb_frame.f_locals.get("self")
+        if isinstance(obj, Client):
+            try:
+                obj.close(timeout=5)
+            except Exception:  # noqa: BLE001, S110 - best effort: the connect error is reported
+                pass
+            break
+        tb = tb.tb_next
+    traceback.clear_frames(exc.__traceback__)
+
+
 def _connect_address(address: str, host: str, port: int, deadline: float, box: dict) -> None:
     from distributed import Client
 
     try:
         _dask_handshake(host, port, deadline)
     except Exception as exc:  # noqa: BLE001 - every failure becomes one CampaignError
-        box["error"] = ("it does not answer as a Dask scheduler", exc)
+        box["error"] = _failure("it does not answer as a Dask scheduler", exc)
         return
     left = deadline - time.monotonic()
     try:
         client = Client(address, timeout=max(left, 0.1), set_as_default=False)
     except Exception as exc:  # noqa: BLE001 - includes numpy's MemoryError on garbage bytes
-        box["error"] = ("the Dask client could not register", exc)
+        box["error"] = _failure("the Dask client could not register", exc)
+        _close_half_built_client(exc)
         return
     if box.get("abandoned"):  # the watchdog gave up on us meanwhile: do not leak a client
         client.close()
@@ -429,11 +464,10 @@ def _connect(workers: int, scheduler: str | None, timeout: float):
                 f"{timeout:g} s): the connection did not complete in time; is it a Dask "
                 "scheduler?")
         if "error" in box:
-            why, exc = box["error"]
-            text = str(exc) or "timed out"
+            why, kind, text = box["error"]
             raise CampaignError(
                 f"cannot reach the Dask scheduler at {scheduler!r} (connect timeout "
-                f"{timeout:g} s): {why} ({type(exc).__name__}: {text})") from None
+                f"{timeout:g} s): {why} ({kind}: {text})") from None
         return box["client"], None
     try:
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
