@@ -10,7 +10,7 @@ import cvxpy as cp
 import numba
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from lpvctrl.errors import ArgumentError
@@ -145,14 +145,22 @@ def test_parallel_stages_equal_their_ranges(threads):
         V = np.empty((2, kern._padded(4 * nmax)))
         if par:
             ok = np.empty(2, dtype=np.bool_)
-            kern._par_nt(cb, S, Z, R, Ri, RiT, lam, offs, sizes, loff, W, V, ok)
+            kern._par_nt(cb, S, Z, R, Ri, RiT, lam, offs, sizes, loff, W, V, ok, True)
             ok = bool(ok.all())
         else:
-            ok = kern._nt_range(0, 20, S, Z, R, Ri, RiT, lam, offs, sizes, loff, W[0], V[0])
+            ok = kern._nt_range(0, 20, S, Z, R, Ri, RiT, lam, offs, sizes, loff, W[0], V[0],
+                                True)
         assert ok
         out.append((R, Ri, RiT, lam))
     for a, b in zip(*out, strict=True):
         assert np.array_equal(a, b)
+    # without R (the exact updates never read it): the same R⁻¹, R⁻ᵀ and λ, R left alone
+    R2, Ri2, RiT2, lam2 = np.full(N, 7.0), np.empty(N), np.empty(N), np.empty(nl)
+    assert kern._nt_range(0, 20, S, Z, R2, Ri2, RiT2, lam2, offs, sizes, loff, W[0], V[0],
+                          False)
+    for a, b in zip((Ri2, RiT2, lam2), out[0][1:], strict=True):
+        assert np.array_equal(a, b)
+    assert np.all(R2 == 7.0)
     R, Ri, RiT, lam = out[0]
     for k in range(20):       # against the NT definition in numpy, block by block
         n = sizes[k]
@@ -302,6 +310,9 @@ _HOSTILE = st.one_of(st.none(), st.booleans(), st.text(max_size=3), st.complex_n
 @settings(max_examples=80, deadline=None)
 @given(sizes=_HOSTILE, voff=_HOSTILE, n_chunks=st.one_of(st.none(), _HOSTILE),
        min_work=st.one_of(st.none(), _HOSTILE))
+# no block at all: it returned the "partition" [0, 0] (found by hypothesis); size-0 blocks too
+@example(sizes=[], voff=0.0, n_chunks=None, min_work=None)
+@example(sizes=[0, 3], voff=[0, 0, 2], n_chunks=2, min_work=0.0)
 def test_block_chunks_refuses_bad_arguments_by_name(sizes, voff, n_chunks, min_work):
     """Whatever it is given, ``block_chunks`` returns a partition of the blocks or raises an
     LpvError naming the argument."""

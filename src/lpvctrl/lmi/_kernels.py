@@ -433,8 +433,10 @@ def congruence_into(A, Y, X, B):
 
 
 @njit(cache=True, nogil=True, fastmath=FM, inline="always")
-def _nt_into(S, Z, R, Ri, RiT, lam, Ls, Lsi, C, B, Vt, w, e):
+def _nt_into(S, Z, R, Ri, RiT, lam, Ls, Lsi, C, B, Vt, w, e, need_R):
     """NT scaling of one block into caller buffers (see :func:`nt_block`); False on failure.
+    ``R`` itself only with ``need_R`` (the iteration's exact updates never read it: 1.3 % of
+    an iteration on the vehicle), ``R⁻¹`` and ``R⁻ᵀ`` always.
 
     Inlined (numba ``inline="always"``) into :func:`_nt_range`: a call per block with its
     thirteen array views cost 1.4 % of an iteration on the vehicle's 58 blocks.
@@ -483,7 +485,7 @@ def _nt_into(S, Z, R, Ri, RiT, lam, Ls, Lsi, C, B, Vt, w, e):
         Vj = Vt[j]
         for k in range(n):
             Lsi[k, j] = Vj[k] * sj
-    for i in range(n):
+    for i in range(n if need_R else 0):
         Rr = R[i]
         for j in range(n):
             Rr[j] = 0.0
@@ -532,7 +534,7 @@ def nt_block(S, Z):
     lam = np.empty(n)
     ok = _nt_into(S, Z, R, Ri, np.empty((n, n)), lam, np.empty((n, n)), np.empty((n, n)),
                   np.empty((n, n)), np.empty((n, n)), np.empty((n, n)), np.empty(n),
-                  np.empty(n))
+                  np.empty(n), True)
     return R, Ri, lam, ok
 
 
@@ -1567,15 +1569,17 @@ def _work(W, V):
 
 
 @njit(cache=True, nogil=True, fastmath=FM)
-def _nt_range(k0, k1, S, Z, R, Ri, RiT, lam, offs, sizes, loff, W, V):
-    """NT scalings of the blocks ``k0:k1`` (:func:`_nt_into`); False at the first failure."""
+def _nt_range(k0, k1, S, Z, R, Ri, RiT, lam, offs, sizes, loff, W, V, need_R):
+    """NT scalings of the blocks ``k0:k1`` (:func:`_nt_into`, ``R`` with ``need_R``); False
+    at the first failure."""
     w1, w2, w3, w4, w5, v1, v2, v3, v4 = _work(W, V)
     for k in range(k0, k1):
         n = sizes[k]
         if not _nt_into(_blk(S, offs, sizes, k), _blk(Z, offs, sizes, k),
                         _blk(R, offs, sizes, k), _blk(Ri, offs, sizes, k),
                         _blk(RiT, offs, sizes, k), lam[loff[k]:loff[k + 1]],
-                        _sq(w1, n), _sq(w2, n), _sq(w3, n), _sq(w4, n), _sq(w5, n), v1, v2):
+                        _sq(w1, n), _sq(w2, n), _sq(w3, n), _sq(w4, n), _sq(w5, n), v1, v2,
+                        need_R):
             return False
     return True
 
@@ -1652,11 +1656,11 @@ def _update_range(k0, k1, S, Z, dS, dZ, dSo, R, RiT, ap, ad, exact_updates, offs
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _par_nt(cb, S, Z, R, Ri, RiT, lam, offs, sizes, loff, W, V, okc):
+def _par_nt(cb, S, Z, R, Ri, RiT, lam, offs, sizes, loff, W, V, okc, need_R):
     """:func:`_nt_range` on the ranges ``cb[c]:cb[c+1]`` in parallel (``okc[c]`` each)."""
     for c in prange(cb.size - 1):
         okc[c] = _nt_range(cb[c], cb[c + 1], S, Z, R, Ri, RiT, lam, offs, sizes, loff, W[c],
-                           V[c])
+                           V[c], need_R)
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -1825,9 +1829,10 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
     for it in range(1, max_iter + 1):
         n_iter = it
         if nch == 1:
-            ok = _nt_range(0, J, S, Z, R, Ri, RiT, lam, offs, sizes, loff, Wb[0], Vb[0])
+            ok = _nt_range(0, J, S, Z, R, Ri, RiT, lam, offs, sizes, loff, Wb[0], Vb[0],
+                           not exact_updates)
         else:
-            _par_nt(cb, S, Z, R, Ri, RiT, lam, offs, sizes, loff, Wb, Vb, okc)
+            _par_nt(cb, S, Z, R, Ri, RiT, lam, offs, sizes, loff, Wb, Vb, okc, not exact_updates)
             ok = okc.all()
         if not ok:
             status = NUMERICAL

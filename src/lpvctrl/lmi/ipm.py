@@ -328,9 +328,10 @@ def block_work(sizes, voff) -> np.ndarray:
     Raises
     ------
     ArgumentError
-        ``sizes`` or ``voff`` not a vector of non-negative integers, ``voff`` decreasing.
+        ``sizes`` or ``voff`` not a vector of non-negative integers, a size below 1, ``voff``
+        decreasing.
     DimensionError
-        ``voff`` not of length ``len(sizes) + 1``.
+        No block, or ``voff`` not of length ``len(sizes) + 1``.
     """
     n, p = _work_arguments(sizes, voff)
     return 6.0 * n ** 3 + p * n ** 2 + 0.25 * p ** 2 * n ** 2
@@ -344,6 +345,10 @@ def _work_arguments(sizes, voff) -> tuple[np.ndarray, np.ndarray]:
         if not np.all(np.isfinite(a)) or np.any(a < 0) or np.any(a != np.round(a)):
             raise ArgumentError(f"{name} must hold non-negative integers, got "
                                 f"{a.tolist()}"[:200])
+    if n.size == 0:
+        raise DimensionError("sizes must hold at least one block, got none")
+    if np.any(n < 1):
+        raise ArgumentError(f"sizes must be block sizes ≥ 1, got {n.tolist()}"[:200])
     if v.size != n.size + 1:
         raise DimensionError(f"voff must have len(sizes) + 1 = {n.size + 1} entries, got "
                              f"{v.size}")
