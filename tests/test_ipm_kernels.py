@@ -846,3 +846,32 @@ def test_plan_is_reused_for_the_same_pattern_only(rng):
     a, b = ipm.solve_lmi(c, b2), ipm.solve_lmi(c, fresh)
     assert a.status == b.status and a.iterations == b.iterations
     np.testing.assert_array_equal(a.z, b.z)
+
+
+def test_unit_definite_is_the_definiteness_of_the_scaled_step(rng):
+    """``I + α Λ^{-1/2} D Λ^{-1/2} ≻ 0`` decided by diagonal dominance or the factorization:
+    the answer of eigvalsh on dominant, non-dominant definite and indefinite blocks, and
+    False on NaN."""
+    seen = {"dominant": 0, "factorized": 0, "indefinite": 0}
+    for _ in range(600):
+        n = int(rng.integers(1, 15))
+        lam = rng.uniform(0.01, 3.0, n)
+        D = _sym(rng, n) * 10.0 ** rng.uniform(-3, 1)
+        cur = float(rng.uniform(0.05, 1.0 / 0.99))
+        isq = 1.0 / np.sqrt(lam)
+        M = np.eye(n) + cur * D * np.outer(isq, isq)
+        lmin = np.linalg.eigvalsh(M)[0]
+        if abs(lmin) < 1e-9:
+            continue
+        off = np.abs(M).sum(axis=1) - np.abs(np.diag(M))
+        seen["dominant" if np.all(np.diag(M) > off) else
+             "factorized" if lmin > 0 else "indefinite"] += 1
+        # D as a block of a flat vector at an offset, isq likewise
+        Df = np.concatenate([rng.normal(size=5), D.ravel()])
+        isqf = np.concatenate([rng.normal(size=3), isq])
+        got = kern._unit_definite(isqf, 3, Df, 5, n, cur, np.empty(n * n))
+        assert got == (lmin > 0)
+    assert min(seen.values()) >= 20, seen
+    D = np.eye(3)
+    D[1, 0] = D[0, 1] = np.nan
+    assert not kern._unit_definite(np.ones(3), 0, D.ravel(), 0, 3, 0.5, np.empty(9))

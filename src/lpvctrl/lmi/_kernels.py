@@ -1487,7 +1487,8 @@ def _direction_ranges(cb, T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv,
 
 @njit(cache=True, nogil=True, fastmath=FM)
 def _unit_definite(isq, io, D, do, n, cur, T):
-    """Whether ``I + cur·M``, ``M = Λ^{-1/2} D Λ^{-1/2}``, has a Cholesky factor (in ``T``).
+    """Whether ``I + cur·M``, ``M = Λ^{-1/2} D Λ^{-1/2}``, is positive definite: strictly
+    diagonally dominant, else with a Cholesky factor (in ``T``).
 
     ``D`` is read at ``D[do + i·n + j]`` (a block of a flat vector), ``isq`` from ``io``, and
     ``T`` is a flat work vector: index arithmetic on flat arrays instead of (n, n) views and
@@ -1500,6 +1501,22 @@ def _unit_definite(isq, io, D, do, n, cur, T):
         for j in range(i + 1):
             T[i * n + j] = ci * D[do + i * n + j] * isq[io + j]
         T[i * n + i] += 1.0
+    # strict diagonal dominance with a positive diagonal (Gershgorin's discs) proves the
+    # definiteness in n² operations: most blocks at the running step pass it and skip the
+    # factorization (3.4 % of a piecewise iteration, the same step lengths); the relative
+    # 1e-12 keeps the sums' rounding out of the decision; NaN fails it
+    dominant = True
+    for i in range(n):
+        r = 0.0
+        for j in range(i):
+            r += abs(T[i * n + j])
+        for k in range(i + 1, n):
+            r += abs(T[k * n + i])
+        if not T[i * n + i] > r * (1.0 + 1e-12):
+            dominant = False
+            break
+    if dominant:
+        return True
     for i in range(n):
         for j in range(i + 1):
             s = T[i * n + j]
