@@ -151,6 +151,9 @@ def test_ipm_optimal_is_refused_when_the_margin_costs_the_objective():
 # the first one's certified point was 2.6× (once 8.5e-4) above the others' (the ladder kept
 # it); it now goes on through the rungs while no point is optimal and keeps the best
 @example(seed=367, log_c=1.0, log_b=0.0)
+# 9e-5 between the scaled and unscaled gains when the corrector's refinement was skipped
+# below 1 % of the dual tolerance (measured, not adopted: docs/lmi.md)
+@example(seed=2901, log_c=-2.0, log_b=-4.0)
 def test_certified_gain_is_sound_and_unit_free(seed, log_c, log_b):
     # random stable polytopes with w and z in any units: γ never below a vertex's H∞ norm,
     # and γ of (b·w → c·z) is b·c·γ — the SDP's margin must not depend on the units (before
