@@ -1380,9 +1380,11 @@ def _direction(T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp
 
     ``ΔZ̃ = Ṽ − Σ Δz_p G_p`` with ``Ṽ = T + R⁻¹rpR⁻ᵀ`` and ``ΔS̃ = T − ΔZ̃``; with ``refine``
     one step of iterative refinement on the dual equation ``Σ⟨G_p, ΔZ̃⟩ = rd`` (``H`` is
-    ill-conditioned near the solution, and its error would grow the dual residual). The
-    predictor goes without it: its direction only sets σ and the corrector's second-order
-    term, whose own direction is refined (docs/lmi.md).
+    ill-conditioned near the solution, and its error would grow the dual residual). Both
+    the predictor and the corrector refine: an unrefined predictor (its direction only sets
+    σ and the corrector's second-order term) saved 3.8 % of a piecewise iteration but moved an
+    ill-conditioned H∞ gain by 8e-5 (docs/lmi.md); ``refine=False`` is kept for that
+    measurement and its test.
     """
     V, Yp, Op, r, dz2, y = ws
     N = T.size
@@ -1944,10 +1946,10 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
             Tv[i] = -Lamf[i]
         if nch == 1:
             _direction(Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx,
-                       perm, dz, dSa, dZa, False)
+                       perm, dz, dSa, dZa, True)
         else:
             _direction_ranges(cb, Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv,
-                              cp_off, cp_idx, perm, dz, dSa, dZa, racc, Wb, False)
+                              cp_off, cp_idx, perm, dz, dSa, dZa, racc, Wb, True)
         ap, ad = _steps_of(cb, isq, loff, dSa, dZa, offs, sizes, 1.0, Wb, Vb, apc, adc)
         gap_aff = 0.0
         for i in range(N):
