@@ -1397,6 +1397,7 @@ def test_auto_scaling_and_original_certificate(hinf_design, sys, K, P, gamma):
 # the float products of the reference gave inf − inf = NaN
 @example(A=np.reshape([-0.5, -1.0, 0.0, 0.0, 0.0, 0.5, 0.0, 0.0], (4, 2)), b=np.ones(4),
          c=np.full((1, 2), -1e308), lb=None, ub=None)
+@example(A=np.ones((0, 2)), b=np.ones((0, 0)), c=[1.0, 2.0], lb=None, ub=[0.5, 0.5])
 def test_linear_programs(A, b, c, lb, ub):
     from lpvctrl.sets import LinearProgram, linprog_max
 
@@ -1416,7 +1417,9 @@ def test_linear_programs(A, b, c, lb, ub):
             nrm = np.linalg.norm(Am, axis=1)
             nrm[nrm == 0] = 1.0
             An, bn = Am / nrm[:, None], bm.ravel() / nrm
-            scale = 1e-7 * (1 + np.abs(An).max() * np.abs(r.x).max() + np.abs(bn).max())
+            # (no rows at all: a box-only LP, found by a local run)
+            scale = 1e-7 * (1 + np.abs(An).max(initial=0.0) * np.abs(r.x).max()
+                            + np.abs(bn).max(initial=0.0))
             assert np.all(An @ r.x <= bn + scale)
             # the reference c·x in extended precision (80-bit: no overflow at 1e308·x), the
             # value ±inf exactly when that exceeds the float range (a cost of −1e308 at
@@ -1765,11 +1768,14 @@ def test_design_ka_is_the_minimum_gamma_design(hinf_design):
 @given(nested=mostly(st.just(True), hostile_flag()),
        storage=hostile_option(["remark41", "lemma44"]),
        eps=mostly(st.just(1e-10), hostile_scalar()), lam=mostly(st.just(2.0), hostile_scalar()))
+# an array as the storage option (found by a local run: the oracle's own `in` test raised)
+@example(nested=True, storage=np.zeros((2, 2)), eps=1e-10, lam=2.0)
 def test_interpolation_design_options(ip_design, nested, storage, eps, lam):
     """The options are refused before any computation; the (one, module-scoped) valid design
     is verified: its Ŝ is invariant for Σ and contains the origin."""
     CASES["interpolation.interpolation_design"] += 1
-    hostile = not (isinstance(nested, bool) and storage in ("remark41", "lemma44") and
+    valid_storage = isinstance(storage, str) and storage in ("remark41", "lemma44")
+    hostile = not (isinstance(nested, bool) and valid_storage and
                    _pos(eps) and _pos(lam) and float(lam) >= 1)
     assume(hostile)
     d = outcome(lambda: interpolation_design(SYS, [K_A, K_OK], UNSTABLE_X, UNSTABLE_U,
