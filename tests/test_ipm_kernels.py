@@ -351,18 +351,10 @@ def test_direction_solves_the_newton_system(seed):
           np.empty(P))
     dz, dS, dZ = np.empty(P), np.empty(N), np.empty(N)
     kern._direction(T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx,
-                    perm, dz, dS, dZ, True)
+                    perm, dz, dS, dZ)
     np.testing.assert_allclose(dz, dz_ref, rtol=0, atol=1e-9 * (1.0 + np.abs(dz_ref).max()))
     np.testing.assert_allclose(dZ, dZ_ref, rtol=0, atol=1e-9 * (1.0 + np.abs(dZ_ref).max()))
     np.testing.assert_array_equal(dS, T - dZ)
-    # the predictor's direction, unrefined: the same system to the factor's accuracy
-    # (cond(H) ≤ 1e8 here), ΔS̃ = T − ΔZ̃ exactly
-    dz1, dS1, dZ1 = np.empty(P), np.empty(N), np.empty(N)
-    kern._direction(T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx,
-                    perm, dz1, dS1, dZ1, False)
-    np.testing.assert_allclose(dz1, dz_ref, rtol=0, atol=1e-6 * (1.0 + np.abs(dz_ref).max()))
-    np.testing.assert_allclose(dZ1, dZ_ref, rtol=0, atol=1e-6 * (1.0 + np.abs(dZ_ref).max()))
-    np.testing.assert_array_equal(dS1, T - dZ1)
     # the same direction with its per-block operators on ranges of blocks (in parallel when
     # numba has threads): the same Newton system, the ranges' sums added in range order
     J = sizes.size
@@ -372,20 +364,12 @@ def test_direction_solves_the_newton_system(seed):
         racc = np.empty((cb.size - 1, kern._padded(P)))
         dz2, dS2, dZ2 = np.empty(P), np.empty(N), np.empty(N)
         kern._direction_ranges(cb, T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv,
-                               cp_off, cp_idx, perm, dz2, dS2, dZ2, racc, W, True)
+                               cp_off, cp_idx, perm, dz2, dS2, dZ2, racc, W)
         np.testing.assert_allclose(dz2, dz_ref, rtol=0,
                                    atol=1e-9 * (1.0 + np.abs(dz_ref).max()))
         np.testing.assert_allclose(dZ2, dZ_ref, rtol=0,
                                    atol=1e-9 * (1.0 + np.abs(dZ_ref).max()))
         np.testing.assert_array_equal(dS2, T - dZ2)
-        # unrefined on ranges: ΔZ̃ = Ṽ − Σ Δz_p G_p block by block, as on one range
-        kern._direction_ranges(cb, T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv,
-                               cp_off, cp_idx, perm, dz2, dS2, dZ2, racc, W, False)
-        np.testing.assert_allclose(dz2, dz1, rtol=0, atol=1e-12 * (1.0 + np.abs(dz1).max()))
-        np.testing.assert_array_equal(dS2, T - dZ2)
-        Op = np.empty(N)
-        kern._operator(dz2, sizes, offs, voff, vidx, Gb, gofs, Op, ws[1])
-        np.testing.assert_array_equal(dZ2, (T + rps) - Op)
 
 
 def _assert_adjoint_and_operator(rng, n, m, sizes, offs, voff, vidx, Gb, gofs, G, work):

@@ -1375,16 +1375,14 @@ def _operator_range(k0, k1, dz, sizes, offs, voff, vidx, Gb, gofs, out, Ap):
 
 @njit(cache=True, nogil=True, fastmath=FM)
 def _direction(T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx, perm,
-               dz, dS, dZ, refine):
+               dz, dS, dZ):
     """``(Δz, ΔS̃, ΔZ̃)`` of the scaled Newton system for the right-hand side ``T``, in place.
 
-    ``ΔZ̃ = Ṽ − Σ Δz_p G_p`` with ``Ṽ = T + R⁻¹rpR⁻ᵀ`` and ``ΔS̃ = T − ΔZ̃``; with ``refine``
-    one step of iterative refinement on the dual equation ``Σ⟨G_p, ΔZ̃⟩ = rd`` (``H`` is
-    ill-conditioned near the solution, and its error would grow the dual residual). Both
-    the predictor and the corrector refine: an unrefined predictor (its direction only sets
-    σ and the corrector's second-order term) saved 3.8 % of a piecewise iteration but moved an
-    ill-conditioned H∞ gain by 8e-5 (docs/lmi.md); ``refine=False`` is kept for that
-    measurement and its test.
+    ``ΔZ̃ = Ṽ − Σ Δz_p G_p`` with ``Ṽ = T + R⁻¹rpR⁻ᵀ`` and ``ΔS̃ = T − ΔZ̃``; one step of iterative
+    refinement on the dual equation ``Σ⟨G_p, ΔZ̃⟩ = rd`` (``H`` is ill-conditioned near the
+    solution, and its error would grow the dual residual). The predictor's direction is
+    refined too: unrefined (it only sets σ and the corrector's second-order term) it saved
+    3.8 % of a piecewise iteration but moved an ill-conditioned H∞ gain by 8e-5 (docs/lmi.md).
     """
     V, Yp, Op, r, dz2, y = ws
     N = T.size
@@ -1398,10 +1396,6 @@ def _direction(T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp
     _operator(dz, sizes, offs, voff, vidx, Gb, gofs, Op, Yp)
     for i in range(N):
         dZ[i] = V[i] - Op[i]
-    if not refine:
-        for i in range(N):
-            dS[i] = T[i] - dZ[i]
-        return
     _adjoint(dZ, sizes, offs, voff, vidx, Gb, gofs, r, Yp)
     for p in range(P):
         r[p] = -(rd[p] - r[p])
@@ -1464,7 +1458,7 @@ def _par_dir_refine(cb, dz2, T, Op, dZ, dS, sizes, offs, voff, vidx, Gb, gofs, W
 
 @njit(cache=True, nogil=True, fastmath=FM)
 def _direction_ranges(cb, T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off,
-                      cp_idx, perm, dz, dS, dZ, racc, W, refine):
+                      cp_idx, perm, dz, dS, dZ, racc, W):
     """:func:`_direction` with its per-block operators on the ranges ``cb`` in parallel; the
     ranges' sums ``Σ⟨G_p, ·⟩`` are added in range order (``racc`` (ranges, ≥ P) work)."""
     V, Yp, Op, r, dz2, y = ws
@@ -1474,10 +1468,6 @@ def _direction_ranges(cb, T, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv,
     for p in range(P):
         r[p] = _range_sum(acc, p) - rd[p]
     sparse_solve(Lv, cp_off, cp_idx, perm, r, y, dz)
-    if not refine:   # ΔZ̃ = Ṽ − Σ Δz_p G_p and ΔS̃ = T − ΔZ̃, as the refinement's last stage
-        dZ[:] = V
-        _par_dir_refine(cb, dz, T, Op, dZ, dS, sizes, offs, voff, vidx, Gb, gofs, W)
-        return
     _par_dir_dual(cb, dz, V, Op, dZ, sizes, offs, voff, vidx, Gb, gofs, acc, W)
     for p in range(P):
         r[p] = -(rd[p] - _range_sum(acc, p))
@@ -1946,10 +1936,10 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
             Tv[i] = -Lamf[i]
         if nch == 1:
             _direction(Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx,
-                       perm, dz, dSa, dZa, True)
+                       perm, dz, dSa, dZa)
         else:
             _direction_ranges(cb, Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv,
-                              cp_off, cp_idx, perm, dz, dSa, dZa, racc, Wb, True)
+                              cp_off, cp_idx, perm, dz, dSa, dZa, racc, Wb)
         ap, ad = _steps_of(cb, isq, loff, dSa, dZa, offs, sizes, 1.0, Wb, Vb, apc, adc)
         gap_aff = 0.0
         for i in range(N):
@@ -1960,11 +1950,11 @@ def ipm_iterate(c, F0, Fp, sizes, offs, z, S, Z, tol_gap_abs, tol_gap_rel, tol_f
         if nch == 1:
             _corrector_range(0, J, dSa, dZa, lam, Tv, sigma, mu, offs, sizes, loff, Wb[0])
             _direction(Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv, cp_off, cp_idx,
-                       perm, dz, dS, dZ, True)
+                       perm, dz, dS, dZ)
         else:
             _par_corrector(cb, dSa, dZa, lam, Tv, sigma, mu, offs, sizes, loff, Wb)
             _direction_ranges(cb, Tv, rps, rd, ws, sizes, offs, voff, vidx, Gb, gofs, Lv,
-                              cp_off, cp_idx, perm, dz, dS, dZ, racc, Wb, True)
+                              cp_off, cp_idx, perm, dz, dS, dZ, racc, Wb)
         # a unit test step of 1/0.99: when it is inside the cone both steps are 1 below
         ap, ad = _steps_of(cb, isq, loff, dS, dZ, offs, sizes, 1.0 / 0.99, Wb, Vb, apc, adc)
         frac = 0.9 + 0.09 * min(ap, ad, 1.0)
