@@ -435,11 +435,11 @@ def congruence_into(A, Y, X, B):
 @njit(cache=True, nogil=True, fastmath=FM, inline="always")
 def _nt_into(S, Z, R, Ri, RiT, lam, Ls, Lsi, C, B, Vt, w, e, need_R):
     """NT scaling of one block into caller buffers (see :func:`nt_block`); False on failure.
-    ``R`` itself only with ``need_R`` (the iteration's exact updates never read it: 1.3 % of
-    an iteration on the vehicle), ``R⁻¹`` and ``R⁻ᵀ`` always.
 
-    Inlined (numba ``inline="always"``) into :func:`_nt_range`: a call per block with its
-    thirteen array views cost 1.4 % of an iteration on the vehicle's 58 blocks.
+    ``R`` itself only with ``need_R`` (the iteration's exact updates never read it: 1.3 % of
+    an iteration on the vehicle), ``R⁻¹`` and ``R⁻ᵀ`` always. Inlined (numba
+    ``inline="always"``) into :func:`_nt_range`: a call per block with its thirteen array
+    views cost 1.4 % of an iteration on the vehicle's 58 blocks.
 
     The triangular factor is exploited and every inner loop runs along contiguous rows:
     ``B = LsᵀZ`` (rows of ``Z``), the lower triangle of ``C = B Ls`` (the only part
