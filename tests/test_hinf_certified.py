@@ -156,6 +156,9 @@ def test_ipm_optimal_is_refused_when_the_margin_costs_the_objective():
 @example(seed=2901, log_c=-2.0, log_b=-4.0)
 # 8.2e-5 with the predictor's direction unrefined (3.5e-9 refined; docs/lmi.md)
 @example(seed=2901, log_c=1.0, log_b=-4.0)
+# 5.7e-3: the first rung's point, `optimal` for the margined problem at a margin cost of
+# 2.8e-2, stopped the IPM phase; the γ-linear rung on the scaled data is within 3e-9
+@example(seed=2901, log_c=1.9140625, log_b=-4.0)
 def test_certified_gain_is_sound_and_unit_free(seed, log_c, log_b):
     # random stable polytopes with w and z in any units: γ never below a vertex's H∞ norm,
     # and γ of (b·w → c·z) is b·c·γ — the SDP's margin must not depend on the units (before

@@ -584,8 +584,11 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
                 # a converged (USABLE) certified point stops the IPM phase, the conic solver
                 # may still improve it; after numerical / diverged / stalled / max_iter the
                 # other rungs are tried even when the point is certified (at the edge of a
-                # common storage the first rung's γ was 2.6× the others'; docs/lmi.md)
-                if best["report"].status in USABLE:
+                # common storage the first rung's γ was 2.6× the others'; docs/lmi.md), and
+                # so they are when the margin cost the point's objective more than
+                # IPM_MARGIN_COST (w·1e-4, z·82: 2.8e-2, γ 5.7e-3 above the γ-linear rung's)
+                if (best["report"].status in USABLE
+                        and best.get("margin_cost", 0.0) <= IPM_MARGIN_COST):
                     break
         if best is not None and best["report"].status == "optimal":
             break
@@ -704,6 +707,7 @@ def _hinf_attempts(sys, sys_r, t, K_r, gamma, objective, Xh, Uh, scaling, solver
                 attempts.append((name, f"{res.status} in {res.iterations} iterations, "
                                        f"worst margin {cand['cert'].worst:.3e}, "
                                        f"margin cost {cost:.1e} of the objective"))
+                cand["margin_cost"] = cost
                 if cand["cert"].ok:
                     found.append(cand)
             except (np.linalg.LinAlgError, ValueError) as exc:
