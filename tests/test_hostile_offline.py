@@ -1275,6 +1275,12 @@ def hostile_blocks():
        M1=st.one_of(st.just("diag"), hostile_matrix(2, 2)),
        n=st.one_of(st.integers(1, 50), hostile_scalar()),
        strict=st.sampled_from([(), ("a",), "a", 5, [1]]))
+# E_00 = −2e6 passed as round-off of 0 against the global scale 2e18 (now refused: per row)
+@example(blocks=[[np.eye(2)]], M=np.diag([2.0, 1.0]),
+         M1=np.diag([-1999999.0, 2.000001e18]), n=None, strict=())
+# an oracle fault: 0.5·(a + aᵀ) overflowed at 9e307 (proven_pd's "definite" was right)
+@example(blocks=[[np.eye(2)]], M=np.diag([8.98846567431158e+307, 1.0]), M1="diag", n=None,
+         strict=())
 def test_lmi_building_blocks(blocks, M, M1, n, strict):
     """sym_block(_np), lmi_margin, proven_pd, certify, cert_margin, affine_minimum."""
     import cvxpy as cp
@@ -1301,7 +1307,8 @@ def test_lmi_building_blocks(blocks, M, M1, n, strict):
     pd = outcome(lambda: proven_pd(M), ("M",))
     a = _mat(M, (2, 2))
     if pd:                                                    # a proof: λmin > 0 really
-        assert a is not None and np.linalg.eigvalsh(0.5 * (a + a.T))[0] > 0
+        # halves first: a + aᵀ overflows for entries near the float maximum (9e307)
+        assert a is not None and np.linalg.eigvalsh(0.5 * a + 0.5 * a.T)[0] > 0
         assert lm is not None and lm > 0
     if lm is not None:
         assert not np.isnan(lm)
@@ -1316,7 +1323,7 @@ def test_lmi_building_blocks(blocks, M, M1, n, strict):
            _mat(M, (2, 2)) is not None else M1)
     t = outcome(lambda: affine_minimum(M, M1v), ("M0", "M1"))
     if t is not None and np.isfinite(t):                      # the bound it reports holds
-        A0 = 0.5 * (a + a.T)
+        A0 = 0.5 * a + 0.5 * a.T
         E = 0.5 * (np.asarray(M1v, float) + np.asarray(M1v, float).T) - A0
         top = (t + 1e-6 * max(1.0, abs(t)))
         assert np.linalg.eigvalsh(A0 + top * E)[0] >= -1e-9 * max(1.0, np.abs(A0).max())

@@ -578,7 +578,9 @@ def affine_minimum(M0: np.ndarray, M1: np.ndarray) -> float | None:
         (a ``ValueError``) ``M0``, ``M1`` not finite square matrices of one shape.
     ArgumentError
         (a ``ValueError``) ``E`` not diagonal with non-negative entries (the LMI is not of
-        this form).
+        this form). Round-off is allowed entry by entry: ``|E_ij| ≤ 1e-12·max(r_i, r_j)``
+        off the diagonal and ``E_ii ≥ −1e-12·r_i``, ``r_i`` the largest magnitude (at least 1)
+        in row ``i`` of ``M0`` and ``M1``; diagonal entries within it count as zero.
     """
     M0, M1 = _square(M0, "M0"), _square(M1, "M1")
     if M0.shape != M1.shape or M0.shape[0] == 0:
@@ -592,13 +594,16 @@ def affine_minimum(M0: np.ndarray, M1: np.ndarray) -> float | None:
     if not np.all(np.isfinite(E)):
         raise DimensionError("M1 − M0 overflows the float range")
     e = np.diag(E).copy()
-    scale = max(1.0, float(np.abs(M1).max()), float(np.abs(M0).max()))
-    tol = 1e-12 * scale
+    # round-off of E_ij is that of rows i and j, not of the largest entry anywhere: with one
+    # global scale, diag(2, 1) → diag(−2e6, 2e18) passed as "E ⪰ 0" (E_00 = −2e6 within
+    # 1e-12·2e18) and t* + 1e-6 broke the LMI it was reported for
+    row = np.maximum(1.0, np.maximum(np.abs(M0).max(axis=1), np.abs(M1).max(axis=1)))
+    tol = 1e-12 * np.maximum(row[:, None], row[None, :])
     off = E - np.diag(e)
-    if np.abs(off).max(initial=0.0) > tol or np.any(e < -tol):
+    if np.any(np.abs(off) > tol) or np.any(e < -np.diag(tol)):
         raise ArgumentError("M1 − M0 is not diagonal with entries ≥ 0: the LMI is not "
                             "affine in t with a diagonal E ⪰ 0")
-    idx = e > tol
+    idx = e > np.diag(tol)
     if not idx.any():
         return -np.inf if proven_pd(M0) else None
     rest = ~idx
