@@ -1199,6 +1199,8 @@ def test_error_certificate(params, v_min, K, normalize, scale):
                                                                        hostile_scalar()),
        vm=st.one_of(st.floats(1, 30), hostile_scalar(), st.just([]), st.just([1.0, np.nan])),
        lw=st.one_of(st.floats(1, 30), hostile_scalar()))
+# α/γ = 1e-320/4048 underflowed to a "bound" γ∆ < 0 (now refused, naming lambda_star)
+@example(k=1.0, ls=1e-320, vm=4048.0, lw=1.0)
 def test_robustness_bound(k, ls, vm, lw):
     CASES["robustness_bound"] += 1
     r = outcome(lambda: robustness_bound(k, ls, vm, lw),

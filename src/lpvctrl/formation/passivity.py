@@ -83,6 +83,13 @@ def robustness_bound(k: float, lambda_star: float, v_max, lambda_max_W) -> Robus
     k : damping gain of (2.23); lambda_star : (2.28), the smallest over the vehicles
     v_max : float or array, speeds bounding ``‖Jx2ⁱ‖`` (e.g. the certified range's top)
     lambda_max_W : float or array, ``λmax(Wⁱ)``
+
+    Raises
+    ------
+    ArgumentError
+        ``k`` or ``lambda_star`` not in ``(0, ∞)``, or ``α/γ`` below the smallest float.
+    DimensionError
+        ``v_max`` or ``lambda_max_W`` empty or not finite.
     """
     k, lambda_star = real_number(k, "k"), real_number(lambda_star, "lambda_star")
     if not (0 < k < np.inf and 0 < lambda_star < np.inf):
@@ -96,6 +103,13 @@ def robustness_bound(k: float, lambda_star: float, v_max, lambda_max_W) -> Robus
     vm, lw = vals["v_max"], vals["lambda_max_W"]
     alpha = min(float(k), float(lambda_star))
     gamma = max(1.0, vm, lw)
+    if not alpha / gamma > 0:
+        # a bound γ∆ < 0 claims nothing: α/γ below the smallest float (e.g. λ* = 1e-320,
+        # v_max = 4048) is refused rather than returned as 0
+        small = "k" if k <= lambda_star else "lambda_star"
+        big = "v_max" if vm >= lw else "lambda_max_W"
+        raise ArgumentError(f"α/γ = {alpha:.3g}/{gamma:.3g} underflows to 0: {small} too "
+                            f"small or {big} too large for a positive bound γ∆ < α/γ")
     return RobustnessBound(alpha=alpha, gamma=gamma, gamma_delta_max=alpha / gamma, k=float(k),
                            lambda_star=float(lambda_star), v_max=vm, lambda_max_W=lw)
 
