@@ -27,7 +27,7 @@ GAMMA_RTOL = 1e-4
 #: on a stalled dual residual); docs/benchmarks.md.
 GAMMA_RTOL_ANY = 1e-3
 #: The vehicle case (test_vehicle_ipm_matches_clarabel).
-VEHICLE_GAMMA_RTOL = 2e-3
+VEHICLE_GAMMA_RTOL = 1e-3
 
 
 def corner(rho):
@@ -193,8 +193,9 @@ def test_vehicle_ipm_matches_clarabel():
         _, _, rel = _agree(ipm, ref, x, int(rng.integers(5)))
         worst = max(worst, rel)
     # the covering reading of (3.61) (σ = 0.754, near the feasibility boundary 0.797) leaves a
-    # thin feasible set: the IPM's certified γ was measured up to 9.7e-4 above Clarabel's
-    # there (x = (0.072, 0.016, −0.135), ℓ = 1; it ends "optimal_inaccurate")
+    # thin feasible set: with the former margin 1e-6 the IPM's certified γ was up to 9.7e-4
+    # above Clarabel's (x = (0.072, 0.016, −0.135), ℓ = 1); with 1e-9 the two are within
+    # 3.8e-4 on these states (Clarabel above), docs/piecewise_mpc.md "Margins"
     assert worst <= VEHICLE_GAMMA_RTOL, worst
     assert ipm.n_ipm >= 18
 

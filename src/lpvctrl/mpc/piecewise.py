@@ -134,9 +134,16 @@ from . import constraints as cons
 from .cold_starts import COLD_START_JUMP, ColdStartTable, start_distance, template_states
 from .piecewise_dense import PiecewiseDense
 
-#: Margin imposed inside the normalized SDP (``M ⪰ margin·I``); the normalized problem is
-#: O(1)-scaled, so this absolute margin absorbs the solver's inaccuracy before the certificate.
-PW_MARGIN = 1e-6
+#: Margin imposed inside the normalized SDP (``M ⪰ margin·I``, ``≥ margin`` on the diagonal
+#: bound); it keeps the solver's point strictly inside the cone, so that its residuals do not
+#: fail the certificate. It is absolute, and what it costs γ̂ is ``margin·Σ_j tr Z_j`` (the
+#: dual's sensitivity): on the vehicle case's 200 benchmark states ``Σ tr Z`` reached 5e5
+#: (a near-singular (3.31c) of another transition), so 1e-6 cost γ̂ a median 0.9 % and up to
+#: all of it (γ 2.8× the margin-free minimum), 1e-9 at most 5e-4 (docs/piecewise_mpc.md).
+PW_MARGIN = 1e-9
+#: The margin of the last attempts, when no point solved at ``margin`` passes the
+#: certificate (both backends; the former default).
+PW_MARGIN_ROBUST = 1e-6
 #: The normalized bounds are evaluated at ``s_b = max(‖x‖, BOUND_SCALE_FLOOR·min(u_max))``:
 #: ``(u_max/s_b)² ≤ 1e4`` keeps the (3.42)/(3.43) data O(1) for every state (module docstring).
 BOUND_SCALE_FLOOR = 1e-2
@@ -155,9 +162,12 @@ _RETRY_OPTS = (
 
 #: Tolerances of the dense IPM fast path (equilibrated problem; the certificate decides
 #: feasibility, these how close γ is to its minimum): relative gap 1e-4, primal residual
-#: 1e-8, dual residual 1e-6, ``optimal_inaccurate`` within 10× (the rule of
+#: 1e-10 — below the margin :data:`PW_MARGIN` = 1e-9, which a residual of 1e-8 consumed
+#: (on a 2-state test system 20 of 160 warm solves ended `optimal` 2e-9 … 1.5e-8 outside
+#: the certificate's cone, none at 1e-10; on the vehicle 12.05 instead of 11.86 iterations)
+#: — dual residual 1e-6, ``optimal_inaccurate`` within 10× (the rule of
 #: :data:`lpvctrl.mpc.kothare.IPM_OPTS`, docs/lmi.md).
-IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-4, tol_feas=1e-8, tol_dres=1e-6, loose=10.0,
+IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-4, tol_feas=1e-10, tol_dres=1e-6, loose=10.0,
                 exact_updates=True,
                 max_iter=60)
 #: ``warm_start=True``: start from the previous IPM point's z and (``IPM_WARM_DUAL``) its dual
@@ -325,6 +335,8 @@ class PiecewiseSolution:
     solve_time, wall_time : float
         The solver's own time and the wall time of the verified solve, s.
     certificate : Certificate
+    margin : float
+        The margin ``M ⪰ margin·I`` of the SDP this point solved (:attr:`PiecewiseMPC.margins`).
     """
 
     F: dict
@@ -339,6 +351,7 @@ class PiecewiseSolution:
     wall_time: float
     certificate: Certificate
     gamma_solver: float = np.nan
+    margin: float = np.nan
 
     @property
     def P(self) -> tuple:
@@ -423,8 +436,11 @@ class PiecewiseMPC:
         (:data:`IPM_WARM_DUAL`; on the vehicle loops 18 instead of 28 iterations, median;
         the primal alone did not help, docs/lmi.md).
     margin : float
-        Margin ``M ⪰ margin·I`` imposed inside the normalized SDP, ``> 0`` (absorbs the
-        solver's inaccuracy before the certificate).
+        Margin ``M ⪰ margin·I`` imposed inside the normalized SDP, ``> 0`` (default
+        :data:`PW_MARGIN` = 1e-9; it keeps the solver's point strictly feasible for the
+        certificate and costs γ̂ ``margin·Σ tr Z``). When no point solved with it passes the
+        certificate, both backends try again with :data:`PW_MARGIN_ROBUST` = 1e-6 if that is
+        larger (:attr:`margins`).
 
     Raises
     ------
@@ -497,6 +513,11 @@ class PiecewiseMPC:
             raise ArgumentError(f"x_tol must be positive, got {x_tol}")
         self.x_tol = float(x_tol)
         self.margin = float(margin)
+        #: The margins tried in turn: ``margin``, then the robust one if larger.
+        self.margins = ((self.margin, PW_MARGIN_ROBUST) if PW_MARGIN_ROBUST > self.margin
+                        else (self.margin,))
+        #: The margin of the last solution returned by :meth:`solve`.
+        self.margin_used = self.margin
         self.S = tuple(pw_sys.transitions)
         if not self.S:
             raise DimensionError("the transition set S is empty")
@@ -565,7 +586,9 @@ class PiecewiseMPC:
         unc = s.uncertainty
         self._has_unc = unc is not None
         self._blocks = tuple(unc.blocks) if unc is not None else ()
-        m = self.margin
+        # the margin is a parameter: the ladder raises it without a new canonicalization
+        self.m_par = cp.Parameter(nonneg=True, name="margin", value=self.margin)
+        m = self.m_par
 
         self.Qv = [cp.Variable((nx, nx), symmetric=True, name=f"Q{i}") for i in range(K)]
         self.Gv = [cp.Variable((nx, nx), name=f"G{j}") for j in range(K)]
@@ -951,15 +974,18 @@ class PiecewiseMPC:
         self.u2_par.value = u2
         self.is2_par.value = 1.0 / sb ** 2
         rep = None
-        for k, opts in enumerate(self._attempt_opts):
+        ladder = [(m, opts) for m in self.margins for opts in self._attempt_opts]
+        for k, (m, opts) in enumerate(ladder):
+            self.m_par.value = m
             try:
                 rep = solve_verified(self.problem,
                                      lambda: self.certify_current(x_hat, int(ell), s, sb=sb),
                                      solvers=self.solvers, what="piecewise MPC (3.31)",
                                      solver_opts=opts)
+                self.margin_used = m
                 break
             except (InfeasibleError, SolverError):
-                if k == len(self._attempt_opts) - 1:
+                if k == len(ladder) - 1:
                     raise
         return self._solution(self._cvxpy_values(), x, ell, s, rep.status, rep.solver,
                               rep.solve_time + self._ipm_time,
@@ -980,7 +1006,8 @@ class PiecewiseMPC:
             F=F, Q=tuple(s2 * np.array(q) for q in vals["Q"]), G=G,
             gamma=s2 * float(self._cert_gamma), ell=int(ell), x=x.copy(), status=status,
             solver=solver, solve_time=solve_time, wall_time=wall_time,
-            certificate=certificate, gamma_solver=s2 * float(vals["g"]))
+            certificate=certificate, gamma_solver=s2 * float(vals["g"]),
+            margin=self.margin_used)
 
     @staticmethod
     def _ipm_solve(c, blocks, z0, Z0=None):
@@ -1032,16 +1059,16 @@ class PiecewiseMPC:
         t0 = time.perf_counter()
         self._ipm_time = 0.0
         dense = self._dense
-        blocks = dense.blocks(x_hat, ell, u2, 1.0 / sb ** 2)
         # a warm start that yields no certified point is repeated from the cold start (a
         # previous point far from the new optimum, e.g. after a jump of the state, can stall
-        # the IPM)
+        # the IPM); then both with the robust margin (self.margins)
         starts = [None]
         warm = self._warm_start(x_hat, ell, s)
         if warm is not None:
             starts.insert(0, warm)
         solve_time = 0.0
-        for start in starts:
+        for m, start in ((m, st) for m in self.margins for st in starts):
+            blocks = dense.blocks(x_hat, ell, u2, 1.0 / sb ** 2, m)
             res = (self._ipm_solve(dense.c, blocks, None) if start is None
                    else self._ipm_solve(dense.c, blocks, *start))
             solve_time += res.solve_time
@@ -1061,10 +1088,12 @@ class PiecewiseMPC:
                     why = "no exact bound"
             if why is None:
                 break
+            why = why if m == self.margin else f"margin {m:g}, {why}"
             self.ipm_log.append(why if start is None else f"warm start, {why}")
         self._ipm_time = time.perf_counter() - t0
         if why is not None:
             return None
+        self.margin_used = m
         self._last_z = np.array(res.z_warm)
         self._last_Z = None if res.Z_warm is None else np.array(res.Z_warm)
         self._last_s = s

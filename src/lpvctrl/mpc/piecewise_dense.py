@@ -17,7 +17,8 @@ What changes between solves, and how:
 
 The margins are those of the cvxpy problem: ``M ⪰ margin·I`` on every matrix constraint (LMIs
 and ``Q_i, Λ_ij, T̃_ij ≻ 0``) and ``≥ margin`` on the diagonal bound ``X_hh ≤ u²max,h``
-(1 × 1 blocks; without it an active bound failed the strict certificate).
+(1 × 1 blocks; without it an active bound failed the strict certificate), the margin chosen
+per solve (the controller's ``margins`` ladder).
 """
 
 from __future__ import annotations
@@ -94,14 +95,14 @@ class PiecewiseDense:
                                                 strict=True)]))
         self._dF0_is2 = self._flat([M - B for M, B in
                                     zip(self._evaluate(z, u2_zero, 1.0)[1], F0, strict=True)])
-        # margins: M ⪰ margin·I on matrix constraints, ≥ margin on the diagonal bound
+        # margins: M ⪰ margin·I on matrix constraints, ≥ margin on the diagonal bound (the
+        # 1 × 1 blocks): F0 − margin·I of every block, per solve (the margin ladder)
         self._kinds = self._kinds_list
-        shift = np.full(len(self._kinds), mpc.margin)
         self.initial = names.index("3.31b")
         self._packed = pack_blocks(F0, Fp)
         sizes = self._packed.sizes
-        eye = np.concatenate([np.eye(int(n)).reshape(-1) for n in sizes])
-        self._F0_base = self._packed.F0 - np.repeat(shift, sizes ** 2) * eye
+        self._eye = np.concatenate([np.eye(int(n)).reshape(-1) for n in sizes])
+        self._F0_base = self._packed.F0
         o = int(self._packed.offsets[self.initial])
         n0 = int(sizes[self.initial])
         self._init_slice = slice(o, o + n0 * n0)
@@ -160,9 +161,12 @@ class PiecewiseDense:
         return np.concatenate([np.asarray(M, dtype=float).reshape(-1) for M in mats])
 
     # -- per solve -----------------------------------------------------------------------
-    def blocks(self, x_hat: np.ndarray, ell: int, u2, inv_s2: float) -> LMIBlocks:
-        """The LMI data at the normalized state ``x̂``, cell ``ℓ`` and bounds ``u2``, ``1/s²``."""
-        F0 = self._F0_base + inv_s2 * self._dF0_is2
+    def blocks(self, x_hat: np.ndarray, ell: int, u2, inv_s2: float,
+               margin: float | None = None) -> LMIBlocks:
+        """The LMI data at the normalized state ``x̂``, cell ``ℓ`` and bounds ``u2``, ``1/s²``,
+        every block shifted by ``margin`` (default the controller's)."""
+        m = self.mpc.margin if margin is None else margin
+        F0 = self._F0_base - m * self._eye + inv_s2 * self._dF0_is2
         for h, d in enumerate(self._dF0_u2):
             F0 = F0 + float(np.atleast_1d(u2)[h]) * d
         init = F0[self._init_slice].reshape(self._n0, self._n0)   # a view
