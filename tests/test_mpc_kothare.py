@@ -417,6 +417,19 @@ def test_ipm_warm_starts_are_certified_and_agree(npp_dense, monkeypatch, mode):
     assert (fast._last_ipm is not None) and fast._last_ipm[1].shape == (fast._dense._eye.size,)
 
 
+def test_cvxpy_ladder_goes_on_after_an_inaccurate_certified_point(npp_dense):
+    """At the NPP's x(0) Clarabel's first answer (static regularization) is
+    ``optimal_inaccurate`` at a point certified 18.7 % above the optimum; the ladder goes on
+    and keeps the tightest certified point (the next variant: within 1.5e-4 of the IPM)."""
+    mpc, npp, _ = npp_dense
+    ref = RobustMPC(mpc.sys, npp.Q1, npp.R, backend="cvxpy", **npp.MPC_KW)
+    a, b = mpc.solve(npp.X0), ref.solve(npp.X0)
+    assert a.solver == "IPM" and a.certificate.ok and b.certificate.ok
+    assert abs(b.gamma - a.gamma) <= 1e-3 * a.gamma, (a.gamma, b.gamma)
+    certified = [m for _, m in b.report.attempts if "worst margin" in m]
+    assert len(certified) >= 2, b.report.attempts   # it did not stop at the first one
+
+
 def test_balanced_warm_start_shifts_on_the_npp_loop(npp_dense, monkeypatch):
     """The every-sample (3.10) loop of the NPP on its first vertex (the multirate benchmark's
     baseline), 120 samples: from the previous solution with the balanced shifts

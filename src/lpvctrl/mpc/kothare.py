@@ -816,13 +816,13 @@ class RobustMPC:
             if reached:
                 cvx.set(xs, robust * self.margin_fast / self.margin)
                 try:
-                    rep = self._solve_path(check)
+                    rep = self._solve_path(check, accepted)
                 except (InfeasibleError, SolverError) as exc:
                     fast_attempts.append(("conic, small margin", str(exc.status)))
             if rep is None:
                 cvx.set(xs, robust)
                 try:
-                    rep = self._solve_path(check)
+                    rep = self._solve_path(check, accepted)
                 except InfeasibleError as exc:
                     raise self._infeasible(x, Fp, exc, fast_attempts, fast_time) from exc
             rep.attempts = fast_attempts + rep.attempts
@@ -1053,12 +1053,17 @@ class RobustMPC:
         self.cold_starts = table
         return table
 
-    def _solve_path(self, check) -> SolveReport:
+    def _solve_path(self, check, accepted: dict) -> SolveReport:
         """The cvxpy attempts: every solver of the path with its options, then its variants.
 
-        One call of :func:`lpvctrl.lmi.core.solve_verified` (the package's one ladder):
-        InfeasibleError when some attempt reported infeasibility or failed its certificate,
-        SolverError when every attempt failed otherwise.
+        :func:`lpvctrl.lmi.core.solve_verified` (the package's one ladder): InfeasibleError
+        when some attempt reported infeasibility or failed its certificate, SolverError when
+        every attempt failed otherwise. A certified point whose status is not ``optimal``
+        does not end the ladder: the rest of it runs while no point is ``optimal``, and the
+        smallest certified γ is kept (``accepted`` — what ``check`` stored — is restored to
+        it). At the NPP's x(0), Clarabel with static regularization ended
+        ``optimal_inaccurate`` at a point certified 18.7 % above the IPM's γ (its exact bound
+        21 % above its own γ); without equilibration, the next variant, within 1.5e-4.
         """
         ladder = []
         for name in self.solvers:
@@ -1066,8 +1071,29 @@ class RobustMPC:
             if self.multirate and name in MPC_SOLVER_OPTS:
                 variants.insert(1, MPC_SOLVER_OPTS[name])
             ladder += [(name, opts) for opts in variants]
-        return solve_verified(self._cvx.problem, check, what=f"robust MPC (Algorithm "
-                              f"{self.algorithm}) at x", ladder=ladder)
+        what = f"robust MPC (Algorithm {self.algorithm}) at x"
+        best = solve_verified(self._cvx.problem, check, what=what, ladder=ladder)
+        kept = dict(accepted)
+        tried, spent, wall = list(best.attempts), best.solve_time, best.wall_time
+        # one attempt is recorded per rung, so the rungs not run yet follow them
+        rest = ladder[len(best.attempts):]
+        while best.status != "optimal" and rest:
+            try:
+                rep = solve_verified(self._cvx.problem, check, what=what, ladder=rest)
+            except (InfeasibleError, SolverError) as exc:
+                tried += exc.attempts
+                spent += exc.solve_time
+                break
+            tried += rep.attempts
+            spent += rep.solve_time
+            wall += rep.wall_time
+            rest = rest[len(rep.attempts):]
+            if accepted["gamma"] < kept["gamma"]:
+                best, kept = rep, dict(accepted)
+        accepted.clear()
+        accepted.update(kept)
+        best.attempts, best.solve_time, best.wall_time = tried, spent, wall
+        return best
 
     # -- infeasibility diagnosis ---------------------------------------------------------
     def diagnose(self, x, F_prev=None) -> list[str]:
