@@ -139,7 +139,8 @@ from .piecewise_dense import PiecewiseDense
 #: fail the certificate. It is absolute, and what it costs γ̂ is ``margin·Σ_j tr Z_j`` (the
 #: dual's sensitivity): on the vehicle case's 200 benchmark states ``Σ tr Z`` reached 5e5
 #: (a near-singular (3.31c) of another transition), so 1e-6 cost γ̂ a median 0.9 % and up to
-#: all of it (γ 2.8× the margin-free minimum), 1e-9 at most 5e-4 (docs/piecewise_mpc.md).
+#: all of it (the certified γ 2.5× the margin-free minimum), 1e-9 at most 5e-4
+#: (docs/piecewise_mpc.md).
 PW_MARGIN = 1e-9
 #: The margin of the last attempts, when no point solved at ``margin`` passes the
 #: certificate (both backends; the former default).
