@@ -744,6 +744,10 @@ def run(out_dir: Path, quick: bool = False, reading: str = READING) -> CaseResul
         "the first solve and the solve after each reference step start from off-line "
         f"templates at the state norms {list(COLD_START_SCALES)} (18 directions x 5 cells, "
         "prepare_cold_starts); every answer certified on the original data.",
+        "SDP margin (not in the thesis: a solver detail): M >= 1e-9 I in the normalized "
+        "(3.31) (1e-6 only when no point at 1e-9 certifies); the reported gamma is the exact "
+        "bound of the returned point. At 1e-6 the margin cost gamma more than 10 % on 28 of "
+        "200 benchmark states (docs/piecewise_mpc.md).",
         "Settling time: until |y - y_ref| stays within 2 % of the step size.",
         "Single polytope: box of the 9 varying [A B] entries (512 vertices, thesis) and the "
         "convex hull of the 6 corner models; plain (3.10) with (3.12), no uncertainty.",
