@@ -1157,6 +1157,11 @@ def test_formation_setup(which, value):
        n=st.one_of(st.integers(1, 100), hostile_scalar(), st.just(10 ** 9)),
        vertices=st.one_of(st.none(), hostile_matrix(3, 2, 0.0, 1.0)),
        v=st.one_of(st.floats(0.5, 30), hostile_scalar(), st.just([1.0, 1e-160])))
+# 1/v_min² = inf for v_min = 8e-298: a box vertex at inf (now refused, naming v_min)
+@example(v_min=8.032840771935095e-298, v_max=10.0, embedding="box", n_tangents=2,
+         W=np.eye(2), n=1, vertices=None, v=None)
+@example(v_min=8.032840771935095e-298, v_max=10.0, embedding="polytope", n_tangents=2,
+         W=np.eye(2), n=1, vertices=None, v=None)
 def test_rho_embedding_lambda_star_error_matrix(v_min, v_max, embedding, n_tangents, W, n,
                                                 vertices, v):
     CASES["rho_embedding/lambda_star/error_matrix"] += 1

@@ -240,6 +240,12 @@ def rho_embedding(v_min: float, v_max: float, embedding: str = "box",
     ``"box"``: ``[1/v_max, 1/v_min] × [1/v_max², 1/v_min²]``. ``"polytope"``: the convex hull
     of the arc of the parabola ``ρ2 = ρ1²`` is bounded above by its chord and below by the
     parabola; ``n_tangents`` tangent lines at equally spaced ρ1 replace the parabola.
+
+    Raises
+    ------
+    ArgumentError
+        ``v_min``, ``v_max`` not with ``0 < v_min < v_max`` finite, ``1/v_min²`` beyond the
+        float range, an unknown ``embedding``, ``n_tangents`` not an integer in ``[2, 10000]``.
     """
     v_min, v_max = real_number(v_min, "v_min"), real_number(v_max, "v_max")
     if not (np.isfinite(v_min) and np.isfinite(v_max) and 0 < v_min < v_max):
@@ -248,6 +254,10 @@ def rho_embedding(v_min: float, v_max: float, embedding: str = "box",
         raise ArgumentError(f"unknown embedding {embedding!r}; expected 'box' or 'polytope'"
                             [:200])
     a, b = 1.0 / v_max, 1.0 / v_min
+    if not np.isfinite(b * b):
+        # ρ2 = 1/v_min² beyond the float range: a vertex at inf is no polytope
+        raise ArgumentError(f"v_min = {v_min:g} is too small: 1/v_min² = ρ2 overflows the "
+                            "float range")
     if embedding == "box":
         return np.array([[a, a * a], [a, b * b], [b, a * a], [b, b * b]])
     if embedding == "polytope":
