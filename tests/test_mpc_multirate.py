@@ -409,3 +409,21 @@ def test_first_update_starts_from_the_initial_solution_lifted(monkeypatch):
     ref = cold.solve(sol.x, F_prev=sol.F_prev)
     assert not calls[0][1] and first[2] < calls[0][2], (first, calls[0])
     assert sol.gamma == pytest.approx(ref.gamma, rel=1e-5)
+
+
+def test_cvxpy_319_keeps_the_tightest_certified_point():
+    """(3.19) on the cvxpy backend at a state of the NPP loop: Clarabel's first answer is
+    ``optimal`` but its exact bound is 13.6 % above the IPM's γ (a point at the boundary of a
+    γ-free LMI); the ladder goes on (variants, then the robust margin) and keeps the tightest
+    certified point (1.3 % above)."""
+    from lpvctrl.cases import npp
+    from lpvctrl.cases.npp_model import npp_polytope
+
+    sys = npp_polytope()
+    x = np.array([-8.53305745, -4.63290197, -1.42434193, -0.1591205])
+    F_prev = RobustMPC(sys, npp.Q1, npp.R, **npp.MPC_KW).solve(x).F
+    kw = dict(npp.MPC_KW, multirate=True)
+    a = RobustMPC(sys, npp.Q1, npp.R, **kw).solve(x, F_prev)
+    b = RobustMPC(sys, npp.Q1, npp.R, **dict(kw, backend="cvxpy")).solve(x, F_prev)
+    assert a.solver == "IPM" and a.certificate.ok and b.certificate.ok
+    assert a.gamma * (1 - 1e-4) <= b.gamma <= 1.05 * a.gamma, (a.gamma, b.gamma)

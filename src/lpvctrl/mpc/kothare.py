@@ -104,6 +104,11 @@ from .problem import PROBLEM_KEYWORDS, KothareProblem, SolverOptions
 #: fallback's.
 MPC_LMI_MARGIN_FAST = 1e-8
 
+#: Largest relative excess of a conic point's certified γ over the solver's own γ for which
+#: the conic ladder stops there (:meth:`RobustMPC._solve_path`); beyond it the point sits at
+#: the boundary of a γ-free LMI and the exact bound pays for it (34 % on a (3.19) update).
+LADDER_GAMMA_GAP = 1e-3
+
 #: Further option sets tried, in order, when a solver fails numerically on the first one
 #: (the NPP problem needs Clarabel's stronger static regularization now and then).
 MPC_SOLVER_VARIANTS = {
@@ -813,18 +818,39 @@ class RobustMPC:
             # (an IPM that diverged on both margins signals infeasibility: one conic attempt,
             # with the robust margin)
             reached = self._dense is None or any("worst margin" in m for _, m in fast_attempts)
+            tight = False
             if reached:
                 cvx.set(xs, robust * self.margin_fast / self.margin)
                 try:
-                    rep = self._solve_path(check, accepted)
+                    rep, tight = self._solve_path(check, accepted)
                 except (InfeasibleError, SolverError) as exc:
                     fast_attempts.append(("conic, small margin", str(exc.status)))
             if rep is None:
                 cvx.set(xs, robust)
                 try:
-                    rep = self._solve_path(check, accepted)
+                    rep, _ = self._solve_path(check, accepted)
                 except InfeasibleError as exc:
                     raise self._infeasible(x, Fp, exc, fast_attempts, fast_time) from exc
+            elif not tight:
+                # no tight point at the small margin: the robust margin's point, if tighter
+                # (it keeps the point off the boundary the exact bound pays for)
+                kept = dict(accepted)
+                cvx.set(xs, robust)
+                try:
+                    rob, _ = self._solve_path(check, accepted)
+                except (InfeasibleError, SolverError) as exc:
+                    rep.attempts += [("conic, robust margin", str(exc.status))]
+                    rob = None
+                if rob is not None and accepted["gamma"] < kept["gamma"]:
+                    rob.attempts = rep.attempts + rob.attempts
+                    rob.solve_time += rep.solve_time
+                    rep = rob
+                else:
+                    if rob is not None:
+                        rep.attempts += rob.attempts
+                        rep.solve_time += rob.solve_time
+                    accepted.clear()
+                    accepted.update(kept)
             rep.attempts = fast_attempts + rep.attempts
             rep.solve_time += fast_time   # the IPM's time counts as solver time too
             values, gamma_cert = accepted["values"], accepted["gamma"]
@@ -1053,17 +1079,23 @@ class RobustMPC:
         self.cold_starts = table
         return table
 
-    def _solve_path(self, check, accepted: dict) -> SolveReport:
-        """The cvxpy attempts: every solver of the path with its options, then its variants.
+    def _solve_path(self, check, accepted: dict) -> tuple[SolveReport, bool]:
+        """The cvxpy attempts: every solver of the path with its options, then its variants;
+        ``(report, tight)``, ``tight`` when the kept point is ``optimal`` and within
+        :data:`LADDER_GAMMA_GAP` of the solver's γ.
 
         :func:`lpvctrl.lmi.core.solve_verified` (the package's one ladder): InfeasibleError
         when some attempt reported infeasibility or failed its certificate, SolverError when
-        every attempt failed otherwise. A certified point whose status is not ``optimal``
-        does not end the ladder: the rest of it runs while no point is ``optimal``, and the
-        smallest certified γ is kept (``accepted`` — what ``check`` stored — is restored to
-        it). At the NPP's x(0), Clarabel with static regularization ended
+        every attempt failed otherwise. A certified point that is not ``optimal``, or whose
+        certified γ (the exact bound) exceeds the solver's own γ by more than
+        :data:`LADDER_GAMMA_GAP`, does not end the ladder: the rest of it runs until a point
+        is both, and the smallest certified γ is kept (``accepted`` — what ``check`` stored —
+        is restored to it). At the NPP's x(0), Clarabel with static regularization ended
         ``optimal_inaccurate`` at a point certified 18.7 % above the IPM's γ (its exact bound
-        21 % above its own γ); without equilibration, the next variant, within 1.5e-4.
+        21 % above its own γ); without equilibration, the next variant, within 1.5e-4. On a
+        (3.19) update of the NPP loop Clarabel's first answer was ``optimal`` with its exact
+        bound 34 % above its own γ (a point at the boundary of a γ-free LMI); the variants
+        gave 14 %, 4.3 % and 6e-4.
         """
         ladder = []
         for name in self.solvers:
@@ -1072,12 +1104,19 @@ class RobustMPC:
                 variants.insert(1, MPC_SOLVER_OPTS[name])
             ladder += [(name, opts) for opts in variants]
         what = f"robust MPC (Algorithm {self.algorithm}) at x"
+        gs = self.problem.gs
+
+        def tight(rep, acc) -> bool:
+            # optimal, and its exact bound within LADDER_GAMMA_GAP of the solver's own γ
+            return (rep.status == "optimal"
+                    and acc["gamma"] <= (1.0 + LADDER_GAMMA_GAP) * acc["values"][2] * gs)
+
         best = solve_verified(self._cvx.problem, check, what=what, ladder=ladder)
         kept = dict(accepted)
         tried, spent, wall = list(best.attempts), best.solve_time, best.wall_time
         # one attempt is recorded per rung, so the rungs not run yet follow them
         rest = ladder[len(best.attempts):]
-        while best.status != "optimal" and rest:
+        while not tight(best, kept) and rest:
             try:
                 rep = solve_verified(self._cvx.problem, check, what=what, ladder=rest)
             except (InfeasibleError, SolverError) as exc:
@@ -1093,7 +1132,7 @@ class RobustMPC:
         accepted.clear()
         accepted.update(kept)
         best.attempts, best.solve_time, best.wall_time = tried, spent, wall
-        return best
+        return best, tight(best, kept)
 
     # -- infeasibility diagnosis ---------------------------------------------------------
     def diagnose(self, x, F_prev=None) -> list[str]:
