@@ -1162,6 +1162,9 @@ def test_formation_setup(which, value):
          W=np.eye(2), n=1, vertices=None, v=None)
 @example(v_min=8.032840771935095e-298, v_max=10.0, embedding="polytope", n_tangents=2,
          W=np.eye(2), n=1, vertices=None, v=None)
+# lambda_star over no vertex: a raw numpy ValueError (now a DimensionError naming vertices)
+@example(v_min=1.0, v_max=10.0, embedding="box", n_tangents=2, W=np.eye(2), n=1,
+         vertices=np.ones((0, 2)), v=None)
 def test_rho_embedding_lambda_star_error_matrix(v_min, v_max, embedding, n_tangents, W, n,
                                                 vertices, v):
     CASES["rho_embedding/lambda_star/error_matrix"] += 1

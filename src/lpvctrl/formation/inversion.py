@@ -300,6 +300,13 @@ def lambda_star(W: np.ndarray, params: VehicleParameters, v_min: float = 1.0, v_
     On the parameter curve (``n`` speeds, log-spaced in ``[v_min, v_max]``) or, when
     ``vertices`` of a ρ-embedding are given, exactly over that polytope (the function is concave
     in ρ, so its minimum is at a vertex).
+
+    Raises
+    ------
+    DimensionError
+        ``W`` not a finite 2×2 matrix, ``vertices`` not a finite (k ≥ 1, 2) array.
+    ArgumentError
+        ``n`` not an integer in ``[1, 10⁶]``, ``v_min``, ``v_max`` not ``0 < v_min ≤ v_max``.
     """
     W = as_matrix(W, "W", (2, 2))
     _check_params(params)
@@ -311,6 +318,11 @@ def lambda_star(W: np.ndarray, params: VehicleParameters, v_min: float = 1.0, v_
         Ab = error_matrix(params, np.geomspace(v_min, v_max, n), K)
     else:
         vertices = as_matrix(vertices, "vertices", (None, 2))
+        if vertices.shape[0] == 0:
+            # the minimum over no vertex is no bound (the matrix product below raised a raw
+            # numpy ValueError)
+            raise DimensionError("vertices must hold at least one vertex of the ρ-embedding, "
+                                 "got none")
         A0, A1, A2_ = params.affine("A3")
         Kmat = np.zeros((2, 2)) if K is None else _yaw_gain(K)
         Ab = np.array([A0 + Kmat + r[0] * A1 + r[1] * A2_ for r in vertices])
