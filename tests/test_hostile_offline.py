@@ -582,6 +582,8 @@ CORNERS = {
        C=mostly(st.one_of(st.none(), matrix(1, 2)), hostile_matrix(1, 2)),
        dt=mostly(st.floats(0.01, 10), hostile_ts()),
        Bp=mostly(st.one_of(st.none(), matrix(2, 1, -0.1, 0.1)), hostile_matrix(2, 1)))
+# an oracle fault: a (2, 2) C (two outputs of the 2-state system) is valid data
+@example(corners="good", transitions=None, C=np.ones((2, 2)) * 0.5, dt=700.0, Bp=None)
 def test_piecewise_polytopic_system(corners, transitions, C, dt, Bp):
     CASES["PiecewisePolytopicSystem"] += 1
     Cq = None if Bp is None else np.array([[1.0, 0.0]])
@@ -593,7 +595,8 @@ def test_piecewise_polytopic_system(corners, transitions, C, dt, Bp):
                  "transition cell index", "dt"))
     if s is None:
         return
-    assert corners == "good" and _pos(dt) and (C is None or _mat(C, (1, 2)) is not None)
+    # any number of outputs: C is (ny, nx)
+    assert corners == "good" and _pos(dt) and (C is None or _mat(C, (None, 2)) is not None)
     assert s.transitions and all(0 <= i < 2 and 0 <= j < 2 for i, j in s.transitions)
     A, B = s.evaluate([0.5])
     assert _finite(A, B) and A.shape == (2, 2)
