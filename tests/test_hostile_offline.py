@@ -2575,6 +2575,8 @@ ONLINE = {"lpvctrl.PolytopicSystem", "lpvctrl.formation.inverse_control",
 #: called by the library on validated data), a Protocol, a no-argument query.
 #: Entry points whose hostile-input tests live in the module of their feature.
 COVERED_ELSEWHERE = {
+    # tests/test_lmi_formation.py::test_hostile_arguments_are_refused_naming_them
+    "lpvctrl.lmi.formation_deflated",
     # tests/test_sim_contract.py::test_simulate_validates_its_arguments (and the contract test)
     "lpvctrl.simulate", "lpvctrl.StateFeedback", "lpvctrl.Tracking", "lpvctrl.SampledPlant",
     # tests/test_export_c.py::test_type1_law_of_a_design_and_only_of_a_design

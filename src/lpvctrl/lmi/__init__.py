@@ -10,6 +10,7 @@ from .core import (
     cert_margin,
     certify,
     exact_bound,
+    formation_deflated,
     lmi_margin,
     proven_pd,
     solve_verified,
@@ -30,7 +31,8 @@ from .stability import QuadraticStability, affine_vertices, quadratic_stability
 
 __all__ = [
     "CERT_FLOOR", "LMI_MARGIN", "Bound", "Certificate", "SolveReport", "affine_minimum",
-    "cert_margin", "certify", "exact_bound", "lmi_margin", "proven_pd",
+    "cert_margin", "certify", "exact_bound", "formation_deflated", "lmi_margin",
+    "proven_pd",
     "solve_verified", "solver_path", "sym_block", "sym_block_np", "HinfDesign", "Scaling",
     "auto_scaling", "hinf_state_feedback", "l2_gain", "l2_gain_analysis", "original_certificate",
     "QuadraticStability", "affine_vertices", "quadratic_stability",

@@ -19,9 +19,13 @@ succeeds in floating point, with the strictly positive margin
 ``τ(n) = CERT_FLOOR + 16 n (n+1) u`` (``u`` the unit round-off). A successful floating-point
 Cholesky of an ``n × n`` matrix ``G`` proves ``G + ΔG ⪰ 0`` for a perturbation of size
 ``‖ΔG‖ ≤ n (n+1) u · max diag(G)`` (the classical backward-error bound of the Cholesky
-factorization); the factor 16 covers the round-off of the Jacobi scaling and of forming the
-LMI from its data, and ``CERT_FLOOR`` an absolute floor. So ``λmin(H) ≥ τ − ‖ΔH‖ > 0``: there
-is no negative tolerance anywhere, and a certified number is a bound.
+factorization); the factor 16 covers the round-off of the Jacobi scaling, and ``CERT_FLOOR``
+is an absolute floor. So ``λmin(H) ≥ τ − ‖ΔH‖ > 0``: there is no negative tolerance anywhere.
+That proves the matrix *as computed*. The round-off of computing it from the data and the
+decision variables (``A Q + B2 K Q``) is bounded separately, entry by entry, and subtracted from
+its diagonal before the proof (:func:`formation_deflated`) by the H∞/ℓ2 certificates (the BRL
+(4.3)) and the quadratic-stability LMIs: when the products cancel, that round-off exceeds τ(n)
+by orders of magnitude (docs/lmi.md, "Round-off of forming the LMIs").
 
 **Exact a-posteriori bounds.** With every other decision variable fixed, the LMIs of a
 minimum-γ problem are affine in one scalar ``t`` (``γ²`` in the bounded-real lemma (4.3),
@@ -336,6 +340,103 @@ def proven_pd(M: np.ndarray) -> bool:
         return False
     return True
 
+
+
+def formation_deflated(M, absM, depth) -> np.ndarray:
+    """An LMI matrix deflated by a bound on the round-off of forming it (see
+    :func:`_formation_deflated` for the bound and why a proof of the result proves the exact
+    matrix).
+
+    Parameters
+    ----------
+    M : (n, n) array_like
+        The LMI matrix as computed (symmetric).
+    absM : (n, n) array_like
+        Entrywise bound of what was computed: the computed expressions evaluated on the
+        absolute values of their factors, zero at exact copies; non-negative and symmetric.
+    depth : int
+        Bound on the rounded operations accumulated into one entry (≥ 1).
+
+    Returns
+    -------
+    (n, n) ndarray
+        ``M − diag(s)``; pass it to :func:`proven_pd` / :func:`certify`.
+
+    Raises
+    ------
+    DimensionError
+        ``M`` or ``absM`` not a square real matrix, or of different shapes.
+    ArgumentError
+        ``absM`` with a negative or NaN entry; ``depth`` not a positive integer (at most
+        10⁷).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> A = np.array([[1e12, 1.0], [0.0, 1e12]])
+    >>> K = 1.0 - A                    # A + K cancels to [[1, 1], [1, 1]] (exact here)
+    >>> M = A + K + 1e-5 * np.eye(2)   # λmin 1e-5, but in general rounded by ~7e-4
+    >>> bool(proven_pd(M)), bool(proven_pd(formation_deflated(M, np.abs(A) + np.abs(K), 2)))
+    (True, False)
+    """
+    M = _square(M, "M")
+    absM = _square(absM, "absM")
+    if absM.shape != M.shape:
+        raise DimensionError(f"absM has shape {absM.shape}, M {M.shape}: they must agree")
+    if not np.all(absM >= 0):  # NaN fails it too
+        raise ArgumentError("absM must be non-negative (a bound of absolute values)")
+    depth = count(depth, "depth", 1, 10**7)
+    return _formation_deflated(M, absM, depth)
+
+
+def _formation_deflated(M: np.ndarray, absM: np.ndarray, depth: int) -> np.ndarray:
+    """``M`` minus a diagonal that covers the round-off of *forming* it from its data.
+
+    ``M`` is an LMI matrix computed in floating point from data and decision variables;
+    ``absM`` bounds, entry by entry, what was computed: the computed expressions (sums of
+    products such as ``A Q + B2 Y``) evaluated on the absolute values of every factor
+    (``|A||Q| + |B2||Y|``), zero where ``M`` holds an exact copy (a block ``Q``, data, ``γ``);
+    ``depth`` bounds the rounded operations accumulated into one entry (the inner lengths of
+    the products along a chain plus the number of terms). The classical bound of
+    floating-point sums of products gives ``|M_exact − M| ≤ γ_depth·absM``, with
+    ``γ_k = k u / (1 − k u)``. For positive weights ``w``, ``diag(s) + Δ ⪰ 0`` for every
+    symmetric ``Δ`` with ``|Δ| ≤ γ_depth·absM`` when ``s_i = γ_depth Σ_j absM_ij w_i / w_j``
+    (``W⁻¹(diag(s) + Δ)W⁻¹`` is diagonally dominant, ``W = diag(w)``); ``w_i = sqrt(M_ii)``
+    makes ``s_i / M_ii`` the row sums of the Jacobi-scaled bound, invariant under a diagonal
+    change of coordinates. So a proof that ``M − diag(s) ≻ 0`` (what
+    :func:`proven_pd` proves of the returned matrix) proves ``M_exact ≻ 0``.
+
+    Without it a proof covers only the rounded matrix: when the products cancel
+    (``|A + B2 K| ≪ |A| + |B2||K|``) the rounding of ``A Q + B2 K Q`` can exceed the margin
+    τ(n), and a γ below the true ℓ2 gain was certified. For well-scaled data ``s_i`` is about
+    ``n·depth·u`` of the diagonal, below the floor τ(n) already imposes. ``s`` is rounded up
+    (its sums and the subtraction ``m_ii − s_i`` themselves round). ``s_i`` depends only on
+    the rows and columns that ``absM`` touches: an LMI affine in ``t`` through exact diagonal
+    entries of other rows stays affine. A non-finite ``absM`` or ``s`` gives a matrix that no
+    proof passes (NaN on the diagonal); so does a non-positive ``M_ii`` in a touched row.
+    """
+    n = M.shape[0]
+    u = _UNIT_ROUNDOFF
+    k = float(depth)
+    gam = k * u / (1.0 - k * u)
+    d = np.diag(M)
+    touched = absM.any(axis=1) if np.all(np.isfinite(absM)) else np.ones(n, dtype=bool)
+    if not touched.any():
+        return M
+    out = M.copy()
+    if not (np.all(np.isfinite(absM)) and np.all(d[touched] > 0)):
+        out[np.diag_indices(n)] = np.nan
+        return out
+    w = np.where(d > 0, np.sqrt(np.abs(d)), 1.0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        s = gam * (w * (absM @ (1.0 / w)))
+        # round-off of these sums (n + 3 operations per entry) and of m_ii − s_i
+        s = s * (1.0 + 2.0 * (n + 4) * u) + 2.0 * u * np.abs(d) * touched
+    if not np.all(np.isfinite(s)):
+        out[np.diag_indices(n)] = np.nan
+        return out
+    out[np.diag_indices(n)] -= s
+    return out
 
 _CK = None
 

@@ -47,6 +47,7 @@ from .core import (
     _sym_block_np,
     certify,
     exact_bound,
+    formation_deflated,
     solve_verified,
     solver_path,
     sym_block,
@@ -241,15 +242,39 @@ def _scaled(sys: PolytopicSystem, s: Scaling):
 
 
 def _brl_matrices(sys: PolytopicSystem, K, P, g: float) -> dict[str, np.ndarray]:
-    """The BRL of every joint vertex at ``γ² = g`` for given ``K, P`` (original data)."""
+    """The BRL of every joint vertex at ``γ² = g`` for given ``K, P`` (original data).
+
+    Each BRL is deflated by the round-off of forming it (:func:`~lpvctrl.lmi.core.
+    formation_deflated`). Only the blocks ``A Q + B2 Y`` and ``C Q + D2 Y`` are computed (the
+    others are copies of ``Q``, the data and ``γ²``), bounded by ``|A||Q| + |B2||K||Q|`` and
+    ``|C||Q| + |D2||K||Q|``: ``Y = K Q`` is itself rounded, and the gain certified must be
+    ``K``, not ``fl(K Q) Q⁻¹``. Their rows and columns are those of ``Q`` and ``z``, so the
+    deflation does not depend on ``γ²`` and the BRL stays affine in it. The storage matrix is
+    ``Q⁻¹`` for the ``Q`` computed here, so the inversion's own error is harmless: the BRL
+    (4.3) in ``Q`` is a congruence of the one in ``P = Q⁻¹``.
+    """
     Q = np.linalg.inv(P)
     Q = 0.5 * (Q + Q.T)
     Y = None if K is None else K @ Q
+    aQ = np.abs(Q)
+    aY = None if K is None else np.abs(K) @ aQ
+    nx, nw, nz = sys.nx, sys.nw, sys.nz
+    # accumulated operations per entry: C Q + D2 (K Q) is the longest, plus the terms
+    depth = 2 * (nx + sys.nu) + 4
     mats = {"P>0": P}
     for i, v in enumerate(sys.vertices()):
-        blocks = _brl_blocks(v.A, v.B1, v.B2 if K is not None else None, v.C, v.D1,
-                             v.D2 if K is not None else None, Q, Y, g, sys.nw, sys.nz, np)
-        mats[f"BRL[{i}]"] = _sym_block_np(blocks)
+        B2, D2 = (v.B2, v.D2) if K is not None else (None, None)
+        blocks = _brl_blocks(v.A, v.B1, B2, v.C, v.D1, D2, Q, Y, g, nw, nz, np)
+        aAQ = np.abs(v.A) @ aQ + (np.abs(B2) @ aY if B2 is not None else 0.0)
+        zero = lambda r, c: np.zeros((r, c))  # noqa: E731
+        formed = [[zero(nx, nx)]] + ([[zero(nw, nx), zero(nw, nw)]] if nw else [])
+        formed.append([aAQ] + ([zero(nx, nw)] if nw else []) + [zero(nx, nx)])
+        if nz:
+            aCQ = np.abs(v.C) @ aQ + (np.abs(D2) @ aY if D2 is not None else 0.0)
+            formed.append([aCQ] + ([zero(nz, nw)] if nw else [])
+                          + [zero(nz, nx), zero(nz, nz)])
+        mats[f"BRL[{i}]"] = formation_deflated(_sym_block_np(blocks), _sym_block_np(formed),
+                                               depth)
     return mats
 
 
@@ -902,10 +927,11 @@ def l2_gain_analysis(sys: PolytopicSystem, K=None, scaling: Scaling | None = Non
         if P.shape == (sys.nx, sys.nx) and sys.nw and sys.nz:
             bound = brl_bound(sys, Kc, 0.5 * (P + P.T))
             if bound is not None:
-                rep = SolveReport(solver="hint", status="optimal", certificate=bound.certificate)
-                steps(f"the hint's storage matrix certifies γ = {np.sqrt(bound.value):.6g}")
-                return HinfDesign(Kc, float(np.sqrt(bound.value)), P, bound.certificate, rep,
-                                  Scaling(), float(hint.gamma))
+                # the smallest float γ with γ² ≥ the proven value, re-proven at γ itself
+                cert, gam = _certified_gamma(sys, Kc, 0.5 * (P + P.T), bound)
+                rep = SolveReport(solver="hint", status="optimal", certificate=cert)
+                steps(f"the hint's storage matrix certifies γ = {gam:.6g}")
+                return HinfDesign(Kc, gam, P, cert, rep, Scaling(), float(hint.gamma))
     return _hinf_core(sys, K, None, None, None, None, scaling, solvers, what="l2-gain analysis",
                       progress=progress)
 

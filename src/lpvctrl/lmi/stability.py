@@ -19,7 +19,7 @@ import numpy as np
 from .._validation import as_matrix, flag, option, real_number
 from ..errors import ArgumentError, DimensionError
 from ..systems import as_polytopic
-from .core import Certificate, SolveReport, certify, solve_verified
+from .core import Certificate, SolveReport, certify, formation_deflated, solve_verified
 
 
 @dataclass
@@ -214,12 +214,19 @@ def quadratic_stability(vertices, continuous: bool | str = "auto", decay: float 
 
     def check() -> Certificate:
         Wv = 0.5 * (W.value + W.value.T)
+        aW = np.abs(Wv)
         mats = {"W>0": Wv}
+        # each Lyapunov matrix deflated by the round-off of forming it (the products with A,
+        # chains of length 2n, and the terms), so the proof is of the exact matrix
         for i, A in enumerate(V):
+            aA = np.abs(A)
             if continuous:
-                mats[f"lyap[{i}]"] = -(A.T @ Wv + Wv @ A + 2 * decay * Wv)
+                M = -(A.T @ Wv + Wv @ A + 2 * decay * Wv)
+                absM = aA.T @ aW + aW @ aA + 2 * decay * aW
             else:
-                mats[f"lyap[{i}]"] = (1 - decay) * Wv - A.T @ Wv @ A
+                M = (1 - decay) * Wv - A.T @ Wv @ A
+                absM = (1 - decay) * aW + aA.T @ aW @ aA
+            mats[f"lyap[{i}]"] = formation_deflated(M, absM, 2 * n + 4)
         return certify(mats, strict=tuple(mats))
 
     rep = solve_verified(prob, check, solvers=solvers, what="quadratic stability LMI")
