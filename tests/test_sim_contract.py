@@ -220,6 +220,35 @@ def test_simulate_validates_its_arguments(mpc_plant, lpv):
         lc.SampledPlant(lambda t, x, u, w: -x, 0.0, 2)
 
 
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("bad", [np.full(2, np.nan), np.array([np.inf, 0.0]), np.zeros(3),
+                                 "x", None])
+def test_a_bad_derivative_of_the_plant_is_refused_not_integrated(bad, mpc_plant):
+    # a NaN derivative made solve_ivp shrink its step forever (the run never returned); a
+    # wrong length failed inside it as a raw ValueError
+    plant = lc.SampledPlant(lambda t, x, u, w: bad, 0.1, 2)
+    ctrl = lc.StateFeedback([[-1.0, -0.5]])
+    with pytest.raises(lc.DimensionError, match="rhs"):
+        lc.simulate(ctrl, plant, [0.5, 0.5], 3)
+    with pytest.raises(lc.DimensionError, match="rhs"):
+        plant(np.array([0.5, 0.5]), np.zeros(1), 0)
+    events = lc.SampledPlant(lambda t, x, u, w: bad, 0.1, 2, events={"x1": lambda t, x: 1.0})
+    with pytest.raises(lc.DimensionError, match="rhs"):
+        lc.simulate(ctrl, events, [0.5, 0.5], 3)
+
+
+@pytest.mark.parametrize("bad", ["a", [np.nan], [[1.0], [2.0]], None])
+def test_a_disturbance_callable_returning_no_real_vector_is_named(bad):
+    sys = lc.PolytopicSystem(A=np.eye(2) * 0.9, B2=np.ones((2, 1)), B1=np.ones((2, 1)), dt=0.1)
+    with pytest.raises(lc.DimensionError, match="w at sample 0"):
+        lc.simulate(lc.StateFeedback([[-0.1, -0.1]]), sys, [0.5, 0.5], 5, w=lambda k, x: bad)
+
+
+def test_a_sampled_plant_needs_a_state():
+    with pytest.raises(lc.ArgumentError, match="nx must be >= 1"):
+        lc.SampledPlant(lambda t, x, u, w: x, 0.1, 0)
+
+
 def test_sampled_plant_matches_the_exact_discretization():
     """ẋ = Ax + Bu under a ZOH equals the zoh model (scipy's expm) at the samples."""
     A = np.array([[0.0, 1.0], [-2.0, -0.3]])

@@ -382,7 +382,7 @@ class SampledPlant:
             raise ArgumentError(f"rhs must be callable, got {type(rhs).__name__}")
         self.rhs = rhs
         self.Ts = positive_float(Ts, "Ts")
-        self.nx = count(nx, "nx")
+        self.nx = count(nx, "nx", 1)
         self.method = option(method, "method", self.METHODS)
         self.rtol, self.atol = positive_float(rtol, "rtol"), positive_float(atol, "atol")
         self.max_step = positive_float(max_step, "max_step", allow_inf=True)
@@ -396,11 +396,38 @@ class SampledPlant:
                                     "string")
         self.events = dict(events)
 
+    def derivative(self, t: float, x, u, w=None) -> np.ndarray:
+        """``rhs(t, x, u, w)`` checked: a finite real vector of length ``nx``.
+
+        A NaN derivative would make the integrator shrink its step forever (``solve_ivp``
+        never returns), and a wrong length fails deep inside it; both are refused here.
+
+        Raises
+        ------
+        DimensionError
+            ``rhs`` returned something that is not a real vector of length ``nx``, or a
+            non-finite one.
+        """
+        out = self.rhs(t, x, u, w)
+        try:
+            dx = np.asarray(out, dtype=float)
+        except (TypeError, ValueError):
+            raise DimensionError(f"rhs(t, x, u, w) must return a real vector of length "
+                                 f"{self.nx}, got {out!r}"[:200]) from None
+        if dx.size != self.nx:
+            raise DimensionError(f"rhs(t, x, u, w) returned {dx.size} values at t = {t:g}, "
+                                 f"expected nx = {self.nx}")
+        dx = dx.reshape(self.nx)
+        if not np.all(np.isfinite(dx)):
+            raise DimensionError(f"rhs(t, x, u, w) returned a non-finite derivative at "
+                                 f"t = {t:g} (x = {np.asarray(x).tolist()})"[:300])
+        return dx
+
     def __call__(self, x, u, k: int, w=None) -> np.ndarray:
         from scipy.integrate import solve_ivp
 
         t0 = k * self.Ts
-        sol = solve_ivp(lambda t, y: self.rhs(t, y, u, w), (t0, t0 + self.Ts), x,
+        sol = solve_ivp(lambda t, y: self.derivative(t, y, u, w), (t0, t0 + self.Ts), x,
                         method=self.method, rtol=self.rtol, atol=self.atol,
                         max_step=self.max_step)
         if not sol.success:
@@ -638,6 +665,21 @@ def _signal(spec, name: str, n: int, dim: int, rng: np.random.Generator, kind: s
     return lambda k, x: seq[k]
 
 
+def _sample_value(value, name: str, vector: bool = True) -> np.ndarray:
+    """A signal's value at one sample as a finite real array — a vector unless ``vector`` is
+    false (ρ keeps its shape) — or ``DimensionError`` naming it: a callable ``w`` returning a
+    string or NaN must not reach the plant."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise DimensionError(f"{name} must be a real vector, got {value!r}"[:200]) from None
+    if vector:
+        a = np.atleast_1d(a)
+    if (vector and a.ndim != 1) or not np.all(np.isfinite(a)):
+        raise DimensionError(f"{name} must be a finite real vector, got {a.tolist()}"[:200])
+    return a
+
+
 def _plant_dims(plant):
     if isinstance(plant, PiecewisePolytopicSystem):
         return plant.nx, plant.partition.n_rho
@@ -779,8 +821,9 @@ def simulate(controller: Controller, plant, x0, n: int | None = None, *, delta=N
         d_k = None if d_of is None else np.asarray(d_of(k, x), dtype=float)
         if d_k is not None and L is not None:
             d_k = check_simplex(d_k, L, f"delta[{k}]")
-        r_k = None if r_of is None else np.asarray(r_of(k, x), dtype=float)
-        w_k = None if w_of is None else np.atleast_1d(np.asarray(w_of(k, x), dtype=float))
+        r_k = None if r_of is None else _sample_value(r_of(k, x), f"rho at sample {k}",
+                                                      vector=False)
+        w_k = None if w_of is None else _sample_value(w_of(k, x), f"w at sample {k}")
         u = np.atleast_1d(controller.step(x, delta=d_k, rho=r_k, t=float(tk[k])))
         rec = controller.last
         if isinstance(plant, PolytopicSystem):
@@ -837,7 +880,7 @@ def _sampled_interval(plant: SampledPlant, controller, continuous: bool, ta: flo
     nx = len(x)
     if not continuous:
         def f(t, y):
-            return plant.rhs(t, y, u, w_k)
+            return plant.derivative(t, y, u, w_k)
 
         y1, st, h = plant._interval(f, ta, tb, x, nx, h_prev)
         if st == "failed":  # as the plain hold: a sampled run does not end silently
@@ -849,7 +892,7 @@ def _sampled_interval(plant: SampledPlant, controller, continuous: bool, ta: flo
         xs, xcs = y[:nx], y[nx:]
         uu, dxc = controller.flow(t, xs, xcs)
         ww = w_k if w_flow is None else w_flow(t, xs, xcs)
-        return np.concatenate([np.asarray(plant.rhs(t, xs, uu, ww), dtype=float).ravel(),
+        return np.concatenate([plant.derivative(t, xs, uu, ww),
                                np.asarray(dxc, dtype=float).ravel()])
 
     y1, st, h = plant._interval(f, ta, tb, np.concatenate([x, xc]), nx, h_prev)
