@@ -156,3 +156,47 @@ def test_refusals_are_specific():
         formation_deflated(np.eye(2), -np.ones((2, 2)), 2)
     with pytest.raises(ArgumentError, match="depth"):
         formation_deflated(np.eye(2), np.ones((2, 2)), 0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), sizes=st.lists(st.integers(1, 7), min_size=1,
+                                                        max_size=6))
+def test_packed_deflation_is_the_per_block_deflation(seed, sizes):
+    # deflate_packed (one bincount pass over the packed vector) against _formation_deflated
+    # block by block with the same weights; a zero bound leaves a block untouched
+    from lpvctrl.lmi.core import PackedLayout, _formation_deflated, _pack, deflate_packed
+
+    rng = np.random.default_rng(seed)
+    mats, absm, wts = [], [], []
+    for k, n in enumerate(sizes):
+        G = rng.normal(size=(n, n))
+        mats.append(G @ G.T + np.eye(n))
+        a = np.abs(rng.normal(size=(n, n))) * (k % 3 != 2)
+        absm.append(a + a.T)
+        wts.append(mats[-1] + rng.uniform(0, 2) * np.eye(n))
+    layout = PackedLayout({f"m{k}": M for k, M in enumerate(mats)}, {})
+    data, absdata, wdata = (_pack(x)[0] for x in (mats, absm, wts))
+    got = deflate_packed(layout, data, absdata, wdata, 12)
+    nmax = max(sizes)
+    for k, (n, o) in enumerate(zip(layout.sizes.tolist(), layout.offs.tolist(), strict=True)):
+        ref = _formation_deflated(mats[k], absm[k], 12, np.sqrt(np.diag(wts[k])))
+        blk = got[o:o + n * n].reshape(n, n)
+        s_ref, s_got = np.diag(mats[k] - ref), np.diag(mats[k] - blk)
+        # the packed pass rounds with the largest block's n (more conservative)
+        assert np.all(s_got >= s_ref * (1 - 1e-12))
+        assert np.all(s_got <= s_ref * (1 + 4 * (nmax + 4) * 1.2e-16) + 1e-300)
+        assert np.array_equal(blk - np.diag(np.diag(blk)), mats[k] - np.diag(np.diag(mats[k])))
+        if not absm[k].any():
+            assert np.array_equal(blk, mats[k])
+
+
+def test_packed_deflation_of_a_non_finite_bound_proves_nothing():
+    from lpvctrl.lmi.core import PackedLayout, _pack, deflate_packed, proven_pd
+
+    mats = [np.eye(2), 2 * np.eye(3)]
+    absm = [np.full((2, 2), np.inf), np.zeros((3, 3))]
+    layout = PackedLayout({"a": mats[0], "b": mats[1]}, {})
+    data = _pack(mats)[0]
+    got = deflate_packed(layout, data, _pack(absm)[0], data, 5)
+    assert not proven_pd(got[:4].reshape(2, 2))
+    assert np.array_equal(got[4:].reshape(3, 3), mats[1])

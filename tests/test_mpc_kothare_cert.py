@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import lpvctrl as lc
-from lpvctrl.lmi.core import certify, exact_bound
+from lpvctrl.lmi.core import _formation_deflated, certify, exact_bound
 from lpvctrl.mpc import KothareProblem, RobustMPC
 from lpvctrl.mpc import constraints as cons
 from lpvctrl.mpc.backends import KothareSDP, Multipliers
@@ -153,6 +153,20 @@ def test_stacked_builders_equal_one_vertex_at_a_time():
                                                                   3.0))) <= REL
 
 
+def _deflated_reference(sdp, x, Q, Y, g, mv, Fp, mvp):
+    """``t -> numeric_lmis`` at t, each matrix deflated by its formation bound
+    (``numeric_abs``) with the weights of the LMIs at the solver's γ: the reference of the
+    packed certificate's deflation (``deflate_packed``)."""
+    absm = sdp.numeric_abs(x, Q, Y, mv, Fp, mvp)
+    at_g = sdp.numeric_lmis(x, Q, Y, g * sdp.problem.gs, mv, Fp, mvp)[0]
+    w = {k: np.sqrt(np.abs(np.diag(M))) for k, M in at_g.items()}
+
+    def build(t):
+        return {k: _formation_deflated(M, absm[k], sdp.formation_depth, w[k])
+                for k, M in sdp.numeric_lmis(x, Q, Y, t, mv, Fp, mvp)[0].items()}
+    return build
+
+
 def _captured(mpc, x, certify_calls):
     """The arguments of the certificate of ``mpc.solve(x)`` (the IPM's certified point)."""
     cap = certify_calls(mpc.sdp)
@@ -189,9 +203,7 @@ def test_certificate_equals_reference_exact_bound(variant, certify_calls):
         cert, gamma = sdp.certify(x_, Qs, Ys, g, mv, mvp, Fp)
         Q, Y = sdp.to_original_QY(Qs, Ys)
 
-        def build(t, x_=x_, Q=Q, Y=Y, mv=mv, Fp=Fp, mvp=mvp):
-            return sdp.numeric_lmis(x_, Q, Y, t, mv, Fp, mvp)[0]
-
+        build = _deflated_reference(sdp, x_, Q, Y, g, mv, Fp, mvp)
         ref = exact_bound(build, floor=0.0)
         assert cert.ok and gamma is not None
         assert list(cert.margins) == list(build(0.0))
@@ -225,7 +237,7 @@ def test_multirate_update_certificate_equals_reference(certify_calls):
     x_, Qs, Ys, g, mv, mvp, Fp = with_prev[-1]
     cert, gamma = orig(x_, Qs, Ys, g, mv, mvp, Fp)
     Q, Y = sdp.to_original_QY(Qs, Ys)
-    ref = exact_bound(lambda t: sdp.numeric_lmis(x_, Q, Y, t, mv, Fp, mvp)[0], floor=0.0)
+    ref = exact_bound(_deflated_reference(sdp, x_, Q, Y, g, mv, Fp, mvp), floor=0.0)
     assert cert.ok and any(k.endswith("_prev[0]") for k in cert.margins)
     assert cert.proven == ref.certificate.proven
     assert abs(gamma - ref.value) <= 1e-12 * ref.value
@@ -256,3 +268,71 @@ def test_stack_blocks_into_contiguous_and_strided_outputs():
     for k in range(4):
         ref = sym_block_np(cons.vertex_blocks_A(A[k], B[k], Q, Y, 1.5, Q1h, Rh))
         assert _rel_err(fresh[k], ref) <= REL
+
+
+def _exact_pd(M) -> bool:
+    """Positive definiteness of a float matrix in rational arithmetic (all LDLᵀ pivots > 0)."""
+    from fractions import Fraction
+
+    a = [[Fraction(float(v)) for v in row] for row in M]
+    n = len(a)
+    for k in range(n):
+        if a[k][k] <= 0:
+            return False
+        for i in range(k + 1, n):
+            f = a[i][k] / a[k][k]
+            for j in range(k + 1, n):
+                a[i][j] -= f * a[k][j]
+    return True
+
+
+def _exact_decrease_310d(A, B, Q, Y, g, Q1h, Rh) -> bool:
+    """(3.10d) at ``(Q, Y, γ)`` in rational arithmetic (every product exact)."""
+    from fractions import Fraction
+
+    def fr(M):
+        return [[Fraction(float(v)) for v in row] for row in np.atleast_2d(M)]
+
+    def mul(P, R):
+        return [[sum(P[i][k] * R[k][j] for k in range(len(R))) for j in range(len(R[0]))]
+                for i in range(len(P))]
+
+    Qe, Ye = fr(Q), fr(Y)
+    AQ = [[a + b for a, b in zip(r, s, strict=True)]
+          for r, s in zip(mul(fr(A), Qe), mul(fr(B), Ye), strict=True)]
+    blocks = [[Qe], [AQ, Qe], [mul(fr(Q1h), Qe), None, None], [mul(fr(Rh), Ye), None, None, None]]
+    nx, nu = Q.shape[0], Y.shape[0]
+    sizes = [nx, nx, nx, nu]
+    n = sum(sizes)
+    M = [[Fraction(0)] * n for _ in range(n)]
+    offs = np.concatenate([[0], np.cumsum(sizes)])
+    for i, row in enumerate(blocks):
+        for j, b in enumerate(row):
+            if b is None:
+                continue
+            for r in range(sizes[i]):
+                for c in range(sizes[j]):
+                    M[offs[i] + r][offs[j] + c] = b[r][c]
+                    M[offs[j] + c][offs[i] + r] = b[r][c]
+    for k in range(2 * nx, n):
+        M[k][k] = Fraction(float(g))
+    return _exact_pd(np.array(M, dtype=object))
+
+
+@pytest.mark.parametrize("backend", ["ipm", "cvxpy"])
+def test_cancelling_plant_certificate_holds_in_exact_arithmetic(backend):
+    """A of size 1e12 with B = I: forming A Q + B Y rounds by ~u·1e12·|Q|, beyond the proof's
+    margin τ(n). The certified (Q, Y, γ) satisfy (3.10d) and x ∈ E in rational arithmetic —
+    before the formation bound was part of the proof, the exact (3.10d) at γ = 248.64 and the
+    decrease of the returned F were indefinite (det −6.3e-6) — or nothing is returned."""
+    A = np.array([[3e12, -1e12], [2e12, 5e12]]) + np.array([[-0.5, 0.25], [0.125, 0.375]])
+    sys = lc.PolytopicSystem(A=A, B2=np.eye(2), dt=1.0)
+    mpc = RobustMPC(sys, np.eye(2), 1e-24 * np.eye(2), backend=backend)
+    x0 = np.array([0.5, -0.75])
+    try:
+        sol = mpc.solve(x0)
+    except lc.LpvError:
+        return
+    Q1h, Rh = mpc.problem.Q1h, mpc.problem.Rh
+    assert _exact_decrease_310d(A, np.eye(2), sol.Q, sol.Y, sol.gamma, Q1h, Rh)
+    assert _exact_pd(np.block([[np.ones((1, 1)), x0[None, :]], [x0[:, None], sol.Q]]))

@@ -389,7 +389,8 @@ def formation_deflated(M, absM, depth) -> np.ndarray:
     return _formation_deflated(M, absM, depth)
 
 
-def _formation_deflated(M: np.ndarray, absM: np.ndarray, depth: int) -> np.ndarray:
+def _formation_deflated(M: np.ndarray, absM: np.ndarray, depth: int,
+                        w: np.ndarray | None = None) -> np.ndarray:
     """``M`` minus a diagonal that covers the round-off of *forming* it from its data.
 
     ``M`` is an LMI matrix computed in floating point from data and decision variables;
@@ -414,6 +415,11 @@ def _formation_deflated(M: np.ndarray, absM: np.ndarray, depth: int) -> np.ndarr
     the rows and columns that ``absM`` touches: an LMI affine in ``t`` through exact diagonal
     entries of other rows stays affine. A non-finite ``absM`` or ``s`` gives a matrix that no
     proof passes (NaN on the diagonal); so does a non-positive ``M_ii`` in a touched row.
+
+    ``w`` (optional) gives the weights instead of ``sqrt(M_ii)`` — any positive weights are
+    valid. An LMI whose touched rows hold ``t`` (``γ I`` next to ``Q1^½ Q`` in (3.10d)) takes
+    them from the matrix at one ``t`` (the solver's γ) so that ``s`` does not depend on ``t``
+    and the LMI stays affine in it; a weight that is not positive is replaced by 1.
     """
     n = M.shape[0]
     u = _UNIT_ROUNDOFF
@@ -424,14 +430,21 @@ def _formation_deflated(M: np.ndarray, absM: np.ndarray, depth: int) -> np.ndarr
     if not touched.any():
         return M
     out = M.copy()
-    if not (np.all(np.isfinite(absM)) and np.all(d[touched] > 0)):
-        out[np.diag_indices(n)] = np.nan
-        return out
-    w = np.where(d > 0, np.sqrt(np.abs(d)), 1.0)
+    if w is None:
+        if not (np.all(np.isfinite(absM)) and np.all(d[touched] > 0)):
+            out[np.diag_indices(n)] = np.nan
+            return out
+        w = np.where(d > 0, np.sqrt(np.abs(d)), 1.0)
+    else:
+        if not np.all(np.isfinite(absM)):
+            out[np.diag_indices(n)] = np.nan
+            return out
+        w = np.where((w > 0) & np.isfinite(w), w, 1.0)
     with np.errstate(over="ignore", invalid="ignore"):
         s = gam * (w * (absM @ (1.0 / w)))
-        # round-off of these sums (n + 3 operations per entry) and of m_ii − s_i
-        s = s * (1.0 + 2.0 * (n + 4) * u) + 2.0 * u * np.abs(d) * touched
+        # round-off of these sums (n + 3 operations per entry) and of m_ii − s_i (with given
+        # weights, w_i² is the diagonal at the t where m_ii − s_i + t·e_i is formed later)
+        s = s * (1.0 + 2.0 * (n + 4) * u) + 2.0 * u * (np.abs(d) + w * w) * touched
     if not np.all(np.isfinite(s)):
         out[np.diag_indices(n)] = np.nan
         return out
@@ -1048,6 +1061,24 @@ class PackedLayout:
         self.strict = tuple(strict)
         self._where = where
 
+    def row_index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(rows, cols, diag, sizes)``: the global row and column of every packed entry (the
+        rows of all blocks numbered in order), the packed position of each row's diagonal
+        entry, and the block sizes (cached; :func:`deflate_packed`)."""
+        if getattr(self, "_row_index", None) is None:
+            starts = np.concatenate([[0], np.cumsum(self.sizes)]).astype(np.int64)
+            rows = np.empty(self.total, dtype=np.int64)
+            cols = np.empty(self.total, dtype=np.int64)
+            diag = np.empty(int(starts[-1]), dtype=np.int64)
+            for k, (n, o) in enumerate(zip(self.sizes.tolist(), self.offs.tolist(),
+                                           strict=True)):
+                r = np.arange(n)
+                rows[o:o + n * n] = starts[k] + np.repeat(r, n)
+                cols[o:o + n * n] = starts[k] + np.tile(r, n)
+                diag[starts[k]:starts[k + 1]] = o + r * (n + 1)
+            self._row_index = (rows, cols, diag, self.sizes.copy())
+        return self._row_index
+
     def view(self, data: np.ndarray, first: str, count: int = 1) -> np.ndarray:
         """The ``(count, n, n)`` view of ``count`` consecutive blocks of one size, from the
         block named ``first``, in the packed vector ``data``."""
@@ -1061,6 +1092,35 @@ class PackedLayout:
         return _exact_bound_packed(self.names, data, self.offs, self.sizes, self.ediag, self.E,
                                    self.varying, floor, self.strict)
 
+
+def deflate_packed(layout: PackedLayout, data: np.ndarray, absdata: np.ndarray,
+                   weights: np.ndarray, depth: int) -> np.ndarray:
+    """:func:`_formation_deflated` of every block of a packed certificate (a copy of ``data``).
+
+    ``absdata`` holds each block's entrywise bound of what was computed (the layout of
+    ``data``); ``weights`` the packed matrices whose diagonals give the weights (the LMIs at
+    the solver's ``t``, e.g. ``data + t·E``), so the deflation does not depend on ``t``. The
+    same ``s`` as :func:`_formation_deflated` block by block (the rounding factor with the
+    largest block's size), in one pass over the packed vector: the row sums of
+    ``absM_ij / w_j`` by ``bincount`` over the layout's row indices.
+    """
+    rows, cols, diag, sizes = layout.row_index()
+    u = _UNIT_ROUNDOFF
+    k = float(depth)
+    gam = k * u / (1.0 - k * u)
+    wd = weights[diag]
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        w = np.sqrt(np.where((wd > 0) & np.isfinite(wd), wd, 1.0))
+        sums = np.bincount(rows, weights=absdata / w[cols], minlength=diag.size)
+        touched = sums != 0
+        d = np.abs(data[diag])
+        n = float(sizes.max()) if sizes.size else 1.0
+        s = gam * w * sums * (1.0 + 2.0 * (n + 4) * u) + 2.0 * u * (d + w * w) * touched
+    out = data.copy()
+    bad = ~np.isfinite(s) | ~np.isfinite(sums)
+    out[diag] -= np.where(bad, 0.0, s)
+    out[diag[bad]] = np.nan          # a non-finite bound proves nothing
+    return out
 
 def default_solver_path() -> list[str]:
     """MOSEK first when importable and licensed, then Clarabel, then SCS."""

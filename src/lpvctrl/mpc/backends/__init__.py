@@ -27,6 +27,7 @@ import numpy as np
 
 from ...lmi.core import (
     Certificate,
+    _formation_deflated,
     _sym_block_np_many,
     certify,
     diagonal_coefficient,
@@ -34,7 +35,7 @@ from ...lmi.core import (
 )
 from .. import constraints as cons
 from ..problem import KothareProblem
-from .packed import PackedKothareCertificate
+from .packed import PackedKothareCertificate, _negative_abs
 
 #: Margin imposed inside the (scaled) SDP, relative to ``min(1, ‖x̃‖²)``.
 MPC_LMI_MARGIN = 1e-4
@@ -268,6 +269,19 @@ class KothareSDP:
         self.original = SDPData(A=p.A, B=p.B, Q1h=p.Q1h, Rh=p.Rh, C_y=p.con.C_y, u_max=u_max,
                                 **(dict(Bp=p.Bp, Cq=p.Cq, Dqu=p.Dqu) if p.algorithm == "B"
                                    else {}))
+        ab = lambda a: None if a is None else np.abs(a)  # noqa: E731
+        o = self.original
+        #: the original data in absolute values: the builders evaluated on them bound what
+        #: the certificate computes (:meth:`numeric_abs`)
+        self.original_abs = SDPData(A=tuple(np.abs(a) for a in o.A),
+                                    B=tuple(np.abs(b) for b in o.B), Q1h=ab(o.Q1h),
+                                    Rh=ab(o.Rh), C_y=ab(o.C_y), u_max=ab(o.u_max), Bp=ab(o.Bp),
+                                    Cq=ab(o.Cq), Dqu=ab(o.Dqu))
+        n_p = 0 if p.algorithm != "B" else p.Bp.shape[1]
+        ny = 0 if p.con.C_y is None else p.con.C_y.shape[0]
+        #: rounded operations accumulated into one entry of an LMI: the chains
+        #: c (A Q + B Y), Bp Λ Bpᵀ and (c Bp) T (c Bp)ᵀ, plus the terms
+        self.formation_depth = 2 * (p.nx + p.nu + n_p + ny) + 8
         self.E = None
         if p.algorithm == "B":   # Λ = diag(E λ): λ_i repeated over the block sizes
             self.E = np.zeros((p.Bp.shape[1], len(p.blocks)))
@@ -392,8 +406,25 @@ class KothareSDP:
         Q = Dx @ Qs @ Dx
         return 0.5 * (Q + Q.T), Du @ Ys @ Dx
 
+    def numeric_abs(self, x, Q, Y, mv: Multipliers, F_prev=None,
+                    mv_prev: Multipliers | None = None) -> dict:
+        """Entrywise bounds of what :meth:`numeric_lmis` computes (for
+        :func:`lpvctrl.lmi.core.formation_deflated`).
+
+        The builders only add, subtract and multiply, and only ``Λ``, ``T`` and ``X`` are
+        subtracted (``Q − Bp Λ Bpᵀ``, ``I − cBp T cBpᵀ``, ``1 − X_jj/u²``): evaluated on the
+        absolute values of the data and the point, with ``−|Λ|``, ``−|T|``, ``−|X|`` and
+        ``γ = 0`` (its blocks are exact), every entry is the sum of the absolute values of its
+        terms, up to sign where a multiplier is copied — hence the final ``abs``. The copies
+        of ``Q``, ``x`` and the multipliers are counted too, which is conservative.
+        """
+        mats, _ = self.numeric_lmis(np.abs(x), np.abs(Q), np.abs(Y), 0.0, _negative_abs(mv),
+                                    None if F_prev is None else np.abs(F_prev),
+                                    _negative_abs(mv_prev), d=self.original_abs)
+        return {k: np.abs(M) for k, M in mats.items()}
+
     def numeric_lmis(self, x, Q, Y, g, mv: Multipliers, F_prev=None,
-                     mv_prev: Multipliers | None = None):
+                     mv_prev: Multipliers | None = None, d: SDPData | None = None):
         """Every LMI matrix at a point, in original coordinates, and the strict names.
 
         Returns
@@ -403,7 +434,7 @@ class KothareSDP:
         strict : list of str
             The names that must be among the checked matrices (Q, Λ, T).
         """
-        d = self.original
+        d = self.original if d is None else d
         names, lists = [], []
         if self.initial:
             names.append("initial")
@@ -480,21 +511,34 @@ class KothareSDP:
         """
         Q, Y = self.to_original_QY(Qs, Ys)
         coef = self._gamma_coefficient(x, Q, Y, mv, Fp, mvp)
+        gq, depth = g * self.problem.gs, self.formation_depth
+        # every matrix is deflated by the round-off of forming it (formation_deflated), with
+        # weights from the LMIs at the solver's γ so that the deflation is γ-free
         try:
             if coef is not None:
                 # the packed path: each constraint family evaluated once on the stacked
                 # vertices into the layout of exact_bound (built once per family set), the
                 # same matrices as numeric_lmis (tests/test_mpc_kothare_cert.py)
-                bound = self._packed(x, Q, Y, mv, Fp, mvp, coef).bound(x, Q, Y, mv, Fp, mvp)
+                pk = self._packed(x, Q, Y, mv, Fp, mvp, coef)
+                bound = pk.bound(x, Q, Y, mv, Fp, mvp, gamma_weights=gq, depth=depth)
             else:
                 # the two builds of exact_bound (no exactly diagonal coefficient of γ)
-                bound = exact_bound(lambda t: self.numeric_lmis(x, Q, Y, t, mv, Fp, mvp)[0],
-                                    floor=0.0)
+                absm = self.numeric_abs(x, Q, Y, mv, Fp, mvp)
+                at_g = self.numeric_lmis(x, Q, Y, gq, mv, Fp, mvp)[0]
+                w = {k: np.sqrt(np.abs(np.diag(M))) for k, M in at_g.items()}
+
+                def build(t):
+                    return {k: _formation_deflated(M, absm[k], depth, w[k]) for k, M in
+                            self.numeric_lmis(x, Q, Y, t, mv, Fp, mvp)[0].items()}
+
+                bound = exact_bound(build, floor=0.0)
         except np.linalg.LinAlgError:
             bound = None
         if bound is not None:
             return bound.certificate, bound.value
-        mats, strict = self.numeric_lmis(x, Q, Y, g * self.problem.gs, mv, Fp, mvp)
+        mats, strict = self.numeric_lmis(x, Q, Y, gq, mv, Fp, mvp)
+        absm = self.numeric_abs(x, Q, Y, mv, Fp, mvp)
+        mats = {k: _formation_deflated(M, absm[k], depth) for k, M in mats.items()}
         return certify(mats, strict=strict), None
 
 

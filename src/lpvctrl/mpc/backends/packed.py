@@ -18,8 +18,16 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...lmi.core import Bound, PackedLayout
+from ...lmi.core import Bound, PackedLayout, deflate_packed
 from .. import constraints as cons
+
+
+def _negative_abs(m):
+    """Multipliers ``−|X|``, ``−|λ|``, ``−|t|`` (the subtracted terms of the builders)."""
+    if m is None:
+        return None
+    return type(m)(None if m.X is None else -np.abs(m.X), [-np.abs(v) for v in m.lam],
+                   [[-np.abs(v) for v in row] for row in m.t])
 
 
 class PackedKothareCertificate:
@@ -77,8 +85,14 @@ class PackedKothareCertificate:
             raise RuntimeError("the packed Kothare certificate does not match numeric_lmis")
         self.layout = PackedLayout(ref, coefficient)
 
-    def data(self, x, Q, Y, g: float, mv, F_prev=None, mv_prev=None) -> np.ndarray:
+    def data(self, x, Q, Y, g: float, mv, F_prev=None, mv_prev=None,
+             absolute: bool = False) -> np.ndarray:
         """Every matrix of ``numeric_lmis(x, Q, Y, g, mv, F_prev, mv_prev)``, packed.
+
+        ``absolute``: the same builders on the absolute values of the data and the point,
+        with ``−|Λ|``, ``−|T|``, ``−|X|`` and ``γ = 0`` — up to the sign of copied
+        multipliers, the packed :meth:`KothareSDP.numeric_abs
+        <lpvctrl.mpc.backends.KothareSDP.numeric_abs>` (take ``abs`` of it).
 
         Parameters
         ----------
@@ -94,6 +108,13 @@ class PackedKothareCertificate:
         """
         sdp, lay = self.sdp, self.layout
         p, c, d = sdp.problem, sdp.problem.con, sdp.original
+        A, B, rows_y = self.A, self.B, self.rows
+        if absolute:
+            d, A, B = sdp.original_abs, np.abs(A), np.abs(B)
+            rows_y = [(np.abs(cl), ym) for cl, ym in rows_y]
+            x, Q, Y, g = np.abs(x), np.abs(Q), np.abs(Y), 0.0
+            F_prev = None if F_prev is None else np.abs(F_prev)
+            mv, mv_prev = _negative_abs(mv), _negative_abs(mv_prev)
         data = np.empty(lay.total)
         if sdp.initial:
             cons.stack_blocks(cons.initial_state_blocks(np.reshape(x, (-1, 1)), Q), 1,
@@ -101,7 +122,7 @@ class PackedKothareCertificate:
         fams = [(Y, mv, "")]
         if F_prev is not None:
             fams.append((F_prev @ Q, mv_prev, "_prev"))
-        A, B, nv = self.A, self.B, self.nv
+        nv = self.nv
         for Yk, m, tag in fams:
             lam = None
             if p.algorithm == "A":
@@ -121,7 +142,7 @@ class PackedKothareCertificate:
                         lay.view(data, f"input_bound{tag}[{j}]")[0, 0, 0] = (
                             1.0 - m.X[j, j] / d.u_max[j] ** 2)
                 cons.stack_blocks(blocks, 1, out=lay.view(data, f"input{tag}"))
-            for l, (cl, ym) in enumerate(self.rows):
+            for l, (cl, ym) in enumerate(rows_y):
                 out = lay.view(data, f"output{tag}[{l},0]", nv)
                 if p.algorithm == "A":
                     rows = cons.output_blocks_A(A, B, Q, Yk, cl, ym)
@@ -139,7 +160,20 @@ class PackedKothareCertificate:
                                     lay.view(data, f"t{tag}[{l},0]", nv))
         return data
 
-    def bound(self, x, Q, Y, mv, F_prev=None, mv_prev=None) -> Bound | None:
+    def bound(self, x, Q, Y, mv, F_prev=None, mv_prev=None, gamma_weights: float = 1.0,
+              depth: int | None = None) -> Bound | None:
         """The exact certified γ of the point (:meth:`PackedLayout.bound` of :meth:`data` at
-        γ = 0), ``None`` when no γ certifies it."""
-        return self.layout.bound(self.data(x, Q, Y, 0.0, mv, F_prev, mv_prev))
+        γ = 0), ``None`` when no γ certifies it.
+
+        Every block is first deflated by the round-off of forming it
+        (:func:`lpvctrl.lmi.core.deflate_packed`: the bounds of :meth:`KothareSDP.numeric_abs
+        <lpvctrl.mpc.backends.KothareSDP.numeric_abs>`, packed here by :meth:`data` on the
+        absolute data, weights from the LMIs at γ = ``gamma_weights``); ``depth`` defaults to
+        the SDP's ``formation_depth``.
+        """
+        sdp, lay = self.sdp, self.layout
+        data = self.data(x, Q, Y, 0.0, mv, F_prev, mv_prev)
+        absdata = np.abs(self.data(x, Q, Y, 0.0, mv, F_prev, mv_prev, absolute=True))
+        depth = sdp.formation_depth if depth is None else depth
+        data = deflate_packed(lay, data, absdata, data + gamma_weights * lay.E, depth)
+        return lay.bound(data)
