@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from lpvctrl.errors import DimensionError, InfeasibleError
-from lpvctrl.lmi.core import certify, exact_bound, sym_block_np
+from lpvctrl.lmi.core import _formation_deflated, certify, exact_bound, sym_block_np
 from lpvctrl.mpc import constraints as cons
 from lpvctrl.mpc.piecewise import BOUND_SCALE_FLOOR, PiecewiseMPC
 from lpvctrl.systems import Partition, PiecewisePolytopicSystem
@@ -94,12 +94,26 @@ def _random_vals(mpc, rng, scale):
                 g=float(rng.uniform(0.0, 3.0) * scale))
 
 
-def _packed_as_dict(mpc, x_hat, ell, vals, g, sb):
+def _packed_as_dict(mpc, x_hat, ell, vals, g, sb, absolute=False):
     coef = mpc._gamma_coefficient(x_hat, ell, 1.0, vals)
     lay = mpc._cert_layout(x_hat, ell, vals, coef)
-    data = mpc._packed_lmis(lay, x_hat, ell, vals, g, sb)
+    data = mpc._packed_lmis(lay, x_hat, ell, vals, g, sb, absolute=absolute)
     return {n: data[o:o + k * k].reshape(k, k)
             for n, o, k in zip(lay.names, lay.offs.tolist(), lay.sizes.tolist(), strict=True)}
+
+
+def _deflated_reference(mpc, x_hat, ell, s, vals, sb):
+    """``t -> _numeric_lmis`` at t, each matrix deflated by its formation bound
+    (``_numeric_abs``) with the weights of the LMIs at the solver's γ̂: the reference of the
+    packed certificate's deflation (``deflate_packed``)."""
+    absm = mpc._numeric_abs(x_hat, ell, s, vals, sb)
+    w = {k: np.sqrt(np.abs(np.diag(M)))
+         for k, M in mpc._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb).items()}
+
+    def build(t):
+        return {k: _formation_deflated(M, absm[k], mpc.formation_depth, w[k])
+                for k, M in mpc._numeric_lmis(x_hat, ell, s, g=t, vals=vals, sb=sb).items()}
+    return build
 
 
 # ---------------------------------------------------------------- the batched builders
@@ -180,6 +194,14 @@ def test_packed_lmis_equal_numeric_lmis(mpcs, variant, seed, log_scale, log_sb):
     assert set(got) == set(ref)
     for name, M in ref.items():
         assert _rel_err(got[name], M) <= REL, (variant, name)
+    # the formation bounds too: packed and reference, non-negative, ≥ |M| entry by entry
+    # (every computed entry is bounded by the sum of the absolute values of its terms)
+    got = _packed_as_dict(mpc, x_hat, ell, vals, vals["g"], sb, absolute=True)
+    ref = mpc._numeric_abs(x_hat, ell, 1.0, vals, sb)
+    at0 = mpc._numeric_lmis(x_hat, ell, 1.0, g=0.0, vals=vals, sb=sb)
+    for name, M in ref.items():
+        assert _rel_err(got[name], M) <= REL, (variant, name)
+        assert np.all(M >= 0) and np.all(M >= np.abs(at0[name]) * (1 - 1e-12)), name
 
 
 #: States and cells ℓ of the certified points (a few are infeasible for some variants).
@@ -209,9 +231,7 @@ def test_certificate_equals_reference_exact_bound(mpcs, variant):
     mpc = mpcs[variant]
     for sol, x_hat, ell, s, sb, vals in _solved(mpc):
         assert sol.certificate.ok
-        def build(t, x_hat=x_hat, ell=ell, s=s, vals=vals, sb=sb):
-            return mpc._numeric_lmis(x_hat, ell, s, g=t, vals=vals, sb=sb)
-
+        build = _deflated_reference(mpc, x_hat, ell, s, vals, sb)
         ref = exact_bound(build, floor=0.0, strict=mpc._strict_names())
         cert = mpc.certify_current(x_hat, ell, s, vals=vals, sb=sb)
         assert cert.ok and mpc._cert_gamma is not None
@@ -281,8 +301,8 @@ def test_vehicle_packed_certificate_agrees(ipm_results):
             assert _rel_err(got[name], M) <= REL, name
         vals = _random_vals(mpc, rng, 1.0)
     vals = mpc._dense.values(seen[-1].z)
-    ref = exact_bound(lambda t: mpc._numeric_lmis(x / s, 2, s, g=t, vals=vals, sb=sb),
-                      floor=0.0, strict=mpc._strict_names())
+    ref = exact_bound(_deflated_reference(mpc, x / s, 2, s, vals, sb), floor=0.0,
+                      strict=mpc._strict_names())
     cert = mpc.certify_current(x / s, 2, s, vals=vals, sb=sb)
     assert cert.ok and cert.proven == ref.certificate.proven
     assert abs(mpc._cert_gamma - ref.value) <= 1e-12 * ref.value

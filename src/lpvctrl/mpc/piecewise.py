@@ -117,8 +117,10 @@ from ..errors import (
 from ..lmi.core import (
     Certificate,
     PackedLayout,
+    _formation_deflated,
     _sym_block_np_many,
     certify,
+    deflate_packed,
     diagonal_coefficient,
     exact_bound,
     solve_verified,
@@ -287,6 +289,17 @@ class _CertLayout:
         m, p = cert.margins, cert.proven
         return Certificate({n: m[n] for n in self._order}, {n: p[n] for n in self._order},
                            cert.strict)
+
+
+def _absolute_values(vals: dict) -> dict:
+    """The point of :meth:`PiecewiseMPC._numeric_abs`: ``−|Q|``, ``|G|``, ``|Y|``, ``|λ|``,
+    ``−|X|``, ``−|t|`` and ``γ̂ = 0`` (the signs that make every computed entry ± a sum of
+    absolute values)."""
+    return dict(Q=[-np.abs(q) for q in vals["Q"]], G=[np.abs(gv) for gv in vals["G"]],
+                Y={p: np.abs(y) for p, y in vals["Y"].items()},
+                lam={p: np.abs(v) for p, v in vals["lam"].items()},
+                X={p: -np.abs(v) for p, v in vals["X"].items()},
+                t={k: -np.abs(v) for k, v in vals["t"].items()}, g=0.0)
 
 
 def psd_factor(M: np.ndarray, name: str, strict: bool) -> np.ndarray:
@@ -587,6 +600,11 @@ class PiecewiseMPC:
         unc = s.uncertainty
         self._has_unc = unc is not None
         self._blocks = tuple(unc.blocks) if unc is not None else ()
+        n_p = 0 if unc is None else unc.Bp.shape[1]
+        ny = 0 if self.y_max is None else self.C_y.shape[0]
+        #: rounded operations accumulated into one entry of an LMI (the chains
+        #: c (A G + B Y), Bp Λ Bpᵀ, c Bp T̃ Bpᵀ cᵀ, plus the terms): formation_deflated
+        self.formation_depth = 2 * (nx + nu + n_p + ny) + 8
         # the margin is a parameter: the ladder raises it without a new canonicalization
         self.m_par = cp.Parameter(nonneg=True, name="margin", value=self.margin)
         m = self.m_par
@@ -632,7 +650,8 @@ class PiecewiseMPC:
             raise RuntimeError("the piecewise MPC problem is not DPP")
         self.lmi_names = tuple(self._lmi_expr)
 
-    def _lmi_family(self, x_col, Q_ell, Q, G, Y, g, lam, X, t, u2, inv_s2) -> dict:
+    def _lmi_family(self, x_col, Q_ell, Q, G, Y, g, lam, X, t, u2, inv_s2,
+                    absolute: bool = False) -> dict:
         """Every constraint of (3.31) with (3.42)/(3.43), from the builders of
         :mod:`lpvctrl.mpc.constraints`; the same code for the cvxpy problem (variables and
         parameters) and for the numeric certificate (their values).
@@ -658,9 +677,17 @@ class PiecewiseMPC:
             name → ``("lmi", lower-triangular block list)``, ``("pd", matrix)`` (strictly
             positive definite: ``Q_i``, ``Λ_ij``, ``T̃_ij``) or ``("nonneg", vector)`` (the
             diagonal bound ``X_hh ≤ u²max,h``), in the order of the constraints of the problem.
+
+        ``absolute``: the model data (corner models, ``Bp, Cq, Dqu``, the weight factors, the
+        output rows) in absolute values, for :meth:`_numeric_abs`.
         """
         unc = self.sys.uncertainty
         Bp, Cq, Dqu = (unc.Bp, unc.Cq, unc.Dqu) if self._has_unc else (None, None, None)
+        ab = np.abs if absolute else (lambda a: a)
+        L1, Rh = ab(self._L1), ab(self._Rh)
+        if self._has_unc:
+            Bp, Cq, Dqu = ab(Bp), ab(Cq), ab(Dqu)
+        verts = [[(ab(A), ab(B)) for A, B in vs] for vs in self._vertices]
         out = {"3.31b": ("lmi", cons.initial_state_blocks(x_col, Q_ell))}
         for i in range(self.sys.n_cells):
             out[f"Q{i}>0"] = ("pd", Q[i])
@@ -670,9 +697,9 @@ class PiecewiseMPC:
             if self._has_unc:
                 Lam = cons.multiplier_blocks(lam[(i, j)], self._blocks)
                 out[f"Lam{i}{j}>0"] = ("pd", Lam)
-            for v, (A, B) in enumerate(self._vertices[j]):
+            for v, (A, B) in enumerate(verts[j]):
                 out[f"3.31c[{i},{j}]v{v}"] = ("lmi", cons.piecewise_vertex_blocks(
-                    A, B, G[j], Q[i], Q[j], Yij, g, self._L1, self._Rh, Bp, Cq, Dqu, Lam))
+                    A, B, G[j], Q[i], Q[j], Yij, g, L1, Rh, Bp, Cq, Dqu, Lam))
             if np.ndim(self.u_max) == 0:
                 out[f"3.42[{i},{j}]"] = ("lmi", cons.piecewise_input_blocks_euclidean(
                     G[j], Q[i], Yij, u2))
@@ -687,9 +714,9 @@ class PiecewiseMPC:
                 if self._has_unc:
                     T = cons.multiplier_blocks(t[(i, j, r)], self._blocks)
                     out[f"T{i}{j}_{r}>0"] = ("pd", T)
-                for v, (A, B) in enumerate(self._vertices[j]):
+                for v, (A, B) in enumerate(verts[j]):
                     out[f"3.43[{i},{j}]r{r}v{v}"] = ("lmi", cons.piecewise_output_blocks(
-                        A, B, G[j], Q[i], Yij, Cr, yb, inv_s2, Bp, Cq, Dqu, T))
+                        A, B, G[j], Q[i], Yij, ab(Cr), yb, inv_s2, Bp, Cq, Dqu, T))
         return out
 
     # ------------------------------------------------------------------ numerics
@@ -705,7 +732,8 @@ class PiecewiseMPC:
 
     def _numeric_lmis(self, x: np.ndarray, ell: int, s: float = 1.0,
                       g: float | None = None, vals: dict | None = None,
-                      sb: float | None = None) -> dict[str, np.ndarray]:
+                      sb: float | None = None, absolute: bool = False
+                      ) -> dict[str, np.ndarray]:
         """Every LMI of the problem rebuilt in numpy from the variable values.
 
         ``x`` is the normalized state x̂ and ``s`` the scale of :meth:`solve` (``x = s·x̂``);
@@ -716,16 +744,19 @@ class PiecewiseMPC:
         of :meth:`_cvxpy_values`) replaces the cvxpy variables' values (the dense IPM's point).
         ``sb`` is the scale the bounds are evaluated at (default ``s``; :meth:`solve` passes
         ``max(s, BOUND_SCALE_FLOOR·min(u_max))``: tighter bounds, see the module docstring).
+        ``absolute``: the entrywise bounds of what is computed (:meth:`_numeric_abs`).
         """
         if vals is None:
             vals = self._cvxpy_values()
+        if absolute:
+            vals, x, g = _absolute_values(vals), np.abs(np.asarray(x, dtype=float)), 0.0
         Q, G, Y, lam, X, t = (vals[k] for k in ("Q", "G", "Y", "lam", "X", "t"))
         g = float(vals["g"]) if g is None else float(g)
         sb = s if sb is None else sb
         # exactly the parameter values solve() sets for this scale
         u2 = (np.asarray(self.u_max) / sb) ** 2
         family = self._lmi_family(np.asarray(x, dtype=float).reshape(-1, 1), Q[ell], Q, G, Y,
-                                  g, lam, X, t, u2, 1.0 / sb ** 2)
+                                  g, lam, X, t, u2, 1.0 / sb ** 2, absolute=absolute)
         out = {}
         lmis = [name for name, (kind, _) in family.items() if kind == "lmi"]
         # the block lists assembled together, family by family of one block structure
@@ -738,7 +769,23 @@ class PiecewiseMPC:
                 out[name] = np.asarray(val, dtype=float)
             else:
                 out[name] = np.diag(val)
+        if absolute:
+            out = {k: np.abs(M) for k, M in out.items()}
         return out
+
+    def _numeric_abs(self, x_hat, ell: int, s: float, vals: dict,
+                     sb: float | None) -> dict[str, np.ndarray]:
+        """Entrywise bounds of what :meth:`_numeric_lmis` computes (for
+        :func:`lpvctrl.lmi.core.formation_deflated`).
+
+        The builders only add, subtract and multiply. Evaluated on the absolute values of the
+        data and the point with ``Q → −|Q|``, ``X → −|X|``, ``T̃ → −|T̃|`` and ``γ̂ = 0`` (its
+        entries are exact), every entry is ± the sum of the absolute values of its terms:
+        ``G + Gᵀ − Q_i`` → ``|G| + |G|ᵀ + |Q_i|``, ``Q_j − Bp Λ Bpᵀ`` → ``−(|Q_j| + |Bp||Λ||Bp|ᵀ)``,
+        ``σI − c Bp T̃ Bpᵀ cᵀ`` and ``u² − X_hh`` likewise — hence the final ``abs``. Copies of
+        ``Q``, ``x̂`` and the multipliers are counted too (conservative).
+        """
+        return self._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb, absolute=True)
 
     def _gamma_coefficient(self, x_hat, ell: int, s: float, vals: dict) -> dict | None:
         """The diagonal coefficient ``e`` of γ̂ in every LMI that depends on it (cached).
@@ -774,7 +821,7 @@ class PiecewiseMPC:
         return cache[key]
 
     def _packed_lmis(self, lay: _CertLayout, x_hat, ell: int, vals: dict, g: float,
-                     sb: float) -> np.ndarray:
+                     sb: float, absolute: bool = False) -> np.ndarray:
         """Every matrix of :meth:`_numeric_lmis` at γ̂ = ``g``, packed in the layout ``lay``.
 
         The same LMIs from the same model data (the corner models, ``Bp, Cq, Dqu``, the weight
@@ -783,8 +830,17 @@ class PiecewiseMPC:
         siblings): one stacked evaluation per constraint family instead of one small numpy
         call per block. Each family is written straight into its slice of the packed vector
         of :func:`lpvctrl.lmi.core._exact_bound_packed`.
+
+        ``absolute``: the packed :meth:`_numeric_abs` (the same substitutions, model data in
+        absolute values).
         """
         unc = self.sys.uncertainty
+        ab = np.abs if absolute else (lambda a: a)
+        L1, Rh = ab(self._L1), ab(self._Rh)
+        A_v, B_v = ab(lay.A_v), ab(lay.B_v)
+        unc_d = (ab(unc.Bp), ab(unc.Cq), ab(unc.Dqu)) if self._has_unc else ()
+        if absolute:
+            vals, x_hat, g = _absolute_values(vals), np.abs(np.asarray(x_hat, dtype=float)), 0.0
         data = np.empty(lay.total)
         Qs = np.array(vals["Q"], dtype=float)
         Gs = np.array(vals["G"], dtype=float)
@@ -809,10 +865,8 @@ class PiecewiseMPC:
             cons.diag_stack(lam, lay.view(data, "Lam"))
         vp = lay.v_pair
         cons.piecewise_vertex_lmis(
-            lay.A_v, lay.B_v, Gs[lay.v_j], Qs[lay.v_i], Qs[lay.v_j], Ys[vp], g, self._L1,
-            self._Rh,
-            *((unc.Bp, unc.Cq, unc.Dqu, lam[vp]) if lam is not None else ()),
-            out=lay.view(data, "3.31c"))
+            A_v, B_v, Gs[lay.v_j], Qs[lay.v_i], Qs[lay.v_j], Ys[vp], g, L1, Rh,
+            *((*unc_d, lam[vp]) if lam is not None else ()), out=lay.view(data, "3.31c"))
         if np.ndim(self.u_max) == 0:
             cons.piecewise_input_lmis_euclidean(Gp, Qip, Ys, u2, out=lay.view(data, "3.42"))
         else:
@@ -830,10 +884,10 @@ class PiecewiseMPC:
                 cons.diag_stack(tv, lay.view(data, "T"))
                 t = tv[lay.o_t]
             cons.piecewise_output_lmis(
-                lay.A_o, lay.B_o, Gp[op], Qip[op], Ys[op], lay.c_o, lay.y2_o, 1.0 / sb2,
-                *((unc.Bp, unc.Cq, unc.Dqu, t) if t is not None else ()),
+                ab(lay.A_o), ab(lay.B_o), Gp[op], Qip[op], Ys[op], ab(lay.c_o), lay.y2_o,
+                1.0 / sb2, *((*unc_d, t) if t is not None else ()),
                 out=lay.view(data, "3.43"))
-        return data
+        return np.abs(data) if absolute else data
 
     def _strict_names(self) -> tuple[str, ...]:
         return tuple(n for n in self.lmi_names if n.endswith(">0"))
@@ -871,12 +925,19 @@ class PiecewiseMPC:
         if vals is None:
             vals = self._cvxpy_values()
         self._cert_gamma = None
+        depth, g_solver = self.formation_depth, float(vals["g"])
+        # every matrix deflated by the round-off of forming it (formation_deflated), with
+        # weights from the LMIs at the solver's γ̂ so that the deflation is γ̂-free
         coef = self._gamma_coefficient(x_hat, ell, s, vals)
         if coef is not None:
             # the packed path: one batched build at γ̂ = 0, the layout and the coefficient of
             # γ̂ cached (the steps and proofs of exact_bound with the coefficient given)
             lay = self._cert_layout(x_hat, ell, vals, coef)
-            data = self._packed_lmis(lay, x_hat, ell, vals, 0.0, s if sb is None else sb)
+            sbv = s if sb is None else sb
+            data = self._packed_lmis(lay, x_hat, ell, vals, 0.0, sbv)
+            absdata = self._packed_lmis(lay, x_hat, ell, vals, 0.0, sbv, absolute=True)
+            data = deflate_packed(lay.packed, data, absdata, data + g_solver * lay.packed.E,
+                                  depth)
             try:
                 bound = lay.packed.bound(data)
             except np.linalg.LinAlgError:
@@ -884,20 +945,31 @@ class PiecewiseMPC:
             if bound is not None:
                 self._cert_gamma = bound.value
                 return lay.family_order(bound.certificate)
-            return certify(self._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb),
-                           strict=self._strict_names())
+            return self._certify_deflated(x_hat, ell, s, vals, sb)
+        absm = self._numeric_abs(x_hat, ell, s, vals, sb)
+        w = {k: np.sqrt(np.abs(np.diag(M)))
+             for k, M in self._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb).items()}
+
+        def build(t):
+            return {k: _formation_deflated(M, absm[k], depth, w[k]) for k, M in
+                    self._numeric_lmis(x_hat, ell, s, g=t, vals=vals, sb=sb).items()}
+
         try:
-            # one build: the LMIs at γ̂ are build(0) + γ̂·diag(e) with e of _gamma_coefficient
-            bound = exact_bound(lambda t: self._numeric_lmis(x_hat, ell, s, g=t, vals=vals,
-                                                             sb=sb),
-                                floor=0.0, strict=self._strict_names(), coefficient=coef)
+            bound = exact_bound(build, floor=0.0, strict=self._strict_names())
         except np.linalg.LinAlgError:
             bound = None
         if bound is not None:
             self._cert_gamma = bound.value
             return bound.certificate
-        return certify(self._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb),
-                       strict=self._strict_names())
+        return self._certify_deflated(x_hat, ell, s, vals, sb)
+
+    def _certify_deflated(self, x_hat, ell: int, s: float, vals: dict, sb) -> Certificate:
+        """:func:`~lpvctrl.lmi.core.certify` of the LMIs at the solver's γ̂, each deflated by
+        its formation bound (the margins of a point no γ̂ certifies)."""
+        absm = self._numeric_abs(x_hat, ell, s, vals, sb)
+        mats = self._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb)
+        return certify({k: _formation_deflated(M, absm[k], self.formation_depth)
+                        for k, M in mats.items()}, strict=self._strict_names())
 
     def solve(self, x, ell: int) -> PiecewiseSolution:
         """Solve (3.31) with (3.42)/(3.43) at state ``x`` with ρ(k−1) in cell ``ell``.
