@@ -283,18 +283,30 @@ def ellipsoid_certificate(Q, K, X=None, U=None) -> Certificate:
 
     ``X``, ``U`` are ``(H, h)`` pairs. Per row of X the 1×1 matrix ``1 − aᵀQa / b²`` (the
     ellipsoid's extent along ``a`` as a fraction); per row of U the LMI
-    ``[[b², a K Q], [·, Q]] ⪰ 0``. Both must be proven positive definite.
+    ``[[b², a K Q], [·, Q]] ⪰ 0``. Both must be proven positive definite, each deflated by the
+    round-off of forming it (:func:`~lpvctrl.lmi.core.formation_deflated`: ``aᵀQa / b²`` and
+    ``a K Q`` bounded on absolute values, ``b²`` rounded once).
     """
     mats = {}
+    nx = Q.shape[0]
+    depth = 2 * (nx + (0 if K is None else np.shape(K)[0])) + 6
+    aQ = np.abs(Q)
     if X is not None:
         H, h = X
         for k in range(H.shape[0]):
-            mats[f"X[{k}]"] = np.array([[1.0 - (H[k] @ Q @ H[k]) / h[k] ** 2]])
+            r = (H[k] @ Q @ H[k]) / h[k] ** 2
+            ra = (np.abs(H[k]) @ aQ @ np.abs(H[k])) / h[k] ** 2
+            mats[f"X[{k}]"] = formation_deflated(np.array([[1.0 - r]]), np.array([[1.0 + ra]]),
+                                                 depth)
     if U is not None:
         Hu, hu = U
+        aK = np.abs(K)
         for k in range(Hu.shape[0]):
             r = Hu[k:k + 1] @ K @ Q
-            mats[f"U[{k}]"] = _sym_block_np([[np.array([[hu[k] ** 2]])], [r.T, Q]])
+            ra = np.abs(Hu[k:k + 1]) @ aK @ aQ
+            M = _sym_block_np([[np.array([[hu[k] ** 2]])], [r.T, Q]])
+            absM = _sym_block_np([[np.array([[hu[k] ** 2]])], [ra.T, np.zeros_like(Q)]])
+            mats[f"U[{k}]"] = formation_deflated(M, absM, depth)
     return certify(mats)
 
 
@@ -697,7 +709,9 @@ def _hinf_attempts(sys, sys_r, t, K_r, gamma, objective, Xh, Uh, scaling, solver
         else:
             cert, gam = _certified_gamma(sys, Ko, P, bound)
         if gamma is not None:   # the point must meet the γ that was asked for
-            cert.update(certify({"gamma<=requested": np.array([[1.0 - (gam / gamma) ** 2]])}))
+            r = (gam / gamma) ** 2
+            cert.update(certify({"gamma<=requested": formation_deflated(
+                np.array([[1.0 - r]]), np.array([[1.0 + r]]), 4)}))
         # on the original X: the rows of X in x̃ are H T, so undo T
         X0 = None if Xh is None else (Xh[0] if t is None else Xh[0] / t[None, :], Xh[1])
         if X0 is not None or Uh is not None:
