@@ -525,6 +525,23 @@ def test_origin_and_huge_states_get_the_bound_of_their_scale():
     assert big.gamma / 1e300 == pytest.approx(ref.gamma, rel=1e-5)
 
 
+def test_a_stalled_warm_start_does_not_keep_the_previous_bound():
+    """After a solve at x = (1, 0) the warm start at 0 and at 1e-9 stopped ``numerical`` in one
+    iteration at the previous point, certified γ = 18.38 (a fresh controller: 1.8e-299 and
+    1.8e-17). A certified point that is not optimal no longer ends the solve: the cold start
+    runs and the smaller certified γ is kept — the fresh controller's."""
+    sys = lc.PolytopicSystem(A=np.array([[1, 0.1], [0, 1.0]]), B2=np.array([[0.005], [0.1]]),
+                             dt=0.1)
+    mpc = RobustMPC(sys, np.eye(2), np.eye(1), u_max=1.0)
+    assert mpc.solve([1.0, 0.0]).gamma > 1.0
+    for x in ([0.0, 0.0], [1e-9, 0.0], [1e-6, 0.0], [1.0, 0.0]):
+        got = mpc.solve(x)
+        ref = RobustMPC(sys, np.eye(2), np.eye(1), u_max=1.0).solve(x)
+        assert got.certificate.ok and got.status == "optimal"
+        assert got.gamma == pytest.approx(ref.gamma, rel=1e-6), x
+    assert RobustMPC(sys, np.eye(2), np.eye(1), u_max=1.0).solve([0.0, 0.0]).gamma <= 1e-290
+
+
 def test_warm_started_loop_keeps_gamma_decreasing_to_the_origin():
     """Theorem 3.3 along a closed loop that converges to ‖x‖ ~ 1e-20 (the tutorial's plant,
     primal–dual warm start): every step certified by the IPM and γ non-increasing in relative

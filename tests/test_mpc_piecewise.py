@@ -182,6 +182,21 @@ def test_zero_state_and_tiny_state(mpc):
     assert mpc.history[-1]["skipped"] and not mpc.events
 
 
+def test_zero_state_gets_the_bound_of_the_tiniest_scale():
+    """x = 0 was solved as a unit state x̂ = e₁ with s = 1: the vehicle's γ = 120.19 (at
+    ‖x‖ = 1e-9: 1.0e-16). Now s is the smallest scale, as RobustMPC's, warm or fresh."""
+    from lpvctrl.cases import vehicle_yaw as vy
+
+    mpc = vy.make_controller(backend="ipm")
+    assert mpc.solve(np.array([0.3, 0.01, 0.1]), 2).gamma > 1.0
+    warm = mpc.solve(np.zeros(3), 2)
+    fresh = vy.make_controller(backend="ipm").solve(np.zeros(3), 2)
+    for sol in (warm, fresh):
+        assert sol.certificate.ok and 0 <= sol.gamma <= 1e-290
+    tiny = mpc.solve(np.array([1e-9, 0.0, 0.0]), 2)
+    assert tiny.gamma < 1e-15 and tiny.gamma > warm.gamma
+
+
 def test_deadline_fault():
     ctrl = PiecewiseMPC(make_sys(), np.eye(2), np.array([[0.1]]), U_MAX, deadline=1e-9)
     ctrl.step([0.5, 0.0], 0.5)  # late first solution is used (nothing to fall back on)

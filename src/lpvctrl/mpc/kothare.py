@@ -900,22 +900,38 @@ class RobustMPC:
 
     def _solve_dense_once(self, x, s, x_hat, inv_sb2, Fp, Fps, attempts, margin, fixed):
         """One IPM solve on the cached, normalized LMI data with margin ``margin``, then the
-        certificate; a warm-started solve that yields no certified point is repeated from the
-        cold start (a warm point far from the new optimum can stall the IPM)."""
+        certificate; a warm-started solve that yields no certified point, or a certified one
+        that is not ``optimal``, is repeated from the cold start (a warm point far from the
+        new optimum can stall the IPM), and the smaller certified γ is kept.
+
+        A certified but stalled warm start used to end the solve: after a solve at x = (1, 0)
+        the warm start at x = 0 stopped ``numerical`` in one iteration at the previous point,
+        certified γ = 18.38 — a valid bound, 10¹⁸ times the optimum, kept for every state up
+        to ‖x‖ ≈ 1e-9 (a fresh controller: 1.8e-299).
+        """
         dense = self._dense
         if Fps is not None:
             dense.set_previous_gain(Fps)
         blocks = dense.normalized_blocks(x_hat, margin, inv_sb2, fixed)
         self._solving_xhat = np.array(x_hat, dtype=float)
         warm = self._warm_kw(dense, s, x_hat, Fp is None)
-        total = 0.0
+        total, best = 0.0, None
         for kw in ([warm, {}] if warm else [{}]):
             rep, found, t = self._dense_attempt(x, s, Fp, blocks, attempts, kw)
             total += t
-            if rep is not None:
-                rep.solve_time = total
-                return rep, found, total
-        return None, None, total
+            if rep is None:
+                continue
+            if best is None or found[1] < best[1][1]:
+                # the warm point of the next sample is the kept point's
+                best = (rep, found, self._last_ipm, self._last_xhat)
+            if rep.status == "optimal":
+                break
+        if best is None:
+            return None, None, total
+        rep, found, self._last_ipm, self._last_xhat = best
+        rep.solve_time = total
+        rep.attempts = list(attempts)
+        return rep, found, total
 
     def _dense_attempt(self, x, s, Fp, blocks, attempts, kw):
         """:func:`solve_lmi` from the start ``kw`` on the data normalized by ``s`` and the

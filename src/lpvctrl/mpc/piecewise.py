@@ -1014,7 +1014,10 @@ class PiecewiseMPC:
             s = max(nrm, STATE_SCALE_MIN)
             x_hat = x / s
         else:
-            s, x_hat = 1.0, np.eye(self.nx)[0]
+            # x = 0: the SDP at x̂ = e₁ and the smallest scale, as RobustMPC. (3.31b) at e₁
+            # implies it at 0, and γ = s²·γ̂ is that of the tiniest states; s = 1 certified the
+            # bound of a unit state (120.19 on the vehicle, 1.0e-16 at ‖x‖ = 1e-9)
+            s, x_hat = STATE_SCALE_MIN, np.eye(self.nx)[0]
         # small states: the bounds of the scale sb (tighter, inactive there). At the true
         # (u_max/s)² (up to 1e300) the equilibrated (3.42) blocks lose the digits of
         # G + Gᵀ − Q: the IPM's certified γ was 1e-4…8e-2 above the optimum and Clarabel's up
