@@ -140,6 +140,11 @@ def test_bad_inputs(plant, design):
     with pytest.raises(lc.UnstableLoopError, match="unstable at vertex"):
         InterpolatingController(plant, [ka, np.zeros((1, 2))], X=UNSTABLE_X, U=UNSTABLE_U,
                                 W=UNSTABLE_W, lam=15)
+    # the message names what is missing (it listed every argument before)
+    with pytest.raises(ArgumentError, match="^W missing"):
+        InterpolatingController(plant, [ka, KB], X=UNSTABLE_X, U=UNSTABLE_U, lam=15)
+    with pytest.raises(ArgumentError, match="^X, W missing"):
+        InterpolatingController(plant, [ka, KB], U=UNSTABLE_U, lam=15)
     flat = interpolation_design(plant, [ka, KB], UNSTABLE_X, UNSTABLE_U, UNSTABLE_W, lam=15)
     with pytest.raises(ArgumentError, match="nested"):
         InterpolatingController(design=flat, mode="type3")

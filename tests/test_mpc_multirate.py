@@ -122,6 +122,21 @@ def test_fault_injection_keeps_constraints(plant, policy):
     assert np.linalg.norm(res.x[-1]) < np.linalg.norm(X0)
 
 
+@pytest.mark.parametrize("answer", ["bogus", 1, "", "Infeasible", ["deadline"]])
+def test_an_unknown_fault_is_refused_not_ignored(plant, answer):
+    """An injector answering anything else than None or a known fault ran an ordinary update
+    and counted no fault."""
+    from lpvctrl.mpc.multirate import INJECTED_FAULTS
+
+    assert INJECTED_FAULTS == ("infeasible", "exception", "inaccurate", "deadline")
+    ctl = MultirateMPC(plant, Q1, R, M=2, ell=1, fault_injector=lambda k: answer, **KW)
+    x = np.array(X0, dtype=float)
+    ctl.reset(x)
+    with pytest.raises(lc.ArgumentError, match="fault_injector"):
+        for _ in range(6):
+            x = plant.A[0] @ x + plant.B2[0] @ ctl.step(x)
+
+
 def test_deadline_keeps_initial_gain(plant, rng):
     ctl = MultirateMPC(plant, Q1, R, M=2, ell=1, deadline=1e-9, **KW)
     res = simulate(ctl, _lpv_step(plant, rng), X0, 8)

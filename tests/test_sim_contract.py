@@ -244,6 +244,22 @@ def test_a_disturbance_callable_returning_no_real_vector_is_named(bad):
         lc.simulate(lc.StateFeedback([[-0.1, -0.1]]), sys, [0.5, 0.5], 5, w=lambda k, x: bad)
 
 
+def test_a_sample_time_other_than_the_plants_is_refused():
+    # Ts = 0.5 on a plant with dt = 0.1 returned t = [0, 0.5, 1, 1.5] for steps of 0.1 s
+    sys = lc.PolytopicSystem(A=np.eye(2) * 0.9, B2=np.ones((2, 1)), dt=0.1)
+    sf = lc.StateFeedback([[-0.1, -0.1]])
+    with pytest.raises(lc.ArgumentError, match="contradicts the plant's sample time 0.1"):
+        lc.simulate(sf, sys, [0.5, 0.5], 3, Ts=0.5)
+    plant = lc.SampledPlant(lambda t, x, u, w: -x, 0.2, 2)
+    with pytest.raises(lc.ArgumentError, match="sample time 0.2"):
+        lc.simulate(sf, plant, [0.5, 0.5], 3, Ts=0.1)
+    np.testing.assert_allclose(lc.simulate(sf, sys, [0.5, 0.5], 3, Ts=0.1).t,
+                               [0.0, 0.1, 0.2, 0.3])
+    # a callable plant has no sample time of its own: Ts labels t
+    tr = lc.simulate(sf, lambda x, u, k: 0.5 * x, [0.5, 0.5], 2, Ts=0.5)
+    np.testing.assert_allclose(tr.t, [0.0, 0.5, 1.0])
+
+
 def test_a_sampled_plant_needs_a_state():
     with pytest.raises(lc.ArgumentError, match="nx must be >= 1"):
         lc.SampledPlant(lambda t, x, u, w: x, 0.1, 0)

@@ -723,7 +723,8 @@ def simulate(controller: Controller, plant, x0, n: int | None = None, *, delta=N
     rng : Generator or int, optional
         Randomness of the named/box signals (default: seed 0, so runs repeat).
     Ts : float, optional
-        Sample time for ``t`` (default: the plant's ``dt``/``Ts``, else 1).
+        Sample time for ``t`` (default: the plant's ``dt``/``Ts``, else 1); a plant with its
+        own sample time refuses another one.
     t0 : float
         Time of the first sample.
     continuous : bool, optional
@@ -746,7 +747,7 @@ def simulate(controller: Controller, plant, x0, n: int | None = None, *, delta=N
         A plant or signal of the wrong kind; ``n`` negative; ``continuous``/``times`` with a
         plant that is not a :class:`SampledPlant` or (``continuous``) a controller without
         ``flow``/``internal``/``advance``; ``times`` not increasing or not of length
-        ``n + 1``.
+        ``n + 1``; ``Ts`` other than the plant's own sample time.
     DimensionError
         Signals of the wrong shape; δ outside the simplex.
     LpvError
@@ -807,9 +808,14 @@ def simulate(controller: Controller, plant, x0, n: int | None = None, *, delta=N
     w_of = _signal(w, "w", n, nw or (np.size(w) if np.ndim(w) <= 1 and not callable(w)
                                       else np.shape(w)[-1] if not callable(w) else 1),
                    rng, "w") if w is not None else None
+    own = getattr(plant, "dt", None) or getattr(plant, "Ts", None)
     if Ts is None:
-        Ts = getattr(plant, "dt", None) or getattr(plant, "Ts", None) or 1.0
+        Ts = own or 1.0
     Ts = positive_float(Ts, "Ts")
+    if own is not None and not np.isclose(Ts, float(own), rtol=1e-12, atol=0.0):
+        # the plant steps by its own sample time: another Ts would only mislabel t
+        raise ArgumentError(f"Ts = {Ts:g} contradicts the plant's sample time {float(own):g}:"
+                            " leave Ts out (it is taken from the plant)")
     t0 = float(as_vector([t0], "t0", 1)[0])
     tk = t0 + Ts * np.arange(n + 1) if times is None else times
     controller.reset(x)

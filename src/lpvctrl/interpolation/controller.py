@@ -611,8 +611,11 @@ class InterpolatingController:
         # checked also when a design is given (then it is unused): a bad value is never ignored
         option(storage, "storage", ("remark41", "lemma44"))
         if design is None:
-            if sys is None or gains is None or X is None or U is None or W is None:
-                raise ArgumentError("give sys, gains, X, U, W, lam (or a design)")
+            given = dict(sys=sys, gains=gains, X=X, U=U, W=W)
+            missing = [k for k, v in given.items() if v is None]
+            if missing:
+                raise ArgumentError(f"{', '.join(missing)} missing: give sys, gains, X, U, W, "
+                                    "lam (or a design)")
             design = interpolation_design(sys, gains, X, U, W, lam, nested=mode == "type3",
                                           storage=storage, progress=progress)
         elif not isinstance(design, InterpolationDesign):

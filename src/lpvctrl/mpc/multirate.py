@@ -53,6 +53,10 @@ from .problem import PROBLEM_KEYWORDS, SOLVER_KEYWORDS, KothareProblem, SolverOp
 _MPC_KEYWORDS = ("u_max", "y_max", "C_y", *PROBLEM_KEYWORDS, *SOLVER_KEYWORDS)
 
 
+#: The faults a ``fault_injector`` may inject at an update (``None``: none).
+INJECTED_FAULTS = ("infeasible", "exception", "inaccurate", "deadline")
+
+
 @dataclass
 class GainEvent:
     """One gain computation: accepted (``kind="update"``) or rejected (``kind="fault"``)."""
@@ -103,7 +107,9 @@ class MultirateMPC:
     ArgumentError
         ``M``/``ell`` not integers (booleans and 2.5 are refused) or out of range, a
         non-boolean ``interpolate``/``previous_gain_lmis``, a deadline that is not a positive
-        number, a ``fault_injector`` that is not callable; a ``backend``, ``solvers`` or
+        number, a ``fault_injector`` that is not callable (and, at the update where it
+        happens, one that returns anything else than ``None`` or a fault above); a
+        ``backend``, ``solvers`` or
         ``solver_opts`` of the wrong kind, ``multirate`` (set here) or an unknown keyword
         among ``mpc_kw``.
     DimensionError
@@ -232,6 +238,11 @@ class MultirateMPC:
         reason = error = None
         sol = None
         injected = self.fault_injector(k) if self.fault_injector is not None else None
+        if injected is not None and (not isinstance(injected, str)
+                                     or injected not in INJECTED_FAULTS):
+            # an unknown answer would run an ordinary update and count no fault
+            raise ArgumentError(f"fault_injector({k}) returned {injected!r}: expected None or "
+                                f"one of {', '.join(map(repr, INJECTED_FAULTS))}"[:300])
         try:
             if injected == "exception":
                 raise FaultInjected("injected solver exception")
