@@ -531,3 +531,29 @@ def test_plot_arguments(unstable_gains):
             plot_iterations(ax, P)
     finally:
         plt.close(fig)
+
+
+@pytest.mark.parametrize("s", [1e-1, 1e-3, 1e-5])
+def test_badly_scaled_states_are_solved_or_explained(s):
+    """The same loop in the coordinates x_s = T⁻¹x, T = diag(s, 1/s): the set is the same
+    (8 facets, one pass) down to s = 1e-3; at 1e-5 its LPs lose the digits and the verified
+    result fails its check — a SolverError that names the scaling, not an InfeasibleError that
+    calls the set empty (before), and never a returned set."""
+    from lpvctrl.errors import SolverError
+
+    A0 = np.array([[1.05, 0.1], [0.05, 0.95]])
+    B0, B1 = np.array([[0.1], [1.0]]), np.array([[1.0], [1.0]])
+    T = np.diag([s, 1 / s])
+    Ti = np.linalg.inv(T)
+    sys = lc.PolytopicSystem(A=[Ti @ A0 @ T, Ti @ (0.97 * A0) @ T], B2=Ti @ B0, B1=Ti @ B1,
+                             C=T, D2=np.zeros((2, 1)), dt=1)
+    K = lc.hinf_state_feedback(sys).K
+    kw = dict(X=Polytope.box([-1 / s, -s], [1 / s, s]), U=Polytope.box([-1.0], [1.0]),
+              W=Polytope.box([-0.05], [0.05]))
+    try:
+        res = lc.max_d_invariant_set(sys, K, **kw)
+    except SolverError as exc:
+        assert s < 1e-3 and "badly scaled" in str(exc) and exc.status == "verify"
+        return
+    assert res.violation <= 1e-9 and res.set.A.shape == (8, 2)
+    assert lc.verify_d_invariant(res.set, sys, K, W=kw["W"]) <= 1e-9

@@ -51,6 +51,7 @@ from ..errors import (
     InfeasibleError,
     NotConvergedError,
     NotInSetError,
+    SolverError,
 )
 from ..systems import PolytopicSystem, as_polytopic, check_loop_stable
 from .lp import LinearProgram
@@ -356,6 +357,10 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
     NotConvergedError
         ``max_iter`` passes without ``c_max ≤ ε``; ``.result`` carries the last set and the
         ``c_max`` history.
+    SolverError
+        The computed set fails its own d-invariance verification (``verify``): the LPs lost
+        accuracy, typically on badly scaled state coordinates (the message says so when X's
+        extents span more than 1e6); nothing is returned.
 
     Examples
     --------
@@ -522,9 +527,16 @@ def max_d_invariant_set(sys: PolytopicSystem, K=None, X=None, U=None, W=None, ep
         res.n_verify_lps = nv
         res.verify_time = time.perf_counter() - t1
         if viol > eps:
-            raise InfeasibleError(
-                f"computed set fails its d-invariance check: violation {viol:.3e} > eps {eps:g}",
-                status="verify", margin=-viol)
+            # a numerical failure of the LPs, not an empty set: say where it usually comes from
+            ext = Xp.b / np.maximum(np.abs(Xp.A).max(axis=1), np.finfo(float).tiny)
+            spread = float(ext.max() / ext.min()) if np.all(ext > 0) else np.inf
+            hint = (f"; X's extents span {ext.min():.1e} … {ext.max():.1e}: the state "
+                    "coordinates are badly scaled, rescale them (e.g. to bounds of 1)"
+                    if spread > 1e6 else "")
+            raise SolverError(
+                f"computed set fails its d-invariance check: violation {viol:.3e} > eps "
+                f"{eps:g} (the LPs of Algorithm 1 lost accuracy){hint}", status="verify",
+                attempts=[("Algorithm 1", f"verify: violation {viol:.3e}")])
     return res
 
 
