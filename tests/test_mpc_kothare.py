@@ -586,3 +586,38 @@ def test_solve_lmi_validates_its_start_and_stop_arguments(kw, exc, match):
         solve_lmi(np.ones(1), blocks, **kw)
     with pytest.raises(errors.DimensionError, match="c contains NaN"):
         solve_lmi(np.full(1, np.nan), blocks)
+
+
+@pytest.mark.parametrize("backend", ["ipm", "cvxpy"])
+@pytest.mark.parametrize("sc", [1e-3, 1e-5])
+def test_states_in_badly_scaled_units_are_solved(backend, sc):
+    """The same plant in the units x_s = T⁻¹x, T = diag(sc, 1/sc): declared infeasible
+    ("feasible without u_max") before; the default x_scale now balances the states (powers of
+    2, as the H∞ synthesis) once they spread by 2¹⁰, and γ is the well-scaled plant's."""
+    A0 = np.array([[1.05, 0.1], [0.05, 0.95]])
+    B0 = np.array([[0.1], [1.0]])
+    ref = RobustMPC(lc.PolytopicSystem(A=[A0, 0.97 * A0], B2=B0, dt=1), np.eye(2), np.eye(1),
+                    u_max=1.0, y_max=[1.0], C_y=[[1.0, 0.0]], backend=backend
+                    ).solve(np.array([0.5, 0.5]))
+    T = np.diag([sc, 1 / sc])
+    Ti = np.linalg.inv(T)
+    sys = lc.PolytopicSystem(A=[Ti @ A0 @ T, Ti @ (0.97 * A0) @ T], B2=Ti @ B0, dt=1)
+    mpc = RobustMPC(sys, T @ T, np.eye(1), u_max=1.0, y_max=[1.0], C_y=[[sc, 0.0]],
+                    backend=backend)
+    sol = mpc.solve(Ti @ np.array([0.5, 0.5]))
+    assert sol.certificate.ok and sol.gamma >= ref.gamma * (1 - 1e-6)
+    assert sol.gamma == pytest.approx(ref.gamma, rel=1e-2)
+    d = mpc.problem.Dx
+    assert d[0] / d[1] >= 2.0 ** 10 and np.all(np.log2(d) == np.round(np.log2(d)))
+
+
+def test_well_scaled_plants_keep_unit_state_scaling_and_auto_is_explicit():
+    from lpvctrl.mpc import KothareProblem
+
+    sys = lc.PolytopicSystem(A=[np.array([[1.05, 0.1], [0.05, 0.95]])],
+                             B2=np.array([[0.1], [1.0]]), dt=1)
+    assert np.array_equal(KothareProblem(sys, np.eye(2), np.eye(1)).Dx, np.ones(2))
+    auto = KothareProblem(sys, np.eye(2), np.eye(1), x_scale="auto").Dx
+    assert np.all(auto > 0) and np.all(np.log2(auto) == np.round(np.log2(auto)))
+    with pytest.raises(lc.ArgumentError, match="x_scale must be an array or 'auto'"):
+        KothareProblem(sys, np.eye(2), np.eye(1), x_scale="balanced")

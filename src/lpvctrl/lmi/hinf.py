@@ -494,11 +494,13 @@ IPM_MAX_VARIABLES = 400
 IPM_FIRST_VARIABLES = 60
 
 
-def _balancing(sys: PolytopicSystem) -> np.ndarray:
-    """Diagonal similarity ``x = T x̃`` (powers of 2) balancing the vertices of A."""
+def balancing(A_list) -> np.ndarray:
+    """Diagonal similarity ``x = T x̃`` (powers of 2, so exact) balancing the vertices of A:
+    the scaling of :func:`scipy.linalg.matrix_balance` of ``Σ_i |A_i|`` (also the automatic
+    state scaling of :class:`lpvctrl.mpc.KothareProblem`)."""
     from scipy.linalg import matrix_balance
 
-    M = sum(np.abs(A) for A in sys.A)
+    M = sum(np.abs(A) for A in A_list)
     _, (sc, _perm) = matrix_balance(M, permute=False, separate=True)
     return np.asarray(sc, dtype=float)
 
@@ -565,7 +567,7 @@ def _hinf_core(sys: PolytopicSystem, K_fixed=None, gamma=None, objective=None, X
     # balanced coordinates first when the balancing is not trivial (a diagonal similarity by
     # powers of 2: exact), then the data as given
     rungs = [(None, scaling, False), (None, scaling, True)]
-    t_bal = _balancing(sys)
+    t_bal = balancing(sys.A)
     if np.any(t_bal != 1.0):
         rungs = [(t_bal, None, False), (t_bal, None, True)] + rungs
     attempts: list[tuple[str, str]] = []

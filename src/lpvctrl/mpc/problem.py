@@ -18,7 +18,7 @@ import numpy as np
 
 from .._validation import as_matrix, flag
 from ..errors import ArgumentError
-from ..lmi.hinf import check_system
+from ..lmi.hinf import balancing, check_system
 from ..systems import PolytopicSystem, UncertainSystem
 from . import constraints as cons
 
@@ -29,6 +29,10 @@ def _frozen(a):
         a = np.array(a, dtype=float)
         a.setflags(write=False)
     return a
+
+
+#: Spread ``max(Dx)/min(Dx)`` of the balancing from which ``x_scale=None`` applies it.
+AUTO_X_SCALE_SPREAD = 2.0 ** 10
 
 
 def _auto_u_scale(B_list) -> np.ndarray:
@@ -71,7 +75,10 @@ class KothareProblem:
         Also impose (3.10d), the input and the output LMIs with a previous gain F̄ (3.19c–e).
     x_scale, u_scale : array or "auto", optional
         Diagonal scaling ``x = Dx x̃``, ``u = Du ũ`` of the SDP (``u_scale="auto"``: the
-        componentwise input bounds, or balanced columns of B).
+        componentwise input bounds, or balanced columns of B; ``x_scale="auto"``: the
+        balancing similarity of ``Σ|A_i|`` in powers of 2, which ``None`` also applies when it
+        spreads the states by :data:`AUTO_X_SCALE_SPREAD` or more — a plant written in units
+        of 1e-3 and 1e3 was declared infeasible, blaming u_max).
     gamma_scale : float
         The SDP works with ``γ̃ = γ / gamma_scale``.
 
@@ -79,7 +86,8 @@ class KothareProblem:
     ------
     ArgumentError
         ``sys`` neither a PolytopicSystem nor an UncertainSystem, ``multirate`` or
-        ``X_diagonal`` not booleans, ``u_scale`` a string other than ``"auto"``.
+        ``X_diagonal`` not booleans, ``u_scale`` or ``x_scale`` a string other than
+        ``"auto"``.
     DimensionError
         Wrong sizes, a continuous-time model or one without input, Q1 not PSD, R not PD,
         non-positive bounds or scales (or bounds whose square overflows), unknown norm kinds,
@@ -109,7 +117,7 @@ class KothareProblem:
     y_norm: str = "componentwise"
     X_diagonal: bool = False
     multirate: bool = False
-    x_scale: np.ndarray | None = None
+    x_scale: np.ndarray | str | None = None
     u_scale: np.ndarray | str | None = None
     gamma_scale: float = 1.0
     # -- derived (validated once, below) --
@@ -193,8 +201,15 @@ class KothareProblem:
             put("u_scale", du)
         if con.u_norm == "euclidean" and con.u_max is not None:
             du = np.full(nu, float(np.exp(np.mean(np.log(du)))))  # a common scale keeps ‖u‖
-        if self.x_scale is None:
-            dx = np.ones(nx)
+        if self.x_scale is None or isinstance(self.x_scale, str):
+            if self.x_scale is not None and self.x_scale != "auto":
+                raise ArgumentError(f"x_scale must be an array or 'auto', got {self.x_scale!r}")
+            # balanced coordinates (powers of 2, as the H∞ synthesis): by default only when
+            # the balancing spreads the states by AUTO_X_SCALE_SPREAD or more, so well-scaled
+            # plants keep Dx = 1
+            dx = balancing(self.A)
+            if self.x_scale is None and dx.max() / dx.min() < AUTO_X_SCALE_SPREAD:
+                dx = np.ones(nx)
         else:
             dx = cons.positive_bounds(self.x_scale, "x_scale", nx)
             put("x_scale", dx)
