@@ -402,6 +402,22 @@ class SampledPlant:
         A NaN derivative would make the integrator shrink its step forever (``solve_ivp``
         never returns), and a wrong length fails deep inside it; both are refused here.
 
+        Parameters
+        ----------
+        t : float
+            Time.
+        x : (nx,) array
+            State.
+        u : array
+            The held input.
+        w : array, optional
+            The disturbance (``None`` when none is simulated).
+
+        Returns
+        -------
+        (nx,) ndarray
+            ``ẋ``.
+
         Raises
         ------
         DimensionError
