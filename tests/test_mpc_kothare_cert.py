@@ -157,7 +157,9 @@ def _deflated_reference(sdp, x, Q, Y, g, mv, Fp, mvp):
     """``t -> numeric_lmis`` at t, each matrix deflated by its formation bound
     (``numeric_abs``) with the weights of the LMIs at the solver's γ: the reference of the
     packed certificate's deflation (``deflate_packed``)."""
-    absm = sdp.numeric_abs(x, Q, Y, mv, Fp, mvp)
+    F = sdp.applied_gain(Q, Y)          # certify proves (Q, F Q) for the applied F
+    Y, aY = F @ Q, np.abs(F) @ np.abs(Q)
+    absm = sdp.numeric_abs(x, Q, aY, mv, Fp, mvp)
     at_g = sdp.numeric_lmis(x, Q, Y, g * sdp.problem.gs, mv, Fp, mvp)[0]
     w = {k: np.sqrt(np.abs(np.diag(M))) for k, M in at_g.items()}
 
@@ -286,8 +288,9 @@ def _exact_pd(M) -> bool:
     return True
 
 
-def _exact_decrease_310d(A, B, Q, Y, g, Q1h, Rh) -> bool:
-    """(3.10d) at ``(Q, Y, γ)`` in rational arithmetic (every product exact)."""
+def _exact_decrease_310d(A, B, Q, F, g, Q1h, Rh) -> bool:
+    """(3.10d) at ``(Q, F Q, γ)`` for the applied gain ``F``, in rational arithmetic (every
+    product exact, ``Y = F Q`` included)."""
     from fractions import Fraction
 
     def fr(M):
@@ -297,11 +300,12 @@ def _exact_decrease_310d(A, B, Q, Y, g, Q1h, Rh) -> bool:
         return [[sum(P[i][k] * R[k][j] for k in range(len(R))) for j in range(len(R[0]))]
                 for i in range(len(P))]
 
-    Qe, Ye = fr(Q), fr(Y)
+    Qe = fr(Q)
+    Ye = mul(fr(F), Qe)
     AQ = [[a + b for a, b in zip(r, s, strict=True)]
           for r, s in zip(mul(fr(A), Qe), mul(fr(B), Ye), strict=True)]
     blocks = [[Qe], [AQ, Qe], [mul(fr(Q1h), Qe), None, None], [mul(fr(Rh), Ye), None, None, None]]
-    nx, nu = Q.shape[0], Y.shape[0]
+    nx, nu = Q.shape[0], F.shape[0]
     sizes = [nx, nx, nx, nu]
     n = sum(sizes)
     M = [[Fraction(0)] * n for _ in range(n)]
@@ -322,7 +326,8 @@ def _exact_decrease_310d(A, B, Q, Y, g, Q1h, Rh) -> bool:
 @pytest.mark.parametrize("backend", ["ipm", "cvxpy"])
 def test_cancelling_plant_certificate_holds_in_exact_arithmetic(backend):
     """A of size 1e12 with B = I: forming A Q + B Y rounds by ~u·1e12·|Q|, beyond the proof's
-    margin τ(n). The certified (Q, Y, γ) satisfy (3.10d) and x ∈ E in rational arithmetic —
+    margin τ(n). The certified (Q, F Q, γ) of the returned gain F satisfy (3.10d) and x ∈ E in
+    rational arithmetic —
     before the formation bound was part of the proof, the exact (3.10d) at γ = 248.64 and the
     decrease of the returned F were indefinite (det −6.3e-6) — or nothing is returned."""
     A = np.array([[3e12, -1e12], [2e12, 5e12]]) + np.array([[-0.5, 0.25], [0.125, 0.375]])
@@ -334,5 +339,5 @@ def test_cancelling_plant_certificate_holds_in_exact_arithmetic(backend):
     except lc.LpvError:
         return
     Q1h, Rh = mpc.problem.Q1h, mpc.problem.Rh
-    assert _exact_decrease_310d(A, np.eye(2), sol.Q, sol.Y, sol.gamma, Q1h, Rh)
+    assert _exact_decrease_310d(A, np.eye(2), sol.Q, sol.F, sol.gamma, Q1h, Rh)
     assert _exact_pd(np.block([[np.ones((1, 1)), x0[None, :]], [x0[:, None], sol.Q]]))

@@ -106,7 +106,11 @@ def _deflated_reference(mpc, x_hat, ell, s, vals, sb):
     """``t -> _numeric_lmis`` at t, each matrix deflated by its formation bound
     (``_numeric_abs``) with the weights of the LMIs at the solver's γ̂: the reference of the
     packed certificate's deflation (``deflate_packed``)."""
-    absm = mpc._numeric_abs(x_hat, ell, s, vals, sb)
+    F = mpc._gains(vals)        # certify_current proves Y = F G for the applied gains F
+    G = vals["G"]
+    abs_Y = {(i, j): np.abs(F[(i, j)]) @ np.abs(G[j]) for (i, j) in mpc.S}
+    vals = dict(vals, Y={(i, j): F[(i, j)] @ np.asarray(G[j]) for (i, j) in mpc.S})
+    absm = mpc._numeric_abs(x_hat, ell, s, vals, sb, abs_Y)
     w = {k: np.sqrt(np.abs(np.diag(M)))
          for k, M in mpc._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb).items()}
 

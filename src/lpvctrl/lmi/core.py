@@ -424,7 +424,9 @@ def _formation_deflated(M: np.ndarray, absM: np.ndarray, depth: int,
     n = M.shape[0]
     u = _UNIT_ROUNDOFF
     k = float(depth)
-    gam = k * u / (1.0 - k * u)
+    # γ_k, and (1 + 2ku) for absM itself, computed in floating point (it can sit below the
+    # exact sum of absolute values by a factor 1 − γ_k)
+    gam = k * u / (1.0 - k * u) * (1.0 + 2.0 * k * u)
     d = np.diag(M)
     touched = absM.any(axis=1) if np.all(np.isfinite(absM)) else np.ones(n, dtype=bool)
     if not touched.any():
@@ -1107,7 +1109,7 @@ def deflate_packed(layout: PackedLayout, data: np.ndarray, absdata: np.ndarray,
     rows, cols, diag, sizes = layout.row_index()
     u = _UNIT_ROUNDOFF
     k = float(depth)
-    gam = k * u / (1.0 - k * u)
+    gam = k * u / (1.0 - k * u) * (1.0 + 2.0 * k * u)   # as _formation_deflated
     wd = weights[diag]
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         w = np.sqrt(np.where((wd > 0) & np.isfinite(wd), wd, 1.0))

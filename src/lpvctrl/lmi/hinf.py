@@ -160,8 +160,11 @@ class HinfDesign:
 
     @property
     def Q(self) -> np.ndarray:
-        """``Q = P⁻¹``, the matrix of the invariant ellipsoid ``{xᵀ Q⁻¹ x ≤ 1}`` of (4.3)."""
-        return np.linalg.inv(self.P)
+        """``Q = P⁻¹``, the matrix of the invariant ellipsoid ``{xᵀ Q⁻¹ x ≤ 1}`` of (4.3): the
+        symmetrized floating-point inverse, the very ``Q`` whose inverse the certificates prove
+        (the BRL in ``Q`` form and the ellipsoid constraints)."""
+        Q = np.linalg.inv(self.P)
+        return 0.5 * (Q + Q.T)
 
     def __repr__(self) -> str:
         # one line: sizes, the certified γ, the certificate and the solver that produced it
@@ -717,7 +720,10 @@ def _hinf_attempts(sys, sys_r, t, K_r, gamma, objective, Xh, Uh, scaling, solver
         # on the original X: the rows of X in x̃ are H T, so undo T
         X0 = None if Xh is None else (Xh[0] if t is None else Xh[0] / t[None, :], Xh[1])
         if X0 is not None or Uh is not None:
-            cert.update(ellipsoid_certificate(Qo, Ko, X0, Uh))
+            # the Q of the BRL's proof (_brl_matrices: the storage is exactly its inverse) and
+            # of the design (HinfDesign.Q) and of a reload (io), not the solver's Qo
+            Qh = np.linalg.inv(P)
+            cert.update(ellipsoid_certificate(0.5 * (Qh + Qh.T), Ko, X0, Uh))
         report.certificate = cert
         return dict(K=Ko, gamma=gam, P=P, cert=cert, report=report, scaling=s,
                     gamma_solver=gam_solver)

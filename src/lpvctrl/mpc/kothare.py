@@ -223,6 +223,9 @@ class MPCSolution:
         Solver status of the accepted solve.
     x : (nx,) array
         The state the problem was solved for.
+    Y : (nu, nx) array
+        ``Y = F Q`` as the certificate formed it (the LMIs are proven at ``(Q, F Q)`` for the
+        returned ``F``, not at the solver's ``Y``).
     """
 
     F: np.ndarray
@@ -857,7 +860,9 @@ class RobustMPC:
         Qs, Ys, g = values
         self._last_gamma = g
         Q, Y = self.sdp.to_original_QY(Qs, Ys)
-        F = np.linalg.solve(Q.T, Y.T).T
+        # the gain of the certificate (KothareSDP.certify proves (Q, F Q) for this F)
+        F = self.sdp.applied_gain(Q, Y)
+        Y = F @ Q
         rep.wall_time = time.perf_counter() - t0
         return MPCSolution(F=F, gamma=float(gamma_cert), Q=Q,
                            status=str(rep.status), x=x, Y=Y, solver=rep.solver,

@@ -150,8 +150,9 @@ PW_MARGIN_ROBUST = 1e-6
 #: The normalized bounds are evaluated at ``s_b = max(‖x‖, BOUND_SCALE_FLOOR·min(u_max))``:
 #: ``(u_max/s_b)² ≤ 1e4`` keeps the (3.42)/(3.43) data O(1) for every state (module docstring).
 BOUND_SCALE_FLOOR = 1e-2
-#: Smallest state scale ``s`` (``s² ≥ 1e-300`` stays a normal float: γ = s²·γ̂ is exact).
+#: Smallest state scale ``s`` (``s² ≥ 1e-300`` stays a normal float).
 STATE_SCALE_MIN = 1e-150
+_U = np.finfo(float).eps / 2
 #: First-attempt solver options (moderate accuracy; the certificate decides).
 _FAST_OPTS = {"CLARABEL": dict(tol_gap_abs=1e-8, tol_gap_rel=1e-8, tol_feas=1e-8, max_iter=200)}
 #: Retry ladder after a failed/uncertified first attempt (measured on the vehicle case: a
@@ -291,12 +292,13 @@ class _CertLayout:
                            cert.strict)
 
 
-def _absolute_values(vals: dict) -> dict:
-    """The point of :meth:`PiecewiseMPC._numeric_abs`: ``−|Q|``, ``|G|``, ``|Y|``, ``|λ|``,
-    ``−|X|``, ``−|t|`` and ``γ̂ = 0`` (the signs that make every computed entry ± a sum of
-    absolute values)."""
+def _absolute_values(vals: dict, abs_Y: dict | None = None) -> dict:
+    """The point of :meth:`PiecewiseMPC._numeric_abs`: ``−|Q|``, ``|G|``, ``|Y|`` (or
+    ``abs_Y``, the bound of a computed ``Y = F G``), ``|λ|``, ``−|X|``, ``−|t|`` and ``γ̂ = 0``
+    (the signs that make every computed entry ± a sum of absolute values)."""
     return dict(Q=[-np.abs(q) for q in vals["Q"]], G=[np.abs(gv) for gv in vals["G"]],
-                Y={p: np.abs(y) for p, y in vals["Y"].items()},
+                Y=(abs_Y if abs_Y is not None
+                   else {p: np.abs(y) for p, y in vals["Y"].items()}),
                 lam={p: np.abs(v) for p, v in vals["lam"].items()},
                 X={p: -np.abs(v) for p, v in vals["X"].items()},
                 t={k: -np.abs(v) for k, v in vals["t"].items()}, g=0.0)
@@ -732,8 +734,8 @@ class PiecewiseMPC:
 
     def _numeric_lmis(self, x: np.ndarray, ell: int, s: float = 1.0,
                       g: float | None = None, vals: dict | None = None,
-                      sb: float | None = None, absolute: bool = False
-                      ) -> dict[str, np.ndarray]:
+                      sb: float | None = None, absolute: bool = False,
+                      abs_Y: dict | None = None) -> dict[str, np.ndarray]:
         """Every LMI of the problem rebuilt in numpy from the variable values.
 
         ``x`` is the normalized state x̂ and ``s`` the scale of :meth:`solve` (``x = s·x̂``);
@@ -749,7 +751,8 @@ class PiecewiseMPC:
         if vals is None:
             vals = self._cvxpy_values()
         if absolute:
-            vals, x, g = _absolute_values(vals), np.abs(np.asarray(x, dtype=float)), 0.0
+            vals, x, g = (_absolute_values(vals, abs_Y), np.abs(np.asarray(x, dtype=float)),
+                          0.0)
         Q, G, Y, lam, X, t = (vals[k] for k in ("Q", "G", "Y", "lam", "X", "t"))
         g = float(vals["g"]) if g is None else float(g)
         sb = s if sb is None else sb
@@ -773,8 +776,8 @@ class PiecewiseMPC:
             out = {k: np.abs(M) for k, M in out.items()}
         return out
 
-    def _numeric_abs(self, x_hat, ell: int, s: float, vals: dict,
-                     sb: float | None) -> dict[str, np.ndarray]:
+    def _numeric_abs(self, x_hat, ell: int, s: float, vals: dict, sb: float | None,
+                     abs_Y: dict | None = None) -> dict[str, np.ndarray]:
         """Entrywise bounds of what :meth:`_numeric_lmis` computes (for
         :func:`lpvctrl.lmi.core.formation_deflated`).
 
@@ -783,9 +786,11 @@ class PiecewiseMPC:
         entries are exact), every entry is ± the sum of the absolute values of its terms:
         ``G + Gᵀ − Q_i`` → ``|G| + |G|ᵀ + |Q_i|``, ``Q_j − Bp Λ Bpᵀ`` → ``−(|Q_j| + |Bp||Λ||Bp|ᵀ)``,
         ``σI − c Bp T̃ Bpᵀ cᵀ`` and ``u² − X_hh`` likewise — hence the final ``abs``. Copies of
-        ``Q``, ``x̂`` and the multipliers are counted too (conservative).
+        ``Q``, ``x̂`` and the multipliers are counted too (conservative). ``abs_Y`` bounds a
+        computed ``Y`` (``|F||G|`` for ``Y = F G``; default ``|Y|``).
         """
-        return self._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb, absolute=True)
+        return self._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb, absolute=True,
+                                  abs_Y=abs_Y)
 
     def _gamma_coefficient(self, x_hat, ell: int, s: float, vals: dict) -> dict | None:
         """The diagonal coefficient ``e`` of γ̂ in every LMI that depends on it (cached).
@@ -821,7 +826,8 @@ class PiecewiseMPC:
         return cache[key]
 
     def _packed_lmis(self, lay: _CertLayout, x_hat, ell: int, vals: dict, g: float,
-                     sb: float, absolute: bool = False) -> np.ndarray:
+                     sb: float, absolute: bool = False, abs_Y: dict | None = None
+                     ) -> np.ndarray:
         """Every matrix of :meth:`_numeric_lmis` at γ̂ = ``g``, packed in the layout ``lay``.
 
         The same LMIs from the same model data (the corner models, ``Bp, Cq, Dqu``, the weight
@@ -840,7 +846,8 @@ class PiecewiseMPC:
         A_v, B_v = ab(lay.A_v), ab(lay.B_v)
         unc_d = (ab(unc.Bp), ab(unc.Cq), ab(unc.Dqu)) if self._has_unc else ()
         if absolute:
-            vals, x_hat, g = _absolute_values(vals), np.abs(np.asarray(x_hat, dtype=float)), 0.0
+            vals, x_hat, g = (_absolute_values(vals, abs_Y),
+                              np.abs(np.asarray(x_hat, dtype=float)), 0.0)
         data = np.empty(lay.total)
         Qs = np.array(vals["Q"], dtype=float)
         Gs = np.array(vals["G"], dtype=float)
@@ -926,6 +933,20 @@ class PiecewiseMPC:
             vals = self._cvxpy_values()
         self._cert_gamma = None
         depth, g_solver = self.formation_depth, float(vals["g"])
+        # the proof is of the gains that are applied: F_ij = fl(Ŷ_ij Ĝ_j⁻¹) (_gains, the
+        # same numbers as the solution's), with Y_ij = F_ij Ĝ_j formed here and bounded by
+        # |F_ij||Ĝ_j| (as the H∞ certificate proves K)
+        abs_Y = None
+        try:
+            F = self._gains(vals)
+        except np.linalg.LinAlgError:
+            F = None
+        if F is not None and all(np.all(np.isfinite(f)) for f in F.values()):
+            Gv = vals["G"]
+            vals = dict(vals, Y={(i, j): F[(i, j)] @ np.asarray(Gv[j], dtype=float)
+                                 for (i, j) in self.S})
+            abs_Y = {(i, j): np.abs(F[(i, j)]) @ np.abs(np.asarray(Gv[j], dtype=float))
+                     for (i, j) in self.S}
         # every matrix deflated by the round-off of forming it (formation_deflated), with
         # weights from the LMIs at the solver's γ̂ so that the deflation is γ̂-free
         coef = self._gamma_coefficient(x_hat, ell, s, vals)
@@ -935,7 +956,8 @@ class PiecewiseMPC:
             lay = self._cert_layout(x_hat, ell, vals, coef)
             sbv = s if sb is None else sb
             data = self._packed_lmis(lay, x_hat, ell, vals, 0.0, sbv)
-            absdata = self._packed_lmis(lay, x_hat, ell, vals, 0.0, sbv, absolute=True)
+            absdata = self._packed_lmis(lay, x_hat, ell, vals, 0.0, sbv, absolute=True,
+                                        abs_Y=abs_Y)
             data = deflate_packed(lay.packed, data, absdata, data + g_solver * lay.packed.E,
                                   depth)
             try:
@@ -945,8 +967,8 @@ class PiecewiseMPC:
             if bound is not None:
                 self._cert_gamma = bound.value
                 return lay.family_order(bound.certificate)
-            return self._certify_deflated(x_hat, ell, s, vals, sb)
-        absm = self._numeric_abs(x_hat, ell, s, vals, sb)
+            return self._certify_deflated(x_hat, ell, s, vals, sb, abs_Y)
+        absm = self._numeric_abs(x_hat, ell, s, vals, sb, abs_Y)
         w = {k: np.sqrt(np.abs(np.diag(M)))
              for k, M in self._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb).items()}
 
@@ -961,12 +983,13 @@ class PiecewiseMPC:
         if bound is not None:
             self._cert_gamma = bound.value
             return bound.certificate
-        return self._certify_deflated(x_hat, ell, s, vals, sb)
+        return self._certify_deflated(x_hat, ell, s, vals, sb, abs_Y)
 
-    def _certify_deflated(self, x_hat, ell: int, s: float, vals: dict, sb) -> Certificate:
+    def _certify_deflated(self, x_hat, ell: int, s: float, vals: dict, sb,
+                          abs_Y: dict | None = None) -> Certificate:
         """:func:`~lpvctrl.lmi.core.certify` of the LMIs at the solver's γ̂, each deflated by
         its formation bound (the margins of a point no γ̂ certifies)."""
-        absm = self._numeric_abs(x_hat, ell, s, vals, sb)
+        absm = self._numeric_abs(x_hat, ell, s, vals, sb, abs_Y)
         mats = self._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb)
         return certify({k: _formation_deflated(M, absm[k], self.formation_depth)
                         for k, M in mats.items()}, strict=self._strict_names())
@@ -1072,18 +1095,26 @@ class PiecewiseMPC:
         """The certified point ``vals`` (normalized variables) in original coordinates."""
         s2 = s ** 2
         G = tuple(s2 * np.array(gv) for gv in vals["G"])
-        # F = Y G⁻¹ of every transition (3.32) in one batched solve of Gᵀ Fᵀ = Yᵀ
+        # What is proven is the normalized point at x̂ = fl(x/s) (its rounding is inside the
+        # formation bound, which counts x̂ itself); the original problem at x holds for the
+        # exact s²·(Q̂, Ĝ, Ŷ, γ̂), which Q, G here round. γ = s²γ̂ is rounded up (s·s and the
+        # product: 4u), so the reported bound is never below the proven one.
+        gamma = float(np.nextafter(s2 * float(self._cert_gamma) * (1.0 + 4.0 * _U), np.inf))
+        return PiecewiseSolution(
+            F=self._gains(vals), Q=tuple(s2 * np.array(q) for q in vals["Q"]), G=G,
+            gamma=gamma, ell=int(ell), x=x.copy(), status=status,
+            solver=solver, solve_time=solve_time, wall_time=wall_time,
+            certificate=certificate, gamma_solver=s2 * float(vals["g"]),
+            margin=self.margin_used)
+
+    def _gains(self, vals: dict) -> dict:
+        """``F_ij = Ŷ_ij Ĝ_j⁻¹`` of every transition (3.32), in one batched solve of
+        ``Ĝᵀ Fᵀ = Ŷᵀ``: the gains the controller applies and the certificate proves."""
         pairs = list(self.S)
         Ft = np.linalg.solve(np.stack([np.asarray(vals["G"][j], dtype=float).T
                                        for _, j in pairs]),
                              np.stack([np.asarray(vals["Y"][p], dtype=float).T for p in pairs]))
-        F = {p: np.ascontiguousarray(Ft[i].T) for i, p in enumerate(pairs)}
-        return PiecewiseSolution(
-            F=F, Q=tuple(s2 * np.array(q) for q in vals["Q"]), G=G,
-            gamma=s2 * float(self._cert_gamma), ell=int(ell), x=x.copy(), status=status,
-            solver=solver, solve_time=solve_time, wall_time=wall_time,
-            certificate=certificate, gamma_solver=s2 * float(vals["g"]),
-            margin=self.margin_used)
+        return {p: np.ascontiguousarray(Ft[i].T) for i, p in enumerate(pairs)}
 
     @staticmethod
     def _ipm_solve(c, blocks, z0, Z0=None):

@@ -497,7 +497,9 @@ class KothareSDP:
                 Fp) -> tuple[Certificate, float | None]:
         """Certificate of a scaled solution, rebuilt in the original coordinates.
 
-        The cost bound is exact: with ``Q, Y`` and the multipliers fixed every LMI of
+        The LMIs are proven at ``(Q, F Q)`` for the gain ``F`` that is applied
+        (:meth:`applied_gain`), not at the solver's ``Y``. The cost bound is exact: with
+        ``Q, Y`` and the multipliers fixed every LMI of
         (3.10)/(3.11)/(3.19) is affine in γ (the ``γI`` blocks of (3.10d)/(3.11d)), so the
         certified γ is the smallest value those variables provably satisfy
         (:func:`lpvctrl.lmi.core.exact_bound`); the solver's own γ only decides which point
@@ -510,6 +512,13 @@ class KothareSDP:
             The certified bound, ``None`` when no γ certifies the point.
         """
         Q, Y = self.to_original_QY(Qs, Ys)
+        # the proof is of the gain that is applied: F = fl(Y Q⁻¹) (applied_gain), with
+        # Y_F = F Q formed here and bounded by |F||Q| (as the H∞ certificate proves K)
+        F = self.applied_gain(Q, Y)
+        if np.all(np.isfinite(F)):
+            Y, aY = F @ Q, np.abs(F) @ np.abs(Q)
+        else:
+            aY = np.abs(Y)
         coef = self._gamma_coefficient(x, Q, Y, mv, Fp, mvp)
         gq, depth = g * self.problem.gs, self.formation_depth
         # every matrix is deflated by the round-off of forming it (formation_deflated), with
@@ -520,10 +529,11 @@ class KothareSDP:
                 # vertices into the layout of exact_bound (built once per family set), the
                 # same matrices as numeric_lmis (tests/test_mpc_kothare_cert.py)
                 pk = self._packed(x, Q, Y, mv, Fp, mvp, coef)
-                bound = pk.bound(x, Q, Y, mv, Fp, mvp, gamma_weights=gq, depth=depth)
+                bound = pk.bound(x, Q, Y, mv, Fp, mvp, gamma_weights=gq, depth=depth,
+                                 abs_Y=aY)
             else:
                 # the two builds of exact_bound (no exactly diagonal coefficient of γ)
-                absm = self.numeric_abs(x, Q, Y, mv, Fp, mvp)
+                absm = self.numeric_abs(x, Q, aY, mv, Fp, mvp)
                 at_g = self.numeric_lmis(x, Q, Y, gq, mv, Fp, mvp)[0]
                 w = {k: np.sqrt(np.abs(np.diag(M))) for k, M in at_g.items()}
 
@@ -537,9 +547,18 @@ class KothareSDP:
         if bound is not None:
             return bound.certificate, bound.value
         mats, strict = self.numeric_lmis(x, Q, Y, gq, mv, Fp, mvp)
-        absm = self.numeric_abs(x, Q, Y, mv, Fp, mvp)
+        absm = self.numeric_abs(x, Q, aY, mv, Fp, mvp)
         mats = {k: _formation_deflated(M, absm[k], depth) for k, M in mats.items()}
         return certify(mats, strict=strict), None
+
+    @staticmethod
+    def applied_gain(Q: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """The gain ``F = Y Q⁻¹`` as the controller applies it (one ``solve``; NaN when ``Q``
+        is singular): :meth:`certify` proves the LMIs at ``(Q, F Q)`` for exactly this F."""
+        try:
+            return np.linalg.solve(Q.T, Y.T).T
+        except np.linalg.LinAlgError:
+            return np.full(Y.shape, np.nan)
 
 
 __all__ = ["FamilyVars", "KothareSDP", "LMI", "Layout", "Multipliers", "SDPData", "Var"]

@@ -161,7 +161,7 @@ class PackedKothareCertificate:
         return data
 
     def bound(self, x, Q, Y, mv, F_prev=None, mv_prev=None, gamma_weights: float = 1.0,
-              depth: int | None = None) -> Bound | None:
+              depth: int | None = None, abs_Y: np.ndarray | None = None) -> Bound | None:
         """The exact certified γ of the point (:meth:`PackedLayout.bound` of :meth:`data` at
         γ = 0), ``None`` when no γ certifies it.
 
@@ -169,11 +169,13 @@ class PackedKothareCertificate:
         (:func:`lpvctrl.lmi.core.deflate_packed`: the bounds of :meth:`KothareSDP.numeric_abs
         <lpvctrl.mpc.backends.KothareSDP.numeric_abs>`, packed here by :meth:`data` on the
         absolute data, weights from the LMIs at γ = ``gamma_weights``); ``depth`` defaults to
-        the SDP's ``formation_depth``.
+        the SDP's ``formation_depth``; ``abs_Y`` bounds ``Y`` when it was itself computed
+        (``|F||Q|`` for ``Y = F Q``; default ``|Y|``).
         """
         sdp, lay = self.sdp, self.layout
         data = self.data(x, Q, Y, 0.0, mv, F_prev, mv_prev)
-        absdata = np.abs(self.data(x, Q, Y, 0.0, mv, F_prev, mv_prev, absolute=True))
+        absdata = np.abs(self.data(x, Q, Y if abs_Y is None else abs_Y, 0.0, mv, F_prev,
+                                   mv_prev, absolute=True))
         depth = sdp.formation_depth if depth is None else depth
         data = deflate_packed(lay, data, absdata, data + gamma_weights * lay.E, depth)
         return lay.bound(data)
