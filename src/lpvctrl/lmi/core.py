@@ -23,9 +23,10 @@ factorization); the factor 16 covers the round-off of the Jacobi scaling, and ``
 is an absolute floor. So ``λmin(H) ≥ τ − ‖ΔH‖ > 0``: there is no negative tolerance anywhere.
 That proves the matrix *as computed*. The round-off of computing it from the data and the
 decision variables (``A Q + B2 K Q``) is bounded separately, entry by entry, and subtracted from
-its diagonal before the proof (:func:`formation_deflated`) by the H∞/ℓ2 certificates (the BRL
-(4.3)) and the quadratic-stability LMIs: when the products cancel, that round-off exceeds τ(n)
-by orders of magnitude (docs/lmi.md, "Round-off of forming the LMIs").
+its diagonal before the proof (:func:`formation_deflated`, :func:`deflate_packed`) by every
+certificate of the package — the H∞/ℓ2 BRL (4.3) and ellipsoid constraints, the
+quadratic-stability LMIs, the Kothare and piecewise MPC LMIs: when the products cancel, that
+round-off exceeds τ(n) by orders of magnitude (docs/lmi.md, "Round-off of forming the LMIs").
 
 **Exact a-posteriori bounds.** With every other decision variable fixed, the LMIs of a
 minimum-γ problem are affine in one scalar ``t`` (``γ²`` in the bounded-real lemma (4.3),
