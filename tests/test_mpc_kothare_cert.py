@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import lpvctrl as lc
-from lpvctrl.lmi.core import _formation_deflated, certify, exact_bound
+from lpvctrl.lmi.core import certify, deflated_build, exact_bound
 from lpvctrl.mpc import KothareProblem, RobustMPC
 from lpvctrl.mpc import constraints as cons
 from lpvctrl.mpc.backends import KothareSDP, Multipliers
@@ -159,14 +159,9 @@ def _deflated_reference(sdp, x, Q, Y, g, mv, Fp, mvp):
     packed certificate's deflation (``deflate_packed``)."""
     F = sdp.applied_gain(Q, Y)          # certify proves (Q, F Q) for the applied F
     Y, aY = F @ Q, np.abs(F) @ np.abs(Q)
-    absm = sdp.numeric_abs(x, Q, aY, mv, Fp, mvp)
-    at_g = sdp.numeric_lmis(x, Q, Y, g * sdp.problem.gs, mv, Fp, mvp)[0]
-    w = {k: np.sqrt(np.abs(np.diag(M))) for k, M in at_g.items()}
-
-    def build(t):
-        return {k: _formation_deflated(M, absm[k], sdp.formation_depth, w[k])
-                for k, M in sdp.numeric_lmis(x, Q, Y, t, mv, Fp, mvp)[0].items()}
-    return build
+    return deflated_build(lambda t: sdp.numeric_lmis(x, Q, Y, t, mv, Fp, mvp)[0],
+                          sdp.numeric_abs(x, Q, aY, mv, Fp, mvp), sdp.formation_depth,
+                          sdp.numeric_lmis(x, Q, Y, g * sdp.problem.gs, mv, Fp, mvp)[0])
 
 
 def _captured(mpc, x, certify_calls):

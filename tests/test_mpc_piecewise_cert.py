@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from lpvctrl.errors import DimensionError, InfeasibleError
-from lpvctrl.lmi.core import _formation_deflated, certify, exact_bound, sym_block_np
+from lpvctrl.lmi.core import certify, deflated_build, exact_bound, sym_block_np
 from lpvctrl.mpc import constraints as cons
 from lpvctrl.mpc.piecewise import BOUND_SCALE_FLOOR, PiecewiseMPC
 from lpvctrl.systems import Partition, PiecewisePolytopicSystem
@@ -110,14 +110,10 @@ def _deflated_reference(mpc, x_hat, ell, s, vals, sb):
     G = vals["G"]
     abs_Y = {(i, j): np.abs(F[(i, j)]) @ np.abs(G[j]) for (i, j) in mpc.S}
     vals = dict(vals, Y={(i, j): F[(i, j)] @ np.asarray(G[j]) for (i, j) in mpc.S})
-    absm = mpc._numeric_abs(x_hat, ell, s, vals, sb, abs_Y)
-    w = {k: np.sqrt(np.abs(np.diag(M)))
-         for k, M in mpc._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb).items()}
-
-    def build(t):
-        return {k: _formation_deflated(M, absm[k], mpc.formation_depth, w[k])
-                for k, M in mpc._numeric_lmis(x_hat, ell, s, g=t, vals=vals, sb=sb).items()}
-    return build
+    return deflated_build(lambda t: mpc._numeric_lmis(x_hat, ell, s, g=t, vals=vals, sb=sb),
+                          mpc._numeric_abs(x_hat, ell, s, vals, sb, abs_Y),
+                          mpc.formation_depth, mpc._numeric_lmis(x_hat, ell, s, vals=vals,
+                                                                 sb=sb))
 
 
 # ---------------------------------------------------------------- the batched builders

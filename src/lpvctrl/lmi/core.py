@@ -1096,6 +1096,22 @@ class PackedLayout:
                                    self.varying, floor, self.strict)
 
 
+def deflated_build(build: Callable[[float], dict], absm: dict, depth: int,
+                   at: dict) -> Callable[[float], dict]:
+    """``t -> build(t)`` with every matrix deflated by its formation bound
+    (:func:`_formation_deflated`), the weights from the matrices ``at`` one ``t`` (the
+    solver's), so that the deflation does not depend on ``t`` — the two-build path of
+    :func:`exact_bound` for the on-line certificates."""
+    w = {k: np.sqrt(np.abs(np.diag(M))) for k, M in at.items()}
+    return lambda t: {k: _formation_deflated(M, absm[k], depth, w[k])
+                      for k, M in build(t).items()}
+
+
+def deflated(mats: dict, absm: dict, depth: int) -> dict:
+    """Every matrix of ``mats`` deflated by its formation bound ``absm[name]``
+    (:func:`_formation_deflated`, weights from its own diagonal)."""
+    return {k: _formation_deflated(M, absm[k], depth) for k, M in mats.items()}
+
 def deflate_packed(layout: PackedLayout, data: np.ndarray, absdata: np.ndarray,
                    weights: np.ndarray, depth: int) -> np.ndarray:
     """:func:`_formation_deflated` of every block of a packed certificate (a copy of ``data``).

@@ -117,10 +117,11 @@ from ..errors import (
 from ..lmi.core import (
     Certificate,
     PackedLayout,
-    _formation_deflated,
     _sym_block_np_many,
     certify,
     deflate_packed,
+    deflated,
+    deflated_build,
     diagonal_coefficient,
     exact_bound,
     solve_verified,
@@ -968,14 +969,10 @@ class PiecewiseMPC:
                 self._cert_gamma = bound.value
                 return lay.family_order(bound.certificate)
             return self._certify_deflated(x_hat, ell, s, vals, sb, abs_Y)
-        absm = self._numeric_abs(x_hat, ell, s, vals, sb, abs_Y)
-        w = {k: np.sqrt(np.abs(np.diag(M)))
-             for k, M in self._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb).items()}
-
-        def build(t):
-            return {k: _formation_deflated(M, absm[k], depth, w[k]) for k, M in
-                    self._numeric_lmis(x_hat, ell, s, g=t, vals=vals, sb=sb).items()}
-
+        build = deflated_build(
+            lambda t: self._numeric_lmis(x_hat, ell, s, g=t, vals=vals, sb=sb),
+            self._numeric_abs(x_hat, ell, s, vals, sb, abs_Y), depth,
+            self._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb))
         try:
             bound = exact_bound(build, floor=0.0, strict=self._strict_names())
         except np.linalg.LinAlgError:
@@ -989,10 +986,9 @@ class PiecewiseMPC:
                           abs_Y: dict | None = None) -> Certificate:
         """:func:`~lpvctrl.lmi.core.certify` of the LMIs at the solver's γ̂, each deflated by
         its formation bound (the margins of a point no γ̂ certifies)."""
-        absm = self._numeric_abs(x_hat, ell, s, vals, sb, abs_Y)
-        mats = self._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb)
-        return certify({k: _formation_deflated(M, absm[k], self.formation_depth)
-                        for k, M in mats.items()}, strict=self._strict_names())
+        return certify(deflated(self._numeric_lmis(x_hat, ell, s, vals=vals, sb=sb),
+                                self._numeric_abs(x_hat, ell, s, vals, sb, abs_Y),
+                                self.formation_depth), strict=self._strict_names())
 
     def solve(self, x, ell: int) -> PiecewiseSolution:
         """Solve (3.31) with (3.42)/(3.43) at state ``x`` with ρ(k−1) in cell ``ell``.

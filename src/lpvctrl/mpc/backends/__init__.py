@@ -27,9 +27,10 @@ import numpy as np
 
 from ...lmi.core import (
     Certificate,
-    _formation_deflated,
     _sym_block_np_many,
     certify,
+    deflated,
+    deflated_build,
     diagonal_coefficient,
     exact_bound,
 )
@@ -533,23 +534,17 @@ class KothareSDP:
                                  abs_Y=aY)
             else:
                 # the two builds of exact_bound (no exactly diagonal coefficient of γ)
-                absm = self.numeric_abs(x, Q, aY, mv, Fp, mvp)
-                at_g = self.numeric_lmis(x, Q, Y, gq, mv, Fp, mvp)[0]
-                w = {k: np.sqrt(np.abs(np.diag(M))) for k, M in at_g.items()}
-
-                def build(t):
-                    return {k: _formation_deflated(M, absm[k], depth, w[k]) for k, M in
-                            self.numeric_lmis(x, Q, Y, t, mv, Fp, mvp)[0].items()}
-
-                bound = exact_bound(build, floor=0.0)
+                bound = exact_bound(deflated_build(
+                    lambda t: self.numeric_lmis(x, Q, Y, t, mv, Fp, mvp)[0],
+                    self.numeric_abs(x, Q, aY, mv, Fp, mvp), depth,
+                    self.numeric_lmis(x, Q, Y, gq, mv, Fp, mvp)[0]), floor=0.0)
         except np.linalg.LinAlgError:
             bound = None
         if bound is not None:
             return bound.certificate, bound.value
         mats, strict = self.numeric_lmis(x, Q, Y, gq, mv, Fp, mvp)
-        absm = self.numeric_abs(x, Q, aY, mv, Fp, mvp)
-        mats = {k: _formation_deflated(M, absm[k], depth) for k, M in mats.items()}
-        return certify(mats, strict=strict), None
+        return certify(deflated(mats, self.numeric_abs(x, Q, aY, mv, Fp, mvp), depth),
+                       strict=strict), None
 
     @staticmethod
     def applied_gain(Q: np.ndarray, Y: np.ndarray) -> np.ndarray:
