@@ -31,6 +31,23 @@ from .._validation import (
 )
 from ..errors import ArgumentError, DimensionError
 
+#: Smallest state scale of the normalization ``x = s·x̂`` of the MPCs' SDPs (``s² ≥ 1e-300``
+#: stays a normal float).
+STATE_SCALE_MIN = 1e-150
+
+
+def state_scale(x: np.ndarray) -> tuple[float, np.ndarray]:
+    """The normalization ``x = s·x̂`` of the MPCs' SDPs: ``s = ‖x‖₂`` (computed without
+    overflow) and ``x̂``; at ``x = 0``, ``s =`` :data:`STATE_SCALE_MIN` and ``x̂ = e₁`` (a point
+    feasible at some ``x̂`` satisfies (3.10c)/(3.31b) at 0 too, and the bound γ = s²·γ̂ is then
+    as small as at the tiniest states, not that of a unit state)."""
+    big = float(np.max(np.abs(x))) if x.size else 0.0
+    if big == 0.0:
+        return STATE_SCALE_MIN, np.eye(x.size)[0]
+    s = max(big * float(np.linalg.norm(x / big)), STATE_SCALE_MIN)
+    return s, x / s
+
+
 #: Relative tolerance for "symmetric" and "positive semidefinite" weight checks.
 WEIGHT_TOL = 1e-10
 #: Largest bound (u_max, y_max, scales) whose square is a finite float.

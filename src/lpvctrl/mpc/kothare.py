@@ -146,8 +146,8 @@ IPM_OPTS = dict(tol_gap_abs=1e-9, tol_gap_rel=1e-6, tol_feas=1e-10, tol_dres=1e-
 #: origin, where those bounds are inactive; tighter bounds keep every point feasible for the
 #: true ones, and a solve that finds no certified point with them is repeated with ``s_b = s``.
 BOUND_SCALE_FLOOR = 1e-2
-#: Smallest state scale of the normalization (``s² ≥ 1e-300`` stays a normal float).
-STATE_SCALE_MIN = 1e-150
+#: Smallest state scale of the normalization (:data:`lpvctrl.mpc.constraints.STATE_SCALE_MIN`).
+STATE_SCALE_MIN = cons.STATE_SCALE_MIN
 #: Largest scaled state norm :meth:`RobustMPC.solve` accepts (``s² ≤ 1e300``: γ, Q ∝ ‖x‖²).
 STATE_SCALE_MAX = 1e150
 
@@ -781,7 +781,7 @@ class RobustMPC:
         x = self.check_state(x)
         p = self.problem
         xs = x / p.Dx
-        scale, x_hat = _state_scale(xs)
+        scale, x_hat = cons.state_scale(xs)
         if scale > STATE_SCALE_MAX:
             # γ, Q ∝ ‖x̃‖² would leave the float range: no solver can return them (the
             # former result was a SolverError after overflow warnings, or a false
@@ -885,7 +885,8 @@ class RobustMPC:
 
         Returns ``(report, ((Q̃, Ỹ, γ̃), γ), ipm_time)``, with ``None, None`` in place of the
         first two when no point passed the certificate (every attempt is recorded in
-        ``attempts``). ``s, x_hat``: the normalization of :func:`_state_scale`.
+        ``attempts``). ``s, x_hat``: the normalization of
+        :func:`~lpvctrl.mpc.constraints.state_scale`.
         """
         # the margins of the scaled problem, M ⪰ m·min(1, ‖x̃‖²)·I (MPC_LMI_MARGIN), in
         # normalized units
@@ -1265,18 +1266,6 @@ class RobustMPC:
                 f"vertices={len(self.problem.A)}, lmis={self.n_lmis}, "
                 f"multirate={self.multirate})")
 
-
-def _state_scale(xs: np.ndarray) -> tuple[float, np.ndarray]:
-    """The normalization ``x̃ = s·x̂`` of the dense path: ``s = ‖x̃‖₂`` (computed without
-    overflow) and ``x̂``; at ``x̃ = 0``, ``s =`` :data:`STATE_SCALE_MIN` and ``x̂ = e₁`` (a point
-    feasible at some ``x̂`` satisfies (3.10c) at 0 too, the certificate is checked at ``x``
-    itself, and the bound γ = s²·γ̂ is then as small as at the tiniest states, not that of a
-    unit state)."""
-    big = float(np.max(np.abs(xs))) if xs.size else 0.0
-    if big == 0.0:
-        return STATE_SCALE_MIN, np.eye(xs.size)[0]
-    s = max(big * float(np.linalg.norm(xs / big)), STATE_SCALE_MIN)
-    return s, xs / s
 
 
 def _same(a, b) -> bool:

@@ -151,8 +151,8 @@ PW_MARGIN_ROBUST = 1e-6
 #: The normalized bounds are evaluated at ``s_b = max(‖x‖, BOUND_SCALE_FLOOR·min(u_max))``:
 #: ``(u_max/s_b)² ≤ 1e4`` keeps the (3.42)/(3.43) data O(1) for every state (module docstring).
 BOUND_SCALE_FLOOR = 1e-2
-#: Smallest state scale ``s`` (``s² ≥ 1e-300`` stays a normal float).
-STATE_SCALE_MIN = 1e-150
+#: Smallest state scale ``s`` (:data:`lpvctrl.mpc.constraints.STATE_SCALE_MIN`).
+STATE_SCALE_MIN = cons.STATE_SCALE_MIN
 _U = np.finfo(float).eps / 2
 #: First-attempt solver options (moderate accuracy; the certificate decides).
 _FAST_OPTS = {"CLARABEL": dict(tol_gap_abs=1e-8, tol_gap_rel=1e-8, tol_feas=1e-8, max_iter=200)}
@@ -1028,15 +1028,9 @@ class PiecewiseMPC:
         """
         x = self._check_x(x)
         ell = self._check_ell(ell)
-        nrm = float(np.linalg.norm(x))
-        if nrm > 0:
-            s = max(nrm, STATE_SCALE_MIN)
-            x_hat = x / s
-        else:
-            # x = 0: the SDP at x̂ = e₁ and the smallest scale, as RobustMPC. (3.31b) at e₁
-            # implies it at 0, and γ = s²·γ̂ is that of the tiniest states; s = 1 certified the
-            # bound of a unit state (120.19 on the vehicle, 1.0e-16 at ‖x‖ = 1e-9)
-            s, x_hat = STATE_SCALE_MIN, np.eye(self.nx)[0]
+        # the normalization of RobustMPC (x = 0: s = 1 certified the bound of a unit state,
+        # 120.19 on the vehicle, 1.0e-16 at ‖x‖ = 1e-9)
+        s, x_hat = cons.state_scale(x)
         # small states: the bounds of the scale sb (tighter, inactive there). At the true
         # (u_max/s)² (up to 1e300) the equilibrated (3.42) blocks lose the digits of
         # G + Gᵀ − Q: the IPM's certified γ was 1e-4…8e-2 above the optimum and Clarabel's up
